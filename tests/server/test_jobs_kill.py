@@ -1,0 +1,108 @@
+"""A server killed (SIGTERM, SIGKILL) while a job runs leaves no worker behind, and the
+next start shows the job as failed (issue 7)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import httpx
+import pytest
+from test_jobs import pid_alive, wait_for
+
+from server.jobs import JobRunner
+
+HERE = Path(__file__).resolve().parent
+
+# A minimal server process: the jobs router on uvicorn, one test route that submits
+# test_jobs.sleepy_job, the runner started and stopped in the app's lifespan.
+SERVER = textwrap.dedent(
+    """
+    import contextlib, sys
+    import uvicorn
+    from fastapi import FastAPI
+    from server.jobs import JobRunner
+    from server.routes import jobs as jobs_routes
+    import test_jobs
+
+    folder, port, pid_file = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app):
+        app.state.jobs = JobRunner(folder)
+        app.state.jobs.start()
+        yield
+        app.state.jobs.shutdown()
+
+    app = FastAPI(lifespan=lifespan)
+    app.include_router(jobs_routes.router)
+
+    @app.post("/submit")
+    def submit():
+        return {"job_id": app.state.jobs.submit(
+            "demo", test_jobs.sleepy_job, {"pid_file": pid_file, "report": False}).id}
+
+    uvicorn.run(app, host="127.0.0.1", port=port, log_level="warning")
+    """
+)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
+def test_killed_server_leaves_no_worker_and_job_shows_failed(tmp_path: Path, sig: int) -> None:
+    folder, pid_file, port = tmp_path / "jobs", tmp_path / "pid", free_port()
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(HERE), *sys.path]))
+    server = subprocess.Popen(
+        [sys.executable, "-c", SERVER, str(folder), str(port), str(pid_file)], env=env
+    )
+    try:
+        base = f"http://127.0.0.1:{port}"
+
+        def up() -> bool:
+            try:
+                return httpx.get(f"{base}/api/jobs", timeout=1).status_code == 200
+            except httpx.HTTPError:
+                return False
+
+        assert wait_for(up, 60), "server did not start"
+        job_id = httpx.post(f"{base}/submit", timeout=5).json()["job_id"]
+        assert wait_for(pid_file.exists, 60), "worker did not start"
+        worker = int(pid_file.read_text())
+        assert httpx.get(f"{base}/api/jobs/{job_id}", timeout=5).json()["status"] == "running"
+
+        server.send_signal(sig)
+        server.wait(30)
+        assert wait_for(lambda: not pid_alive(worker), 10), "worker outlived the server"
+        # the port is free again: a new server could bind it
+        with socket.socket() as s:
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            s.bind(("127.0.0.1", port))
+    finally:
+        if server.poll() is None:
+            server.kill()
+            server.wait()
+
+    record = json.loads((folder / f"{job_id}.json").read_text())
+    if sig == signal.SIGTERM:  # graceful stop: the runner recorded the failure itself
+        assert record["status"] == "failed"
+    else:  # SIGKILL: the file still says running ...
+        assert record["status"] == "running"
+    runner = JobRunner(folder)  # ... and the next start shows it failed
+    runner.start()
+    try:
+        job = runner.get(job_id)
+        assert job.status == "failed"
+        assert "server stopped" in job.message
+    finally:
+        runner.shutdown()
