@@ -1,0 +1,423 @@
+"""SessionRecorder: one MCAP file per flight session, crash-safe (DESIGN.md §4).
+
+The flight loop calls :meth:`SessionRecorder.add` every physics step; the call
+only puts the sample on a queue (O(1), never blocks). A writer thread turns
+samples into messages:
+
+- ``/airship/state`` (with the task error), ``/airship/pose`` and ``/target/pose``
+  at ``STATE_RATE_HZ`` (50 Hz) of sim time,
+- ``/pilot/input`` on every fresh input and at least at 50 Hz,
+- ``/scene`` (Foxglove SceneUpdate: hull ellipsoid and target box) at 2 Hz.
+
+``log_time`` = session-start epoch ns + sim time (integer ns). The file is
+written as ``<id>.mcap.part``; a chunk is closed (zstd) and flushed to the OS
+at least every ``chunk_interval_s`` (0.5 s, of sim time or wall time, whichever
+comes first) and ``os.fsync`` runs at most once per ``fsync_interval_s``, so a
+killed process loses at most about one second. :meth:`finish` writes the
+summary and renames the file to ``<id>.mcap``. An ``OSError`` (disk full,
+folder unwritable) stops the recording and sets :attr:`error`; the flight goes
+on.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import queue
+import threading
+import time
+from collections.abc import Callable, Mapping
+from datetime import UTC, datetime
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import IO, Any
+
+from mcap.writer import CompressionType, Writer
+
+from server.recording import schemas
+from server.recording.store import part_path, recording_path, validate_id
+
+STATE_RATE_HZ = 50.0  # /airship/state, poses: DESIGN.md §4 (≥ 50 Hz state, ≥ 30 Hz poses)
+INPUT_RATE_HZ = 50.0  # /pilot/input at least this often (the RC frame rate)
+SCENE_RATE_HZ = 2.0  # /scene: a low-rate Foxglove SceneUpdate
+FRAME_ID = "ned"
+HULL_SIZE_M = (2.4, 0.9, 0.9)  # display only: ellipsoid of the MAE blimp hull (Ch. 5.1)
+BOX_SIZE_M = (0.6, 0.6, 0.4)  # display only: the target box (|dx| ≤ 0.3 m, |dz| ≤ 0.2 m)
+DECIMALS = 6  # recorded floats keep 6 decimals: far below sensor noise, and 2x smaller files
+_ROW_FIELDS = schemas.STATE_FIELDS + schemas.ERROR_FIELDS
+_CHUNK_BYTES = 64 * 2**20  # chunks are closed by time, not by size
+_STOP = object()
+
+Opener = Callable[[Path], IO[bytes]]
+
+
+def library_name() -> str:
+    """The MCAP header ``library``: ``airship-studio <version>`` (DESIGN.md §4)."""
+    try:
+        return f"airship-studio {version('airship-studio')}"
+    except PackageNotFoundError:  # pragma: no cover - running from an uninstalled tree
+        return "airship-studio 0+unknown"
+
+
+def euler_to_quaternion(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
+    """Body → NED rotation of the 3-2-1 Euler angles (Eq. 5.13) as (x, y, z, w).
+
+    q = q_z(psi) ⊗ q_y(theta) ⊗ q_x(phi); angles in rad.
+    """
+    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
+    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
+    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
+    return (
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+        cr * cp * cy + sr * sp * sy,
+    )
+
+
+def quaternion_yaw(x: float, y: float, z: float, w: float) -> float:
+    """psi (rad) of a body → NED quaternion, the inverse of :func:`euler_to_quaternion`."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def _stamp(log_time_ns: int) -> dict[str, int]:
+    return {"sec": log_time_ns // 1_000_000_000, "nsec": log_time_ns % 1_000_000_000}
+
+
+def _r(value: Any) -> float:
+    """A recorded number: rounded to ``DECIMALS`` decimals of its SI unit (µm, µrad, µs, µN).
+
+    Quaternion components keep twice as many, so a yaw read back is exact to ~1e-12 rad.
+    """
+    return round(float(value), DECIMALS)
+
+
+def _pose(x: float, y: float, z: float, q: tuple[float, float, float, float]) -> dict[str, Any]:
+    return {
+        "position": {"x": x, "y": y, "z": z},
+        "orientation": dict(zip("xyzw", (round(c, 2 * DECIMALS) for c in q), strict=True)),
+    }
+
+
+def encode_session_meta(session_meta: Mapping[str, Any], start_ns: int) -> dict[str, str]:
+    """The ``airship_studio.session`` metadata record (string values; JSON for task, params).
+
+    Requires ``task`` (spec dict), ``pilot`` and ``source`` (``pilot``/``learner``);
+    ``sim_params`` (dict) and ``learner_id`` are optional; ``started_at`` is
+    taken from ``start_ns`` (ISO 8601, UTC) unless given.
+    """
+    missing = [k for k in ("task", "pilot", "source") if k not in session_meta]
+    if missing:
+        raise ValueError(f"session_meta lacks {', '.join(missing)}")
+    if session_meta["source"] not in ("pilot", "learner"):
+        raise ValueError(
+            f"session_meta source must be 'pilot' or 'learner', not {session_meta['source']!r}"
+        )
+    started = datetime.fromtimestamp(start_ns / 1e9, tz=UTC).isoformat()
+    out = {
+        "task": json.dumps(session_meta["task"], sort_keys=True),
+        "pilot": str(session_meta["pilot"]),
+        "source": str(session_meta["source"]),
+        "started_at": str(session_meta.get("started_at", started)),
+        "start_ns": str(start_ns),
+        "sim_params": json.dumps(session_meta.get("sim_params", {}), sort_keys=True),
+    }
+    for key, value in session_meta.items():  # the rest (task_id, input, learner_id, ...)
+        if key not in out and value is not None:
+            out[key] = value if isinstance(value, str) else json.dumps(value, sort_keys=True)
+    return out
+
+
+class McapOut:
+    """An MCAP writer with the studio's header, schemas, channels and session metadata.
+
+    Shared by the live recorder and by recovery, so both write the same layout.
+    """
+
+    def __init__(self, stream: IO[bytes], meta: dict[str, str]) -> None:
+        self.stream = stream
+        self.writer = Writer(stream, chunk_size=_CHUNK_BYTES, compression=CompressionType.ZSTD)
+        self.writer.start(library=library_name())
+        self.channels: dict[str, int] = {}
+        schema_ids: dict[str, int] = {}
+        for topic, (name, schema) in schemas.TOPICS.items():
+            if name not in schema_ids:
+                schema_ids[name] = self.writer.register_schema(
+                    name=name, encoding=schemas.SCHEMA_ENCODING, data=schemas.schema_bytes(schema)
+                )
+            self.channels[topic] = self.writer.register_channel(
+                topic=topic, message_encoding=schemas.MESSAGE_ENCODING, schema_id=schema_ids[name]
+            )
+        self.writer.add_metadata(schemas.SESSION_METADATA, meta)
+
+    def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
+        """One message; ``data`` is the JSON payload."""
+        self.writer.add_message(self.channels[topic], log_time_ns, data, log_time_ns)
+
+    def close_chunk(self) -> None:
+        """End the chunk in progress and flush it to the OS."""
+        self.writer.flush()
+
+    def finish(self) -> None:
+        """Write the summary section and the closing magic."""
+        self.writer.finish()
+        self.stream.flush()
+
+
+def _json(obj: Any) -> bytes:
+    return json.dumps(obj, separators=(",", ":")).encode()
+
+
+class SessionRecorder:
+    """Records one flight session; see the module docstring.
+
+    Use :meth:`start`; then :meth:`add` each FlightSample (server/flight.py) and
+    :meth:`finish` once. ``error`` is ``None`` while recording works.
+    """
+
+    def __init__(
+        self,
+        folder: Path,
+        recording_id: str,
+        meta: dict[str, str],
+        start_ns: int,
+        chunk_interval_s: float,
+        fsync_interval_s: float,
+        opener: Opener,
+    ) -> None:
+        self.recording_id = recording_id
+        self.folder = folder
+        self.start_ns = start_ns
+        self.path = recording_path(folder, recording_id)
+        self.part = part_path(folder, recording_id)
+        self.error: str | None = None
+        self._chunk_interval_s = chunk_interval_s
+        self._fsync_interval_s = fsync_interval_s
+        self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        self._out: McapOut | None = None
+        self._stream: IO[bytes] | None = None
+        self._rows: list[list[float]] = []  # the recorded /airship/state values, for the return
+        self._last_tick = {"state": -1, "input": -1, "scene": -1}
+        self._chunk_t = 0.0
+        self._chunk_wall = time.monotonic()
+        self._fsync_wall = time.monotonic()
+        self._pending = False
+        self._finished = False
+        try:
+            self._stream = opener(self.part)
+            self._out = McapOut(self._stream, meta)
+            self._out.close_chunk()
+            self._sync()
+        except OSError as exc:
+            self._fail(exc)
+        self._thread = threading.Thread(
+            target=self._run, name=f"recorder-{recording_id}", daemon=True
+        )
+        self._thread.start()
+
+    @classmethod
+    def start(
+        cls,
+        folder: str | os.PathLike[str],
+        recording_id: str,
+        session_meta: Mapping[str, Any],
+        *,
+        start_ns: int | None = None,
+        chunk_interval_s: float = 0.5,
+        fsync_interval_s: float = 1.0,
+        opener: Opener | None = None,
+    ) -> SessionRecorder:
+        """Open ``<folder>/<recording_id>.mcap.part`` and start the writer thread.
+
+        ``start_ns``: session start, epoch ns (default: now; demos pass a fixed
+        one so files are reproducible). A bad id or incomplete ``session_meta``
+        raise ``ValueError``; an unwritable folder does not raise but sets
+        :attr:`error`, so the flight can go on.
+        """
+        validate_id(recording_id)
+        if not (0 < chunk_interval_s <= 60 and 0 <= fsync_interval_s <= 60):
+            raise ValueError(
+                "chunk_interval_s must be in (0, 60] s and fsync_interval_s in [0, 60] s"
+            )
+        start = time.time_ns() if start_ns is None else int(start_ns)
+        meta = encode_session_meta(session_meta, start)
+        path = Path(folder)
+        if recording_path(path, recording_id).exists():
+            raise ValueError(f"recording {recording_id!r} already exists in {path}")
+        return cls(path, recording_id, meta, start, chunk_interval_s, fsync_interval_s,
+                   opener or _open_part)  # fmt: skip
+
+    @classmethod
+    def factory(
+        cls, folder: str | os.PathLike[str]
+    ) -> Callable[[str, dict[str, Any]], SessionRecorder]:
+        """A ``RecorderFactory`` (server/flight.py): ``(recording_id, session_meta) → recorder``."""
+        return lambda recording_id, session_meta: cls.start(folder, recording_id, session_meta)
+
+    # -- the physics thread's side -------------------------------------------------
+    def add(self, sample: Any) -> None:
+        """Queue one FlightSample (O(1), never blocks; ignored after an error or finish)."""
+        if self.error is None and not self._finished:
+            self._queue.put(sample)
+
+    def finish(self) -> dict[str, Any]:
+        """Drain the queue, close the file and rename it; returns the summary.
+
+        ``{"recording_id", "duration_s", "path", "return", "error"}``; after an
+        error ``path`` is the unfinished ``.part`` file (recovered at next start).
+        """
+        from server.recording.reader import recorded_return
+
+        if not self._finished:
+            self._finished = True
+            self._queue.put(_STOP)
+            self._thread.join()
+            try:
+                if self._out is not None and self.error is None:
+                    self._out.finish()
+                    self._sync()
+            except OSError as exc:
+                self._fail(exc)
+            finally:
+                if self._stream is not None:
+                    try:
+                        self._stream.close()
+                    except OSError as exc:
+                        self._fail(exc)
+            if self.error is None:
+                os.replace(self.part, self.path)
+        rows = self._rows
+        return {
+            "recording_id": self.recording_id,
+            "duration_s": (rows[-1][0] - rows[0][0]) if rows else 0.0,
+            "path": str(self.path if self.error is None else self.part),
+            "return": recorded_return(rows),
+            "error": self.error,
+        }
+
+    # -- the writer thread ---------------------------------------------------------
+    def _run(self) -> None:
+        while True:
+            try:
+                item = self._queue.get(timeout=self._chunk_interval_s)
+            except queue.Empty:
+                item = None
+            if item is _STOP:
+                return
+            if self.error is not None or self._out is None:
+                continue
+            try:
+                if item is not None:
+                    self._write_sample(item)
+                self._maybe_close_chunk(None if item is None else float(item.t))
+            except OSError as exc:
+                self._fail(exc)
+
+    def _write_sample(self, sample: Any) -> None:
+        assert self._out is not None
+        t = _r(sample.t)
+        log_ns = self.start_ns + round(t * 1e9)
+        stamp = _stamp(log_ns)
+        state = sample.state
+        pilot = sample.pilot
+        if self._tick("state", t, STATE_RATE_HZ):
+            values = {name: _r(getattr(state, name)) for name in schemas.STATE_FIELDS}
+            err = sample.error
+            for name in schemas.ERROR_FIELDS:
+                values[name] = _r(getattr(err, name))
+            self._out.write("/airship/state", log_ns, _json(values))
+            q = euler_to_quaternion(values["phi"], values["theta"], values["psi"])
+            pose = _pose(values["x"], values["y"], values["z"], q)
+            self._out.write(
+                "/airship/pose",
+                log_ns,
+                _json({"timestamp": stamp, "frame_id": FRAME_ID, "pose": pose}),
+            )
+            target = sample.target
+            tq = euler_to_quaternion(0.0, 0.0, float(target.psi))
+            tpose = _pose(_r(target.x), _r(target.y), _r(target.z), tq)
+            self._out.write(
+                "/target/pose",
+                log_ns,
+                _json({"timestamp": stamp, "frame_id": FRAME_ID, "pose": tpose}),
+            )
+            self._rows.append([values[k] for k in _ROW_FIELDS])
+            if self._tick("scene", t, SCENE_RATE_HZ):
+                self._out.write("/scene", log_ns, _json(_scene(stamp, pose, tpose)))
+        if self._tick("input", t, INPUT_RATE_HZ) or getattr(pilot, "fresh", False):
+            msg = {
+                "t": t,
+                "source": str(pilot.source),
+                "pwm": [int(v) for v in pilot.pwm],
+                "thrust_main_cmd": _r(pilot.thrust_main_cmd),
+                "tilt_cmd": _r(pilot.tilt_cmd),
+                "thrust_tail_cmd": _r(pilot.thrust_tail_cmd),
+                "link_ok": bool(pilot.link_ok),
+            }
+            self._out.write("/pilot/input", log_ns, _json(msg))
+        self._pending = True
+
+    def _tick(self, channel: str, t: float, rate_hz: float) -> bool:
+        """True once per period 1/rate_hz of sim time (the first sample always)."""
+        k = math.floor(t * rate_hz + 1e-6)
+        if k > self._last_tick[channel]:
+            self._last_tick[channel] = k
+            return True
+        return False
+
+    def _maybe_close_chunk(self, t: float | None) -> None:
+        assert self._out is not None
+        now = time.monotonic()
+        due_sim = t is not None and t - self._chunk_t >= self._chunk_interval_s
+        due_wall = now - self._chunk_wall >= self._chunk_interval_s
+        if self._pending and (due_sim or due_wall):
+            self._out.close_chunk()
+            self._pending = False
+            self._chunk_wall = now
+            if t is not None:
+                self._chunk_t = t
+            if now - self._fsync_wall >= self._fsync_interval_s:
+                self._sync()
+                self._fsync_wall = now
+
+    def _sync(self) -> None:
+        if self._stream is not None:
+            self._stream.flush()
+            os.fsync(self._stream.fileno())
+
+    def _fail(self, exc: OSError) -> None:
+        if self.error is None:
+            reason = exc.strerror or str(exc)
+            self.error = (
+                f"recording {self.recording_id} stopped: cannot write {self.part}: {reason}"
+            )
+
+
+def _open_part(path: Path) -> IO[bytes]:
+    return open(path, "xb")
+
+
+def _scene(stamp: dict[str, int], hull: dict[str, Any], box: dict[str, Any]) -> dict[str, Any]:
+    """A Foxglove SceneUpdate with the hull (ellipsoid) and the target box (cube)."""
+
+    def entity(
+        eid: str, kind: str, pose: dict[str, Any], size: tuple[float, ...], rgba: tuple[float, ...]
+    ) -> dict[str, Any]:
+        primitive = {
+            "pose": pose,
+            "size": dict(zip("xyz", size, strict=True)),
+            "color": dict(zip("rgba", rgba, strict=True)),
+        }
+        return {
+            "timestamp": stamp, "frame_id": FRAME_ID, "id": eid,
+            "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": False, kind: [primitive],
+        }  # fmt: skip
+
+    return {
+        "deletions": [],
+        "entities": [
+            entity("airship", "spheres", hull, HULL_SIZE_M, (0.85, 0.85, 0.9, 1.0)),
+            entity("target", "cubes", box, BOX_SIZE_M, (0.2, 0.8, 0.3, 0.35)),
+        ],
+    }
