@@ -1,0 +1,357 @@
+"""Virtual target box, task specs, the demonstration catalogue and the reward.
+
+Ch. 5.3.1: the target is a box large enough to surround the airship; it either
+moves (speed commands, Ch. 6.1.1) or stands at a pose (waypoints, Ch. 6.1.2;
+mission legs, Ch. 6.3). Task specs are the JSON of DESIGN.md §5:
+
+- ``{"kind": "speed", "axis": "u"|"w"|"r", "value": v}``: the box starts at the
+  start pose, is still for ``SPEED_ON_S``, moves with v (m/s along the start
+  heading for u, m/s down for w, rad/s for r) until ``SPEED_OFF_S`` (two
+  opposite steps with a phase lag) and then stands still until the end.
+- ``{"kind": "waypoint", "x"?, "y"?, "z"?, "psi_deg"?}``: absolute NED; missing
+  fields keep the start pose.
+- ``{"kind": "mission", "legs": [{"turn_deg": d} | {"forward_m": d} |
+  {"climb_m": d}, ...]}``: each leg is relative to the previous leg's box and
+  starts when the previous box is reached.
+
+Errors (``TaskError``) are target minus airship, in the airship's heading frame
+(rotated by psi about z): dx forward, dy right, dz down (m); dpsi wrapped to
+(-pi, pi] (rad); du, dv, dw (m/s) and dr (rad/s) are the box's velocity in the
+heading frame minus the airship's body velocity.
+
+Reached (box-sized tolerances, ``REACH_TOL``): the box is 6.0 m x 2.6 m x 2.4 m
+around a 5.0 m x 1.6 m x ~1.6 m hull; the hull is inside it when its centre is
+within |dx| <= 0.5 m, |dy| <= 0.5 m, |dz| <= 0.4 m and |dpsi| <= 10°
+(a 10° yaw swings the 2.5 m half-hull by 0.43 m).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from sim.airship import AirshipState
+
+SPEED_ON_S = 5.0  #: s, speed tasks: the box starts moving
+SPEED_OFF_S = 30.0  #: s, speed tasks: the box stops (the second, opposite step)
+SPEED_DURATION_S = 60.0  #: s, the 60 s episodes of Ch. 6.1.1
+WAYPOINT_DURATION_S = 120.0  #: s, time for a waypoint demonstration
+MISSION_LEG_S = 100.0  #: s, mission duration per leg
+BOX_SIZE_M = (6.0, 2.6, 2.4)  #: box length, width, height (m), Ch. 5.3.1
+#: reach tolerances: |dx|, |dy|, |dz| (m), |dpsi| (rad)
+REACH_TOL = (0.5, 0.5, 0.4, math.radians(10.0))
+MAX_SPEED = {"u": 0.4, "w": 0.3, "r": 0.4}  #: |value| limits of speed tasks (m/s, rad/s)
+MAX_WAYPOINT_M = 50.0  #: |x|, |y|, |z| limit of waypoints (m): the virtual hall
+
+
+@dataclass(frozen=True)
+class TargetPose:
+    """Target box pose (NED, m; psi rad) and its velocity (u m/s along psi, w m/s
+    down, r rad/s)."""
+
+    x: float
+    y: float
+    z: float
+    psi: float
+    u: float = 0.0
+    w: float = 0.0
+    r: float = 0.0
+
+
+@dataclass(frozen=True)
+class TaskError:
+    """Target minus airship in the heading frame (see module docstring)."""
+
+    dx: float
+    dy: float
+    dz: float
+    dpsi: float
+    du: float = 0.0
+    dv: float = 0.0
+    dw: float = 0.0
+    dr: float = 0.0
+
+    def inside(self) -> bool:
+        """True when the airship is inside the box (``REACH_TOL``)."""
+        tx, ty, tz, tpsi = REACH_TOL
+        return (abs(self.dx) <= tx and abs(self.dy) <= ty and abs(self.dz) <= tz
+                and abs(self.dpsi) <= tpsi)
+
+
+def wrap_angle(a: float) -> float:
+    """Angle wrapped to (-pi, pi] (rad)."""
+    w = math.fmod(a + math.pi, 2.0 * math.pi)
+    if w <= 0.0:
+        w += 2.0 * math.pi
+    return w - math.pi
+
+
+def task_error(state: AirshipState, pose: TargetPose) -> TaskError:
+    """The task error of ``state`` relative to the box ``pose`` (heading frame)."""
+    c, s = math.cos(state.psi), math.sin(state.psi)
+    dn, de, dd = pose.x - state.x, pose.y - state.y, pose.z - state.z
+    # box velocity, inertial, then into the airship's heading frame
+    bn, be = pose.u * math.cos(pose.psi), pose.u * math.sin(pose.psi)
+    return TaskError(dx=c * dn + s * de, dy=-s * dn + c * de, dz=dd,
+                     dpsi=wrap_angle(pose.psi - state.psi),
+                     du=c * bn + s * be - state.u, dv=-s * bn + c * be - state.v,
+                     dw=pose.w - state.w, dr=pose.r - state.r)
+
+
+#: reward weights: position (1/(m^2 s)), heading (1/(rad^2 s)), speeds (s/m^2),
+#: angular rates (s/rad^2)
+REWARD_WEIGHTS = {"position": 1.0, "heading": 1.0, "speed": 0.2, "rate": 0.2}
+
+
+def reward(err: TaskError, state: AirshipState) -> float:
+    """Reward rate (1/s) at one instant; the return of a flight is sum(r * dt) (Eq. 2.1).
+
+    In the spirit of Eqs. (4.4) and (4.6), quadratic in the task errors and speeds:
+
+        r = -[ (dx^2 + dy^2 + dz^2) + dpsi^2 + 0.2 (du^2 + dv^2 + dw^2)
+               + 0.2 (dr^2 + p^2 + q^2) ]
+
+    (weights ``REWARD_WEIGHTS``, each making its term 1/s). The speed errors are
+    relative to the box (``err``); the box never rolls or pitches, so p and q
+    come from ``state``. Being a rate, the return does not depend on the
+    sampling rate. Recordings, the learner and the UI all use this function.
+    """
+    wp, wh, ws, wr = (REWARD_WEIGHTS[k] for k in ("position", "heading", "speed", "rate"))
+    return -(wp * (err.dx ** 2 + err.dy ** 2 + err.dz ** 2) + wh * err.dpsi ** 2
+             + ws * (err.du ** 2 + err.dv ** 2 + err.dw ** 2)
+             + wr * (err.dr ** 2 + state.p ** 2 + state.q ** 2))
+
+
+def _finite(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError(f"task spec: {name} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _check_keys(spec: dict[str, Any], allowed: set[str], where: str) -> None:
+    extra = set(spec) - allowed
+    if extra:
+        raise ValueError(f"task spec: unknown key(s) {sorted(extra)} in {where}; "
+                         f"allowed: {sorted(allowed)}")
+
+
+def normalise_spec(spec: Any) -> dict[str, Any]:
+    """A validated copy of a task spec (DESIGN.md §5); ValueError naming the problem."""
+    if not isinstance(spec, dict):
+        raise ValueError(f"task spec must be a JSON object, got {type(spec).__name__}")
+    kind = spec.get("kind")
+    if kind == "speed":
+        _check_keys(spec, {"kind", "axis", "value"}, "a speed task")
+        axis = spec.get("axis")
+        if axis not in MAX_SPEED:
+            raise ValueError(f"task spec: speed axis must be 'u', 'w' or 'r', got {axis!r}")
+        value = _finite("value", spec.get("value"))
+        if value == 0.0 or abs(value) > MAX_SPEED[axis]:
+            raise ValueError(f"task spec: speed value must be non-zero with |value| <= "
+                             f"{MAX_SPEED[axis]} for axis {axis}, got {value}")
+        return {"kind": "speed", "axis": axis, "value": value}
+    if kind == "waypoint":
+        _check_keys(spec, {"kind", "x", "y", "z", "psi_deg"}, "a waypoint")
+        out: dict[str, Any] = {"kind": "waypoint"}
+        for key in ("x", "y", "z"):
+            if key in spec:
+                out[key] = _finite(key, spec[key])
+                if abs(out[key]) > MAX_WAYPOINT_M:
+                    raise ValueError(f"task spec: |{key}| must be <= {MAX_WAYPOINT_M} m")
+        if "psi_deg" in spec:
+            out["psi_deg"] = _finite("psi_deg", spec["psi_deg"])
+            if abs(out["psi_deg"]) > 180.0:
+                raise ValueError("task spec: psi_deg must be within [-180, 180]")
+        if len(out) == 1:
+            raise ValueError("task spec: a waypoint needs at least one of x, y, z, psi_deg")
+        return out
+    if kind == "mission":
+        _check_keys(spec, {"kind", "legs"}, "a mission")
+        legs = spec.get("legs")
+        if not isinstance(legs, list) or not legs:
+            raise ValueError("task spec: mission legs must be a non-empty list")
+        clean = []
+        for i, leg in enumerate(legs):
+            if not isinstance(leg, dict) or len(leg) != 1:
+                raise ValueError(f"task spec: mission leg {i} must have exactly one of "
+                                 "turn_deg, forward_m, climb_m")
+            (key, value), = leg.items()
+            if key not in ("turn_deg", "forward_m", "climb_m"):
+                raise ValueError(f"task spec: mission leg {i} has unknown key {key!r}")
+            v = _finite(f"legs[{i}].{key}", value)
+            limit = 180.0 if key == "turn_deg" else MAX_WAYPOINT_M
+            if abs(v) > limit:
+                raise ValueError(f"task spec: legs[{i}].{key} must be within ±{limit}")
+            clean.append({key: v})
+        return {"kind": "mission", "legs": clean}
+    raise ValueError(f"task spec: kind must be 'speed', 'waypoint' or 'mission', got {kind!r}")
+
+
+def _spec_id(spec: dict[str, Any]) -> str:
+    kind = spec["kind"]
+    if kind == "speed":
+        return f"speed-{spec['axis']}{spec['value']:+.2f}"
+    if kind == "waypoint":
+        parts = [f"{k}{spec[k]:+.1f}" for k in ("x", "y", "z") if k in spec]
+        if "psi_deg" in spec:
+            parts.append(f"psi{spec['psi_deg']:+.0f}")
+        return "waypoint-" + "-".join(parts)
+    codes = {"turn_deg": "turn", "forward_m": "fwd", "climb_m": "climb"}
+    legs = [f"{codes[k]}{v:+g}" for leg in spec["legs"] for k, v in leg.items()]
+    return "mission-" + "-".join(legs)
+
+
+def _describe(spec: dict[str, Any]) -> str:
+    kind = spec["kind"]
+    if kind == "speed":
+        unit = "rad/s" if spec["axis"] == "r" else "m/s"
+        what = {"u": "forward speed", "w": "vertical (down) speed", "r": "yaw rate"}
+        return (f"hold {what[spec['axis']]} {spec['value']:+.2f} {unit} with the moving box "
+                f"from {SPEED_ON_S:g} s to {SPEED_OFF_S:g} s, then stop in it (Ch. 6.1.1)")
+    if kind == "waypoint":
+        parts = [f"{k} = {spec[k]:g} m" for k in ("x", "y", "z") if k in spec]
+        if "psi_deg" in spec:
+            parts.append(f"psi = {spec['psi_deg']:g}°")
+        return "fly into the box at " + ", ".join(parts) + " (NED; Ch. 6.1.2)"
+    words = {"turn_deg": "turn {:+g}°", "forward_m": "forward {:g} m", "climb_m": "climb {:+g} m"}
+    legs = [words[k].format(v) for leg in spec["legs"] for k, v in leg.items()]
+    return "mission: " + ", then ".join(legs) + " (Ch. 6.3)"
+
+
+@dataclass(frozen=True)
+class Task:
+    """A task: its id, validated spec, description and episode length."""
+
+    id: str
+    spec: dict[str, Any]
+    description: str
+    duration_s: float
+
+    def start(self, state: AirshipState) -> TaskRun:
+        """Begin the task from ``state`` (its time and pose are the start)."""
+        return TaskRun(self, state)
+
+
+class TaskRun:
+    """One flight of a task: the box pose over time, the error, reached/finished."""
+
+    def __init__(self, task: Task, state: AirshipState) -> None:
+        self.task = task
+        self.t0 = state.t
+        self.start_pose = TargetPose(state.x, state.y, state.z, state.psi)
+        self.leg = 0
+        spec = task.spec
+        if spec["kind"] == "waypoint":
+            self._poses = [TargetPose(
+                spec.get("x", state.x), spec.get("y", state.y), spec.get("z", state.z),
+                math.radians(spec["psi_deg"]) if "psi_deg" in spec else state.psi)]
+        elif spec["kind"] == "mission":
+            self._poses = []
+            box = self.start_pose
+            for leg in spec["legs"]:
+                box = _apply_leg(box, leg)
+                self._poses.append(box)
+        else:
+            self._poses = []
+        self.pose = self.pose_at(state.t)
+        self.reached = False
+        self.time_reached_s: float | None = None
+        self.finished = False
+
+    def pose_at(self, t: float) -> TargetPose:
+        """The box pose at time ``t`` (s) for the current leg."""
+        spec = self.task.spec
+        if spec["kind"] != "speed":
+            return self._poses[self.leg]
+        tau = t - self.t0
+        moved = spec["value"] * min(max(tau - SPEED_ON_S, 0.0), SPEED_OFF_S - SPEED_ON_S)
+        moving = SPEED_ON_S <= tau < SPEED_OFF_S
+        speed = spec["value"] if moving else 0.0
+        s0 = self.start_pose
+        if spec["axis"] == "u":
+            return TargetPose(s0.x + moved * math.cos(s0.psi), s0.y + moved * math.sin(s0.psi),
+                              s0.z, s0.psi, u=speed)
+        if spec["axis"] == "w":
+            return TargetPose(s0.x, s0.y, s0.z + moved, s0.psi, w=speed)
+        return TargetPose(s0.x, s0.y, s0.z, wrap_angle(s0.psi + moved), r=speed)
+
+    def update(self, state: AirshipState) -> TargetPose:
+        """Advance to ``state.t``: the box pose, mission legs, reached, finished."""
+        tau = state.t - self.t0
+        self.pose = self.pose_at(state.t)
+        inside = task_error(state, self.pose).inside()
+        kind = self.task.spec["kind"]
+        if kind == "mission" and inside and self.leg < len(self._poses) - 1:
+            self.leg += 1
+            self.pose = self.pose_at(state.t)
+            inside = task_error(state, self.pose).inside()
+        box_final = tau >= SPEED_OFF_S if kind == "speed" else self.leg == len(self._poses) - 1
+        self.reached = box_final and inside
+        if self.reached and self.time_reached_s is None:
+            self.time_reached_s = tau
+        self.finished = tau >= self.task.duration_s - 1e-9
+        return self.pose
+
+    def error(self, state: AirshipState) -> TaskError:
+        """The task error of ``state`` against the current box (heading frame)."""
+        return task_error(state, self.pose)
+
+
+def _apply_leg(box: TargetPose, leg: dict[str, float]) -> TargetPose:
+    (key, value), = leg.items()
+    if key == "turn_deg":
+        return TargetPose(box.x, box.y, box.z, wrap_angle(box.psi + math.radians(value)))
+    if key == "forward_m":
+        return TargetPose(box.x + value * math.cos(box.psi), box.y + value * math.sin(box.psi),
+                          box.z, box.psi)
+    return TargetPose(box.x, box.y, box.z - value, box.psi)
+
+
+def _duration(spec: dict[str, Any]) -> float:
+    if spec["kind"] == "speed":
+        return SPEED_DURATION_S
+    if spec["kind"] == "waypoint":
+        return WAYPOINT_DURATION_S
+    return MISSION_LEG_S * len(spec["legs"])
+
+
+def _catalogue_specs() -> list[dict[str, Any]]:
+    specs: list[dict[str, Any]] = []
+    for axis in ("u", "w", "r"):  # Figs. 6.2-6.13
+        for magnitude in (0.10, 0.15):
+            for sign in (1.0, -1.0):
+                specs.append({"kind": "speed", "axis": axis, "value": sign * magnitude})
+    for x in (7.0, 3.5, -7.0, -3.5):  # Figs. 6.14-6.17
+        specs.append({"kind": "waypoint", "x": x})
+    for z in (-1.0, -3.5, -6.5, -9.0):  # Figs. 6.18-6.21
+        specs.append({"kind": "waypoint", "z": z})
+    for psi in (45.0, 90.0, -45.0, -90.0):  # Figs. 6.22-6.25
+        specs.append({"kind": "waypoint", "psi_deg": psi})
+    return specs
+
+
+def _make(spec: dict[str, Any], task_id: str | None = None) -> Task:
+    clean = normalise_spec(spec)
+    return Task(id=task_id or _spec_id(clean), spec=clean, description=_describe(clean),
+                duration_s=_duration(clean))
+
+
+#: the 24 demonstrations of Ch. 6.1 and the 3D mission of Ch. 6.3, by id
+CATALOGUE: dict[str, Task] = {t.id: t for t in (_make(s) for s in _catalogue_specs())}
+CATALOGUE["mission-3d"] = _make(
+    {"kind": "mission", "legs": [{"turn_deg": -30.0}, {"forward_m": 7.0}, {"climb_m": -2.0}]},
+    "mission-3d")
+
+
+def make_task(task: str | dict[str, Any]) -> Task:
+    """A task from a catalogue id or a spec dict (DESIGN.md §5); ValueError naming the problem."""
+    if isinstance(task, str):
+        if task not in CATALOGUE:
+            raise ValueError(f"unknown task id {task!r}; known: {', '.join(CATALOGUE)}")
+        return CATALOGUE[task]
+    clean = normalise_spec(task)
+    for known in CATALOGUE.values():
+        if known.spec == clean:
+            return known
+    return _make(clean)
