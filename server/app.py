@@ -1,0 +1,51 @@
+"""create_app(settings, studio) → the FastAPI app: API routers, OpenAPI at /docs, dashboard at /.
+
+To add a resource, append its router to :data:`ROUTERS` (token-protected
+when the studio listens beyond localhost); only :data:`PUBLIC_ROUTERS` are
+open without the token (DESIGN.md §5).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from fastapi import APIRouter, Depends, FastAPI
+from fastapi.staticfiles import StaticFiles
+
+from server.deps import require_token
+from server.routes import flight, health, jobs, tasks
+from server.routes.health import package_version
+from server.settings import Settings
+
+if TYPE_CHECKING:
+    from server.studio import Studio
+
+#: the dashboard (static/index.html, app.js, style.css)
+STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
+
+#: open without the token
+PUBLIC_ROUTERS: list[APIRouter] = [health.router]
+#: everything else: one router per resource (ARCHITECTURE.md), token-protected off localhost
+ROUTERS: list[APIRouter] = [
+    tasks.router,
+    flight.router,
+    jobs.router,
+]
+
+
+def create_app(settings: Settings, studio: Studio | None = None, **state: Any) -> FastAPI:
+    """The studio's HTTP app. ``studio`` is ``None`` for an API-only app (tests);
+    extra keyword arguments land in ``app.state`` (e.g. ``jobs=JobRunner(...)``)."""
+    app = FastAPI(title="Airship Studio", version=package_version(),
+                  description="Fly, record, train and replay the MAE Blimp (Daskiran 2016).")
+    app.state.settings = settings
+    app.state.studio = studio
+    for key, value in state.items():
+        setattr(app.state, key, value)
+    for router in PUBLIC_ROUTERS:
+        app.include_router(router)
+    for router in ROUTERS:
+        app.include_router(router, dependencies=[Depends(require_token)])
+    app.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="dashboard")
+    return app

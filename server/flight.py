@@ -1,0 +1,334 @@
+"""Flying the simulated airship: headless stepping and the real-time loop.
+
+:class:`FlightSession` is one flight with no thread and no clock — one call of
+:meth:`FlightSession.step` is one physics step (input → ``sim.Command`` →
+``Airship.step``, RK4 at 100 Hz, Eqs. (5.7)–(5.17)); ``demos`` and learner
+missions run it as fast as the CPU allows.
+
+:class:`FlightLoop` runs a session in real time on its own thread, paced by
+one injectable :class:`~server.clock.Clock`, and publishes an immutable
+:class:`FlightSnapshot` after every step. Readers (HTTP, the scene) take the
+snapshot without a lock, so nothing the web side does can stall the
+physics; the control calls (start/stop) hold the loop's lock only to swap
+references, never across I/O.
+
+Modes (``GET /api/flight`` ``state``): ``idle`` → :meth:`FlightLoop.start` →
+``flying`` → :meth:`FlightLoop.stop` → ``idle``; ``idle`` →
+:meth:`FlightLoop.begin_replay` → ``replaying`` → :meth:`FlightLoop.end_replay`
+→ ``idle`` (the replay engineer drives the scene meanwhile).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from typing import Any, Literal, Protocol
+
+from server.clock import Clock, Pacer
+from server.inputs.base import InputSource, LinkStatus, PilotInput
+from server.recording.store import new_id
+
+Mode = Literal["idle", "flying", "replaying"]
+
+
+class Recorder(Protocol):
+    """The recorder seam (``server/recording/writer.py``, ARCHITECTURE.md)."""
+
+    error: str | None
+
+    def add(self, sample: FlightSample) -> None: ...
+
+    def finish(self) -> dict[str, Any]: ...
+
+
+#: (recording_id, session_meta) → a started recorder
+RecorderFactory = Callable[[str, dict[str, Any]], Recorder]
+
+
+@dataclass(frozen=True)
+class FlightSample:
+    """One physics step of a flight (ARCHITECTURE.md "flight loop → recorder").
+
+    Attributes:
+        t: sim time after the step, s.
+        state: ``sim.AirshipState`` after the step (NED, SI).
+        pilot: the :class:`PilotInput` applied during the step.
+        target: ``sim.TargetPose`` of the virtual target at ``t``.
+        error: ``sim.TaskError`` at ``t`` (heading frame, Δψ wrapped).
+        reward: reward rate at ``t``, 1/s (``sim.reward``; return = Σ r·dt, Eq. 2.1).
+    """
+
+    t: float
+    state: Any
+    pilot: PilotInput
+    target: Any
+    error: Any
+    reward: float
+
+
+class FlightSession:
+    """One flight, stepped by the caller: no thread, no clock.
+
+    Args:
+        task: a ``sim.Task`` (``sim.make_task``).
+        source: the :class:`InputSource` that flies; read once per step.
+        recorder: optional recorder; ``add`` is called with every sample.
+        params: ``sim.AirshipParams`` (default ``AirshipParams()``).
+        dt: physics step, s (100 Hz, Ch. 5).
+    """
+
+    def __init__(self, task: Any, source: InputSource, recorder: Recorder | None = None,
+                 params: Any = None, dt: float = 0.01) -> None:
+        from sim import Airship
+
+        self.task = task
+        self.source = source
+        self.recorder = recorder
+        self.params = params
+        self.dt = dt
+        self.airship = Airship(params=params, dt=dt)
+        self.state = self.airship.reset()
+        self.run = task.start(self.state)
+        self.target = self.run.update(self.state)
+        self.steps = 0
+        self.total_return = 0.0
+        self.last: FlightSample | None = None
+
+    def step(self) -> FlightSample:
+        """One physics step: read the pilot, apply the command, advance the task."""
+        from sim import Command, reward
+
+        pilot = self.source.read(self.state.t, self.state, self.target)
+        command = Command(
+            thrust_main=pilot.thrust_main_cmd, tilt=pilot.tilt_cmd,
+            thrust_tail=pilot.thrust_tail_cmd,
+        )
+        self.state = self.airship.step(command)
+        self.target = self.run.update(self.state)
+        error = self.run.error(self.state)
+        r = float(reward(error, self.state))
+        self.total_return += r * self.dt
+        self.steps += 1
+        sample = FlightSample(
+            t=float(self.state.t), state=self.state, pilot=pilot, target=self.target,
+            error=error, reward=r,
+        )
+        if self.recorder is not None:
+            self.recorder.add(sample)
+        self.last = sample
+        return sample
+
+
+@dataclass(frozen=True)
+class FlightSnapshot:
+    """What readers see of the loop; replaced (never mutated) after each step.
+
+    ``sample`` is the latest :class:`FlightSample` (``None`` before the first
+    step of the first flight); ``wall_s`` is the clock time of the snapshot
+    and ``flight_wall_s`` the clock time since the flight started, s.
+    """
+
+    mode: Mode
+    task: Any = None
+    input: str | None = None
+    pilot: str | None = None
+    recording_id: str | None = None
+    sample: FlightSample | None = None
+    wall_s: float = 0.0
+    flight_wall_s: float = 0.0
+    reached: bool = False
+    finished: bool = False
+    recorder_error: str | None = None
+    seq: int = 0
+
+
+class FlightConflict(RuntimeError):
+    """A control call that the current mode does not allow (HTTP 409)."""
+
+
+@dataclass(frozen=True)
+class StopSummary:
+    """What :meth:`FlightLoop.stop` returns (``POST /api/flight/stop``)."""
+
+    recording_id: str | None
+    duration_s: float
+    summary: dict[str, Any] = field(default_factory=dict)
+
+
+class FlightLoop:
+    """The real-time flight thread (physics at ``1/dt`` Hz on ``clock``).
+
+    Args:
+        clock: the one clock (a :class:`~server.clock.FakeClock` in tests).
+        params: ``sim.AirshipParams`` for every flight.
+        dt: physics step, s.
+        recorder_factory: starts a recorder for each flight (``None``: no recording).
+        idle_period_s: how often the thread looks for work while idle, s.
+    """
+
+    def __init__(self, clock: Clock | None = None, params: Any = None, dt: float = 0.01,
+                 recorder_factory: RecorderFactory | None = None,
+                 idle_period_s: float = 0.01) -> None:
+        self.clock = clock or Clock()
+        self.params = params
+        self.dt = dt
+        self.recorder_factory = recorder_factory
+        self.idle_period_s = idle_period_s
+        self.pacer = Pacer(self.clock, dt)
+        self._lock = threading.Lock()
+        self._session: FlightSession | None = None
+        self._mode: Mode = "idle"
+        self._meta: dict[str, Any] = {}
+        self._recording_id: str | None = None
+        self._t_start = 0.0
+        self._snapshot = FlightSnapshot(mode="idle", wall_s=self.clock.now())
+        self._seq = 0
+        self._running = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._wake = threading.Event()
+
+    # -- readers ---------------------------------------------------------
+    @property
+    def mode(self) -> Mode:
+        return self._mode
+
+    def snapshot(self) -> FlightSnapshot:
+        """The latest snapshot (lock-free: one reference read)."""
+        return self._snapshot
+
+    def link_status(self) -> LinkStatus | None:
+        session = self._session
+        return None if session is None else session.source.link_status()
+
+    # -- control ---------------------------------------------------------
+    def start(self, task: Any, source: InputSource, pilot: str = "") -> str | None:
+        """Start a flight of ``task`` flown by ``source``; returns the recording id.
+
+        Raises :class:`FlightConflict` unless idle. The recorder (if any) is
+        started here, on the caller's thread, before the loop sees the session.
+        """
+        with self._lock:
+            if self._mode != "idle":
+                raise FlightConflict(f"cannot start a flight while {self._mode}")
+            self._mode = "flying"  # reserve; reverted below on failure
+        try:
+            source.connect()
+            recording_id: str | None = None
+            recorder: Recorder | None = None
+            meta = {
+                "task": dict(task.spec), "task_id": task.id, "pilot": pilot,
+                "source": "learner" if source.name == "learner" else "pilot",
+                "input": source.name,
+                "started_at": datetime.now(UTC).isoformat(),
+            }
+            if self.recorder_factory is not None:
+                recording_id = new_id(task.id)
+                recorder = self.recorder_factory(recording_id, meta)
+            session = FlightSession(task, source, recorder, self.params, self.dt)
+        except BaseException:
+            with self._lock:
+                self._mode = "idle"
+            raise
+        with self._lock:
+            self._session = session
+            self._meta = meta
+            self._recording_id = recording_id
+            self._t_start = self.clock.now()
+            self.pacer.start()
+            self._publish(session)
+        self._wake.set()
+        return recording_id
+
+    def stop(self) -> StopSummary:
+        """End the flight and finalise its recording; :class:`FlightConflict` unless flying."""
+        with self._lock:
+            if self._mode != "flying" or self._session is None:
+                raise FlightConflict(f"no flight to stop (state is {self._mode})")
+            session, self._session = self._session, None
+            recording_id = self._recording_id
+            self._mode = "idle"
+            last = self._snapshot
+            self._snapshot = FlightSnapshot(
+                mode="idle", task=last.task, input=last.input, pilot=last.pilot,
+                recording_id=recording_id, sample=last.sample, wall_s=self.clock.now(),
+                reached=last.reached, finished=last.finished, seq=last.seq + 1,
+            )
+        summary: dict[str, Any] = {}
+        if session.recorder is not None:  # I/O outside the lock
+            summary = session.recorder.finish()
+        duration = session.steps * session.dt
+        return StopSummary(recording_id=recording_id, duration_s=duration, summary=summary)
+
+    def begin_replay(self) -> None:
+        """Enter ``replaying`` (the replay owns the scene); :class:`FlightConflict` unless idle."""
+        with self._lock:
+            if self._mode != "idle":
+                raise FlightConflict(f"cannot replay while {self._mode}")
+            self._mode = "replaying"
+            self._snapshot = FlightSnapshot(mode="replaying", wall_s=self.clock.now(),
+                                            seq=self._snapshot.seq + 1)
+
+    def end_replay(self) -> None:
+        """Leave ``replaying`` (no-op when not replaying)."""
+        with self._lock:
+            if self._mode == "replaying":
+                self._mode = "idle"
+                self._snapshot = FlightSnapshot(mode="idle", wall_s=self.clock.now(),
+                                                seq=self._snapshot.seq + 1)
+
+    # -- the thread ------------------------------------------------------
+    def tick(self) -> int:
+        """Run the physics steps due now; returns how many ran (thread body, testable)."""
+        session = self._session
+        if session is None:
+            return 0
+        n = self.pacer.due()
+        with self._lock:
+            if self._session is not session:  # stopped meanwhile
+                return 0
+            for _ in range(n):
+                session.step()
+            if n:
+                self._publish(session)
+        return n
+
+    def _publish(self, session: FlightSession) -> None:
+        now = self.clock.now()
+        self._seq += 1
+        recorder = session.recorder
+        self._snapshot = FlightSnapshot(
+            mode=self._mode, task=session.task, input=session.source.name,
+            pilot=self._meta.get("pilot"), recording_id=self._recording_id,
+            sample=session.last, wall_s=now, flight_wall_s=now - self._t_start,
+            reached=bool(session.run.reached), finished=bool(session.run.finished),
+            recorder_error=None if recorder is None else recorder.error, seq=self._seq,
+        )
+
+    def _run(self) -> None:
+        while self._running.is_set():
+            if self._session is None:
+                self._wake.wait(self.idle_period_s)
+                self._wake.clear()
+                continue
+            self.tick()
+            self.pacer.wait()
+
+    def start_thread(self) -> None:
+        """Start the physics thread (idempotent)."""
+        if self._thread is not None:
+            return
+        self._running.set()
+        self._thread = threading.Thread(target=self._run, name="flight-loop", daemon=True)
+        self._thread.start()
+
+    def shutdown(self, timeout_s: float = 1.0) -> None:
+        """Stop a running flight (finalising its recording) and the thread."""
+        if self._mode == "flying":
+            self.stop()
+        self._running.clear()
+        self._wake.set()
+        if self._thread is not None:
+            self._thread.join(timeout_s)
+            self._thread = None

@@ -1,0 +1,192 @@
+"""The one input interface of the flight loop (ARCHITECTURE.md "inputs → flight loop").
+
+Every way of flying — the serial RC link, the viser sliders, the browser's
+Gamepad API and programs through ``PUT /api/flight/sticks``, the synthetic
+pilot, the learner — is an :class:`InputSource`. The flight loop calls
+:meth:`InputSource.read` once per physics step and turns the returned
+:class:`PilotInput` into a ``sim.Command``; it never knows which source flies.
+
+Stick values are RC pulse widths in µs (DESIGN.md §3); they become actuator
+commands through ``sim.sticks_to_command`` — the one PWM path for pilots,
+the synthetic pilot and the learner (Ch. 5.3.2).
+"""
+
+from __future__ import annotations
+
+import threading
+from abc import ABC, abstractmethod
+from dataclasses import asdict, dataclass
+from typing import Any
+
+#: neutral sticks (DESIGN.md §3): throttle low, elevator and rudder centred, µs
+NEUTRAL_STICKS_US: tuple[int, int, int] = (1000, 1500, 1500)
+#: the pulse widths a stick value may take, µs (DESIGN.md §3)
+PWM_MIN_US = 800
+PWM_MAX_US = 2200
+
+
+@dataclass(frozen=True)
+class PilotInput:
+    """One sample of the pilot's input, the ``/pilot/input`` channel (DESIGN.md §4).
+
+    Attributes:
+        t: sim time of the sample, s.
+        source: ``serial`` | ``sliders`` | ``api`` | ``synthetic`` | ``learner``.
+        pwm: pulse widths as received, µs, channel 1 first; ``()`` when none.
+        thrust_main_cmd: commanded main thrust T_M, N (Eq. 5.14 input).
+        tilt_cmd: commanded thrust tilt angle μ, rad.
+        thrust_tail_cmd: commanded tail thrust T_T, N.
+        link_ok: the source is delivering (false in failsafe).
+        fresh: a new frame (or slider move) arrived since the previous read.
+    """
+
+    t: float
+    source: str
+    pwm: tuple[int, ...]
+    thrust_main_cmd: float
+    tilt_cmd: float
+    thrust_tail_cmd: float
+    link_ok: bool
+    fresh: bool
+
+    def as_dict(self) -> dict[str, Any]:
+        """The ``/pilot/input`` message fields (``pwm`` as a list)."""
+        d = asdict(self)
+        d["pwm"] = list(self.pwm)
+        return d
+
+
+@dataclass(frozen=True)
+class LinkStatus:
+    """The ``link`` object of ``GET /api/flight`` (DESIGN.md §5).
+
+    ``last_frame_age_s`` is the wall time since the last valid frame, s
+    (``None`` before the first one).
+    """
+
+    ok: bool
+    port: str | None
+    frames: int
+    malformed: int
+    last_frame_age_s: float | None
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+class InputSource(ABC):
+    """A pilot: something that gives stick values, never blocking the loop.
+
+    Modelled on LeRobot's ``Teleoperator`` (connect / disconnect /
+    is_connected / get_action).
+    """
+
+    #: ``serial`` | ``sliders`` | ``api`` | ``synthetic`` | ``learner``
+    name: str = ""
+
+    @abstractmethod
+    def connect(self) -> None:
+        """Open the device (idempotent); may start the source's own thread."""
+
+    @abstractmethod
+    def disconnect(self) -> None:
+        """Close the device and stop its thread (idempotent)."""
+
+    @abstractmethod
+    def is_connected(self) -> bool:
+        """Whether the source is open."""
+
+    @abstractmethod
+    def read(self, now_s: float, state: Any, pose: Any) -> PilotInput:
+        """The latest stick values at sim time ``now_s``; never blocks.
+
+        Args:
+            now_s: sim time, s.
+            state: the current ``sim.AirshipState`` (used by automatic pilots).
+            pose: the current ``sim.TargetPose`` of the virtual target.
+        """
+
+    def link_status(self) -> LinkStatus:
+        """Link health; sources without a physical link are always ok."""
+        return LinkStatus(
+            ok=self.is_connected(), port=None, frames=0, malformed=0, last_frame_age_s=None
+        )
+
+
+def check_sticks(main_us: int, tilt_us: int, tail_us: int) -> tuple[int, int, int]:
+    """Validate three stick values, µs; ``ValueError`` naming the bad one."""
+    out = []
+    for key, value in (("main", main_us), ("tilt", tilt_us), ("tail", tail_us)):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"stick {key!r} must be an integer in µs, got {value!r}")
+        if not PWM_MIN_US <= value <= PWM_MAX_US:
+            raise ValueError(
+                f"stick {key!r} = {value} µs is outside {PWM_MIN_US}-{PWM_MAX_US} µs"
+            )
+        out.append(value)
+    return out[0], out[1], out[2]
+
+
+class StickSource(InputSource):
+    """A source whose sticks are set from outside (sliders, gamepad, HTTP).
+
+    :meth:`set_sticks` may be called from any thread (viser callbacks, the
+    HTTP server); :meth:`read` returns the latest values with ``fresh`` true
+    once after each change. The stick → command mapping is
+    ``sim.sticks_to_command`` (the one PWM path, DESIGN.md §3).
+    """
+
+    def __init__(self, params: Any = None) -> None:
+        self._params = params
+        self._lock = threading.Lock()
+        self._sticks: tuple[int, int, int] = NEUTRAL_STICKS_US
+        self._fresh = False
+        self._updates = 0
+        self._connected = False
+
+    def connect(self) -> None:
+        self._connected = True
+
+    def disconnect(self) -> None:
+        self._connected = False
+
+    def is_connected(self) -> bool:
+        return self._connected
+
+    def set_sticks(self, main_us: int, tilt_us: int, tail_us: int) -> None:
+        """Set the sticks, µs; ``ValueError`` (and no change) when out of range."""
+        sticks = check_sticks(main_us, tilt_us, tail_us)
+        with self._lock:
+            self._sticks = sticks
+            self._fresh = True
+            self._updates += 1
+
+    def sticks(self) -> tuple[int, int, int]:
+        """The current (main, tilt, tail) sticks, µs."""
+        with self._lock:
+            return self._sticks
+
+    def read(self, now_s: float, state: Any, pose: Any) -> PilotInput:
+        from sim import sticks_to_command
+
+        with self._lock:
+            sticks, fresh = self._sticks, self._fresh
+            self._fresh = False
+        cmd = sticks_to_command(*sticks, self._params)
+        return PilotInput(
+            t=now_s,
+            source=self.name,
+            pwm=sticks,
+            thrust_main_cmd=float(cmd.thrust_main),
+            tilt_cmd=float(cmd.tilt),
+            thrust_tail_cmd=float(cmd.thrust_tail),
+            link_ok=self._connected,
+            fresh=fresh,
+        )
+
+    def link_status(self) -> LinkStatus:
+        with self._lock:
+            updates = self._updates
+        return LinkStatus(
+            ok=self._connected, port=None, frames=updates, malformed=0, last_frame_age_s=None
+        )

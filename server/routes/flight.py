@@ -1,0 +1,186 @@
+"""``/api/flight`` — live status, start, sticks, stop; serial link and calibration (DESIGN.md §5).
+
+Routes validate and delegate to :class:`server.studio.Studio`. Bad input
+gets a 4xx naming the problem and changes nothing: 404 unknown task,
+409 a call the current state does not allow, 422 a malformed body.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Literal
+
+from fastapi import APIRouter, HTTPException
+from pydantic import BaseModel, Field
+
+from server.deps import StudioDep
+from server.flight import FlightConflict
+from server.routes.tasks import TaskOut, task_out
+from server.studio import InputUnavailable, TaskNotFound
+
+router = APIRouter(prefix="/api/flight", tags=["flight"])
+
+Pwm = Field(ge=800, le=2200, description="pulse width, µs (DESIGN.md §3)")
+
+
+class LinkOut(BaseModel):
+    ok: bool
+    port: str | None
+    frames: int
+    malformed: int
+    last_frame_age_s: float | None
+
+
+class FlightOut(BaseModel):
+    """``GET /api/flight``: the live status (a lock-free snapshot of the loop)."""
+
+    state: Literal["idle", "flying", "replaying"]
+    task: TaskOut | None
+    input: str | None
+    pilot: str | None
+    recording_id: str | None
+    sim: dict[str, float] | None = Field(description="AirshipState fields, SI, NED")
+    pilot_input: dict[str, Any] | None
+    target: dict[str, float] | None = Field(description="target pose x, y, z (m), psi (rad)")
+    error: dict[str, float] | None = Field(description="dx, dy, dz (m, heading frame), dpsi (rad)")
+    reached: bool
+    finished: bool
+    link: LinkOut | None
+    recorder_error: str | None
+    flight_wall_s: float
+
+
+class StartIn(BaseModel):
+    task: str | dict[str, Any] = Field(description="catalogue id or task spec (DESIGN.md §5)")
+    input: Literal["sliders", "serial", "api"] = "sliders"
+    pilot: str = Field(default="", max_length=64)
+
+
+class StartOut(BaseModel):
+    recording_id: str | None
+
+
+class Sticks(BaseModel):
+    main: int = Pwm
+    tilt: int = Pwm
+    tail: int = Pwm
+
+
+class SticksIn(BaseModel):
+    pwm: Sticks
+
+
+class SticksOut(BaseModel):
+    applied: bool = Field(description="true when the api input is flying now")
+
+
+class StopOut(BaseModel):
+    recording_id: str | None
+    duration_s: float
+
+
+class SerialIn(BaseModel):
+    port: str = Field(min_length=1, max_length=256)
+    baud: int = Field(default=115200, gt=0, le=4_000_000)
+
+
+class CaptureIn(BaseModel):
+    step: Literal["begin", "centre", "finish", "cancel"]
+
+
+def _fields(obj: Any, names: tuple[str, ...]) -> dict[str, float]:
+    return {n: float(getattr(obj, n)) for n in names}
+
+
+@router.get("")
+def flight_status(studio: StudioDep) -> FlightOut:
+    """Live status: state, task, input, recording, sim state, target, error, link."""
+    snap = studio.loop.snapshot()
+    link = studio.link_status()
+    s = snap.sample
+    return FlightOut(
+        state=snap.mode,
+        task=None if snap.task is None else task_out(snap.task),
+        input=snap.input, pilot=snap.pilot, recording_id=snap.recording_id,
+        sim=None if s is None else {k: float(v) for k, v in s.state.as_dict().items()},
+        pilot_input=None if s is None else s.pilot.as_dict(),
+        target=None if s is None else _fields(s.target, ("x", "y", "z", "psi")),
+        error=None if s is None else _fields(s.error, ("dx", "dy", "dz", "dpsi")),
+        reached=snap.reached, finished=snap.finished,
+        link=None if link is None else LinkOut(**link.as_dict()),
+        recorder_error=snap.recorder_error,
+        flight_wall_s=snap.flight_wall_s if math.isfinite(snap.flight_wall_s) else 0.0,
+    )
+
+
+@router.post("/start", status_code=201)
+def start_flight(body: StartIn, studio: StudioDep) -> StartOut:
+    """Start a flight: 201 ``{"recording_id"}``; 404 unknown task, 409 busy or input missing."""
+    try:
+        recording_id = studio.start_flight(body.task, body.input, body.pilot)
+    except TaskNotFound as exc:
+        raise HTTPException(404, str(exc)) from None
+    except (FlightConflict, InputUnavailable) as exc:
+        raise HTTPException(409, str(exc)) from None
+    except ValueError as exc:
+        raise HTTPException(422, str(exc)) from None
+    return StartOut(recording_id=recording_id)
+
+
+@router.put("/sticks")
+def put_sticks(body: SticksIn, studio: StudioDep) -> SticksOut:
+    """Stick input of the ``api`` source (programs, the dashboard's gamepad)."""
+    applied = studio.set_sticks(body.pwm.main, body.pwm.tilt, body.pwm.tail)
+    return SticksOut(applied=applied)
+
+
+@router.post("/stop")
+def stop_flight(studio: StudioDep) -> StopOut:
+    """End the flight and finalise its recording; 409 when not flying."""
+    try:
+        summary = studio.loop.stop()
+    except FlightConflict as exc:
+        raise HTTPException(409, str(exc)) from None
+    return StopOut(recording_id=summary.recording_id, duration_s=summary.duration_s)
+
+
+@router.put("/serial")
+def configure_serial(body: SerialIn, studio: StudioDep) -> LinkOut:
+    """Choose the Arduino's serial port and baud (409 while the serial input flies)."""
+    try:
+        link = studio.configure_serial(body.port, body.baud)
+    except FlightConflict as exc:
+        raise HTTPException(409, str(exc)) from None
+    return LinkOut(**link.as_dict())
+
+
+@router.get("/calibration")
+def get_calibration(studio: StudioDep) -> dict[str, Any]:
+    """The RC calibration: per stick channel, min/centre/max, deadband (µs), reverse."""
+    return studio.calibration.to_json()
+
+
+@router.put("/calibration")
+def put_calibration(body: dict[str, Any], studio: StudioDep) -> dict[str, Any]:
+    """Replace (and save) the RC calibration; 422 naming the bad field."""
+    try:
+        return studio.set_calibration(body).to_json()
+    except ValueError as exc:
+        raise HTTPException(422, str(exc)) from None
+
+
+@router.post("/calibration/capture")
+def capture(body: CaptureIn, studio: StudioDep) -> dict[str, Any]:
+    """Guided capture: ``begin`` → sweep the sticks → ``centre`` → ``finish`` (saves)."""
+    try:
+        return studio.capture_step(body.step)
+    except InputUnavailable as exc:
+        raise HTTPException(409, str(exc)) from None
+    except ValueError as exc:
+        raise HTTPException(422, str(exc)) from None
+
+
+@router.get("/view")
+def view(studio: StudioDep) -> dict[str, Any]:
+    """Where the dashboard finds the 3D view and what the loop runs at."""
+    return studio.view_info()

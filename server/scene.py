@@ -1,0 +1,402 @@
+"""The viser 3D view of the studio (Ch. 5.3.1, Fig. 5.18).
+
+Scene nodes by path: ``/hangar`` (floor grid of the motion-capture hangar),
+``/airship`` (the real-size blimp: envelope, gondola, the two ducted main
+thrusters showing their tilt μ, fins, tail thruster), ``/target`` (the
+translucent virtual target box that moves and rotates with the task),
+``/trail`` (where the airship has been). Poses come in NED and go through
+:func:`server.frames.ned_to_scene_pose` — the one conversion.
+
+Others add their own airships and boxes (replay of recordings, pilot vs
+learner side by side)::
+
+    ship = scene.add_airship("pilot", color=(80, 160, 255), opacity=0.6)
+    ship.set_pose(state)          # any object with x, y, z, phi, theta, psi (m, rad, NED), tilt
+    box = scene.add_target_box("pilot")
+    box.set_pose(pose)            # any object with x, y, z, psi
+    ship.remove(); box.remove()
+
+:class:`SceneUpdater` is the ≥ 30 Hz display thread: it reads the flight
+loop's snapshot (never a lock held by the physics) and moves the nodes,
+the HUD readout and the live plots of Figs. 6.2–6.25.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import viser
+
+from server.clock import Clock
+from server.flight import FlightSample, FlightSnapshot
+from server.frames import ned_to_scene_pose, ned_to_scene_position
+from server.inputs.base import LinkStatus
+
+RGB = tuple[int, int, int]
+
+#: hangar floor size, m (the motion-capture area is 16 ft × 16 ft, Ch. 5.2,
+#: the virtual hangar is larger so the waypoints of Ch. 6.1.2 fit)
+HANGAR_SIZE_M = 30.0
+
+
+@dataclass(frozen=True)
+class AirshipShape:
+    """Display geometry of the blimp, m, in the body frame (FRD, origin at the
+    centre of buoyancy as in ``sim.AirshipParams``). Taken from the params."""
+
+    length: float
+    diameter: float
+    rho_main: tuple[float, float, float]
+    rho_tail: tuple[float, float, float]
+
+    @classmethod
+    def from_params(cls, params: Any) -> AirshipShape:
+        from sim import AirshipParams
+
+        p = params if params is not None else AirshipParams()
+        return cls(
+            length=float(p.length_m), diameter=float(p.diameter_m),
+            rho_main=(float(p.x_M), 0.0, float(p.z_M)),
+            rho_tail=(float(p.x_T), 0.0, float(p.z_T)),
+        )
+
+
+def _flu(v: tuple[float, float, float]) -> tuple[float, float, float]:
+    """Body FRD → FLU (the scene's body axes), m."""
+    return (v[0], -v[1], -v[2])
+
+
+def _rot_y(angle: float) -> tuple[float, float, float, float]:
+    return (math.cos(angle / 2), 0.0, math.sin(angle / 2), 0.0)
+
+
+_ALONG_X = _rot_y(math.pi / 2)  # a cylinder's z axis turned onto body x
+
+
+class AirshipHandle:
+    """One airship in the scene; :meth:`set_pose` moves it (thread-safe, cheap)."""
+
+    def __init__(self, server: viser.ViserServer, name: str, shape: AirshipShape,
+                 color: RGB, opacity: float | None) -> None:
+        s = server.scene
+        self.name = name
+        L, D = shape.length, shape.diameter
+        self._frame = s.add_frame(name, show_axes=False)
+        s.add_icosphere(
+            f"{name}/envelope", radius=1.0, color=color, subdivisions=4, opacity=opacity,
+            scale=(L / 2, D / 2, D / 2),
+        )
+        fin_color: RGB = (min(color[0] + 60, 255), min(color[1] + 60, 255), min(color[2] + 60, 255))
+        fin_x = -0.40 * L
+        span = 0.42 * D
+        for fin, pos, dims in (
+            ("fin_top", (fin_x, 0.0, 0.5 * D), (0.16 * L, 0.01, span)),
+            ("fin_bottom", (fin_x, 0.0, -0.5 * D), (0.16 * L, 0.01, span)),
+            ("fin_left", (fin_x, 0.5 * D, 0.0), (0.16 * L, span, 0.01)),
+            ("fin_right", (fin_x, -0.5 * D, 0.0), (0.16 * L, span, 0.01)),
+        ):
+            s.add_box(f"{name}/{fin}", color=fin_color, dimensions=dims, position=pos,
+                      opacity=opacity)
+        mx, my, mz = _flu(shape.rho_main)
+        s.add_box(f"{name}/gondola", color=(60, 60, 70), opacity=opacity,
+                  dimensions=(0.22 * L, 0.14 * D, 0.08 * D), position=(mx, 0.0, mz + 0.05 * D))
+        duct_r = 0.07 * D
+        self._ducts = []
+        for side in (1.0, -1.0):
+            y_off = side * max(abs(my), 0.16 * D)
+            pivot = s.add_frame(f"{name}/duct_{'left' if side > 0 else 'right'}",
+                                show_axes=False, position=(mx, y_off, mz))
+            s.add_cylinder(f"{pivot.name}/duct", radius=duct_r, height=2.2 * duct_r,
+                           color=(230, 120, 40), opacity=opacity, wxyz=_ALONG_X)
+            s.add_box(f"{pivot.name}/thrust_arrow", color=(255, 200, 40),
+                      dimensions=(0.5 * D, 0.02, 0.02), position=(0.25 * D + duct_r, 0.0, 0.0),
+                      opacity=opacity)
+            self._ducts.append(pivot)
+        tx, ty, tz = _flu(shape.rho_tail)
+        s.add_cylinder(f"{name}/tail_thruster", radius=0.05 * D, height=0.08 * D,
+                       color=(230, 120, 40), position=(tx, ty, tz), opacity=opacity)
+        self._tail_arrow = s.add_box(f"{name}/tail_thrust", color=(255, 200, 40),
+                                     dimensions=(0.02, 0.3 * D, 0.02),
+                                     position=(tx, ty, tz), visible=False, opacity=opacity)
+        self._tail_pos = (tx, ty, tz)
+        self._D = D
+
+    def set_pose(self, state: Any) -> None:
+        """Place the airship: NED position m, Euler angles rad; ducts at ``state.tilt``."""
+        position, wxyz = ned_to_scene_pose(state.x, state.y, state.z,
+                                           state.phi, state.theta, state.psi)
+        tilt = float(getattr(state, "tilt", 0.0))
+        thrust_tail = float(getattr(state, "thrust_tail", 0.0))
+        self._frame.position = position
+        self._frame.wxyz = wxyz
+        duct_q = _rot_y(-tilt)  # μ > 0 tilts thrust up (Eq. 5.16), −μ about FLU y
+        for duct in self._ducts:
+            duct.wxyz = duct_q
+        if abs(thrust_tail) > 1e-3:
+            # T_T > 0 pushes along body +y (right, Eq. 5.16) = FLU −y
+            direction = -1.0 if thrust_tail > 0 else 1.0
+            tx, ty, tz = self._tail_pos
+            self._tail_arrow.position = (tx, ty + direction * 0.15 * self._D, tz)
+            self._tail_arrow.visible = True
+        else:
+            self._tail_arrow.visible = False
+
+    @property
+    def visible(self) -> bool:
+        return bool(self._frame.visible)
+
+    @visible.setter
+    def visible(self, value: bool) -> None:
+        self._frame.visible = value
+
+    def remove(self) -> None:
+        self._frame.remove()
+
+
+class TargetBoxHandle:
+    """The translucent virtual target box (Ch. 5.3.1), large enough to hold the airship."""
+
+    def __init__(self, server: viser.ViserServer, name: str, color: RGB,
+                 opacity: float) -> None:
+        from sim.tasks import BOX_SIZE_M  # length, width, height, m (Ch. 5.3.1)
+
+        dims = (BOX_SIZE_M[0], BOX_SIZE_M[1], BOX_SIZE_M[2])
+        self._frame = server.scene.add_frame(name, show_axes=False)
+        server.scene.add_box(f"{name}/box", color=color, dimensions=dims, opacity=opacity,
+                             cast_shadow=False)
+        server.scene.add_box(f"{name}/edges", color=color, dimensions=dims, wireframe=True,
+                             cast_shadow=False)
+
+    def set_pose(self, pose: Any) -> None:
+        """Place the box: NED position m (where the airship's origin should be), heading ψ rad."""
+        position, wxyz = ned_to_scene_pose(pose.x, pose.y, pose.z, 0.0, 0.0, pose.psi)
+        self._frame.position = position
+        self._frame.wxyz = wxyz
+
+    @property
+    def visible(self) -> bool:
+        return bool(self._frame.visible)
+
+    @visible.setter
+    def visible(self, value: bool) -> None:
+        self._frame.visible = value
+
+    def remove(self) -> None:
+        self._frame.remove()
+
+
+class Scene:
+    """The studio's viser scene: hangar, the flown airship, its target box and trail."""
+
+    def __init__(self, server: viser.ViserServer, params: Any = None) -> None:
+        self.server = server
+        self.shape = AirshipShape.from_params(params)
+        server.scene.set_up_direction("+z")
+        server.scene.add_grid("/hangar", width=HANGAR_SIZE_M, height=HANGAR_SIZE_M,
+                              cell_size=1.0, section_size=5.0, plane="xy",
+                              plane_color=(235, 238, 242), plane_opacity=1.0)
+        server.scene.add_label("/hangar/north", "N (+x)", position=(HANGAR_SIZE_M / 2, 0, 0.1))
+        server.initial_camera.position = (-9.0, -7.0, 8.5)
+        server.initial_camera.look_at = (2.5, 0.0, 4.0)
+        self.airship = self.add_airship("/airship", color=(235, 235, 240), opacity=None)
+        self.target = self.add_target_box("/target")
+        self._trail = server.scene.add_line_segments(
+            "/trail", points=np.zeros((1, 2, 3)), colors=(40, 110, 220), thickness=0.04)
+        self._trail_points: deque[np.ndarray] = deque(maxlen=1200)
+
+    def add_airship(self, name: str, color: RGB = (235, 235, 240),
+                    opacity: float | None = None) -> AirshipHandle:
+        """Add an airship named ``name`` (scene path; ``/`` prepended if missing)."""
+        return AirshipHandle(self.server, _path(name), self.shape, color, opacity)
+
+    def add_target_box(self, name: str, color: RGB = (40, 200, 90),
+                       opacity: float = 0.22) -> TargetBoxHandle:
+        """Add a target box named ``name`` (scene path; ``/`` prepended if missing)."""
+        return TargetBoxHandle(self.server, _path(name), color, opacity)
+
+    def set_live_visible(self, visible: bool) -> None:
+        """Show or hide the live airship, box and trail (hidden while replaying)."""
+        self.airship.visible = visible
+        self.target.visible = visible
+        self._trail.visible = visible
+
+    def clear_trail(self) -> None:
+        self._trail_points.clear()
+        self._trail.points = np.zeros((1, 2, 3), dtype=np.float32)
+
+    def add_trail_point(self, state: Any) -> None:
+        """Extend the trail to the airship's origin, the envelope centre (NED m)."""
+        p = ned_to_scene_position(state.x, state.y, state.z)
+        self._trail_points.append(p)
+        if len(self._trail_points) >= 2:
+            pts = np.asarray(self._trail_points)
+            self._trail.points = np.stack([pts[:-1], pts[1:]], axis=1).astype(np.float32)
+
+    def frame_view(self, state: Any, pose: Any) -> None:
+        """Point every client's camera so the airship and the target are both in view."""
+        a = ned_to_scene_position(state.x, state.y, state.z)
+        b = ned_to_scene_position(pose.x, pose.y, pose.z)
+        centre = (a + b) / 2
+        spread = max(float(np.linalg.norm(a - b)), 4.0)
+        eye = centre + np.array([-0.9, -0.9, 0.7]) * spread * 1.1 + np.array([-3, -3, 1.5])
+        for client in self.server.get_clients().values():
+            client.camera.position = eye
+            client.camera.look_at = centre
+
+
+def _path(name: str) -> str:
+    return name if name.startswith("/") else "/" + name
+
+
+#: live plots (Figs. 6.2-6.25): title → [(label, colour, value of a sample)]
+PLOTS: dict[str, list[tuple[str, str, Callable[[FlightSample], float]]]] = {
+    "speeds u, w (m/s) · r (rad/s)": [
+        ("u", "#1f77b4", lambda s: s.state.u),
+        ("w", "#2ca02c", lambda s: s.state.w),
+        ("r", "#d62728", lambda s: s.state.r),
+    ],
+    "errors Δx, Δz (m) · Δψ (rad)": [
+        ("Δx", "#1f77b4", lambda s: s.error.dx),
+        ("Δz", "#2ca02c", lambda s: s.error.dz),
+        ("Δψ", "#d62728", lambda s: s.error.dpsi),
+    ],
+    "actions T_M, T_T (N) · μ (rad)": [
+        ("T_M", "#ff7f0e", lambda s: s.state.thrust_main),
+        ("μ", "#9467bd", lambda s: s.state.tilt),
+        ("T_T", "#8c564b", lambda s: s.state.thrust_tail),
+    ],
+}
+
+
+def hud_markdown(snap: FlightSnapshot, link: LinkStatus | None) -> str:
+    """The heads-up readout: task, error, speeds, thrusts, link (SI; angles in deg)."""
+    lines = [f"**{snap.mode.upper()}**" + (f" · {snap.task.id}" if snap.task is not None else "")]
+    s = snap.sample
+    if s is not None:
+        st, e = s.state, s.error
+        flag = " · ✅ in the box" if snap.reached else ""
+        lines += [
+            f"t = {s.t:6.1f} s{flag}",
+            f"error Δx {e.dx:+.2f} m · Δy {e.dy:+.2f} m · Δz {e.dz:+.2f} m · "
+            f"Δψ {math.degrees(e.dpsi):+.1f}°",
+            f"speed u {st.u:+.2f} · v {st.v:+.2f} · w {st.w:+.2f} m/s · "
+            f"r {math.degrees(st.r):+.1f}°/s",
+            f"thrust T_M {st.thrust_main:.3f} N · μ {math.degrees(st.tilt):+.0f}° · "
+            f"T_T {st.thrust_tail:+.3f} N",
+            f"input {s.pilot.source}: {', '.join(str(v) for v in s.pilot.pwm) or '—'} µs",
+        ]
+    if link is not None:
+        age = "—" if link.last_frame_age_s is None else f"{link.last_frame_age_s:.2f} s"
+        state = "🟢 link ok" if link.ok else "🔴 link lost (failsafe)"
+        lines.append(f"{state} · frames {link.frames} · malformed {link.malformed} · age {age}")
+    return "  \n".join(lines)
+
+
+class SceneUpdater:
+    """The display thread: moves the scene from the loop's snapshot at ``rate_hz``.
+
+    Args:
+        scene: the :class:`Scene`.
+        snapshot: returns the latest :class:`FlightSnapshot` (lock-free).
+        link: returns the flying source's link status (or ``None``).
+        rate_hz: display rate (≥ 30 Hz).
+        plot_every: refresh the plots every this many frames.
+    """
+
+    def __init__(self, scene: Scene, snapshot: Callable[[], FlightSnapshot],
+                 link: Callable[[], LinkStatus | None], clock: Clock | None = None,
+                 rate_hz: float = 30.0, plot_every: int = 6, plot_window_s: float = 60.0) -> None:
+        self.scene = scene
+        self._snapshot = snapshot
+        self._link = link
+        self.clock = clock or Clock()
+        self.period_s = 1.0 / rate_hz
+        self.plot_every = plot_every
+        self._running = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._last_seq = -1
+        self._last_task: Any = None
+        self._frames = 0
+        self._history: deque[FlightSample] = deque(maxlen=int(plot_window_s * rate_hz))
+        self.pushed: FlightSample | None = None
+        self.pushed_wall_s = 0.0
+        gui = scene.server.gui
+        self._hud = gui.add_markdown("**IDLE**")
+        self._plots = {}
+        for title, series in PLOTS.items():
+            empty = tuple(np.zeros(1) for _ in range(len(series) + 1))
+            lines = tuple(viser.uplot.Series(label=label, stroke=colour, width=2)
+                          for label, colour, _ in series)
+            self._plots[title] = gui.add_uplot(
+                data=empty, series=(viser.uplot.Series(label="t (s)"), *lines),
+                title=title, aspect=1.6,
+            )
+
+    def update(self) -> None:
+        """One display frame (the thread body; callable from tests)."""
+        snap = self._snapshot()
+        scene = self.scene
+        scene.set_live_visible(snap.mode != "replaying")
+        sample = snap.sample
+        if snap.seq != self._last_seq and sample is not None:
+            if snap.task is not self._last_task:  # a new flight
+                self._last_task = snap.task
+                self._history.clear()
+                scene.clear_trail()
+                scene.frame_view(sample.state, sample.target)
+            self._last_seq = snap.seq
+            with scene.server.atomic():
+                scene.airship.set_pose(sample.state)
+                scene.target.set_pose(sample.target)
+            if snap.mode == "flying":
+                if not self._history or sample.t - self._history[-1].t >= 0.1:
+                    scene.add_trail_point(sample.state)
+                self._history.append(sample)
+            self.pushed = sample
+            self.pushed_wall_s = self.clock.now()
+        self._frames += 1
+        if self._frames % self.plot_every == 0:
+            self._hud.content = hud_markdown(snap, self._link())
+            self._update_plots()
+
+    def _update_plots(self) -> None:
+        if len(self._history) < 2:
+            return
+        hist = list(self._history)
+        t = np.array([s.t for s in hist])
+        for title, series in PLOTS.items():
+            cols = tuple(np.array([f(s) for s in hist]) for _, _, f in series)
+            self._plots[title].data = (t, *cols)
+
+    def _run(self) -> None:
+        next_t = self.clock.now()
+        while self._running.is_set():
+            try:
+                self.update()
+            except Exception as exc:  # a display hiccup must not end the display
+                print(f"scene: update failed: {exc!r}", flush=True)
+            next_t += self.period_s
+            now = self.clock.now()
+            if next_t < now:
+                next_t = now
+            self.clock.sleep_until(next_t)
+
+    def start(self) -> None:
+        if self._thread is not None:
+            return
+        self._running.set()
+        self._thread = threading.Thread(target=self._run, name="scene-updater", daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout_s: float = 1.0) -> None:
+        self._running.clear()
+        if self._thread is not None:
+            self._thread.join(timeout_s)
+            self._thread = None
+

@@ -1,0 +1,280 @@
+"""``airship-studio serve``: the live studio — FastAPI (uvicorn) and viser in one process.
+
+A pilot opens the printed URL and flies the simulated MAE Blimp into the
+virtual target box (Ch. 5.3, 6.1) with the RC transmitter (serial link),
+a gamepad (browser Gamepad API → ``api`` input) or the on-screen sliders.
+
+Threads: uvicorn (main thread, HTTP), viser (its own event loop), the
+physics loop (:class:`server.flight.FlightLoop`, 100 Hz), the display
+(:class:`server.scene.SceneUpdater`, 30 Hz) and the serial reader. Ctrl-C /
+SIGTERM stops uvicorn (open streams get 1 s), then the loops and viser.
+
+Security (DESIGN.md §5): both servers bind 127.0.0.1 by default. With
+``--host`` set to anything else, every endpoint but ``/api/health`` needs
+``Authorization: Bearer <token>`` and viser still binds 127.0.0.1 only: the
+3D view reaches remote browsers solely through the token-checked proxy at
+``/viser/`` of the HTTP server.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+from server.clock import Clock
+from server.flight import FlightConflict, FlightLoop, StopSummary
+from server.inputs.api import ApiSource
+from server.inputs.base import InputSource, LinkStatus
+from server.inputs.calibration import Calibration, CalibrationCapture
+from server.inputs.serial_rc import SerialRCSource
+from server.inputs.sliders import SliderSource
+from server.settings import TOKEN_ENV, Settings
+
+
+class TaskNotFound(LookupError):
+    """An unknown catalogue id (HTTP 404)."""
+
+
+class InputUnavailable(RuntimeError):
+    """The chosen input cannot fly now (e.g. no serial port configured; HTTP 409)."""
+
+
+class Studio:
+    """The composition root: flight loop, input sources, scene, calibration.
+
+    Args:
+        settings: the :class:`~server.settings.Settings`.
+        viser_server: the viser server to draw in (``None``: headless, no 3D view).
+        clock: the one clock (tests: ``FakeClock``).
+        params: ``sim.AirshipParams`` (default ``AirshipParams()``).
+        record: record every flight to ``settings.recordings_dir``.
+    """
+
+    def __init__(self, settings: Settings, viser_server: Any = None, clock: Clock | None = None,
+                 params: Any = None, record: bool = True) -> None:
+        self.settings = settings
+        self.clock = clock or Clock()
+        self.params = params
+        recorder_factory = None
+        if record:
+            from server.recording.writer import SessionRecorder
+
+            recorder_factory = SessionRecorder.factory(settings.recordings_dir)
+        self.loop = FlightLoop(self.clock, params, recorder_factory=recorder_factory)
+        self.viser = viser_server
+        self.api_source = ApiSource(params)
+        self.sliders = SliderSource(viser_server, params)
+        try:
+            self.calibration = Calibration.load(settings.calibration_path)
+        except ValueError as exc:
+            print(f"airship-studio: {exc}; using the default calibration", file=sys.stderr)
+            self.calibration = Calibration()
+        self.serial: SerialRCSource | None = None
+        if settings.serial_port:
+            self.serial = self._make_serial(settings.serial_port, settings.baud)
+        self._capture: CalibrationCapture | None = None
+        self.scene = None
+        self.updater = None
+        if viser_server is not None:
+            from server.scene import Scene, SceneUpdater
+
+            self.scene = Scene(viser_server, params)
+            self.updater = SceneUpdater(self.scene, self.loop.snapshot, self.link_status,
+                                        clock=self.clock)
+
+    def _make_serial(self, port: str, baud: int) -> SerialRCSource:
+        return SerialRCSource(port, baud, self.calibration, clock=self.clock, params=self.params)
+
+    # -- lifecycle -------------------------------------------------------
+    def open(self) -> None:
+        """Start the physics thread, the serial reader and the display thread."""
+        self.loop.start_thread()
+        self.api_source.connect()
+        self.sliders.connect()
+        if self.serial is not None:
+            self.serial.connect()
+        if self.updater is not None:
+            self.updater.start()
+
+    def close(self) -> None:
+        """Stop everything (a running flight is stopped and its recording finalised)."""
+        self.loop.shutdown()
+        if self.updater is not None:
+            self.updater.stop()
+        if self.serial is not None:
+            self.serial.disconnect()
+
+    # -- flight control --------------------------------------------------
+    def source(self, name: str) -> InputSource:
+        """The input source called ``name`` (``sliders``, ``serial``, ``api``)."""
+        if name == "sliders":
+            return self.sliders
+        if name == "api":
+            return self.api_source
+        if name == "serial":
+            if self.serial is None:
+                raise InputUnavailable("no serial port configured: start with --serial PORT "
+                                       "or choose one (PUT /api/flight/serial)")
+            return self.serial
+        raise InputUnavailable(f"unknown input {name!r}: use sliders, serial or api")
+
+    def start_flight(self, task_ref: str | dict[str, Any], input_name: str,
+                     pilot: str = "") -> str | None:
+        """Start a flight; raises TaskNotFound, ValueError (bad spec), InputUnavailable
+        or FlightConflict — in every case before anything changed."""
+        from sim import make_task
+
+        try:
+            task = make_task(task_ref)
+        except (ValueError, KeyError) as exc:
+            if isinstance(task_ref, str):
+                raise TaskNotFound(f"unknown task {task_ref!r}: {exc}") from None
+            raise ValueError(f"invalid task spec: {exc}") from None
+        source = self.source(input_name)
+        if self.loop.mode != "idle":
+            raise FlightConflict(f"cannot start a flight while {self.loop.mode}")
+        if isinstance(source, (SliderSource, ApiSource)):
+            from server.inputs.base import NEUTRAL_STICKS_US
+
+            source.set_sticks(*NEUTRAL_STICKS_US)  # every flight starts on neutral sticks
+        return self.loop.start(task, source, pilot)
+
+    def stop_flight(self) -> StopSummary:
+        return self.loop.stop()
+
+    def set_sticks(self, main_us: int, tilt_us: int, tail_us: int) -> bool:
+        """Sticks of the ``api`` input; returns whether that input is flying now."""
+        self.api_source.set_sticks(main_us, tilt_us, tail_us)
+        snap = self.loop.snapshot()
+        return snap.mode == "flying" and snap.input == "api"
+
+    def link_status(self) -> LinkStatus | None:
+        """The flying source's link; when idle, the serial link (if any)."""
+        link = self.loop.link_status()
+        if link is None and self.serial is not None:
+            return self.serial.link_status()
+        return link
+
+    # -- serial link and calibration ------------------------------------
+    def configure_serial(self, port: str, baud: int) -> LinkStatus:
+        """Switch the serial link to ``port``/``baud`` (not while it flies)."""
+        snap = self.loop.snapshot()
+        if snap.mode == "flying" and snap.input == "serial":
+            raise FlightConflict("stop the flight before changing the serial port")
+        new = self._make_serial(port, baud)
+        old, self.serial = self.serial, new
+        if old is not None:
+            old.disconnect()
+        new.connect()
+        return new.link_status()
+
+    def set_calibration(self, data: Any) -> Calibration:
+        """Validate, save and apply a calibration (ValueError and no change when bad)."""
+        calibration = Calibration.from_json(data)
+        calibration.save(self.settings.calibration_path)
+        self._apply_calibration(calibration)
+        return calibration
+
+    def _apply_calibration(self, calibration: Calibration) -> None:
+        self.calibration = calibration
+        if self.serial is not None:
+            self.serial.set_calibration(calibration)
+
+    def capture_step(self, step: str) -> dict[str, Any]:
+        """One step of the guided min/centre/max capture on the serial link."""
+        serial = self.serial
+        if serial is None:
+            raise InputUnavailable("no serial port configured: calibration needs the RC link")
+        if step == "begin":
+            self._capture = serial.begin_capture()
+            return {"step": "begin", "progress": self._capture.progress()}
+        capture = self._capture
+        if capture is None:
+            raise ValueError("no capture in progress: begin one first")
+        if step == "centre":
+            capture.capture_centre()
+            return {"step": "centre", "progress": capture.progress()}
+        if step == "cancel":
+            serial.end_capture()
+            self._capture = None
+            return {"step": "cancel"}
+        calibration = capture.result()  # "finish"; ValueError keeps the capture going
+        serial.end_capture()
+        self._capture = None
+        calibration.save(self.settings.calibration_path)
+        self._apply_calibration(calibration)
+        return {"step": "finish", "calibration": calibration.to_json()}
+
+    def view_info(self) -> dict[str, Any]:
+        """Where the dashboard embeds the 3D view from, and the loop's rates."""
+        port = None if self.viser is None else int(self.viser.get_port())
+        return {
+            "viser_port": port,
+            "viser_path": "/viser/" if self.settings.auth_required else None,
+            "physics_hz": 1.0 / self.loop.dt,
+            "serial_port": None if self.serial is None else self.serial.port,
+            "capturing": self._capture is not None,
+        }
+
+
+# -- the command ---------------------------------------------------------
+def configure(parser: argparse.ArgumentParser) -> None:
+    d = Settings()
+    parser.add_argument("--host", default=d.host,
+                        help="address to listen on (default 127.0.0.1; any other needs the token)")
+    parser.add_argument("--port", type=int, default=d.port, help="HTTP port (dashboard, API)")
+    parser.add_argument("--viser-port", type=int, default=d.viser_port,
+                        help="viser port (always bound to 127.0.0.1)")
+    parser.add_argument("--serial", metavar="PORT", default=None,
+                        help="the Arduino's serial port, e.g. /dev/ttyUSB0")
+    parser.add_argument("--baud", type=int, default=d.baud, help="serial baud (115200)")
+    parser.add_argument("--recordings", metavar="DIR", type=Path, default=d.recordings_dir,
+                        help="folder of the MCAP recordings")
+    parser.add_argument("--calibration", metavar="FILE", type=Path, default=d.calibration_path,
+                        help="RC calibration file (JSON; written by the dashboard)")
+    parser.add_argument("--token", default=None,
+                        help=f"bearer token off localhost (default ${TOKEN_ENV} or generated)")
+
+
+def run(args: argparse.Namespace) -> int:
+    import uvicorn
+    import viser
+
+    from server.app import create_app
+
+    try:
+        settings = Settings(host=args.host, port=args.port, viser_port=args.viser_port,
+                            token=args.token, recordings_dir=args.recordings,
+                            serial_port=args.serial, baud=args.baud,
+                            calibration_path=args.calibration)
+    except ValueError as exc:
+        print(f"airship-studio serve: {exc}", file=sys.stderr)
+        return 2
+    if settings.auth_required:
+        settings = settings.with_token()
+    settings.recordings_dir.mkdir(parents=True, exist_ok=True)
+    viser_server = viser.ViserServer(host="127.0.0.1", port=settings.viser_port, verbose=False)
+    studio = Studio(settings, viser_server=viser_server)
+    studio.open()
+    app = create_app(settings, studio)
+    config = uvicorn.Config(app, host=settings.host, port=settings.port, log_level="warning",
+                            timeout_graceful_shutdown=1, access_log=False)
+    server = uvicorn.Server(config)
+    url = f"http://{settings.host}:{settings.port}/"
+    if settings.auth_required:
+        url += f"?token={settings.token}"
+        print(f"Airship Studio: bearer token {settings.token}", flush=True)
+    print(f"Airship Studio: open {url}", flush=True)
+    try:
+        server.run()
+    finally:
+        studio.close()
+        viser_server.stop()
+    print("Airship Studio: stopped", flush=True)
+    return 0
+
+
+_ = os
