@@ -82,6 +82,13 @@ class Recording:
         """The task spec (DESIGN.md §5) the flight was flown on."""
         return dict(self.meta["task"])
 
+    def channel_summary(self) -> dict[str, dict[str, Any]]:
+        """topic → ``{"schema", "count", "rate_hz"}``, sorted by topic."""
+        return {
+            topic: {"schema": c.schema, "count": c.count, "rate_hz": round(c.rate_hz, 3)}
+            for topic, c in sorted(self.channels.items())
+        }
+
     @property
     def duration_s(self) -> float:
         """Sim time from the first to the last state sample, s."""
@@ -105,7 +112,8 @@ def flight_return(t: Sequence[float] | np.ndarray, rewards: Sequence[float] | np
 
 def state_rewards(state: np.ndarray, error: np.ndarray) -> np.ndarray:
     """``sim.reward(err, state)`` (the project's one reward function) at every sample."""
-    from sim import AirshipState, TaskError, reward
+    from sim.airship import AirshipState
+    from sim.tasks import TaskError, reward
 
     return np.array(
         [
@@ -191,6 +199,8 @@ def read_recording(path: str | Path) -> Recording:
             elif topic == "/target/pose":
                 targets.append((record.log_time, _json(record.data, topic)))
         elif isinstance(record, Channel):
+            if record.topic in schemas.TOPICS:
+                _check_channel(record, schema_by_id.get(record.schema_id))
             channels[record.id] = record
         elif isinstance(record, Schema):
             schema_by_id[record.id] = record
@@ -208,7 +218,7 @@ def read_recording(path: str | Path) -> Recording:
             f"no {schemas.SESSION_METADATA} metadata"
         )
     meta = decode_session_meta(session)
-    _check_channels(channels, schema_by_id)
+    _check_channels(channels)
     n_state = len(schemas.STATE_FIELDS)
     rows = np.array(state_rows, dtype=float).reshape(-1, n_state + len(schemas.ERROR_FIELDS))
     state, error = rows[:, :n_state], rows[:, n_state:]
@@ -268,22 +278,24 @@ def _target_row(msg: dict[str, Any]) -> tuple[float, float, float, float]:
     return float(p["x"]), float(p["y"]), float(p["z"]), yaw
 
 
-def _check_channels(channels: dict[int, Channel], schema_by_id: dict[int, Schema]) -> None:
-    by_topic = {c.topic: c for c in channels.values()}
+def _check_channel(channel: Channel, schema: Schema | None) -> None:
+    """A studio topic must carry its studio schema (name, jsonschema) and json messages."""
+    expected = schemas.TOPICS[channel.topic][0]
+    if (
+        schema is None
+        or schema.name != expected
+        or schema.encoding != schemas.SCHEMA_ENCODING
+        or channel.message_encoding != schemas.MESSAGE_ENCODING
+    ):
+        found = "none" if schema is None else f"{schema.name!r} ({schema.encoding})"
+        raise RecordingError(
+            f"{channel.topic} has schema {found} / encoding {channel.message_encoding!r}; "
+            f"expected {expected!r} (jsonschema) / 'json'"
+        )
+
+
+def _check_channels(channels: dict[int, Channel]) -> None:
+    topics = {c.topic for c in channels.values()}
     for topic in REQUIRED_TOPICS:
-        channel = by_topic.get(topic)
-        if channel is None:
+        if topic not in topics:
             raise RecordingError(f"not an Airship Studio recording: no {topic} channel")
-        expected = schemas.TOPICS[topic][0]
-        schema = schema_by_id.get(channel.schema_id)
-        if (
-            schema is None
-            or schema.name != expected
-            or schema.encoding != schemas.SCHEMA_ENCODING
-            or channel.message_encoding != schemas.MESSAGE_ENCODING
-        ):
-            found = "none" if schema is None else f"{schema.name!r} ({schema.encoding})"
-            raise RecordingError(
-                f"{topic} has schema {found} / encoding {channel.message_encoding!r}; "
-                f"expected {expected!r} (jsonschema) / 'json'"
-            )

@@ -32,10 +32,13 @@ STATE_UNITS: dict[str, str] = {
     "thrust_tail": "N, actual tail thrust T_T",
     "dx": "m, task error forward (heading frame)", "dy": "m, task error right (heading frame)",
     "dz": "m, task error down", "dpsi": "rad, heading error wrapped to (-pi, pi]",
+    "du": "m/s, box minus airship speed, forward", "dv": "m/s, box minus airship speed, right",
+    "dw": "m/s, box minus airship speed, down", "dr": "rad/s, box minus airship yaw rate",
 }  # fmt: skip
 
-#: the task error (heading frame, DESIGN.md §2) also carried by /airship/state: TaskError order
-ERROR_FIELDS: tuple[str, ...] = ("dx", "dy", "dz", "dpsi")
+#: the task error ``sim.TaskError`` (heading frame, DESIGN.md §2), in its field order, also
+#: carried by /airship/state so the return is recomputed exactly (reader.recorded_return)
+ERROR_FIELDS: tuple[str, ...] = ("dx", "dy", "dz", "dpsi", "du", "dv", "dw", "dr")
 
 #: the /pilot/input command fields (numbers), in the order of Recording.cmd
 COMMAND_FIELDS: tuple[str, ...] = ("thrust_main_cmd", "tilt_cmd", "thrust_tail_cmd")

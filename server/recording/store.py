@@ -70,8 +70,8 @@ def describe(folder: Path, recording_id: str) -> dict[str, Any]:
     """The listing entry of one recording (DESIGN.md §5).
 
     ``id, task, pilot, source, started_at, duration_s, size_bytes, return,
-    recovered, learner_id``; cached by file size and mtime. Raises
-    ``FileNotFoundError`` or ``RecordingError``.
+    recovered, learner_id, channels`` (topic → schema, count, rate_hz);
+    cached by file size and mtime. Raises ``FileNotFoundError`` or ``RecordingError``.
     """
     from server.recording.reader import read_recording
 
@@ -94,6 +94,7 @@ def describe(folder: Path, recording_id: str) -> dict[str, Any]:
         "return": rec.undiscounted_return,
         "recovered": rec.meta["recovered"],
         "learner_id": rec.meta.get("learner_id"),
+        "channels": rec.channel_summary(),
     }
     with _cache_lock:
         _listing_cache[path] = (key, entry)

@@ -42,8 +42,6 @@ STATE_RATE_HZ = 50.0  # /airship/state, poses: DESIGN.md §4 (≥ 50 Hz state, �
 INPUT_RATE_HZ = 50.0  # /pilot/input at least this often (the RC frame rate)
 SCENE_RATE_HZ = 2.0  # /scene: a low-rate Foxglove SceneUpdate
 FRAME_ID = "ned"
-HULL_SIZE_M = (2.4, 0.9, 0.9)  # display only: ellipsoid of the MAE blimp hull (Ch. 5.1)
-BOX_SIZE_M = (0.6, 0.6, 0.4)  # display only: the target box (|dx| ≤ 0.3 m, |dz| ≤ 0.2 m)
 DECIMALS = 6  # recorded floats keep 6 decimals: far below sensor noise, and 2x smaller files
 _ROW_FIELDS = schemas.STATE_FIELDS + schemas.ERROR_FIELDS
 _CHUNK_BYTES = 64 * 2**20  # chunks are closed by time, not by size
@@ -344,7 +342,7 @@ class SessionRecorder:
             )
             self._rows.append([values[k] for k in _ROW_FIELDS])
             if self._tick("scene", t, SCENE_RATE_HZ):
-                self._out.write("/scene", log_ns, _json(_scene(stamp, pose, tpose)))
+                self._out.write("/scene", log_ns, _json(_scene(stamp, values, target)))
         if self._tick("input", t, INPUT_RATE_HZ) or getattr(pilot, "fresh", False):
             msg = {
                 "t": t,
@@ -398,12 +396,33 @@ def _open_part(path: Path) -> IO[bytes]:
     return open(path, "xb")
 
 
-def _scene(stamp: dict[str, int], hull: dict[str, Any], box: dict[str, Any]) -> dict[str, Any]:
-    """A Foxglove SceneUpdate with the hull (ellipsoid) and the target box (cube)."""
+def _scene(stamp: dict[str, int], state: dict[str, float], target: Any) -> dict[str, Any]:
+    """A Foxglove SceneUpdate with the hull (ellipsoid) and the target box (cube).
 
-    def entity(
-        eid: str, kind: str, pose: dict[str, Any], size: tuple[float, ...], rgba: tuple[float, ...]
-    ) -> dict[str, Any]:
+    Sizes from ``sim``: the hull ``AirshipParams`` length × diameter (Table 5.1),
+    the box ``BOX_SIZE_M`` (Ch. 5.3.1). Poses are of the nose point (the body
+    origin), so both shapes are centred L/2 behind it along their body x axis.
+    """
+    from sim.params import AirshipParams
+    from sim.tasks import BOX_SIZE_M
+
+    params = AirshipParams()
+    half = float(params.length_m) / 2
+    diameter = float(params.diameter_m)
+    phi, theta, psi = state["phi"], state["theta"], state["psi"]
+    bx = (math.cos(theta) * math.cos(psi), math.cos(theta) * math.sin(psi), -math.sin(theta))
+    hx, hy, hz = (_r(state[k] - half * b) for k, b in zip("xyz", bx, strict=True))
+    hull = _pose(hx, hy, hz, euler_to_quaternion(phi, theta, psi))
+    tpsi = float(target.psi)
+    box = _pose(
+        _r(target.x - half * math.cos(tpsi)),
+        _r(target.y - half * math.sin(tpsi)),
+        _r(target.z),
+        euler_to_quaternion(0.0, 0.0, tpsi),
+    )
+
+    def entity(eid: str, kind: str, pose: dict[str, Any], size: tuple[float, ...],
+               rgba: tuple[float, ...]) -> dict[str, Any]:  # fmt: skip
         primitive = {
             "pose": pose,
             "size": dict(zip("xyz", size, strict=True)),
@@ -417,7 +436,9 @@ def _scene(stamp: dict[str, int], hull: dict[str, Any], box: dict[str, Any]) -> 
     return {
         "deletions": [],
         "entities": [
-            entity("airship", "spheres", hull, HULL_SIZE_M, (0.85, 0.85, 0.9, 1.0)),
-            entity("target", "cubes", box, BOX_SIZE_M, (0.2, 0.8, 0.3, 0.35)),
+            entity(
+                "airship", "spheres", hull, (2 * half, diameter, diameter), (0.85, 0.85, 0.9, 1)
+            ),
+            entity("target", "cubes", box, tuple(BOX_SIZE_M), (0.2, 0.8, 0.3, 0.35)),
         ],
     }

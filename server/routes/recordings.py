@@ -1,0 +1,115 @@
+"""``/api/recordings``: list, metadata, download, upload, delete (DESIGN.md §5).
+
+Thin: ids are validated here (``[A-Za-z0-9_-]{1,64}``, so no path leaves the
+folder) and the work is done by :mod:`server.recording.store`. The folder is
+``app.state.settings.recordings_dir``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Depends, HTTPException, Query, Request, Response
+from fastapi.responses import FileResponse
+
+from server.recording import store
+from server.recording.reader import RecordingError
+
+router = APIRouter(prefix="/api/recordings", tags=["recordings"])
+
+#: the largest upload kept, bytes (a 10 min flight is ~5 MB)
+MAX_UPLOAD_BYTES = 256 * 2**20
+
+
+def get_recordings_dir(request: Request) -> Path:
+    """The recordings folder of the app's settings (created if missing)."""
+    folder = Path(request.app.state.settings.recordings_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+FolderDep = Annotated[Path, Depends(get_recordings_dir)]
+
+
+def checked_id(recording_id: str) -> str:
+    """``recording_id`` if valid, else HTTP 400 naming the rule."""
+    try:
+        return store.validate_id(recording_id)
+    except store.InvalidRecordingId as exc:
+        raise HTTPException(400, str(exc)) from None
+
+
+def _describe(folder: Path, recording_id: str) -> dict[str, Any]:
+    try:
+        return store.describe(folder, checked_id(recording_id))
+    except FileNotFoundError:
+        raise HTTPException(404, f"no recording with id {recording_id!r}") from None
+    except RecordingError as exc:
+        raise HTTPException(422, f"recording {recording_id!r} is unreadable: {exc}") from None
+
+
+@router.get("")
+def list_recordings(folder: FolderDep) -> list[dict[str, Any]]:
+    """Every recording: ``id, task, pilot, source, started_at, duration_s, size_bytes, return``."""
+    return store.list_recordings(folder)
+
+
+@router.get("/{recording_id}")
+def get_recording(recording_id: str, folder: FolderDep) -> dict[str, Any]:
+    """The metadata of one recording, with its channels (count, rate)."""
+    return _describe(folder, recording_id)
+
+
+@router.get("/{recording_id}/mcap")
+def download_recording(recording_id: str, folder: FolderDep) -> FileResponse:
+    """The ``.mcap`` file itself, streamed."""
+    path = store.recording_path(folder, checked_id(recording_id))
+    if not path.is_file():
+        raise HTTPException(404, f"no recording with id {recording_id!r}")
+    return FileResponse(path, media_type="application/octet-stream", filename=path.name)
+
+
+@router.post("", status_code=201)
+async def upload_recording(
+    request: Request,
+    folder: FolderDep,
+    recording_id: Annotated[str | None, Query(alias="id")] = None,
+) -> dict[str, Any]:
+    """Upload an ``.mcap`` as the raw request body (``?id=`` names it; default: a new id).
+
+    Kept only if it is a complete studio recording (DESIGN.md §4); garbage, a
+    truncated file or a foreign MCAP → 422 and the folder is unchanged.
+    """
+    rid = checked_id(recording_id) if recording_id is not None else store.new_id("upload")
+    if store.recording_path(folder, rid).exists():
+        raise HTTPException(409, f"recording {rid!r} already exists")
+    tmp = store.upload_temp_path(folder, rid)
+    try:
+        size = 0
+        with open(tmp, "xb") as f:
+            async for chunk in request.stream():
+                size += len(chunk)
+                if size > MAX_UPLOAD_BYTES:
+                    raise HTTPException(413, f"upload larger than {MAX_UPLOAD_BYTES} bytes")
+                f.write(chunk)
+        if size == 0:
+            raise HTTPException(422, "empty upload: send the .mcap file as the request body")
+        store.commit_upload(folder, rid, tmp)
+    except RecordingError as exc:
+        raise HTTPException(422, f"not kept: {exc}") from None
+    except FileExistsError as exc:
+        raise HTTPException(409, str(exc)) from None
+    finally:
+        tmp.unlink(missing_ok=True)
+    return _describe(folder, rid)
+
+
+@router.delete("/{recording_id}", status_code=204)
+def delete_recording(recording_id: str, folder: FolderDep) -> Response:
+    """Remove one recording."""
+    try:
+        store.delete_recording(folder, checked_id(recording_id))
+    except FileNotFoundError:
+        raise HTTPException(404, f"no recording with id {recording_id!r}") from None
+    return Response(status_code=204)

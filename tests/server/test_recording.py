@@ -1,0 +1,223 @@
+"""SessionRecorder and read_recording: channels, rates, schemas, log_time, errors."""
+
+from __future__ import annotations
+
+import errno
+import json
+import math
+from pathlib import Path
+from typing import IO
+
+import jsonschema
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap.writer import Writer
+from scipy.spatial.transform import Rotation
+from test_recording_util import META, fly
+
+from server.recording import schemas
+from server.recording.reader import RecordingError, flight_return, read_recording
+from server.recording.writer import SessionRecorder, euler_to_quaternion, quaternion_yaw
+from sim.tasks import reward
+
+START_NS = 1_700_000_000_000_000_000
+
+
+@pytest.fixture(scope="module")
+def flown(tmp_path_factory: pytest.TempPathFactory):
+    folder = tmp_path_factory.mktemp("rec")
+    summary, samples, _ = fly(folder, "flight-1", seconds=3.0, start_ns=START_NS)
+    return folder, summary, samples
+
+
+def _messages(path: Path):
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        header = reader.get_header()
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        summary = reader.get_summary()
+        msgs = [(c.topic, s.name, m) for s, c, m in reader.iter_messages(log_time_order=False)]
+    return header, meta, summary, msgs
+
+
+def test_every_channel_at_its_rate_with_log_time_never_decreasing(flown) -> None:
+    folder, summary, samples = flown
+    header, meta, mcap_summary, msgs = _messages(folder / "flight-1.mcap")
+    assert header.library == "airship-studio 0.1.0"  # DESIGN.md §4 header library
+    assert not (folder / "flight-1.mcap.part").exists()
+    times = [m.log_time for _, _, m in msgs]
+    assert times == sorted(times)  # file order: log_time never decreases
+    by_topic: dict[str, list[int]] = {}
+    for topic, schema, m in msgs:
+        assert schema == schemas.TOPICS[topic][0]
+        by_topic.setdefault(topic, []).append(m.log_time)
+    # 3 s of flight: minimum rates of DESIGN.md §4 (state, input ≥ 50 Hz; poses ≥ 30 Hz)
+    minimum = {"/airship/state": 50, "/pilot/input": 50, "/airship/pose": 30,
+               "/target/pose": 30, "/scene": 1}  # fmt: skip
+    for topic, rate in minimum.items():
+        ns = np.array(by_topic[topic], dtype=np.int64)
+        assert (len(ns) - 1) / ((ns[-1] - ns[0]) / 1e9) >= rate - 1e-6, topic
+        assert np.max(np.diff(ns)) / 1e9 <= 1.0 / rate + 1e-6, topic  # no gaps either
+    # log_time = session start + sim time (integer ns)
+    state_msgs = [json.loads(m.data) for topic, _, m in msgs if topic == "/airship/state"]
+    for (_, _, m), s in zip([x for x in msgs if x[0] == "/airship/state"], state_msgs, strict=True):
+        assert m.log_time == START_NS + round(s["t"] * 1e9)
+    assert state_msgs[0]["t"] == pytest.approx(samples[0].t)
+    session = meta[schemas.SESSION_METADATA]
+    assert json.loads(session["task"]) == {"kind": "waypoint", "x": 7.0}
+    assert session["pilot"] == "tester" and session["source"] == "pilot"
+    assert session["started_at"] == "2023-11-14T22:13:20+00:00"  # START_NS in ISO 8601
+    assert mcap_summary is not None and mcap_summary.statistics.message_count == len(msgs)
+
+
+def test_messages_valid_against_their_schemas_and_foxglove_layout(flown) -> None:
+    folder, _, _ = flown
+    _, _, _, msgs = _messages(folder / "flight-1.mcap")
+    for topic, _, m in msgs:
+        jsonschema.validate(json.loads(m.data), schemas.TOPICS[topic][1])
+    pose = json.loads(next(m for t, _, m in msgs if t == "/airship/pose").data)
+    # Foxglove's PoseInFrame layout (docs.foxglove.dev message schemas)
+    assert set(pose) == {"timestamp", "frame_id", "pose"}
+    assert set(pose["timestamp"]) == {"sec", "nsec"} and pose["frame_id"] == "ned"
+    assert set(pose["pose"]["position"]) == {"x", "y", "z"}
+    assert set(pose["pose"]["orientation"]) == {"x", "y", "z", "w"}
+    q = pose["pose"]["orientation"]
+    assert math.isclose(sum(v * v for v in q.values()), 1.0, rel_tol=1e-9)
+    # a bad pose (a string for x) is refused by the schema: the check can fail
+    pose["pose"]["position"]["x"] = "north"
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(pose, schemas.POSE_IN_FRAME)
+
+
+def test_read_recording_arrays_match_the_flight(flown) -> None:
+    folder, summary, samples = flown
+    rec = read_recording(folder / "flight-1.mcap")
+    # 100 Hz physics, 50 Hz state: t = 0.01 (first), then t = 0.02, 0.04, ... (every 20 ms)
+    written = [samples[0], *samples[1::2]]
+    assert rec.state.shape == (len(written), 16)
+    expected = np.array([s.state.as_array() for s in written])
+    np.testing.assert_allclose(rec.state, expected, atol=5e-7)  # recorded with 6 decimals
+    np.testing.assert_allclose(rec.t, [s.t for s in written], atol=5e-7)
+    assert rec.cmd.shape[1] == 3 and rec.pwm[0] == (1650, 1560, 1540) and rec.link_ok.all()
+    np.testing.assert_allclose(rec.target[-1], [7.0, 0.0, -5.0, 0.0], atol=1e-12)
+    assert rec.task == {"kind": "waypoint", "x": 7.0} and rec.meta["recovered"] is False
+    # the return: Σ sim.reward · dt over the state samples, from the flight's own errors
+    rewards = [reward(s.error, s.state) for s in written]
+    pairs = zip(rewards[:-1], written[:-1], written[1:], strict=True)
+    independent = sum(r * (b.t - a.t) for r, a, b in pairs)
+    assert rec.undiscounted_return == pytest.approx(independent, rel=1e-5)  # 6-decimal rounding
+    assert summary["return"] == rec.undiscounted_return  # the recorder's own summary agrees
+    assert rec.duration_s == pytest.approx(summary["duration_s"]) == pytest.approx(2.99)
+
+
+def test_flight_return_closed_form() -> None:
+    # constant reward rate -2 /s over 0..3 s → -6 (rectangle rule is exact for a constant)
+    assert flight_return([0.0, 1.0, 2.0, 3.0], [-2.0] * 4) == pytest.approx(-6.0)
+    with pytest.raises(ValueError, match="shape"):
+        flight_return([0.0, 1.0], [1.0])
+
+
+def test_quaternion_matches_scipy_and_yaw_inverts() -> None:
+    rng = np.random.default_rng(3)
+    for phi, theta, psi in rng.uniform([-1, -1.2, -3.1], [1, 1.2, 3.1], size=(50, 3)):
+        ref = Rotation.from_euler("ZYX", [psi, theta, phi]).as_quat()  # x, y, z, w; Eq. 5.13
+        q = np.array(euler_to_quaternion(phi, theta, psi))
+        assert min(np.abs(q - ref).max(), np.abs(q + ref).max()) < 1e-12
+        assert quaternion_yaw(*euler_to_quaternion(0.0, 0.0, psi)) == pytest.approx(psi, abs=1e-12)
+
+
+def test_chunks_are_closed_every_half_second(flown) -> None:
+    folder, _, _ = flown
+    _, _, summary, _ = _messages(folder / "flight-1.mcap")
+    spans = [(c.message_end_time - c.message_start_time) / 1e9 for c in summary.chunk_indexes]
+    assert len(spans) >= 6  # 3 s of flight
+    assert max(spans) <= 0.5 + 1e-9
+
+
+class _FullDisk:
+    """A file that accepts ``capacity`` bytes, then fails like a full disk."""
+
+    def __init__(self, path: Path, capacity: int) -> None:
+        self._f = open(path, "wb")  # noqa: SIM115
+        self.capacity = capacity
+
+    def write(self, b) -> int:  # type: ignore[override]
+        if self._f.tell() + len(b) > self.capacity:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return self._f.write(b)
+
+    def tell(self) -> int:
+        return self._f.tell()
+
+    def flush(self) -> None:
+        self._f.flush()
+
+    def fileno(self) -> int:
+        return self._f.fileno()
+
+    def close(self) -> None:
+        self._f.close()
+
+
+def test_full_disk_stops_the_recording_not_the_flight(tmp_path: Path) -> None:
+    def opener(path: Path) -> IO[bytes]:
+        return _FullDisk(path, capacity=20_000)  # type: ignore[return-value]
+
+    summary, samples, rec = fly(tmp_path, "full", seconds=4.0, opener=opener)
+    assert len(samples) == 400  # the flight went on to the end
+    assert rec.error is not None and "No space left on device" in rec.error
+    assert summary["error"] == rec.error and summary["path"].endswith("full.mcap.part")
+    assert not (tmp_path / "full.mcap").exists()
+
+
+def test_unwritable_folder_sets_error_at_start(tmp_path: Path) -> None:
+    not_a_folder = tmp_path / "file"
+    not_a_folder.write_text("x")
+    summary, samples, rec = fly(not_a_folder, "nowhere", seconds=0.5)
+    assert len(samples) == 50
+    assert rec.error is not None and "cannot write" in rec.error and "nowhere" in rec.error
+    assert summary["error"] == rec.error
+
+
+def test_bad_start_arguments_are_refused(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="invalid recording id"):
+        SessionRecorder.start(tmp_path, "../escape", META)
+    with pytest.raises(ValueError, match="lacks pilot"):
+        SessionRecorder.start(tmp_path, "ok", {"task": {}, "source": "pilot"})
+    with pytest.raises(ValueError, match="source must be"):
+        SessionRecorder.start(tmp_path, "ok", dict(META, source="robot"))
+    assert list(tmp_path.iterdir()) == []
+
+
+def _foreign_mcap(path: Path, with_session: bool) -> None:
+    """Another tool's MCAP: without session metadata on /camera, or with it on /airship/state."""
+    with open(path, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema("other.Thing", "jsonschema", b"{}")
+        cid = w.register_channel("/airship/state" if with_session else "/camera", "json", sid)
+        if with_session:
+            session = {"task": "{}", "pilot": "p", "source": "pilot", "started_at": "x",
+                       "sim_params": "{}"}  # fmt: skip
+            w.add_metadata(schemas.SESSION_METADATA, session)
+        w.add_message(cid, 1, b"{}", 1)
+        w.finish()
+
+
+def test_reader_rejects_foreign_and_damaged_files(flown, tmp_path: Path) -> None:
+    folder, _, _ = flown
+    _foreign_mcap(tmp_path / "a.mcap", with_session=False)
+    with pytest.raises(RecordingError, match="no airship_studio.session metadata"):
+        read_recording(tmp_path / "a.mcap")
+    _foreign_mcap(tmp_path / "b.mcap", with_session=True)
+    with pytest.raises(RecordingError, match="expected 'airship_studio.AirshipState'"):
+        read_recording(tmp_path / "b.mcap")
+    (tmp_path / "c.mcap").write_bytes(b"hello, not an mcap file at all")
+    with pytest.raises(RecordingError, match="damaged or not an MCAP"):
+        read_recording(tmp_path / "c.mcap")
+    data = (folder / "flight-1.mcap").read_bytes()
+    for cut in (len(data) // 3, len(data) - 10):
+        (tmp_path / "d.mcap").write_bytes(data[:cut])
+        with pytest.raises(RecordingError):
+            read_recording(tmp_path / "d.mcap")
