@@ -1,0 +1,99 @@
+"""Crash safety: a recorder killed with SIGKILL loses at most its last second."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+from test_recording_util import fly
+
+from server.recording.reader import read_recording
+from server.recording.recovery import recover_folder, recover_part
+from server.recording.store import list_recordings
+
+#: the child flies in real time (paced by sleep), printing the sim time after each add()
+CHILD = textwrap.dedent(
+    """
+    import sys, time
+    sys.path.insert(0, sys.argv[2])
+    from test_recording_util import ConstantSticks, META
+    from server.flight import FlightSession
+    from server.recording.writer import SessionRecorder
+    from sim.tasks import make_task
+
+    task = make_task("waypoint-x+7.0")
+    rec = SessionRecorder.start(sys.argv[1], "killed", dict(META, task=task.spec))
+    session = FlightSession(task, ConstantSticks(), rec)
+    t0 = time.monotonic()
+    while True:
+        sample = session.step()
+        print(f"{sample.t:.2f}", flush=True)
+        delay = t0 + sample.t - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+    """
+)
+
+
+def test_sigkill_mid_flight_then_recovery_keeps_all_but_the_last_second(tmp_path: Path) -> None:
+    tests_dir = str(Path(__file__).parent)
+    child = subprocess.Popen(
+        [sys.executable, "-c", CHILD, str(tmp_path), tests_dir],
+        stdout=subprocess.PIPE, text=True, cwd=tmp_path,
+    )  # fmt: skip
+    assert child.stdout is not None
+    last = 0.0
+    try:
+        for line in child.stdout:
+            last = float(line)
+            if last >= 2.5:  # 2.5 s of real-time flight, then pull the plug
+                os.kill(child.pid, signal.SIGKILL)
+                break
+    finally:
+        child.kill()
+        child.wait(10)
+    assert child.returncode == -signal.SIGKILL
+    assert (tmp_path / "killed.mcap.part").exists() and not (tmp_path / "killed.mcap").exists()
+
+    results = recover_folder(tmp_path)  # what the server does at start
+    assert [r.recording_id for r in results] == ["killed"]
+    assert not (tmp_path / "killed.mcap.part").exists()
+    rec = read_recording(tmp_path / "killed.mcap")
+    assert rec.meta["recovered"] is True
+    print(f"killed at t >= {last:.2f} s, recovered up to {rec.t[-1]:.2f} s")
+    assert rec.t[-1] >= last - 1.0  # DESIGN.md §4: loses at most about its last second
+    assert rec.t[0] == pytest.approx(0.01)
+    listed = list_recordings(tmp_path)
+    assert [(e["id"], e["recovered"]) for e in listed] == [("killed", True)]
+
+
+def test_truncated_part_recovers_to_its_last_complete_chunk(tmp_path: Path) -> None:
+    summary, _, _ = fly(tmp_path, "whole", seconds=3.0)
+    data = Path(summary["path"]).read_bytes()
+    full = read_recording(summary["path"])
+    for i, cut in enumerate((len(data) // 4, len(data) // 2, len(data) - 200)):
+        part = tmp_path / f"cut{i}.mcap.part"
+        part.write_bytes(data[:cut])
+        result = recover_part(part)
+        assert result.path == tmp_path / f"cut{i}.mcap" and not part.exists()
+        rec = read_recording(result.path)
+        n = len(rec.t)
+        assert 0 < n <= len(full.t)
+        assert (rec.state == full.state[:n]).all()  # a prefix, bit for bit
+        assert rec.meta["recovered"] is True and rec.task == full.task
+        # chunks close every 0.5 s: the cut loses at most that plus the cut chunk's span
+        assert rec.t[-1] >= full.t[-1] * cut / len(data) - 1.0
+        assert result.note.startswith("cut off:")  # says what happened
+
+
+def test_part_without_session_metadata_is_set_aside(tmp_path: Path) -> None:
+    part = tmp_path / "empty.mcap.part"
+    part.write_bytes(b"\x89MCAP0\r\n")  # killed right after the magic
+    result = recover_part(part)
+    assert result.path is None and (tmp_path / "empty.mcap.damaged").exists()
+    assert list_recordings(tmp_path) == []
