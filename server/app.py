@@ -14,7 +14,7 @@ from fastapi import APIRouter, Depends, FastAPI
 from fastapi.staticfiles import StaticFiles
 
 from server.deps import require_token
-from server.routes import flight, health, jobs, tasks
+from server.routes import flight, health, jobs, recordings, tasks
 from server.routes.health import package_version
 from server.settings import Settings
 
@@ -31,6 +31,7 @@ ROUTERS: list[APIRouter] = [
     tasks.router,
     flight.router,
     jobs.router,
+    recordings.router,
 ]
 
 

@@ -256,6 +256,10 @@ def run(args: argparse.Namespace) -> int:
     if settings.auth_required:
         settings = settings.with_token()
     settings.recordings_dir.mkdir(parents=True, exist_ok=True)
+    from server.recording.recovery import recover_folder
+
+    for recovered in recover_folder(settings.recordings_dir):  # crash leftovers (DESIGN.md §4)
+        print(f"Airship Studio: recovered {recovered.recording_id}: {recovered.note}", flush=True)
     viser_server = viser.ViserServer(host="127.0.0.1", port=settings.viser_port, verbose=False)
     studio = Studio(settings, viser_server=viser_server)
     studio.open()
