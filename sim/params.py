@@ -79,7 +79,7 @@ class AirshipParams:
     mu_min: float = math.radians(-90.0)  # rad: thrust straight down (mu < 0 pushes down)
     mu_max: float = math.radians(135.0)  # rad: the ducts cannot tilt a full 180° (Ch. 6.1.2):
     #                                      backward thrust always has an upward part
-    mu_rate_max: float = math.radians(60.0)  # rad/s: hobby servo through the tilt linkage
+    mu_rate_max: float = math.radians(150.0)  # rad/s: hobby servo slowed by the tilt linkage
     tau_mu: float = 0.10  # s: servo position loop, below the rate limit
 
     # --- tail thruster (bidirectional, one ESC, Fig. 5.9) -------------------

@@ -25,11 +25,20 @@ from __future__ import annotations
 import math
 import random
 from collections import deque
+from dataclasses import dataclass
 
-from sim.airship import AirshipState, Command
+from sim.airship import Airship, AirshipState, Command
 from sim.params import AirshipParams
-from sim.tasks import TargetPose, Task, TaskError, task_error, wrap_angle
-from sim.thrusters import command_to_sticks
+from sim.tasks import TargetPose, Task, TaskError, reward, task_error
+from sim.thrusters import command_to_sticks, sticks_to_command
+
+
+#: the pilot's gains: position → speed (1/s), heading → yaw rate (1/s), speed loops
+#: (N s/m, N m s/rad), and the speeds it flies at most (m/s, rad/s)
+K_X, K_Z, K_PSI = 0.15, 0.15, 0.35
+K_U, K_W, K_R = 1.2, 2.5, 4.0
+U_MAX, W_MAX, R_MAX = 0.25, 0.20, 0.20
+PIVOT_M = 0.6  #: m, the pilot's feel for the yaw pivot ahead of the CB
 
 
 class SyntheticPilot:
@@ -50,6 +59,10 @@ class SyntheticPilot:
         self._seen: deque[tuple[float, AirshipState, TargetPose]] = deque()
         self._last_mu = 0.0
         self._noticed = False
+        self._aiming = False
+        self._aim_back = False
+        self._closing = False
+        self._end_stop = 0.0  # the tilt end stop last used for an out-of-reach force
 
     def _delayed(self, state: AirshipState, pose: TargetPose) -> tuple[AirshipState, TargetPose]:
         self._seen.append((state.t, state, pose))
@@ -75,48 +88,80 @@ class SyntheticPilot:
         p = self.params
         k = self.gain
         # a moving box is noticed only once it has drifted visibly (Fig. 6.2's late start)
-        if not self._noticed and (abs(err.dx) > 0.2 or abs(err.dz) > 0.2
-                                  or abs(err.dpsi) > math.radians(4.0)):
+        if not self._noticed and (abs(err.dx) > 0.25 or abs(err.dz) > 0.2
+                                  or abs(err.dpsi) > math.radians(5.0)):
             self._noticed = True
         box_u = err.du + seen.u if self._noticed else 0.0
         box_w = err.dw + seen.w if self._noticed else 0.0
         box_r = err.dr + seen.r if self._noticed else 0.0
 
-        dx = _deadband(err.dx, 0.15)
+        # the blimp yaws about a point ~PIVOT_M ahead of its middle (the tail thruster
+        # also pushes sideways): the pilot places that point where the box's would be,
+        # so the final turn onto the box heading leaves the hull in the box
+        ex = err.dx + PIVOT_M * (math.cos(err.dpsi) - 1.0)
+        ey = err.dy + PIVOT_M * math.sin(err.dpsi)
+        dx = _deadband(ex, 0.15)
         dz = _deadband(err.dz, 0.10)
         dpsi = _deadband(err.dpsi, math.radians(2.0))
-        # aim the nose (or the stern, going back) at a box that is off to the side
-        if abs(err.dx) > 1.0:
-            dpsi += max(-0.35, min(0.35, math.atan(err.dy / err.dx)))
+        # a box off to the side: the blimp cannot slide sideways, so once a turn is done
+        # the pilot makes room along the box's axis (box ahead or behind at <= 40°),
+        # points the nose (or the stern) at the box, flies there, then turns to its heading
+        distance = math.hypot(ex, ey)
+        turning = abs(err.dpsi) > math.radians(20.0) and not self._aiming
+        box_still = box_u == 0.0 and box_w == 0.0 and box_r == 0.0
+        if box_still and not turning and (abs(ey) > 0.45 or (self._aiming and distance > 0.2)):
+            if not self._aiming:
+                self._aiming, self._aim_back, self._closing = True, ex < 0.0, False
+            sx = -1.0 if self._aim_back else 1.0
+            room = 1.2 * abs(ey) - sx * ex
+            if room > 0.0 and not self._closing:
+                dx = -sx * room  # back off (or go on) along the box axis, heading held
+            else:
+                self._closing = True
+                bearing = (math.atan2(-ey, -ex) if self._aim_back
+                           else math.atan2(ey, ex))
+                dpsi = bearing
+                # turn on the spot first; fly only once the nose (stern) points at the box
+                dx = sx * distance if abs(bearing) < math.radians(12.0) else 0.0
+        else:
+            self._aiming = False
+            if box_still and not turning and abs(ex) > 0.6:
+                dpsi += _sat(math.atan(ey / ex), math.radians(15.0))
 
-        u_d = box_u + _sat(0.12 * k * dx, 0.30)
-        w_d = box_w + _sat(0.15 * k * dz, 0.20)
-        r_d = box_r + _sat(0.35 * k * dpsi, 0.20)
+        u_d = box_u + _sat(K_X * k * dx, U_MAX)
+        w_d = box_w + _sat(K_Z * k * dz, W_MAX)
+        r_d = box_r + _sat(K_PSI * k * dpsi, R_MAX)
 
-        F_x = p.c_u * abs(u_d) * u_d + 1.2 * k * (u_d - seen.u)
-        F_down = p.c_w * abs(w_d) * w_d + 2.5 * k * (w_d - seen.w)
-        N_z = p.c_r * r_d + 4.0 * k * (r_d - seen.r)
+        F_x = p.c_u * abs(u_d) * u_d + K_U * k * (u_d - seen.u)
+        F_down = p.c_w * abs(w_d) * w_d + K_W * k * (w_d - seen.w)
+        N_z = p.c_r * r_d + K_R * k * (r_d - seen.r)
 
-        T_M, mu = self._thrust_vector(F_x, -F_down)
+        # out of the tilt range (back and down), serve the axis further out of the box
+        up_first = abs(err.dz) / 0.4 > abs(ex) / 0.5 * (
+            1.5 if self._end_stop == p.mu_max else 0.67)
+        T_M, mu = self._thrust_vector(F_x, -F_down, up_first)
+        if abs(mu - seen.tilt) > math.radians(25.0):
+            T_M = 0.0  # throttle back while the ducts swing round
         T_T = N_z / p.x_T
         if abs(T_T) < 0.004:  # too small to bother (and it saves a reversal stop)
             T_T = 0.0
         return Command(thrust_main=T_M, tilt=mu, thrust_tail=T_T)
 
-    def _thrust_vector(self, F_x: float, F_up: float) -> tuple[float, float]:
-        """(T_M, mu) giving body force (F_x forward, F_up up) within the tilt range."""
+    def _thrust_vector(self, F_x: float, F_up: float, up_first: bool) -> tuple[float, float]:
+        """(T_M, mu) giving body force (F_x forward, F_up up) within the tilt range.
+
+        Backward thrust always pushes up too (mu <= mu_max < 180°): a force beyond
+        the end stops is served on one axis only, up/down if ``up_first``.
+        """
         p = self.params
         T = math.hypot(F_x, F_up)
-        if T < 0.01:  # nothing worth pushing: hold the ducts where they are
+        if T < 0.02:  # nothing worth pushing: hold the ducts where they are
             return 0.0, self._last_mu
         mu = math.atan2(F_up, F_x)
         if mu > p.mu_max or mu < p.mu_min:
-            # out of the tilt range (back and down): use the nearer end stop, push less
-            to_max = abs(wrap_angle(mu - p.mu_max))
-            to_min = abs(wrap_angle(mu - p.mu_min))
-            limit = p.mu_max if to_max < to_min else p.mu_min
-            T *= max(0.0, math.cos(min(to_max, to_min)))
-            mu = limit
+            self._end_stop = p.mu_min if up_first else p.mu_max
+            mu = self._end_stop
+            T = abs(F_up) if up_first else abs(F_x) / abs(math.cos(mu))
         self._last_mu = mu
         return min(T, p.max_main_thrust_N), mu
 
@@ -129,3 +174,53 @@ def _deadband(x: float, band: float) -> float:
 
 def _sat(x: float, limit: float) -> float:
     return max(-limit, min(limit, x))
+
+
+@dataclass(frozen=True)
+class Flight:
+    """A task flown by the synthetic pilot: every physics step and every stick sample.
+
+    ``states[i]`` is the state after step i (``states[0]`` the start); ``sticks[j]``
+    the pilot's (main, tilt, tail) µs at ``stick_t[j]``, held until the next sample.
+    """
+
+    task: Task
+    states: list[AirshipState]
+    stick_t: list[float]
+    sticks: list[tuple[int, int, int]]
+    reached: bool
+    time_reached_s: float | None
+    final_error: TaskError
+    return_: float
+
+
+def fly(task: Task, seed: int = 0, params: AirshipParams | None = None, dt: float = 0.01,
+        pilot_hz: float = 50.0) -> Flight:
+    """Fly ``task`` from the start pose with ``SyntheticPilot(task, seed)`` to its end.
+
+    The pilot acts at ``pilot_hz`` through ``sticks_to_command``; the return is
+    sum(reward * dt) over the steps (Eq. 2.1).
+    """
+    p = params if params is not None else AirshipParams()
+    ship = Airship(p, dt=dt)
+    pilot = SyntheticPilot(task, seed=seed, params=p)
+    state = ship.reset()
+    run = task.start(state)
+    every = max(1, round(1.0 / (pilot_hz * dt)))
+    states, stick_t, sticks = [state], [], []
+    cmd = Command()
+    total = 0.0
+    n_steps = round(task.duration_s / dt)
+    for i in range(n_steps):
+        pose = run.update(state)
+        if i % every == 0:
+            us = pilot.act(state, pose)
+            stick_t.append(state.t)
+            sticks.append(us)
+            cmd = sticks_to_command(*us, params=p)
+        state = ship.step(cmd)
+        states.append(state)
+        total += reward(run.error(state), state) * dt
+    run.update(state)
+    return Flight(task, states, stick_t, sticks, run.reached, run.time_reached_s,
+                  run.error(state), total)
