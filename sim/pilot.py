@@ -32,7 +32,6 @@ from sim.params import AirshipParams
 from sim.tasks import TargetPose, Task, TaskError, reward, task_error
 from sim.thrusters import command_to_sticks, sticks_to_command
 
-
 #: the pilot's gains: position → speed (1/s), heading → yaw rate (1/s), speed loops
 #: (N s/m, N m s/rad), and the speeds it flies at most (m/s, rad/s)
 K_X, K_Z, K_PSI = 0.15, 0.15, 0.35
