@@ -77,6 +77,7 @@ def _rot_y(angle: float) -> tuple[float, float, float, float]:
 
 
 _ALONG_X = _rot_y(math.pi / 2)  # a cylinder's z axis turned onto body x
+_ALONG_Y = (math.cos(math.pi / 4), -math.sin(math.pi / 4), 0.0, 0.0)  # z axis onto body y
 
 
 class AirshipHandle:
@@ -103,26 +104,28 @@ class AirshipHandle:
         ):
             s.add_box(f"{name}/{fin}", color=fin_color, dimensions=dims, position=pos,
                       opacity=opacity)
-        mx, my, mz = _flu(shape.rho_main)
-        s.add_box(f"{name}/gondola", color=(60, 60, 70), opacity=opacity,
-                  dimensions=(0.22 * L, 0.14 * D, 0.08 * D), position=(mx, 0.0, mz + 0.05 * D))
-        duct_r = 0.07 * D
+        mx, _, mz = _flu(shape.rho_main)
+        s.add_box(f"{name}/gondola", color=(70, 74, 84), opacity=opacity,
+                  dimensions=(0.14 * L, 0.2 * D, 0.1 * D), position=(mx, 0.0, mz + 0.04 * D))
+        duct_r = 0.075 * D
         self._ducts = []
-        for side in (1.0, -1.0):
-            y_off = side * max(abs(my), 0.16 * D)
-            pivot = s.add_frame(f"{name}/duct_{'left' if side > 0 else 'right'}",
-                                show_axes=False, position=(mx, y_off, mz))
-            s.add_cylinder(f"{pivot.name}/duct", radius=duct_r, height=2.2 * duct_r,
-                           color=(230, 120, 40), opacity=opacity, wxyz=_ALONG_X)
-            s.add_box(f"{pivot.name}/thrust_arrow", color=(255, 200, 40),
-                      dimensions=(0.5 * D, 0.02, 0.02), position=(0.25 * D + duct_r, 0.0, 0.0),
-                      opacity=opacity)
+        self._jets = []  # the propwash behind each duct, shown while T_M > 0
+        for side, label in ((1.0, "left"), (-1.0, "right")):
+            pivot = s.add_frame(f"{name}/duct_{label}", show_axes=False,
+                                position=(mx, side * (0.1 * D + duct_r), mz))
+            s.add_cylinder(f"{pivot.name}/duct", radius=duct_r, height=2.4 * duct_r,
+                           color=(240, 128, 40), opacity=opacity, wxyz=_ALONG_X)
+            jet = s.add_box(f"{pivot.name}/jet", color=(255, 205, 40),
+                            dimensions=(0.35 * D, 0.03, 0.03), visible=False,
+                            position=(-(0.175 * D + 1.2 * duct_r), 0.0, 0.0), opacity=opacity)
             self._ducts.append(pivot)
+            self._jets.append(jet)
         tx, ty, tz = _flu(shape.rho_tail)
-        s.add_cylinder(f"{name}/tail_thruster", radius=0.05 * D, height=0.08 * D,
-                       color=(230, 120, 40), position=(tx, ty, tz), opacity=opacity)
-        self._tail_arrow = s.add_box(f"{name}/tail_thrust", color=(255, 200, 40),
-                                     dimensions=(0.02, 0.3 * D, 0.02),
+        s.add_cylinder(f"{name}/tail_thruster", radius=0.06 * D, height=0.1 * D,
+                       color=(240, 128, 40), position=(tx, ty, tz), opacity=opacity,
+                       wxyz=_ALONG_Y)
+        self._tail_arrow = s.add_box(f"{name}/tail_thrust", color=(255, 205, 40),
+                                     dimensions=(0.025, 0.3 * D, 0.025),
                                      position=(tx, ty, tz), visible=False, opacity=opacity)
         self._tail_pos = (tx, ty, tz)
         self._D = D
@@ -138,6 +141,10 @@ class AirshipHandle:
         duct_q = _rot_y(-tilt)  # μ > 0 tilts thrust up (Eq. 5.16), −μ about FLU y
         for duct in self._ducts:
             duct.wxyz = duct_q
+        thrust_on = float(getattr(state, "thrust_main", 0.0)) > 1e-3
+        for jet in self._jets:
+            if jet.visible != thrust_on:
+                jet.visible = thrust_on
         if abs(thrust_tail) > 1e-3:
             # T_T > 0 pushes along body +y (right, Eq. 5.16) = FLU −y
             direction = -1.0 if thrust_tail > 0 else 1.0
@@ -202,8 +209,8 @@ class Scene:
                               cell_size=1.0, section_size=5.0, plane="xy",
                               plane_color=(235, 238, 242), plane_opacity=1.0)
         server.scene.add_label("/hangar/north", "N (+x)", position=(HANGAR_SIZE_M / 2, 0, 0.1))
-        server.initial_camera.position = (-9.0, -7.0, 8.5)
-        server.initial_camera.look_at = (2.5, 0.0, 4.0)
+        server.initial_camera.position = (-1.0, -11.0, 9.0)
+        server.initial_camera.look_at = (3.0, 0.0, 5.0)
         self.airship = self.add_airship("/airship", color=(235, 235, 240), opacity=None)
         self.target = self.add_target_box("/target")
         self._trail = server.scene.add_line_segments(
@@ -244,7 +251,7 @@ class Scene:
         b = ned_to_scene_position(pose.x, pose.y, pose.z)
         centre = (a + b) / 2
         spread = max(float(np.linalg.norm(a - b)), 4.0)
-        eye = centre + np.array([-0.9, -0.9, 0.7]) * spread * 1.1 + np.array([-3, -3, 1.5])
+        eye = centre + np.array([-0.35, -1.0, 0.45]) * (spread + 6.0)
         for client in self.server.get_clients().values():
             client.camera.position = eye
             client.camera.look_at = centre
@@ -293,7 +300,7 @@ def hud_markdown(snap: FlightSnapshot, link: LinkStatus | None) -> str:
         ]
     if link is not None:
         age = "—" if link.last_frame_age_s is None else f"{link.last_frame_age_s:.2f} s"
-        state = "🟢 link ok" if link.ok else "🔴 link lost (failsafe)"
+        state = "link **ok**" if link.ok else "**LINK LOST — failsafe**"
         lines.append(f"{state} · frames {link.frames} · malformed {link.malformed} · age {age}")
     return "  \n".join(lines)
 
@@ -322,6 +329,7 @@ class SceneUpdater:
         self._thread: threading.Thread | None = None
         self._last_seq = -1
         self._last_task: Any = None
+        self._trail_t = -math.inf
         self._frames = 0
         self._history: deque[FlightSample] = deque(maxlen=int(plot_window_s * rate_hz))
         self.pushed: FlightSample | None = None
@@ -335,7 +343,7 @@ class SceneUpdater:
                           for label, colour, _ in series)
             self._plots[title] = gui.add_uplot(
                 data=empty, series=(viser.uplot.Series(label="t (s)"), *lines),
-                title=title, aspect=1.6,
+                title=title, aspect=1.6, scales={"x": {"time": False}},
             )
 
     def update(self) -> None:
@@ -349,14 +357,16 @@ class SceneUpdater:
                 self._last_task = snap.task
                 self._history.clear()
                 scene.clear_trail()
+                self._trail_t = -math.inf
                 scene.frame_view(sample.state, sample.target)
             self._last_seq = snap.seq
             with scene.server.atomic():
                 scene.airship.set_pose(sample.state)
                 scene.target.set_pose(sample.target)
             if snap.mode == "flying":
-                if not self._history or sample.t - self._history[-1].t >= 0.1:
+                if sample.t - self._trail_t >= 0.1:  # trail points 10 Hz
                     scene.add_trail_point(sample.state)
+                    self._trail_t = sample.t
                 self._history.append(sample)
             self.pushed = sample
             self.pushed_wall_s = self.clock.now()

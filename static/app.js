@@ -1,0 +1,241 @@
+// Airship Studio dashboard: task picker, flight controls, input source, gamepad,
+// serial link and calibration, HUD. Talks to the HTTP API of DESIGN.md §5.
+"use strict";
+
+const $ = (id) => document.getElementById(id);
+const params = new URLSearchParams(location.search);
+if (params.get("token")) sessionStorage.setItem("airship-token", params.get("token"));
+const TOKEN = sessionStorage.getItem("airship-token");
+
+async function api(method, path, body) {
+  const headers = { "Content-Type": "application/json" };
+  if (TOKEN) headers.Authorization = `Bearer ${TOKEN}`;
+  const res = await fetch(path, { method, headers, body: body === undefined ? undefined : JSON.stringify(body) });
+  const data = await res.json().catch(() => ({}));
+  if (!res.ok) {
+    let detail = data.detail;
+    if (Array.isArray(detail)) detail = detail.map((d) => `${d.loc.slice(1).join(".")}: ${d.msg}`).join("; ");
+    throw new Error(detail || `${res.status} ${res.statusText}`);
+  }
+  return data;
+}
+
+function say(text, ok = false) {
+  const m = $("message");
+  m.textContent = text || "";
+  m.style.color = ok ? "var(--go)" : "var(--warn)";
+}
+
+const fmt = (v, d = 2) => (v === null || v === undefined || Number.isNaN(v) ? "—" : (v >= 0 ? "+" : "") + v.toFixed(d));
+const deg = (rad) => (rad * 180) / Math.PI;
+
+// -- the 3D view --------------------------------------------------------------
+async function loadView() {
+  const view = await api("GET", "/api/flight/view");
+  const frame = $("viser");
+  if (view.viser_path) frame.src = `${view.viser_path}?token=${encodeURIComponent(TOKEN || "")}`;
+  else if (view.viser_port) frame.src = `${location.protocol}//${location.hostname}:${view.viser_port}/`;
+  if (view.serial_port) $("serial-port").value = view.serial_port;
+}
+
+// -- tasks --------------------------------------------------------------------
+let tasks = [];
+async function loadTasks() {
+  tasks = await api("GET", "/api/tasks");
+  const sel = $("task");
+  sel.innerHTML = "";
+  const groups = {};
+  for (const t of tasks) {
+    const kind = t.spec.kind;
+    if (!groups[kind]) {
+      groups[kind] = document.createElement("optgroup");
+      groups[kind].label = { speed: "speed commands (Ch. 6.1.1)", waypoint: "waypoints (Ch. 6.1.2)", mission: "missions (Ch. 6.3)" }[kind] || kind;
+      sel.appendChild(groups[kind]);
+    }
+    const o = document.createElement("option");
+    o.value = t.id;
+    o.textContent = t.id;
+    groups[kind].appendChild(o);
+  }
+  sel.value = localStorage.getItem("airship-task") || "waypoint-x+7.0";
+  showTask();
+}
+function showTask() {
+  const t = tasks.find((x) => x.id === $("task").value);
+  $("task-desc").textContent = t ? `${t.description} · ${t.duration_s.toFixed(0)} s` : "";
+  localStorage.setItem("airship-task", $("task").value);
+}
+$("task").addEventListener("change", showTask);
+
+function chosenTask() {
+  const typed = $("task-spec").value.trim();
+  if (typed) {
+    try { return JSON.parse(typed); } catch (e) { throw new Error(`task spec is not JSON: ${e.message}`); }
+  }
+  return $("task").value;
+}
+
+// -- input source ---------------------------------------------------------------
+const HINTS = {
+  sliders: "Sliders are in the 3D view's panel (Sticks).",
+  serial: "RC transmitter → receiver → Arduino → USB serial (see the README).",
+  gamepad: "Gamepad or RC transmitter in USB-joystick mode, read by this page.",
+  api: "A program sends PUT /api/flight/sticks.",
+};
+function inputChoice() { return document.querySelector("input[name=input]:checked").value; }
+for (const r of document.querySelectorAll("input[name=input]")) {
+  r.addEventListener("change", () => {
+    $("input-hint").textContent = HINTS[inputChoice()];
+    $("gamepad-section").hidden = inputChoice() !== "gamepad";
+    if (inputChoice() === "serial") $("serial-section").open = true;
+  });
+}
+
+// -- controls -------------------------------------------------------------------
+let lastStart = null;
+async function start() {
+  try {
+    const choice = inputChoice();
+    const body = { task: chosenTask(), input: choice === "gamepad" ? "api" : choice, pilot: $("pilot").value };
+    const out = await api("POST", "/api/flight/start", body);
+    lastStart = body;
+    say(out.recording_id ? `recording ${out.recording_id}` : "flying (not recorded)", true);
+  } catch (e) { say(e.message); }
+  poll();
+}
+async function stop() {
+  try {
+    const out = await api("POST", "/api/flight/stop");
+    say(`stopped after ${out.duration_s.toFixed(1)} s${out.recording_id ? ` · saved ${out.recording_id}` : ""}`, true);
+  } catch (e) { say(e.message); }
+  poll();
+}
+async function reset() {
+  try { await api("POST", "/api/flight/stop"); } catch (e) { /* not flying */ }
+  if (lastStart) {
+    try { await api("POST", "/api/flight/start", lastStart); say("reset: the same task from the start", true); } catch (e) { say(e.message); }
+  } else await start();
+  poll();
+}
+$("start").addEventListener("click", start);
+$("stop").addEventListener("click", stop);
+$("reset").addEventListener("click", reset);
+
+// -- status polling -------------------------------------------------------------
+let polling = false;
+async function poll() {
+  if (polling) return;
+  polling = true;
+  try {
+    const f = await api("GET", "/api/flight");
+    $("health").className = "dot ok";
+    const badge = $("hud-state");
+    badge.textContent = f.state.toUpperCase();
+    badge.className = `badge ${f.state}`;
+    $("hud-task").textContent = f.task ? f.task.id + (f.input ? ` · ${f.input}` : "") : "no flight";
+    $("hud-reached").hidden = !f.reached;
+    $("start").disabled = f.state !== "idle";
+    $("stop").disabled = f.state !== "flying";
+    if (f.sim) {
+      const s = f.sim, e = f.error;
+      $("hud-t").textContent = s.t.toFixed(1);
+      $("hud-dx").textContent = fmt(e.dx); $("hud-dy").textContent = fmt(e.dy); $("hud-dz").textContent = fmt(e.dz);
+      $("hud-dpsi").textContent = fmt(deg(e.dpsi), 1);
+      $("hud-u").textContent = fmt(s.u); $("hud-w").textContent = fmt(s.w); $("hud-r").textContent = fmt(deg(s.r), 1);
+      $("hud-tm").textContent = s.thrust_main.toFixed(2); $("hud-mu").textContent = fmt(deg(s.tilt), 0);
+      $("hud-tt").textContent = fmt(s.thrust_tail); $("hud-h").textContent = (-s.z).toFixed(2);
+    }
+    const l = f.link;
+    if (l) {
+      $("link-dot").className = `dot ${l.ok ? "ok" : "bad"}`;
+      const age = l.last_frame_age_s === null ? "—" : `${l.last_frame_age_s.toFixed(2)} s`;
+      $("link-text").textContent = `${f.input || "serial"}${l.port ? ` ${l.port}` : ""}: ${l.ok ? "link ok" : "LINK LOST — failsafe"} · frames ${l.frames} · malformed ${l.malformed} · age ${age}`;
+    } else {
+      $("link-dot").className = "dot";
+      $("link-text").textContent = "no link";
+    }
+    if (f.recorder_error) say(`recording failed: ${f.recorder_error}`);
+  } catch (e) {
+    $("health").className = "dot bad";
+  } finally { polling = false; }
+}
+setInterval(poll, 200);
+
+// -- gamepad (Gamepad API → PUT /api/flight/sticks) -----------------------------
+const clampUs = (v) => Math.max(1000, Math.min(2000, Math.round(v)));
+let lastSent = "";
+let lastSentAt = 0;
+function readGamepad() {
+  const pads = navigator.getGamepads ? [...navigator.getGamepads()].filter(Boolean) : [];
+  if (!pads.length) return null;
+  const gp = pads[0];
+  $("gamepad-name").textContent = gp.id;
+  const [am, at, ar] = $("gp-axes").value.split(",").map((x) => parseInt(x, 10));
+  const ax = (i) => (Number.isInteger(i) && i < gp.axes.length ? gp.axes[i] : 0);
+  const up = -ax(am); // stick up = −1 on the Gamepad API
+  const main = $("gp-throttle").value === "full" ? 1500 + 500 * up : 1000 + 1000 * Math.max(0, up);
+  return { main: clampUs(main), tilt: clampUs(1500 - 500 * ax(at)), tail: clampUs(1500 + 500 * ax(ar)) };
+}
+function gamepadTick() {
+  if (inputChoice() === "gamepad") {
+    const sticks = readGamepad();
+    if (sticks) {
+      for (const k of ["main", "tilt", "tail"]) { $(`gp-${k}`).value = sticks[k]; $(`gp-${k}-v`).textContent = sticks[k]; }
+      const key = JSON.stringify(sticks);
+      const now = performance.now();
+      if (key !== lastSent || now - lastSentAt > 200) {
+        lastSent = key; lastSentAt = now;
+        api("PUT", "/api/flight/sticks", { pwm: sticks }).catch((e) => say(e.message));
+      }
+    }
+  }
+  requestAnimationFrame(gamepadTick);
+}
+requestAnimationFrame(gamepadTick);
+window.addEventListener("gamepadconnected", (e) => { $("gamepad-name").textContent = e.gamepad.id; });
+
+// -- serial link and calibration --------------------------------------------------
+$("serial-apply").addEventListener("click", async () => {
+  try {
+    const l = await api("PUT", "/api/flight/serial", { port: $("serial-port").value, baud: parseInt($("serial-baud").value, 10) });
+    say(`serial ${l.port}: connecting`, true);
+  } catch (e) { say(e.message); }
+});
+const STICKS = ["main", "tilt", "tail"];
+const CAL_FIELDS = ["channel", "min_us", "centre_us", "max_us", "deadband_us"];
+function showCalibration(cal) {
+  const body = $("cal-table").querySelector("tbody");
+  body.innerHTML = "";
+  for (const s of STICKS) {
+    const tr = document.createElement("tr");
+    tr.innerHTML = `<td>${s}</td>` + CAL_FIELDS.map((f) => `<td><input data-stick="${s}" data-field="${f}" type="number" value="${cal[s][f]}"></td>`).join("") +
+      `<td><input data-stick="${s}" data-field="reverse" type="checkbox" ${cal[s].reverse ? "checked" : ""}></td>`;
+    body.appendChild(tr);
+  }
+}
+async function loadCalibration() { showCalibration(await api("GET", "/api/flight/calibration")); }
+$("cal-save").addEventListener("click", async () => {
+  const cal = {};
+  for (const s of STICKS) cal[s] = {};
+  for (const input of $("cal-table").querySelectorAll("input")) {
+    cal[input.dataset.stick][input.dataset.field] = input.type === "checkbox" ? input.checked : parseInt(input.value, 10);
+  }
+  try { showCalibration(await api("PUT", "/api/flight/calibration", cal)); say("calibration saved", true); } catch (e) { say(e.message); }
+});
+async function captureStep(step) {
+  try {
+    const out = await api("POST", "/api/flight/calibration/capture", { step });
+    if (out.calibration) showCalibration(out.calibration);
+    $("cal-progress").textContent = out.progress ? JSON.stringify(out.progress) : "";
+    say(`calibration: ${step}`, true);
+  } catch (e) { say(e.message); }
+}
+for (const step of ["begin", "centre", "finish", "cancel"]) $(`cal-${step}`).addEventListener("click", () => captureStep(step));
+
+// -- start-up ---------------------------------------------------------------------
+(async () => {
+  try {
+    await Promise.all([loadView(), loadTasks(), loadCalibration()]);
+  } catch (e) { say(e.message); }
+  poll();
+})();

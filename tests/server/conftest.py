@@ -1,0 +1,126 @@
+"""Fixtures of the studio tests: free ports, the studio started as a user starts it, Chromium."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+#: Debian's Chromium, driven by Playwright without a browser download
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--no-first-run",
+                 "--disable-quic"]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def port_is_free(port: int) -> bool:
+    with socket.socket() as s:
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+        return True
+
+
+@dataclass
+class Served:
+    """A running ``airship-studio serve`` subprocess."""
+
+    proc: subprocess.Popen[str]
+    port: int
+    viser_port: int
+    url: str
+    token: str | None = None
+    output: list[str] = field(default_factory=list)
+
+    def call(self, method: str, path: str, body: Any = None,
+             token: str | None = None) -> tuple[int, Any]:
+        headers = {"Content-Type": "application/json"}
+        if token or self.token:
+            headers["Authorization"] = f"Bearer {token or self.token}"
+        data = None if body is None else json.dumps(body).encode()
+        req = urllib.request.Request(f"http://127.0.0.1:{self.port}{path}", data=data,
+                                     method=method, headers=headers)
+        try:
+            with urllib.request.urlopen(req, timeout=10) as res:
+                return res.status, json.loads(res.read() or b"null")
+        except urllib.error.HTTPError as exc:
+            return exc.code, json.loads(exc.read() or b"null")
+
+    def stop(self, timeout_s: float = 10.0) -> float:
+        """SIGTERM; returns the seconds until the process exited."""
+        t0 = time.monotonic()
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            self.proc.wait(timeout_s)
+        return time.monotonic() - t0
+
+
+def start_studio(tmp_path: Path, *extra: str, host: str = "127.0.0.1",
+                 env: dict[str, str] | None = None) -> Served:
+    """Start the studio the way a user does and wait for /api/health."""
+    port, viser_port = free_port(), free_port()
+    cmd = [sys.executable, "-m", "server.cli", "serve", "--host", host, "--port", str(port),
+           "--viser-port", str(viser_port), "--recordings", str(tmp_path / "recordings"),
+           "--calibration", str(tmp_path / "calibration.json"), *extra]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env={**os.environ, **(env or {})})
+    served = Served(proc, port, viser_port, url="")
+    deadline = time.monotonic() + 60
+    assert proc.stdout is not None
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            raise RuntimeError("studio exited:\n" + "".join(served.output))
+        served.output.append(line)
+        if "bearer token" in line:
+            served.token = line.rsplit(" ", 1)[1].strip()
+        if "open http" in line:
+            served.url = line.split("open ", 1)[1].strip()
+            break
+    while time.monotonic() < deadline:
+        try:
+            if served.call("GET", "/api/health")[0] == 200:
+                return served
+        except OSError:
+            time.sleep(0.1)
+    proc.kill()
+    raise RuntimeError("studio did not answer /api/health:\n" + "".join(served.output))
+
+
+@pytest.fixture
+def studio_proc(tmp_path: Path) -> Iterator[Served]:
+    served = start_studio(tmp_path)
+    yield served
+    if served.proc.poll() is None:
+        served.proc.kill()
+        served.proc.wait(10)
+
+
+@pytest.fixture(scope="module")
+def chromium() -> Iterator[Any]:
+    playwright = pytest.importorskip("playwright.sync_api")
+    if not Path(CHROMIUM).exists():
+        pytest.skip("Debian's chromium is not installed (apt-get install chromium)")
+    with playwright.sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        yield browser
+        browser.close()
