@@ -315,10 +315,21 @@ class FlightLoop:
             self.tick()
             self.pacer.wait()
 
+    def warm_up(self) -> None:
+        """One throwaway step, so the first real flight does not pay for loading the
+        simulator's compiled (numba) code — ~1 s that would stall the first second."""
+        from sim import CATALOGUE
+
+        from server.inputs.api import ApiSource
+
+        FlightSession(next(iter(CATALOGUE.values())), ApiSource(self.params), None,
+                      self.params, self.dt).step()
+
     def start_thread(self) -> None:
-        """Start the physics thread (idempotent)."""
+        """Warm up, then start the physics thread (idempotent)."""
         if self._thread is not None:
             return
+        self.warm_up()
         self._running.set()
         self._thread = threading.Thread(target=self._run, name="flight-loop", daemon=True)
         self._thread.start()

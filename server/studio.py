@@ -62,6 +62,7 @@ class Studio:
         if record:
             from server.recording.writer import SessionRecorder
 
+            settings.recordings_dir.mkdir(parents=True, exist_ok=True)
             recorder_factory = SessionRecorder.factory(settings.recordings_dir)
         self.loop = FlightLoop(self.clock, params, recorder_factory=recorder_factory)
         self.viser = viser_server
