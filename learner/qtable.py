@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 from numpy.typing import NDArray
+
+from learner import persistence
 
 
 def _check_index(name: str, value: int, size: int) -> int:
@@ -72,10 +76,34 @@ class QTable:
         s = _check_index("s", s, self.n_states)
         return int(np.argmax(self.q[s]))
 
-    def epsilon_greedy(self, s: int, epsilon: float, rng: np.random.Generator) -> int:
-        """ε-greedy exploration (Sec. 3.5.1): a uniformly random action with
-        probability ``epsilon``, else the greedy one; ``rng`` makes it repeatable."""
-        epsilon = _check_rate("epsilon", epsilon)
-        if rng.random() < epsilon:
-            return int(rng.integers(self.n_actions))
+    def greedy_action(self, s: int) -> int:
+        """The best action (for the stage runners)."""
         return self.best_action(s)
+
+    def random_action(self, rng: np.random.Generator) -> int:
+        """A uniformly random action (ε-greedy exploration)."""
+        return int(rng.integers(self.n_actions))
+
+    def save(self, path: str | Path) -> None:
+        """Write the table and its parameters to one file (:mod:`learner.persistence`)."""
+        params = {
+            "n_states": self.n_states,
+            "n_actions": self.n_actions,
+            "alpha": self.alpha,
+            "gamma": self.gamma,
+        }
+        persistence.write(path, "qtable", params, {"q": self.q})
+
+    @classmethod
+    def load(cls, path: str | Path) -> QTable:
+        """Read a table written by :meth:`save`; ValueError if the file is not one."""
+        params, arrays = persistence.read(path, "qtable", ("q",))
+        try:
+            table = cls(**params)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{path}: bad table parameters: {exc}") from exc
+        q = arrays["q"]
+        if q.shape != table.q.shape or not np.all(np.isfinite(q)):
+            raise ValueError(f"{path}: table of shape {q.shape} does not fit {table.q.shape}")
+        table.q[:] = q
+        return table

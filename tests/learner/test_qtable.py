@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from learner import QTable
+from learner import QTable, epsilon_greedy
 
 # Fig. 2.4(d), rows left / stop / right, columns s1..s6 (printed to 4 decimals).
 FIG_2_4_D = np.array(
@@ -41,7 +41,7 @@ def test_car_house_converges_to_fig_2_4_d() -> None:
     for _ in range(2000):  # episodes of 10 moves from a random block
         s = int(rng.integers(6))
         for _ in range(10):
-            a = table.epsilon_greedy(s, 0.5, rng)
+            a = epsilon_greedy(table, s, 0.5, rng)
             r, s_next = car_step(s, a)
             table.update(s, a, r, s_next)
             s = s_next
@@ -54,13 +54,13 @@ def test_car_house_converges_to_fig_2_4_d() -> None:
 
 def test_epsilon_greedy_is_seeded() -> None:
     table = QTable(4, 5, alpha=0.5, gamma=0.5)
-    a = [table.epsilon_greedy(0, 0.7, np.random.default_rng(3)) for _ in range(2)]
+    a = [epsilon_greedy(table, 0, 0.7, np.random.default_rng(3)) for _ in range(2)]
     assert a[0] == a[1]
     rng = np.random.default_rng(1)
-    picks = [table.epsilon_greedy(0, 1.0, rng) for _ in range(2000)]
+    picks = [epsilon_greedy(table, 0, 1.0, rng) for _ in range(2000)]
     # epsilon = 1: uniform over 5 actions, each ~400 +- 4 sigma (sigma ~ 18)
     assert np.all(np.abs(np.bincount(picks, minlength=5) - 400) < 80)
-    assert table.epsilon_greedy(0, 0.0, rng) == 0
+    assert epsilon_greedy(table, 0, 0.0, rng) == 0
 
 
 @pytest.mark.parametrize(
@@ -70,7 +70,7 @@ def test_epsilon_greedy_is_seeded() -> None:
         (lambda t: t.update(0, -1, 1.0, 0), "a=-1"),
         (lambda t: t.update(0, 0, float("nan"), 0), "reward"),
         (lambda t: t.update(0, 0, 1.0, 1.5), "s_next"),
-        (lambda t: t.epsilon_greedy(0, 1.5, np.random.default_rng(0)), "epsilon"),
+        (lambda t: epsilon_greedy(t, 0, 1.5, np.random.default_rng(0)), "epsilon"),
     ],
 )
 def test_bad_input_names_the_problem(call, message) -> None:

@@ -1,0 +1,441 @@
+"""Action-value approximation by locally weighted regression (Sec. 3.3, Fig. 3.6).
+
+The dataset holds feature vectors x = (s, a) (states first, then actions) and
+their labels y = Q(s, a). Distances are the weighted Euclidean distances of
+Eqs. (3.1)-(3.2) with a diagonal M: every feature is stored scaled by
+sqrt(M_jj), so the plain Euclidean distance of the scaled coordinates z is
+d_sa (all features) or d_s (the state features only).
+
+Neighbour search. The dissertation sorts all n distances per query
+(Sec. 3.3.2); here two KD-trees (scipy.spatial.cKDTree, one over z, one over
+the state part of z) hold the bulk of the entries, and the most recent
+entries sit in a small buffer searched by brute force; the k nearest of the
+union are exact. The trees are rebuilt (and dropped entries compacted away)
+once the buffer or the count of dropped entries passes a threshold growing
+as sqrt(n), so a single add costs O(sqrt(n)) amortised instead of a rebuild.
+The dissertation's sort is kept as :func:`neighbours_by_sort`, the reference
+path of tests and benchmarks.
+
+Entries are kept in insertion order; :meth:`LWR.drop_oldest` removes the
+oldest ones (the capacity policy of :class:`learner.lwrq.LWRQ`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+#: Fig. 3.6 outcome codes of :meth:`LWR.predict_detailed`
+REGRESSION, VISITED, TOO_FEW, OUTSIDE_HULL, SINGULAR = 0, 1, 2, 3, 4
+#: eigenvalue ratio below which K^T K or K^T W K counts as singular (Fig. 3.6)
+RCOND = 1e-10
+#: relative slack of the elliptic-hull test, Eq. (3.30), for rounding only
+HULL_SLACK = 1e-9
+#: brute-force distance block: queries x entries per numpy call (memory bound)
+_BLOCK = 1 << 18
+
+
+def check_array(name: str, value: object, width: int) -> FloatArray:
+    """``value`` as a finite float (m, width) array (a single row may be 1-D).
+
+    Raises ValueError naming ``name`` for a wrong shape or a NaN / inf.
+    """
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.ndim == 1 and arr.shape[0] == width:
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[1] != width:
+        raise ValueError(f"{name} must have shape (m, {width}), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains NaN or inf")
+    return arr
+
+
+def sq_dist(zq: FloatArray, z: FloatArray) -> FloatArray:
+    """Squared Euclidean distances between rows, (m, D) x (n, D) -> (m, n),
+    blocked so memory stays bounded (the one distance formula of this module)."""
+    m, n = zq.shape[0], z.shape[0]
+    out = np.empty((m, n))
+    step = max(1, _BLOCK // max(1, n * zq.shape[1]))
+    for i in range(0, m, step):
+        diff = zq[i : i + step, None, :] - z[None, :, :]
+        np.einsum("mnd,mnd->mn", diff, diff, out=out[i : i + step])
+    return out
+
+
+def k_smallest(d2: FloatArray, k: int) -> IntArray:
+    """Column indices of the k smallest entries of each row, ascending."""
+    rows = np.arange(d2.shape[0])[:, None]
+    part = np.argpartition(d2, k - 1, axis=1)[:, :k] if k < d2.shape[1] else None
+    if part is None:
+        return np.argsort(d2, axis=1, kind="stable")
+    return part[rows, np.argsort(d2[rows, part], axis=1, kind="stable")]
+
+
+def neighbours_by_sort(z: FloatArray, zq: FloatArray, k: int) -> IntArray:
+    """The dissertation's neighbour search (Sec. 3.3.2): all distances to the
+    query, fully sorted (quicksort), the first k taken. Reference path only."""
+    d2 = sq_dist(zq, z)
+    return np.argsort(d2, axis=1, kind="quicksort")[:, :k]
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """Batched outcome of Fig. 3.6: ``value`` (m,), ``source`` (m,) one of the
+    outcome codes, the neighbours used ``idx`` (m, k') (dataset slots, nearest
+    first) and their kernel weights ``w`` (m, k') = exp(-d^2/h^2) (Eq. 3.32)."""
+
+    value: FloatArray
+    source: NDArray[np.int8]
+    idx: IntArray
+    w: FloatArray
+
+
+@dataclass(frozen=True)
+class StatePool:
+    """The entries nearest a fixed state s0 in the state distance d_s (Eq. 3.1),
+    for evaluating Q(s0, a) at many actions a (action selection).
+
+    ``idx`` are their slots and ``radius`` the d_s of the farthest (inf when the
+    pool is the whole dataset). Every entry outside has d_s >= radius, hence
+    d_sa >= radius, so a k-NN answer in the pool whose k-th distance is at most
+    ``radius`` is the exact k-NN of the whole dataset. ``dz_s`` (P, n_state)
+    are the pool's scaled states minus s0's, ``d2_s`` (P,) their squared d_s,
+    ``z_a`` (P, n_action) the pool's scaled actions, ``b`` (P,) the labels.
+    """
+
+    idx: IntArray
+    radius: float
+    z_state: FloatArray
+    dz_s: FloatArray
+    d2_s: FloatArray
+    z_a: FloatArray
+    b: FloatArray
+
+
+def _inv_sym(a: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Batched inverse of symmetric positive semi-definite (m, p, p) matrices
+    and the mask of the singular ones (their inverse is left as zeros).
+
+    Singular: an eigenvalue ratio below RCOND. The fast path inverts by LU and
+    accepts a matrix whose product with its inverse is the identity to 1e-6
+    (reached for eigenvalue ratios above ~1e-10); the rest go through the
+    eigen-decomposition.
+    """
+    m, p = a.shape[0], a.shape[1]
+    inv = np.zeros_like(a)
+    check = np.ones(m, dtype=bool)
+    try:
+        inv = np.asarray(np.linalg.inv(a), dtype=np.float64)
+        err = np.abs(np.matmul(a, inv) - np.eye(p)).max(axis=(1, 2))
+        check = ~(err <= 1e-6)
+        inv[check] = 0.0
+    except np.linalg.LinAlgError:
+        pass
+    singular = np.zeros(m, dtype=bool)
+    if check.any():
+        lam, vec = np.linalg.eigh(a[check])
+        ok = lam[:, 0] > RCOND * np.maximum(lam[:, -1], np.finfo(float).tiny)
+        inv_lam = np.where(ok[:, None], 1.0 / np.where(ok[:, None], lam, 1.0), 0.0)
+        inv[check] = np.einsum("mij,mj,mkj->mik", vec, inv_lam, vec)
+        singular[check] = ~ok
+    return inv, singular
+
+
+class LWR:
+    """Locally weighted regression over a growing dataset (Sec. 3.3).
+
+    Parameters
+    ----------
+    feature_weights:
+        diagonal of M_sa in Eq. (3.2), one positive weight per feature
+        (states first); typically 1 / (anticipated max)^2 (Sec. 3.1).
+    n_state:
+        how many leading features are the state (for d_s, Eq. 3.1).
+    h:
+        Gaussian kernel bandwidth in units of d_sa, w = exp(-d^2/h^2) (Eq. 3.32,
+        whose printed exponent lacks the minus sign).
+    k:
+        neighbours per local model (Sec. 3.3.2: 20).
+    visited_distance:
+        a query closer than this (d_sa) to an entry counts as that visited
+        pair and gets its stored value (Fig. 3.6); 0 means exact matches only.
+    """
+
+    def __init__(
+        self,
+        feature_weights: FloatArray,
+        n_state: int,
+        *,
+        h: float,
+        k: int,
+        visited_distance: float,
+    ) -> None:
+        m = np.asarray(feature_weights, dtype=np.float64)
+        if m.ndim != 1 or m.size < 1 or not np.all(np.isfinite(m)) or np.any(m <= 0):
+            raise ValueError(f"feature weights must be a 1-D array of positive numbers, got {m}")
+        if not 0 < int(n_state) <= m.size:
+            raise ValueError(f"n_state must lie in 1..{m.size}, got {n_state}")
+        if not (np.isfinite(h) and h > 0):
+            raise ValueError(f"bandwidth h must be positive, got {h}")
+        if int(k) < 1:
+            raise ValueError(f"k must be >= 1, got {k}")
+        if not (np.isfinite(visited_distance) and visited_distance >= 0):
+            raise ValueError(f"visited distance must be >= 0, got {visited_distance}")
+        self.feature_weights = m
+        self.n_state = int(n_state)
+        self.h = float(h)
+        self.k = int(k)
+        self.visited_distance = float(visited_distance)
+        self._sqrt_m = np.sqrt(m)
+        dim = m.size
+        self._x = np.empty((1024, dim))  # raw features, slots [head, n) alive
+        self._z = np.empty((1024, dim))  # scaled by sqrt(M): d_sa is Euclidean here
+        self._y = np.empty(1024)  # labels Q(s, a)
+        self._head = 0  # first alive slot: slots < head were dropped (oldest first)
+        self._n = 0  # slots in use
+        self._tree_end = 0  # slots [0, tree_end) are in the trees
+        self._tree_sa: cKDTree | None = None
+        self._tree_s: cKDTree | None = None
+
+    # ----------------------------------------------------------------- data
+    @property
+    def dim(self) -> int:
+        return int(self.feature_weights.size)
+
+    def __len__(self) -> int:
+        return self._n - self._head
+
+    @property
+    def features(self) -> FloatArray:
+        """The alive feature rows (len, dim), oldest first (a copy)."""
+        return self._x[self._head : self._n].copy()
+
+    @property
+    def labels(self) -> FloatArray:
+        """The alive labels (len,), oldest first (a copy)."""
+        return self._y[self._head : self._n].copy()
+
+    @property
+    def slots(self) -> IntArray:
+        """The alive slots, oldest first (valid until the next add or drop)."""
+        return np.arange(self._head, self._n)
+
+    def scale(self, x: FloatArray) -> FloatArray:
+        """Raw features (m, dim) -> scaled coordinates z = x sqrt(M)."""
+        return x * self._sqrt_m
+
+    def value_at(self, slots: IntArray) -> FloatArray:
+        """Stored labels of slots."""
+        return self._y[slots].copy()
+
+    def features_at(self, slots: IntArray) -> FloatArray:
+        """Raw feature rows of slots."""
+        return self._x[slots].copy()
+
+    def scaled_at(self, slots: IntArray) -> FloatArray:
+        """Scaled feature rows z of slots."""
+        return self._z[slots].copy()
+
+    def set_values(self, slots: IntArray, values: FloatArray) -> None:
+        """Overwrite stored labels (Eqs. 3.33-3.34 act on stored entries)."""
+        self._y[slots] = values
+
+    def append(self, x: FloatArray, y: FloatArray) -> None:
+        """Append entries (m, dim) with labels (m,); no sparsification here."""
+        m = x.shape[0]
+        if self._n + m > self._x.shape[0]:
+            self._grow(self._n + m)
+        self._x[self._n : self._n + m] = x
+        self._z[self._n : self._n + m] = self.scale(x)
+        self._y[self._n : self._n + m] = y
+        self._n += m
+        self._maybe_rebuild()
+
+    def drop_oldest(self, count: int) -> None:
+        """Remove the ``count`` oldest entries."""
+        self._head = min(self._n, self._head + int(count))
+        self._maybe_rebuild()
+
+    def _grow(self, size_needed: int) -> None:
+        """Enlarge the arrays, slots unchanged (the trees stay valid)."""
+        size = self._x.shape[0]
+        while size < size_needed:
+            size *= 2
+        for name in ("_x", "_z", "_y"):
+            old = getattr(self, name)
+            new = np.empty((size,) + old.shape[1:])
+            new[: self._n] = old[: self._n]
+            setattr(self, name, new)
+
+    def _maybe_rebuild(self) -> None:
+        """Rebuild once the buffer or the dropped prefix passes 4 sqrt(n) (>= 64)."""
+        limit = max(64, 4 * int(np.sqrt(len(self))))
+        if self._n - self._tree_end > limit or self._head > min(limit, self._tree_end // 2):
+            self.rebuild()
+
+    def rebuild(self) -> None:
+        """Compact the dropped slots away and put every entry in the trees."""
+        if self._head > 0:
+            alive = len(self)
+            for name in ("_x", "_z", "_y"):
+                arr = getattr(self, name)
+                arr[:alive] = arr[self._head : self._n].copy()
+            self._n, self._head = alive, 0
+        self._tree_end = self._n
+        if self._n == 0:
+            self._tree_sa = self._tree_s = None
+            return
+        z = self._z[: self._n]
+        self._tree_sa = cKDTree(z, balanced_tree=False, compact_nodes=False)
+        self._tree_s = cKDTree(z[:, : self.n_state], balanced_tree=False, compact_nodes=False)
+
+    # ------------------------------------------------------------ neighbours
+    def _knn(self, zq: FloatArray, k: int, state_only: bool) -> IntArray:
+        """Slots of the k nearest alive entries per query row, nearest first
+        (d_s of Eq. 3.1 if ``state_only``, else d_sa of Eq. 3.2). Exact."""
+        cols = self.n_state if state_only else self.dim
+        zq = np.ascontiguousarray(zq[:, :cols])
+        m = zq.shape[0]
+        k = min(k, len(self))
+        tree = self._tree_s if state_only else self._tree_sa
+        lo = self._head
+        cand: list[IntArray] = []
+        kk = min(k, self._tree_end - lo)
+        if tree is not None and kk > 0:
+            _, i = tree.query(zq, [*range(1, kk + 1)])
+            i = np.asarray(i, dtype=np.intp)
+            if lo > 0:
+                bad = (i < lo).any(axis=1)
+                if bad.any():  # dropped entries among them: at most lo, ask for that many more
+                    kk2 = min(kk + lo, self._tree_end)
+                    _, i2 = tree.query(zq[bad], [*range(1, kk2 + 1)])
+                    i2 = np.asarray(i2, dtype=np.intp)
+                    keep = np.argsort(i2 < lo, axis=1, kind="stable")[:, :kk]
+                    i[bad] = np.take_along_axis(i2, keep, axis=1)
+            cand.append(i)
+        start = max(self._tree_end, lo)
+        if self._n > start:
+            cand.append(np.broadcast_to(np.arange(start, self._n), (m, self._n - start)))
+        idx = np.concatenate(cand, axis=1) if len(cand) > 1 else cand[0]
+        diff = self._z[idx, :cols] - zq[:, None, :]
+        d2 = np.einsum("mkd,mkd->mk", diff, diff)
+        return np.take_along_axis(idx, k_smallest(d2, k), axis=1)
+
+    def neighbours(self, zq: FloatArray, k: int | None = None) -> IntArray:
+        """The k (default: self.k) nearest entries in d_sa (Eq. 3.2) of scaled
+        queries (m, dim)."""
+        return self._knn(zq, self.k if k is None else k, state_only=False)
+
+    def state_neighbours(self, zs: FloatArray, k: int) -> IntArray:
+        """The k nearest entries in d_s (Eq. 3.1) of scaled states (m, n_state)."""
+        return self._knn(zs, k, state_only=True)
+
+    def state_pool(self, zs: FloatArray, size: int) -> StatePool:
+        """The ``size`` entries nearest one scaled state zs (n_state,) in d_s."""
+        idx = self._knn(zs[None, :], size, state_only=True)[0]
+        z = self._z[idx]
+        dz_s = z[:, : self.n_state] - zs
+        d2_s = np.einsum("pd,pd->p", dz_s, dz_s)
+        radius = np.inf if idx.size >= len(self) else float(np.sqrt(d2_s[-1]))
+        return StatePool(idx, radius, zs.copy(), dz_s, d2_s, z[:, self.n_state :], self._y[idx])
+
+    # ------------------------------------------------------------ prediction
+    def predict_detailed(self, zq: FloatArray, idx: IntArray | None = None) -> Prediction:
+        """Fig. 3.6 for scaled queries zq (m, dim) and their k nearest slots
+        ``idx`` (found here when None); see :meth:`_fit`. The dataset must not
+        be empty."""
+        if len(self) == 0:
+            raise ValueError("the dataset is empty: no action-value to predict")
+        if idx is None:
+            idx = self.neighbours(zq)
+        diff = self._z[idx] - zq[:, None, :]  # (m, k, dim)
+        d2 = np.einsum("mkd,mkd->mk", diff, diff)
+        value, source = self._fit(diff, d2, self._y[idx])
+        return Prediction(value, source, idx, np.exp(-d2 / self.h**2))
+
+    def pool_values(self, pool: StatePool, za: FloatArray) -> FloatArray:
+        """Q(s0, a) for scaled actions za (m, n_action) at the pool's state s0:
+        the k nearest are searched in the pool and the full index is used for
+        the rows where the pool cannot vouch for them (see :class:`StatePool`);
+        then :meth:`_fit`. Equal to :meth:`predict_detailed` on (s0, a)."""
+        k = min(self.k, len(self))
+        m = za.shape[0]
+        da = pool.z_a[None, :, :] - za[:, None, :]
+        d2 = pool.d2_s + np.einsum("mpa,mpa->mp", da, da)
+        if k < d2.shape[1]:
+            local = np.argpartition(d2, k - 1, axis=1)[:, :k]
+        else:
+            local = np.broadcast_to(np.arange(d2.shape[1]), (m, d2.shape[1]))
+        rows = np.arange(m)[:, None]
+        kd2 = d2[rows, local]
+        diff = np.concatenate([pool.dz_s[local], da[rows, local]], axis=2)
+        value, _ = self._fit(diff, kd2, pool.b[local])
+        far = kd2.max(axis=1) > pool.radius**2
+        if far.any():
+            zq = np.concatenate(
+                [np.broadcast_to(pool.z_state, (int(far.sum()), self.n_state)), za[far]], axis=1
+            )
+            value[far] = self.predict_detailed(zq).value
+        return value
+
+    def _fit(
+        self, diff: FloatArray, d2: FloatArray, b: FloatArray
+    ) -> tuple[FloatArray, NDArray[np.int8]]:
+        """The approximation of Fig. 3.6 from each query's neighbours, in any
+        order: offsets diff = z_i - z_q (m, k', dim), squared distances d2
+        (m, k') and labels b (m, k'). Returns (values, outcome codes).
+
+        visited pair (nearest d_sa <= visited distance) -> its stored value;
+        fewer than k entries -> nearest neighbour's value; else K = [z_i - z_q, 1]
+        (the offsets divided by the neighbourhood radius, and the intercept
+        column; both leave Eqs. 3.29-3.31 unchanged); a query outside the
+        elliptic hull, x_p^T (K^T K)^-1 x_p > max_i h_ii (Eqs. 3.29-3.30, with
+        x_p = (0, ..., 0, 1)), or K^T K or K^T W K singular -> the nearest
+        neighbour's value; else y_p = x_p (K^T W K)^-1 K^T W b (Eq. 3.31).
+        The regression weights are exp(-(d^2 - d_1^2)/h^2): the Gaussian of
+        Eq. (3.32) divided by its largest value, which leaves Eq. (3.31)
+        unchanged and keeps a small h from underflowing.
+        """
+        m, kk = d2.shape
+        rows = np.arange(m)
+        near = np.argmin(d2, axis=1)
+        d2_min = d2[rows, near]
+        value = b[rows, near]  # nearest neighbour's value: every fallback
+        source = np.full(m, REGRESSION, dtype=np.int8)
+        visited = d2_min <= self.visited_distance**2
+        source[visited] = VISITED
+        if kk < self.k:
+            source[~visited] = TOO_FEW
+            return value, source
+        fit = np.flatnonzero(~visited)
+        if fit.size == 0:
+            return value, source
+        f, p = fit.size, self.dim + 1
+        df2 = d2[fit]
+        radius = np.sqrt(df2.max(axis=1))
+        kmat = np.empty((f, kk, p))
+        np.divide(diff[fit], np.where(radius > 0, radius, 1.0)[:, None, None], out=kmat[:, :, :-1])
+        kmat[:, :, -1] = 1.0
+        kt = kmat.transpose(0, 2, 1)
+        wn = np.exp(-(df2 - d2_min[fit, None]) / self.h**2)
+        gram = np.empty((2 * f, p, p))
+        np.matmul(kt, kmat, out=gram[:f])  # K^T K  (Eqs. 3.29-3.30)
+        np.matmul(kt * wn[:, None, :], kmat, out=gram[f:])  # K^T W K  (Eq. 3.31)
+        inv, singular = _inv_sym(gram)
+        lev_q = inv[:f, -1, -1]  # x_p^T (K^T K)^-1 x_p
+        h_ii = np.einsum("mki,mij,mkj->mk", kmat, inv[:f], kmat)  # diagonal of the hat matrix
+        rhs = np.einsum("mkj,mk->mj", kmat, wn * b[fit])  # K^T W b
+        beta = np.einsum("mj,mj->m", inv[f:, -1, :], rhs)  # the intercept: y_p
+        bad = singular[:f] | singular[f:]
+        outside = ~bad & (lev_q > h_ii.max(axis=1) * (1 + HULL_SLACK))
+        good = ~bad & ~outside
+        value[fit[good]] = beta[good]
+        source[fit[outside]] = OUTSIDE_HULL
+        source[fit[bad]] = SINGULAR
+        return value, source

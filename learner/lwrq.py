@@ -1,0 +1,362 @@
+"""Continuous state-action Q-learning with the LWR approximator (Sec. 3.1-3.4).
+
+:class:`LWRQ` ties together the dataset and approximator of Sec. 3.3
+(:mod:`learner.lwr`), the action selection of Sec. 3.2
+(:mod:`learner.selection`) and the action-value update of Sec. 3.4
+(Eqs. 3.33-3.34), with online sparsification by a distance threshold and a
+capacity limit (Sec. 3.1).
+
+Capacity policy: when the dataset is full, each new entry replaces the
+*oldest* entry (first in, first out). Old entries carry values learned from the
+earliest, least informed updates, and a FIFO drop keeps every add O(1).
+
+Empty dataset: the public :meth:`LWRQ.predict` and :meth:`LWRQ.best_action`
+raise ValueError (there is no value to give). Inside :meth:`LWRQ.update` the
+Fig. 3.6 convention holds: Q = 0 on an empty dataset, so the first update
+learns from the immediate reward alone.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from learner import persistence
+from learner.lwr import LWR, VISITED, FloatArray, Prediction, check_array
+from learner.selection import nelder_mead, quadratic_1d, quadratic_2d
+
+SELECTORS = ("nelder-mead", "quadratic")
+#: entries gathered around a state for action selection: at least this many
+POOL_MIN = 200
+
+
+def _vector(name: str, value: object, size: int) -> FloatArray:
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape == ():
+        arr = np.full(size, float(arr))
+    if arr.shape != (size,):
+        raise ValueError(f"{name} must have {size} components, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains NaN or inf")
+    return arr
+
+
+class LWRQ:
+    """Q-learning over continuous states and actions (Sec. 3.1-3.4).
+
+    Parameters
+    ----------
+    state_dim, action_dim:
+        sizes of s and a (airship longitudinal unit: 6 and 2, Ch. 6.1).
+    state_weights, action_weights:
+        the diagonal of M_sa (Eq. 3.2; its state part is M_s of Eq. 3.1),
+        positive, in 1 / (state or action unit)^2 — Sec. 3.1 uses
+        1 / (anticipated max)^2, making every scaled feature O(1).
+    h:
+        Gaussian kernel bandwidth in scaled distance units (Eq. 3.32).
+    k:
+        neighbours per local regression (Sec. 3.3.2: 20).
+    k_select:
+        neighbours whose actions seed action selection (Sec. 3.2.2: 10).
+    alpha, gamma:
+        learning and discount rates of Eqs. (3.33)-(3.34).
+    action_low, action_high:
+        actuator limits, in action units (scalar or one per action).
+    sparsify_distance:
+        d_sa below which a pair counts as visited (Fig. 3.6): its stored entry
+        is updated instead of adding a new one (Sec. 3.1).
+    capacity:
+        maximum number of entries (oldest dropped first, see module doc).
+    selector:
+        "nelder-mead" (any action_dim, Sec. 3.2.2) or "quadratic"
+        (action_dim 1 or 2, Sec. 3.2.1).
+    """
+
+    def __init__(
+        self,
+        state_dim: int,
+        action_dim: int,
+        *,
+        state_weights: Any,
+        action_weights: Any,
+        h: float,
+        k: int = 20,
+        k_select: int = 10,
+        alpha: float,
+        gamma: float,
+        action_low: Any,
+        action_high: Any,
+        sparsify_distance: float,
+        capacity: int,
+        selector: str = "nelder-mead",
+    ) -> None:
+        if int(state_dim) < 1 or int(action_dim) < 1:
+            raise ValueError(
+                f"state_dim and action_dim must be >= 1, got {state_dim}, {action_dim}"
+            )
+        self.state_dim, self.action_dim = int(state_dim), int(action_dim)
+        sw = _vector("state_weights", state_weights, self.state_dim)
+        aw = _vector("action_weights", action_weights, self.action_dim)
+        for name, val in (("alpha", alpha), ("gamma", gamma)):
+            if not 0.0 <= float(val) <= 1.0:
+                raise ValueError(f"{name} must lie in [0, 1], got {val}")
+        self.alpha, self.gamma = float(alpha), float(gamma)
+        self.action_low = _vector("action_low", action_low, self.action_dim)
+        self.action_high = _vector("action_high", action_high, self.action_dim)
+        if np.any(self.action_high <= self.action_low):
+            raise ValueError(
+                f"action_high {self.action_high} must exceed action_low {self.action_low}"
+            )
+        if int(k_select) < 1:
+            raise ValueError(f"k_select must be >= 1, got {k_select}")
+        self.k_select = int(k_select)
+        if int(capacity) < 1:
+            raise ValueError(f"capacity must be >= 1, got {capacity}")
+        self.capacity = int(capacity)
+        if selector not in SELECTORS:
+            raise ValueError(f"selector must be one of {SELECTORS}, got {selector!r}")
+        if selector == "quadratic" and self.action_dim > 2:
+            raise ValueError("the quadratic selector handles 1 or 2 actions (Sec. 3.2.1)")
+        self.selector = selector
+        self.lwr = LWR(
+            np.concatenate([sw, aw]), self.state_dim, h=h, k=k, visited_distance=sparsify_distance
+        )
+
+    # -------------------------------------------------------------- params
+    @property
+    def h(self) -> float:
+        return self.lwr.h
+
+    @property
+    def k(self) -> int:
+        return self.lwr.k
+
+    @property
+    def sparsify_distance(self) -> float:
+        return self.lwr.visited_distance
+
+    @property
+    def state_weights(self) -> FloatArray:
+        return self.lwr.feature_weights[: self.state_dim].copy()
+
+    @property
+    def action_weights(self) -> FloatArray:
+        return self.lwr.feature_weights[self.state_dim :].copy()
+
+    def params(self) -> dict[str, Any]:
+        """Every constructor argument, JSON-ready (the learner file header)."""
+        return {
+            "state_dim": self.state_dim,
+            "action_dim": self.action_dim,
+            "state_weights": self.state_weights.tolist(),
+            "action_weights": self.action_weights.tolist(),
+            "h": self.h,
+            "k": self.k,
+            "k_select": self.k_select,
+            "alpha": self.alpha,
+            "gamma": self.gamma,
+            "action_low": self.action_low.tolist(),
+            "action_high": self.action_high.tolist(),
+            "sparsify_distance": self.sparsify_distance,
+            "capacity": self.capacity,
+            "selector": self.selector,
+        }
+
+    def __len__(self) -> int:
+        return len(self.lwr)
+
+    @property
+    def states(self) -> FloatArray:
+        """Stored states (len, state_dim), oldest first."""
+        return self.lwr.features[:, : self.state_dim]
+
+    @property
+    def actions(self) -> FloatArray:
+        """Stored actions (len, action_dim), oldest first."""
+        return self.lwr.features[:, self.state_dim :]
+
+    @property
+    def values(self) -> FloatArray:
+        """Stored action-values (len,), oldest first."""
+        return self.lwr.labels
+
+    # ---------------------------------------------------------------- data
+    def _pairs(self, states: Any, actions: Any) -> FloatArray:
+        s = check_array("states", states, self.state_dim)
+        a = check_array("actions", actions, self.action_dim)
+        if s.shape[0] != a.shape[0]:
+            raise ValueError(f"{s.shape[0]} states but {a.shape[0]} actions")
+        return np.concatenate([s, a], axis=1)
+
+    def add(self, states: Any, actions: Any, values: Any) -> None:
+        """Add labelled entries (states (m, S), actions (m, A), values (m,)).
+
+        In order, each entry closer than ``sparsify_distance`` (d_sa) to a
+        stored one (Sec. 3.1) overwrites that entry's value; any other is
+        appended, dropping the oldest entry when the dataset is full.
+        """
+        x = self._pairs(states, actions)
+        y = np.asarray(values, dtype=np.float64).reshape(-1)
+        if y.shape[0] != x.shape[0]:
+            raise ValueError(f"{x.shape[0]} state-action pairs but {y.shape[0]} values")
+        if not np.all(np.isfinite(y)):
+            raise ValueError("values contain NaN or inf")
+        self._add(x, y)
+
+    def _add(self, x: FloatArray, y: FloatArray) -> None:
+        z = self.lwr.scale(x)
+        r2 = self.sparsify_distance**2
+        fast = len(self.lwr) + x.shape[0] <= self.capacity
+        if fast and len(self.lwr) > 0:  # no entry visits a stored one
+            d = self.lwr.scaled_at(self.lwr.neighbours(z, 1)[:, 0]) - z
+            fast = bool(np.all(np.einsum("md,md->m", d, d) > r2))
+        if fast and x.shape[0] > 1:  # nor an earlier entry of the same batch
+            tree = cKDTree(z)
+            d1, _ = tree.query(z, [2])
+            fast = bool(np.all(d1[:, 0] ** 2 > r2))
+        if fast:  # nothing visited and room for all: one append
+            self.lwr.append(x, y)
+            return
+        for xi, yi, zi in zip(x, y, z, strict=True):
+            self._add_one(xi, float(yi), zi)
+
+    def _add_one(self, x: FloatArray, y: float, z: FloatArray) -> None:
+        if len(self.lwr) > 0:
+            slot = self.lwr.neighbours(z[None, :], 1)[0, :1]
+            d = self.lwr.scaled_at(slot)[0] - z
+            if d @ d <= self.sparsify_distance**2:
+                self.lwr.set_values(slot, np.array([y]))
+                return
+        if len(self.lwr) >= self.capacity:
+            self.lwr.drop_oldest(len(self.lwr) - self.capacity + 1)
+        self.lwr.append(x[None, :], np.array([y]))
+
+    # ---------------------------------------------------------- prediction
+    def predict(self, states: Any, actions: Any) -> FloatArray:
+        """Q(s, a) for each row (Sec. 3.3.2, Fig. 3.6); raises on an empty dataset."""
+        x = self._pairs(states, actions)
+        if len(self.lwr) == 0:
+            raise ValueError("the dataset is empty: no action-value to predict")
+        return self.lwr.predict_detailed(self.lwr.scale(x)).value
+
+    def explain(self, states: Any, actions: Any) -> Prediction:
+        """The Fig. 3.6 outcome per row (value, which branch, neighbours, weights)."""
+        x = self._pairs(states, actions)
+        if len(self.lwr) == 0:
+            raise ValueError("the dataset is empty: no action-value to predict")
+        return self.lwr.predict_detailed(self.lwr.scale(x))
+
+    def q_of_state(self, state: Any) -> Any:
+        """Q(s0, .) for one state as a batched callable actions (m, A) -> (m,):
+        neighbours are searched among the entries nearest s0 (exact, see
+        :meth:`learner.lwr.LWR.pool_neighbours`)."""
+        s = check_array("state", state, self.state_dim)[0]
+        zs = self.lwr.scale(np.concatenate([s, np.zeros(self.action_dim)]))[: self.state_dim]
+        pool = self.lwr.state_pool(zs, max(POOL_MIN, 10 * self.k))
+        scale_a = np.sqrt(self.action_weights)
+
+        def q_of(actions: FloatArray) -> FloatArray:
+            return self.lwr.pool_values(pool, actions * scale_a)
+
+        return q_of
+
+    def best_action(self, state: Any) -> tuple[NDArray[np.float64], float]:
+        """max_a Q(s, a) and its argmax within the actuator limits (Sec. 3.2).
+
+        Fewer than k_select entries: the nearest state's action (Fig. 3.5).
+        Raises ValueError on an empty dataset.
+        """
+        s = check_array("state", state, self.state_dim)
+        if len(self.lwr) == 0:
+            raise ValueError("the dataset is empty: no best action")
+        zs = self.lwr.scale(np.concatenate([s[0], np.zeros(self.action_dim)]))[: self.state_dim]
+        slots = self.lwr.state_neighbours(zs[None, :], self.k_select)[0]
+        starts = np.clip(
+            self.lwr.features_at(slots)[:, self.state_dim :], self.action_low, self.action_high
+        )
+        q_of = self.q_of_state(s[0])
+        if len(self.lwr) < self.k_select:
+            return starts[0].copy(), float(q_of(starts[:1])[0])
+        if self.selector == "quadratic":
+            pick = quadratic_1d if self.action_dim == 1 else quadratic_2d
+            return pick(q_of, starts, self.action_low, self.action_high)
+        return nelder_mead(q_of, starts, self.action_low, self.action_high)
+
+    def greedy_action(self, state: Any) -> NDArray[np.float64]:
+        """The best action (for the stage runners)."""
+        return self.best_action(state)[0]
+
+    def random_action(self, rng: np.random.Generator) -> NDArray[np.float64]:
+        """A uniformly random action within the limits (ε-greedy exploration)."""
+        return rng.uniform(self.action_low, self.action_high)
+
+    # -------------------------------------------------------------- update
+    def update(self, s: Any, a: Any, r: float, s_next: Any) -> float:
+        """One continuous Q-learning step (Sec. 3.4, Fig. 3.7); returns the new Q.
+
+        Q(s,a) <- Q(s,a) + alpha [r + gamma max_a' Q(s',a') - Q(s,a)] (Eq. 3.33),
+        stored at the visited entry or as a new entry; then each neighbour used
+        in predicting Q(s,a) moves towards it, b_i <- b_i + alpha w_i (Q - b_i)
+        (Eq. 3.34, w_i of Eq. 3.32). On an empty dataset Q = 0 (Fig. 3.6).
+        """
+        x = self._pairs(s, a)
+        s_next_arr = check_array("s_next", s_next, self.state_dim)
+        if x.shape[0] != 1 or s_next_arr.shape[0] != 1:
+            raise ValueError("update takes one transition (s, a, r, s_next)")
+        if not np.isfinite(r):
+            raise ValueError(f"reward must be finite, got {r}")
+        z = self.lwr.scale(x)
+        pred = self.lwr.predict_detailed(z) if len(self.lwr) else None
+        q_sa = 0.0 if pred is None else float(pred.value[0])
+        q_next = self.best_action(s_next_arr)[1] if len(self.lwr) else 0.0
+        q_new = q_sa + self.alpha * (float(r) + self.gamma * q_next - q_sa)
+        if pred is None:
+            self._add_one(x[0], q_new, z[0])
+            return q_new
+        idx, w = pred.idx[0], pred.w[0]
+        visited = pred.source[0] == VISITED
+        others = idx[1:] if visited else idx
+        b = self.lwr.value_at(others)
+        self.lwr.set_values(others, b + self.alpha * w[1 if visited else 0 :] * (q_new - b))
+        if visited:
+            self.lwr.set_values(idx[:1], np.array([q_new]))
+        else:
+            if len(self.lwr) >= self.capacity:
+                self.lwr.drop_oldest(len(self.lwr) - self.capacity + 1)
+            self.lwr.append(x, np.array([q_new]))
+        return q_new
+
+    # --------------------------------------------------------- persistence
+    def save(self, path: str | Path) -> None:
+        """Write the learner to one file (parameters + dataset), see :mod:`learner.persistence`."""
+        persistence.write(
+            path,
+            "lwrq",
+            self.params(),
+            {"features": self.lwr.features, "labels": self.lwr.labels},
+        )
+
+    @classmethod
+    def load(cls, path: str | Path) -> LWRQ:
+        """Read a learner written by :meth:`save`; ValueError if the file is not one."""
+        params, arrays = persistence.read(path, "lwrq", ("features", "labels"))
+        try:
+            learner = cls(**params)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{path}: bad learner parameters: {exc}") from exc
+        dim = learner.state_dim + learner.action_dim
+        feats, labels = arrays["features"], arrays["labels"]
+        if feats.ndim != 2 or feats.shape[1] != dim or labels.shape != (feats.shape[0],):
+            raise ValueError(
+                f"{path}: dataset shapes {feats.shape}, {labels.shape} do not fit {dim} features"
+            )
+        if not (np.all(np.isfinite(feats)) and np.all(np.isfinite(labels))):
+            raise ValueError(f"{path}: dataset contains NaN or inf")
+        if feats.shape[0] > learner.capacity:
+            raise ValueError(f"{path}: {feats.shape[0]} entries exceed capacity {learner.capacity}")
+        learner.lwr.append(feats, labels)
+        return learner

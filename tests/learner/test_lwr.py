@@ -1,0 +1,161 @@
+"""The LWR action-value approximator (Sec. 3.3, Fig. 3.6)."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from learner.lwr import (
+    LWR,
+    OUTSIDE_HULL,
+    REGRESSION,
+    SINGULAR,
+    TOO_FEW,
+    VISITED,
+    neighbours_by_sort,
+)
+
+WEIGHTS = np.array([1.0, 4.0, 0.25])  # diagonal of M_sa (Eq. 3.2): 2 states + 1 action
+
+
+def make_lwr(n: int, fn, *, h: float = 1.0, k: int = 20, seed: int = 0) -> LWR:
+    rng = np.random.default_rng(seed)
+    lwr = LWR(WEIGHTS, 2, h=h, k=k, visited_distance=1e-9)
+    x = rng.uniform(-1, 1, (n, 3))
+    lwr.append(x, fn(x))
+    return lwr
+
+
+def linear(x):
+    return 2.0 - 3.0 * x[:, 0] + 0.5 * x[:, 1] + 7.0 * x[:, 2]
+
+
+def curved(x):
+    return np.sin(2 * x[:, 0]) + x[:, 1] ** 2 - np.cos(3 * x[:, 2])
+
+
+def test_reproduces_a_linear_function_inside_the_hull() -> None:
+    lwr = make_lwr(500, linear)
+    xq = np.random.default_rng(1).uniform(-0.5, 0.5, (50, 3))
+    pred = lwr.predict_detailed(lwr.scale(xq))
+    assert np.all(pred.source == REGRESSION)
+    # WLS with an intercept is exact for a linear function: rounding only
+    np.testing.assert_allclose(pred.value, linear(xq), atol=1e-9)
+
+
+def test_never_extrapolates_outside_the_hull() -> None:
+    lwr = make_lwr(500, linear)
+    xq = np.array([[3.0, 3.0, 3.0], [-2.5, 0.0, 0.0], [0.0, 0.0, 4.0]])
+    pred = lwr.predict_detailed(lwr.scale(xq))
+    assert np.all(pred.source == OUTSIDE_HULL)
+    # the nearest neighbour's stored value (Fig. 3.6), found by the full sort
+    nearest = neighbours_by_sort(lwr.scale(lwr.features), lwr.scale(xq), 1)[:, 0]
+    np.testing.assert_array_equal(pred.value, lwr.labels[nearest])
+
+
+def test_matches_an_independent_weighted_least_squares_fit() -> None:
+    h = 0.8
+    lwr = make_lwr(400, curved, h=h)
+    xq = np.random.default_rng(2).uniform(-0.6, 0.6, (30, 3))
+    pred = lwr.predict_detailed(lwr.scale(xq))
+    z, zq = lwr.scale(lwr.features), lwr.scale(xq)
+    nb = neighbours_by_sort(z, zq, 20)
+    for i in np.flatnonzero(pred.source == REGRESSION):
+        k = z[nb[i]]
+        d2 = ((k - zq[i]) ** 2).sum(axis=1)
+        sw = np.sqrt(np.exp(-d2 / h**2))  # Eq. (3.32), sign typo fixed
+        design = np.column_stack([np.ones(20), lwr.features[nb[i]]])  # raw features + intercept
+        beta = np.linalg.lstsq(design * sw[:, None], lwr.labels[nb[i]] * sw, rcond=None)[0]
+        # Eq. (3.31) evaluated independently by numpy's lstsq: agreement to rounding
+        assert pred.value[i] == pytest.approx(beta[0] + xq[i] @ beta[1:], abs=1e-8)
+    assert np.mean(pred.source == REGRESSION) > 0.8
+
+
+def test_batched_equals_single_query() -> None:
+    lwr = make_lwr(300, curved)
+    xq = np.random.default_rng(3).uniform(-1.2, 1.2, (40, 3))
+    batched = lwr.predict_detailed(lwr.scale(xq))
+    for i in range(len(xq)):
+        single = lwr.predict_detailed(lwr.scale(xq[i : i + 1]))
+        assert single.value[0] == pytest.approx(batched.value[i], rel=1e-12, abs=1e-12)
+        assert single.source[0] == batched.source[i]
+    assert {REGRESSION, OUTSIDE_HULL} <= set(batched.source.tolist())
+
+
+def test_pool_path_equals_the_full_search() -> None:
+    lwr = make_lwr(2000, curved, h=0.5)
+    rng = np.random.default_rng(4)
+    for s0 in rng.uniform(-1, 1, (5, 2)):
+        pool = lwr.state_pool(lwr.scale(np.array([*s0, 0.0]))[:2], 60)
+        a = np.linspace(-1.5, 1.5, 31)[:, None]
+        xq = np.column_stack([np.broadcast_to(s0, (31, 2)), a])
+        full = lwr.predict_detailed(lwr.scale(xq)).value
+        np.testing.assert_allclose(
+            lwr.pool_values(pool, a * np.sqrt(WEIGHTS[2])), full, rtol=1e-12, atol=1e-12
+        )
+
+
+def test_fallbacks_of_fig_3_6() -> None:
+    lwr = LWR(WEIGHTS, 2, h=1.0, k=5, visited_distance=0.01)
+    with pytest.raises(ValueError, match="empty"):
+        lwr.predict_detailed(lwr.scale(np.zeros((1, 3))))
+    x = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    lwr.append(x, np.array([1.0, 2.0, 3.0]))
+    # fewer than k entries: the nearest neighbour's value
+    pred = lwr.predict_detailed(lwr.scale(np.array([[0.9, 0.1, 0.0]])))
+    assert pred.source[0] == TOO_FEW and pred.value[0] == 2.0
+    # visited pair: its stored value (d_sa = 0.005 < 0.01 with M = diag(1, 4, .25))
+    pred = lwr.predict_detailed(lwr.scale(np.array([[0.0, 1.0025, 0.0]])))
+    assert pred.source[0] == VISITED and pred.value[0] == 3.0
+    # k entries all with action 0: K^T K singular -> nearest neighbour
+    lwr.append(np.array([[1.0, 1.0, 0.0], [0.5, 0.2, 0.0]]), np.array([4.0, 5.0]))
+    pred = lwr.predict_detailed(lwr.scale(np.array([[0.45, 0.25, 0.0]])))
+    assert pred.source[0] == SINGULAR and pred.value[0] == 5.0
+
+
+def test_tiny_bandwidth_does_not_underflow() -> None:
+    # h = 5e-6 (Sec. 3.5.3.1): the Gaussian of every neighbour underflows to 0,
+    # the normalised weights still give the WLS fit (a linear function: exact)
+    lwr = make_lwr(500, linear, h=5e-6)
+    xq = np.random.default_rng(5).uniform(-0.5, 0.5, (10, 3))
+    pred = lwr.predict_detailed(lwr.scale(xq))
+    assert np.all(pred.w == 0.0)
+    ok = pred.source == REGRESSION
+    np.testing.assert_allclose(pred.value[ok], linear(xq[ok]), atol=1e-6)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    n0=st.integers(1, 300),
+    adds=st.lists(st.integers(1, 90), min_size=1, max_size=6),
+    drops=st.lists(st.integers(0, 120), min_size=1, max_size=6),
+    seed=st.integers(0, 2**16),
+)
+def test_incremental_index_equals_the_sort(n0, adds, drops, seed) -> None:
+    """Adds into the buffer, drops of the oldest, rebuilds: the k nearest are
+    always those of the dissertation's full sort of the alive entries."""
+    rng = np.random.default_rng(seed)
+    lwr = LWR(WEIGHTS, 2, h=1.0, k=7, visited_distance=0.0)
+    lwr.append(rng.uniform(-1, 1, (n0, 3)), rng.normal(size=n0))
+    for add, drop in zip(adds, drops, strict=False):
+        lwr.append(rng.uniform(-1, 1, (add, 3)), rng.normal(size=add))
+        lwr.drop_oldest(drop)
+        if len(lwr) == 0:
+            continue
+        zq = lwr.scale(rng.uniform(-1, 1, (5, 3)))
+        z = lwr.scale(lwr.features)
+        got = lwr.neighbours(zq) - lwr.slots[0]
+        np.testing.assert_array_equal(got, neighbours_by_sort(z, zq, min(7, len(lwr))))
+        got_s = lwr.state_neighbours(zq[:, :2], 3) - lwr.slots[0]
+        np.testing.assert_array_equal(
+            got_s, neighbours_by_sort(z[:, :2], zq[:, :2], min(3, len(lwr)))
+        )
+
+
+def test_bad_parameters() -> None:
+    with pytest.raises(ValueError, match="feature weights"):
+        LWR(np.array([1.0, -1.0]), 1, h=1.0, k=3, visited_distance=0.0)
+    with pytest.raises(ValueError, match="bandwidth"):
+        LWR(WEIGHTS, 2, h=0.0, k=3, visited_distance=0.0)
+    with pytest.raises(ValueError, match="n_state"):
+        LWR(WEIGHTS, 4, h=1.0, k=3, visited_distance=0.0)
