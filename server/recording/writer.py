@@ -4,16 +4,18 @@ The flight loop calls :meth:`SessionRecorder.add` every physics step; the call
 only puts the sample on a queue (O(1), never blocks). A writer thread turns
 samples into messages:
 
-- ``/airship/state`` (with the task error), ``/airship/pose`` and ``/target/pose``
-  at ``STATE_RATE_HZ`` (50 Hz) of sim time,
+- ``/airship/state`` (with the task error) at ``STATE_RATE_HZ`` (50 Hz) of sim time,
+- ``/airship/pose`` and ``/target/pose`` at ``POSE_RATE_HZ`` (33 Hz, DESIGN.md
+  allows thinning poses to ≥ 30 Hz to keep files small),
 - ``/pilot/input`` on every fresh input and at least at 50 Hz,
-- ``/scene`` (Foxglove SceneUpdate: hull ellipsoid and target box) at 2 Hz.
+- ``/scene`` (Foxglove SceneUpdate: hull ellipsoid and target box) at 1 Hz.
 
 ``log_time`` = session-start epoch ns + sim time (integer ns). The file is
 written as ``<id>.mcap.part``; a chunk is closed (zstd) and flushed to the OS
 at least every ``chunk_interval_s`` (0.5 s, of sim time or wall time, whichever
-comes first) and ``os.fsync`` runs at most once per ``fsync_interval_s``, so a
-killed process loses at most about one second. :meth:`finish` writes the
+comes first; the writer also flushes when no sample came for that long) and
+``os.fsync`` runs at most once per ``fsync_interval_s``, so a killed process
+loses at most about one second. :meth:`finish` writes the
 summary and renames the file to ``<id>.mcap``. An ``OSError`` (disk full,
 folder unwritable) stops the recording and sets :attr:`error`; the flight goes
 on.
@@ -38,11 +40,14 @@ from mcap.writer import CompressionType, Writer
 from server.recording import schemas
 from server.recording.store import part_path, recording_path, validate_id
 
-STATE_RATE_HZ = 50.0  # /airship/state, poses: DESIGN.md §4 (≥ 50 Hz state, ≥ 30 Hz poses)
+STATE_RATE_HZ = 50.0  # /airship/state: DESIGN.md §4 (≥ 50 Hz)
+POSE_RATE_HZ = 100.0 / 3.0  # /airship/pose, /target/pose: every 3rd 100 Hz step (≥ 30 Hz)
 INPUT_RATE_HZ = 50.0  # /pilot/input at least this often (the RC frame rate)
-SCENE_RATE_HZ = 2.0  # /scene: a low-rate Foxglove SceneUpdate
+SCENE_RATE_HZ = 1.0  # /scene: a low-rate Foxglove SceneUpdate
 FRAME_ID = "ned"
-DECIMALS = 6  # recorded floats keep 6 decimals: far below sensor noise, and 2x smaller files
+#: recorded floats keep 4 decimals of their SI unit (0.1 mm, 0.1 mrad, 0.1 mm/s, 0.1 mN): below
+#: motion-capture noise, and the files are ~30 % smaller than with full float precision
+DECIMALS = 4
 _ROW_FIELDS = schemas.STATE_FIELDS + schemas.ERROR_FIELDS
 _CHUNK_BYTES = 64 * 2**20  # chunks are closed by time, not by size
 _STOP = object()
@@ -84,9 +89,9 @@ def _stamp(log_time_ns: int) -> dict[str, int]:
 
 
 def _r(value: Any) -> float:
-    """A recorded number: rounded to ``DECIMALS`` decimals of its SI unit (µm, µrad, µs, µN).
+    """A recorded number: rounded to ``DECIMALS`` decimals of its SI unit.
 
-    Quaternion components keep twice as many, so a yaw read back is exact to ~1e-12 rad.
+    Quaternion components keep twice as many, so a yaw read back is exact to ~1e-8 rad.
     """
     return round(float(value), DECIMALS)
 
@@ -119,12 +124,23 @@ def encode_session_meta(session_meta: Mapping[str, Any], start_ns: int) -> dict[
         "source": str(session_meta["source"]),
         "started_at": str(session_meta.get("started_at", started)),
         "start_ns": str(start_ns),
-        "sim_params": json.dumps(session_meta.get("sim_params", {}), sort_keys=True),
+        "sim_params": json.dumps(
+            session_meta.get("sim_params") or _default_params(), sort_keys=True
+        ),
     }
     for key, value in session_meta.items():  # the rest (task_id, input, learner_id, ...)
         if key not in out and value is not None:
             out[key] = value if isinstance(value, str) else json.dumps(value, sort_keys=True)
     return out
+
+
+def _default_params() -> dict[str, Any]:
+    """``sim.AirshipParams()`` as a dict: what a flight without explicit params flies with."""
+    from dataclasses import asdict
+
+    from sim import AirshipParams
+
+    return asdict(AirshipParams())
 
 
 class McapOut:
@@ -163,6 +179,11 @@ class McapOut:
         self.stream.flush()
 
 
+def _in_frame(stamp: dict[str, int], pose: dict[str, Any]) -> dict[str, Any]:
+    """A foxglove.PoseInFrame message in the NED frame."""
+    return {"timestamp": stamp, "frame_id": FRAME_ID, "pose": pose}
+
+
 def _json(obj: Any) -> bytes:
     return json.dumps(obj, separators=(",", ":")).encode()
 
@@ -182,6 +203,7 @@ class SessionRecorder:
         start_ns: int,
         chunk_interval_s: float,
         fsync_interval_s: float,
+        wall_clock_chunks: bool,
         opener: Opener,
     ) -> None:
         self.recording_id = recording_id
@@ -192,11 +214,13 @@ class SessionRecorder:
         self.error: str | None = None
         self._chunk_interval_s = chunk_interval_s
         self._fsync_interval_s = fsync_interval_s
+        self._wall_clock_chunks = wall_clock_chunks
         self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self._out: McapOut | None = None
         self._stream: IO[bytes] | None = None
         self._rows: list[list[float]] = []  # the recorded /airship/state values, for the return
-        self._last_tick = {"state": -1, "input": -1, "scene": -1}
+        self._last_tick = {"state": -1, "pose": -1, "scene": -1}
+        self._input_t = -math.inf  # sim time of the last /pilot/input message
         self._chunk_t = 0.0
         self._chunk_wall = time.monotonic()
         self._fsync_wall = time.monotonic()
@@ -224,12 +248,15 @@ class SessionRecorder:
         start_ns: int | None = None,
         chunk_interval_s: float = 0.5,
         fsync_interval_s: float = 1.0,
+        wall_clock_chunks: bool = True,
         opener: Opener | None = None,
     ) -> SessionRecorder:
         """Open ``<folder>/<recording_id>.mcap.part`` and start the writer thread.
 
         ``start_ns``: session start, epoch ns (default: now; demos pass a fixed
-        one so files are reproducible). A bad id or incomplete ``session_meta``
+        one so files are reproducible). ``wall_clock_chunks=False`` closes chunks
+        by sim time only (headless runs faster than real time: the file then
+        depends only on the flight, bit for bit). A bad id or incomplete ``session_meta``
         raise ``ValueError``; an unwritable folder does not raise but sets
         :attr:`error`, so the flight can go on.
         """
@@ -244,7 +271,7 @@ class SessionRecorder:
         if recording_path(path, recording_id).exists():
             raise ValueError(f"recording {recording_id!r} already exists in {path}")
         return cls(path, recording_id, meta, start, chunk_interval_s, fsync_interval_s,
-                   opener or _open_part)  # fmt: skip
+                   wall_clock_chunks, opener or _open_part)  # fmt: skip
 
     @classmethod
     def factory(
@@ -298,7 +325,8 @@ class SessionRecorder:
     def _run(self) -> None:
         while True:
             try:
-                item = self._queue.get(timeout=self._chunk_interval_s)
+                timeout = self._chunk_interval_s if self._wall_clock_chunks else None
+                item = self._queue.get(timeout=timeout)
             except queue.Empty:
                 item = None
             if item is _STOP:
@@ -319,31 +347,27 @@ class SessionRecorder:
         stamp = _stamp(log_ns)
         state = sample.state
         pilot = sample.pilot
-        if self._tick("state", t, STATE_RATE_HZ):
+        state_due = self._tick("state", t, STATE_RATE_HZ)
+        pose_due = self._tick("pose", t, POSE_RATE_HZ)
+        if state_due or pose_due:
             values = {name: _r(getattr(state, name)) for name in schemas.STATE_FIELDS}
-            err = sample.error
             for name in schemas.ERROR_FIELDS:
-                values[name] = _r(getattr(err, name))
+                values[name] = _r(getattr(sample.error, name))
+        if state_due:
             self._out.write("/airship/state", log_ns, _json(values))
+            self._rows.append([values[k] for k in _ROW_FIELDS])
+        if pose_due:
             q = euler_to_quaternion(values["phi"], values["theta"], values["psi"])
             pose = _pose(values["x"], values["y"], values["z"], q)
-            self._out.write(
-                "/airship/pose",
-                log_ns,
-                _json({"timestamp": stamp, "frame_id": FRAME_ID, "pose": pose}),
-            )
+            self._out.write("/airship/pose", log_ns, _json(_in_frame(stamp, pose)))
             target = sample.target
             tq = euler_to_quaternion(0.0, 0.0, float(target.psi))
             tpose = _pose(_r(target.x), _r(target.y), _r(target.z), tq)
-            self._out.write(
-                "/target/pose",
-                log_ns,
-                _json({"timestamp": stamp, "frame_id": FRAME_ID, "pose": tpose}),
-            )
-            self._rows.append([values[k] for k in _ROW_FIELDS])
+            self._out.write("/target/pose", log_ns, _json(_in_frame(stamp, tpose)))
             if self._tick("scene", t, SCENE_RATE_HZ):
                 self._out.write("/scene", log_ns, _json(_scene(stamp, values, target)))
-        if self._tick("input", t, INPUT_RATE_HZ) or getattr(pilot, "fresh", False):
+        if getattr(pilot, "fresh", False) or t - self._input_t >= 1.0 / INPUT_RATE_HZ - 1e-6:
+            self._input_t = t
             msg = {
                 "t": t,
                 "source": str(pilot.source),
@@ -368,7 +392,7 @@ class SessionRecorder:
         assert self._out is not None
         now = time.monotonic()
         due_sim = t is not None and t - self._chunk_t >= self._chunk_interval_s
-        due_wall = now - self._chunk_wall >= self._chunk_interval_s
+        due_wall = self._wall_clock_chunks and now - self._chunk_wall >= self._chunk_interval_s
         if self._pending and (due_sim or due_wall):
             self._out.close_chunk()
             self._pending = False

@@ -18,7 +18,12 @@ from test_recording_util import META, fly
 
 from server.recording import schemas
 from server.recording.reader import RecordingError, flight_return, read_recording
-from server.recording.writer import SessionRecorder, euler_to_quaternion, quaternion_yaw
+from server.recording.writer import (
+    DECIMALS,
+    SessionRecorder,
+    euler_to_quaternion,
+    quaternion_yaw,
+)
 from sim.tasks import reward
 
 START_NS = 1_700_000_000_000_000_000
@@ -52,9 +57,10 @@ def test_every_channel_at_its_rate_with_log_time_never_decreasing(flown) -> None
     for topic, schema, m in msgs:
         assert schema == schemas.TOPICS[topic][0]
         by_topic.setdefault(topic, []).append(m.log_time)
-    # 3 s of flight: minimum rates of DESIGN.md §4 (state, input ≥ 50 Hz; poses ≥ 30 Hz)
+    # 3 s of flight: minimum rates of DESIGN.md §4 (state, input ≥ 50 Hz; poses ≥ 30 Hz);
+    # /scene rides on the 33 Hz pose ticks at 1 Hz, so its gaps may reach 1.03 s
     minimum = {"/airship/state": 50, "/pilot/input": 50, "/airship/pose": 30,
-               "/target/pose": 30, "/scene": 1}  # fmt: skip
+               "/target/pose": 30, "/scene": 0.95}  # fmt: skip
     for topic, rate in minimum.items():
         ns = np.array(by_topic[topic], dtype=np.int64)
         assert (len(ns) - 1) / ((ns[-1] - ns[0]) / 1e9) >= rate - 1e-6, topic
@@ -83,7 +89,7 @@ def test_messages_valid_against_their_schemas_and_foxglove_layout(flown) -> None
     assert set(pose["pose"]["position"]) == {"x", "y", "z"}
     assert set(pose["pose"]["orientation"]) == {"x", "y", "z", "w"}
     q = pose["pose"]["orientation"]
-    assert math.isclose(sum(v * v for v in q.values()), 1.0, rel_tol=1e-9)
+    assert math.isclose(sum(v * v for v in q.values()), 1.0, abs_tol=1e-7)  # 8-decimal rounding
     # a bad pose (a string for x) is refused by the schema: the check can fail
     pose["pose"]["position"]["x"] = "north"
     with pytest.raises(jsonschema.ValidationError):
@@ -97,8 +103,9 @@ def test_read_recording_arrays_match_the_flight(flown) -> None:
     written = [samples[0], *samples[1::2]]
     assert rec.state.shape == (len(written), 16)
     expected = np.array([s.state.as_array() for s in written])
-    np.testing.assert_allclose(rec.state, expected, atol=5e-7)  # recorded with 6 decimals
-    np.testing.assert_allclose(rec.t, [s.t for s in written], atol=5e-7)
+    half_ulp = 0.5 * 10.0**-DECIMALS + 1e-12  # values are recorded rounded to DECIMALS
+    np.testing.assert_allclose(rec.state, expected, rtol=0, atol=half_ulp)
+    np.testing.assert_allclose(rec.t, [s.t for s in written], rtol=0, atol=half_ulp)
     assert rec.cmd.shape[1] == 3 and rec.pwm[0] == (1650, 1560, 1540) and rec.link_ok.all()
     np.testing.assert_allclose(rec.target[-1], [7.0, 0.0, -5.0, 0.0], atol=1e-12)
     assert rec.task == {"kind": "waypoint", "x": 7.0} and rec.meta["recovered"] is False
@@ -106,7 +113,7 @@ def test_read_recording_arrays_match_the_flight(flown) -> None:
     rewards = [reward(s.error, s.state) for s in written]
     pairs = zip(rewards[:-1], written[:-1], written[1:], strict=True)
     independent = sum(r * (b.t - a.t) for r, a, b in pairs)
-    assert rec.undiscounted_return == pytest.approx(independent, rel=1e-5)  # 6-decimal rounding
+    assert rec.undiscounted_return == pytest.approx(independent, rel=1e-4)  # the rounding
     assert summary["return"] == rec.undiscounted_return  # the recorder's own summary agrees
     assert rec.duration_s == pytest.approx(summary["duration_s"]) == pytest.approx(2.99)
 
