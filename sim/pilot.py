@@ -58,9 +58,6 @@ class SyntheticPilot:
         self._seen: deque[tuple[float, AirshipState, TargetPose]] = deque()
         self._last_mu = 0.0
         self._noticed = False
-        self._aiming = False
-        self._aim_back = False
-        self._closing = False
         self._end_stop = 0.0  # the tilt end stop last used for an out-of-reach force
 
     def _delayed(self, state: AirshipState, pose: TargetPose) -> tuple[AirshipState, TargetPose]:
@@ -102,30 +99,12 @@ class SyntheticPilot:
         dx = _deadband(ex, 0.15)
         dz = _deadband(err.dz, 0.10)
         dpsi = _deadband(err.dpsi, math.radians(2.0))
-        # a box off to the side: the blimp cannot slide sideways, so once a turn is done
-        # the pilot makes room along the box's axis (box ahead or behind at <= 40°),
-        # points the nose (or the stern) at the box, flies there, then turns to its heading
-        distance = math.hypot(ex, ey)
-        turning = abs(err.dpsi) > math.radians(20.0) and not self._aiming
+        # a box off to the side: the blimp cannot slide sideways, so on the way there the
+        # pilot steers the nose (or the stern, going back) a little towards it
+        turning = abs(err.dpsi) > math.radians(20.0)
         box_still = box_u == 0.0 and box_w == 0.0 and box_r == 0.0
-        if box_still and not turning and (abs(ey) > 0.45 or (self._aiming and distance > 0.2)):
-            if not self._aiming:
-                self._aiming, self._aim_back, self._closing = True, ex < 0.0, False
-            sx = -1.0 if self._aim_back else 1.0
-            room = 1.2 * abs(ey) - sx * ex
-            if room > 0.0 and not self._closing:
-                dx = -sx * room  # back off (or go on) along the box axis, heading held
-            else:
-                self._closing = True
-                bearing = (math.atan2(-ey, -ex) if self._aim_back
-                           else math.atan2(ey, ex))
-                dpsi = bearing
-                # turn on the spot first; fly only once the nose (stern) points at the box
-                dx = sx * distance if abs(bearing) < math.radians(12.0) else 0.0
-        else:
-            self._aiming = False
-            if box_still and not turning and abs(ex) > 0.6:
-                dpsi += _sat(math.atan(ey / ex), math.radians(15.0))
+        if box_still and not turning and abs(ex) > 0.6:
+            dpsi += _sat(math.atan(ey / ex), math.radians(15.0))
 
         u_d = box_u + _sat(K_X * k * dx, U_MAX)
         w_d = box_w + _sat(K_Z * k * dz, W_MAX)
