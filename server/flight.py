@@ -166,17 +166,19 @@ class FlightLoop:
         dt: physics step, s.
         recorder_factory: starts a recorder for each flight (``None``: no recording).
         idle_period_s: how often the thread looks for work while idle, s.
+        max_catch_up: steps run at once after a stall (the process starved of CPU)
+            before the loop gives up on the lost time (50: half a second).
     """
 
     def __init__(self, clock: Clock | None = None, params: Any = None, dt: float = 0.01,
                  recorder_factory: RecorderFactory | None = None,
-                 idle_period_s: float = 0.01) -> None:
+                 idle_period_s: float = 0.01, max_catch_up: int = 50) -> None:
         self.clock = clock or Clock()
         self.params = params
         self.dt = dt
         self.recorder_factory = recorder_factory
         self.idle_period_s = idle_period_s
-        self.pacer = Pacer(self.clock, dt)
+        self.pacer = Pacer(self.clock, dt, max_catch_up=max_catch_up)
         self._lock = threading.Lock()
         self._session: FlightSession | None = None
         self._mode: Mode = "idle"

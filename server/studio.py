@@ -19,7 +19,7 @@ Security (DESIGN.md §5): both servers bind 127.0.0.1 by default. With
 from __future__ import annotations
 
 import argparse
-import os
+import signal
 import sys
 from pathlib import Path
 from typing import Any
@@ -273,6 +273,10 @@ def run(args: argparse.Namespace) -> int:
         url += f"?token={settings.token}"
         print(f"Airship Studio: bearer token {settings.token}", flush=True)
     print(f"Airship Studio: open {url}", flush=True)
+    # uvicorn catches SIGINT/SIGTERM, shuts down, then re-raises the signal into the
+    # handler that was installed before it: this one, so the cleanup below still runs
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, frame: None)
     try:
         server.run()
     finally:
@@ -281,5 +285,3 @@ def run(args: argparse.Namespace) -> int:
     print("Airship Studio: stopped", flush=True)
     return 0
 
-
-_ = os

@@ -48,6 +48,7 @@ class FlightOut(BaseModel):
     link: LinkOut | None
     recorder_error: str | None
     flight_wall_s: float
+    skipped_steps: int = Field(description="physics steps dropped after stalls (0 = real time)")
 
 
 class StartIn(BaseModel):
@@ -92,8 +93,10 @@ def _fields(obj: Any, names: tuple[str, ...]) -> dict[str, float]:
     return {n: float(getattr(obj, n)) for n in names}
 
 
+# The light routes are ``async def``: they run on the event loop, not on a thread
+# pool, so hard polling adds no threads that compete with the physics for the GIL.
 @router.get("")
-def flight_status(studio: StudioDep) -> FlightOut:
+async def flight_status(studio: StudioDep) -> FlightOut:
     """Live status: state, task, input, recording, sim state, target, error, link."""
     snap = studio.loop.snapshot()
     link = studio.link_status()
@@ -110,6 +113,7 @@ def flight_status(studio: StudioDep) -> FlightOut:
         link=None if link is None else LinkOut(**link.as_dict()),
         recorder_error=snap.recorder_error,
         flight_wall_s=snap.flight_wall_s if math.isfinite(snap.flight_wall_s) else 0.0,
+        skipped_steps=studio.loop.pacer.skipped,
     )
 
 
@@ -128,7 +132,7 @@ def start_flight(body: StartIn, studio: StudioDep) -> StartOut:
 
 
 @router.put("/sticks")
-def put_sticks(body: SticksIn, studio: StudioDep) -> SticksOut:
+async def put_sticks(body: SticksIn, studio: StudioDep) -> SticksOut:
     """Stick input of the ``api`` source (programs, the dashboard's gamepad)."""
     applied = studio.set_sticks(body.pwm.main, body.pwm.tilt, body.pwm.tail)
     return SticksOut(applied=applied)

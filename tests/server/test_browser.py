@@ -1,0 +1,136 @@
+"""Headless Chromium on the dashboard of `airship-studio serve` (started as a user starts it):
+the 3D view renders the airship and the box, a viser slider flies the airship, the physics
+keeps real time under load, and SIGTERM stops everything with the browser connected."""
+
+from __future__ import annotations
+
+import io
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+import pytest
+from matplotlib import image as mpimg
+
+from tests.server.conftest import Served, port_is_free, start_studio
+
+
+@pytest.fixture(scope="module")
+def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Served]:
+    s = start_studio(tmp_path_factory.mktemp("browser"))
+    yield s
+    if s.proc.poll() is None:
+        s.proc.kill()
+        s.proc.wait(10)
+
+
+@pytest.fixture(scope="module")
+def page(chromium: Any, served: Served) -> Iterator[Any]:
+    pg = chromium.new_page(viewport={"width": 1280, "height": 800})
+    pg.goto(served.url)
+    pg.frame_locator("#viser").locator("canvas").first.wait_for(timeout=30_000)
+    yield pg
+    pg.close()
+
+
+def view_pixels(page: Any) -> np.ndarray:
+    """RGB pixels (0-255) of the embedded viser view."""
+    png = page.locator("#viser").screenshot()
+    return (mpimg.imread(io.BytesIO(png), format="png")[..., :3] * 255).astype(int)
+
+
+def coloured(px: np.ndarray, kind: str) -> int:
+    r, g, b = px[..., 0], px[..., 1], px[..., 2]
+    if kind == "box":  # the translucent green box (40, 200, 90) and its edges
+        return int(np.count_nonzero((g > r + 25) & (g > b + 15)))
+    # the orange ducts and thrusters (240, 128, 40) of the airship
+    return int(np.count_nonzero((r > 150) & (r > g + 50) & (g > b + 30)))
+
+
+def flight(served: Served) -> dict[str, Any]:
+    return served.call("GET", "/api/flight")[1]  # type: ignore[no-any-return]
+
+
+def test_dashboard_shows_airship_and_box_and_a_slider_flies(page: Any, served: Served) -> None:
+    frame = page.frame_locator("#viser")
+    assert page.locator("#task option").count() == 25
+    page.select_option("#task", "waypoint-x+7.0")
+    page.check("input[value=sliders]")
+    page.click("#start")
+    page.wait_for_function("document.querySelector('#hud-state').textContent === 'FLYING'")
+    time.sleep(1.5)  # the scene updater has moved the nodes; the renderer caught up
+    px = view_pixels(page)
+    assert coloured(px, "box") > 500, "the target box is not rendered"
+    assert coloured(px, "airship") > 20, "the airship (its orange ducts) is not rendered"
+
+    x0 = flight(served)["sim"]["x"]
+    slider = frame.locator(".mantine-Slider-root").first  # "main (throttle)"
+    box = slider.bounding_box()
+    assert box is not None
+    slider.click(position={"x": box["width"] * 0.9, "y": box["height"] / 2})  # ~1900 us
+    deadline = time.monotonic() + 15
+    while time.monotonic() < deadline:
+        status = flight(served)
+        if status["sim"]["x"] > x0 + 0.3:
+            break
+        time.sleep(0.1)
+    pwm = status["pilot_input"]["pwm"]
+    assert status["input"] == "sliders" and 1800 <= pwm[0] <= 2000 and pwm[1:] == [1500, 1500]
+    assert status["sim"]["u"] > 0.05 and status["sim"]["x"] > x0 + 0.3  # it flies forward
+    assert page.locator("#hud-u").text_content() not in ("—", "+0.00")
+
+
+def test_physics_keeps_real_time_with_browser_and_hard_polling(page: Any, served: Served) -> None:
+    """sim time / wall time within 2 % over 6 s while 4 threads poll the API flat out."""
+    assert flight(served)["state"] == "flying"
+    stop = threading.Event()
+    calls = [0]
+
+    def hammer() -> None:
+        while not stop.is_set():
+            flight(served)
+            calls[0] += 1
+
+    threads = [threading.Thread(target=hammer, daemon=True) for _ in range(4)]
+    for t in threads:
+        t.start()
+    def sample() -> tuple[float, dict[str, Any]]:
+        """(wall time at the middle of the request, status); the request itself is slow
+        under load, so its midpoint bounds when the server read its snapshot."""
+        before = time.monotonic()
+        status = flight(served)
+        return (before + time.monotonic()) / 2, status
+
+    try:
+        time.sleep(0.5)
+        w0, f0 = sample()
+        time.sleep(6.0)
+        w1, f1 = sample()
+    finally:
+        stop.set()
+        for t in threads:
+            t.join(5)
+    ratio = (f1["sim"]["t"] - f0["sim"]["t"]) / (w1 - w0)
+    # the same from the server's own clock: when each snapshot was published
+    server_ratio = (f1["sim"]["t"] - f0["sim"]["t"]) / (f1["flight_wall_s"] - f0["flight_wall_s"])
+    print(f"sim/wall = {ratio:.4f} (server clock {server_ratio:.4f}) with {calls[0]} polls; "
+          f"skipped steps {f1['skipped_steps']}")
+    assert calls[0] > 100  # the API was really being hammered
+    assert abs(ratio - 1.0) < 0.02, f"sim/wall = {ratio:.4f}"
+    assert abs(server_ratio - 1.0) < 0.02, f"sim/wall (server clock) = {server_ratio:.4f}"
+    assert f1["skipped_steps"] == 0
+
+
+def test_sigterm_stops_within_3_s_with_browser_connected(page: Any, served: Served) -> None:
+    # a slow client that never finishes its request, plus the browser's open websocket
+    slow = socket.create_connection(("127.0.0.1", served.port))
+    slow.sendall(b"GET /api/flight HTTP/1.1\r\nHost: x\r\n")
+    assert flight(served)["state"] == "flying"
+    took = served.stop(timeout_s=10)
+    slow.close()
+    assert served.proc.returncode == 0
+    assert took < 3.0, f"took {took:.2f} s"
+    assert port_is_free(served.port) and port_is_free(served.viser_port)
