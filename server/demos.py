@@ -40,8 +40,9 @@ def demo_tasks() -> list[str]:
 
 
 def demo_id(task_id: str) -> str:
-    """``demo-<task id>`` with characters outside the id alphabet replaced by ``_``."""
-    return f"demo-{slug(task_id)}"
+    """``demo-<task id>`` in the id alphabet: ``+`` → ``p``, ``.`` → ``_``
+    (``speed-u+0.10`` → ``demo-speed-up0_10``, ``waypoint-psi-45`` → ``demo-waypoint-psi-45``)."""
+    return f"demo-{slug(task_id.replace('+', 'p'))}"
 
 
 def fly_demo(task_id: str, folder: Path, seed: int, index: int = 0) -> dict[str, Any]:
