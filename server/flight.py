@@ -320,9 +320,8 @@ class FlightLoop:
     def warm_up(self) -> None:
         """One throwaway step, so the first real flight does not pay for loading the
         simulator's compiled (numba) code — ~1 s that would stall the first second."""
-        from sim import CATALOGUE
-
         from server.inputs.api import ApiSource
+        from sim import CATALOGUE
 
         FlightSession(next(iter(CATALOGUE.values())), ApiSource(self.params), None,
                       self.params, self.dt).step()

@@ -90,7 +90,7 @@ def test_loop_thread_runs_on_a_fake_clock() -> None:
     try:
         loop.start(make_task("speed-u+0.10"), ApiSource())
         while loop.snapshot().sample is None or loop.snapshot().sample.t < 1.0:  # type: ignore[union-attr]
-            pass  # the FakeClock jumps to every due time: the thread runs flat out
+            time.sleep(0.001)  # the FakeClock jumps to every due time: no real waiting
         summary = loop.stop()
     finally:
         loop.shutdown()

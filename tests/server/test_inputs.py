@@ -57,7 +57,8 @@ def test_calibration_piecewise_linear_deadband_reverse() -> None:
     assert c.apply(1520 + 20, throttle=False) == 1500          # inside the deadband
     assert c.apply(1940, throttle=False) == 2000               # max -> 2000
     assert c.apply(1100, throttle=False) == 1000               # min -> 1000
-    assert c.apply(1540 + 200, throttle=False) == 1500 + round(500 * 200 / 400)  # (x-c-db)/(hi-c-db)
+    # (x - c - db) / (hi - c - db) of the upper half
+    assert c.apply(1540 + 200, throttle=False) == 1500 + round(500 * 200 / 400)
     assert c.apply(2100, throttle=False) == 2000               # beyond max: clipped
     t = ChannelCalibration(channel=3, min_us=1100, centre_us=1500, max_us=1900, deadband_us=20)
     assert t.apply(1115, throttle=True) == 1000                # low-end deadband: no thrust
