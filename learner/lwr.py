@@ -96,28 +96,6 @@ class Prediction:
     w: FloatArray
 
 
-@dataclass(frozen=True)
-class StatePool:
-    """The entries nearest a fixed state s0 in the state distance d_s (Eq. 3.1),
-    for evaluating Q(s0, a) at many actions a (action selection).
-
-    ``idx`` are their slots and ``radius`` the d_s of the farthest (inf when the
-    pool is the whole dataset). Every entry outside has d_s >= radius, hence
-    d_sa >= radius, so a k-NN answer in the pool whose k-th distance is at most
-    ``radius`` is the exact k-NN of the whole dataset. ``dz_s`` (P, n_state)
-    are the pool's scaled states minus s0's, ``d2_s`` (P,) their squared d_s,
-    ``z_a`` (P, n_action) the pool's scaled actions, ``b`` (P,) the labels.
-    """
-
-    idx: IntArray
-    radius: float
-    z_state: FloatArray
-    dz_s: FloatArray
-    d2_s: FloatArray
-    z_a: FloatArray
-    b: FloatArray
-
-
 def _inv_sym(a: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Batched inverse of symmetric positive semi-definite (m, p, p) matrices
     and the mask of the singular ones (their inverse is left as zeros).
@@ -336,14 +314,9 @@ class LWR:
         """The k nearest entries in d_s (Eq. 3.1) of scaled states (m, n_state)."""
         return self._knn(zs, k, state_only=True)
 
-    def state_pool(self, zs: FloatArray, size: int) -> StatePool:
-        """The ``size`` entries nearest one scaled state zs (n_state,) in d_s."""
-        idx = self._knn(zs[None, :], size, state_only=True)[0]
-        z = self._z[idx]
-        dz_s = z[:, : self.n_state] - zs
-        d2_s = np.einsum("pd,pd->p", dz_s, dz_s)
-        radius = np.inf if idx.size >= len(self) else float(np.sqrt(d2_s[-1]))
-        return StatePool(idx, radius, zs.copy(), dz_s, d2_s, z[:, self.n_state :], self._y[idx])
+    def state_q(self, zs: FloatArray, size: int) -> StateQ:
+        """Q(s0, .) at one scaled state zs for batches of actions, see :class:`StateQ`."""
+        return StateQ(self, zs, size)
 
     # ------------------------------------------------------------ prediction
     def predict_detailed(self, zq: FloatArray, idx: IntArray | None = None) -> Prediction:
@@ -358,31 +331,6 @@ class LWR:
         d2 = np.einsum("mkd,mkd->mk", diff, diff)
         value, source = self._fit(diff, d2, self._y[idx])
         return Prediction(value, source, idx, np.exp(-d2 / self.h**2))
-
-    def pool_values(self, pool: StatePool, za: FloatArray) -> FloatArray:
-        """Q(s0, a) for scaled actions za (m, n_action) at the pool's state s0:
-        the k nearest are searched in the pool and the full index is used for
-        the rows where the pool cannot vouch for them (see :class:`StatePool`);
-        then :meth:`_fit`. Equal to :meth:`predict_detailed` on (s0, a)."""
-        k = min(self.k, len(self))
-        m = za.shape[0]
-        da = pool.z_a[None, :, :] - za[:, None, :]
-        d2 = pool.d2_s + np.einsum("mpa,mpa->mp", da, da)
-        if k < d2.shape[1]:
-            local = np.argpartition(d2, k - 1, axis=1)[:, :k]
-        else:
-            local = np.broadcast_to(np.arange(d2.shape[1]), (m, d2.shape[1]))
-        rows = np.arange(m)[:, None]
-        kd2 = d2[rows, local]
-        diff = np.concatenate([pool.dz_s[local], da[rows, local]], axis=2)
-        value, _ = self._fit(diff, kd2, pool.b[local])
-        far = kd2.max(axis=1) > pool.radius**2
-        if far.any():
-            zq = np.concatenate(
-                [np.broadcast_to(pool.z_state, (int(far.sum()), self.n_state)), za[far]], axis=1
-            )
-            value[far] = self.predict_detailed(zq).value
-        return value
 
     def _fit(
         self, diff: FloatArray, d2: FloatArray, b: FloatArray
@@ -409,33 +357,92 @@ class LWR:
         value = b[rows, near]  # nearest neighbour's value: every fallback
         source = np.full(m, REGRESSION, dtype=np.int8)
         visited = d2_min <= self.visited_distance**2
-        source[visited] = VISITED
         if kk < self.k:
-            source[~visited] = TOO_FEW
+            source[:] = TOO_FEW
+        if kk < self.k or visited.all():
+            source[visited] = VISITED
             return value, source
-        fit = np.flatnonzero(~visited)
-        if fit.size == 0:
-            return value, source
-        f, p = fit.size, self.dim + 1
-        df2 = d2[fit]
-        radius = np.sqrt(df2.max(axis=1))
+        fit = None
+        if visited.any():
+            source[visited] = VISITED
+            fit = np.flatnonzero(~visited)
+            diff, d2, b, d2_min = diff[fit], d2[fit], b[fit], d2_min[fit]
+        f, p = d2.shape[0], self.dim + 1
+        radius2 = d2.max(axis=1)
+        inv_r = 1.0 / np.sqrt(np.where(radius2 > 0, radius2, 1.0))
         kmat = np.empty((f, kk, p))
-        np.divide(diff[fit], np.where(radius > 0, radius, 1.0)[:, None, None], out=kmat[:, :, :-1])
+        np.multiply(diff, inv_r[:, None, None], out=kmat[:, :, :-1])
         kmat[:, :, -1] = 1.0
-        kt = kmat.transpose(0, 2, 1)
-        wn = np.exp(-(df2 - d2_min[fit, None]) / self.h**2)
+        wn = np.exp((d2_min[:, None] - d2) / self.h**2)
+        kw = kmat * wn[:, :, None]
         gram = np.empty((2 * f, p, p))
-        np.matmul(kt, kmat, out=gram[:f])  # K^T K  (Eqs. 3.29-3.30)
-        np.matmul(kt * wn[:, None, :], kmat, out=gram[f:])  # K^T W K  (Eq. 3.31)
+        np.matmul(kmat.transpose(0, 2, 1), kmat, out=gram[:f])  # K^T K  (Eqs. 3.29-3.30)
+        np.matmul(kw.transpose(0, 2, 1), kmat, out=gram[f:])  # K^T W K  (Eq. 3.31)
         inv, singular = _inv_sym(gram)
         lev_q = inv[:f, -1, -1]  # x_p^T (K^T K)^-1 x_p
-        h_ii = np.einsum("mki,mij,mkj->mk", kmat, inv[:f], kmat)  # diagonal of the hat matrix
-        rhs = np.einsum("mkj,mk->mj", kmat, wn * b[fit])  # K^T W b
+        h_ii = np.einsum("mki,mki->mk", np.matmul(kmat, inv[:f]), kmat)  # hat matrix diagonal
+        rhs = np.matmul(b[:, None, :], kw)[:, 0, :]  # (K^T W b)^T
         beta = np.einsum("mj,mj->m", inv[f:, -1, :], rhs)  # the intercept: y_p
         bad = singular[:f] | singular[f:]
         outside = ~bad & (lev_q > h_ii.max(axis=1) * (1 + HULL_SLACK))
-        good = ~bad & ~outside
-        value[fit[good]] = beta[good]
-        source[fit[outside]] = OUTSIDE_HULL
-        source[fit[bad]] = SINGULAR
+        code = np.where(bad, SINGULAR, np.where(outside, OUTSIDE_HULL, REGRESSION))
+        fitted = np.where(bad | outside, value if fit is None else value[fit], beta)
+        if fit is None:
+            return fitted, code.astype(np.int8)
+        value[fit], source[fit] = fitted, code
         return value, source
+
+
+class StateQ:
+    """Q(s0, a) of one state s0 at many actions a: the action selection's
+    evaluator, equal to :meth:`LWR.predict_detailed` on (s0, a) but searching
+    neighbours in a pool of the entries nearest s0 in d_s (Eq. 3.1).
+
+    Every entry outside the pool has d_s > radius, hence d_sa > radius, so a
+    k-NN answer in the pool whose k-th distance is at most the radius is the
+    exact k-NN of the whole dataset. The pool starts as the ``size`` nearest
+    states and doubles while some query is not vouched for. Valid while the
+    dataset does not change.
+    """
+
+    def __init__(self, lwr: LWR, zs: FloatArray, size: int) -> None:
+        if len(lwr) == 0:
+            raise ValueError("the dataset is empty: no action-value to predict")
+        self._lwr = lwr
+        self.z_state = np.array(zs, dtype=np.float64)
+        idx = lwr.state_neighbours(self.z_state[None, :], size)[0]
+        self._use(idx, np.inf if idx.size >= len(lwr) else None)
+
+    def _use(self, idx: IntArray, radius: float | None) -> None:
+        lwr = self._lwr
+        z = lwr.scaled_at(idx)
+        self.idx = idx
+        self._dz_s = z[:, : lwr.n_state] - self.z_state  # z_i - z_q, state part
+        self._d2_s = np.einsum("pd,pd->p", self._dz_s, self._dz_s)
+        self._z_a = np.ascontiguousarray(z[:, lwr.n_state :].T)  # (n_action, P): fast rows
+        self._b = lwr.value_at(idx)
+        self.radius = float(np.sqrt(self._d2_s.max())) if radius is None else radius
+
+    def __call__(self, za: FloatArray) -> FloatArray:
+        """Q(s0, a) for scaled actions za (m, n_action)."""
+        lwr = self._lwr
+        k = min(lwr.k, len(lwr))
+        m = za.shape[0]
+        d2 = np.broadcast_to(self._d2_s, (m, self._d2_s.size)).copy()
+        for j in range(za.shape[1]):  # one action at a time: long contiguous loops
+            dj = self._z_a[j][None, :] - za[:, j, None]
+            d2 += dj * dj
+        if k < d2.shape[1]:
+            local = np.argpartition(d2, k - 1, axis=1)[:, :k]
+        else:
+            local = np.broadcast_to(np.arange(d2.shape[1]), (m, d2.shape[1]))
+        rows = np.arange(m)[:, None]
+        kd2 = d2[rows, local]
+        diff = np.concatenate([self._dz_s[local], self._z_a.T[local] - za[:, None, :]], axis=2)
+        far = kd2.max(axis=1) > self.radius**2
+        value, _ = lwr._fit(diff, kd2, self._b[local])
+        if far.any():
+            idx = lwr.state_neighbours(self.z_state[None, :], 2 * self.idx.size)[0]
+            self._use(idx, np.inf if idx.size >= len(lwr) else None)
+            value[far] = self(za[far])
+        return value

@@ -27,11 +27,11 @@ from scipy.spatial import cKDTree
 
 from learner import persistence
 from learner.lwr import LWR, VISITED, FloatArray, Prediction, check_array
-from learner.selection import nelder_mead, quadratic_1d, quadratic_2d
+from learner.selection import lattice, nelder_mead, quadratic_1d, quadratic_2d
 
 SELECTORS = ("nelder-mead", "quadratic")
-#: entries gathered around a state for action selection: at least this many
-POOL_MIN = 200
+#: entries first gathered around a state for action selection (grown as needed)
+POOL_SIZE = 200
 
 
 def _vector(name: str, value: object, size: int) -> FloatArray:
@@ -253,14 +253,14 @@ class LWRQ:
     def q_of_state(self, state: Any) -> Any:
         """Q(s0, .) for one state as a batched callable actions (m, A) -> (m,):
         neighbours are searched among the entries nearest s0 (exact, see
-        :meth:`learner.lwr.LWR.pool_neighbours`)."""
+        :class:`learner.lwr.StateQ`)."""
         s = check_array("state", state, self.state_dim)[0]
         zs = self.lwr.scale(np.concatenate([s, np.zeros(self.action_dim)]))[: self.state_dim]
-        pool = self.lwr.state_pool(zs, max(POOL_MIN, 10 * self.k))
+        q_s = self.lwr.state_q(zs, POOL_SIZE)
         scale_a = np.sqrt(self.action_weights)
 
         def q_of(actions: FloatArray) -> FloatArray:
-            return self.lwr.pool_values(pool, actions * scale_a)
+            return q_s(actions * scale_a)
 
         return q_of
 
@@ -284,7 +284,8 @@ class LWRQ:
         if self.selector == "quadratic":
             pick = quadratic_1d if self.action_dim == 1 else quadratic_2d
             return pick(q_of, starts, self.action_low, self.action_high)
-        return nelder_mead(q_of, starts, self.action_low, self.action_high)
+        seeds = np.concatenate([starts, lattice(self.action_low, self.action_high)])
+        return nelder_mead(q_of, seeds, self.action_low, self.action_high)
 
     def greedy_action(self, state: Any) -> NDArray[np.float64]:
         """The best action (for the stage runners)."""

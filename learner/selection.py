@@ -137,6 +137,18 @@ def quadratic_2d(
     return _best(both, np.concatenate([q, q_of(cand)]))
 
 
+def lattice(low: FloatArray, high: FloatArray) -> FloatArray:
+    """Regular points of the action box seeding the direct search: 5 per axis
+    for up to 2 actions, 3 per axis for 3-4, else the centre and the 2A axis
+    points halfway to the limits. (m, A)."""
+    n = low.size
+    if n <= 4:
+        axes = [np.linspace(lo, hi, 5 if n <= 2 else 3) for lo, hi in zip(low, high, strict=True)]
+        return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, n)
+    centre, half = 0.5 * (low + high), 0.25 * (high - low)
+    return np.concatenate([centre[None], centre + np.diag(half), centre - np.diag(half)])
+
+
 def nelder_mead(
     q_of: QOf,
     starts: FloatArray,
@@ -144,8 +156,8 @@ def nelder_mead(
     high: FloatArray,
     *,
     step: float = 0.1,
-    max_iter: int = 100,
-    xtol: float = 1e-3,
+    max_iter: int = 15,
+    xtol: float = 1e-2,
     ftol: float = 1e-6,
 ) -> tuple[FloatArray, float]:
     """Bounded Nelder-Mead maximisation of Q(s0, a) (Sec. 3.2.2, Eq. 3.20).

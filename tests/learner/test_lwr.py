@@ -86,13 +86,13 @@ def test_pool_path_equals_the_full_search() -> None:
     lwr = make_lwr(2000, curved, h=0.5)
     rng = np.random.default_rng(4)
     for s0 in rng.uniform(-1, 1, (5, 2)):
-        pool = lwr.state_pool(lwr.scale(np.array([*s0, 0.0]))[:2], 60)
+        q_s = lwr.state_q(lwr.scale(np.array([*s0, 0.0]))[:2], 30)
         a = np.linspace(-1.5, 1.5, 31)[:, None]
         xq = np.column_stack([np.broadcast_to(s0, (31, 2)), a])
         full = lwr.predict_detailed(lwr.scale(xq)).value
-        np.testing.assert_allclose(
-            lwr.pool_values(pool, a * np.sqrt(WEIGHTS[2])), full, rtol=1e-12, atol=1e-12
-        )
+        # far actions grow the pool: every answer still that of the full search
+        np.testing.assert_allclose(q_s(a * np.sqrt(WEIGHTS[2])), full, rtol=1e-12, atol=1e-12)
+        assert q_s.idx.size > 30
 
 
 def test_fallbacks_of_fig_3_6() -> None:
