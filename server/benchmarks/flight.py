@@ -71,8 +71,11 @@ def _serial_latency(frames: int) -> tuple[list[float], list[float]]:
 
     master, slave = os.openpty()
     parsed: dict[int, float] = {}
-    source = SerialRCSource(os.ttyname(slave),
-                            on_frame=lambda f: parsed.setdefault(f[2], time.monotonic()))
+
+    def on_frame(frame: tuple[int, ...]) -> None:
+        parsed.setdefault(frame[2], time.monotonic())
+
+    source = SerialRCSource(os.ttyname(slave), on_frame=on_frame)
     server = viser.ViserServer(host="127.0.0.1", port=_free_port(), verbose=False)
     loop = FlightLoop()
     scene = Scene(server)
