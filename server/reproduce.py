@@ -27,14 +27,20 @@ from learner.case_studies import (
     Figure,
     LinePanel,
     MapPanel,
+    ch3_continuous_action,
     ch3_continuous_state,
     ch3_discrete,
+    ch4_multi_action,
+    ch4_single_action,
 )
 
 #: case name → its computation; add a case by adding one entry
 CASES: dict[str, Callable[[bool, int], CaseResult]] = {
     "ch3-discrete": ch3_discrete,
     "ch3-continuous-state": ch3_continuous_state,
+    "ch3-continuous-action": ch3_continuous_action,
+    "ch4-single-action": ch4_single_action,
+    "ch4-multi-action": ch4_multi_action,
 }
 
 

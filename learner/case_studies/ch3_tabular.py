@@ -147,9 +147,14 @@ def policy_map(table: KnownTable, title: str) -> MapPanel:
     best = np.array([table.best_duty(s) for s in states]) * 100
     values = np.where(table.visited, table.q, np.nan).T  # blank: never tried
     return MapPanel(
-        title, "state s (δ)", "action (% duty)", states, DUTIES * 100, values,
+        title,
+        "state s (δ)",
+        "action (% duty)",
+        states,
+        DUTIES * 100,
+        values,
         (Series.of("greedy policy", states, best, "k.-"),),
-    )  # fmt: skip
+    )
 
 
 def _missions_panel(
@@ -286,10 +291,18 @@ def ch3_continuous_state(quick: bool, seed: int) -> CaseResult:
     tracking = Figure(
         "continuous-state-tracking",
         "Discrete-case policy (5000 moves) on the continuous UGV (Fig. 3.16)",
-        (LinePanel("", "t (s)", "position (δ)", (
-            Series.of("UGV", t, pos), Series.of("target", t, tgt, "--"),
-        )),),
-    )  # fmt: skip
+        (
+            LinePanel(
+                "",
+                "t (s)",
+                "position (δ)",
+                (
+                    Series.of("UGV", t, pos),
+                    Series.of("target", t, tgt, "--"),
+                ),
+            ),
+        ),
+    )
     tables, demos = train(world, seed, EXPLORATION_MOVES[:2] if quick else EXPLORATION_MOVES)
     numbers, figures = _stage_numbers(world, tables)
     same = [

@@ -35,18 +35,20 @@ class GNCExpert:
     Guidance (body-frame offset Δx_B, Δy_B of the waypoint, Eq. 4.5):
 
         e   = atan2(Δy_B, Δx_B)                         heading error, rad
-        V_c = min(V_max, k_V √(Δx_B² + Δy_B²)) · max(cos e, 0)   speed, m/s
+        V_c = clip(k_V √(Δx_B² + Δy_B²), V_min, V_max) · max(cos e, 0)   speed, m/s
         θ̇_c = k_θ e                                     turn rate, rad/s
 
     so the vehicle turns in place when the waypoint is more than 90° off the
     nose and drives straight once it faces it. Controller (inverse of
     Eqs. 4.1–4.3 with zero slip): track speeds v_{L,R} = V_c ± b θ̇_c / 2,
     duty = inverse lookup (saturated at ±100 %). Inside ``stop_radius_m`` it
-    commands zero duty (no hunting on the spot).
+    commands zero duty (no hunting on the spot); ``V_min_m_s`` keeps the last
+    centimetres of the approach well clear of the ±30 % deadband.
     """
 
     params: UGVParams = field(default_factory=UGVParams)
     V_max_m_s: float = 0.3  # m/s, cruise speed (70 % of the 0.43 m/s top speed)
+    V_min_m_s: float = 0.1  # m/s, approach speed floor (duty ≈ 46 %)
     k_V_1_s: float = 0.5  # 1/s, speed command per metre to go
     k_theta_1_s: float = 3.0  # 1/s, turn-rate command per radian of heading error
     stop_radius_m: float = 0.02  # m
@@ -56,7 +58,7 @@ class GNCExpert:
         dx, dy = np.asarray(dx_B, dtype=float), np.asarray(dy_B, dtype=float)
         dist = np.hypot(dx, dy)
         cos_e = np.divide(dx, dist, out=np.ones_like(dist), where=dist > 0)
-        V_c = np.minimum(self.V_max_m_s, self.k_V_1_s * dist) * np.maximum(cos_e, 0.0)
+        V_c = np.clip(self.k_V_1_s * dist, self.V_min_m_s, self.V_max_m_s) * np.maximum(cos_e, 0.0)
         return np.where(dist < self.stop_radius_m, 0.0, V_c)
 
     def __call__(self, state: UGVState, waypoint: tuple[float, float]) -> tuple[float, float]:
