@@ -14,7 +14,7 @@ from fastapi import APIRouter, Depends, FastAPI
 from fastapi.staticfiles import StaticFiles
 
 from server.deps import require_token
-from server.routes import flight, health, jobs, recordings, tasks
+from server.routes import flight, health, jobs, recordings, replay, tasks, view
 from server.routes.health import package_version
 from server.settings import Settings
 
@@ -24,14 +24,15 @@ if TYPE_CHECKING:
 #: the dashboard (static/index.html, app.js, style.css)
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
 
-#: open without the token
-PUBLIC_ROUTERS: list[APIRouter] = [health.router]
+#: open without the token (the view checks ``?token=`` itself: iframes send no headers)
+PUBLIC_ROUTERS: list[APIRouter] = [health.router, view.router]
 #: everything else: one router per resource (ARCHITECTURE.md), token-protected off localhost
 ROUTERS: list[APIRouter] = [
     tasks.router,
     flight.router,
     jobs.router,
     recordings.router,
+    replay.router,
 ]
 
 

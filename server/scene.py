@@ -213,6 +213,11 @@ class Scene:
         server.initial_camera.look_at = (3.0, 0.0, 5.0)
         self.airship = self.add_airship("/airship", color=(235, 235, 240), opacity=None)
         self.target = self.add_target_box("/target")
+        from sim import Airship
+
+        start = Airship(params=params).reset()  # the start pose of every task (DESIGN.md §2)
+        self.airship.set_pose(start)
+        self.target.set_pose(start)
         self._trail = server.scene.add_line_segments(
             "/trail", points=np.zeros((1, 2, 3)), colors=(40, 110, 220), thickness=0.04)
         self._trail_points: deque[np.ndarray] = deque(maxlen=1200)

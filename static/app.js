@@ -33,7 +33,12 @@ const deg = (rad) => (rad * 180) / Math.PI;
 async function loadView() {
   const view = await api("GET", "/api/flight/view");
   const frame = $("viser");
-  if (view.viser_path) frame.src = `${view.viser_path}?token=${encodeURIComponent(TOKEN || "")}`;
+  if (view.viser_path) {
+    // off localhost: the viser client and its websocket through the token-checked proxy
+    const t = encodeURIComponent(TOKEN || "");
+    const ws = `${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/viser/ws?token=${t}`;
+    frame.src = `${view.viser_path}?token=${t}&websocket=${encodeURIComponent(ws)}`;
+  }
   else if (view.viser_port) frame.src = `${location.protocol}//${location.hostname}:${view.viser_port}/`;
   if (view.serial_port) $("serial-port").value = view.serial_port;
 }
