@@ -62,6 +62,11 @@ class Settings:
             raise ValueError("token must be at least 8 characters")
 
     @property
+    def jobs_dir(self) -> Path:
+        """Where the job runner keeps its job records (inside the recordings folder)."""
+        return self.recordings_dir / ".jobs"
+
+    @property
     def auth_required(self) -> bool:
         """Bearer token needed: the HTTP server listens beyond this machine."""
         return not is_loopback(self.host)

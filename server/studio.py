@@ -245,6 +245,7 @@ def run(args: argparse.Namespace) -> int:
     import viser
 
     from server.app import create_app
+    from server.jobs import JobRunner
 
     try:
         settings = Settings(host=args.host, port=args.port, viser_port=args.viser_port,
@@ -264,7 +265,9 @@ def run(args: argparse.Namespace) -> int:
     viser_server = viser.ViserServer(host="127.0.0.1", port=settings.viser_port, verbose=False)
     studio = Studio(settings, viser_server=viser_server)
     studio.open()
-    app = create_app(settings, studio)
+    jobs = JobRunner(settings.jobs_dir)  # training and missions (/api/jobs)
+    jobs.start()
+    app = create_app(settings, studio, jobs=jobs)
     config = uvicorn.Config(app, host=settings.host, port=settings.port, log_level="warning",
                             timeout_graceful_shutdown=1, access_log=False)
     server = uvicorn.Server(config)
@@ -280,6 +283,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         server.run()
     finally:
+        jobs.shutdown(timeout_s=1.0)
         studio.close()
         viser_server.stop()
     print("Airship Studio: stopped", flush=True)
