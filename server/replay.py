@@ -1,0 +1,322 @@
+"""The replay engine: one or several recordings played into the 3D scene, in sync.
+
+``POST /api/replay {"recordings": [ids]}`` (DESIGN.md §5, issue 7 item 5):
+the first recording is the pilot's (solid airship, green box), the others are
+ghosts (translucent airships, each with its own target box in its colour).
+All tracks share one replay clock: replay time τ (s) shows each recording at
+``t0 + τ``, its first state sample being ``t0``; a track past its end holds
+its last pose. Play, pause, scrub (seek) and speed (0.1–16×) come from the
+viser GUI ("Replay" folder) and from ``PUT /api/replay``.
+
+Plots (viser uPlot, as in Figs. 6.26–6.36): x, altitude h = −z, heading ψ,
+the actions T_M, μ, T_T, and the cumulative return R(τ) = Σ r·dt (Eq. 2.1,
+``sim.reward`` through :func:`server.recording.reader.state_rewards`), one
+series per recording. Without a scene (headless studio) the engine still
+keeps time, so the API behaves the same.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from server.clock import Clock
+from server.recording import schemas
+from server.recording.reader import Recording, state_rewards
+
+RGB = tuple[int, int, int]
+#: pilot first, then the ghosts' colours (cycled)
+PILOT_COLOR: RGB = (235, 235, 240)
+PILOT_BOX_COLOR: RGB = (40, 200, 90)
+GHOST_COLORS: tuple[RGB, ...] = ((255, 140, 50), (80, 160, 255), (200, 90, 220))
+GHOST_OPACITY = 0.45
+SPEEDS = ("0.25", "0.5", "1", "2", "4", "8")
+MIN_SPEED, MAX_SPEED = 0.1, 16.0
+MAX_TRACKS = 4
+PLOT_DT_S = 0.1  # s, resampling step of the plots
+_I = {name: i for i, name in enumerate(schemas.STATE_FIELDS)}
+
+
+class ReplayError(ValueError):
+    """A replay control out of range (speed, time) or an empty replay."""
+
+
+@dataclass(frozen=True)
+class Track:
+    """One recording in a replay: relative times (s from its first sample) and the
+    cumulative return at each state sample."""
+
+    recording_id: str
+    rec: Recording
+    tau: np.ndarray  # (N,) s since the first state sample
+    tau_target: np.ndarray  # (K,) s, target pose times on the same origin
+    cum_return: np.ndarray  # (N,) R up to each sample (Eq. 2.1, γ = 1)
+    color: RGB
+    ghost: bool
+
+    @classmethod
+    def of(cls, recording_id: str, rec: Recording, index: int) -> Track:
+        if len(rec.t) == 0:
+            raise ReplayError(f"recording {recording_id!r} has no state samples to replay")
+        t0 = float(rec.t[0])
+        r = state_rewards(rec.state, rec.error)
+        cum = np.concatenate([[0.0], np.cumsum(r[:-1] * np.diff(rec.t))])
+        ghost = index > 0
+        color = GHOST_COLORS[(index - 1) % len(GHOST_COLORS)] if ghost else PILOT_COLOR
+        return cls(recording_id, rec, rec.t - t0, rec.t_target - t0, cum, color, ghost)
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.tau[-1])
+
+    def index_at(self, tau: float) -> int:
+        """The state sample shown at replay time ``tau`` (the last one at or before it)."""
+        return max(int(np.searchsorted(self.tau, tau + 1e-9, side="right")) - 1, 0)
+
+    def state_at(self, tau: float) -> Any:
+        """``sim.AirshipState`` at replay time ``tau``."""
+        from sim import AirshipState
+
+        return AirshipState(*map(float, self.rec.state[self.index_at(tau)]))
+
+    def target_at(self, tau: float) -> Any:
+        """``sim.TargetPose`` (x, y, z m, psi rad) at replay time ``tau``."""
+        from sim import TargetPose
+
+        if len(self.tau_target) == 0:
+            s = self.rec.state[self.index_at(tau)]
+            return TargetPose(float(s[_I["x"]]), float(s[_I["y"]]), float(s[_I["z"]]), 0.0)
+        k = max(int(np.searchsorted(self.tau_target, tau + 1e-9, side="right")) - 1, 0)
+        return TargetPose(*map(float, self.rec.target[k]))
+
+
+#: plot title → value of a track at its samples
+PLOTS: dict[str, Callable[[Track], np.ndarray]] = {
+    "x (m, NED north)": lambda tr: tr.rec.state[:, _I["x"]],
+    "altitude h = −z (m)": lambda tr: -tr.rec.state[:, _I["z"]],
+    "heading ψ (°)": lambda tr: np.degrees(tr.rec.state[:, _I["psi"]]),
+    "main thrust T_M (N)": lambda tr: tr.rec.state[:, _I["thrust_main"]],
+    "thrust tilt μ (°)": lambda tr: np.degrees(tr.rec.state[:, _I["tilt"]]),
+    "tail thrust T_T (N)": lambda tr: tr.rec.state[:, _I["thrust_tail"]],
+    "cumulative return R (Eq. 2.1)": lambda tr: tr.cum_return,
+}
+
+
+def plot_data(tracks: list[Track], duration_s: float) -> dict[str, tuple[np.ndarray, ...]]:
+    """Every plot's uPlot data: a common τ grid (``PLOT_DT_S``), then one column per
+    track (NaN past a track's end)."""
+    grid = np.append(np.arange(0.0, duration_s - PLOT_DT_S / 2, PLOT_DT_S), duration_s)
+    out = {}
+    for title, value in PLOTS.items():
+        cols = [np.interp(grid, tr.tau, value(tr), right=np.nan) for tr in tracks]
+        out[title] = (grid, *cols)
+    return out
+
+
+class Replay:
+    """Plays ``recordings`` (``[(id, Recording)]``, pilot first) in sync.
+
+    Args:
+        recordings: 1–``MAX_TRACKS`` recordings.
+        scene: the studio's :class:`server.scene.Scene` (``None``: headless).
+        clock: the one clock (a ``FakeClock`` in tests).
+        rate_hz: display rate of the replay thread.
+    """
+
+    def __init__(self, recordings: list[tuple[str, Recording]], scene: Any = None,
+                 clock: Clock | None = None, rate_hz: float = 30.0) -> None:  # fmt: skip
+        if not 1 <= len(recordings) <= MAX_TRACKS:
+            raise ReplayError(f"replay 1 to {MAX_TRACKS} recordings, got {len(recordings)}")
+        self.tracks = [Track.of(rid, rec, i) for i, (rid, rec) in enumerate(recordings)]
+        self.duration_s = max(tr.duration_s for tr in self.tracks)
+        self.scene = scene
+        self.clock = clock or Clock()
+        self.period_s = 1.0 / rate_hz
+        self._lock = threading.Lock()
+        self._tau = 0.0
+        self._speed = 1.0
+        self._playing = False
+        self._last_now = self.clock.now()
+        self._running = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._handles: list[Any] = []
+        self._gui: list[Any] = []
+        self._slider: Any = None
+        self._play_button: Any = None
+        if scene is not None:
+            self._build_scene()
+        self.render()
+
+    # -- controls (any thread) ---------------------------------------------------
+    def play(self) -> None:
+        """Play from the current time (from the start when at the end)."""
+        with self._lock:
+            if self._tau >= self.duration_s:
+                self._tau = 0.0
+            self._playing = True
+            self._last_now = self.clock.now()
+
+    def pause(self) -> None:
+        with self._lock:
+            self._advance_locked()
+            self._playing = False
+
+    def seek(self, tau_s: float) -> None:
+        """Jump to replay time ``tau_s`` (s, 0 … duration_s)."""
+        if not (isinstance(tau_s, int | float) and math.isfinite(tau_s)):
+            raise ReplayError(f"replay time must be a number of seconds, got {tau_s!r}")
+        if not 0.0 <= tau_s <= self.duration_s + 1e-9:
+            raise ReplayError(f"replay time {tau_s} s is outside 0 … {self.duration_s:.2f} s")
+        with self._lock:
+            self._tau = min(float(tau_s), self.duration_s)
+            self._last_now = self.clock.now()
+        self.render()
+
+    def set_speed(self, speed: float) -> None:
+        """Playback speed, × real time (``MIN_SPEED`` … ``MAX_SPEED``)."""
+        if not (isinstance(speed, int | float) and MIN_SPEED <= speed <= MAX_SPEED):
+            raise ReplayError(f"replay speed must be in {MIN_SPEED} … {MAX_SPEED}, got {speed!r}")
+        with self._lock:
+            self._advance_locked()
+            self._speed = float(speed)
+
+    def status(self) -> dict[str, Any]:
+        """``{"recordings", "t_s", "duration_s", "speed", "playing"}`` (JSON-ready)."""
+        with self._lock:
+            self._advance_locked()
+            return {
+                "recordings": [
+                    {
+                        "id": tr.recording_id,
+                        "role": "ghost" if tr.ghost else "pilot",
+                        "duration_s": tr.duration_s,
+                        "return": float(tr.cum_return[-1]),
+                        "color": "#{:02x}{:02x}{:02x}".format(*tr.color),
+                    }  # fmt: skip
+                    for tr in self.tracks
+                ],
+                "t_s": self._tau,
+                "duration_s": self.duration_s,
+                "speed": self._speed,
+                "playing": self._playing,
+            }
+
+    @property
+    def t_s(self) -> float:
+        """The current replay time τ, s."""
+        return float(self.status()["t_s"])
+
+    # -- time and drawing -------------------------------------------------------
+    def _advance_locked(self) -> None:
+        now = self.clock.now()
+        if self._playing:
+            self._tau += (now - self._last_now) * self._speed
+            if self._tau >= self.duration_s:
+                self._tau = self.duration_s
+                self._playing = False
+        self._last_now = now
+
+    def render(self) -> None:
+        """Move every airship and box to the current replay time (one display frame)."""
+        tau = self.t_s
+        if self.scene is None:
+            return
+        with self.scene.server.atomic():
+            for tr, (ship, box) in zip(self.tracks, self._handles, strict=True):
+                ship.set_pose(tr.state_at(tau))
+                box.set_pose(tr.target_at(tau))
+        if self._slider is not None and abs(self._slider.value - tau) > 1e-6:
+            self._slider.value = round(tau, 2)
+        if self._play_button is not None:
+            self._play_button.label = "Pause" if self.status()["playing"] else "Play"
+
+    def _build_scene(self) -> None:
+        scene = self.scene
+        for i, tr in enumerate(self.tracks):
+            name = f"/replay/{i}"
+            opacity = GHOST_OPACITY if tr.ghost else None
+            ship = scene.add_airship(f"{name}/airship", color=tr.color, opacity=opacity)
+            box = scene.add_target_box(f"{name}/target",
+                                       color=tr.color if tr.ghost else PILOT_BOX_COLOR)  # fmt: skip
+            self._handles.append((ship, box))
+        gui = scene.server.gui
+        folder = gui.add_folder("Replay", order=-10)
+        self._gui.append(folder)
+        with folder:
+            names = ", ".join(
+                f"{tr.recording_id} ({'ghost' if tr.ghost else 'pilot'})" for tr in self.tracks
+            )
+            gui.add_markdown(f"**Replaying** {names}")
+            self._play_button = gui.add_button("Play")
+            self._slider = gui.add_slider(
+                "t (s)", min=0.0, max=round(self.duration_s, 2), step=0.02, initial_value=0.0
+            )
+            speed = gui.add_dropdown("speed ×", SPEEDS, initial_value="1")
+
+            @self._play_button.on_click
+            def _(_event: Any) -> None:
+                if self.status()["playing"]:
+                    self.pause()
+                else:
+                    self.play()
+
+            @self._slider.on_update
+            def _(event: Any) -> None:
+                if event.client is not None:  # a user scrubbed (not our own update)
+                    self.seek(min(float(self._slider.value), self.duration_s))
+
+            @speed.on_update
+            def _(_event: Any) -> None:
+                self.set_speed(float(speed.value))
+
+        import viser
+
+        plots = gui.add_folder("Replay plots", order=-9, expand_by_default=False)
+        self._gui.append(plots)
+        series = [viser.uplot.Series(label="τ (s)")]
+        for tr in self.tracks:
+            hex_color = "#{:02x}{:02x}{:02x}".format(*tr.color) if tr.ghost else "#1f77b4"
+            series.append(viser.uplot.Series(label=tr.recording_id, stroke=hex_color, width=2))
+        with plots:
+            for title, data in plot_data(self.tracks, self.duration_s).items():
+                gui.add_uplot(data=data, series=tuple(series), title=title, aspect=2.0,
+                              scales={"x": {"time": False}})  # fmt: skip
+
+    # -- thread ---------------------------------------------------------------
+    def start(self) -> None:
+        """Start the display thread (``rate_hz``)."""
+        if self._thread is not None:
+            return
+        self._running.set()
+        self._thread = threading.Thread(target=self._run, name="replay", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        next_t = self.clock.now()
+        while self._running.is_set():
+            try:
+                self.render()
+            except Exception as exc:  # a display hiccup must not end the replay
+                print(f"replay: render failed: {exc!r}", flush=True)
+            next_t = max(next_t + self.period_s, self.clock.now())
+            self.clock.sleep_until(next_t)
+
+    def close(self) -> None:
+        """Stop the thread and remove the replay's airships, boxes and GUI."""
+        self._running.clear()
+        if self._thread is not None:
+            self._thread.join(1.0)
+            self._thread = None
+        for ship, box in self._handles:
+            ship.remove()
+            box.remove()
+        self._handles.clear()
+        for handle in self._gui:
+            handle.remove()
+        self._gui.clear()
+        self._slider = self._play_button = None
