@@ -224,11 +224,13 @@ class Airship:
     """The MAE Blimp, integrated with fixed-step RK4 (default dt = 0.01 s, 100 Hz).
 
     ``step(cmd)`` clips the command to the actuators' ranges, runs the tail
-    ESC's reversal logic (a sign change of the tail thrust brakes the motor
-    with ``tau_T_brake`` until it is stopped, holds it stopped ``tail_stop_s``,
-    then spins it up the other way with ``tau_T``), and advances one RK4 step
-    with the actuator commands held over the step. Deterministic: the same
-    commands from the same reset give the same flight, bit for bit.
+    ESC's reversal logic (Ch. 1.1: a sign change of the tail thrust brakes the
+    motor, target 0 N with ``tau_T_brake``, until |T_T| <= ``T_T_stopped_N``;
+    holds it stopped for ``tail_stop_s``; then spins it up the other way with
+    ``tau_T``), and advances one RK4 step with these actuator targets held over
+    the step (between steps the model is a smooth ODE with piecewise-constant
+    inputs, ``last_inputs``). Deterministic: the same commands from the same
+    reset give the same flight, bit for bit.
     """
 
     def __init__(self, params: AirshipParams | None = None, *, dt: float = 0.01) -> None:
@@ -263,6 +265,9 @@ class Airship:
         self._tail_mode = _RUN
         self._tail_dir = 0.0
         self._tail_stop_end = 0.0
+        #: what the last step held: (T_M, mu, T_T targets, tau of the tail lag); the
+        #: commands after saturation and the tail ESC, as given to ``derivatives``
+        self.last_inputs = (0.0, 0.0, 0.0, self.params.tau_T)
         self._state = AirshipState(0.0, *self._s.tolist())
         return self._state
 
@@ -282,7 +287,6 @@ class Airship:
         TT = self._s[14]
         if self._tail_mode == _BRAKE:
             if abs(TT) <= p.T_T_stopped_N:
-                self._s[14] = 0.0
                 self._tail_mode = _STOPPED
                 self._tail_stop_end = self._t + p.tail_stop_s
             else:
@@ -311,6 +315,7 @@ class Airship:
         mu = min(max(cmd.tilt, p.mu_min), p.mu_max)
         TT = min(max(cmd.thrust_tail, self._tail_lo), self._tail_hi)
         TT_target, tau_TT = self._tail_target(TT)
+        self.last_inputs = (TM, mu, TT_target, tau_TT)
         self._s = rk4_step(self._s, self._P, self.dt, TM, mu, TT_target, tau_TT)
         self._steps += 1
         self._t = self._steps * self.dt

@@ -20,8 +20,7 @@ actuators (first-order lags, tilt servo, tail reversal stop) are in
 from __future__ import annotations
 
 import math
-
-import numpy as np
+from bisect import bisect_right
 
 from sim.airship import Command
 from sim.params import AirshipParams
@@ -38,7 +37,10 @@ def _clip_us(name: str, value: float) -> float:
 
 
 def _interp(x: float, xs: tuple[float, ...], ys: tuple[float, ...]) -> float:
-    return float(np.interp(x, xs, ys))
+    """Linear interpolation in a table (xs increasing, x within it); scalar, no numpy."""
+    i = min(max(bisect_right(xs, x), 1), len(xs) - 1)
+    x0, x1 = xs[i - 1], xs[i]
+    return ys[i - 1] + (x - x0) / (x1 - x0) * (ys[i] - ys[i - 1])
 
 
 def main_thrust_from_us(us: float, params: AirshipParams) -> float:

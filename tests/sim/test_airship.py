@@ -218,10 +218,15 @@ def test_tail_reversal_passes_through_the_stop() -> None:
     assert ship.state.thrust_tail > 0.14
     trace = [ship.step(Command(thrust_tail=-0.15)).thrust_tail for _ in range(300)]
     first_negative = next(i for i, T in enumerate(trace) if T < 0.0)
-    zero_steps = sum(1 for T in trace[:first_negative] if T == 0.0)
-    # the motor is held exactly at zero for tail_stop_s before it reverses
-    assert zero_steps * ship.dt == pytest.approx(P.tail_stop_s, abs=ship.dt + 1e-9)
+    # braking (tau_T_brake) down to the stopped threshold, then held stopped for
+    # tail_stop_s; never negative before the stop is over
     assert all(T >= 0.0 for T in trace[:first_negative])
+    stopped = [T for T in trace[:first_negative] if T <= P.T_T_stopped_N]
+    assert len(stopped) * ship.dt == pytest.approx(P.tail_stop_s, abs=ship.dt + 1e-9)
+    # the braking itself follows the brake lag: 0.15 N → threshold in tau ln(0.15/thr)
+    braking = first_negative - len(stopped)
+    expected = P.tau_T_brake * math.log(trace[0] / P.T_T_stopped_N)
+    assert braking * ship.dt == pytest.approx(expected, abs=2 * ship.dt)
     assert trace[-1] < -0.14
 
 
