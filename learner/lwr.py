@@ -33,7 +33,7 @@ IntArray = NDArray[np.intp]
 
 #: Fig. 3.6 outcome codes of :meth:`LWR.predict_detailed`
 REGRESSION, VISITED, TOO_FEW, OUTSIDE_HULL, SINGULAR = 0, 1, 2, 3, 4
-#: eigenvalue ratio below which K^T K or K^T W K counts as singular (Fig. 3.6)
+#: pivot ratio below which K^T K or K^T W K counts as singular (Fig. 3.6)
 RCOND = 1e-10
 #: relative slack of the elliptic-hull test, Eq. (3.30), for rounding only
 HULL_SLACK = 1e-9
@@ -96,33 +96,26 @@ class Prediction:
     w: FloatArray
 
 
-def _inv_sym(a: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """Batched inverse of symmetric positive semi-definite (m, p, p) matrices
-    and the mask of the singular ones (their inverse is left as zeros).
-
-    Singular: an eigenvalue ratio below RCOND. The fast path inverts by LU and
-    accepts a matrix whose product with its inverse is the identity to 1e-6
-    (reached for eigenvalue ratios above ~1e-10); the rest go through the
-    eigen-decomposition.
-    """
-    m, p = a.shape[0], a.shape[1]
-    inv = np.zeros_like(a)
-    check = np.ones(m, dtype=bool)
+def _regularised(gram: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Batched symmetric positive semi-definite (m, p, p) matrices plus 1e-12 x
+    their largest diagonal entry on the diagonal (positive definite, results
+    change by ~1e-12 relative), and the mask of the singular ones (Fig. 3.6):
+    a Cholesky pivot below RCOND x the largest diagonal entry (the pivots bound
+    the smallest eigenvalue from above: an exactly singular matrix has a zero
+    pivot)."""
+    p = gram.shape[1]
+    scale = gram[:, np.arange(p), np.arange(p)].max(axis=1)
+    scale = np.where(scale > 0, scale, 1.0)
+    reg = gram + (1e-12 * scale)[:, None, None] * np.eye(p)
     try:
-        inv = np.asarray(np.linalg.inv(a), dtype=np.float64)
-        err = np.abs(np.matmul(a, inv) - np.eye(p)).max(axis=(1, 2))
-        check = ~(err <= 1e-6)
-        inv[check] = 0.0
-    except np.linalg.LinAlgError:
-        pass
-    singular = np.zeros(m, dtype=bool)
-    if check.any():
-        lam, vec = np.linalg.eigh(a[check])
-        ok = lam[:, 0] > RCOND * np.maximum(lam[:, -1], np.finfo(float).tiny)
-        inv_lam = np.where(ok[:, None], 1.0 / np.where(ok[:, None], lam, 1.0), 0.0)
-        inv[check] = np.einsum("mij,mj,mkj->mik", vec, inv_lam, vec)
-        singular[check] = ~ok
-    return inv, singular
+        chol = np.linalg.cholesky(reg)
+        pivots = chol[:, np.arange(p), np.arange(p)] ** 2
+        return reg, pivots.min(axis=1) <= RCOND * scale
+    except np.linalg.LinAlgError:  # rounding made one indefinite: use the eigenvalues
+        lam = np.linalg.eigvalsh(gram)
+        return reg + (np.maximum(0.0, -lam[:, 0]) * 2)[:, None, None] * np.eye(p), (
+            lam[:, 0] <= RCOND * np.maximum(lam[:, -1], np.finfo(float).tiny)
+        )
 
 
 class LWR:
@@ -378,11 +371,12 @@ class LWR:
         gram = np.empty((2 * f, p, p))
         np.matmul(kmat.transpose(0, 2, 1), kmat, out=gram[:f])  # K^T K  (Eqs. 3.29-3.30)
         np.matmul(kw.transpose(0, 2, 1), kmat, out=gram[f:])  # K^T W K  (Eq. 3.31)
-        inv, singular = _inv_sym(gram)
-        lev_q = inv[:f, -1, -1]  # x_p^T (K^T K)^-1 x_p
-        h_ii = np.einsum("mki,mki->mk", np.matmul(kmat, inv[:f]), kmat)  # hat matrix diagonal
-        rhs = np.matmul(b[:, None, :], kw)[:, 0, :]  # (K^T W b)^T
-        beta = np.einsum("mj,mj->m", inv[f:, -1, :], rhs)  # the intercept: y_p
+        reg, singular = _regularised(gram)
+        inv0 = np.linalg.inv(reg[:f])  # (K^T K)^-1
+        lev_q = inv0[:, -1, -1]  # x_p^T (K^T K)^-1 x_p
+        h_ii = np.einsum("mki,mki->mk", np.matmul(kmat, inv0), kmat)  # hat matrix diagonal
+        rhs = np.matmul(kw.transpose(0, 2, 1), b[:, :, None])  # K^T W b
+        beta = np.linalg.solve(reg[f:], rhs)[:, -1, 0]  # the intercept: y_p
         bad = singular[:f] | singular[f:]
         outside = ~bad & (lev_q > h_ii.max(axis=1) * (1 + HULL_SLACK))
         code = np.where(bad, SINGULAR, np.where(outside, OUTSIDE_HULL, REGRESSION))
@@ -423,6 +417,15 @@ class StateQ:
         self._b = lwr.value_at(idx)
         self.radius = float(np.sqrt(self._d2_s.max())) if radius is None else radius
 
+    def entries_above(self, value: float, limit: int) -> IntArray:
+        """Slots of the (at most ``limit`` highest) pool entries whose stored
+        value exceeds ``value``: the only nearest-neighbour plateaus (Fig. 3.6
+        fallbacks) that could beat an action of that value."""
+        above = np.flatnonzero(self._b > value)
+        if above.size > limit:
+            above = above[np.argsort(self._b[above])[-limit:]]
+        return self.idx[above]
+
     def __call__(self, za: FloatArray) -> FloatArray:
         """Q(s0, a) for scaled actions za (m, n_action)."""
         lwr = self._lwr
@@ -437,6 +440,7 @@ class StateQ:
         else:
             local = np.broadcast_to(np.arange(d2.shape[1]), (m, d2.shape[1]))
         rows = np.arange(m)[:, None]
+        local = local[rows, np.argsort(self.idx[local], axis=1)]  # slot order: pool-independent
         kd2 = d2[rows, local]
         diff = np.concatenate([self._dz_s[local], self._z_a.T[local] - za[:, None, :]], axis=2)
         far = kd2.max(axis=1) > self.radius**2

@@ -26,12 +26,15 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from learner import persistence
-from learner.lwr import LWR, VISITED, FloatArray, Prediction, check_array
+from learner.lwr import LWR, VISITED, FloatArray, Prediction, StateQ, check_array
 from learner.selection import lattice, nelder_mead, quadratic_1d, quadratic_2d
 
 SELECTORS = ("nelder-mead", "quadratic")
-#: entries first gathered around a state for action selection (grown as needed)
+#: entries first gathered around a state for action selection (grown as needed;
+#: the next selection starts from the size the last one needed)
 POOL_SIZE = 200
+#: most nearest-neighbour plateaus probed after the Nelder-Mead search
+PROBES = 64
 
 
 def _vector(name: str, value: object, size: int) -> FloatArray:
@@ -122,6 +125,7 @@ class LWRQ:
         if selector == "quadratic" and self.action_dim > 2:
             raise ValueError("the quadratic selector handles 1 or 2 actions (Sec. 3.2.1)")
         self.selector = selector
+        self._pool_size = POOL_SIZE
         self.lwr = LWR(
             np.concatenate([sw, aw]), self.state_dim, h=h, k=k, visited_distance=sparsify_distance
         )
@@ -254,38 +258,56 @@ class LWRQ:
         """Q(s0, .) for one state as a batched callable actions (m, A) -> (m,):
         neighbours are searched among the entries nearest s0 (exact, see
         :class:`learner.lwr.StateQ`)."""
-        s = check_array("state", state, self.state_dim)[0]
+        return self._q_of_state(check_array("state", state, self.state_dim)[0])[0]
+
+    def _q_of_state(self, s: FloatArray) -> tuple[Any, StateQ]:
         zs = self.lwr.scale(np.concatenate([s, np.zeros(self.action_dim)]))[: self.state_dim]
-        q_s = self.lwr.state_q(zs, POOL_SIZE)
+        q_s = self.lwr.state_q(zs, self._pool_size)
         scale_a = np.sqrt(self.action_weights)
 
         def q_of(actions: FloatArray) -> FloatArray:
             return q_s(actions * scale_a)
 
-        return q_of
+        return q_of, q_s
 
     def best_action(self, state: Any) -> tuple[NDArray[np.float64], float]:
         """max_a Q(s, a) and its argmax within the actuator limits (Sec. 3.2).
 
         Fewer than k_select entries: the nearest state's action (Fig. 3.5).
-        Raises ValueError on an empty dataset.
+        "quadratic": Sec. 3.2.1 from the k_select nearest states' actions.
+        "nelder-mead": the bounded search of :func:`learner.selection.nelder_mead`
+        seeded with those actions (Eq. 3.20) and a lattice of the action box;
+        then the actions of the entries near s whose stored value beats the
+        result are tried (the nearest-neighbour plateaus of Fig. 3.6 a simplex
+        cannot see). Raises ValueError on an empty dataset.
         """
-        s = check_array("state", state, self.state_dim)
+        s = check_array("state", state, self.state_dim)[0]
         if len(self.lwr) == 0:
             raise ValueError("the dataset is empty: no best action")
-        zs = self.lwr.scale(np.concatenate([s[0], np.zeros(self.action_dim)]))[: self.state_dim]
-        slots = self.lwr.state_neighbours(zs[None, :], self.k_select)[0]
-        starts = np.clip(
-            self.lwr.features_at(slots)[:, self.state_dim :], self.action_low, self.action_high
-        )
-        q_of = self.q_of_state(s[0])
+        q_of, q_s = self._q_of_state(s)
+        result = self._select(q_of, q_s)
+        self._pool_size = max(POOL_SIZE, q_s.idx.size)
+        return result
+
+    def _select(self, q_of: Any, q_s: StateQ) -> tuple[NDArray[np.float64], float]:
+        """The selection of :meth:`best_action` with Q(s, .) evaluated by ``q_of``
+        (the benchmarks pass the dissertation's sort-based evaluation)."""
+        slots = self.lwr.state_neighbours(q_s.z_state[None, :], self.k_select)[0]
+        low, high = self.action_low, self.action_high
+        starts = np.clip(self.lwr.features_at(slots)[:, self.state_dim :], low, high)
         if len(self.lwr) < self.k_select:
             return starts[0].copy(), float(q_of(starts[:1])[0])
         if self.selector == "quadratic":
             pick = quadratic_1d if self.action_dim == 1 else quadratic_2d
-            return pick(q_of, starts, self.action_low, self.action_high)
-        seeds = np.concatenate([starts, lattice(self.action_low, self.action_high)])
-        return nelder_mead(q_of, seeds, self.action_low, self.action_high)
+            return pick(q_of, starts, low, high)
+        a, value = nelder_mead(q_of, np.concatenate([starts, lattice(low, high)]), low, high)
+        above = q_s.entries_above(value, PROBES)
+        if above.size:
+            cand = np.clip(self.lwr.features_at(above)[:, self.state_dim :], low, high)
+            q = q_of(cand)
+            if q.max() > value:
+                a, value = cand[int(np.argmax(q))].copy(), float(q.max())
+        return a, value
 
     def greedy_action(self, state: Any) -> NDArray[np.float64]:
         """The best action (for the stage runners)."""

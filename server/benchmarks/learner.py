@@ -1,0 +1,253 @@
+"""Bench rows of the learner area (issue 3).
+
+Dataset: the airship's longitudinal unit shape, 6 states + 2 actions (8-D),
+in scaled units (feature weights 1, Eq. 3.2). States lie near a 2-D surface
+in the 6-D state space (as demonstrations and the exploration around them
+do), with N(0, 0.05) noise; actions are uniform in [-1, 1]^2 (exploration);
+values are a smooth Q, linear in the state and concave in the action. h = 0.5,
+k = 20, k_select = 10. Query states are drawn like the data.
+
+- ``LWR predict`` (one query, Fig. 3.6) and ``action selection``
+  (:meth:`learner.LWRQ.best_action`, Nelder-Mead selector), median and p99
+  at 10^3, 10^4, 10^5 entries. Baseline, in the same run: the dissertation's
+  neighbour search (all distances, fully sorted, Sec. 3.3.2) with the same
+  fit and the same selection algorithm; ratio = baseline / value. At 10^5 the
+  selection baseline is timed on a few states only.
+- ``selection quality``: share of states whose chosen action's Q is within
+  1 % of Q's range below the best of a 41 x 41 grid of actions (same Q); the
+  baseline is scipy's Nelder-Mead (fminsearch's method) from Eq. (3.20)'s
+  start; ratio = value / baseline. Also on uniform 8-D data (no structure).
+- ``add one entry``: one labelled entry added to 10^5 (amortised over many
+  adds, sparsification check included) against one KD-tree rebuild of the
+  same dataset; ratio = baseline / value.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from server.benchmarks import BenchRow
+
+SIZES = (1_000, 10_000, 100_000)
+FloatArray = NDArray[np.float64]
+
+
+def _states(rng: np.random.Generator, n: int) -> FloatArray:
+    t = rng.uniform(-1, 1, (n, 2))
+    s = np.column_stack(
+        [
+            t[:, 0],
+            t[:, 1],
+            np.sin(2 * t[:, 0]),
+            np.cos(1.5 * t[:, 1]) - 0.5,
+            t[:, 0] * t[:, 1],
+            0.5 * (t[:, 0] ** 2 - t[:, 1]),
+        ]
+    )
+    return s + rng.normal(0, 0.05, s.shape)
+
+
+def _q(s: FloatArray, a: FloatArray) -> FloatArray:
+    return s @ np.array([1, -0.5, 0.3, 0.2, -0.4, 0.1]) - ((a - 0.5 * s[:, :2]) ** 2).sum(1)
+
+
+def _learner(n: int, seed: int = 0, uniform: bool = False) -> Any:
+    from learner import LWRQ
+
+    rng = np.random.default_rng(seed)
+    learner = LWRQ(
+        6,
+        2,
+        state_weights=np.ones(6),
+        action_weights=np.ones(2),
+        h=0.5,
+        alpha=0.2,
+        gamma=0.9,
+        action_low=-1.0,
+        action_high=1.0,
+        sparsify_distance=1e-6,
+        capacity=10**6,
+    )
+    s = rng.uniform(-1, 1, (n, 6)) if uniform else _states(rng, n)
+    a = rng.uniform(-1, 1, (n, 2))
+    learner.add(s, a, _q(s, a))
+    return learner
+
+
+def _sort_q_of(learner: Any, s: FloatArray) -> Callable[[FloatArray], FloatArray]:
+    """Q(s, .) by the dissertation's search: every distance, sorted."""
+    from learner.lwr import neighbours_by_sort
+
+    lwr = learner.lwr
+    z_all = lwr.scale(lwr.features)
+    first = lwr.slots[0]
+
+    def q_of(actions: FloatArray) -> FloatArray:
+        zq = lwr.scale(np.column_stack([np.broadcast_to(s, (len(actions), 6)), actions]))
+        idx = neighbours_by_sort(z_all, zq, lwr.k) + first
+        return np.asarray(lwr.predict_detailed(zq, idx).value)
+
+    return q_of
+
+
+def _times(fn: Callable[[int], object], count: int) -> FloatArray:
+    out = np.empty(count)
+    for i in range(count):
+        t0 = time.perf_counter()
+        fn(i)
+        out[i] = time.perf_counter() - t0
+    return out
+
+
+def _latency_rows(
+    name: str, ours: FloatArray, base: FloatArray, n: int, goal: str, met: bool | None
+) -> list[BenchRow]:
+    rows = []
+    for stat, q in (("median", 50), ("p99", 99)):
+        v, b = float(np.percentile(ours, q)) * 1e3, float(np.percentile(base, q)) * 1e3
+        rows.append(
+            BenchRow(
+                area="learner",
+                name=f"{name} {stat} @ {n:.0e}",
+                value=v,
+                unit="ms",
+                baseline="sort",
+                baseline_value=b,
+                ratio=b / v,
+                goal=goal if stat == "median" else "",
+                met=met if stat == "median" else None,
+                note=f"{len(ours)} queries, baseline {len(base)}; ratio = baseline / value",
+            )
+        )
+    return rows
+
+
+def _quality(learner: Any, states: FloatArray) -> tuple[float, float, float]:
+    """(share within 1 % of range, p90 gap, scipy baseline share)."""
+    from scipy.optimize import minimize
+
+    g = np.linspace(-1, 1, 41)
+    grid = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
+    gaps, base_gaps = [], []
+    for s in states:
+        q_grid = learner.predict(np.broadcast_to(s, (len(grid), 6)), grid)
+        best, span = q_grid.max(), max(np.ptp(q_grid), 1e-12)
+        _, value = learner.best_action(s)
+        gaps.append((best - value) / span)
+        q_of = learner.q_of_state(s)
+        zs = learner.lwr.scale(np.concatenate([s, [0.0, 0.0]]))[:6]
+        slots = learner.lwr.state_neighbours(zs[None, :], learner.k_select)[0]
+        starts = learner.lwr.features_at(slots)[:, 6:]
+        x0 = starts[int(np.argmax(q_of(starts)))]
+        res = minimize(
+            lambda a: -q_of(a[None, :])[0], x0, method="Nelder-Mead", bounds=[(-1, 1), (-1, 1)]
+        )
+        base_gaps.append((best - float(q_of(np.clip(res.x, -1, 1)[None, :])[0])) / span)
+    gaps_a = np.array(gaps)
+    return (
+        float(np.mean(gaps_a <= 0.01)),
+        float(np.quantile(gaps_a, 0.9)),
+        float(np.mean(np.array(base_gaps) <= 0.01)),
+    )
+
+
+def rows(quick: bool) -> list[BenchRow]:
+    rng = np.random.default_rng(1)
+    n_pred, n_sel = (30, 15) if quick else (200, 60)
+    out: list[BenchRow] = []
+    medians: dict[int, float] = {}
+    for n in SIZES:
+        learner = _learner(n)
+        sq, aq = _states(rng, n_pred), rng.uniform(-1, 1, (n_pred, 2))
+        learner.predict(sq[:1], aq[:1])  # warm-up
+        ours = _times(lambda i: learner.predict(sq[i], aq[i]), n_pred)
+        from learner.lwr import neighbours_by_sort
+
+        lwr = learner.lwr
+        z_all = lwr.scale(lwr.features)
+        n_base = n_pred if n < 100_000 else max(5, n_pred // 10)
+
+        def sort_predict(i: int) -> None:
+            zq = lwr.scale(np.concatenate([sq[i], aq[i]])[None, :])
+            lwr.predict_detailed(zq, neighbours_by_sort(z_all, zq, lwr.k) + lwr.slots[0])
+
+        base = _times(sort_predict, n_base)
+        out += _latency_rows("LWR predict", ours, base, n, "", None)
+
+        states = _states(rng, n_sel)
+        learner.best_action(states[0])  # warm-up
+        ours = _times(lambda i: learner.best_action(states[i]), n_sel)
+        medians[n] = float(np.median(ours))
+        n_base = n_sel if n < 100_000 else (2 if quick else 4)
+
+        def sort_select(i: int) -> None:
+            q_of, q_s = learner._q_of_state(states[i])
+            learner._select(_sort_q_of(learner, states[i]), q_s)
+
+        base = _times(sort_select, n_base)
+        goal, met = "", None
+        if n == 10_000:
+            goal, met = "<= 2 ms median", medians[n] <= 2e-3
+        if n == 100_000:
+            ratio = float(np.median(base)) / medians[n]
+            goal, met = ">= 50x sort", ratio >= 50
+        out += _latency_rows("action selection", ours, base, n, goal, met)
+    growth = medians[100_000] / medians[1_000]
+    out.append(
+        BenchRow(
+            area="learner",
+            name="action selection growth 1e3 -> 1e5",
+            value=growth,
+            unit="x",
+            goal="< 2x",
+            met=growth < 2,
+            note="median at 1e5 / median at 1e3",
+        )
+    )
+    n_q = 20 if quick else 60
+    for label, uniform in (("", False), (", uniform 8-D", True)):
+        learner = _learner(10_000, seed=2, uniform=uniform)
+        q_rng = np.random.default_rng(3)
+        states = q_rng.uniform(-0.9, 0.9, (n_q, 6)) if uniform else _states(q_rng, n_q)
+        share, p90, base_share = _quality(learner, states)
+        out.append(
+            BenchRow(
+                area="learner",
+                name=f"selection quality @ 1e4{label}",
+                value=100 * share,
+                unit="% within 1%",
+                baseline="scipy NM",
+                baseline_value=100 * base_share,
+                ratio=share / base_share if base_share > 0 else None,
+                goal="" if uniform else ">= 90 %",
+                met=None if uniform else share >= 0.9,
+                note=f"{n_q} states; p90 gap {100 * p90:.2f} % of Q's range (41x41 grid)",
+            )
+        )
+    learner = _learner(100_000, seed=4)
+    n_add = 300 if quick else 2000
+    s_new, a_new = _states(rng, n_add), rng.uniform(-1, 1, (n_add, 2))
+    v_new = _q(s_new, a_new)
+    t0 = time.perf_counter()
+    for i in range(n_add):
+        learner.add(s_new[i], a_new[i], v_new[i : i + 1])
+    add_s = (time.perf_counter() - t0) / n_add
+    rebuild = _times(lambda i: learner.lwr.rebuild(), 1 if quick else 3)
+    out.append(
+        BenchRow(
+            area="learner",
+            name="add one entry @ 1e5",
+            value=add_s * 1e3,
+            unit="ms",
+            baseline="KD-tree rebuild",
+            baseline_value=float(np.median(rebuild)) * 1e3,
+            ratio=float(np.median(rebuild)) / add_s,
+            note=f"amortised over {n_add} single adds (buffer + periodic rebuild)",
+        )
+    )
+    return out
