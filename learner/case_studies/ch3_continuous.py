@@ -7,9 +7,14 @@ Three timing variants (decision period / duty held): 0.1 s / 0.1 s
 (Sec. 3.5.3.1), 0.3 s / 0.3 s (3.5.3.2), 0.3 s / first 0.1 s (3.5.3.3), each
 with two kernel bandwidths.
 
-Distances (Eqs. 3.1–3.2): state weight 1 per δ², action weight 100 per duty²
-(10 % duty counts as 1 δ). The dissertation's h = 5 × 10⁻⁶ belongs to its own
-(unstated) scaling; ours are :data:`BANDWIDTHS` in these weighted units.
+Distances (Eqs. 3.1–3.2): state weight 1 per δ², action weight 1 per duty²
+(100 % duty counts as 1 δ). With 10 % ≡ 1 δ instead, the greedy policies
+after 500 and 5000 exploration moves ran away from the target in the two
+variants we tried (0.1 s hold, 0.3 s pulse; h = 0.5): the nearest entries of
+other states win the selection, the effect described at
+:data:`learner.case_studies.ch4.ACTION_WEIGHT`. The dissertation's
+h = 5 × 10⁻⁶ belongs to its own (unstated) scaling; ours are
+:data:`BANDWIDTHS` in these weighted units.
 Episodes (demonstrations, exploration, missions) last :data:`EPISODE_S`
 whatever the decision period, so the 0.1 s variant gets three times the moves.
 """
@@ -29,7 +34,7 @@ from learner.case_studies.ch3_worlds import S_MAX, UGVWorld, delta_s, demo_duty,
 from learner.case_studies.result import CaseResult, Figure, LinePanel, MapPanel, Series
 
 ALPHA, GAMMA, EPSILON = 0.2, 0.9, 0.4  # Sec. 3.5.1, kept in Sec. 3.5.3
-STATE_WEIGHT, ACTION_WEIGHT = 1.0, 100.0  # 1 δ ≡ 10 % duty
+STATE_WEIGHT, ACTION_WEIGHT = 1.0, 1.0  # 1 δ ≡ 100 % duty
 BANDWIDTHS = {"h=0.5": 0.5, "h=5": 5.0}  # a narrow and a wide kernel (Figs. 3.40–3.41)
 EPISODE_S = 3.0  # s per demonstration, exploration episode and mission
 #: (name, decision period s, duty held s): Secs. 3.5.3.1, 3.5.3.2, 3.5.3.3

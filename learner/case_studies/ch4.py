@@ -40,6 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 from learner import LWRQ, ReplayReport, Transition, replay
 from learner.case_studies.gnc import GNCExpert, WaypointRun, drive
 from learner.case_studies.result import CaseResult, Figure, LinePanel, MapPanel, Series
+from learner.lwr import OUTSIDE_HULL, REGRESSION, SINGULAR, TOO_FEW, VISITED
 from sim.ugv import UGVState, body_frame_error
 
 ALPHA = 0.45  # Secs. 4.1.1 and 4.2
@@ -232,6 +233,23 @@ def fly(setup: Setup, learner: LWRQ, waypoints: Sequence[tuple[float, float]]) -
     return drive(setup.controller(learner), waypoints, period_s=CONTROL_PERIOD_S, timeout_s=90.0)
 
 
+def branch_shares(learner: LWRQ, seed: int, n: int = 2000) -> dict[str, float]:
+    """Which Fig. 3.6 branch answers Q(s, a) at stored states with uniformly random actions
+    (shares of ``n`` seeded draws): how much of the approximation is regression."""
+    rng = np.random.default_rng(seed)
+    rows = rng.integers(len(learner), size=n)
+    actions = rng.uniform(-1.0, 1.0, size=(n, learner.action_dim))
+    source = learner.explain(learner.states[rows], actions).source
+    names = {
+        REGRESSION: "regression",
+        VISITED: "visited",
+        TOO_FEW: "too_few",
+        OUTSIDE_HULL: "outside_hull",
+        SINGULAR: "singular",
+    }
+    return {name: round(float(np.mean(source == code)), 3) for code, name in names.items()}
+
+
 def run_numbers(run: WaypointRun) -> dict:
     """Per-waypoint closest approach and reached flag, final error, duration, return."""
     return {
@@ -291,7 +309,7 @@ def _single_value_map(learner: LWRQ) -> MapPanel:
 
 # ------------------------------------------------------------------ cases
 def ch4_single_action(quick: bool, seed: int) -> CaseResult:
-    """Sec. 4.1.1, Figs. 4.3–4.8 (deterministic: ``seed`` is unused, no random draw)."""
+    """Sec. 4.1.1, Figs. 4.3–4.8 (``seed`` only draws the branch-share sample)."""
     t0 = time.perf_counter()
     demos = demonstrate(SINGLE_DEMOS)
     learner, raw = learn_single(demos)
@@ -370,22 +388,27 @@ def ch4_single_action(quick: bool, seed: int) -> CaseResult:
         all(t["reached_within_0.1m"]) for t in numbers["tasks"].values()
     )
     numbers["run_time_s"] = round(time.perf_counter() - t0, 2)
+    numbers["fig_3_6_branch_shares"] = branch_shares(learner, seed)
+    five = numbers["tasks"]["5 m forward"]
     notes = [
         f"One dataset for all three tasks; state weights (1, 0.2) from Eq. (4.4), action weight "
         f"{ACTION_WEIGHT}, h = {H}, γ = {GAMMA} (γ and h are not given in Ch. 4).",
-        "The learner differs from the dissertation's in pace rather than shape: see "
-        "'duration_s' against 'expert_duration_s' for the 5 m task (the dissertation's learner "
-        "arrives later than the expert, Fig. 4.5).",
-        "The expert's approach speed has a floor of 0.1 m/s (duty ≈ 46 %): with a purely "
-        "proportional approach the last centimetres are demonstrated at duties just above the "
-        "30 % deadband, and the learner, choosing among nearby demonstrated duties, falls into "
-        "the deadband and stops ≈ 0.18 m short.",
+        f"5 m task: learner {five['duration_s']} s, expert {five['expert_duration_s']} s "
+        "(the dissertation's learner arrives later than its expert, Fig. 4.5).",
+        "The expert's approach speed has a floor of 0.1 m/s (duty ≈ 46 %). Without it the "
+        "last centimetres are demonstrated at duties just above the 30 % deadband; with "
+        "h = 0.1 or 0.5 the learner then picked duties inside the deadband and stopped 0.18 m "
+        "short of the first waypoint (with h = 0.3 it also reaches every waypoint without it).",
+        "Fig. 3.6 branches for random actions at stored states: "
+        f"{numbers['fig_3_6_branch_shares']} — the demonstrations lie on curves in "
+        "state–action space, so most queries fall back to the nearest entry and the learner "
+        "acts close to a nearest-neighbour imitation of the expert.",
     ]
     return CaseResult("ch4-single-action", numbers, notes, figures)
 
 
 def ch4_multi_action(quick: bool, seed: int) -> CaseResult:
-    """Sec. 4.2.1, Figs. 4.15–4.19 (deterministic: ``seed`` is unused, no random draw)."""
+    """Sec. 4.2.1, Figs. 4.15–4.19 (``seed`` only draws the branch-share sample)."""
     t0 = time.perf_counter()
     demos = demonstrate([[wp] for wp in circle_waypoints()])
     learner, report, raw = learn_multi(demos, passes=2 if quick else REPLAY_PASSES)
@@ -394,6 +417,11 @@ def ch4_multi_action(quick: bool, seed: int) -> CaseResult:
         "dataset_sparsified": len(learner),
         "replay_passes": report.passes,
         "replay_settled": report.settled,
+        "replay_first_change_max": round(
+            float(np.max(np.abs(report.history[1] - report.history[0]))), 6
+        )
+        if report.passes > 1
+        else None,
         "replay_last_change_max": round(
             float(np.max(np.abs(report.history[-1] - report.history[-2]))), 6
         )
@@ -458,16 +486,23 @@ def ch4_multi_action(quick: bool, seed: int) -> CaseResult:
         all(numbers["tasks"][n]["reached_within_0.1m"]) for n in ("triangle", "square")
     )
     numbers["run_time_s"] = round(time.perf_counter() - t0, 2)
+    numbers["fig_3_6_branch_shares"] = branch_shares(learner, seed)
     outside = numbers["tasks"]["outside (undemonstrated)"]
+    settle = {n: t["final_error_m"] for n, t in numbers["tasks"].items()}
     notes = [
         f"State weights (1, 1, 1) from Eq. (4.6), action weights {ACTION_WEIGHT}, h = {H}, "
-        f"γ = {GAMMA}; two-action quadratic selection (Sec. 3.2.1).",
-        "Undemonstrated sequence (3, −2) → (−1, −3) → (−2, 2) lies outside the square and its "
-        "legs (3.6 m, 4.1 m, 5.1 m) are longer than the 2 m demonstration radius: closest "
-        f"approaches {outside['closest_m']} m. Beyond 2 m the body-frame state has no "
-        "neighbours at its distance; the nearest entries (the 2 m circle, same bearing) give "
-        "the cruise-and-turn actions, which stay right until the vehicle enters the "
-        "demonstrated disc, so the shape of the task matters little.",
+        f"γ = {GAMMA}; two-action quadratic selection (Sec. 3.2.1). h = 0.1 made action "
+        "replay diverge (values growing without bound over the passes); h = 0.3 settles.",
+        "Undemonstrated sequence (3, −2) → (−1, −3) → (−2, 2) lies outside the square with "
+        "legs of 3.6, 4.1 and 5.1 m, longer than the 2 m demonstration radius: closest "
+        f"approaches {outside['closest_m']} m (reached: {outside['reached_within_0.1m']}). "
+        "Beyond 2 m the body-frame state has no neighbours at its distance, so the nearest "
+        "entries (the 2 m circle at the same bearing) answer, and their turn-then-cruise "
+        "actions stay right until the vehicle enters the demonstrated disc.",
+        "After the last waypoint the learner does not hold still as the expert does (stop "
+        f"radius): distance to it 3 s later {settle} m.",
+        f"Fig. 3.6 branches for random actions at stored states: "
+        f"{numbers['fig_3_6_branch_shares']} (see the single-action note).",
     ]
     return CaseResult("ch4-multi-action", numbers, notes, figures)
 

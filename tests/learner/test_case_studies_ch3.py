@@ -75,3 +75,29 @@ def test_training_is_seeded() -> None:
     a, _ = train(DiscreteWorld(), seed=3, snapshots=(500,))
     b, _ = train(DiscreteWorld(), seed=3, snapshots=(500,))
     np.testing.assert_array_equal(a[500].q, b[500].q)
+
+
+def test_held_duty_leaves_speed_as_a_hidden_state() -> None:
+    # Sec. 3.5: with the duty held for the whole 0.1 s period the speed at the next decision
+    # is 1 − e^{−2} ≈ 86 % of its settled value (τ = 0.05 s); with a 0.1 s pulse every 0.3 s
+    # it has decayed to e^{−4} of that, < 2 %.
+    from sim.ugv import duty_to_track_speed
+
+    v_ss = float(duty_to_track_speed(0.4, UGVWorld().ugv.params))
+    held, pulsed = UGVWorld(period_s=0.1, pulse_s=0.1), UGVWorld(period_s=0.3, pulse_s=0.1)
+    for world in (held, pulsed):
+        world.reset(4.0)
+        world.step(0.4)
+    assert held.V == pytest.approx(v_ss * (1 - np.exp(-2)), rel=1e-3)
+    assert pulsed.V < 0.02 * v_ss
+
+
+def test_continuous_action_learner_repeats_the_demonstration() -> None:
+    # Sec. 3.5.3.3 / Fig. 3.34: from the two demonstrations alone the LWR greedy policy
+    # (quadratic selection) flies the demonstrated task like the pilot: same return.
+    from learner.case_studies.ch3_continuous import run_variant
+
+    run = run_variant(0.3, 0.1, h=0.5, seed=0, snapshots=())
+    pilot = run.missions[("demonstration", 4.0)].ret
+    assert run.missions[("0 exploration moves", 4.0)].ret == pytest.approx(pilot, abs=1e-9)
+    assert run.numbers["dataset"]["0"] > 0
