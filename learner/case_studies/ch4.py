@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from learner import LWRQ, ReplayReport, Transition, replay
-from learner.case_studies.gnc import GNCExpert, WaypointRun, drive
+from learner.case_studies.gnc import Controller, GNCExpert, WaypointRun, drive
 from learner.case_studies.result import CaseResult, Figure, LinePanel, MapPanel, Series
 from learner.lwr import OUTSIDE_HULL, REGRESSION, SINGULAR, TOO_FEW, VISITED
 from sim.ugv import UGVState, body_frame_error
@@ -140,7 +140,7 @@ class Setup:
         a, r = self.action_of(run), self.reward(s_next)
         return [Transition(s[i], a[i], float(r[i]), s_next[i]) for i in range(len(r))]
 
-    def controller(self, learner: LWRQ) -> Callable[[UGVState, tuple[float, float]], tuple]:
+    def controller(self, learner: LWRQ) -> Controller:
         """The learner as the Guidance–Controller: greedy action (Sec. 3.2)."""
 
         def act(state: UGVState, waypoint: tuple[float, float]) -> tuple[float, float]:
