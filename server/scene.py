@@ -204,6 +204,8 @@ class Scene:
     def __init__(self, server: viser.ViserServer, params: Any = None) -> None:
         self.server = server
         self.shape = AirshipShape.from_params(params)
+        server.gui.configure_theme(control_layout="collapsible", control_width="medium",
+                                   show_share_button=False, brand_color=(58, 160, 255))
         server.scene.set_up_direction("+z")
         server.scene.add_grid("/hangar", width=HANGAR_SIZE_M, height=HANGAR_SIZE_M,
                               cell_size=1.0, section_size=5.0, plane="xy",
