@@ -213,7 +213,8 @@ def rk4_step(s: np.ndarray, P: np.ndarray, dt: float, TM_cmd: float, mu_cmd: flo
 def derivatives(s: np.ndarray, params_vector: np.ndarray, TM_cmd: float, mu_cmd: float,
                 TT_cmd: float, tau_TT: float) -> np.ndarray:
     """ds/dt of the 15-state model (the compiled kernel; for other integrators)."""
-    return _derivatives(s, params_vector, TM_cmd, mu_cmd, TT_cmd, tau_TT)
+    return _derivatives(s, params_vector, float(TM_cmd), float(mu_cmd), float(TT_cmd),
+                        float(tau_TT))
 
 
 # tail ESC modes (Ch. 1.1: on a sign change the motor goes through a full stop)
@@ -311,9 +312,11 @@ class Airship:
         if not isinstance(cmd, Command):
             raise ValueError(f"Airship.step needs a Command, got {type(cmd).__name__}")
         p = self.params
-        TM = min(max(cmd.thrust_main, 0.0), p.max_main_thrust_N)
-        mu = min(max(cmd.tilt, p.mu_min), p.mu_max)
-        TT = min(max(cmd.thrust_tail, self._tail_lo), self._tail_hi)
+        # float(): the compiled kernel is specialised once, for floats (an int would
+        # compile a second version, lazily: numba's compile is slow)
+        TM = float(min(max(cmd.thrust_main, 0.0), p.max_main_thrust_N))
+        mu = float(min(max(cmd.tilt, p.mu_min), p.mu_max))
+        TT = float(min(max(cmd.thrust_tail, self._tail_lo), self._tail_hi))
         TT_target, tau_TT = self._tail_target(TT)
         self.last_inputs = (TM, mu, TT_target, tau_TT)
         self._s = rk4_step(self._s, self._P, self.dt, TM, mu, TT_target, tau_TT)
