@@ -78,6 +78,11 @@ def _reference(inputs: list[tuple[float, ...]], sub: int = 20) -> np.ndarray:
     return out
 
 
+def _rhs(_t: float, y: np.ndarray, Pv: np.ndarray, TM: float, mu: float, TT: float,
+         tau: float) -> np.ndarray:
+    return derivatives(y, Pv, TM, mu, TT, tau)
+
+
 def _solve_ivp_flight(inputs: list[tuple[float, ...]], rtol: float) -> tuple[float, np.ndarray]:
     """solve_ivp (RK45) through the flight, one call per run of equal inputs."""
     Pv = pack_params(AirshipParams())
@@ -92,9 +97,8 @@ def _solve_ivp_flight(inputs: list[tuple[float, ...]], rtol: float) -> tuple[flo
             j += 1
         TM, mu, TT, tau = inputs[i]
         t_eval = 0.01 * np.arange(1, j - i + 2)
-        sol = solve_ivp(lambda _t, y: derivatives(y, Pv, TM, mu, TT, tau),
-                        (0.0, t_eval[-1]), s, method="RK45", t_eval=t_eval,
-                        rtol=rtol, atol=rtol * 1e-3)
+        sol = solve_ivp(_rhs, (0.0, t_eval[-1]), s, method="RK45", t_eval=t_eval,
+                        rtol=rtol, atol=rtol * 1e-3, args=(Pv, TM, mu, TT, tau))
         out[i:j + 1] = sol.y.T
         s = sol.y[:, -1]
         i = j + 1
