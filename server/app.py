@@ -14,7 +14,18 @@ from fastapi import APIRouter, Depends, FastAPI
 from fastapi.staticfiles import StaticFiles
 
 from server.deps import require_token
-from server.routes import flight, health, jobs, recordings, replay, tasks, view
+from server.routes import (
+    flight,
+    health,
+    jobs,
+    learners,
+    missions,
+    recordings,
+    replay,
+    tasks,
+    training,
+    view,
+)
 from server.routes.health import package_version
 from server.settings import Settings
 
@@ -31,6 +42,9 @@ ROUTERS: list[APIRouter] = [
     tasks.router,
     flight.router,
     jobs.router,
+    training.router,
+    learners.router,
+    missions.router,
     recordings.router,
     replay.router,
 ]

@@ -67,6 +67,11 @@ class Settings:
         return self.recordings_dir / ".jobs"
 
     @property
+    def learners_dir(self) -> Path:
+        """Where trained learners are saved (issue 7): ``learners/`` in the recordings folder."""
+        return self.recordings_dir / "learners"
+
+    @property
     def auth_required(self) -> bool:
         """Bearer token needed: the HTTP server listens beyond this machine."""
         return not is_loopback(self.host)

@@ -1,0 +1,605 @@
+"""The airship learning units of Ch. 6.1 and the learner that flies with them.
+
+Two independent LfD/RL units (Ch. 6.1: "Airship longitudinal and lateral modes
+are separated"), each its own :class:`learner.lwrq.LWRQ` with its own feature
+weights M (Eq. 3.2) and kernel bandwidth h (Eq. 3.32):
+
+=============  ==========================================  ==================
+unit           states s (heading frame, DESIGN.md §2)      actions a
+=============  ==========================================  ==================
+longitudinal   u m/s, w m/s, q rad/s, θ rad, Δx m, Δz m     T_M N, μ rad
+lateral        Δψ rad (wrapped to (−π, π]), r rad/s        T_T N
+=============  ==========================================  ==================
+
+Rewards (reward *rates*, 1/s; a transition's reward is their integral over
+the decision period, so it does not depend on the sampling rate). They are
+the project's one reward, ``sim.reward`` (quadratic in the task errors and
+speeds, in the spirit of Eqs. 4.4 and 4.6, weights ``sim.tasks.REWARD_WEIGHTS``
+w_p, w_h, w_s, w_r), split by mode::
+
+    r_lon = −[w_p (Δx² + Δz²) + w_s (Δu² + Δw²) + w_r q²]
+    r_lat = −[w_h Δψ² + w_r Δr²]
+
+so that r_lon + r_lat + r_rest = sim.reward with r_rest = −[w_p Δy² + w_s Δv²
++ w_r p²], the sway and roll terms neither unit controls (a test checks it).
+
+Timing (Sec. 3.5.3): a decision is taken every ``decision_period_s``; the
+chosen action is applied for the first ``hold_s`` of the period and the
+thrusters are neutral for the rest (T_M = T_T = 0, μ kept) — Sec. 3.5.3.3's
+"updated every 0.3 s but applied for the first 0.1 s". Demonstrations are
+cut into transitions with the same period; the demonstrated action of a
+period is the pilot's mean command over its apply window.
+
+Actuator limits are the simulator's (``sim.AirshipParams``): T_M in [0,
+max main thrust], μ in [μ_min, μ_max], T_T in [min, max] tail thrust.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from learner.lwrq import LWRQ
+
+FloatArray = NDArray[np.float64]
+
+LONGITUDINAL_STATES = ("u", "w", "q", "theta", "dx", "dz")
+LONGITUDINAL_ACTIONS = ("T_M", "mu")
+LATERAL_STATES = ("dpsi", "r")
+LATERAL_ACTIONS = ("T_T",)
+
+#: AirshipState field order (ARCHITECTURE.md): t x y z phi theta psi u v w p q r T_M mu T_T
+STATE_FIELDS = ("t", "x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r",
+                "thrust_main", "tilt", "thrust_tail")
+_IDX = {name: i for i, name in enumerate(STATE_FIELDS)}
+#: TaskError order (server.recording.schemas.ERROR_FIELDS): heading frame, m, rad, m/s, rad/s
+ERROR_FIELDS = ("dx", "dy", "dz", "dpsi", "du", "dv", "dw", "dr")
+_E = {name: i for i, name in enumerate(ERROR_FIELDS)}
+
+FORMAT_VERSION = 1
+
+
+# ---- features, rewards ---------------------------------------------------------------------
+
+
+def longitudinal_state(state: FloatArray, error: FloatArray) -> FloatArray:
+    """(u, w, q, θ, Δx, Δz) from AirshipState rows (…, 16) and TaskError rows (…, 8)."""
+    state, error = np.asarray(state, float), np.asarray(error, float)
+    return np.stack([state[..., _IDX["u"]], state[..., _IDX["w"]], state[..., _IDX["q"]],
+                     state[..., _IDX["theta"]], error[..., _E["dx"]], error[..., _E["dz"]]],
+                    axis=-1)
+
+
+def lateral_state(state: FloatArray, error: FloatArray) -> FloatArray:
+    """(Δψ, r) from AirshipState rows (…, 16) and TaskError rows (…, 8)."""
+    state, error = np.asarray(state, float), np.asarray(error, float)
+    return np.stack([error[..., _E["dpsi"]], state[..., _IDX["r"]]], axis=-1)
+
+
+def _weights() -> tuple[float, float, float, float]:
+    from sim.tasks import REWARD_WEIGHTS as W
+
+    return W["position"], W["heading"], W["speed"], W["rate"]
+
+
+def longitudinal_reward(state: FloatArray, error: FloatArray) -> FloatArray:
+    """r_lon (1/s) of the module docstring, per row."""
+    wp, _, ws, wr = _weights()
+    state, e = np.asarray(state, float), np.asarray(error, float)
+    return -(wp * (e[..., _E["dx"]] ** 2 + e[..., _E["dz"]] ** 2)
+             + ws * (e[..., _E["du"]] ** 2 + e[..., _E["dw"]] ** 2)
+             + wr * state[..., _IDX["q"]] ** 2)
+
+
+def lateral_reward(state: FloatArray, error: FloatArray) -> FloatArray:
+    """r_lat (1/s) of the module docstring, per row."""
+    _, wh, _, wr = _weights()
+    e = np.asarray(error, float)
+    return -(wh * e[..., _E["dpsi"]] ** 2 + wr * e[..., _E["dr"]] ** 2)
+
+
+# ---- parameters ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class UnitParams:
+    """Parameters of one LWRQ unit (Sec. 3.3-3.4).
+
+    Attributes:
+        state_weights: diagonal of M for the states (Eq. 3.2), 1/unit².
+        action_weights: diagonal of M for the actions (Eq. 3.2), 1/unit².
+        h: Gaussian kernel bandwidth in units of the weighted distance (Eq. 3.32).
+        k: neighbours of a local regression (Sec. 3.3.2: 20).
+        k_select: neighbour actions tried by the action selection (Sec. 3.2).
+        alpha: learning rate α of Eqs. (3.33)-(3.34).
+        gamma: discount rate γ of Eq. (3.33), per decision.
+        sparsify_distance: entries closer than this (weighted distance) are
+            one entry (Sec. 3.1 online sparsification).
+        capacity: the most entries the dataset keeps.
+        selector: ``neighbour`` (:class:`AirshipUnit`: the best stored
+            neighbour action, the first step of Sec. 3.2.2), ``quadratic``
+            (Sec. 3.2.1) or ``nelder-mead`` (Sec. 3.2.2), see :class:`learner.lwrq.LWRQ`.
+        select_radius: the ``neighbour`` selector weighs the stored values of
+            the entries within this state distance (Eq. 3.1) beyond the
+            nearest one; 0 takes the nearest state's action (ties: the higher value).
+    """
+
+    state_weights: tuple[float, ...]
+    action_weights: tuple[float, ...]
+    h: float = 0.3
+    k: int = 20
+    k_select: int = 10
+    alpha: float = 0.45
+    gamma: float = 0.9
+    sparsify_distance: float = 0.02
+    capacity: int = 50_000
+    selector: str = "neighbour"
+    select_radius: float = 0.0
+
+    def check(self, name: str, n_state: int, n_action: int) -> None:
+        """ValueError naming the first absurd field."""
+        if len(self.state_weights) != n_state or len(self.action_weights) != n_action:
+            raise ValueError(f"{name}: need {n_state} state_weights and {n_action} "
+                             f"action_weights, got {len(self.state_weights)} and "
+                             f"{len(self.action_weights)}")
+        for w in (*self.state_weights, *self.action_weights):
+            if not (math.isfinite(w) and w > 0):
+                raise ValueError(f"{name}: feature weights must be finite and > 0, got {w}")
+        checks = [("h", 1e-6 <= self.h <= 1e3), ("k", 2 <= self.k <= 200),
+                  ("k_select", 1 <= self.k_select <= 200), ("alpha", 0 < self.alpha <= 1),
+                  ("gamma", 0 <= self.gamma < 1),
+                  ("sparsify_distance", 0 <= self.sparsify_distance < 10),
+                  ("select_radius", 0 <= self.select_radius <= 100),
+                  ("capacity", 100 <= self.capacity <= 10_000_000)]
+        checks.append(("selector", self.selector in ("neighbour", "quadratic", "nelder-mead")))
+        for key, ok in checks:
+            if not ok:
+                raise ValueError(f"{name}.{key} = {getattr(self, key)!r} is out of range")
+
+
+def _default_longitudinal() -> UnitParams:
+    # 1 / (anticipated max)² (Sec. 3.1): u, w 0.3 m/s; q 0.1 rad/s; θ 0.2 rad; Δx 7 m;
+    # Δz 4 m; T_M 0.8 N; μ π rad
+    return UnitParams(state_weights=(1 / 0.3**2, 1 / 0.3**2, 1 / 0.1**2, 1 / 0.2**2,
+                                     1 / 7.0**2, 1 / 4.0**2),
+                      action_weights=(1 / 0.8**2, 1 / math.pi**2))
+
+
+def _default_lateral() -> UnitParams:
+    # Δψ π/2 rad; r 0.2 rad/s; T_T 0.22 N
+    return UnitParams(state_weights=(1 / (math.pi / 2) ** 2, 1 / 0.2**2),
+                      action_weights=(1 / 0.22**2,))
+
+
+@dataclass(frozen=True)
+class AirshipLearnerParams:
+    """Everything that shapes an airship learner; ``from_dict`` validates a request body.
+
+    Attributes:
+        decision_period_s: time between two decisions (and two learning updates), s.
+        hold_s: how long a decided action is applied within its period, s (≤ period).
+        replay_sweeps: most passes of action replay over the demonstrations.
+        replay_tol: replay stops when the largest value change of a pass is
+            below this fraction of the value range ("until the values settle").
+        auto: choose h and feature weights from the data (:func:`auto_params`).
+        longitudinal, lateral: the two units' :class:`UnitParams`.
+    """
+
+    decision_period_s: float = 0.3
+    hold_s: float = 0.3
+    replay_sweeps: int = 20
+    replay_tol: float = 0.01
+    auto: bool = False
+    longitudinal: UnitParams = field(default_factory=_default_longitudinal)
+    lateral: UnitParams = field(default_factory=_default_lateral)
+
+    def __post_init__(self) -> None:
+        if not 0.01 <= self.decision_period_s <= 5.0:
+            raise ValueError(f"decision_period_s = {self.decision_period_s} s is out of "
+                             "range 0.01-5 s")
+        if not 0 < self.hold_s <= self.decision_period_s + 1e-12:
+            raise ValueError(f"hold_s = {self.hold_s} s must be in (0, decision_period_s]")
+        if not 1 <= self.replay_sweeps <= 1000:
+            raise ValueError(f"replay_sweeps = {self.replay_sweeps} is out of range 1-1000")
+        if not 0 < self.replay_tol < 1:
+            raise ValueError(f"replay_tol = {self.replay_tol} is out of range (0, 1)")
+        self.longitudinal.check("longitudinal", len(LONGITUDINAL_STATES),
+                                len(LONGITUDINAL_ACTIONS))
+        self.lateral.check("lateral", len(LATERAL_STATES), len(LATERAL_ACTIONS))
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any] | None) -> AirshipLearnerParams:
+        """Defaults overridden by ``data`` (unit fields nested); ValueError names a bad key."""
+        data = dict(data or {})
+        top = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - top)
+        if unknown:
+            raise ValueError(f"unknown learner parameter(s): {', '.join(unknown)}")
+        base = cls()
+        units: dict[str, UnitParams] = {}
+        for unit in ("longitudinal", "lateral"):
+            sub = data.pop(unit, None) or {}
+            if not isinstance(sub, dict):
+                raise ValueError(f"{unit} must be an object of unit parameters")
+            known = {f.name for f in fields(UnitParams)}
+            bad = sorted(set(sub) - known)
+            if bad:
+                raise ValueError(f"unknown {unit} parameter(s): {', '.join(bad)}")
+            for key in ("state_weights", "action_weights"):
+                if key in sub:
+                    sub[key] = tuple(float(v) for v in sub[key])
+            units[unit] = replace(getattr(base, unit), **sub)
+        kwargs: dict[str, Any] = {**data, **units}
+        try:
+            return replace(base, **kwargs)
+        except TypeError as exc:
+            raise ValueError(f"bad learner parameters: {exc}") from None
+
+
+# ---- demonstrations → transitions ----------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Demonstration:
+    """One recorded pilot flight as arrays (what ``server.recording.reader`` gives).
+
+    Attributes:
+        name: where it came from (recording id).
+        t: (N,) state sample times, s; ``state`` (N, 16) AirshipState rows;
+            ``error`` (N, 8) TaskError rows (heading frame).
+        t_cmd: (M,) command times, s; ``cmd`` (M, 3) = (T_M N, μ rad, T_T N) commanded.
+    """
+
+    name: str
+    t: FloatArray
+    state: FloatArray
+    error: FloatArray
+    t_cmd: FloatArray
+    cmd: FloatArray
+
+
+@dataclass(frozen=True)
+class Transitions:
+    """Decision-period transitions (s_k, a_k, R_k, s_{k+1}) of one unit, in time order.
+
+    ``R`` (dimensionless) is the integral of the unit's reward rate over the period.
+    """
+
+    s: FloatArray
+    a: FloatArray
+    R: FloatArray
+    s_next: FloatArray
+
+    def __len__(self) -> int:
+        return int(self.s.shape[0])
+
+
+def demonstration_transitions(
+    demo: Demonstration, decision_period_s: float, hold_s: float
+) -> tuple[Transitions, Transitions]:
+    """Cut one demonstration into (longitudinal, lateral) transitions.
+
+    Decision k starts at t_k = t_0 + k·decision_period_s. Its action is the
+    pilot's mean command over the apply window [t_k, t_k + hold_s); its
+    reward the integral (rectangle rule, Eq. 2.1) of the unit reward rate
+    over [t_k, t_{k+1}).
+    """
+    t, state, error = (np.asarray(v, float) for v in (demo.t, demo.state, demo.error))
+    t_cmd, cmd = np.asarray(demo.t_cmd, float), np.asarray(demo.cmd, float).reshape(-1, 3)
+    if t.size < 2 or t_cmd.size == 0:
+        raise ValueError(f"{demo.name}: a demonstration needs state samples and commands")
+    edges = np.arange(t[0], t[-1] + 1e-9, decision_period_s)
+    if edges.size < 2:
+        raise ValueError(f"{demo.name}: the flight ({t[-1] - t[0]:.2f} s) is shorter than "
+                         f"one decision period ({decision_period_s} s)")
+    k = np.clip(np.searchsorted(t, edges - 1e-9), 0, t.size - 1)
+    dt = np.diff(t, append=t[-1])
+    cum_lon = np.concatenate([[0.0], np.cumsum(longitudinal_reward(state, error) * dt)])
+    cum_lat = np.concatenate([[0.0], np.cumsum(lateral_reward(state, error) * dt)])
+    lo = np.clip(np.searchsorted(t_cmd, edges[:-1] - 1e-9), 0, t_cmd.size - 1)
+    hi = np.clip(np.maximum(np.searchsorted(t_cmd, edges[:-1] + hold_s - 1e-9), lo + 1),
+                 1, t_cmd.size)
+    cum_cmd = np.concatenate([np.zeros((1, 3)), np.cumsum(cmd, axis=0)])
+    a = (cum_cmd[hi] - cum_cmd[lo]) / (hi - lo)[:, None]
+    s_lon = longitudinal_state(state[k], error[k])
+    s_lat = lateral_state(state[k], error[k])
+    return (Transitions(s_lon[:-1], a[:, :2], cum_lon[k[1:]] - cum_lon[k[:-1]], s_lon[1:]),
+            Transitions(s_lat[:-1], a[:, 2:], cum_lat[k[1:]] - cum_lat[k[:-1]], s_lat[1:]))
+
+
+# ---- the units -------------------------------------------------------------------------------
+
+
+def actuator_limits(sim_params: Any = None) -> dict[str, tuple[float, float]]:
+    """(low, high) of T_M (N), μ (rad) and T_T (N) from ``sim.AirshipParams`` tables."""
+    from sim import AirshipParams
+
+    p = sim_params or AirshipParams()
+    return {"T_M": (0.0, float(max(p.main_table_N))), "mu": (float(p.mu_min), float(p.mu_max)),
+            "T_T": (float(min(p.tail_table_N)), float(max(p.tail_table_N)))}
+
+
+UNITS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    "longitudinal": (LONGITUDINAL_STATES, LONGITUDINAL_ACTIONS),
+    "lateral": (LATERAL_STATES, LATERAL_ACTIONS),
+}
+
+
+class AirshipUnit(LWRQ):
+    """An LWRQ whose action selection stops at the first step of Sec. 3.2.2.
+
+    Fig. 3.5 starts its direct search from "among closest k neighbors, the
+    action with the highest action-value"; this unit takes that action as the
+    best one: of the ``k_select`` stored entries nearest the state (d_s, Eq.
+    3.1), the demonstrated action whose stored action-value is highest. The
+    search beyond it (Nelder-Mead or the quadratic fits of Sec. 3.2.1) reads
+    Q(s, a) off a local linear model (Eq. 3.31) fitted to pairs in which,
+    along a demonstration, the action is a function of the state; its slope
+    in a is then unidentified and the optimum lands on the edge of the
+    neighbours' action hull. Measured on the bundled demonstrations, that
+    flies far worse than the neighbour choice (``airship-studio reproduce``,
+    case ``ch6-selector``). The same choice gives max_a' Q(s', a') in the
+    update Eq. (3.33), so learning and acting agree.
+    """
+
+    #: candidates lie within this state distance (Eq. 3.1) beyond the nearest one
+    select_radius: float = 0.0
+
+    def best_action(self, state: Any) -> tuple[NDArray[np.float64], float]:
+        s = np.asarray(state, dtype=np.float64).reshape(-1)
+        if s.shape != (self.state_dim,) or not np.all(np.isfinite(s)):
+            raise ValueError(f"state must be {self.state_dim} finite numbers, got {state!r}")
+        if len(self) == 0:
+            raise ValueError("the dataset is empty: no best action")
+        zs = self.lwr.scale(np.concatenate([s, np.zeros(self.action_dim)]))[: self.state_dim]
+        slots = self.lwr.state_neighbours(zs[None, :], min(self.k_select, len(self)))[0]
+        d = self.lwr.scaled_at(slots)[:, : self.state_dim] - zs
+        d_s = np.sqrt(np.einsum("kd,kd->k", d, d))
+        slots = slots[d_s <= d_s[0] + self.select_radius]
+        values = self.lwr.value_at(slots)
+        best = int(np.argmax(values))
+        action = self.lwr.features_at(slots[best : best + 1])[0, self.state_dim :]
+        return np.clip(action, self.action_low, self.action_high), float(values[best])
+
+
+def make_unit(name: str, params: UnitParams, limits: dict[str, tuple[float, float]]) -> LWRQ:
+    """An empty unit (``longitudinal`` or ``lateral``): :class:`AirshipUnit` for the
+    ``neighbour`` selector, else a plain LWRQ with that selector."""
+    states, actions = UNITS[name]
+    cls = AirshipUnit if params.selector == "neighbour" else LWRQ
+    unit = cls(len(states), len(actions), state_weights=np.array(params.state_weights),
+               action_weights=np.array(params.action_weights), h=params.h, k=params.k,
+               k_select=params.k_select, alpha=params.alpha, gamma=params.gamma,
+               action_low=np.array([limits[a][0] for a in actions]),
+               action_high=np.array([limits[a][1] for a in actions]),
+               sparsify_distance=params.sparsify_distance, capacity=params.capacity,
+               selector="quadratic" if params.selector == "neighbour" else params.selector)
+    if isinstance(unit, AirshipUnit):
+        unit.select_radius = params.select_radius
+    return unit
+
+
+Progress = Callable[[float, str], None]
+
+
+class _Counted:
+    """A unit whose updates are counted for progress reports (stages.replay has none)."""
+
+    def __init__(self, unit: LWRQ, total: int, progress: Progress | None) -> None:
+        self.unit, self.total, self.progress, self.calls = unit, max(total, 1), progress, 0
+
+    def update(self, s: Any, a: Any, r: float, s_next: Any) -> float:
+        self.calls += 1
+        if self.progress is not None and self.calls % 200 == 0:
+            self.progress(min(self.calls / self.total, 1.0), f"{self.calls} updates")
+        return self.unit.update(s, a, r, s_next)
+
+    def greedy_action(self, state: Any) -> Any:
+        return self.unit.greedy_action(state)
+
+    def random_action(self, rng: np.random.Generator) -> Any:
+        return self.unit.random_action(rng)
+
+
+def action_replay(unit: LWRQ, demos: Sequence[Transitions], sweeps: int, tol: float,
+                  progress: Progress | None = None) -> list[float]:
+    """Pilot-demonstration stage with action replay (Sec. 3.1, Ch. 6.1, Fig. 4.15),
+    by :func:`learner.stages.replay`.
+
+    Each demonstration is replayed *last transition first*, so a reward
+    reaches the start of its demonstration in one sweep rather than one step
+    per sweep. Sweeps stop when no demonstrated pair's value moved by more
+    than ``tol`` times the value scale max|R| / (1 − γ) ("until the values
+    settle"), or after ``sweeps``. Returns the largest change of each sweep
+    over that scale (the convergence curve; the first sweep counts from 0).
+    """
+    from learner.stages import Transition, replay
+
+    backwards = [[Transition(tr.s[i], tr.a[i], float(tr.R[i]), tr.s_next[i])
+                  for i in range(len(tr) - 1, -1, -1)] for tr in demos]
+    n = sum(len(d) for d in backwards)
+    scale = max(max(float(np.max(np.abs(tr.R))) for tr in demos if len(tr)), 1e-9)
+    scale /= 1.0 - unit.gamma
+
+    def value_of(ts: Sequence[Transition]) -> FloatArray:
+        return unit.predict(np.array([t.s for t in ts]), np.array([t.a for t in ts]))
+
+    report = replay(_Counted(unit, n * sweeps, progress), backwards, value_of,
+                    tol=tol * scale, max_passes=sweeps)
+    history = np.vstack([np.zeros((1, report.history.shape[1])), report.history])
+    return [float(c) for c in np.max(np.abs(np.diff(history, axis=0)), axis=1) / scale]
+
+
+# ---- the learner -----------------------------------------------------------------------------
+
+
+class AirshipLearner:
+    """The longitudinal and lateral units together, with their parameters and history.
+
+    ``info`` records what the learner was made from: recordings, dataset
+    sizes, replay convergence curves, the automatic parameter choice.
+    """
+
+    def __init__(self, params: AirshipLearnerParams | None = None, sim_params: Any = None,
+                 info: dict[str, Any] | None = None) -> None:
+        self.params = params or AirshipLearnerParams()
+        self.limits = actuator_limits(sim_params)
+        self.units: dict[str, LWRQ] = {
+            "longitudinal": make_unit("longitudinal", self.params.longitudinal, self.limits),
+            "lateral": make_unit("lateral", self.params.lateral, self.limits),
+        }
+        self.info: dict[str, Any] = dict(info or {})
+
+    @property
+    def longitudinal(self) -> LWRQ:
+        return self.units["longitudinal"]
+
+    @property
+    def lateral(self) -> LWRQ:
+        return self.units["lateral"]
+
+    def dataset_sizes(self) -> dict[str, int]:
+        """Entries of each unit's dataset."""
+        return {name: len(unit) for name, unit in self.units.items()}
+
+    def transitions(self, demos: Sequence[Demonstration]) -> dict[str, list[Transitions]]:
+        """Each unit's transitions of each demonstration, at the decision period."""
+        out: dict[str, list[Transitions]] = {"longitudinal": [], "lateral": []}
+        for demo in demos:
+            lon, lat = demonstration_transitions(demo, self.params.decision_period_s,
+                                                 self.params.hold_s)
+            out["longitudinal"].append(lon)
+            out["lateral"].append(lat)
+        return out
+
+    def train(self, demos: Sequence[Demonstration], progress: Progress | None = None) -> None:
+        """The pilot-demonstration stage (Ch. 6.1): action replay of every
+        demonstration into both units (:func:`action_replay`)."""
+        if not demos:
+            raise ValueError("training needs at least one demonstration")
+        per_unit = self.transitions(demos)
+        curves: dict[str, list[float]] = {}
+        # progress: the longitudinal unit costs most (2 actions, 6 states): 85 %
+        share = {"longitudinal": (0.0, 0.85), "lateral": (0.85, 0.15)}
+        for name, trs in per_unit.items():
+            lo, width = share[name]
+
+            def report(f: float, msg: str, lo: float = lo, width: float = width,
+                       name: str = name) -> None:
+                if progress is not None:
+                    progress(lo + width * f, f"{name}: {msg}")
+
+            curves[name] = action_replay(self.units[name], trs, self.params.replay_sweeps,
+                                         self.params.replay_tol, report)
+        self.info.setdefault("demonstrations", []).extend(d.name for d in demos)
+        self.info["transitions"] = {n: int(sum(len(t) for t in trs))
+                                    for n, trs in per_unit.items()}
+        self.info["replay_change"] = curves
+        self.info["dataset_sizes"] = self.dataset_sizes()
+
+    def decide(self, state: FloatArray, error: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Best actions (Sec. 3.2) of both units: ((T_M, μ), (T_T,)), within the limits."""
+        a_lon, _ = self.longitudinal.best_action(longitudinal_state(state, error))
+        a_lat, _ = self.lateral.best_action(lateral_state(state, error))
+        return a_lon, a_lat
+
+    def controller(self, learn: bool = True) -> AirshipController:
+        """A controller flying with this learner (learning as it flies if ``learn``)."""
+        return AirshipController(self, learn)
+
+    # ---- persistence -----------------------------------------------------------------------
+
+    def save(self, folder: str | Path) -> None:
+        """Write ``learner.json`` (parameters, info) and one LWRQ file per unit into ``folder``."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        for name, unit in self.units.items():
+            unit.save(folder / f"{name}.npz")
+        meta = {"format": "airship-studio-airship-learner", "version": FORMAT_VERSION,
+                "params": self.params.as_dict(), "limits": self.limits, "info": self.info}
+        (folder / "learner.json").write_text(json.dumps(meta, indent=1))
+
+    @classmethod
+    def load(cls, folder: str | Path) -> AirshipLearner:
+        """Read a learner written by :meth:`save`; ValueError naming what is wrong."""
+        folder = Path(folder)
+        try:
+            meta = json.loads((folder / "learner.json").read_text())
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"{folder}: not an airship learner ({exc})") from None
+        if meta.get("format") != "airship-studio-airship-learner":
+            raise ValueError(f"{folder}: not an airship learner (format {meta.get('format')!r})")
+        if meta.get("version") != FORMAT_VERSION:
+            raise ValueError(f"{folder}: learner version {meta.get('version')}, "
+                             f"expected {FORMAT_VERSION}")
+        learner = cls(AirshipLearnerParams.from_dict(meta["params"]), info=meta.get("info"))
+        learner.limits = {k: (float(v[0]), float(v[1])) for k, v in meta["limits"].items()}
+        for name in UNITS:
+            unit_params: UnitParams = getattr(learner.params, name)
+            cls_ = AirshipUnit if unit_params.selector == "neighbour" else LWRQ
+            unit = cls_.load(folder / f"{name}.npz")
+            if isinstance(unit, AirshipUnit):
+                unit.select_radius = unit_params.select_radius
+            learner.units[name] = unit
+        return learner
+
+
+class AirshipController:
+    """Flies with an :class:`AirshipLearner`: decisions every period, hold/apply
+    timing, and (if ``learn``) the Q-update of Eq. (3.33) after each period —
+    the mission-execution stage of Ch. 6.3 ("learning continues parallel to
+    the execution of the mission").
+
+    :meth:`act` is called at every physics step with the current state and
+    task error; it returns the command (T_M N, μ rad, T_T N) to apply.
+    """
+
+    def __init__(self, learner: AirshipLearner, learn: bool = True) -> None:
+        self.learner = learner
+        self.learn = learn
+        self.decisions = 0
+        self.decision_s: list[float] = []  # wall time of each decision, s (latency)
+        self._t_decision: float | None = None
+        self._s: tuple[FloatArray, FloatArray] | None = None
+        self._a: tuple[FloatArray, FloatArray] | None = None
+        self._R = np.zeros(2)
+        self._last: tuple[float, FloatArray, FloatArray] | None = None
+
+    def act(self, t: float, state: FloatArray, error: FloatArray) -> tuple[float, float, float]:
+        """The command at sim time ``t`` (s) for an AirshipState row and a TaskError row."""
+        import time
+
+        p = self.learner.params
+        if self._last is not None:  # integrate the unit rewards (rectangle rule, Eq. 2.1)
+            t_prev, st_prev, er_prev = self._last
+            dt = t - t_prev
+            self._R += dt * np.array([float(longitudinal_reward(st_prev, er_prev)),
+                                      float(lateral_reward(st_prev, er_prev))])
+        self._last = (t, np.asarray(state, float), np.asarray(error, float))
+        if self._t_decision is None or t >= self._t_decision + p.decision_period_s - 1e-9:
+            wall = time.perf_counter()
+            s_now = (longitudinal_state(state, error), lateral_state(state, error))
+            if self.learn and self._s is not None and self._a is not None:
+                for i, name in enumerate(UNITS):
+                    self.learner.units[name].update(self._s[i], self._a[i], float(self._R[i]),
+                                                    s_now[i])
+            self._a = self.learner.decide(state, error)
+            self._s, self._R = s_now, np.zeros(2)
+            self._t_decision = t
+            self.decisions += 1
+            self.decision_s.append(time.perf_counter() - wall)
+        assert self._a is not None and self._t_decision is not None
+        (T_M, mu), (T_T,) = self._a
+        if t < self._t_decision + p.hold_s - 1e-9:
+            return float(T_M), float(mu), float(T_T)
+        return 0.0, float(mu), 0.0  # the rest of the period: thrusters neutral, tilt kept

@@ -1,0 +1,132 @@
+"""The learner as a pilot: an :class:`InputSource` flown by an airship learner.
+
+The learner acts through the same path as a human pilot (Ch. 5.3.2): its
+command (T_M, μ, T_T) becomes RC stick pulse widths with
+``sim.command_to_sticks`` and those become the applied command with
+``sim.sticks_to_command`` — exactly what an RC frame of the same sticks
+would give. Decisions, hold/apply timing and learning-as-it-flies are the
+:class:`learner.airship.AirshipController`'s.
+
+:class:`TakeoverSource` lets the learner fly the live airship while a pilot
+watches: the moment a pilot stick leaves neutral by more than a threshold,
+the pilot has the airship for the rest of the flight (Ch. 1.2.6,
+"reengaging the expert").
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from server.inputs.base import NEUTRAL_STICKS_US, InputSource, PilotInput
+
+#: TaskError fields in the order the learner expects (learner.airship.ERROR_FIELDS)
+_ERROR_FIELDS = ("dx", "dy", "dz", "dpsi", "du", "dv", "dw", "dr")
+
+
+class LearnerSource(InputSource):
+    """Sticks from a learner controller.
+
+    Args:
+        controller: a :class:`learner.airship.AirshipController`.
+        params: ``sim.AirshipParams`` of the stick tables (default ``AirshipParams()``).
+    """
+
+    name = "learner"
+
+    def __init__(self, controller: Any, params: Any = None) -> None:
+        self.controller = controller
+        self.params = params
+        self._connected = False
+        self._decisions = -1
+
+    def connect(self) -> None:
+        self._connected = True
+
+    def disconnect(self) -> None:
+        self._connected = False
+
+    def is_connected(self) -> bool:
+        return self._connected
+
+    def read(self, now_s: float, state: Any, pose: Any) -> PilotInput:
+        """The learner's sticks for ``state`` against the box ``pose``; ``fresh`` on decisions."""
+        from sim import Command, command_to_sticks, sticks_to_command, task_error
+
+        err = task_error(state, pose)
+        T_M, mu, T_T = self.controller.act(
+            now_s, state.as_array(), np.array([getattr(err, k) for k in _ERROR_FIELDS])
+        )
+        main_us, tilt_us, tail_us = command_to_sticks(Command(T_M, mu, T_T), self.params)
+        sticks = (int(round(main_us)), int(round(tilt_us)), int(round(tail_us)))
+        cmd = sticks_to_command(*sticks, self.params)
+        fresh = self.controller.decisions != self._decisions
+        self._decisions = self.controller.decisions
+        return PilotInput(t=now_s, source=self.name, pwm=sticks,
+                          thrust_main_cmd=float(cmd.thrust_main), tilt_cmd=float(cmd.tilt),
+                          thrust_tail_cmd=float(cmd.thrust_tail), link_ok=self._connected,
+                          fresh=fresh)
+
+
+class TakeoverSource(InputSource):
+    """The learner flies until the pilot moves a stick; then the pilot flies.
+
+    Args:
+        learner: the :class:`LearnerSource` that flies first.
+        pilot: the pilot's source (sliders, serial, api).
+        threshold_us: how far (µs) a stick must leave neutral (DESIGN.md §3:
+            throttle 1000, elevator and rudder 1500) for the pilot to take over.
+        on_takeover: called once, with the sim time, when the pilot takes over
+            (the studio starts a new pilot recording there).
+    """
+
+    name = "learner"
+
+    def __init__(self, learner: LearnerSource, pilot: InputSource, threshold_us: int = 50,
+                 on_takeover: Callable[[float], None] | None = None) -> None:
+        if not 1 <= threshold_us <= 500:
+            raise ValueError(f"threshold_us must be 1-500 µs, got {threshold_us}")
+        self.learner = learner
+        self.pilot = pilot
+        self.threshold_us = threshold_us
+        self.on_takeover = on_takeover
+        self.took_over_s: float | None = None
+
+    @property
+    def pilot_has_it(self) -> bool:
+        return self.took_over_s is not None
+
+    def connect(self) -> None:
+        self.learner.connect()
+        self.pilot.connect()
+
+    def disconnect(self) -> None:
+        self.learner.disconnect()
+        self.pilot.disconnect()
+
+    def is_connected(self) -> bool:
+        return self.pilot.is_connected() if self.pilot_has_it else self.learner.is_connected()
+
+    def link_status(self) -> Any:
+        return self.pilot.link_status()
+
+    def read(self, now_s: float, state: Any, pose: Any) -> PilotInput:
+        """The pilot's input once any stick moved beyond the threshold, else the learner's."""
+        from sim import Command, command_to_sticks
+
+        pilot_input = self.pilot.read(now_s, state, pose)
+        if not self.pilot_has_it and pilot_input.link_ok:
+            # the pilot's sticks as (main, tilt, tail) µs, whatever the source's channel order
+            sticks = command_to_sticks(Command(pilot_input.thrust_main_cmd, pilot_input.tilt_cmd,
+                                               pilot_input.thrust_tail_cmd), self.learner.params)
+            moved = max(abs(v - n) for v, n in zip(sticks, NEUTRAL_STICKS_US, strict=True))
+            if moved > self.threshold_us:
+                self.took_over_s = now_s
+                self.name = pilot_input.source
+                if self.on_takeover is not None:
+                    self.on_takeover(now_s)
+        if self.pilot_has_it:
+            return pilot_input
+        return self.learner.read(now_s, state, pose)

@@ -1,0 +1,192 @@
+"""`airship-studio mission` and ``POST /api/missions``: a learner flies a task (Ch. 6.3).
+
+Headless and faster than real time: a :class:`server.flight.FlightSession`
+flown by a :class:`server.inputs.learner.LearnerSource` (the learner acts
+through the same stick path as a pilot), learning as it flies (the mission-
+execution stage, Ch. 6.3), recorded as an MCAP with session ``source``
+``learner`` and ``learner_id``.
+
+Result (DESIGN.md §5): ``recording_id``, ``return`` (undiscounted, Eq. 2.1,
+recomputed from the recording like every listed return), ``reached`` (the
+task's box test at the end), ``time_to_reach_s`` (first time inside the final
+box, ``None`` if never), ``final_error`` {dx, dy, dz m, dpsi_deg}; and
+``held_s``: how long, at the end, the airship stayed in the final box
+(``reached``) and within the hold tolerances :data:`HOLD_TOL` (|Δx| ≤ 0.3 m,
+|Δz| ≤ 0.2 m, |Δψ| ≤ 3°).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from server.recording import store
+
+Progress = Callable[[float, str], None]
+#: |Δx| m, |Δz| m, |Δψ| rad of "reached and held" (issue 7)
+HOLD_TOL = (0.3, 0.2, math.radians(3.0))
+
+
+class MissionRequestError(ValueError):
+    """A mission request that cannot run; ``status`` is the HTTP code (404 or 422)."""
+
+    def __init__(self, message: str, status: int = 422) -> None:
+        super().__init__(message)
+        self.status = status
+
+
+def check_request(learners_dir: Path, learner_id: str, task_ref: Any,
+                  duration_s: float | None = None) -> Any:
+    """Validate a mission request; returns the ``sim.Task``. Raises MissionRequestError."""
+    from server.training import learner_path
+    from sim import make_task
+
+    try:
+        path = learner_path(learners_dir, learner_id)
+    except ValueError as exc:
+        raise MissionRequestError(str(exc)) from None
+    if not (path / "learner.json").is_file():
+        raise MissionRequestError(f"unknown learner {learner_id!r}", 404)
+    try:
+        task = make_task(task_ref)
+    except (ValueError, TypeError) as exc:
+        status = 404 if isinstance(task_ref, str) else 422
+        raise MissionRequestError(f"bad task: {exc}", status) from None
+    if duration_s is not None and not 1.0 <= duration_s <= 3600.0:
+        raise MissionRequestError(f"duration_s = {duration_s} s is out of range 1-3600 s")
+    return task
+
+
+def fly_mission(learner: Any, task: Any, recordings_dir: Path | None, learner_id: str,
+                learn: bool = True, duration_s: float | None = None,
+                progress: Progress | None = None) -> dict[str, Any]:
+    """Fly ``learner`` (an AirshipLearner) on ``task`` for ``duration_s`` (default the
+    task's); record into ``recordings_dir`` unless it is ``None``. Returns the result."""
+    from server.flight import FlightSession
+    from server.inputs.learner import LearnerSource
+    from server.recording.writer import SessionRecorder
+    from sim import AirshipParams
+
+    params = AirshipParams()
+    controller = learner.controller(learn)
+    recorder = None
+    recording_id = None
+    if recordings_dir is not None:
+        recording_id = store.new_id(f"mission-{task.id}")
+        meta = {"task": task.spec, "task_id": task.id, "pilot": f"learner {learner_id}",
+                "source": "learner", "input": "learner", "learner_id": learner_id,
+                "sim_params": asdict(params)}
+        recorder = SessionRecorder.start(recordings_dir, recording_id, meta,
+                                         fsync_interval_s=0.0, wall_clock_chunks=False)
+    session = FlightSession(task, LearnerSource(controller, params), recorder, params)
+    steps = round((duration_s or task.duration_s) / session.dt)
+    held_steps = 0
+    wall = time.perf_counter()
+    for i in range(steps):
+        sample = session.step()
+        e = sample.error
+        inside = (session.run.reached and abs(e.dx) <= HOLD_TOL[0]
+                  and abs(e.dz) <= HOLD_TOL[1] and abs(e.dpsi) <= HOLD_TOL[2])
+        held_steps = held_steps + 1 if inside else 0
+        if progress is not None and i % 500 == 0:
+            progress(i / steps, f"t = {sample.t:.0f} s")
+    wall = time.perf_counter() - wall
+    summary = recorder.finish() if recorder is not None else {}
+    if summary.get("error"):
+        raise OSError(f"the mission recording failed: {summary['error']}")
+    e = session.last.error if session.last is not None else None
+    decisions = sorted(controller.decision_s)
+    result = {
+        "recording_id": recording_id,
+        "learner_id": learner_id,
+        "task": task.id,
+        "return": float(summary.get("return", session.total_return)),
+        "reached": bool(session.run.reached),
+        "time_to_reach_s": session.run.time_reached_s,
+        "final_error": {"dx": e.dx, "dy": e.dy, "dz": e.dz,
+                        "dpsi_deg": math.degrees(e.dpsi)} if e is not None else None,
+        "held_s": held_steps * session.dt,
+        "duration_s": steps * session.dt,
+        "realtime_factor": steps * session.dt / max(wall, 1e-9),
+        "decision_latency_ms": {"median": 1e3 * decisions[len(decisions) // 2],
+                                "p99": 1e3 * decisions[int(0.99 * (len(decisions) - 1))]}
+        if decisions else None,
+        "decisions": controller.decisions,
+        "dataset_sizes": learner.dataset_sizes(),
+    }
+    if progress is not None:
+        progress(1.0, "done")
+    return result
+
+
+def run_mission(learners_dir: Path, recordings_dir: Path | None, learner_id: str, task_ref: Any,
+                learn: bool = True, duration_s: float | None = None,
+                progress: Progress | None = None) -> dict[str, Any]:
+    """Check the request, load the learner and fly (the function the route and the CLI call)."""
+    from server.training import load_learner
+
+    task = check_request(learners_dir, learner_id, task_ref, duration_s)
+    learner = load_learner(learners_dir, learner_id)
+    return fly_mission(learner, task, recordings_dir, learner_id, learn, duration_s, progress)
+
+
+def mission_job(ctx: Any, learners_dir: str, recordings_dir: str, learner_id: str,
+                task: Any, learn: bool = True, duration_s: float | None = None) -> dict[str, Any]:
+    """Job-runner entry (``server.jobs``)."""
+    return run_mission(Path(learners_dir), Path(recordings_dir), learner_id, task, learn,
+                       duration_s, ctx.progress)
+
+
+# ---- CLI -------------------------------------------------------------------------------------
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("learner", help="learner id (see `airship-studio train`)")
+    parser.add_argument("task", help="task id (e.g. waypoint-x+7.0) or a JSON task spec")
+    parser.add_argument("--learners-dir", type=Path, default=None,
+                        help="folder of the saved learners (default <recordings-dir>/learners, "
+                             "as the studio)")
+    parser.add_argument("--recordings-dir", type=Path, default=Path("recordings"),
+                        help="where the mission recording goes")
+    parser.add_argument("--duration", type=float, default=None, metavar="S",
+                        help="flight time, s (default: the task's episode length)")
+    parser.add_argument("--no-learning", action="store_true",
+                        help="fly greedily without the mission-stage Q-updates")
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from server.settings import Settings
+
+    if args.learners_dir is None:
+        args.learners_dir = Settings(recordings_dir=args.recordings_dir).learners_dir
+
+    task_ref: Any = args.task
+    if args.task.lstrip().startswith("{"):
+        try:
+            task_ref = json.loads(args.task)
+        except ValueError as exc:
+            print(f"airship-studio mission: task is not valid JSON: {exc}", file=sys.stderr)
+            return 2
+    try:
+        check_request(args.learners_dir, args.learner, task_ref, args.duration)
+    except MissionRequestError as exc:
+        print(f"airship-studio mission: {exc}", file=sys.stderr)
+        return 2
+    with tqdm(total=1.0, bar_format="{l_bar}{bar}| {elapsed} {postfix}") as bar:
+        def progress(f: float, msg: str) -> None:
+            bar.n = round(max(bar.n, f), 4)
+            bar.set_postfix_str(msg)
+
+        result = run_mission(args.learners_dir, args.recordings_dir, args.learner, task_ref,
+                             not args.no_learning, args.duration, progress)
+    print(json.dumps(result, indent=1))
+    return 0

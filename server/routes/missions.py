@@ -1,0 +1,46 @@
+"""``POST /api/missions``: a learner flies a task headless, as a job (DESIGN.md §5).
+
+Thin: :func:`server.missions.check_request` validates (unknown learner or
+task id → 404, bad task spec or duration → 422); the flight runs in a worker
+process (:func:`server.missions.mission_job`), faster than real time, recorded
+into the recordings folder with source ``learner``. Job result:
+``recording_id``, ``return``, ``reached``, ``time_to_reach_s``, ``final_error``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, HTTPException
+from pydantic import BaseModel, Field
+
+from server.deps import SettingsDep
+from server.missions import MissionRequestError, check_request, mission_job
+from server.routes.jobs import JobsDep
+
+router = APIRouter(prefix="/api/missions", tags=["missions"])
+
+
+class MissionIn(BaseModel):
+    learner: str = Field(description="learner id (GET /api/learners)")
+    task: str | dict[str, Any] = Field(description="task id or spec (DESIGN.md §5)")
+    learn: bool = Field(default=True, description="keep learning during the mission (Ch. 6.3)")
+    duration_s: float | None = Field(default=None,
+                                     description="flight time, s (default: the task's)")
+
+
+@router.post("", status_code=202)
+def start_mission(body: MissionIn, settings: SettingsDep, jobs: JobsDep) -> dict[str, str]:
+    """Queue a mission job → ``{"job_id"}``; follow it at ``/api/jobs/{job_id}``."""
+    try:
+        check_request(settings.learners_dir, body.learner, body.task, body.duration_s)
+    except MissionRequestError as exc:
+        raise HTTPException(exc.status, str(exc)) from None
+    job = jobs.submit(
+        "mission", mission_job,
+        {"learners_dir": str(settings.learners_dir),
+         "recordings_dir": str(settings.recordings_dir), "learner_id": body.learner,
+         "task": body.task, "learn": body.learn, "duration_s": body.duration_s},
+        params=body.model_dump(),
+    )
+    return {"job_id": job.id}

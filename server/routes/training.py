@@ -1,0 +1,45 @@
+"""``POST /api/training``: train a learner from pilot recordings, as a job (DESIGN.md §5).
+
+Thin: :func:`server.training.check_request` validates the request (unknown
+recording → 404, non-pilot recording or absurd parameters → 422) before a job
+is queued; the work runs in a worker process (:func:`server.training.training_job`),
+so the flight loop keeps real time. The job result is ``{"learner_id", "dataset_sizes"}``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, HTTPException
+from pydantic import BaseModel, Field
+
+from server.deps import SettingsDep
+from server.routes.jobs import JobsDep
+from server.training import TrainingRequestError, check_request, training_job
+
+router = APIRouter(prefix="/api/training", tags=["training"])
+
+
+class TrainingIn(BaseModel):
+    recordings: list[str] | None = Field(
+        default=None, description="pilot recording ids (omitted: every pilot recording)")
+    params: dict[str, Any] = Field(
+        default_factory=dict,
+        description="learner parameters (learner.airship.AirshipLearnerParams)")
+
+
+@router.post("", status_code=202)
+def start_training(body: TrainingIn, settings: SettingsDep, jobs: JobsDep) -> dict[str, str]:
+    """Queue a training job → ``{"job_id"}``; follow it at ``/api/jobs/{job_id}``."""
+    try:
+        request = check_request(settings.recordings_dir, body.recordings, body.params)
+    except TrainingRequestError as exc:
+        raise HTTPException(exc.status, str(exc)) from None
+    job = jobs.submit(
+        "training", training_job,
+        {"recordings_dir": str(settings.recordings_dir),
+         "learners_dir": str(settings.learners_dir),
+         "recording_ids": list(request.recording_ids), "params": request.params.as_dict()},
+        params={"recordings": list(request.recording_ids), "params": body.params},
+    )
+    return {"job_id": job.id}

@@ -1,0 +1,242 @@
+"""`airship-studio train` and ``POST /api/training``: pilot recordings → a saved learner.
+
+recordings (MCAP, DESIGN.md §4) → :class:`learner.airship.Demonstration` →
+transitions at the decision period → the pilot-demonstration stage with
+action replay until the values settle (Ch. 6.1, :meth:`AirshipLearner.train`)
+→ a learner folder ``<learners_dir>/<id>/`` with its parameters, the ids of
+its recordings and its dataset sizes (``learner.json``; the summary of
+``GET /api/learners/{id}``).
+
+:func:`check_request` validates a request before any work (unknown or
+non-pilot recording, absurd parameters → ``TrainingRequestError``, HTTP 4xx);
+:func:`train` does the work; :func:`training_job` is the job-runner entry.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from learner.airship import AirshipLearner, AirshipLearnerParams, Demonstration
+from server.recording import store
+
+Progress = Callable[[float, str], None]
+#: share of the progress bar spent reading recordings
+_READ_SHARE = 0.1
+
+
+class TrainingRequestError(ValueError):
+    """A training request that cannot run; ``status`` is the HTTP code (404 or 422)."""
+
+    def __init__(self, message: str, status: int = 422) -> None:
+        super().__init__(message)
+        self.status = status
+
+
+@dataclass(frozen=True)
+class TrainingRequest:
+    """A checked request: recording ids (every one a pilot recording) and parameters."""
+
+    recording_ids: tuple[str, ...]
+    params: AirshipLearnerParams
+
+
+def pilot_recording_ids(recordings_dir: Path) -> list[str]:
+    """Ids of every readable recording whose session ``source`` is ``pilot``."""
+    return [r["id"] for r in store.list_recordings(recordings_dir) if r["source"] == "pilot"]
+
+
+def check_request(recordings_dir: Path, recording_ids: Sequence[str] | None,
+                  params: dict[str, Any] | None) -> TrainingRequest:
+    """Validate a training request (DESIGN.md §5); nothing is read beyond metadata.
+
+    ``recording_ids`` ``None`` means every pilot recording. Raises
+    :class:`TrainingRequestError` naming the problem.
+    """
+    from server.recording.reader import RecordingError
+
+    try:
+        learner_params = AirshipLearnerParams.from_dict(params)
+    except (ValueError, TypeError) as exc:
+        raise TrainingRequestError(f"bad params: {exc}") from None
+    if recording_ids is None:
+        ids = pilot_recording_ids(recordings_dir)
+        if not ids:
+            raise TrainingRequestError(f"no pilot recordings in {recordings_dir}")
+        return TrainingRequest(tuple(ids), learner_params)
+    if not recording_ids:
+        raise TrainingRequestError("recordings is empty: give recording ids or omit the field")
+    if len(set(recording_ids)) != len(recording_ids):
+        raise TrainingRequestError("recordings lists an id twice")
+    for rid in recording_ids:
+        try:
+            entry = store.describe(recordings_dir, rid)
+        except store.InvalidRecordingId as exc:
+            raise TrainingRequestError(str(exc)) from None
+        except FileNotFoundError:
+            raise TrainingRequestError(f"unknown recording {rid!r}", 404) from None
+        except RecordingError as exc:
+            raise TrainingRequestError(f"recording {rid!r} is not readable: {exc}") from None
+        if entry["source"] != "pilot":
+            raise TrainingRequestError(
+                f"recording {rid!r} was flown by the {entry['source']}, not a pilot: "
+                "only pilot demonstrations train a learner")
+        if entry["duration_s"] < 2 * learner_params.decision_period_s:
+            raise TrainingRequestError(
+                f"recording {rid!r} lasts {entry['duration_s']:.2f} s, less than two "
+                f"decision periods ({learner_params.decision_period_s} s)")
+    return TrainingRequest(tuple(recording_ids), learner_params)
+
+
+def load_demonstration(path: Path) -> Demonstration:
+    """One recording as a :class:`Demonstration` (state, task error and commands)."""
+    from server.recording.reader import read_recording
+
+    rec = read_recording(path)
+    return Demonstration(name=path.name.removesuffix(store.SUFFIX), t=rec.t, state=rec.state,
+                         error=rec.error, t_cmd=rec.t_cmd, cmd=rec.cmd)
+
+
+# ---- the learner store -----------------------------------------------------------------------
+
+
+def learner_path(learners_dir: Path, learner_id: str) -> Path:
+    """``<learners_dir>/<id>`` for a valid id (the recordings' id alphabet)."""
+    try:
+        store.validate_id(learner_id)
+    except store.InvalidRecordingId:
+        raise ValueError(f"invalid learner id {learner_id!r}: use 1-64 characters "
+                         "from A-Z a-z 0-9 _ -") from None
+    return Path(learners_dir) / learner_id
+
+
+def describe_learner(learners_dir: Path, learner_id: str) -> dict[str, Any]:
+    """The summary of one learner (``learner.json`` less its datasets); FileNotFoundError."""
+    path = learner_path(learners_dir, learner_id) / "learner.json"
+    try:
+        meta = json.loads(path.read_text())
+    except OSError:
+        raise FileNotFoundError(f"no learner {learner_id!r}") from None
+    except ValueError as exc:
+        raise FileNotFoundError(f"learner {learner_id!r} is damaged: {exc}") from None
+    info = meta.get("info", {})
+    return {"id": learner_id, **info, "params": meta.get("params")}
+
+
+def list_learners(learners_dir: Path) -> list[dict[str, Any]]:
+    """Every readable learner, oldest first."""
+    folder = Path(learners_dir)
+    if not folder.is_dir():
+        return []
+    out = []
+    for p in folder.iterdir():
+        if p.is_dir() and store.ID_PATTERN.fullmatch(p.name):
+            try:
+                out.append(describe_learner(folder, p.name))
+            except FileNotFoundError:
+                continue
+    return sorted(out, key=lambda d: (d.get("created_at", ""), d["id"]))
+
+
+def load_learner(learners_dir: Path, learner_id: str) -> AirshipLearner:
+    """A saved learner; FileNotFoundError if there is none, ValueError if it is damaged."""
+    path = learner_path(learners_dir, learner_id)
+    if not (path / "learner.json").is_file():
+        raise FileNotFoundError(f"no learner {learner_id!r}")
+    return AirshipLearner.load(path)
+
+
+def save_learner(learners_dir: Path, learner: AirshipLearner, label: str) -> str:
+    """Write ``learner`` under a fresh id, atomically (temporary folder, then rename)."""
+    learners_dir = Path(learners_dir)
+    learners_dir.mkdir(parents=True, exist_ok=True)
+    learner_id = store.new_id(label)
+    tmp = learners_dir / f".{learner_id}.tmp"
+    try:
+        learner.info["id"] = learner_id
+        learner.save(tmp)
+        os.replace(tmp, learners_dir / learner_id)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return learner_id
+
+
+# ---- the work --------------------------------------------------------------------------------
+
+
+def train(recordings_dir: Path, learners_dir: Path, request: TrainingRequest,
+          progress: Progress | None = None) -> dict[str, Any]:
+    """Train and save a learner; returns its summary (``learner_id`` among it)."""
+    report = progress or (lambda f, m: None)
+    t0 = time.perf_counter()
+    demos = []
+    for i, rid in enumerate(request.recording_ids):
+        report(_READ_SHARE * i / len(request.recording_ids), f"reading {rid}")
+        demos.append(load_demonstration(store.recording_path(recordings_dir, rid)))
+    learner = AirshipLearner(request.params)
+    learner.info.update(recordings=list(request.recording_ids),
+                        created_at=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
+    learner.train(demos, lambda f, m: report(_READ_SHARE + (1 - _READ_SHARE) * f, m))
+    learner.info["train_s"] = time.perf_counter() - t0
+    learner_id = save_learner(learners_dir, learner, "learner")
+    report(1.0, f"saved learner {learner_id}")
+    return {"learner_id": learner_id, **describe_learner(learners_dir, learner_id)}
+
+
+def training_job(ctx: Any, recordings_dir: str, learners_dir: str, recording_ids: list[str],
+                 params: dict[str, Any]) -> dict[str, Any]:
+    """Job-runner entry (``server.jobs``): result ``{"learner_id", ...summary}``."""
+    request = TrainingRequest(tuple(recording_ids), AirshipLearnerParams.from_dict(params))
+    summary = train(Path(recordings_dir), Path(learners_dir), request, ctx.progress)
+    return {"learner_id": summary["learner_id"], "dataset_sizes": summary["dataset_sizes"]}
+
+
+# ---- CLI -------------------------------------------------------------------------------------
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("recordings", nargs="*", metavar="ID",
+                        help="recording ids (default: every pilot recording)")
+    parser.add_argument("--recordings-dir", type=Path, default=Path("recordings"),
+                        help="folder of the MCAP recordings")
+    parser.add_argument("--learners-dir", type=Path, default=None,
+                        help="folder of the saved learners (default <recordings-dir>/learners, "
+                             "as the studio)")
+    parser.add_argument("--params", default="{}",
+                        help="learner parameters as JSON (see learner.airship."
+                             "AirshipLearnerParams), e.g. '{\"decision_period_s\": 0.3}'")
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from server.settings import Settings
+
+    if args.learners_dir is None:
+        args.learners_dir = Settings(recordings_dir=args.recordings_dir).learners_dir
+
+    try:
+        params = json.loads(args.params)
+        if not isinstance(params, dict):
+            raise ValueError("--params must be a JSON object")
+        request = check_request(args.recordings_dir, args.recordings or None, params)
+    except (ValueError, TrainingRequestError) as exc:
+        print(f"airship-studio train: {exc}", file=sys.stderr)
+        return 2
+    with tqdm(total=1.0, unit="", bar_format="{l_bar}{bar}| {elapsed} {postfix}") as bar:
+        def progress(f: float, msg: str) -> None:
+            bar.n = round(max(bar.n, f), 4)
+            bar.set_postfix_str(msg[:60])
+
+        summary = train(args.recordings_dir, args.learners_dir, request, progress)
+    print(json.dumps({k: summary[k] for k in ("learner_id", "recordings", "dataset_sizes",
+                                              "transitions", "train_s")}, indent=1))
+    return 0
