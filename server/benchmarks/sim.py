@@ -25,6 +25,8 @@ from sim.airship import Airship, derivatives, pack_params, rk4_step
 from sim.pilot import fly
 
 RTF_GOAL = 500.0
+#: the inputs held over one step: T_M, mu, T_T targets and the tail lag's tau (Airship.last_inputs)
+Held = tuple[float, float, float, float]
 
 
 def _pilot_commands(task_id: str, seconds: float) -> tuple[list[Command], float]:
@@ -36,7 +38,7 @@ def _pilot_commands(task_id: str, seconds: float) -> tuple[list[Command], float]
     return [per_sample[i // 2] for i in range(n_steps)], flight.states[-1].t
 
 
-def _replay(cmds: list[Command]) -> tuple[float, np.ndarray, list[tuple[float, ...]]]:
+def _replay(cmds: list[Command]) -> tuple[float, np.ndarray, list[Held]]:
     """Wall time of the replay, states after each step (N, 15) and the held inputs."""
     ship = Airship()
     ship.reset()
@@ -65,7 +67,7 @@ def _time_steps(cmds: list[Command], repeats: int) -> float:
     return best
 
 
-def _reference(inputs: list[tuple[float, ...]], sub: int = 20) -> np.ndarray:
+def _reference(inputs: list[Held], sub: int = 20) -> np.ndarray:
     """RK4 at dt / sub through the same held inputs: states at each step end."""
     Pv = pack_params(AirshipParams())
     s = Airship().state_vector
@@ -83,7 +85,7 @@ def _rhs(_t: float, y: np.ndarray, Pv: np.ndarray, TM: float, mu: float, TT: flo
     return derivatives(y, Pv, TM, mu, TT, tau)
 
 
-def _solve_ivp_flight(inputs: list[tuple[float, ...]], rtol: float) -> tuple[float, np.ndarray]:
+def _solve_ivp_flight(inputs: list[Held], rtol: float) -> tuple[float, np.ndarray]:
     """solve_ivp (RK45) through the flight, one call per run of equal inputs."""
     Pv = pack_params(AirshipParams())
     s = Airship().state_vector
