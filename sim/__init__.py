@@ -6,7 +6,7 @@ See docs/ARCHITECTURE.md ("sim → everyone") for the public API.
 
 from sim.airship import Airship, AirshipState, Command
 from sim.params import AirshipParams
-from sim.pilot import SyntheticPilot
+from sim.pilot import Flight, SyntheticPilot, fly
 from sim.tasks import (
     CATALOGUE,
     REACH_TOL,
@@ -36,6 +36,7 @@ __all__ = [
     "AirshipParams",
     "AirshipState",
     "Command",
+    "Flight",
     "SyntheticPilot",
     "TargetPose",
     "Task",
@@ -47,6 +48,7 @@ __all__ = [
     "body_frame_error",
     "command_to_sticks",
     "duty_to_track_speed",
+    "fly",
     "make_task",
     "reward",
     "sticks_to_command",
