@@ -26,9 +26,10 @@ in (5.12), (5.14) vanish. With S×(a) b = a × b (the dissertation's S(a) is
                    M - omega x I_B omega - m rho_CM x (omega x U_A)]
 
 with M_RB = AirshipParams.mass_matrix, inverted once. The derivative and the
-RK4 step are compiled by numba (``@njit(cache=True)``): a numpy call per step
-costs more than the whole step at this size, and pure-Python scalar code
-reaches only about 150x real time (see ``airship-studio bench --only sim``).
+RK4 step are compiled by numba (``@njit(cache=True)``): at this size a numpy
+call costs more than the arithmetic, and the same code run uncompiled reaches
+only ~65x real time (~150 µs a step), against ~1800x compiled
+(``airship-studio bench --only sim``).
 """
 
 from __future__ import annotations
@@ -163,9 +164,10 @@ def _derivatives(s: np.ndarray, P: np.ndarray, TM_cmd: float, mu_cmd: float,
     Fy = -c_v * v * Va + (W - B) * gy + TT
     Fz = -c_w * w * Va + (W - B) * gz + PMz
     # moments about the CB: Eq. (5.8) damping + M_G (weight at rho_CM) + Eq. (5.17)
-    Mx = -c_p * p + W * (yc * gz - zc * gy) + (ym * PMz - 0.0) + (yt * 0.0 - zt * TT)
-    My = -c_q * q + W * (zc * gx - xc * gz) + (zm * PMx - xm * PMz)
-    Mz = -c_r * r + W * (xc * gy - yc * gx) + (-ym * PMx) + (xt * TT)
+    # (rho_M x P_AM = (ym PMz, zm PMx - xm PMz, -ym PMx); rho_T x P_AT = (-zt TT, 0, xt TT))
+    Mx = -c_p * p + W * (yc * gz - zc * gy) + ym * PMz - zt * TT
+    My = -c_q * q + W * (zc * gx - xc * gz) + zm * PMx - xm * PMz
+    Mz = -c_r * r + W * (xc * gy - yc * gx) - ym * PMx + xt * TT
 
     # Coriolis-centripetal terms of Eqs. (5.12), (5.14)
     wxU_x = q * w - r * v

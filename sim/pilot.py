@@ -8,16 +8,21 @@ Figs. 6.2-6.25:
 - reaction lag: it acts on what it saw ``reaction_s`` ago (~0.6 s), and a
   moving box is noticed only once it has drifted a little (the late start of
   Fig. 6.2);
-- overshoot: it asks for more speed than it needs, then cuts the thrust
-  (proportional speed targets with a seeded gain above the critical one);
-- steady-state error: it ignores errors inside a deadband well within the box;
-- seeded noise on the sticks (a few µs); same seed, same flight, bit for bit.
+- overshoot: with that lag its speed targets come too late and too strong
+  (about 40 % over 0.1 m/s in Fig. 6.2's task, ~0.9 m past the 7 m waypoint);
+- steady-state error: it ignores errors inside deadbands well within the box,
+  and holds a commanded speed some 10-20 % off;
+- seeded: stick noise (N(0, 4 µs)) and a per-pilot gain (±7.5 %); same seed,
+  same flight, bit for bit.
 
 The control law, in the heading frame (``sim.tasks.task_error``): desired
 forward/down speeds and yaw rate from the position/heading errors (saturated),
-forces from drag feed-forward plus a speed loop, then the thrust vector
-(T_M, mu) within the tilt range and the tail thrust for the yaw moment
-(moment arm ``x_T``, Eq. 5.17).
+forces from drag feed-forward (Eqs. 5.7-5.8) plus a speed loop, then the thrust
+vector (T_M, mu) within the tilt range (beyond the end stops it serves one axis:
+backward thrust always pushes up too), throttle cut while the ducts swing, and
+the tail thrust for the yaw moment (moment arm ``x_T``, Eq. 5.17). Positions are
+those of the yaw pivot ~0.6 m ahead of the CB (the tail thruster pushes the hull
+sideways too), so a turn on the spot ends with the hull in the box.
 """
 
 from __future__ import annotations

@@ -22,7 +22,8 @@ heading frame minus the airship's body velocity.
 Reached (box-sized tolerances, ``REACH_TOL``): the box is 6.0 m x 2.6 m x 2.4 m
 around a 5.0 m x 1.6 m x ~1.6 m hull; the hull is inside it when its centre is
 within |dx| <= 0.5 m, |dy| <= 0.5 m, |dz| <= 0.4 m and |dpsi| <= 10°
-(a 10° yaw swings the 2.5 m half-hull by 0.43 m).
+(a 10° yaw swings the 2.5 m half-hull by 0.43 m). A speed task counts as
+reached only once its box has stopped; a mission once its last box is reached.
 """
 
 from __future__ import annotations
