@@ -190,6 +190,9 @@ class FlightLoop:
         self._running = threading.Event()
         self._thread: threading.Thread | None = None
         self._wake = threading.Event()
+        self._finishers: list[threading.Thread] = []
+        #: the summary of the last flight that ended (by stop() or by the task's time)
+        self.last_stop: StopSummary | None = None
 
     # -- readers ---------------------------------------------------------
     @property
@@ -248,20 +251,34 @@ class FlightLoop:
         with self._lock:
             if self._mode != "flying" or self._session is None:
                 raise FlightConflict(f"no flight to stop (state is {self._mode})")
-            session, self._session = self._session, None
-            recording_id = self._recording_id
-            self._mode = "idle"
-            last = self._snapshot
-            self._snapshot = FlightSnapshot(
-                mode="idle", task=last.task, input=last.input, pilot=last.pilot,
-                recording_id=recording_id, sample=last.sample, wall_s=self.clock.now(),
-                reached=last.reached, finished=last.finished, seq=last.seq + 1,
-            )
+            session, recording_id = self._detach()
+        return self._finish(session, recording_id)
+
+    def _detach(self) -> tuple[FlightSession, str | None]:
+        """Take the session off the loop (caller holds the lock): idle from now on."""
+        session = self._session
+        assert session is not None
+        self._session = None
+        self._mode = "idle"
+        last = self._snapshot
+        self._seq += 1
+        self._snapshot = FlightSnapshot(
+            mode="idle", task=last.task, input=last.input, pilot=last.pilot,
+            recording_id=self._recording_id, sample=last.sample, wall_s=self.clock.now(),
+            reached=last.reached, finished=last.finished, recorder_error=last.recorder_error,
+            seq=self._seq,
+        )
+        return session, self._recording_id
+
+    def _finish(self, session: FlightSession, recording_id: str | None) -> StopSummary:
+        """Finalise the recording (file I/O: never on the physics thread, never locked)."""
         summary: dict[str, Any] = {}
-        if session.recorder is not None:  # I/O outside the lock
+        if session.recorder is not None:
             summary = session.recorder.finish()
-        duration = session.steps * session.dt
-        return StopSummary(recording_id=recording_id, duration_s=duration, summary=summary)
+        summary = StopSummary(recording_id=recording_id, duration_s=session.steps * session.dt,
+                              summary=summary)
+        self.last_stop = summary
+        return summary
 
     def begin_replay(self) -> None:
         """Enter ``replaying`` (the replay owns the scene); :class:`FlightConflict` unless idle."""
@@ -269,16 +286,18 @@ class FlightLoop:
             if self._mode != "idle":
                 raise FlightConflict(f"cannot replay while {self._mode}")
             self._mode = "replaying"
+            self._seq += 1
             self._snapshot = FlightSnapshot(mode="replaying", wall_s=self.clock.now(),
-                                            seq=self._snapshot.seq + 1)
+                                            seq=self._seq)
 
     def end_replay(self) -> None:
         """Leave ``replaying`` (no-op when not replaying)."""
         with self._lock:
             if self._mode == "replaying":
                 self._mode = "idle"
+                self._seq += 1
                 self._snapshot = FlightSnapshot(mode="idle", wall_s=self.clock.now(),
-                                                seq=self._snapshot.seq + 1)
+                                                seq=self._seq)
 
     # -- the thread ------------------------------------------------------
     def tick(self) -> int:
@@ -287,13 +306,21 @@ class FlightLoop:
         if session is None:
             return 0
         n = self.pacer.due()
+        ended: tuple[FlightSession, str | None] | None = None
         with self._lock:
             if self._session is not session:  # stopped meanwhile
                 return 0
             for _ in range(n):
                 session.step()
-            if n:
-                self._publish(session)
+                if session.run.finished:  # the task's time is up: the flight ends
+                    break
+            self._publish(session)
+            if session.run.finished:
+                ended = self._detach()
+        if ended is not None:  # finalise the recording off the physics thread
+            finisher = threading.Thread(target=self._finish, args=ended, name="flight-finish")
+            finisher.start()
+            self._finishers.append(finisher)
         return n
 
     def _publish(self, session: FlightSession) -> None:
@@ -335,10 +362,20 @@ class FlightLoop:
         self._thread = threading.Thread(target=self._run, name="flight-loop", daemon=True)
         self._thread.start()
 
+    def join_finishers(self, timeout_s: float = 5.0) -> None:
+        """Wait for recordings of flights that ended by themselves to be finalised."""
+        for finisher in self._finishers:
+            finisher.join(timeout_s)
+        self._finishers = [f for f in self._finishers if f.is_alive()]
+
     def shutdown(self, timeout_s: float = 1.0) -> None:
         """Stop a running flight (finalising its recording) and the thread."""
         if self._mode == "flying":
-            self.stop()
+            try:
+                self.stop()
+            except FlightConflict:
+                pass  # it ended by itself meanwhile
+        self.join_finishers()
         self._running.clear()
         self._wake.set()
         if self._thread is not None:

@@ -128,12 +128,17 @@ $("reset").addEventListener("click", reset);
 
 // -- status polling -------------------------------------------------------------
 let polling = false;
+let lastState = null;
 async function poll() {
   if (polling) return;
   polling = true;
   try {
     const f = await api("GET", "/api/flight");
     $("health").className = "dot ok";
+    if (lastState === "flying" && f.state === "idle" && f.finished) {
+      say(`the task's time is up: flight ended${f.recording_id ? ` · saved ${f.recording_id}` : ""}`, true);
+    }
+    lastState = f.state;
     const badge = $("hud-state");
     badge.textContent = f.state.toUpperCase();
     badge.className = `badge ${f.state}`;

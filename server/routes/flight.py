@@ -142,7 +142,7 @@ async def put_sticks(body: SticksIn, studio: StudioDep) -> SticksOut:
 def stop_flight(studio: StudioDep) -> StopOut:
     """End the flight and finalise its recording; 409 when not flying."""
     try:
-        summary = studio.loop.stop()
+        summary = studio.stop_flight()
     except FlightConflict as exc:
         raise HTTPException(409, str(exc)) from None
     return StopOut(recording_id=summary.recording_id, duration_s=summary.duration_s)

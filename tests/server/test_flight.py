@@ -203,3 +203,30 @@ def test_heading_east_points_the_nose_to_scene_minus_y() -> None:
     nose = Rotation.from_quat([wxyz[1], wxyz[2], wxyz[3], wxyz[0]]).apply([1.0, 0.0, 0.0])
     np.testing.assert_allclose(nose, [0.0, -1.0, 0.0], atol=1e-12)
     np.testing.assert_allclose(ned_to_scene_position(0.0, 0.0, 0.0), [0.0, 0.0, 0.0])
+
+
+def test_flight_ends_when_the_task_time_is_up() -> None:
+    """A task lasts task.duration_s of sim time; then the loop ends the flight by itself
+    and finalises the recording off the physics thread."""
+    clock = FakeClock()
+    recorders: list[ListRecorder] = []
+
+    def factory(recording_id: str, meta: dict[str, Any]) -> ListRecorder:
+        recorders.append(ListRecorder())
+        return recorders[-1]
+
+    loop = FlightLoop(clock=clock, recorder_factory=factory)
+    task = make_task("speed-u+0.10")
+    loop.start(task, ApiSource())
+    steps = 0
+    while loop.mode == "flying":
+        steps += loop.tick()
+        clock.advance(0.01)
+    loop.join_finishers()
+    assert steps == round(task.duration_s / 0.01)  # 60 s: exactly 6000 steps, then idle
+    assert loop.snapshot().finished and loop.snapshot().mode == "idle"
+    assert recorders[0].finished == 1 and len(recorders[0].samples) == steps
+    assert loop.last_stop is not None
+    assert loop.last_stop.duration_s == pytest.approx(task.duration_s, abs=1e-9)
+    with pytest.raises(FlightConflict):
+        loop.stop()
