@@ -130,7 +130,7 @@ def _derivatives(s: np.ndarray, P: np.ndarray, TM_cmd: float, mu_cmd: float,
     B = P[2]
     xc, yc, zc = P[3], P[4], P[5]
     xm, ym, zm = P[6], P[7], P[8]
-    xt, yt, zt = P[9], P[10], P[11]
+    xt, zt = P[9], P[11]  # (the tail force has no x, z part: y_T drops out)
     c_u, c_v, c_w, c_p, c_q, c_r = P[12], P[13], P[14], P[15], P[16], P[17]
     Wx, Wy, Wz = P[18], P[19], P[20]
     tau_M, tau_mu, mu_rate = P[21], P[22], P[23]
