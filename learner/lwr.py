@@ -104,18 +104,17 @@ def _regularised(gram: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
     the smallest eigenvalue from above: an exactly singular matrix has a zero
     pivot)."""
     p = gram.shape[1]
-    scale = gram[:, np.arange(p), np.arange(p)].max(axis=1)
-    scale = np.where(scale > 0, scale, 1.0)
-    reg = gram + (1e-12 * scale)[:, None, None] * np.eye(p)
+    diag = np.arange(p)
+    scale = gram[:, diag, diag].max(axis=1)
+    reg = gram.copy()
+    reg[:, diag, diag] += (1e-12 * scale)[:, None]
     try:
-        chol = np.linalg.cholesky(reg)
-        pivots = chol[:, np.arange(p), np.arange(p)] ** 2
-        return reg, pivots.min(axis=1) <= RCOND * scale
+        pivots = np.linalg.cholesky(reg)[:, diag, diag]
+        return reg, pivots.min(axis=1) ** 2 <= RCOND * scale
     except np.linalg.LinAlgError:  # rounding made one indefinite: use the eigenvalues
         lam = np.linalg.eigvalsh(gram)
-        return reg + (np.maximum(0.0, -lam[:, 0]) * 2)[:, None, None] * np.eye(p), (
-            lam[:, 0] <= RCOND * np.maximum(lam[:, -1], np.finfo(float).tiny)
-        )
+        reg[:, diag, diag] += 2 * np.maximum(0.0, -lam[:, :1])
+        return reg, lam[:, 0] <= RCOND * np.maximum(lam[:, -1], np.finfo(float).tiny)
 
 
 class LWR:
@@ -361,12 +360,11 @@ class LWR:
             fit = np.flatnonzero(~visited)
             diff, d2, b, d2_min = diff[fit], d2[fit], b[fit], d2_min[fit]
         f, p = d2.shape[0], self.dim + 1
-        radius2 = d2.max(axis=1)
-        inv_r = 1.0 / np.sqrt(np.where(radius2 > 0, radius2, 1.0))
+        inv_r = 1.0 / np.sqrt(d2.max(axis=1))  # > 0: not visited, so d2_min > 0
         kmat = np.empty((f, kk, p))
         np.multiply(diff, inv_r[:, None, None], out=kmat[:, :, :-1])
         kmat[:, :, -1] = 1.0
-        wn = np.exp((d2_min[:, None] - d2) / self.h**2)
+        wn = np.exp((d2_min[:, None] - d2) * (1.0 / self.h**2))
         kw = kmat * wn[:, :, None]
         gram = np.empty((2 * f, p, p))
         np.matmul(kmat.transpose(0, 2, 1), kmat, out=gram[:f])  # K^T K  (Eqs. 3.29-3.30)
@@ -405,12 +403,13 @@ class StateQ:
         self._lwr = lwr
         self.z_state = np.array(zs, dtype=np.float64)
         idx = lwr.state_neighbours(self.z_state[None, :], size)[0]
+        self.grew = False  # whether some query made the pool grow
         self._use(idx, np.inf if idx.size >= len(lwr) else None)
 
     def _use(self, idx: IntArray, radius: float | None) -> None:
         lwr = self._lwr
         z = lwr.scaled_at(idx)
-        self.idx = idx
+        self.idx = idx  # nearest state first
         self._dz_s = z[:, : lwr.n_state] - self.z_state  # z_i - z_q, state part
         self._d2_s = np.einsum("pd,pd->p", self._dz_s, self._dz_s)
         self._z_a = np.ascontiguousarray(z[:, lwr.n_state :].T)  # (n_action, P): fast rows
@@ -440,13 +439,14 @@ class StateQ:
         else:
             local = np.broadcast_to(np.arange(d2.shape[1]), (m, d2.shape[1]))
         rows = np.arange(m)[:, None]
-        local = local[rows, np.argsort(self.idx[local], axis=1)]  # slot order: pool-independent
+        local = np.sort(local, axis=1)  # nearest-state order: the same for any pool size
         kd2 = d2[rows, local]
         diff = np.concatenate([self._dz_s[local], self._z_a.T[local] - za[:, None, :]], axis=2)
         far = kd2.max(axis=1) > self.radius**2
         value, _ = lwr._fit(diff, kd2, self._b[local])
         if far.any():
             idx = lwr.state_neighbours(self.z_state[None, :], 2 * self.idx.size)[0]
+            self.grew = True
             self._use(idx, np.inf if idx.size >= len(lwr) else None)
             value[far] = self(za[far])
         return value

@@ -31,7 +31,7 @@ from learner.selection import lattice, nelder_mead, quadratic_1d, quadratic_2d
 
 SELECTORS = ("nelder-mead", "quadratic")
 #: entries first gathered around a state for action selection (grown as needed;
-#: the next selection starts from the size the last one needed)
+#: the next selection starts from the size the last one needed, or half of it)
 POOL_SIZE = 200
 #: most nearest-neighbour plateaus probed after the Nelder-Mead search
 PROBES = 64
@@ -286,13 +286,14 @@ class LWRQ:
             raise ValueError("the dataset is empty: no best action")
         q_of, q_s = self._q_of_state(s)
         result = self._select(q_of, q_s)
-        self._pool_size = max(POOL_SIZE, q_s.idx.size)
+        size = q_s.idx.size
+        self._pool_size = size if q_s.grew else max(POOL_SIZE, size // 2)
         return result
 
     def _select(self, q_of: Any, q_s: StateQ) -> tuple[NDArray[np.float64], float]:
         """The selection of :meth:`best_action` with Q(s, .) evaluated by ``q_of``
         (the benchmarks pass the dissertation's sort-based evaluation)."""
-        slots = self.lwr.state_neighbours(q_s.z_state[None, :], self.k_select)[0]
+        slots = q_s.idx[: self.k_select]  # the pool is sorted by d_s
         low, high = self.action_low, self.action_high
         starts = np.clip(self.lwr.features_at(slots)[:, self.state_dim :], low, high)
         if len(self.lwr) < self.k_select:

@@ -156,7 +156,7 @@ def nelder_mead(
     high: FloatArray,
     *,
     step: float = 0.1,
-    max_iter: int = 15,
+    max_iter: int = 8,
     xtol: float = 1e-2,
     ftol: float = 1e-6,
 ) -> tuple[FloatArray, float]:

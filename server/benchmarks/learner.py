@@ -144,10 +144,12 @@ def _quality(learner: Any, states: FloatArray) -> tuple[float, float, float]:
         slots = learner.lwr.state_neighbours(zs[None, :], learner.k_select)[0]
         starts = learner.lwr.features_at(slots)[:, 6:]
         x0 = starts[int(np.argmax(q_of(starts)))]
-        res = minimize(
-            lambda a: -q_of(a[None, :])[0], x0, method="Nelder-Mead", bounds=[(-1, 1), (-1, 1)]
-        )
-        base_gaps.append((best - float(q_of(np.clip(res.x, -1, 1)[None, :])[0])) / span)
+
+        def f(a: FloatArray, q_of: Callable[[FloatArray], FloatArray] = q_of) -> float:
+            return -float(q_of(a[None, :])[0])
+
+        res = minimize(f, x0, method="Nelder-Mead", bounds=[(-1, 1), (-1, 1)])
+        base_gaps.append((best + f(np.clip(res.x, -1, 1))) / span)
     gaps_a = np.array(gaps)
     return (
         float(np.mean(gaps_a <= 0.01)),
@@ -156,47 +158,50 @@ def _quality(learner: Any, states: FloatArray) -> tuple[float, float, float]:
     )
 
 
+def _size_rows(n: int, rng: np.random.Generator, quick: bool) -> tuple[list[BenchRow], float]:
+    """Predict and selection latency at n entries; also the selection median (s)."""
+    from learner.lwr import neighbours_by_sort
+
+    n_pred, n_sel = (30, 15) if quick else (200, 60)
+    learner = _learner(n)
+    lwr = learner.lwr
+    sq, aq = _states(rng, n_pred), rng.uniform(-1, 1, (n_pred, 2))
+    learner.predict(sq[:1], aq[:1])  # warm-up
+    ours = _times(lambda i: learner.predict(sq[i], aq[i]), n_pred)
+    z_all = lwr.scale(lwr.features)
+
+    def sort_predict(i: int) -> None:
+        zq = lwr.scale(np.concatenate([sq[i], aq[i]])[None, :])
+        lwr.predict_detailed(zq, neighbours_by_sort(z_all, zq, lwr.k) + lwr.slots[0])
+
+    base = _times(sort_predict, n_pred if n < 100_000 else max(5, n_pred // 10))
+    out = _latency_rows("LWR predict", ours, base, n, "", None)
+
+    states = _states(rng, n_sel)
+    learner.best_action(states[0])  # warm-up
+    ours = _times(lambda i: learner.best_action(states[i]), n_sel)
+
+    def sort_select(i: int) -> None:
+        _, q_s = learner._q_of_state(states[i])
+        learner._select(_sort_q_of(learner, states[i]), q_s)
+
+    base = _times(sort_select, n_sel if n < 100_000 else (2 if quick else 4))
+    median = float(np.median(ours))
+    goal, met = "", None
+    if n == 10_000:
+        goal, met = "<= 2 ms median", median <= 2e-3
+    if n == 100_000:
+        goal, met = ">= 50x sort", float(np.median(base)) / median >= 50
+    return out + _latency_rows("action selection", ours, base, n, goal, met), median
+
+
 def rows(quick: bool) -> list[BenchRow]:
     rng = np.random.default_rng(1)
-    n_pred, n_sel = (30, 15) if quick else (200, 60)
     out: list[BenchRow] = []
     medians: dict[int, float] = {}
     for n in SIZES:
-        learner = _learner(n)
-        sq, aq = _states(rng, n_pred), rng.uniform(-1, 1, (n_pred, 2))
-        learner.predict(sq[:1], aq[:1])  # warm-up
-        ours = _times(lambda i: learner.predict(sq[i], aq[i]), n_pred)
-        from learner.lwr import neighbours_by_sort
-
-        lwr = learner.lwr
-        z_all = lwr.scale(lwr.features)
-        n_base = n_pred if n < 100_000 else max(5, n_pred // 10)
-
-        def sort_predict(i: int) -> None:
-            zq = lwr.scale(np.concatenate([sq[i], aq[i]])[None, :])
-            lwr.predict_detailed(zq, neighbours_by_sort(z_all, zq, lwr.k) + lwr.slots[0])
-
-        base = _times(sort_predict, n_base)
-        out += _latency_rows("LWR predict", ours, base, n, "", None)
-
-        states = _states(rng, n_sel)
-        learner.best_action(states[0])  # warm-up
-        ours = _times(lambda i: learner.best_action(states[i]), n_sel)
-        medians[n] = float(np.median(ours))
-        n_base = n_sel if n < 100_000 else (2 if quick else 4)
-
-        def sort_select(i: int) -> None:
-            q_of, q_s = learner._q_of_state(states[i])
-            learner._select(_sort_q_of(learner, states[i]), q_s)
-
-        base = _times(sort_select, n_base)
-        goal, met = "", None
-        if n == 10_000:
-            goal, met = "<= 2 ms median", medians[n] <= 2e-3
-        if n == 100_000:
-            ratio = float(np.median(base)) / medians[n]
-            goal, met = ">= 50x sort", ratio >= 50
-        out += _latency_rows("action selection", ours, base, n, goal, met)
+        size_rows, medians[n] = _size_rows(n, rng, quick)
+        out += size_rows
     growth = medians[100_000] / medians[1_000]
     out.append(
         BenchRow(

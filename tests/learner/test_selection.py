@@ -1,0 +1,96 @@
+"""Action selection (Sec. 3.2) on known functions."""
+
+import numpy as np
+import pytest
+from scipy.spatial import ConvexHull
+
+from learner.selection import convex_hull_2d, lattice, nelder_mead, quadratic_1d, quadratic_2d
+
+LOW2, HIGH2 = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
+
+
+def concave_2d(a):
+    # maximum 2.0 at (0.3, -0.2); Hessian [[-2, 0.5], [0.5, -1]] negative definite
+    x, y = a[:, 0] - 0.3, a[:, 1] + 0.2
+    return 2.0 - x * x - 0.5 * y * y + 0.5 * x * y
+
+
+def test_quadratic_1d_hits_the_vertex_of_a_parabola() -> None:
+    q_of = lambda a: 1.0 - (a[:, 0] - 0.25) ** 2  # noqa: E731
+    nb = np.array([[-0.5], [0.0], [0.1], [0.6], [0.9]])
+    a, value = quadratic_1d(q_of, nb, np.array([-1.0]), np.array([1.0]))
+    # Eq. (3.7) on an exact parabola: a_opt = -c1 / (2 c2) = 0.25, rounding only
+    assert a[0] == pytest.approx(0.25, abs=1e-12)
+    assert value == pytest.approx(1.0, abs=1e-12)
+
+
+def test_quadratic_1d_outside_the_range_takes_an_extended_bound() -> None:
+    q_of = lambda a: -((a[:, 0] - 2.0) ** 2)  # noqa: E731
+    nb = np.array([[0.0], [0.2], [0.5]])
+    a, _ = quadratic_1d(q_of, nb, np.array([-1.0]), np.array([1.0]))
+    # Eqs. (3.8), (3.12): a_high = 0.5 + 0.2 * 0.5 = 0.6
+    assert a[0] == pytest.approx(0.6, abs=1e-12)
+
+
+def test_quadratic_2d_hits_the_stationary_point() -> None:
+    rng = np.random.default_rng(0)
+    nb = rng.uniform(-0.6, 0.8, (10, 2))
+    a, value = quadratic_2d(concave_2d, nb, LOW2, HIGH2)
+    # Eq. (3.15) on an exact quadratic, inside the hull: the maximiser itself
+    np.testing.assert_allclose(a, [0.3, -0.2], atol=1e-9)
+    assert value == pytest.approx(2.0, abs=1e-12)
+
+
+def test_quadratic_2d_outside_the_hull_searches_its_edges() -> None:
+    corners = np.array([[-0.9, -0.9], [-0.5, -0.9], [-0.5, -0.5], [-0.9, -0.5]])
+    nb = np.concatenate([corners, np.random.default_rng(2).uniform(-0.85, -0.55, (6, 2))])
+    a, value = quadratic_2d(concave_2d, nb, LOW2, HIGH2)
+    # the maximiser (0.3, -0.2) is outside the hull extended by 20 %, which
+    # spans [-0.94, -0.46]^2: the best point is on its boundary, and no
+    # neighbour or hull point beats it
+    assert np.all(a >= -0.94 - 1e-12) and np.all(a <= -0.46 + 1e-12)
+    assert np.isclose(a, -0.46).any()
+    ext = np.stack(np.meshgrid(np.linspace(-0.94, -0.46, 97), np.linspace(-0.94, -0.46, 97)), -1)
+    assert value >= concave_2d(ext.reshape(-1, 2)).max() - 1e-3
+
+
+def test_convex_hull_matches_scipy() -> None:
+    pts = np.random.default_rng(1).normal(size=(40, 2))
+    ours = convex_hull_2d(pts)
+    ref = pts[ConvexHull(pts).vertices]  # qhull, counter-clockwise
+    assert {tuple(p) for p in ours} == {tuple(p) for p in ref}
+    edges = np.roll(ours, -1, axis=0) - ours
+    cross = (
+        edges[:, 0] * np.roll(edges, -1, axis=0)[:, 1]
+        - edges[:, 1] * np.roll(edges, -1, axis=0)[:, 0]
+    )
+    assert np.all(cross > 0)  # counter-clockwise
+
+
+def test_nelder_mead_finds_the_maximum_of_a_concave_q() -> None:
+    starts = np.array([[-0.8, 0.7], [0.9, 0.9]])
+    calls = []
+
+    def q_of(a):
+        calls.append(len(a))
+        return concave_2d(a)
+
+    a, value = nelder_mead(q_of, starts, LOW2, HIGH2, max_iter=200, xtol=1e-6, ftol=1e-12)
+    np.testing.assert_allclose(a, [0.3, -0.2], atol=1e-4)
+    assert value == pytest.approx(2.0, abs=1e-8)
+    # batched: one call per iteration (4 trial points) plus the starts and the simplex
+    assert max(calls) <= 4 and len(calls) <= 2 + 200 * 2
+
+
+def test_nelder_mead_respects_the_limits() -> None:
+    q_of = lambda a: a[:, 0] + 2 * a[:, 1]  # noqa: E731  increasing: maximum at the corner
+    a, value = nelder_mead(q_of, np.array([[0.0, 0.0]]), LOW2, HIGH2, max_iter=200)
+    np.testing.assert_allclose(a, [1.0, 1.0], atol=1e-2)
+    assert np.all(a <= 1.0) and value <= 3.0
+
+
+def test_lattice() -> None:
+    assert lattice(LOW2, HIGH2).shape == (25, 2)
+    assert lattice(-np.ones(3), np.ones(3)).shape == (27, 3)
+    big = lattice(-np.ones(6), np.ones(6))
+    assert big.shape == (13, 6) and np.all(np.abs(big) <= 0.5)
