@@ -83,6 +83,36 @@ def test_dashboard_shows_airship_and_box_and_a_slider_flies(page: Any, served: S
     assert page.locator("#hud-u").text_content() not in ("—", "+0.00")
 
 
+FAKE_GAMEPAD = """
+navigator.getGamepads = () => [{id: "Fake RC transmitter (USB joystick)", index: 0,
+  connected: true, buttons: [], axes: [0.5, -0.8, 0.0, -0.2]}];
+"""
+
+
+def test_gamepad_flies_through_the_api_input(chromium: Any, served: Served) -> None:
+    """Gamepad API (faked in the page): mode-2 axes -> sticks -> PUT /api/flight/sticks."""
+    assert served.call("POST", "/api/flight/stop")[0] == 200
+    pg = chromium.new_page()
+    pg.add_init_script(FAKE_GAMEPAD)
+    try:
+        pg.goto(served.url)
+        pg.wait_for_function("document.querySelectorAll('#task option').length > 0")
+        pg.check("input[value=gamepad]")
+        assert pg.locator("#gamepad-section").is_visible()
+        pg.click("#start")
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            status = flight(served)
+            if status["pilot_input"] and status["pilot_input"]["pwm"] == [1800, 1600, 1750]:
+                break
+            time.sleep(0.1)
+        # spring throttle: 1000 + 1000 * 0.8; tilt 1500 - 500 * (-0.2); tail 1500 + 500 * 0.5
+        assert status["input"] == "api" and status["pilot_input"]["pwm"] == [1800, 1600, 1750]
+        assert "Fake RC transmitter" in pg.locator("#gamepad-name").text_content()
+    finally:
+        pg.close()
+
+
 def test_physics_keeps_real_time_with_browser_and_hard_polling(page: Any, served: Served) -> None:
     """sim time / wall time within 2 % over 6 s while 4 threads poll the API flat out."""
     assert flight(served)["state"] == "flying"
