@@ -12,8 +12,10 @@ error at the step ends against RK4 at dt / 20 (RK4's error shrinks 20^4 times).
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -111,16 +113,21 @@ def _position_error(a: np.ndarray, ref: np.ndarray) -> float:
     return float(np.max(np.abs(a[:, :3] - ref[:, :3])))
 
 
-def _import_time() -> tuple[float, float]:
-    """Seconds for `import sim` + the first step in a new process, and for `import numpy`."""
+def _import_time(cache_dir: str | None = None) -> float:
+    """Seconds for `import sim` + the first step in a new process (own numba cache dir
+    if given: an empty one measures the cold compile)."""
     code = ("import time; t = time.perf_counter(); import sim; "
             "s = sim.Airship(); s.step(sim.Command()); print(time.perf_counter() - t)")
-    base = "import time; t = time.perf_counter(); import numpy; print(time.perf_counter() - t)"
-    sim_s = float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                                 check=True).stdout)
-    np_s = float(subprocess.run([sys.executable, "-c", base], capture_output=True, text=True,
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir) if cache_dir else None
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, env=env).stdout
+    return float(out)
+
+
+def _numpy_import_time() -> float:
+    code = "import time; t = time.perf_counter(); import numpy; print(time.perf_counter() - t)"
+    return float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                                 check=True).stdout)
-    return sim_s, np_s
 
 
 def rows(quick: bool) -> list[BenchRow]:
@@ -150,9 +157,10 @@ def rows(quick: bool) -> list[BenchRow]:
     loop_wall = time.perf_counter() - loop_start
     full_s = make_task(task_id).duration_s
 
-    import_s, numpy_s = _import_time()
+    _import_time()  # make sure the kernel is in the cache
+    import_s, numpy_s = _import_time(), _numpy_import_time()
     flight = f"{task_id}, {flight_s:g} s, sticks at 50 Hz"
-    return [
+    out = [
         BenchRow("sim", "airship RK4 100 Hz, real-time factor", rtf, "x real time",
                  baseline=f"solve_ivp RK45 rtol={chosen:g}", baseline_value=ivp_rtf,
                  ratio=rtf / ivp_rtf, goal=f">= {RTF_GOAL:g}x and > solve_ivp",
@@ -167,3 +175,12 @@ def rows(quick: bool) -> list[BenchRow]:
                  baseline="import numpy", baseline_value=numpy_s, ratio=numpy_s / import_s,
                  note="new process; ratio = numpy import / sim import"),
     ]
+    if not quick:
+        with tempfile.TemporaryDirectory() as empty:
+            cold_s = _import_time(empty)
+        out.append(BenchRow(
+            "sim", "import sim + first step, cold numba compile", cold_s, "s",
+            baseline="cached kernel", baseline_value=import_s, ratio=import_s / cold_s,
+            note="empty NUMBA_CACHE_DIR: once per machine, then cached in sim/__pycache__; "
+                 "ratio = cached / cold"))
+    return out
