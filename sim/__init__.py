@@ -1,7 +1,20 @@
 """sim: the MAE Blimp flight simulator, its tasks and a synthetic pilot (no I/O).
 
 Daskiran 2016, Ch. 5 (model), Ch. 6.1 (demonstration tasks), Ch. 6.3 (missions).
-See docs/ARCHITECTURE.md ("sim → everyone") for the public API.
+Frames: NED inertial, body x forward / y right / z down; SI units.
+
+- ``AirshipParams``: every model number (Table 5.1 + the rest), one frozen dataclass.
+- ``Airship(params, dt=0.01)``: ``reset(**initial)``, ``step(Command) -> AirshipState``
+  (RK4, Eqs. 5.7-5.17, actuator lags, tilt servo, tail reversal stop).
+- ``Command(thrust_main N, tilt rad, thrust_tail N)``; ``sticks_to_command`` /
+  ``command_to_sticks``: the PWM (µs) tables and their inverses.
+- ``make_task`` / ``CATALOGUE`` (24 demonstrations + ``mission-3d``), ``Task.start`` ->
+  ``TaskRun`` (``update``, ``error``, ``reached``), ``TargetPose``, ``TaskError``,
+  ``task_error``, ``REACH_TOL``, ``wrap_angle``; ``reward`` (a rate, 1/s).
+- ``SyntheticPilot(task, seed).act(state, pose)`` -> sticks; ``fly(task, seed)`` -> ``Flight``.
+- The UGV of Ch. 4.1: ``UGV``, ``UGVParams``, ...
+
+docs/ARCHITECTURE.md ("sim → everyone") gives the seam in full.
 """
 
 from sim.airship import Airship, AirshipState, Command
