@@ -70,17 +70,23 @@ FORMAT_VERSION = 1
 
 
 def longitudinal_state(state: FloatArray, error: FloatArray) -> FloatArray:
-    """(u, w, q, θ, Δx, Δz) from AirshipState rows (…, 16) and TaskError rows (…, 8)."""
+    """(u, w, q, θ, Δx, Δz) from AirshipState rows (…, 16) and TaskError rows (…, 8).
+
+    u and w are taken relative to the target box (u − u_box = −Δu, w − w_box = −Δw):
+    the airship's own speeds for a waypoint, and what the pilot tracks in a
+    speed command (Ch. 6.1.1), so both kinds of demonstration mean the same.
+    """
     state, error = np.asarray(state, float), np.asarray(error, float)
-    return np.stack([state[..., _IDX["u"]], state[..., _IDX["w"]], state[..., _IDX["q"]],
+    return np.stack([-error[..., _E["du"]], -error[..., _E["dw"]], state[..., _IDX["q"]],
                      state[..., _IDX["theta"]], error[..., _E["dx"]], error[..., _E["dz"]]],
                     axis=-1)
 
 
 def lateral_state(state: FloatArray, error: FloatArray) -> FloatArray:
-    """(Δψ, r) from AirshipState rows (…, 16) and TaskError rows (…, 8)."""
-    state, error = np.asarray(state, float), np.asarray(error, float)
-    return np.stack([error[..., _E["dpsi"]], state[..., _IDX["r"]]], axis=-1)
+    """(Δψ, r) from AirshipState rows (…, 16) and TaskError rows (…, 8); r relative to
+    the box (r − r_box = −Δr), as u and w in :func:`longitudinal_state`."""
+    error = np.asarray(error, float)
+    return np.stack([error[..., _E["dpsi"]], -error[..., _E["dr"]]], axis=-1)
 
 
 def _weights() -> tuple[float, float, float, float]:
@@ -165,17 +171,18 @@ class UnitParams:
 
 
 def _default_longitudinal() -> UnitParams:
-    # 1 / (anticipated max)² (Sec. 3.1): u, w 0.3 m/s; q 0.1 rad/s; θ 0.2 rad; Δx 7 m;
-    # Δz 4 m; T_M 0.8 N; μ π rad
-    return UnitParams(state_weights=(1 / 0.3**2, 1 / 0.3**2, 1 / 0.1**2, 1 / 0.2**2,
-                                     1 / 7.0**2, 1 / 4.0**2),
+    # Hand-picked on the bundled demonstrations (as the dissertation picked h and k, "from
+    # trial and error", Sec. 3.3.2): speeds scaled by their anticipated max 0.3 m/s (Sec. 3.1);
+    # position errors, pitch rate and pitch by 1 m, 1 rad/s, 1 rad, so that a 1 m error
+    # weighs as much as 0.3 m/s and the small pitch motion hardly separates states;
+    # actions by their ranges (T_M 0.8 N, mu pi rad).
+    return UnitParams(state_weights=(1 / 0.3**2, 1 / 0.3**2, 1.0, 1.0, 1.0, 1.0),
                       action_weights=(1 / 0.8**2, 1 / math.pi**2))
 
 
 def _default_lateral() -> UnitParams:
-    # Δψ π/2 rad; r 0.2 rad/s; T_T 0.22 N
-    return UnitParams(state_weights=(1 / (math.pi / 2) ** 2, 1 / 0.2**2),
-                      action_weights=(1 / 0.22**2,))
+    # dpsi by 0.5 rad, r by 0.2 rad/s (the fastest demonstrated turn, Fig. 6.12); T_T 0.22 N
+    return UnitParams(state_weights=(1 / 0.5**2, 1 / 0.2**2), action_weights=(1 / 0.22**2,))
 
 
 @dataclass(frozen=True)
@@ -440,6 +447,89 @@ def action_replay(unit: LWRQ, demos: Sequence[Transitions], sweeps: int, tol: fl
     return [float(c) for c in np.max(np.abs(np.diff(history, axis=0)), axis=1) / scale]
 
 
+# ---- automatic choice of the feature weights and h (Ch. 7's open problem) --------------------
+
+#: bandwidths tried by :func:`choose_h`, in units of the weighted distance (Eq. 3.32)
+H_GRID = (0.03, 0.1, 0.3, 1.0, 3.0)
+#: factors on the position-error weights tried by :func:`choose_weights`
+ERROR_EMPHASIS = (0.25, 1.0, 4.0)
+
+
+def action_cv_error(trs: Sequence[Transitions], state_weights: FloatArray,
+                    action_weights: FloatArray) -> float:
+    """Leave-one-demonstration-out error of the policy the units fly with.
+
+    Each demonstration's actions are predicted by the action of the nearest
+    state (d_s, Eq. 3.1, weights ``state_weights``) in the *other*
+    demonstrations, and the squared error is weighted by ``action_weights``
+    (the action part of M, Eq. 3.2): mean over all transitions.
+    """
+    from scipy.spatial import cKDTree
+
+    scale = np.sqrt(np.asarray(state_weights, float))
+    errors = []
+    for i, held in enumerate(trs):
+        rest = [t for j, t in enumerate(trs) if j != i and len(t)]
+        if not rest or not len(held):
+            continue
+        s_rest = np.concatenate([t.s for t in rest]) * scale
+        a_rest = np.concatenate([t.a for t in rest])
+        _, idx = cKDTree(s_rest).query(held.s * scale)
+        errors.append(((a_rest[idx] - held.a) ** 2 * action_weights).sum(axis=1))
+    if not errors:
+        raise ValueError("the automatic choice needs at least two demonstrations")
+    return float(np.mean(np.concatenate(errors)))
+
+
+def choose_weights(name: str, trs: Sequence[Transitions], base: UnitParams
+                   ) -> tuple[tuple[float, ...], dict[str, float]]:
+    """State weights of M from the data: 1/σ² of each state feature over the
+    demonstrations (their spread), the position-error features (Δx, Δz or Δψ)
+    scaled by each of :data:`ERROR_EMPHASIS`; the candidate with the lowest
+    :func:`action_cv_error` wins against the hand-picked ``base`` weights too.
+    Returns the weights and each candidate's error.
+    """
+    s_all = np.concatenate([t.s for t in trs])
+    spread = 1.0 / np.maximum(np.std(s_all, axis=0), 1e-6) ** 2
+    errors_at = [i for i, n in enumerate(UNITS[name][0]) if n in ("dx", "dz", "dpsi")]
+    aw = np.asarray(base.action_weights)
+    candidates: dict[str, FloatArray] = {"hand-picked": np.asarray(base.state_weights)}
+    for f in ERROR_EMPHASIS:
+        w = spread.copy()
+        w[errors_at] *= f
+        candidates[f"spread, errors x{f:g}"] = w
+    scores = {k: action_cv_error(trs, w, aw) for k, w in candidates.items()}
+    best = min(scores, key=lambda k: scores[k])
+    return tuple(float(v) for v in candidates[best]), scores
+
+
+def choose_h(name: str, unit: LWRQ, params: UnitParams, limits: dict[str, tuple[float, float]],
+             folds: int = 5, seed: int = 0) -> tuple[float, dict[str, float]]:
+    """h by ``folds``-fold cross-validated prediction error of the action values:
+    the entries of a trained ``unit`` (its states, actions, values) are split
+    at random (``seed``); each fold's values are predicted by an LWR (Eq.
+    3.31-3.32) built on the other folds, for each h of :data:`H_GRID`.
+    Returns the h of the lowest RMS error and every h's error."""
+    rng = np.random.default_rng(seed)
+    n = len(unit)
+    if n < 2 * folds:
+        return params.h, {}
+    fold_of = rng.permutation(n) % folds
+    S, A, Q = unit.states, unit.actions, unit.values
+    scores: dict[str, float] = {}
+    for h in H_GRID:
+        sq = 0.0
+        for k in range(folds):
+            train, test = fold_of != k, fold_of == k
+            probe = make_unit(name, replace(params, h=h, sparsify_distance=0.0,
+                                            capacity=max(n, 100)), limits)
+            probe.add(S[train], A[train], Q[train])
+            sq += float(np.sum((probe.predict(S[test], A[test]) - Q[test]) ** 2))
+        scores[f"{h:g}"] = math.sqrt(sq / n)
+    best = min(scores, key=lambda k: scores[k])
+    return float(best), scores
+
+
 # ---- the learner -----------------------------------------------------------------------------
 
 
@@ -488,6 +578,8 @@ class AirshipLearner:
         if not demos:
             raise ValueError("training needs at least one demonstration")
         per_unit = self.transitions(demos)
+        if self.params.auto:
+            self._choose_params(per_unit, progress)
         curves: dict[str, list[float]] = {}
         # progress: the longitudinal unit costs most (2 actions, 6 states): 85 %
         share = {"longitudinal": (0.0, 0.85), "lateral": (0.85, 0.15)}
@@ -506,6 +598,31 @@ class AirshipLearner:
                                     for n, trs in per_unit.items()}
         self.info["replay_change"] = curves
         self.info["dataset_sizes"] = self.dataset_sizes()
+
+    def _choose_params(self, per_unit: dict[str, list[Transitions]],
+                       progress: Progress | None) -> None:
+        """The automatic choice (``params.auto``): each unit's state weights by
+        :func:`choose_weights`, then its h by :func:`choose_h` on a one-sweep
+        replay; the units are rebuilt empty with the chosen values."""
+        chosen: dict[str, UnitParams] = {}
+        report: dict[str, Any] = {}
+        for name, trs in per_unit.items():
+            base: UnitParams = getattr(self.params, name)
+            weights, w_scores = choose_weights(name, trs, base)
+            unit_params = replace(base, state_weights=weights)
+            probe = make_unit(name, unit_params, self.limits)
+            action_replay(probe, trs, 1, 1.0)
+            h, h_scores = choose_h(name, probe, unit_params, self.limits)
+            chosen[name] = replace(unit_params, h=h)
+            report[name] = {"weights_cv": w_scores, "h_cv_rmse": h_scores,
+                            "state_weights": list(weights), "h": h}
+            if progress is not None:
+                progress(0.0, f"{name}: chose h = {h:g}")
+        self.params = replace(self.params, longitudinal=chosen["longitudinal"],
+                              lateral=chosen["lateral"])
+        self.units = {name: make_unit(name, getattr(self.params, name), self.limits)
+                      for name in UNITS}
+        self.info["auto"] = report
 
     def decide(self, state: FloatArray, error: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Best actions (Sec. 3.2) of both units: ((T_M, μ), (T_T,)), within the limits."""
