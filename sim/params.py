@@ -49,7 +49,7 @@ class AirshipParams:
     buoyancy_excess_N: float = 0.0  # N: buoyancy minus weight; > 0 rises. Default neutral,
     #                                 as in the natural-response tests of Ch. 5.2.2
     z_CM: float = 0.10  # m: CM below CB (gondola + batteries hang under the envelope);
-    #                     gives a ~7.9 s free pitch period and ~2.8 s roll period
+    #                     gives a 7.7 s free pitch period and a 2.4 s roll period
 
     # --- geometry (body frame, origin at CB) --------------------------------
     length_m: float = 5.0  # m: envelope length (fits the 16 ft x 16 ft x 14 ft test area
