@@ -136,8 +136,14 @@ def reproduce(names: list[str], out: Path, quick: bool, seed: int) -> dict[str, 
             "figures": files,
             "wall_time_s": round(time.perf_counter() - t0, 2),
         }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, ensure_ascii=False) + "\n")
+        _write_summary(out, summary)  # after every case: a crash keeps the finished ones
     return summary
+
+
+def _write_summary(out: Path, summary: dict[str, Any]) -> None:
+    part = out / "summary.json.part"
+    part.write_text(json.dumps(summary, indent=2, ensure_ascii=False) + "\n")
+    part.replace(out / "summary.json")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -219,4 +219,21 @@ def _notes(numbers: dict) -> list[str]:
             f"'{best_d}' {demo[best_d]}; undemonstrated target: pilot {und['demonstration']}, "
             f"best '{best_u}' {und[best_u]}."
         )
+    pulse = [numbers.get(f"pulse-0.1s-every-0.3s-{h}") for h in BANDWIDTHS]
+    last = f"{max(EXPLORATION_MOVES)} exploration moves"
+    if all(p is not None and last in p["returns"]["s0=+4"] for p in pulse):
+        narrow, wide = (p["returns"] for p in pulse)
+        notes.append(
+            "Against Sec. 3.5.3: as there, holding the duty (0.1 s or 0.3 s) leaves the speed as a "
+            "hidden state and exploration does not converge (returns go up and down with the "
+            "number of moves); with the 0.1 s pulse every 0.3 s exploration beats the pilot "
+            f"(narrow kernel, {last}: {narrow['s0=+4'][last]} vs "
+            f"{narrow['s0=+4']['demonstration']} "
+            f"on the demonstrated target, {narrow['s0=+7'][last]} vs "
+            f"{narrow['s0=+7']['demonstration']} on the undemonstrated one; Figs. 3.38–3.39) and "
+            f"the wide kernel does worse on the demonstrated target ({wide['s0=+4'][last]}; "
+            "Fig. 3.40). Unlike Figs. 3.24 and 3.31, our demonstration-only policy flies exactly "
+            "like the pilot: the two demonstrations leave fewer than k = 20 entries, so every "
+            "query falls back to the nearest entry (Fig. 3.6), whose action is the pilot's."
+        )
     return notes

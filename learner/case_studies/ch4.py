@@ -307,6 +307,21 @@ def _single_value_map(learner: LWRQ) -> MapPanel:
     return MapPanel("action value Q(Δx, V = 0, a)", "Δx (m)", "a (% duty)", dx, a * 100, grid)
 
 
+def _multi_policy_maps(learner: LWRQ) -> tuple[MapPanel, MapPanel]:
+    """Greedy (a_L, a_R) over the body-frame offset at ΔV = 0."""
+    g = np.linspace(-2.0, 2.0, 21)
+    best = np.array(
+        [[learner.best_action(np.array([x, y, 0.0]))[0] for x in g] for y in g]
+    )  # (y, x, 2)
+
+    def panel(j: int, side: str) -> MapPanel:
+        title = f"greedy {side} duty at ΔV = 0"
+        z = best[:, :, j] * 100
+        return MapPanel(title, "Δx_B (m)", "Δy_B (m)", g, g, z, colorbar="duty (%)")
+
+    return panel(0, "left"), panel(1, "right")
+
+
 # ------------------------------------------------------------------ cases
 def ch4_single_action(quick: bool, seed: int) -> CaseResult:
     """Sec. 4.1.1, Figs. 4.3–4.8 (``seed`` only draws the branch-share sample)."""
@@ -480,6 +495,14 @@ def ch4_multi_action(quick: bool, seed: int) -> CaseResult:
                     _xy_panel("trajectory", {"learner": run}),
                     *_history_panels({"learner": run}, name)[1:],
                 ),
+            )
+        )
+    if not quick:
+        figures.append(
+            Figure(
+                "policy-maps",
+                "Greedy duties of the replayed demonstration dataset",
+                _multi_policy_maps(learner),
             )
         )
     numbers["demonstrated_shapes_reached"] = all(
