@@ -8,6 +8,7 @@ studio's (DESIGN.md §4), otherwise :class:`RecordingError` names the problem.
 from __future__ import annotations
 
 import json
+import math
 import struct
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -172,7 +173,7 @@ def read_recording(path: str | Path) -> Recording:
     channels: dict[int, Channel] = {}
     counts: dict[int, list[int]] = {}
     state_rows: list[list[float]] = []
-    t_state: list[float] = []
+    summary: dict[str, str] | None = None
     inputs: list[dict[str, Any]] = []
     targets: list[tuple[int, dict[str, Any]]] = []
     complete = False
@@ -186,14 +187,7 @@ def read_recording(path: str | Path) -> Recording:
             stats[2] = record.log_time
             topic = channel.topic
             if topic == "/airship/state":
-                msg = _json(record.data, topic)
-                try:
-                    state_rows.append([float(msg[k]) for k in _STATE_AND_ERROR])
-                except (KeyError, TypeError, ValueError) as exc:
-                    raise RecordingError(
-                        f"/airship/state message lacks a number field: {exc}"
-                    ) from exc
-                t_state.append(state_rows[-1][0])
+                state_rows.append(state_row(record.data))
             elif topic == "/pilot/input":
                 inputs.append(_json(record.data, topic))
             elif topic == "/target/pose":
@@ -206,6 +200,8 @@ def read_recording(path: str | Path) -> Recording:
             schema_by_id[record.id] = record
         elif isinstance(record, Metadata) and record.name == schemas.SESSION_METADATA:
             session = dict(record.metadata)
+        elif isinstance(record, Metadata) and record.name == schemas.SUMMARY_METADATA:
+            summary = dict(record.metadata)
         elif isinstance(record, Header):
             library = record.library
         elif isinstance(record, Footer):
@@ -254,12 +250,58 @@ def read_recording(path: str | Path) -> Recording:
         t_target=t_target,
         target=target,
         channels=channel_stats,
-        undiscounted_return=recorded_return(rows),
+        undiscounted_return=_checked_return(rows, summary),
         input_sources=sources,
     )
 
 
 _STATE_AND_ERROR = schemas.STATE_FIELDS + schemas.ERROR_FIELDS
+
+
+def state_row(data: bytes) -> list[float]:
+    """One /airship/state message → its STATE_FIELDS then ERROR_FIELDS values."""
+    msg = _json(data, "/airship/state")
+    try:
+        return [float(msg[k]) for k in _STATE_AND_ERROR]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise RecordingError(f"/airship/state message lacks a number field: {exc}") from exc
+
+
+def _checked_return(rows: np.ndarray, summary: dict[str, str] | None) -> float:
+    """The return of the state rows; it must agree with the file's summary record."""
+    value = recorded_return(rows)
+    if summary is not None:
+        try:
+            claimed = float(summary["return"])
+            samples = int(summary["state_samples"])
+        except (KeyError, ValueError) as exc:
+            raise RecordingError(
+                f"{schemas.SUMMARY_METADATA} metadata is malformed: {exc}"
+            ) from exc
+        if samples != len(rows) or not math.isclose(claimed, value, rel_tol=1e-9, abs_tol=1e-9):
+            raise RecordingError(
+                f"{schemas.SUMMARY_METADATA} metadata (return {claimed}, {samples} samples) "
+                f"does not match the messages (return {value}, {len(rows)} samples)"
+            )
+    return value
+
+
+def read_summary(path: str | Path) -> tuple[dict[str, Any], dict[str, str]] | None:
+    """The session and summary metadata from the file's index, without reading the
+    messages; ``None`` when the file has no summary record or no usable index."""
+    from mcap.reader import make_reader
+
+    try:
+        with open(path, "rb") as f:
+            found = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
+    except (McapError, struct.error, ValueError, EOFError, KeyError):
+        return None
+    if schemas.SESSION_METADATA not in found or schemas.SUMMARY_METADATA not in found:
+        return None
+    try:
+        return decode_session_meta(found[schemas.SESSION_METADATA]), found[schemas.SUMMARY_METADATA]
+    except RecordingError:
+        return None
 
 
 def _json(data: bytes, topic: str) -> dict[str, Any]:

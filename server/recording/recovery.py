@@ -3,7 +3,8 @@
 A recorder killed without warning leaves a ``.part`` file that ends in the
 middle of a chunk. Recovery reads it sequentially up to the last complete,
 CRC-valid chunk, writes those messages into a fresh MCAP with the same
-session metadata plus ``recovered = "true"``, and removes the ``.part``.
+session metadata plus ``recovered = "true"`` and a summary record of what was
+kept, and removes the ``.part``.
 A ``.part`` without session metadata (killed before its first chunk) holds no
 flight and is renamed to ``<id>.mcap.damaged``.
 """
@@ -18,7 +19,7 @@ from pathlib import Path
 from mcap.records import Channel, Message, Metadata
 
 from server.recording import schemas
-from server.recording.reader import RecordingError, iter_records
+from server.recording.reader import RecordingError, iter_records, state_row
 from server.recording.store import ID_PATTERN, PART_SUFFIX, recording_path
 from server.recording.writer import McapOut
 
@@ -68,7 +69,7 @@ def recover_part(part: Path) -> Recovered:
             out = McapOut(f, session)
             for topic, log_time, data in messages:
                 out.write(topic, log_time, data)
-            out.finish()
+            out.finish([state_row(d) for topic, _, d in messages if topic == "/airship/state"])
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, target)

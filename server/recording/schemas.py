@@ -48,6 +48,9 @@ SOURCES: tuple[str, ...] = ("serial", "sliders", "api", "synthetic", "learner")
 
 #: the name of the session metadata record
 SESSION_METADATA = "airship_studio.session"
+#: the name of the metadata record written at the end: ``duration_s``, ``return``,
+#: ``state_samples`` (so a listing needs no full read; the reader checks it)
+SUMMARY_METADATA = "airship_studio.summary"
 
 MESSAGE_ENCODING = MessageEncoding.JSON
 SCHEMA_ENCODING = SchemaEncoding.JSONSchema

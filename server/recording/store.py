@@ -20,7 +20,7 @@ PART_SUFFIX = ".mcap.part"
 UPLOAD_SUFFIX = ".upload"
 
 _cache_lock = threading.Lock()
-_listing_cache: dict[Path, tuple[tuple[int, int], dict[str, Any]]] = {}
+_listing_cache: dict[Path, tuple[tuple[int, int, bool], dict[str, Any]]] = {}
 
 
 class InvalidRecordingId(ValueError):
@@ -66,36 +66,48 @@ def recording_ids(folder: Path) -> list[str]:
     return sorted(i for i in ids if ID_PATTERN.fullmatch(i))
 
 
-def describe(folder: Path, recording_id: str) -> dict[str, Any]:
+def describe(folder: Path, recording_id: str, full: bool = False) -> dict[str, Any]:
     """The listing entry of one recording (DESIGN.md §5).
 
     ``id, task, pilot, source, started_at, duration_s, size_bytes, return,
-    recovered, learner_id, channels`` (topic → schema, count, rate_hz);
-    cached by file size and mtime. Raises ``FileNotFoundError`` or ``RecordingError``.
+    recovered, learner_id``; with ``full`` also ``channels`` (topic → schema,
+    count, rate_hz) from a full read. Without ``full`` the entry comes from the
+    file's metadata index (its ``airship_studio.summary`` record) when there is
+    one, else from a full read; cached by file size and mtime. Raises
+    ``FileNotFoundError`` or ``RecordingError``.
     """
-    from server.recording.reader import read_recording
+    from server.recording.reader import read_recording, read_summary
 
     path = recording_path(folder, recording_id)
     st = path.stat()
-    key = (st.st_size, st.st_mtime_ns)
+    key = (st.st_size, st.st_mtime_ns, full)
     with _cache_lock:
         hit = _listing_cache.get(path)
     if hit is not None and hit[0] == key:
         return dict(hit[1])
-    rec = read_recording(path)
+    quick = None if full else read_summary(path)
+    if quick is not None:
+        meta, summary = quick
+        duration_s, ret = float(summary["duration_s"]), float(summary["return"])
+        channels = None
+    else:
+        rec = read_recording(path)
+        meta, duration_s, ret = rec.meta, rec.duration_s, rec.undiscounted_return
+        channels = rec.channel_summary()
     entry = {
         "id": recording_id,
-        "task": rec.task,
-        "pilot": rec.meta["pilot"],
-        "source": rec.meta["source"],
-        "started_at": rec.meta["started_at"],
-        "duration_s": rec.duration_s,
+        "task": meta["task"],
+        "pilot": meta["pilot"],
+        "source": meta["source"],
+        "started_at": meta["started_at"],
+        "duration_s": duration_s,
         "size_bytes": st.st_size,
-        "return": rec.undiscounted_return,
-        "recovered": rec.meta["recovered"],
-        "learner_id": rec.meta.get("learner_id"),
-        "channels": rec.channel_summary(),
+        "return": ret,
+        "recovered": meta["recovered"],
+        "learner_id": meta.get("learner_id"),
     }
+    if full:
+        entry["channels"] = channels
     with _cache_lock:
         _listing_cache[path] = (key, entry)
     return dict(entry)

@@ -173,10 +173,24 @@ class McapOut:
         """End the chunk in progress and flush it to the OS."""
         self.writer.flush()
 
-    def finish(self) -> None:
-        """Write the summary section and the closing magic."""
+    def finish(self, rows: list[list[float]]) -> None:
+        """Write the ``airship_studio.summary`` metadata of the recorded state ``rows``,
+        the MCAP summary section and the closing magic."""
+        self.writer.add_metadata(schemas.SUMMARY_METADATA, summary_metadata(rows))
         self.writer.finish()
         self.stream.flush()
+
+
+def summary_metadata(rows: list[list[float]]) -> dict[str, str]:
+    """``duration_s``, ``return`` (Eq. 2.1) and ``state_samples`` of recorded state rows."""
+    from server.recording.reader import recorded_return
+
+    duration = (rows[-1][0] - rows[0][0]) if rows else 0.0
+    return {
+        "duration_s": repr(float(duration)),
+        "return": repr(recorded_return(rows)),
+        "state_samples": str(len(rows)),
+    }
 
 
 def _in_frame(stamp: dict[str, int], pose: dict[str, Any]) -> dict[str, Any]:
@@ -292,15 +306,13 @@ class SessionRecorder:
         ``{"recording_id", "duration_s", "path", "return", "error"}``; after an
         error ``path`` is the unfinished ``.part`` file (recovered at next start).
         """
-        from server.recording.reader import recorded_return
-
         if not self._finished:
             self._finished = True
             self._queue.put(_STOP)
             self._thread.join()
             try:
                 if self._out is not None and self.error is None:
-                    self._out.finish()
+                    self._out.finish(self._rows)
                     self._sync()
             except OSError as exc:
                 self._fail(exc)
@@ -312,12 +324,12 @@ class SessionRecorder:
                         self._fail(exc)
             if self.error is None:
                 os.replace(self.part, self.path)
-        rows = self._rows
+        summary = summary_metadata(self._rows)
         return {
             "recording_id": self.recording_id,
-            "duration_s": (rows[-1][0] - rows[0][0]) if rows else 0.0,
+            "duration_s": float(summary["duration_s"]),
             "path": str(self.path if self.error is None else self.part),
-            "return": recorded_return(rows),
+            "return": float(summary["return"]),
             "error": self.error,
         }
 

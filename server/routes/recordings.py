@@ -42,7 +42,7 @@ def checked_id(recording_id: str) -> str:
 
 def _describe(folder: Path, recording_id: str) -> dict[str, Any]:
     try:
-        return store.describe(folder, checked_id(recording_id))
+        return store.describe(folder, checked_id(recording_id), full=True)
     except FileNotFoundError:
         raise HTTPException(404, f"no recording with id {recording_id!r}") from None
     except RecordingError as exc:

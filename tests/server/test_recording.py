@@ -228,3 +228,30 @@ def test_reader_rejects_foreign_and_damaged_files(flown, tmp_path: Path) -> None
         (tmp_path / "d.mcap").write_bytes(data[:cut])
         with pytest.raises(RecordingError):
             read_recording(tmp_path / "d.mcap")
+
+
+def test_summary_record_lists_fast_and_must_match_the_messages(flown, tmp_path: Path) -> None:
+    from mcap.stream_reader import StreamReader
+
+    from server.recording.reader import read_summary, state_row
+    from server.recording.store import describe
+    from server.recording.writer import McapOut
+
+    folder, summary, _ = flown
+    meta, quick = read_summary(folder / "flight-1.mcap")  # from the index, no message read
+    assert float(quick["return"]) == summary["return"] and quick["state_samples"] == "151"
+    assert describe(folder, "flight-1")["return"] == summary["return"]
+    # the same messages with a summary claiming a better return: refused
+    records = list(StreamReader(str(folder / "flight-1.mcap")).records)
+    session = next(r for r in records if getattr(r, "name", "") == schemas.SESSION_METADATA)
+    topics = {r.id: r.topic for r in records if type(r).__name__ == "Channel"}
+    msgs = [r for r in records if type(r).__name__ == "Message"]
+    rows = [state_row(m.data) for m in msgs if topics[m.channel_id] == "/airship/state"]
+    rows[0][len(schemas.STATE_FIELDS)] += 1.0  # dx of the first sample: another return
+    with open(tmp_path / "forged.mcap", "wb") as f:
+        out = McapOut(f, dict(session.metadata))
+        for m in msgs:
+            out.write(topics[m.channel_id], m.log_time, m.data)
+        out.finish(rows)
+    with pytest.raises(RecordingError, match="does not match the messages"):
+        read_recording(tmp_path / "forged.mcap")
