@@ -19,6 +19,7 @@ Security (DESIGN.md §5): both servers bind 127.0.0.1 by default. With
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 from pathlib import Path
@@ -284,8 +285,12 @@ def run(args: argparse.Namespace) -> int:
         server.run()
     finally:
         jobs.shutdown(timeout_s=1.0)
-        studio.close()
+        studio.close()  # stops the flight and finalises its recording
         viser_server.stop()
     print("Airship Studio: stopped", flush=True)
-    return 0
+    sys.stderr.flush()
+    # Every thread is stopped and every file closed; skip the interpreter's teardown,
+    # whose C-level part (numba/LLVM, viser) takes 1-3 s on a loaded machine and would
+    # break "Ctrl-C stops within 3 s".
+    os._exit(0)
 
