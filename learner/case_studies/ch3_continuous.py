@@ -219,9 +219,9 @@ def _notes(numbers: dict) -> list[str]:
             f"'{best_d}' {demo[best_d]}; undemonstrated target: pilot {und['demonstration']}, "
             f"best '{best_u}' {und[best_u]}."
         )
-    pulse = [numbers.get(f"pulse-0.1s-every-0.3s-{h}") for h in BANDWIDTHS]
+    pulse = [numbers.get(f"pulse-0.1s-every-0.3s-{h}", {}) for h in BANDWIDTHS]
     last = f"{max(EXPLORATION_MOVES)} exploration moves"
-    if all(p is not None and last in p["returns"]["s0=+4"] for p in pulse):
+    if all(last in p.get("returns", {}).get("s0=+4", {}) for p in pulse):
         narrow, wide = (p["returns"] for p in pulse)
         notes.append(
             "Against Sec. 3.5.3: as there, holding the duty (0.1 s or 0.3 s) leaves the speed as a "
