@@ -143,13 +143,15 @@ def rows(quick: bool) -> list[BenchRow]:
     ref = _reference(inputs)
     rk4_err = _position_error(rk4_states, ref)
     # the loosest RK45 tolerance at least as accurate as RK4 at dt = 0.01 s
-    chosen, ivp_wall, ivp_err = None, 0.0, 0.0
+    chosen, ivp_wall, ivp_err = 1e-4, 0.0, 0.0
     for rtol in (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10):
         ivp_wall, ivp_states = _solve_ivp_flight(inputs, rtol)
         ivp_err = _position_error(ivp_states, ref)
         chosen = rtol
         if ivp_err <= rk4_err:
             break
+    if not quick:  # best of two, as RK4 is best of three: both get a quiet moment
+        ivp_wall = min(ivp_wall, _solve_ivp_flight(inputs, chosen)[0])
     ivp_rtf = flight_s / ivp_wall
 
     loop_start = time.perf_counter()
