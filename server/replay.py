@@ -148,6 +148,7 @@ class Replay:
         self._gui: list[Any] = []
         self._slider: Any = None
         self._play_button: Any = None
+        self._rendered: tuple[float, bool] | None = None  # (τ, playing) last drawn
         if scene is not None:
             self._build_scene()
         self.render()
@@ -222,10 +223,13 @@ class Replay:
         self._last_now = now
 
     def render(self) -> None:
-        """Move every airship and box to the current replay time (one display frame)."""
-        tau = self.t_s
-        if self.scene is None:
+        """Move every airship and box to the current replay time (one display frame;
+        nothing is sent when the time has not moved)."""
+        status = self.status()
+        tau, playing = status["t_s"], status["playing"]
+        if self.scene is None or (tau, playing) == self._rendered:
             return
+        self._rendered = (tau, playing)
         with self.scene.server.atomic():
             for tr, (ship, box) in zip(self.tracks, self._handles, strict=True):
                 ship.set_pose(tr.state_at(tau))
@@ -233,7 +237,7 @@ class Replay:
         if self._slider is not None and abs(self._slider.value - tau) > 1e-6:
             self._slider.value = round(tau, 2)
         if self._play_button is not None:
-            self._play_button.label = "Pause" if self.status()["playing"] else "Play"
+            self._play_button.label = "Pause" if playing else "Play"
 
     def _build_scene(self) -> None:
         scene = self.scene
