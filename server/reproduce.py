@@ -17,6 +17,7 @@ import argparse
 import json
 import math
 import sys
+import textwrap
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -87,7 +88,8 @@ def draw(figure: Figure, path: Path) -> None:
     n = len(figure.panels)
     cols = min(n, 3)
     rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.6 * rows), squeeze=False)
+    width = max(7.0, 4.6 * cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(width, 3.6 * rows), squeeze=False)
     for ax, panel in zip(axes.flat, figure.panels, strict=False):
         if isinstance(panel, MapPanel):
             mesh = ax.pcolormesh(panel.x, panel.y, panel.z, shading="nearest", cmap="viridis")
@@ -108,7 +110,7 @@ def draw(figure: Figure, path: Path) -> None:
         ax.set_ylabel(panel.ylabel)
     for ax in axes.flat[n:]:
         ax.set_visible(False)
-    fig.suptitle(figure.caption, fontsize=10)
+    fig.suptitle(textwrap.fill(figure.caption, int(width * 12)), fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
