@@ -20,7 +20,7 @@ from mcap.records import Channel, Message, Metadata
 
 from server.recording import schemas
 from server.recording.reader import RecordingError, iter_records, state_row
-from server.recording.store import ID_PATTERN, PART_SUFFIX, recording_path
+from server.recording.store import ID_PATTERN, PART_SUFFIX, UPLOAD_SUFFIX, recording_path
 from server.recording.writer import McapOut
 
 
@@ -81,10 +81,14 @@ def recover_part(part: Path) -> Recovered:
 
 
 def recover_folder(folder: Path) -> list[Recovered]:
-    """Recover every leftover ``.part`` file of ``folder`` (run at server start)."""
+    """Recover every leftover ``.part`` file of ``folder`` (run at server start) and
+    remove the temporary files of interrupted uploads and recoveries."""
     folder = Path(folder)
     if not folder.is_dir():
         return []
+    for pattern in (f".*{UPLOAD_SUFFIX}", ".*.recovering"):
+        for stale in folder.glob(pattern):
+            stale.unlink(missing_ok=True)
     results = []
     for part in sorted(folder.glob(f"*{PART_SUFFIX}")):
         if ID_PATTERN.fullmatch(part.name[: -len(PART_SUFFIX)]) is None:

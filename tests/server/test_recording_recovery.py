@@ -8,8 +8,11 @@ import subprocess
 import sys
 import textwrap
 from pathlib import Path
+from typing import Any
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from test_recording_util import fly
 
 from server.recording.reader import read_recording
@@ -72,23 +75,41 @@ def test_sigkill_mid_flight_then_recovery_keeps_all_but_the_last_second(tmp_path
     assert [(e["id"], e["recovered"]) for e in listed] == [("killed", True)]
 
 
-def test_truncated_part_recovers_to_its_last_complete_chunk(tmp_path: Path) -> None:
-    summary, _, _ = fly(tmp_path, "whole", seconds=3.0)
-    data = Path(summary["path"]).read_bytes()
-    full = read_recording(summary["path"])
-    for i, cut in enumerate((len(data) // 4, len(data) // 2, len(data) - 200)):
-        part = tmp_path / f"cut{i}.mcap.part"
-        part.write_bytes(data[:cut])
-        result = recover_part(part)
-        assert result.path == tmp_path / f"cut{i}.mcap" and not part.exists()
-        rec = read_recording(result.path)
-        n = len(rec.t)
-        assert 0 < n <= len(full.t)
-        assert (rec.state == full.state[:n]).all()  # a prefix, bit for bit
-        assert rec.meta["recovered"] is True and rec.task == full.task
-        # chunks close every 0.5 s: the cut loses at most that plus the cut chunk's span
-        assert rec.t[-1] >= full.t[-1] * cut / len(data) - 1.0
-        assert result.note.startswith("cut off:")  # says what happened
+@pytest.fixture(scope="module")
+def whole(tmp_path_factory: pytest.TempPathFactory) -> tuple[bytes, Any]:
+    summary, _, _ = fly(tmp_path_factory.mktemp("whole"), "whole", seconds=3.0)
+    return Path(summary["path"]).read_bytes(), read_recording(summary["path"])
+
+
+@settings(
+    max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(fraction=st.floats(0.05, 0.999))
+def test_a_part_cut_anywhere_recovers_a_prefix(whole, tmp_path: Path, fraction: float) -> None:
+    data, full = whole
+    cut = int(len(data) * fraction)
+    part = tmp_path / "cut.mcap.part"
+    part.write_bytes(data[:cut])
+    (tmp_path / "cut.mcap").unlink(missing_ok=True)
+    result = recover_part(part)
+    assert result.path == tmp_path / "cut.mcap" and not part.exists()
+    rec = read_recording(result.path)  # valid MCAP, summary record consistent
+    n = len(rec.t)
+    assert n <= len(full.t) and (rec.state == full.state[:n]).all()  # a prefix, bit for bit
+    assert rec.meta["recovered"] is True and rec.task == full.task
+    # chunks close every 0.5 s of sim time: a cut loses the chunk it falls in, at most
+    # 0.5 s after the last closed one (bytes grow about linearly with time)
+    assert n == 0 or rec.t[-1] >= full.t[-1] * fraction - 1.0
+    assert result.note.startswith("cut off:") or cut >= len(data) - 8
+
+
+def test_stale_upload_and_recovery_temporaries_are_removed(tmp_path: Path) -> None:
+    (tmp_path / ".x.1234.upload").write_bytes(b"half an upload")
+    (tmp_path / ".y.recovering").write_bytes(b"half a recovery")
+    keep = tmp_path / "keep.mcap"
+    keep.write_bytes(b"not touched")
+    assert recover_folder(tmp_path) == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.mcap"]
 
 
 def test_part_without_session_metadata_is_set_aside(tmp_path: Path) -> None:
