@@ -37,6 +37,10 @@ REGRESSION, VISITED, TOO_FEW, OUTSIDE_HULL, SINGULAR = 0, 1, 2, 3, 4
 RCOND = 1e-10
 #: relative slack of the elliptic-hull test, Eq. (3.30), for rounding only
 HULL_SLACK = 1e-9
+#: pool entries (nearest states) searched first by :class:`StateQ`
+FIRST_LEVEL = 256
+#: nearest states whose entries :meth:`StateQ.entries_above` considers
+PROBE_POOL = 1024
 #: brute-force distance block: queries x entries per numpy call (memory bound)
 _BLOCK = 1 << 18
 
@@ -417,36 +421,60 @@ class StateQ:
         self.radius = float(np.sqrt(self._d2_s.max())) if radius is None else radius
 
     def entries_above(self, value: float, limit: int) -> IntArray:
-        """Slots of the (at most ``limit`` highest) pool entries whose stored
-        value exceeds ``value``: the only nearest-neighbour plateaus (Fig. 3.6
-        fallbacks) that could beat an action of that value."""
-        above = np.flatnonzero(self._b > value)
+        """Slots of the (at most ``limit`` highest) entries among the
+        ``PROBE_POOL`` nearest states whose stored value exceeds ``value``: the
+        only nearest-neighbour plateaus (Fig. 3.6 fallbacks) there that could
+        beat an action of that value. Independent of the pool's size."""
+        above = np.flatnonzero(self._b[:PROBE_POOL] > value)
         if above.size > limit:
             above = above[np.argsort(self._b[above])[-limit:]]
         return self.idx[above]
 
+    def _nearest(self, za: FloatArray, size: int, k: int) -> tuple[IntArray, FloatArray]:
+        """Pool positions (m, k) of the k nearest in d_sa among the first ``size``
+        pool entries (ascending position: the same order for any pool size) and
+        their squared distances."""
+        m = za.shape[0]
+        d2 = np.broadcast_to(self._d2_s[:size], (m, size)).copy()
+        for j in range(za.shape[1]):  # one action at a time: long contiguous loops
+            dj = self._z_a[j, :size][None, :] - za[:, j, None]
+            d2 += dj * dj
+        if k < size:
+            local = np.sort(np.argpartition(d2, k - 1, axis=1)[:, :k], axis=1)
+        else:
+            local = np.broadcast_to(np.arange(size), (m, size))
+        return local, d2[np.arange(m)[:, None], local]
+
     def __call__(self, za: FloatArray) -> FloatArray:
-        """Q(s0, a) for scaled actions za (m, n_action)."""
+        """Q(s0, a) for scaled actions za (m, n_action).
+
+        Searched first among the pool's nearest ``FIRST_LEVEL`` states (most
+        queries are vouched for there), then the whole pool, then a grown one.
+        """
         lwr = self._lwr
         k = min(lwr.k, len(lwr))
-        m = za.shape[0]
-        d2 = np.broadcast_to(self._d2_s, (m, self._d2_s.size)).copy()
-        for j in range(za.shape[1]):  # one action at a time: long contiguous loops
-            dj = self._z_a[j][None, :] - za[:, j, None]
-            d2 += dj * dj
-        if k < d2.shape[1]:
-            local = np.argpartition(d2, k - 1, axis=1)[:, :k]
-        else:
-            local = np.broadcast_to(np.arange(d2.shape[1]), (m, d2.shape[1]))
-        rows = np.arange(m)[:, None]
-        local = np.sort(local, axis=1)  # nearest-state order: the same for any pool size
-        kd2 = d2[rows, local]
-        diff = np.concatenate([self._dz_s[local], self._z_a.T[local] - za[:, None, :]], axis=2)
-        far = kd2.max(axis=1) > self.radius**2
-        value, _ = lwr._fit(diff, kd2, self._b[local])
-        if far.any():
-            idx = lwr.state_neighbours(self.z_state[None, :], 2 * self.idx.size)[0]
-            self.grew = True
-            self._use(idx, np.inf if idx.size >= len(lwr) else None)
-            value[far] = self(za[far])
+        value = np.empty(za.shape[0])
+        todo = np.arange(za.shape[0])
+        size = self.idx.size
+        first = max(FIRST_LEVEL, k)
+        levels = [(size, self.radius)]
+        if first < size:
+            levels.insert(0, (first, float(np.sqrt(self._d2_s[first - 1]))))
+        for level_size, radius in levels:
+            zt = za[todo]
+            local, kd2 = self._nearest(zt, level_size, k)
+            ok = kd2.max(axis=1) <= radius**2
+            if ok.any():
+                loc = local[ok]
+                diff = np.concatenate(
+                    [self._dz_s[loc], self._z_a.T[loc] - zt[ok][:, None, :]], axis=2
+                )
+                value[todo[ok]] = lwr._fit(diff, kd2[ok], self._b[loc])[0]
+            todo = todo[~ok]
+            if todo.size == 0:
+                return value
+        idx = lwr.state_neighbours(self.z_state[None, :], 2 * size)[0]
+        self.grew = True
+        self._use(idx, np.inf if idx.size >= len(lwr) else None)
+        value[todo] = self(za[todo])
         return value

@@ -26,13 +26,13 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from learner import persistence
-from learner.lwr import LWR, VISITED, FloatArray, Prediction, StateQ, check_array
+from learner.lwr import LWR, PROBE_POOL, VISITED, FloatArray, Prediction, StateQ, check_array
 from learner.selection import lattice, nelder_mead, quadratic_1d, quadratic_2d
 
 SELECTORS = ("nelder-mead", "quadratic")
 #: entries first gathered around a state for action selection (grown as needed;
 #: the next selection starts from the size the last one needed, or half of it)
-POOL_SIZE = 200
+POOL_SIZE = PROBE_POOL
 #: most nearest-neighbour plateaus probed after the Nelder-Mead search
 PROBES = 64
 

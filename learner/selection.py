@@ -138,12 +138,12 @@ def quadratic_2d(
 
 
 def lattice(low: FloatArray, high: FloatArray) -> FloatArray:
-    """Regular points of the action box seeding the direct search: 5 per axis
-    for up to 2 actions, 3 per axis for 3-4, else the centre and the 2A axis
-    points halfway to the limits. (m, A)."""
+    """Regular points of the action box seeding the direct search: 3 per axis
+    (corners, edge midpoints, centre) for up to 3 actions, else the centre and
+    the 2A axis points halfway to the limits. (m, A)."""
     n = low.size
-    if n <= 4:
-        axes = [np.linspace(lo, hi, 5 if n <= 2 else 3) for lo, hi in zip(low, high, strict=True)]
+    if n <= 3:
+        axes = [np.linspace(lo, hi, 3) for lo, hi in zip(low, high, strict=True)]
         return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, n)
     centre, half = 0.5 * (low + high), 0.25 * (high - low)
     return np.concatenate([centre[None], centre + np.diag(half), centre - np.diag(half)])

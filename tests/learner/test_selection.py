@@ -90,7 +90,8 @@ def test_nelder_mead_respects_the_limits() -> None:
 
 
 def test_lattice() -> None:
-    assert lattice(LOW2, HIGH2).shape == (25, 2)
+    grid = lattice(LOW2, HIGH2)
+    assert grid.shape == (9, 2) and {tuple(p) for p in grid} >= {(-1.0, -1.0), (0.0, 0.0)}
     assert lattice(-np.ones(3), np.ones(3)).shape == (27, 3)
     big = lattice(-np.ones(6), np.ones(6))
     assert big.shape == (13, 6) and np.all(np.abs(big) <= 0.5)
