@@ -1,0 +1,262 @@
+"""The Ch. 6.3 mission-execution cases of `airship-studio reproduce` (issue 7).
+
+Every case trains learners on the bundled pilot demonstrations
+(``recordings/demo-*.mcap``, made by `airship-studio demos`), flies them
+through :func:`server.missions.fly_mission` — the same path as
+``POST /api/missions`` — into temporary MCAP recordings, reads those back
+and reports the numbers and figures of Figs. 6.26-6.36:
+
+- ``ch6-demonstrated``: waypoints x = 7 m, z = −1 m, ψ = −45° with the
+  learner trained on that one demonstration, then with a second one added
+  (Figs. 6.26-6.29, 6.31-6.32). The learner's return is compared with the
+  pilot's over the same time span (the demonstration's length).
+- ``ch6-undemonstrated``: waypoints the pilot never flew, inside the
+  demonstrated range (z = −2 m, ψ = −30° as Figs. 6.30 and 6.33, and more),
+  by the learner trained on the whole bundled set with the hand-picked
+  parameters and with the automatic choice; "reached and held" = inside
+  |Δx| ≤ 0.3 m, |Δz| ≤ 0.2 m, |Δψ| ≤ 3° for the last 10 s.
+- ``ch6-mission-3d``: turn −30°, forward 7 m, descend 2 m (Figs. 6.34-6.36);
+  the altitude lost on the forward leg and the x drift during the descent
+  against the dissertation's 0.7 m.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from learner.airship import AirshipLearner, AirshipLearnerParams, Demonstration
+from learner.case_studies import CaseResult, Figure, LinePanel, Series
+from server.missions import HOLD_TOL, fly_mission
+
+#: the bundled demonstrations (DESIGN.md §1)
+RECORDINGS = Path(__file__).resolve().parent.parent / "recordings"
+#: the undemonstrated waypoints flown by ``ch6-undemonstrated`` (inside the demonstrated range)
+UNDEMONSTRATED: tuple[dict[str, Any], ...] = (
+    {"kind": "waypoint", "z": -2.0}, {"kind": "waypoint", "psi_deg": -30.0},
+    {"kind": "waypoint", "x": 5.0}, {"kind": "waypoint", "x": -5.0},
+    {"kind": "waypoint", "z": -7.5}, {"kind": "waypoint", "psi_deg": 60.0},
+)
+#: (task, first demonstration, second demonstration) of ``ch6-demonstrated``; the second
+#: ones follow Ch. 6.3 (x: −3.5 m; z: −6.5 m; ψ: the dissertation does not say, −90°)
+DEMONSTRATED = (
+    ("waypoint-x+7.0", "demo-waypoint-xp7_0", "demo-waypoint-x-3_5"),
+    ("waypoint-z-1.0", "demo-waypoint-z-1_0", "demo-waypoint-z-6_5"),
+    ("waypoint-psi-45", "demo-waypoint-psi-45", "demo-waypoint-psi-90"),
+)
+#: the dissertation's altitude loss on the forward leg of the 3D mission (Ch. 6.3), m
+DISSERTATION_ALTITUDE_LOSS_M = 0.7
+#: the hold window of "reached and held", s
+HOLD_S = 10.0
+
+
+def _demos(ids: list[str] | None = None) -> list[Demonstration]:
+    from server.recording import store
+    from server.training import load_demonstration
+
+    chosen = ids if ids is not None else [i for i in store.recording_ids(RECORDINGS)
+                                          if i.startswith("demo-")]
+    if not chosen:
+        raise FileNotFoundError(f"no bundled demonstrations in {RECORDINGS}: run "
+                                "`airship-studio demos`")
+    return [load_demonstration(store.recording_path(RECORDINGS, i)) for i in chosen]
+
+
+def _trained(demos: list[Demonstration], **params: Any) -> AirshipLearner:
+    learner = AirshipLearner(AirshipLearnerParams.from_dict(params))
+    learner.train(demos)
+    return learner
+
+
+def _fly(learner: AirshipLearner, task_ref: Any, folder: Path, label: str,
+         duration_s: float | None = None) -> tuple[dict[str, Any], Any]:
+    """Fly a mission into ``folder``; (result, the recording read back)."""
+    from server.recording.reader import read_recording
+    from server.recording.store import recording_path
+    from sim import make_task
+
+    result = fly_mission(learner, make_task(task_ref), folder, label, duration_s=duration_s)
+    return result, read_recording(recording_path(folder, result["recording_id"]))
+
+
+def _return_until(rec: Any, t_end: float) -> float:
+    """Undiscounted return (Eq. 2.1) of a recording over [0, t_end] s."""
+    from server.recording.reader import flight_return, state_rewards
+
+    keep = rec.t <= t_end + 1e-9
+    return flight_return(rec.t[keep], state_rewards(rec.state[keep], rec.error[keep]))
+
+
+def _cumulative_return(rec: Any) -> np.ndarray:
+    from server.recording.reader import state_rewards
+
+    r = state_rewards(rec.state, rec.error)
+    return np.concatenate([[0.0], np.cumsum(r[:-1] * np.diff(rec.t))])
+
+
+def _hold(rec: Any) -> dict[str, float]:
+    """Largest |Δx|, |Δz| (m), |Δψ| (deg) over the last :data:`HOLD_S` of a recording."""
+    last = rec.t >= rec.t[-1] - HOLD_S
+    e = np.abs(rec.error[last])
+    return {"max_dx_m": float(e[:, 0].max()), "max_dz_m": float(e[:, 2].max()),
+            "max_dpsi_deg": float(np.degrees(e[:, 3].max()))}
+
+
+def _held(hold: dict[str, float]) -> bool:
+    return (hold["max_dx_m"] <= HOLD_TOL[0] and hold["max_dz_m"] <= HOLD_TOL[1]
+            and hold["max_dpsi_deg"] <= math.degrees(HOLD_TOL[2]) + 1e-9)
+
+
+_AXIS = {"x": (1, "x (m)", 1.0), "z": (3, "altitude h = -z (m)", -1.0),
+         "psi": (6, "psi (deg)", 180.0 / math.pi)}
+
+
+def ch6_demonstrated(quick: bool, seed: int) -> CaseResult:
+    """Demonstrated waypoints, one then two demonstrations (Figs. 6.26-6.29, 6.31-6.32)."""
+    res = CaseResult("ch6-demonstrated")
+    cases = DEMONSTRATED[:1] if quick else DEMONSTRATED
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        for task_id, first, second in cases:
+            pilot_rec = _read_bundled(first)
+            t_demo = float(pilot_rec.t[-1])
+            pilot_return = _return_until(pilot_rec, t_demo)
+            axis = "x" if "-x" in task_id else "z" if "-z" in task_id else "psi"
+            col, ylabel, k = _AXIS[axis]
+            series_pos = [Series.of("pilot", pilot_rec.t, k * pilot_rec.state[:, col], "k-")]
+            series_ret = [Series.of("pilot", pilot_rec.t, _cumulative_return(pilot_rec), "k-")]
+            row: dict[str, Any] = {"pilot_return": pilot_return, "window_s": t_demo}
+            for label, ids in (("one demo", [first]), ("two demos", [first, second])):
+                learner = _trained(_demos(ids))
+                result, rec = _fly(learner, task_id, folder, label)
+                key = label.replace(" ", "_")
+                row[key] = {
+                    "return_in_window": _return_until(rec, t_demo),
+                    "return_full": result["return"], "reached": result["reached"],
+                    "time_to_reach_s": result["time_to_reach_s"],
+                    "final_error": result["final_error"], "hold_last_10s": _hold(rec),
+                    "dataset_sizes": result["dataset_sizes"],
+                }
+                row[key]["return_ge_pilot"] = row[key]["return_in_window"] >= pilot_return
+                style = "b-" if label == "one demo" else "r--"
+                series_pos.append(Series.of(f"learner, {label}", rec.t, k * rec.state[:, col],
+                                            style))
+                series_ret.append(Series.of(f"learner, {label}", rec.t, _cumulative_return(rec),
+                                            style))
+            res.numbers[task_id] = row
+            res.figures.append(Figure(
+                task_id, f"Mission execution of the demonstrated {task_id} (Figs. 6.26-6.32)",
+                (LinePanel(f"{axis} response", "t (s)", ylabel, tuple(series_pos)),
+                 LinePanel("undiscounted return (Eq. 2.1)", "t (s)", "return",
+                           tuple(series_ret)))))
+            res.notes.append(
+                f"{task_id}: pilot return {pilot_return:.1f} over its {t_demo:.0f} s; learner "
+                f"{row['one_demo']['return_in_window']:.1f} (one demo), "
+                f"{row['two_demos']['return_in_window']:.1f} (two demos) over the same span")
+    return res
+
+
+def _read_bundled(recording_id: str) -> Any:
+    from server.recording.reader import read_recording
+    from server.recording.store import recording_path
+
+    return read_recording(recording_path(RECORDINGS, recording_id))
+
+
+def ch6_undemonstrated(quick: bool, seed: int) -> CaseResult:
+    """Undemonstrated waypoints by the learner of the whole bundled set (Figs. 6.30, 6.33),
+    hand-picked parameters against the automatic choice of h and the weights."""
+    res = CaseResult("ch6-undemonstrated")
+    demos = _demos()
+    tasks = UNDEMONSTRATED[:2] if quick else UNDEMONSTRATED
+    variants = (("hand-picked", {}),) if quick else (("hand-picked", {}), ("auto", {"auto": True}))
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        for name, params in variants:
+            learner = _trained(demos, **params)
+            block: dict[str, Any] = {"train_info": {k: learner.info.get(k) for k in
+                                                    ("dataset_sizes", "transitions", "auto")}}
+            panels = []
+            for spec in tasks:
+                result, rec = _fly(learner, spec, folder, name)
+                hold = _hold(rec)
+                tid = result["task"]
+                block[tid] = {"reached": result["reached"],
+                              "time_to_reach_s": result["time_to_reach_s"],
+                              "held_s": result["held_s"], "hold_last_10s": hold,
+                              "reached_and_held": _held(hold), "return": result["return"],
+                              "final_error": result["final_error"]}
+                axis = "psi" if "psi_deg" in spec else "x" if "x" in spec else "z"
+                col, ylabel, k = _AXIS[axis]
+                target = k * (math.radians(spec["psi_deg"]) if axis == "psi" else spec[axis])
+                panels.append(LinePanel(tid, "t (s)", ylabel, (
+                    Series.of("learner", rec.t, k * rec.state[:, col], "b-"),
+                    Series.of("target", rec.t[[0, -1]], [target, target], "k:"))))
+            block["all_reached_and_held"] = all(
+                v["reached_and_held"] for v in block.values()
+                if isinstance(v, dict) and "reached_and_held" in v)
+            res.numbers[name] = block
+            res.figures.append(Figure(f"{name}", f"Undemonstrated waypoints, {name} parameters "
+                                      "(Figs. 6.30, 6.33)", tuple(panels)))
+    for name, block in res.numbers.items():
+        missed = [t for t, v in block.items()
+                  if isinstance(v, dict) and "reached_and_held" in v and not v["reached_and_held"]]
+        res.notes.append(f"{name}: " + ("every waypoint reached and held" if not missed
+                                        else f"not held: {', '.join(missed)}"))
+    return res
+
+
+def ch6_mission_3d(quick: bool, seed: int) -> CaseResult:
+    """The 3D mission (Figs. 6.34-6.36): altitude lost going forward, x drift descending."""
+    res = CaseResult("ch6-mission-3d")
+    learner = _trained(_demos())
+    with tempfile.TemporaryDirectory() as tmp:
+        result, rec = _fly(learner, "mission-3d", Path(tmp), "whole set")
+    # legs from the target track: it changes when a leg is reached (sim.TaskRun)
+    target = rec.target[np.clip(np.searchsorted(rec.t_target, rec.t), 0, len(rec.target) - 1)]
+    changed = np.flatnonzero(np.any(np.abs(np.diff(target, axis=0)) > 1e-9, axis=1)) + 1
+    t_legs = [float(rec.t[i]) for i in changed]
+    numbers: dict[str, Any] = {"completed": result["reached"], "leg_starts_s": t_legs,
+                               "final_error": result["final_error"],
+                               "return": result["return"],
+                               "dissertation_altitude_loss_m": DISSERTATION_ALTITUDE_LOSS_M,
+                               "goal_m": DISSERTATION_ALTITUDE_LOSS_M / 2}
+    if len(changed) >= 2:
+        fwd = slice(changed[0], changed[1])
+        z0 = float(rec.state[changed[0], 3])
+        numbers["altitude_loss_forward_leg_m"] = float(np.max(rec.state[fwd, 3] - z0))
+        down = slice(changed[1], len(rec.t))
+        numbers["x_drift_descent_m"] = float(np.max(np.abs(rec.error[down, 0])))
+        numbers["goal_met"] = (numbers["altitude_loss_forward_leg_m"] <= numbers["goal_m"]
+                               and numbers["x_drift_descent_m"] <= numbers["goal_m"])
+    else:
+        numbers["goal_met"] = False
+        res.notes.append("the mission did not get past the turn: no forward leg to measure")
+    res.numbers = numbers
+    deg = 180.0 / math.pi
+    res.figures.append(Figure("mission-3d", "3D mission: turn -30 deg, forward 7 m, descend 2 m "
+                              "(Figs. 6.34-6.36)", (
+        LinePanel("orientation", "t (s)", "deg", (
+            Series.of("psi", rec.t, deg * rec.state[:, 6], "b-"),
+            Series.of("theta", rec.t, deg * rec.state[:, 5], "g-"),
+            Series.of("target psi", rec.t, deg * target[:, 3], "k:"))),
+        LinePanel("position", "t (s)", "m", (
+            Series.of("x", rec.t, rec.state[:, 1], "b-"),
+            Series.of("y", rec.t, rec.state[:, 2], "g-"),
+            Series.of("h = -z", rec.t, -rec.state[:, 3], "r-"),
+            Series.of("target x", rec.t, target[:, 0], "b:"),
+            Series.of("target h", rec.t, -target[:, 2], "r:"))),
+        LinePanel("actions", "t (s)", "N, rad", (
+            Series.of("T_M", rec.t_cmd, rec.cmd[:, 0], "b-"),
+            Series.of("mu", rec.t_cmd, rec.cmd[:, 1], "g-"),
+            Series.of("T_T", rec.t_cmd, rec.cmd[:, 2], "r-"))))))
+    if "altitude_loss_forward_leg_m" in numbers:
+        res.notes.append(
+            f"altitude lost on the forward leg {numbers['altitude_loss_forward_leg_m']:.2f} m, "
+            f"x drift in the descent {numbers['x_drift_descent_m']:.2f} m (dissertation 0.7 m; "
+            f"goal <= {numbers['goal_m']:.2f} m)")
+    return res

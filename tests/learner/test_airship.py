@@ -1,0 +1,261 @@
+"""The airship learning units of Ch. 6.1 (learner/airship.py)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from learner.airship import (
+    ERROR_FIELDS,
+    STATE_FIELDS,
+    AirshipLearner,
+    AirshipLearnerParams,
+    AirshipUnit,
+    Demonstration,
+    Transitions,
+    action_cv_error,
+    action_replay,
+    actuator_limits,
+    choose_weights,
+    demonstration_transitions,
+    lateral_reward,
+    lateral_state,
+    longitudinal_reward,
+    longitudinal_state,
+    make_unit,
+)
+from sim import AirshipParams, AirshipState, TaskError, reward
+
+
+def random_rows(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    return rng.normal(0, 1, (n, len(STATE_FIELDS))), rng.normal(0, 1, (n, len(ERROR_FIELDS)))
+
+
+def test_unit_rewards_are_sim_reward_split_by_mode() -> None:
+    # reference: sim.reward, the project's one reward (scalar implementation in sim/tasks.py);
+    # the rest is the sway/roll part -(w_p dy^2 + w_s dv^2 + w_r p^2) with the sim's weights
+    from sim.tasks import REWARD_WEIGHTS as W
+
+    state, error = random_rows(50)
+    lon, lat = longitudinal_reward(state, error), lateral_reward(state, error)
+    for i in range(50):
+        s = AirshipState(*state[i])
+        e = TaskError(*error[i])
+        rest = -(W["position"] * e.dy**2 + W["speed"] * e.dv**2 + W["rate"] * s.p**2)
+        assert lon[i] + lat[i] + rest == pytest.approx(reward(e, s), rel=1e-12, abs=1e-12)
+
+
+def test_state_features_are_the_ch6_states_relative_to_the_box() -> None:
+    state, error = random_rows(3, seed=1)
+    lon, lat = longitudinal_state(state, error), lateral_state(state, error)
+    e = {k: error[:, i] for i, k in enumerate(ERROR_FIELDS)}
+    s = {k: state[:, i] for i, k in enumerate(STATE_FIELDS)}
+    np.testing.assert_array_equal(lon, np.stack(
+        [-e["du"], -e["dw"], s["q"], s["theta"], e["dx"], e["dz"]], axis=1))
+    np.testing.assert_array_equal(lat, np.stack([e["dpsi"], -e["dr"]], axis=1))
+
+
+def constant_demo(duration_s: float = 3.0, dt: float = 0.01) -> Demonstration:
+    """A made-up flight: constant errors, commands ramping with time (closed forms below)."""
+    t = np.arange(1, round(duration_s / dt) + 1) * dt
+    state = np.zeros((t.size, len(STATE_FIELDS)))
+    error = np.zeros((t.size, len(ERROR_FIELDS)))
+    error[:, 0] = 2.0  # dx = 2 m: r_lon = -w_p * 4 = -4 / s
+    error[:, 3] = 0.5  # dpsi = 0.5 rad: r_lat = -w_h * 0.25 = -0.25 / s
+    t_cmd = t - dt
+    cmd = np.stack([t_cmd, np.zeros_like(t_cmd), -t_cmd], axis=1)  # T_M = t, T_T = -t
+    return Demonstration("made-up", t, state, error, t_cmd, cmd)
+
+
+def test_transitions_integrate_rewards_and_average_the_apply_window() -> None:
+    demo = constant_demo()
+    lon, lat = demonstration_transitions(demo, decision_period_s=0.5, hold_s=0.2)
+    # closed forms: decisions at t0 + 0.5 k, k = 0..5 -> 5 transitions
+    assert len(lon) == len(lat) == 5
+    np.testing.assert_allclose(lon.R, -4.0 * 0.5, rtol=1e-9)
+    np.testing.assert_allclose(lat.R, -0.25 * 0.5, rtol=1e-9)
+    # action = mean command over [t_k, t_k + 0.2): T_M = t -> t_k + 0.095 (20 samples, 10 ms)
+    t_k = demo.t[0] + 0.5 * np.arange(5)
+    np.testing.assert_allclose(lon.a[:, 0], t_k + 0.095, atol=1e-9)
+    np.testing.assert_allclose(lat.a[:, 0], -(t_k + 0.095), atol=1e-9)
+    np.testing.assert_array_equal(lon.s_next[:-1], lon.s[1:])
+
+
+def test_too_short_demonstration_is_refused() -> None:
+    demo = constant_demo(duration_s=0.2)
+    with pytest.raises(ValueError, match="shorter than one decision period"):
+        demonstration_transitions(demo, 0.5, 0.5)
+
+
+@pytest.mark.parametrize(("params", "match"), [
+    ({"decision_period_s": 0.0}, "decision_period_s"),
+    ({"hold_s": 1.0}, "hold_s"),
+    ({"replay_sweeps": 0}, "replay_sweeps"),
+    ({"longitudinal": {"h": -1.0}}, "longitudinal.h"),
+    ({"lateral": {"state_weights": [1.0]}}, "lateral: need 2 state_weights"),
+    ({"lateral": {"action_weights": [float("nan")]}}, "finite"),
+    ({"longitudinal": {"selector": "magic"}}, "selector"),
+    ({"warp": 9}, "unknown learner parameter"),
+    ({"lateral": {"bandwidth": 1}}, "unknown lateral parameter"),
+])
+def test_absurd_parameters_are_refused_by_name(params: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        AirshipLearnerParams.from_dict(params)
+
+
+def test_params_round_trip_through_a_dict() -> None:
+    p = AirshipLearnerParams.from_dict({"decision_period_s": 0.5, "hold_s": 0.25,
+                                        "lateral": {"h": 0.7}})
+    assert p.lateral.h == 0.7 and p.hold_s == 0.25
+    assert AirshipLearnerParams.from_dict(p.as_dict()) == p
+
+
+def test_actuator_limits_come_from_the_simulator_tables() -> None:
+    p = AirshipParams()
+    lim = actuator_limits(p)
+    assert lim["T_M"] == (0.0, max(p.main_table_N))
+    assert lim["mu"] == (p.mu_min, p.mu_max)
+    assert lim["T_T"] == (min(p.tail_table_N), max(p.tail_table_N))
+
+
+def lateral_unit(**changes: float) -> AirshipUnit:
+    params = replace(AirshipLearnerParams().lateral, **changes)
+    unit = make_unit("lateral", params, actuator_limits())
+    assert isinstance(unit, AirshipUnit)
+    return unit
+
+
+def test_neighbour_selection_takes_the_nearest_state_and_breaks_ties_by_value() -> None:
+    unit = lateral_unit(sparsify_distance=0.0)
+    s = np.array([[0.3, 0.0], [0.3, 0.0], [-0.3, 0.0], [0.0, 0.1]])
+    a = np.array([[0.05], [0.1], [-0.1], [0.0]])
+    unit.add(s, a, np.array([-2.0, -1.0, -1.0, 5.0]))
+    # two entries share the nearest state (0.3, 0): the higher value's action wins, although
+    # the entry at (0, 0.1) has the highest value of all
+    action, value = unit.best_action(np.array([0.31, 0.0]))
+    assert action[0] == pytest.approx(0.1) and value == pytest.approx(-1.0)
+    # a wide select_radius lets the stored values decide among the k_select nearest
+    unit.select_radius = 10.0
+    action, value = unit.best_action(np.array([0.31, 0.0]))
+    assert action[0] == pytest.approx(0.0) and value == pytest.approx(5.0)
+
+
+def test_replay_of_a_self_loop_settles_at_the_closed_form_value() -> None:
+    # s -> s with reward R forever: the fixed point of Eq. (3.33) is Q = R / (1 - gamma)
+    unit = lateral_unit(gamma=0.5, alpha=0.5)
+    s = np.array([[0.2, 0.0]])
+    tr = Transitions(s, np.array([[0.05]]), np.array([-1.0]), s.copy())
+    changes = action_replay(unit, [tr] * 3, sweeps=200, tol=1e-6)
+    assert len(unit) == 1  # the same pair every time: one entry, updated (Sec. 3.1)
+    assert float(unit.values[0]) == pytest.approx(-1.0 / (1 - 0.5), abs=1e-4)
+    assert changes[-1] < 1e-6 and len(changes) < 200  # settled before the last sweep
+
+
+def test_action_cv_error_matches_a_hand_computation() -> None:
+    # two demonstrations of one transition each: each predicts the other's action
+    t1 = Transitions(np.array([[0.0, 0.0]]), np.array([[0.1]]), np.zeros(1), np.zeros((1, 2)))
+    t2 = Transitions(np.array([[1.0, 0.0]]), np.array([[-0.1]]), np.zeros(1), np.zeros((1, 2)))
+    err = action_cv_error([t1, t2], np.array([1.0, 1.0]), np.array([4.0]))
+    assert err == pytest.approx(4.0 * 0.2**2)  # w (a1 - a2)^2, both ways, mean
+    base = AirshipLearnerParams().lateral
+    weights, scores = choose_weights("lateral", [t1, t2], base)
+    # with one entry per demonstration the nearest is the only one, whatever the weights
+    assert all(v == pytest.approx(base.action_weights[0] * 0.2**2) for v in scores.values())
+
+
+def small_demos() -> list[Demonstration]:
+    """Two short synthetic-pilot flights (sim.SyntheticPilot through the stick path)."""
+    from sim import Airship, SyntheticPilot, make_task, sticks_to_command
+
+    out = []
+    for task_id in ("waypoint-psi+45", "waypoint-z-3.5"):
+        task = make_task(task_id)
+        ship, pilot = Airship(), SyntheticPilot(task, seed=0)
+        st = ship.reset()
+        run = task.start(st)
+        pose = run.update(st)
+        rows, errs, t_cmd, cmds = [], [], [], []
+        for _ in range(1500):  # 15 s
+            cmd = sticks_to_command(*pilot.act(st, pose))
+            t_cmd.append(st.t)
+            cmds.append((cmd.thrust_main, cmd.tilt, cmd.thrust_tail))
+            st = ship.step(cmd)
+            pose = run.update(st)
+            e = run.error(st)
+            rows.append(st.as_array())
+            errs.append([getattr(e, k) for k in ERROR_FIELDS])
+        rows_a = np.array(rows)
+        out.append(Demonstration(task_id, rows_a[:, 0], rows_a, np.array(errs),
+                                 np.array(t_cmd), np.array(cmds)))
+    return out
+
+
+@pytest.fixture(scope="module")
+def trained() -> AirshipLearner:
+    learner = AirshipLearner(AirshipLearnerParams(replay_sweeps=3))
+    learner.train(small_demos())
+    return learner
+
+
+def test_training_fills_both_units_and_records_its_history(trained: AirshipLearner) -> None:
+    sizes = trained.dataset_sizes()
+    assert sizes["longitudinal"] > 10 and sizes["lateral"] > 1
+    assert trained.info["transitions"]["longitudinal"] == 2 * 49  # 15 s / 0.3 s, per demo
+    assert trained.info["demonstrations"] == ["waypoint-psi+45", "waypoint-z-3.5"]
+    assert len(trained.info["replay_change"]["longitudinal"]) <= 3
+
+
+def test_save_and_load_give_the_same_decisions(trained: AirshipLearner, tmp_path: Path) -> None:
+    trained.save(tmp_path / "L")
+    again = AirshipLearner.load(tmp_path / "L")
+    assert again.params == trained.params and again.info == trained.info
+    state, error = random_rows(20, seed=3)
+    for s, e in zip(state, error, strict=True):
+        for a, b in zip(trained.decide(s, e), again.decide(s, e), strict=True):
+            np.testing.assert_array_equal(a, b)
+    (tmp_path / "L" / "learner.json").write_text("{}")
+    with pytest.raises(ValueError, match="not an airship learner"):
+        AirshipLearner.load(tmp_path / "L")
+
+
+def test_controller_holds_then_goes_neutral_and_learns_only_if_asked(
+    trained: AirshipLearner,
+) -> None:
+    params = replace(trained.params, decision_period_s=0.3, hold_s=0.1)
+    state, error = random_rows(1, seed=4)
+    sizes = []
+    for learn in (False, True):
+        learner = AirshipLearner(params, info=trained.info)
+        learner.units = {k: make_unit(k, getattr(params, k), learner.limits)
+                         for k in learner.units}
+        for name, unit in learner.units.items():
+            src = trained.units[name]
+            unit.add(src.states, src.actions, src.values)
+        before = len(learner.longitudinal)
+        ctl = learner.controller(learn)
+        out = [ctl.act(0.01 * i, state[0] + 0.01 * i, error[0]) for i in range(90)]
+        assert ctl.decisions == 3  # t = 0, 0.3, 0.6 s
+        decided = learner.decide(state[0], error[0])
+        assert out[0] == pytest.approx((decided[0][0], decided[0][1], decided[1][0]))
+        # after hold_s the thrusters are neutral, the tilt is kept (Sec. 3.5.3.3)
+        assert out[15] == (0.0, pytest.approx(out[9][1]), 0.0)
+        sizes.append(len(learner.longitudinal) - before)
+    assert sizes[0] == 0 and sizes[1] >= 1  # two Q-updates (Eq. 3.33) when learning
+
+
+def test_automatic_choice_reports_its_cross_validation(tmp_path: Path) -> None:
+    learner = AirshipLearner(AirshipLearnerParams(replay_sweeps=1, auto=True))
+    learner.train(small_demos())
+    auto = learner.info["auto"]
+    for name in ("longitudinal", "lateral"):
+        scores = auto[name]["weights_cv"]
+        assert "hand-picked" in scores and len(scores) == 4
+        h_scores = auto[name]["h_cv_rmse"]
+        assert auto[name]["h"] == pytest.approx(float(min(h_scores, key=h_scores.get)))
+        assert getattr(learner.params, name).h == auto[name]["h"]
+    assert math.isfinite(auto["longitudinal"]["weights_cv"]["hand-picked"])
