@@ -248,6 +248,8 @@ class Replay:
             box = scene.add_target_box(f"{name}/target",
                                        color=tr.color if tr.ghost else PILOT_BOX_COLOR)  # fmt: skip
             self._handles.append((ship, box))
+        first = self.tracks[0]
+        scene.frame_view(first.state_at(0.0), first.target_at(0.0))
         gui = scene.server.gui
         folder = gui.add_folder("Replay", order=-10)
         self._gui.append(folder)

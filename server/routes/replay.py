@@ -96,14 +96,14 @@ def control_replay(body: ReplayControl, request: Request) -> dict[str, Any]:
     if replay is None:
         raise HTTPException(409, "no replay is running: POST /api/replay first")
     try:
+        if body.playing is False:  # pause first, so a seek in the same call stays put
+            replay.pause()
         if body.t_s is not None:
             replay.seek(body.t_s)
         if body.speed is not None:
             replay.set_speed(body.speed)
         if body.playing is True:
             replay.play()
-        elif body.playing is False:
-            replay.pause()
     except ReplayError as exc:
         raise HTTPException(422, str(exc)) from None
     return {"state": "replaying", **replay.status()}
