@@ -94,6 +94,8 @@ def test_gamepad_flies_through_the_api_input(chromium: Any, served: Served) -> N
     assert served.call("POST", "/api/flight/stop")[0] == 200
     pg = chromium.new_page()
     pg.add_init_script(FAKE_GAMEPAD)
+    # this page needs no 3D view (the first page still has it open): skip loading it
+    pg.route(f"http://127.0.0.1:{served.viser_port}/**", lambda route: route.abort())
     try:
         pg.goto(served.url)
         pg.wait_for_function("document.querySelectorAll('#task option').length > 0")
