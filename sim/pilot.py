@@ -194,8 +194,8 @@ def fly(task: Task, seed: int = 0, params: AirshipParams | None = None, dt: floa
     cmd = Command()
     total = 0.0
     n_steps = round(task.duration_s / dt)
+    pose = run.update(state)
     for i in range(n_steps):
-        pose = run.update(state)
         if i % every == 0:
             us = pilot.act(state, pose)
             stick_t.append(state.t)
@@ -203,7 +203,7 @@ def fly(task: Task, seed: int = 0, params: AirshipParams | None = None, dt: floa
             cmd = sticks_to_command(*us, params=p)
         state = ship.step(cmd)
         states.append(state)
+        pose = run.update(state)
         total += reward(run.error(state), state) * dt
-    run.update(state)
     return Flight(task, states, stick_t, sticks, run.reached, run.time_reached_s,
                   run.error(state), total)

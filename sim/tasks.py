@@ -256,6 +256,7 @@ class TaskRun:
         else:
             self._poses = []
         self.pose = self.pose_at(state.t)
+        self._last = (state, self.pose, task_error(state, self.pose))
         self.reached = False
         self.time_reached_s: float | None = None
         self.finished = False
@@ -281,12 +282,14 @@ class TaskRun:
         """Advance to ``state.t``: the box pose, mission legs, reached, finished."""
         tau = state.t - self.t0
         self.pose = self.pose_at(state.t)
-        inside = task_error(state, self.pose).inside()
+        err = task_error(state, self.pose)
         kind = self.task.spec["kind"]
-        if kind == "mission" and inside and self.leg < len(self._poses) - 1:
+        if kind == "mission" and err.inside() and self.leg < len(self._poses) - 1:
             self.leg += 1
             self.pose = self.pose_at(state.t)
-            inside = task_error(state, self.pose).inside()
+            err = task_error(state, self.pose)
+        self._last = (state, self.pose, err)
+        inside = err.inside()
         box_final = tau >= SPEED_OFF_S if kind == "speed" else self.leg == len(self._poses) - 1
         self.reached = box_final and inside
         if self.reached and self.time_reached_s is None:
@@ -296,6 +299,9 @@ class TaskRun:
 
     def error(self, state: AirshipState) -> TaskError:
         """The task error of ``state`` against the current box (heading frame)."""
+        last_state, last_pose, last_err = self._last
+        if state is last_state and self.pose is last_pose:
+            return last_err  # computed by update() for this very state
         return task_error(state, self.pose)
 
 
