@@ -35,6 +35,10 @@ IntArray = NDArray[np.intp]
 REGRESSION, VISITED, TOO_FEW, OUTSIDE_HULL, SINGULAR = 0, 1, 2, 3, 4
 #: pivot ratio below which K^T K or K^T W K counts as singular (Fig. 3.6)
 RCOND = 1e-10
+#: diagonal loading of K^T K and K^T W K, x their largest diagonal entry: makes
+#: them positive definite for the Cholesky factorisation, changes results by
+#: ~1e-12 relative
+REG = 1e-12
 #: relative slack of the elliptic-hull test, Eq. (3.30), for rounding only
 HULL_SLACK = 1e-9
 #: pool entries (nearest states) searched first by :class:`StateQ`
@@ -100,25 +104,19 @@ class Prediction:
     w: FloatArray
 
 
-def _regularised(gram: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """Batched symmetric positive semi-definite (m, p, p) matrices plus 1e-12 x
-    their largest diagonal entry on the diagonal (positive definite, results
-    change by ~1e-12 relative), and the mask of the singular ones (Fig. 3.6):
-    a Cholesky pivot below RCOND x the largest diagonal entry (the pivots bound
-    the smallest eigenvalue from above: an exactly singular matrix has a zero
-    pivot)."""
-    p = gram.shape[1]
-    diag = np.arange(p)
-    scale = gram[:, diag, diag].max(axis=1)
-    reg = gram.copy()
-    reg[:, diag, diag] += (1e-12 * scale)[:, None]
+def _cholesky(g: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Batched Cholesky factors of symmetric (m, q, q) matrices; a matrix that
+    rounding made indefinite gets zeros and True in the returned mask."""
     try:
-        pivots = np.linalg.cholesky(reg)[:, diag, diag]
-        return reg, pivots.min(axis=1) ** 2 <= RCOND * scale
-    except np.linalg.LinAlgError:  # rounding made one indefinite: use the eigenvalues
-        lam = np.linalg.eigvalsh(gram)
-        reg[:, diag, diag] += 2 * np.maximum(0.0, -lam[:, :1])
-        return reg, lam[:, 0] <= RCOND * np.maximum(lam[:, -1], np.finfo(float).tiny)
+        return np.linalg.cholesky(g), np.zeros(g.shape[0], dtype=bool)
+    except np.linalg.LinAlgError:
+        out, failed = np.zeros_like(g), np.zeros(g.shape[0], dtype=bool)
+        for i in range(g.shape[0]):
+            try:
+                out[i] = np.linalg.cholesky(g[i])
+            except np.linalg.LinAlgError:
+                failed[i] = True
+        return out, failed
 
 
 class LWR:
@@ -370,17 +368,35 @@ class LWR:
         kmat[:, :, -1] = 1.0
         wn = np.exp((d2_min[:, None] - d2) * (1.0 / self.h**2))
         kw = kmat * wn[:, :, None]
-        gram = np.empty((2 * f, p, p))
-        np.matmul(kmat.transpose(0, 2, 1), kmat, out=gram[:f])  # K^T K  (Eqs. 3.29-3.30)
-        np.matmul(kw.transpose(0, 2, 1), kmat, out=gram[f:])  # K^T W K  (Eq. 3.31)
-        reg, singular = _regularised(gram)
-        inv0 = np.linalg.inv(reg[:f])  # (K^T K)^-1
-        lev_q = inv0[:, -1, -1]  # x_p^T (K^T K)^-1 x_p
-        h_ii = np.einsum("mki,mki->mk", np.matmul(kmat, inv0), kmat)  # hat matrix diagonal
-        rhs = np.matmul(kw.transpose(0, 2, 1), b[:, :, None])  # K^T W b
-        beta = np.linalg.solve(reg[f:], rhs)[:, -1, 0]  # the intercept: y_p
+        # one Cholesky for both systems, (p+1) x (p+1) each:
+        #   [[K^T K, 0], [0, 1]]                      -> lev_q = 1 / L_pp^2
+        #   [[K^T W K, K^T W b], [b^T W K, b^T W b + 1]] -> last row y = L^-1 K^T W b,
+        #       the intercept beta_p = y_p / L_pp (Eq. 3.31); the corner stays
+        #       positive: b^T W b - y^T y is a weighted residual sum of squares
+        g = np.zeros((2 * f, p + 1, p + 1))
+        np.matmul(kmat.transpose(0, 2, 1), kmat, out=g[:f, :p, :p])  # Eqs. 3.29-3.30
+        g[:f, p, p] = 1.0
+        np.matmul(kw.transpose(0, 2, 1), kmat, out=g[f:, :p, :p])
+        wb = kw.transpose(0, 2, 1) @ b[:, :, None]
+        g[f:, :p, p] = g[f:, p, :p] = wb[:, :, 0]
+        g[f:, p, p] = np.einsum("mk,mk->m", wn * b, b) + 1.0
+        diag = np.arange(p)
+        scale = g[:, diag, diag].max(axis=1)
+        g[:, diag, diag] += (REG * scale)[:, None]
+        chol, failed = _cholesky(g)
+        pivots = chol[:, diag, diag]
+        singular = failed | (pivots.min(axis=1) ** 2 <= RCOND * scale)
         bad = singular[:f] | singular[f:]
-        outside = ~bad & (lev_q > h_ii.max(axis=1) * (1 + HULL_SLACK))
+        lev_q = 1.0 / np.where(bad, 1.0, pivots[:f, -1]) ** 2  # x_p^T (K^T K)^-1 x_p
+        beta = chol[f:, p, p - 1] / np.where(bad, 1.0, pivots[f:, -1])  # y_p
+        # max_i h_ii >= mean h_ii = trace(H) / k = p / k: below that, inside
+        check = np.flatnonzero(~bad & (lev_q > p / kk))
+        outside = np.zeros(f, dtype=bool)
+        if check.size:
+            inv0 = np.linalg.inv(g[check, :p, :p])  # (K^T K)^-1
+            km = kmat[check]
+            h_ii = np.einsum("mki,mki->mk", np.matmul(km, inv0), km)  # hat matrix diagonal
+            outside[check] = lev_q[check] > h_ii.max(axis=1) * (1 + HULL_SLACK)
         code = np.where(bad, SINGULAR, np.where(outside, OUTSIDE_HULL, REGRESSION))
         fitted = np.where(bad | outside, value if fit is None else value[fit], beta)
         if fit is None:
