@@ -108,7 +108,7 @@ def _cholesky(g: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Batched Cholesky factors of symmetric (m, q, q) matrices; a matrix that
     rounding made indefinite gets zeros and True in the returned mask."""
     try:
-        return np.linalg.cholesky(g), np.zeros(g.shape[0], dtype=bool)
+        return np.asarray(np.linalg.cholesky(g), dtype=np.float64), np.zeros(g.shape[0], dtype=bool)
     except np.linalg.LinAlgError:
         out, failed = np.zeros_like(g), np.zeros(g.shape[0], dtype=bool)
         for i in range(g.shape[0]):
