@@ -25,12 +25,13 @@ def test_quick_run_writes_summary_and_figures(tmp_path: Path) -> None:
         assert (out / file).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_same_seed_same_numbers(tmp_path: Path) -> None:
-    a = reproduce.reproduce(["ch3-discrete"], tmp_path / "a", quick=True, seed=4)
-    b = reproduce.reproduce(["ch3-discrete"], tmp_path / "b", quick=True, seed=4)
-    na, nb = (s["cases"]["ch3-discrete"]["numbers"] for s in (a, b))
-    na.pop("run_time_s"), nb.pop("run_time_s")
+def test_same_seed_same_numbers() -> None:
+    case = reproduce.CASES["ch3-discrete"]
+    na, nb, nc = (case(True, seed).numbers for seed in (4, 4, 5))
+    for n in (na, nb, nc):
+        n.pop("run_time_s")
     assert na == nb
+    assert na != nc  # the seed does reach the exploration
 
 
 def test_unknown_case_is_refused_and_writes_nothing(tmp_path: Path) -> None:
