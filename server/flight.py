@@ -272,11 +272,11 @@ class FlightLoop:
 
     def _finish(self, session: FlightSession, recording_id: str | None) -> StopSummary:
         """Finalise the recording (file I/O: never on the physics thread, never locked)."""
-        summary: dict[str, Any] = {}
+        written: dict[str, Any] = {}
         if session.recorder is not None:
-            summary = session.recorder.finish()
+            written = session.recorder.finish()
         summary = StopSummary(recording_id=recording_id, duration_s=session.steps * session.dt,
-                              summary=summary)
+                              summary=written)
         self.last_stop = summary
         return summary
 

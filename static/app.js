@@ -159,7 +159,7 @@ async function poll() {
     if (l) {
       $("link-dot").className = `dot ${l.ok ? "ok" : "bad"}`;
       const age = l.last_frame_age_s === null ? "—" : `${l.last_frame_age_s.toFixed(2)} s`;
-      $("link-text").textContent = `${f.input || "serial"}${l.port ? ` ${l.port}` : ""}: ${l.ok ? "link ok" : "LINK LOST — failsafe"} · frames ${l.frames} · malformed ${l.malformed} · age ${age}`;
+      $("link-text").textContent = `${f.input || "serial"}${l.port ? ` ${l.port}` : ""}: ${l.ok ? "link ok" : "LINK LOST — failsafe"} · frames ${l.frames} · malformed ${l.malformed} · age ${age}${l.error ? ` · ${l.error}` : ""}`;
     } else {
       $("link-dot").className = "dot";
       $("link-text").textContent = "no link";

@@ -61,7 +61,7 @@ class LinkStatus:
     """The ``link`` object of ``GET /api/flight`` (DESIGN.md §5).
 
     ``last_frame_age_s`` is the wall time since the last valid frame, s
-    (``None`` before the first one).
+    (``None`` before the first one); ``error`` says why the port is not open.
     """
 
     ok: bool
@@ -69,6 +69,7 @@ class LinkStatus:
     frames: int
     malformed: int
     last_frame_age_s: float | None
+    error: str | None = None
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -75,8 +75,6 @@ class SerialRCSource(StickSource):
         self.on_frame = on_frame
         self.frames = 0
         self.malformed = 0
-        self.reconnects = 0
-        self.port_open = False
         self.last_error: str | None = None
         self._raw: tuple[int, ...] = ()
         self._last_frame_wall: float | None = None
@@ -128,15 +126,12 @@ class SerialRCSource(StickSource):
                 self.last_error = f"cannot open {self.port}: {exc}"
                 self._stop.wait(REOPEN_S)
                 continue
-            self.port_open = True
             self.last_error = None
             try:
                 self._read_lines(ser)
             except (serial.SerialException, OSError) as exc:
                 self.last_error = f"{self.port} lost: {exc}"
-                self.reconnects += 1
             finally:
-                self.port_open = False
                 try:
                     ser.close()
                 except (serial.SerialException, OSError):
@@ -208,4 +203,5 @@ class SerialRCSource(StickSource):
 
     def link_status(self) -> LinkStatus:
         return LinkStatus(ok=self.link_ok(), port=self.port, frames=self.frames,
-                          malformed=self.malformed, last_frame_age_s=self._frame_age())
+                          malformed=self.malformed, last_frame_age_s=self._frame_age(),
+                          error=self.last_error)

@@ -29,6 +29,7 @@ class LinkOut(BaseModel):
     frames: int
     malformed: int
     last_frame_age_s: float | None
+    error: str | None = Field(default=None, description="why the serial port is not open")
 
 
 class FlightOut(BaseModel):

@@ -176,3 +176,20 @@ def test_serial_failsafe_after_half_a_second_exactly() -> None:
     assert status.last_frame_age_s == pytest.approx(0.501, abs=1e-12)
     assert source.feed_line(b"1500,1500,1000,1500")  # the link recovers with the next frame
     assert source.read(0.6, None, None).link_ok
+
+
+def test_missing_port_is_reported_and_retried(tmp_path: Path) -> None:
+    import time
+
+    source = SerialRCSource(str(tmp_path / "ttyNONE"))
+    source.connect()
+    try:
+        deadline = time.monotonic() + 5
+        while source.link_status().error is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        status = source.link_status()
+        assert status.error is not None and "cannot open" in status.error
+        assert not status.ok and source.is_connected()  # the reader keeps trying
+    finally:
+        source.disconnect()
+    assert not source.is_connected()
