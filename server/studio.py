@@ -210,6 +210,13 @@ class Studio:
         self._apply_calibration(calibration)
         return {"step": "finish", "calibration": calibration.to_json()}
 
+    def capture_progress(self) -> dict[str, Any]:
+        """The running capture's extremes so far (``{"capturing": false}`` when none)."""
+        capture = self._capture
+        if capture is None:
+            return {"capturing": False}
+        return {"capturing": True, "progress": capture.progress()}
+
     def view_info(self) -> dict[str, Any]:
         """Where the dashboard embeds the 3D view from, and the loop's rates."""
         port = None if self.viser is None else int(self.viser.get_port())

@@ -241,6 +241,18 @@ async function captureStep(step) {
   } catch (e) { say(e.message); }
 }
 for (const step of ["begin", "centre", "finish", "cancel"]) $(`cal-${step}`).addEventListener("click", () => captureStep(step));
+setInterval(async () => {  // live extremes while the pilot sweeps the sticks
+  if (!$("serial-section").open) return;
+  try {
+    const c = await api("GET", "/api/flight/calibration/capture");
+    if (c.capturing) {
+      $("cal-progress").textContent = ["main", "tilt", "tail"].map((s) => {
+        const p = c.progress[s];
+        return `${s}: ${p.min_us ?? "—"} … ${p.max_us ?? "—"} µs${p.centre_us ? `, centre ${p.centre_us}` : ""}`;
+      }).join("\n") + `\n${c.progress.frames} frames`;
+    }
+  } catch (e) { /* shown by the next action */ }
+}, 300);
 
 // -- start-up ---------------------------------------------------------------------
 (async () => {

@@ -185,6 +185,12 @@ def capture(body: CaptureIn, studio: StudioDep) -> dict[str, Any]:
         raise HTTPException(422, str(exc)) from None
 
 
+@router.get("/calibration/capture")
+async def capture_progress(studio: StudioDep) -> dict[str, Any]:
+    """The running capture: per stick the min/max seen so far and the centre."""
+    return studio.capture_progress()
+
+
 @router.get("/view")
 def view(studio: StudioDep) -> dict[str, Any]:
     """Where the dashboard finds the 3D view and what the loop runs at."""

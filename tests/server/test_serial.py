@@ -3,11 +3,14 @@
 
 from __future__ import annotations
 
+import json
 import os
 import threading
 import time
 from pathlib import Path
 from typing import Any
+
+import pytest
 
 from tests.server.conftest import Served, start_studio
 
@@ -141,6 +144,45 @@ def test_rc_link_flies_counts_garbage_fails_safe_and_recovers(tmp_path: Path) ->
         assert back["state"] == "flying" and back["pilot_input"]["thrust_main_cmd"] > 0
         code, stop = served.call("POST", "/api/flight/stop")
         assert code == 200 and stop["duration_s"] > 1.0
+    finally:
+        served.stop()
+        arduino.close()
+
+
+def test_guided_calibration_over_the_link_is_saved_and_applied(tmp_path: Path) -> None:
+    arduino = FakeArduino(tmp_path / "ttyARDUINO")
+    served = start_studio(tmp_path, "--serial", str(tmp_path / "ttyARDUINO"))
+    try:
+        wait_for(served, lambda s: s["link"] and s["link"]["ok"])
+        assert served.call("POST", "/api/flight/calibration/capture", {"step": "centre"})[0] == 422
+        assert served.call("POST", "/api/flight/calibration/capture", {"step": "begin"})[0] == 200
+        # the pilot sweeps: elevator 1100..1900, throttle 1050..1950, rudder 1000..2000
+        for line in (b"1500,1100,1050,1000\n", b"1500,1900,1950,2000\n"):
+            arduino.line = line
+            time.sleep(0.15)
+        progress = served.call("GET", "/api/flight/calibration/capture")[1]
+        assert progress["capturing"] and progress["progress"]["tilt"]["min_us"] == 1100
+        assert served.call("POST", "/api/flight/calibration/capture",
+                           {"step": "finish"})[0] == 422  # centre not captured yet
+        arduino.line = b"1500,1520,1050,1490\n"  # sticks centred, throttle low
+        time.sleep(0.15)
+        assert served.call("POST", "/api/flight/calibration/capture", {"step": "centre"})[0] == 200
+        code, done = served.call("POST", "/api/flight/calibration/capture", {"step": "finish"})
+        assert code == 200
+        tilt = done["calibration"]["tilt"]
+        assert (tilt["min_us"], tilt["centre_us"], tilt["max_us"]) == (1100, 1520, 1900)
+        saved = json.loads((tmp_path / "calibration.json").read_text())
+        assert saved == done["calibration"]
+        assert served.call("GET", "/api/flight/calibration/capture")[1] == {"capturing": False}
+        # applied: elevator at its calibrated max reads as full stick (2000 us) -> max tilt
+        served.call("POST", "/api/flight/start", {"task": "waypoint-x+7.0", "input": "serial"})
+        arduino.line = b"1500,1900,1050,1490\n"
+        status = wait_for(served, lambda s: s["pilot_input"] and s["pilot_input"]["pwm"][1] == 1900)
+        from sim import sticks_to_command
+
+        top = sticks_to_command(1000, 2000, 1500)
+        assert status["pilot_input"]["tilt_cmd"] == pytest.approx(top.tilt, abs=1e-9)
+        served.call("POST", "/api/flight/stop")
     finally:
         served.stop()
         arduino.close()
