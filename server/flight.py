@@ -127,7 +127,8 @@ class FlightSnapshot:
 
     ``sample`` is the latest :class:`FlightSample` (``None`` before the first
     step of the first flight); ``wall_s`` is the clock time of the snapshot
-    and ``flight_wall_s`` the clock time since the flight started, s.
+    and ``flight_wall_s`` the clock time since the flight started, s; ``seq``
+    counts snapshots and ``flight`` flights (1 for the first one).
     """
 
     mode: Mode
@@ -142,6 +143,7 @@ class FlightSnapshot:
     finished: bool = False
     recorder_error: str | None = None
     seq: int = 0
+    flight: int = 0
 
 
 class FlightConflict(RuntimeError):
@@ -187,6 +189,7 @@ class FlightLoop:
         self._t_start = 0.0
         self._snapshot = FlightSnapshot(mode="idle", wall_s=self.clock.now())
         self._seq = 0
+        self._flights = 0
         self._running = threading.Event()
         self._thread: threading.Thread | None = None
         self._wake = threading.Event()
@@ -237,6 +240,7 @@ class FlightLoop:
                 self._mode = "idle"
             raise
         with self._lock:
+            self._flights += 1
             self._session = session
             self._meta = meta
             self._recording_id = recording_id
@@ -266,7 +270,7 @@ class FlightLoop:
             mode="idle", task=last.task, input=last.input, pilot=last.pilot,
             recording_id=self._recording_id, sample=last.sample, wall_s=self.clock.now(),
             reached=last.reached, finished=last.finished, recorder_error=last.recorder_error,
-            seq=self._seq,
+            seq=self._seq, flight=self._flights,
         )
         return session, self._recording_id
 
@@ -333,6 +337,7 @@ class FlightLoop:
             sample=session.last, wall_s=now, flight_wall_s=now - self._t_start,
             reached=bool(session.run.reached), finished=bool(session.run.finished),
             recorder_error=None if recorder is None else recorder.error, seq=self._seq,
+            flight=self._flights,
         )
 
     def _run(self) -> None:

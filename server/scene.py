@@ -204,8 +204,9 @@ class Scene:
     def __init__(self, server: viser.ViserServer, params: Any = None) -> None:
         self.server = server
         self.shape = AirshipShape.from_params(params)
-        server.gui.configure_theme(control_layout="collapsible", control_width="medium",
-                                   show_share_button=False, brand_color=(58, 160, 255))
+        server.gui.configure_theme(control_width="medium", show_share_button=False,
+                                   brand_color=(58, 160, 255))
+        server.gui.main_panel.dock_right()  # beside the view, not over it
         server.scene.set_up_direction("+z")
         server.scene.add_grid("/hangar", width=HANGAR_SIZE_M, height=HANGAR_SIZE_M,
                               cell_size=1.0, section_size=5.0, plane="xy",
@@ -335,7 +336,7 @@ class SceneUpdater:
         self._running = threading.Event()
         self._thread: threading.Thread | None = None
         self._last_seq = -1
-        self._last_task: Any = None
+        self._last_flight = 0
         self._trail_t = -math.inf
         self._frames = 0
         self._history: deque[FlightSample] = deque(maxlen=int(plot_window_s * rate_hz))
@@ -360,8 +361,8 @@ class SceneUpdater:
         scene.set_live_visible(snap.mode != "replaying")
         sample = snap.sample
         if snap.seq != self._last_seq and sample is not None:
-            if snap.task is not self._last_task:  # a new flight
-                self._last_task = snap.task
+            if snap.flight != self._last_flight:  # a new flight
+                self._last_flight = snap.flight
                 self._history.clear()
                 scene.clear_trail()
                 self._trail_t = -math.inf

@@ -230,3 +230,18 @@ def test_flight_ends_when_the_task_time_is_up() -> None:
     assert loop.last_stop.duration_s == pytest.approx(task.duration_s, abs=1e-9)
     with pytest.raises(FlightConflict):
         loop.stop()
+
+
+def test_each_flight_has_its_number() -> None:
+    """The scene clears the trail when ``flight`` changes, also for the same task again."""
+    clock = FakeClock()
+    loop = FlightLoop(clock=clock)
+    task = make_task("waypoint-x+7.0")
+    numbers = []
+    for _ in range(2):
+        loop.start(task, ApiSource())
+        loop.tick()
+        numbers.append(loop.snapshot().flight)
+        loop.stop()
+        numbers.append(loop.snapshot().flight)
+    assert numbers == [1, 1, 2, 2]
