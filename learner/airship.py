@@ -378,6 +378,20 @@ class AirshipUnit(LWRQ):
         action = self.lwr.features_at(slots[best : best + 1])[0, self.state_dim :]
         return np.clip(action, self.action_low, self.action_high), float(values[best])
 
+    def mission_update(self, s: Any, a: Any, r: float, s_next: Any) -> float:
+        """The mission-stage Q-update (Ch. 6.3: "new entries on the dataset are rarely
+        generated and, mostly, action-values of existing points are updated"):
+        Eq. (3.33) applied to the stored pair nearest (s, a) in d_sa (Eq. 3.2) — the
+        demonstrated pair the action was taken from. No entry is added: the
+        learner's own pairs would otherwise be the nearest at the next decision,
+        and the nearest-state choice would repeat its own action for ever."""
+        x = np.concatenate([np.asarray(s, float).reshape(-1), np.asarray(a, float).reshape(-1)])
+        slot = self.lwr.neighbours(self.lwr.scale(x)[None, :], 1)[0, :1]
+        q_sa = float(self.lwr.value_at(slot)[0])
+        q_new = q_sa + self.alpha * (float(r) + self.gamma * self.best_action(s_next)[1] - q_sa)
+        self.lwr.set_values(slot, np.array([q_new]))
+        return q_new
+
 
 def make_unit(name: str, params: UnitParams, limits: dict[str, tuple[float, float]]) -> LWRQ:
     """An empty unit (``longitudinal`` or ``lateral``): :class:`AirshipUnit` for the
@@ -675,7 +689,7 @@ class AirshipController:
     """Flies with an :class:`AirshipLearner`: decisions every period, hold/apply
     timing, and (if ``learn``) the Q-update of Eq. (3.33) after each period —
     the mission-execution stage of Ch. 6.3 ("learning continues parallel to
-    the execution of the mission").
+    the execution of the mission"; :meth:`AirshipUnit.mission_update`).
 
     :meth:`act` is called at every physics step with the current state and
     task error; it returns the command (T_M N, μ rad, T_T N) to apply.
@@ -708,8 +722,9 @@ class AirshipController:
             s_now = (longitudinal_state(state, error), lateral_state(state, error))
             if self.learn and self._s is not None and self._a is not None:
                 for i, name in enumerate(UNITS):
-                    self.learner.units[name].update(self._s[i], self._a[i], float(self._R[i]),
-                                                    s_now[i])
+                    unit = self.learner.units[name]
+                    learn = unit.mission_update if isinstance(unit, AirshipUnit) else unit.update
+                    learn(self._s[i], self._a[i], float(self._R[i]), s_now[i])
             self._a = self.learner.decide(state, error)
             self._s, self._R = s_now, np.zeros(2)
             self._t_decision = t

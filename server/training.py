@@ -43,9 +43,10 @@ class TrainingRequestError(ValueError):
 
 @dataclass(frozen=True)
 class TrainingRequest:
-    """A checked request: recording ids (every one a pilot recording) and parameters."""
+    """A checked request: recording ids (every one a pilot recording; ``None``: every
+    pilot recording, listed when the training runs) and parameters."""
 
-    recording_ids: tuple[str, ...]
+    recording_ids: tuple[str, ...] | None
     params: AirshipLearnerParams
 
 
@@ -58,8 +59,9 @@ def check_request(recordings_dir: Path, recording_ids: Sequence[str] | None,
                   params: dict[str, Any] | None) -> TrainingRequest:
     """Validate a training request (DESIGN.md §5); nothing is read beyond metadata.
 
-    ``recording_ids`` ``None`` means every pilot recording. Raises
-    :class:`TrainingRequestError` naming the problem.
+    ``recording_ids`` ``None`` means every pilot recording; they are listed by
+    :func:`train` (reading every file's metadata is slow for a request).
+    Raises :class:`TrainingRequestError` naming the problem.
     """
     from server.recording.reader import RecordingError
 
@@ -68,10 +70,7 @@ def check_request(recordings_dir: Path, recording_ids: Sequence[str] | None,
     except (ValueError, TypeError) as exc:
         raise TrainingRequestError(f"bad params: {exc}") from None
     if recording_ids is None:
-        ids = pilot_recording_ids(recordings_dir)
-        if not ids:
-            raise TrainingRequestError(f"no pilot recordings in {recordings_dir}")
-        return TrainingRequest(tuple(ids), learner_params)
+        return TrainingRequest(None, learner_params)
     if not recording_ids:
         raise TrainingRequestError("recordings is empty: give recording ids or omit the field")
     if len(set(recording_ids)) != len(recording_ids):
@@ -177,12 +176,18 @@ def train(recordings_dir: Path, learners_dir: Path, request: TrainingRequest,
     """Train and save a learner; returns its summary (``learner_id`` among it)."""
     report = progress or (lambda f, m: None)
     t0 = time.perf_counter()
+    ids = request.recording_ids
+    if ids is None:
+        report(0.0, "listing the pilot recordings")
+        ids = tuple(pilot_recording_ids(recordings_dir))
+        if not ids:
+            raise ValueError(f"no pilot recordings in {recordings_dir}")
     demos = []
-    for i, rid in enumerate(request.recording_ids):
-        report(_READ_SHARE * i / len(request.recording_ids), f"reading {rid}")
+    for i, rid in enumerate(ids):
+        report(_READ_SHARE * i / len(ids), f"reading {rid}")
         demos.append(load_demonstration(store.recording_path(recordings_dir, rid)))
     learner = AirshipLearner(request.params)
-    learner.info.update(recordings=list(request.recording_ids),
+    learner.info.update(recordings=list(ids),
                         created_at=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
     learner.train(demos, lambda f, m: report(_READ_SHARE + (1 - _READ_SHARE) * f, m))
     learner.info["train_s"] = time.perf_counter() - t0
@@ -191,10 +196,11 @@ def train(recordings_dir: Path, learners_dir: Path, request: TrainingRequest,
     return {"learner_id": learner_id, **describe_learner(learners_dir, learner_id)}
 
 
-def training_job(ctx: Any, recordings_dir: str, learners_dir: str, recording_ids: list[str],
-                 params: dict[str, Any]) -> dict[str, Any]:
-    """Job-runner entry (``server.jobs``): result ``{"learner_id", ...summary}``."""
-    request = TrainingRequest(tuple(recording_ids), AirshipLearnerParams.from_dict(params))
+def training_job(ctx: Any, recordings_dir: str, learners_dir: str,
+                 recording_ids: list[str] | None, params: dict[str, Any]) -> dict[str, Any]:
+    """Job-runner entry (``server.jobs``): result ``{"learner_id", "dataset_sizes"}``."""
+    request = TrainingRequest(None if recording_ids is None else tuple(recording_ids),
+                              AirshipLearnerParams.from_dict(params))
     summary = train(Path(recordings_dir), Path(learners_dir), request, ctx.progress)
     return {"learner_id": summary["learner_id"], "dataset_sizes": summary["dataset_sizes"]}
 

@@ -39,7 +39,8 @@ def start_training(body: TrainingIn, settings: SettingsDep, jobs: JobsDep) -> di
         "training", training_job,
         {"recordings_dir": str(settings.recordings_dir),
          "learners_dir": str(settings.learners_dir),
-         "recording_ids": list(request.recording_ids), "params": request.params.as_dict()},
-        params={"recordings": list(request.recording_ids), "params": body.params},
+         "recording_ids": None if request.recording_ids is None else list(request.recording_ids),
+         "params": request.params.as_dict()},
+        params={"recordings": body.recordings, "params": body.params},
     )
     return {"job_id": job.id}

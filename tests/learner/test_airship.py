@@ -228,7 +228,8 @@ def test_controller_holds_then_goes_neutral_and_learns_only_if_asked(
 ) -> None:
     params = replace(trained.params, decision_period_s=0.3, hold_s=0.1)
     state, error = random_rows(1, seed=4)
-    sizes = []
+    sizes: list[int] = []
+    values: list[np.ndarray] = []
     for learn in (False, True):
         learner = AirshipLearner(params, info=trained.info)
         learner.units = {k: make_unit(k, getattr(params, k), learner.limits)
@@ -245,7 +246,12 @@ def test_controller_holds_then_goes_neutral_and_learns_only_if_asked(
         # after hold_s the thrusters are neutral, the tilt is kept (Sec. 3.5.3.3)
         assert out[15] == (0.0, pytest.approx(out[9][1]), 0.0)
         sizes.append(len(learner.longitudinal) - before)
-    assert sizes[0] == 0 and sizes[1] >= 1  # two Q-updates (Eq. 3.33) when learning
+        values.append(learner.longitudinal.values)
+    # learning (Eq. 3.33 after each of the 2 finished periods) changes stored values but adds
+    # no entry (Ch. 6.3, AirshipUnit.mission_update)
+    assert sizes == [0, 0]
+    assert np.array_equal(values[0], trained.longitudinal.values)
+    assert np.count_nonzero(values[1] != trained.longitudinal.values) in (1, 2)
 
 
 def test_automatic_choice_reports_its_cross_validation(tmp_path: Path) -> None:

@@ -106,3 +106,57 @@ def test_killed_server_leaves_no_worker_and_job_shows_failed(tmp_path: Path, sig
         assert "server stopped" in job.message
     finally:
         runner.shutdown()
+
+
+def children(pid: int) -> list[int]:
+    """Live (non-zombie) processes whose parent is ``pid`` (from /proc)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid and fields[0] != "Z":
+            out.append(int(stat.parent.name))
+    return out
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
+def test_killed_studio_during_training_leaves_no_worker_and_shows_the_job_failed(
+    tmp_path: Path, sig: int
+) -> None:
+    """The real `airship-studio serve`, a training job on the whole bundled set."""
+    import shutil
+
+    from conftest import port_is_free, start_studio
+
+    bundled = HERE.parents[1] / "recordings"
+    (tmp_path / "recordings").mkdir()
+    for mcap in bundled.glob("demo-*.mcap"):
+        shutil.copy(mcap, tmp_path / "recordings" / mcap.name)
+    served = start_studio(tmp_path)
+    try:
+        status, body = served.call("POST", "/api/training", {"params": {"replay_sweeps": 50}})
+        assert status == 202, body
+        job_id = body["job_id"]
+        assert wait_for(lambda: served.call("GET", f"/api/jobs/{job_id}")[1]["status"]
+                        == "running", 60)
+        assert wait_for(lambda: bool(children(served.proc.pid)), 30)
+        workers = children(served.proc.pid)
+        served.proc.send_signal(sig)
+        served.proc.wait(30)
+        assert wait_for(lambda: not any(pid_alive(p) for p in workers), 10), \
+            "a worker outlived the studio"
+        assert wait_for(lambda: port_is_free(served.port), 10)
+    finally:
+        if served.proc.poll() is None:
+            served.proc.kill()
+            served.proc.wait(10)
+    again = start_studio(tmp_path)  # the next start works ...
+    try:
+        status, job = again.call("GET", f"/api/jobs/{job_id}")
+        assert status == 200
+        assert job["status"] == "failed"  # ... and the job is failed, not running forever
+        assert "server stopped" in job["message"]
+    finally:
+        again.stop()
