@@ -61,12 +61,12 @@ def rows(quick: bool) -> list[BenchRow]:
         learner = load_learner(folder, learner_id)
         result, states = _mission(learner, folder)
         lat = result["decision_latency_ms"]
-        base = _quadratic_latency_ms(learner, states)
+        quad_ms = _quadratic_latency_ms(learner, states)
         out.append(BenchRow("training", "decision latency median", lat["median"], "ms",
-                            "quadratic best_action", base[0], base[0] / lat["median"],
+                            "quadratic best_action", quad_ms[0], quad_ms[0] / lat["median"],
                             "<= 10 ms", lat["median"] <= 10.0, "ratio = baseline / value"))
         out.append(BenchRow("training", "decision latency p99", lat["p99"], "ms",
-                            "quadratic best_action", base[1], base[1] / lat["p99"],
+                            "quadratic best_action", quad_ms[1], quad_ms[1] / lat["p99"],
                             "<= 10 ms", lat["p99"] <= 10.0, "ratio = baseline / value"))
         pilot_rt = _pilot_speed(folder)
         rt = result["realtime_factor"]
