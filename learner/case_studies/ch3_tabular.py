@@ -34,6 +34,7 @@ from learner.case_studies.ch3_worlds import (
     state_index,
 )
 from learner.case_studies.result import CaseResult, Figure, LinePanel, MapPanel, Series
+from sim.ugv import UGV
 
 ALPHA, GAMMA, EPSILON = 0.2, 0.9, 0.4  # Sec. 3.5.1
 DEMO_STARTS = (-3.0, 4.0)  # Fig. 3.10: s6 → s9 and s13 → s9 (δ units)
@@ -226,15 +227,59 @@ def demo_figure(name: str, demos: list[NDArray[np.float64]]) -> Figure:
     return Figure(name, "Pilot demonstrations (Fig. 3.10)", (panel,))
 
 
+def pulse_response(duty: float, duration_s: float = 0.6) -> tuple[NDArray, NDArray, NDArray]:
+    """Figs. 3.8–3.9: a 0.1 s pulse of equal duty on the UGV; t (s), x (m), V (m/s)."""
+    ugv = UGV()
+    rows = [(0.0, 0.0, 0.0)]
+    while ugv.state.t < duration_s - 1e-9:
+        state = ugv.step(duty, duty) if ugv.state.t < 0.1 - 1e-9 else ugv.step(0.0, 0.0)
+        rows.append((state.t, state.x, state.V))
+    t, x, V = np.asarray(rows).T
+    return t, x, V
+
+
+def table_3_1() -> tuple[dict, Figure]:
+    """Table 3.1 (settled Δx per duty) and the 0.3 s settling of Figs. 3.8–3.9."""
+    table, settle = {}, {}
+    for duty in DUTIES[DUTIES >= 0]:
+        t, x, V = pulse_response(float(duty), 1.0)
+        table[f"{duty * 100:.0f}%"] = round(float(x[-1]), 6)
+        if V.max() > 0:
+            moving = np.flatnonzero(V > 0.02 * V.max())
+            settle[f"{duty * 100:.0f}%"] = round(float(t[moving[-1] + 1]), 3)
+    panels = []
+    for duty in (0.4, 1.0):
+        t, x, V = pulse_response(duty)
+        panels.append(
+            LinePanel(
+                f"{duty:.0%} for 0.1 s",
+                "t (s)",
+                "x (m) / V (m/s)",
+                (
+                    Series.of("x", t, x),
+                    Series.of("V", t, V, "--"),
+                ),
+            )
+        )
+    numbers = {"settled_dx_m": table, "settled_below_2pct_of_peak_at_s": settle}
+    return numbers, Figure(
+        "ugv-pulses", "UGV response to 0.1 s pulses (Figs. 3.8–3.9)", tuple(panels)
+    )
+
+
 def ch3_discrete(quick: bool, seed: int) -> CaseResult:
-    """Sec. 3.5.1, Figs. 3.10–3.15: discrete states, discrete actions."""
+    """Sec. 3.5.1, Figs. 3.8–3.15: Table 3.1 on the UGV, then discrete states and actions."""
     t0 = time.perf_counter()
     world = DiscreteWorld()
+    table_numbers, pulses = table_3_1()
     tables, demos = train(world, seed)
     numbers, figures = _stage_numbers(world, tables)
     numbers["seed_sweep"] = seed_sweep(world, range(seed, seed + (5 if quick else 50)))
+    numbers["table_3_1"] = table_numbers
     numbers["run_time_s"] = round(time.perf_counter() - t0, 3)
-    result = CaseResult("ch3-discrete", numbers, figures=[demo_figure("discrete-demos", demos)])
+    result = CaseResult(
+        "ch3-discrete", numbers, figures=[pulses, demo_figure("discrete-demos", demos)]
+    )
     result.figures.extend(figures)
     result.notes.append(
         "The printed demonstration policy (40 % for s < 0) drives away from the target under "
