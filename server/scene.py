@@ -224,6 +224,7 @@ class Scene:
         self._trail = server.scene.add_line_segments(
             "/trail", points=np.zeros((1, 2, 3)), colors=(40, 110, 220), thickness=0.04)
         self._trail_points: deque[np.ndarray] = deque(maxlen=1200)
+        self._framed: tuple[np.ndarray, float] | None = None
 
     def add_airship(self, name: str, color: RGB = (235, 235, 240),
                     opacity: float | None = None) -> AirshipHandle:
@@ -253,16 +254,31 @@ class Scene:
             pts = np.asarray(self._trail_points)
             self._trail.points = np.stack([pts[:-1], pts[1:]], axis=1).astype(np.float32)
 
-    def frame_view(self, state: Any, pose: Any) -> None:
-        """Point every client's camera so the airship and the target are both in view."""
+    #: re-frame when the airship–target midpoint has drifted this far from the framed one, m
+    REFRAME_M = 2.5
+
+    def frame_view(self, state: Any, pose: Any, force: bool = False) -> bool:
+        """Point every client's camera so the airship and the target are both in view.
+
+        Unless ``force``, only when the view would change much (mission legs, moving
+        boxes, the airship flying off), so the pilot's own orbiting is not fought.
+        Returns whether the cameras moved.
+        """
         a = ned_to_scene_position(state.x, state.y, state.z)
         b = ned_to_scene_position(pose.x, pose.y, pose.z)
         centre = (a + b) / 2
         spread = max(float(np.linalg.norm(a - b)), 4.0)
+        framed = self._framed
+        if not force and framed is not None and (
+                float(np.linalg.norm(centre - framed[0])) < self.REFRAME_M
+                and abs(spread - framed[1]) < self.REFRAME_M):
+            return False
+        self._framed = (centre, spread)
         eye = centre + np.array([-0.35, -1.0, 0.45]) * (spread + 6.0)
         for client in self.server.get_clients().values():
             client.camera.position = eye
             client.camera.look_at = centre
+        return True
 
 
 def _path(name: str) -> str:
@@ -366,8 +382,10 @@ class SceneUpdater:
                 self._history.clear()
                 scene.clear_trail()
                 self._trail_t = -math.inf
-                scene.frame_view(sample.state, sample.target)
+                scene.frame_view(sample.state, sample.target, force=True)
             self._last_seq = snap.seq
+            if snap.mode == "flying":
+                scene.frame_view(sample.state, sample.target)
             with scene.server.atomic():
                 scene.airship.set_pose(sample.state)
                 scene.target.set_pose(sample.target)

@@ -83,3 +83,12 @@ def test_updater_follows_the_loop_and_hides_live_nodes_in_replay(
     loop.end_replay()
     updater.update()
     assert scene.airship.visible and scene.target.visible
+
+
+def test_camera_reframes_only_when_the_view_changes_much(server: viser.ViserServer) -> None:
+    scene = Scene(server)
+    start, box = state(), TargetPose(7.0, 0.0, -5.0, 0.0)
+    assert scene.frame_view(start, box, force=True)
+    assert not scene.frame_view(state(x=1.0), box)  # midpoint moved 0.5 m: leave the camera
+    # the next mission leg: the box 8 m behind the airship -> re-frame
+    assert scene.frame_view(state(x=1.0), TargetPose(-7.0, 0.0, -5.0, 0.0))
