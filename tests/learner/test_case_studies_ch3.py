@@ -101,3 +101,16 @@ def test_continuous_action_learner_repeats_the_demonstration() -> None:
     pilot = run.missions[("demonstration", 4.0)].ret
     assert run.missions[("0 exploration moves", 4.0)].ret == pytest.approx(pilot, abs=1e-9)
     assert run.numbers["dataset"]["0"] > 0
+
+
+def test_discrete_policy_tracks_targets_on_the_continuous_ugv() -> None:
+    # Fig. 3.16: the 5000-move table of the discrete case drives the UGV (0.1 s pulse every
+    # 0.3 s) onto each commanded target. A first-order lag conserves the integral of its
+    # input, so at rest the position is a whole number of δ (Table 3.1): pin to 1e-6 δ.
+    from learner.case_studies.ch3_tabular import TRACKING_TARGETS, track_targets
+
+    tables, _ = train(DiscreteWorld(), seed=0)
+    t, pos, tgt = track_targets(UGVWorld(period_s=0.3, pulse_s=0.1), tables[5000].best_duty)
+    ends = pos[10 :: 10]  # 10 moves per target
+    np.testing.assert_allclose(ends, TRACKING_TARGETS, atol=1e-6)
+    assert t[1] == pytest.approx(0.3)
