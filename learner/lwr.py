@@ -412,9 +412,9 @@ class StateQ:
 
     Every entry outside the pool has d_s > radius, hence d_sa > radius, so a
     k-NN answer in the pool whose k-th distance is at most the radius is the
-    exact k-NN of the whole dataset. The pool starts as the ``size`` nearest
-    states and doubles while some query is not vouched for. Valid while the
-    dataset does not change.
+    exact k-NN of the whole dataset; the other queries go to the full index.
+    The pool is the ``size`` nearest states. Valid while the dataset does not
+    change.
     """
 
     def __init__(self, lwr: LWR, zs: FloatArray, size: int) -> None:
@@ -423,18 +423,13 @@ class StateQ:
         self._lwr = lwr
         self.z_state = np.array(zs, dtype=np.float64)
         idx = lwr.state_neighbours(self.z_state[None, :], size)[0]
-        self.grew = False  # whether some query made the pool grow
-        self._use(idx, np.inf if idx.size >= len(lwr) else None)
-
-    def _use(self, idx: IntArray, radius: float | None) -> None:
-        lwr = self._lwr
         z = lwr.scaled_at(idx)
         self.idx = idx  # nearest state first
         self._dz_s = z[:, : lwr.n_state] - self.z_state  # z_i - z_q, state part
         self._d2_s = np.einsum("pd,pd->p", self._dz_s, self._dz_s)
         self._z_a = np.ascontiguousarray(z[:, lwr.n_state :].T)  # (n_action, P): fast rows
         self._b = lwr.value_at(idx)
-        self.radius = float(np.sqrt(self._d2_s.max())) if radius is None else radius
+        self.radius = np.inf if idx.size >= len(lwr) else float(np.sqrt(self._d2_s[-1]))
 
     def entries_above(self, value: float, limit: int) -> IntArray:
         """Slots of the (at most ``limit`` highest) entries among the
@@ -465,7 +460,8 @@ class StateQ:
         """Q(s0, a) for scaled actions za (m, n_action).
 
         Searched first among the pool's nearest ``FIRST_LEVEL`` states (most
-        queries are vouched for there), then the whole pool, then a grown one.
+        queries are vouched for there), then the whole pool, then (actions far
+        from the data) the full index.
         """
         lwr = self._lwr
         k = min(lwr.k, len(lwr))
@@ -489,8 +485,6 @@ class StateQ:
             todo = todo[~ok]
             if todo.size == 0:
                 return value
-        idx = lwr.state_neighbours(self.z_state[None, :], 2 * size)[0]
-        self.grew = True
-        self._use(idx, np.inf if idx.size >= len(lwr) else None)
-        value[todo] = self(za[todo])
+        zq = np.concatenate([np.broadcast_to(self.z_state, (todo.size, lwr.n_state)), za[todo]], 1)
+        value[todo] = lwr.predict_detailed(zq).value  # the full index
         return value

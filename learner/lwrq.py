@@ -30,9 +30,6 @@ from learner.lwr import LWR, PROBE_POOL, VISITED, FloatArray, Prediction, StateQ
 from learner.selection import lattice, nelder_mead, quadratic_1d, quadratic_2d
 
 SELECTORS = ("nelder-mead", "quadratic")
-#: entries first gathered around a state for action selection (grown as needed;
-#: the next selection starts from the size the last one needed, or half of it)
-POOL_SIZE = PROBE_POOL
 #: most nearest-neighbour plateaus probed after the Nelder-Mead search
 PROBES = 64
 
@@ -125,7 +122,6 @@ class LWRQ:
         if selector == "quadratic" and self.action_dim > 2:
             raise ValueError("the quadratic selector handles 1 or 2 actions (Sec. 3.2.1)")
         self.selector = selector
-        self._pool_size = POOL_SIZE
         self.lwr = LWR(
             np.concatenate([sw, aw]), self.state_dim, h=h, k=k, visited_distance=sparsify_distance
         )
@@ -262,7 +258,7 @@ class LWRQ:
 
     def _q_of_state(self, s: FloatArray) -> tuple[Any, StateQ]:
         zs = self.lwr.scale(np.concatenate([s, np.zeros(self.action_dim)]))[: self.state_dim]
-        q_s = self.lwr.state_q(zs, self._pool_size)
+        q_s = self.lwr.state_q(zs, PROBE_POOL)
         scale_a = np.sqrt(self.action_weights)
 
         def q_of(actions: FloatArray) -> FloatArray:
@@ -285,10 +281,7 @@ class LWRQ:
         if len(self.lwr) == 0:
             raise ValueError("the dataset is empty: no best action")
         q_of, q_s = self._q_of_state(s)
-        result = self._select(q_of, q_s)
-        size = q_s.idx.size
-        self._pool_size = size if q_s.grew else max(POOL_SIZE, size // 2)
-        return result
+        return self._select(q_of, q_s)
 
     def _select(self, q_of: Any, q_s: StateQ) -> tuple[NDArray[np.float64], float]:
         """The selection of :meth:`best_action` with Q(s, .) evaluated by ``q_of``
