@@ -110,7 +110,6 @@ def multi_reward(s_next: NDArray[np.float64]) -> NDArray[np.float64]:
 class Setup:
     """One learning set-up of Ch. 4: how a run becomes transitions and a state a duty pair."""
 
-    name: str
     state_weights: tuple[float, ...]
     action_dim: int
     states: Callable[[WaypointRun], tuple[NDArray[np.float64], NDArray[np.float64]]]
@@ -163,7 +162,6 @@ def _multi_states(run: WaypointRun) -> tuple[NDArray[np.float64], NDArray[np.flo
 
 
 SINGLE = Setup(
-    name="single-action",
     state_weights=(1.0, 0.2),  # Eq. (4.4)
     action_dim=1,
     states=_single_states,
@@ -173,7 +171,6 @@ SINGLE = Setup(
     action_of=lambda run: run.duty.mean(axis=1, keepdims=True),
 )
 MULTI = Setup(
-    name="multi-action",
     state_weights=(1.0, 1.0, 1.0),  # Eq. (4.6)
     action_dim=2,
     states=_multi_states,
