@@ -211,11 +211,13 @@ class FlightLoop:
         return None if session is None else session.source.link_status()
 
     # -- control ---------------------------------------------------------
-    def start(self, task: Any, source: InputSource, pilot: str = "") -> str | None:
+    def start(self, task: Any, source: InputSource, pilot: str = "",
+              meta: dict[str, Any] | None = None) -> str | None:
         """Start a flight of ``task`` flown by ``source``; returns the recording id.
 
         Raises :class:`FlightConflict` unless idle. The recorder (if any) is
         started here, on the caller's thread, before the loop sees the session.
+        ``meta`` adds session metadata (e.g. ``learner_id``, DESIGN.md §4).
         """
         with self._lock:
             if self._mode != "idle":
@@ -229,7 +231,7 @@ class FlightLoop:
                 "task": dict(task.spec), "task_id": task.id, "pilot": pilot,
                 "source": "learner" if source.name == "learner" else "pilot",
                 "input": source.name,
-                "started_at": datetime.now(UTC).isoformat(),
+                "started_at": datetime.now(UTC).isoformat(), **(meta or {}),
             }
             if self.recorder_factory is not None:
                 recording_id = new_id(task.id)
@@ -283,6 +285,26 @@ class FlightLoop:
                               summary=written)
         self.last_stop = summary
         return summary
+
+    def handover(self, input_name: str, pilot: str) -> str | None:
+        """The pilot took the airship over from the learner (issue 7): end the flight's
+        recording here and record the rest of the flight as a new pilot demonstration;
+        returns its id. Called by the flying source during a step, on the physics
+        thread (which holds the loop's lock: none is taken here); the learner's
+        recording is finalised on another thread so the physics never waits."""
+        session = self._session
+        if session is None or self.recorder_factory is None:
+            return None
+        old = session.recorder
+        meta = {k: v for k, v in self._meta.items() if k != "learner_id"}
+        meta.update(source="pilot", input=input_name, pilot=pilot,
+                    started_at=datetime.now(UTC).isoformat(), took_over_from=self._recording_id)
+        recording_id = new_id(session.task.id)
+        session.recorder = self.recorder_factory(recording_id, meta)
+        self._meta, self._recording_id = meta, recording_id
+        if old is not None:
+            threading.Thread(target=old.finish, name="recorder-finish", daemon=True).start()
+        return recording_id
 
     def begin_replay(self) -> None:
         """Enter ``replaying`` (the replay owns the scene); :class:`FlightConflict` unless idle."""

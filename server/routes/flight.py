@@ -54,8 +54,11 @@ class FlightOut(BaseModel):
 
 class StartIn(BaseModel):
     task: str | dict[str, Any] = Field(description="catalogue id or task spec (DESIGN.md §5)")
-    input: Literal["sliders", "serial", "api"] = "sliders"
+    input: Literal["sliders", "serial", "api", "learner"] = "sliders"
     pilot: str = Field(default="", max_length=64)
+    learner: str | None = Field(default=None, description="input learner: the learner id")
+    takeover: Literal["sliders", "serial", "api"] = Field(
+        default="sliders", description="input learner: the pilot's input that takes over")
 
 
 class StartOut(BaseModel):
@@ -122,7 +125,18 @@ async def flight_status(studio: StudioDep) -> FlightOut:
 def start_flight(body: StartIn, studio: StudioDep) -> StartOut:
     """Start a flight: 201 ``{"recording_id"}``; 404 unknown task, 409 busy or input missing."""
     try:
-        recording_id = studio.start_flight(body.task, body.input, body.pilot)
+        if body.input == "learner":  # live autonomy with takeover (server/autonomy.py)
+            from server.autonomy import start_autonomy
+
+            if body.learner is None:
+                raise HTTPException(422, "input learner needs \"learner\": a learner id")
+            try:
+                recording_id = start_autonomy(studio, body.task, body.learner, body.takeover,
+                                              body.pilot)
+            except FileNotFoundError as exc:
+                raise HTTPException(404, str(exc)) from None
+        else:
+            recording_id = studio.start_flight(body.task, body.input, body.pilot)
     except TaskNotFound as exc:
         raise HTTPException(404, str(exc)) from None
     except (FlightConflict, InputUnavailable) as exc:

@@ -1,0 +1,52 @@
+"""Live autonomy with takeover (issue 7; Ch. 1.2.6 "reengaging the expert").
+
+A trained learner flies the live airship in the studio (real time, through
+the same stick path as a pilot, learning as it flies). The moment the pilot
+moves a stick of the chosen input (sliders, serial RC or ``api``) beyond
+:data:`TAKEOVER_US` from neutral, the pilot has the airship for the rest of
+the flight: the learner's recording (source ``learner``, with its
+``learner_id``) ends there and what the pilot flies from that instant is
+recorded as a new pilot demonstration (``took_over_from`` names the learner's
+recording), ready for ``POST /api/training``.
+
+Started by ``POST /api/flight/start`` with ``"input": "learner"``,
+``"learner": <id>`` and ``"takeover": <input>``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from server.inputs.learner import LearnerSource, TakeoverSource
+
+#: how far (µs) a pilot stick must leave neutral to take over (a quarter of a stick's
+#: half travel; RC sticks rest within a few µs of neutral)
+TAKEOVER_US = 50
+
+
+def start_autonomy(studio: Any, task_ref: Any, learner_id: str, takeover_input: str,
+                   pilot: str = "") -> str | None:
+    """Start a live flight of ``task_ref`` flown by learner ``learner_id`` with
+    ``takeover_input`` watching; returns the learner's recording id.
+
+    Raises ``FileNotFoundError`` (no such learner), ``ValueError`` (bad learner
+    id or task), ``server.studio.InputUnavailable`` / ``FlightConflict`` as
+    :meth:`server.studio.Studio.start_flight` — in every case before anything changed.
+    """
+    from server.inputs.base import NEUTRAL_STICKS_US, StickSource
+    from server.training import load_learner
+    from sim import make_task
+
+    learner = load_learner(studio.settings.learners_dir, learner_id)
+    task = make_task(task_ref)
+    pilot_source = studio.source(takeover_input)
+    if isinstance(pilot_source, StickSource):
+        pilot_source.set_sticks(*NEUTRAL_STICKS_US)  # the learner starts with the sticks idle
+    loop = studio.loop
+
+    def took_over(t_s: float) -> None:
+        loop.handover(pilot_source.name, pilot or f"{pilot_source.name} pilot")
+
+    source = TakeoverSource(LearnerSource(learner.controller(learn=True), studio.params),
+                            pilot_source, TAKEOVER_US, on_takeover=took_over)
+    return loop.start(task, source, f"learner {learner_id}", meta={"learner_id": learner_id})

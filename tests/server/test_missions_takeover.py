@@ -1,0 +1,103 @@
+"""Live autonomy with takeover: the learner flies the live airship until the pilot moves
+a stick; from that instant the pilot flies and a new pilot demonstration is recorded."""
+
+from __future__ import annotations
+
+import shutil
+import time
+from pathlib import Path
+
+import pytest
+from fastapi.testclient import TestClient
+
+from server.app import create_app
+from server.clock import FakeClock
+from server.jobs import JobRunner
+from server.recording import store
+from server.recording.reader import read_recording
+from server.settings import Settings
+
+BUNDLED = Path(__file__).resolve().parents[2] / "recordings"
+
+
+def test_pilot_takes_over_and_the_rest_is_a_new_pilot_demonstration(tmp_path: Path) -> None:
+    from learner.airship import AirshipLearnerParams
+    from server.studio import Studio
+    from server.training import check_request, train
+
+    rec = tmp_path / "recordings"
+    rec.mkdir()
+    shutil.copy(BUNDLED / "demo-waypoint-psi-45.mcap", rec)
+    settings = Settings(recordings_dir=rec, calibration_path=tmp_path / "cal.json")
+    request = check_request(rec, ["demo-waypoint-psi-45"], AirshipLearnerParams(
+        replay_sweeps=1).as_dict())
+    learner_id = train(rec, settings.learners_dir, request)["learner_id"]
+
+    clock = FakeClock()
+    studio = Studio(settings, clock=clock)  # headless, recording, no loop thread: we tick
+    runner = JobRunner(settings.jobs_dir)
+    runner.start()
+    try:
+        with TestClient(create_app(settings, studio, jobs=runner)) as client:
+            bad = client.post("/api/flight/start", json={"task": "waypoint-psi-45",
+                                                         "input": "learner"})
+            assert bad.status_code == 422 and "learner id" in bad.json()["detail"]
+            bad = client.post("/api/flight/start", json={
+                "task": "waypoint-psi-45", "input": "learner", "learner": "nobody"})
+            assert bad.status_code == 404
+
+            r = client.post("/api/flight/start", json={
+                "task": "waypoint-psi-45", "input": "learner", "learner": learner_id,
+                "takeover": "api"})
+            assert r.status_code == 201, r.text
+            learner_rec = r.json()["recording_id"]
+
+            def fly(seconds: float) -> None:
+                for _ in range(round(seconds / 0.1)):
+                    clock.advance(0.1)
+                    studio.loop.tick()
+
+            fly(3.0)
+            status = client.get("/api/flight").json()
+            assert status["input"] == "learner" and status["recording_id"] == learner_rec
+            assert status["pilot_input"]["source"] == "learner"
+            # sticks inside the threshold (30 µs off neutral): the learner keeps flying
+            client.put("/api/flight/sticks", json={"pwm": {"main": 1000, "tilt": 1530,
+                                                           "tail": 1500}})
+            fly(1.0)
+            assert client.get("/api/flight").json()["recording_id"] == learner_rec
+            t_takeover = client.get("/api/flight").json()["sim"]["t"]
+            # the pilot pushes the rudder: from now on the pilot flies
+            client.put("/api/flight/sticks", json={"pwm": {"main": 1000, "tilt": 1500,
+                                                           "tail": 1600}})
+            fly(3.0)
+            status = client.get("/api/flight").json()
+            assert status["input"] == "api"
+            assert status["pilot_input"]["source"] == "api"
+            assert status["pilot_input"]["pwm"] == [1000, 1500, 1600]
+            pilot_rec = status["recording_id"]
+            assert pilot_rec != learner_rec
+            assert client.post("/api/flight/stop").json()["recording_id"] == pilot_rec
+            studio.loop.shutdown()
+            for _ in range(200):  # the learner's recording is finalised on its own thread
+                if store.recording_path(rec, learner_rec).exists():
+                    break
+                time.sleep(0.05)
+
+            first = read_recording(store.recording_path(rec, learner_rec))
+            second = read_recording(store.recording_path(rec, pilot_rec))
+            assert first.meta["source"] == "learner" and first.meta["learner_id"] == learner_id
+            assert first.input_sources == ("learner",)
+            assert second.meta["source"] == "pilot"
+            assert second.meta["took_over_from"] == learner_rec
+            assert "learner_id" not in second.meta
+            assert second.input_sources == ("api",)
+            # the two recordings split the flight at the takeover (the sticks moved at
+            # t_takeover, read at the next 10 ms step; states are recorded at 50 Hz)
+            assert first.t[-1] == pytest.approx(t_takeover, abs=0.03)
+            assert 0 < second.t[0] - first.t[-1] <= 0.03
+            # and the new demonstration trains a learner
+            r = client.post("/api/training", json={"recordings": [pilot_rec]})
+            assert r.status_code == 202, r.text
+    finally:
+        runner.shutdown()
