@@ -412,8 +412,9 @@ class StateQ:
 
     Every entry outside the pool has d_s > radius, hence d_sa > radius, so a
     k-NN answer in the pool whose k-th distance is at most the radius is the
-    exact k-NN of the whole dataset; the other queries go to the full index.
-    The pool is the ``size`` nearest states. Valid while the dataset does not
+    exact k-NN of the whole dataset. The pool starts as the ``size`` nearest
+    states and doubles while some query is not vouched for (a search of the
+    8-D index costs more than a larger pool). Valid while the dataset does not
     change.
     """
 
@@ -422,6 +423,12 @@ class StateQ:
             raise ValueError("the dataset is empty: no action-value to predict")
         self._lwr = lwr
         self.z_state = np.array(zs, dtype=np.float64)
+        self.grew = False  # whether some query made the pool grow
+        self._gather(size)
+
+    def _gather(self, size: int) -> None:
+        """Make the pool the ``size`` nearest states."""
+        lwr = self._lwr
         idx = lwr.state_neighbours(self.z_state[None, :], size)[0]
         z = lwr.scaled_at(idx)
         self.idx = idx  # nearest state first
@@ -460,8 +467,8 @@ class StateQ:
         """Q(s0, a) for scaled actions za (m, n_action).
 
         Searched first among the pool's nearest ``FIRST_LEVEL`` states (most
-        queries are vouched for there), then the whole pool, then (actions far
-        from the data) the full index.
+        queries are vouched for there), then the whole pool, then a pool of
+        twice the size (and so on).
         """
         lwr = self._lwr
         k = min(lwr.k, len(lwr))
@@ -485,6 +492,7 @@ class StateQ:
             todo = todo[~ok]
             if todo.size == 0:
                 return value
-        zq = np.concatenate([np.broadcast_to(self.z_state, (todo.size, lwr.n_state)), za[todo]], 1)
-        value[todo] = lwr.predict_detailed(zq).value  # the full index
+        self.grew = True
+        self._gather(2 * size)
+        value[todo] = self(za[todo])
         return value

@@ -122,6 +122,7 @@ class LWRQ:
         if selector == "quadratic" and self.action_dim > 2:
             raise ValueError("the quadratic selector handles 1 or 2 actions (Sec. 3.2.1)")
         self.selector = selector
+        self._pool_size = PROBE_POOL  # entries gathered around a state for selection
         self.lwr = LWR(
             np.concatenate([sw, aw]), self.state_dim, h=h, k=k, visited_distance=sparsify_distance
         )
@@ -258,7 +259,7 @@ class LWRQ:
 
     def _q_of_state(self, s: FloatArray) -> tuple[Any, StateQ]:
         zs = self.lwr.scale(np.concatenate([s, np.zeros(self.action_dim)]))[: self.state_dim]
-        q_s = self.lwr.state_q(zs, PROBE_POOL)
+        q_s = self.lwr.state_q(zs, self._pool_size)
         scale_a = np.sqrt(self.action_weights)
 
         def q_of(actions: FloatArray) -> FloatArray:
@@ -281,7 +282,10 @@ class LWRQ:
         if len(self.lwr) == 0:
             raise ValueError("the dataset is empty: no best action")
         q_of, q_s = self._q_of_state(s)
-        return self._select(q_of, q_s)
+        result = self._select(q_of, q_s)
+        size = q_s.idx.size  # the next selection starts from what this one needed
+        self._pool_size = size if q_s.grew else max(PROBE_POOL, size // 2)
+        return result
 
     def _select(self, q_of: Any, q_s: StateQ) -> tuple[NDArray[np.float64], float]:
         """The selection of :meth:`best_action` with Q(s, .) evaluated by ``q_of``

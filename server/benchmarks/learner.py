@@ -179,7 +179,9 @@ def _size_rows(n: int, rng: np.random.Generator, quick: bool) -> tuple[list[Benc
 
     states = _states(rng, n_sel)
     learner.best_action(states[0])  # warm-up
+    cpu0 = time.process_time()
     ours = _times(lambda i: learner.best_action(states[i]), n_sel)
+    cpu = (time.process_time() - cpu0) / n_sel
 
     def sort_select(i: int) -> None:
         _, q_s = learner._q_of_state(states[i])
@@ -192,7 +194,21 @@ def _size_rows(n: int, rng: np.random.Generator, quick: bool) -> tuple[list[Benc
         goal, met = "<= 2 ms median", median <= 2e-3
     if n == 100_000:
         goal, met = ">= 50x sort", float(np.median(base)) / median >= 50
-    return out + _latency_rows("action selection", ours, base, n, goal, met), median
+    out += _latency_rows("action selection", ours, base, n, goal, met)
+    if n == 10_000:
+        out.append(
+            BenchRow(
+                area="learner",
+                name=f"action selection CPU mean @ {n:.0e}",
+                value=cpu * 1e3,
+                unit="ms",
+                baseline="wall mean",
+                baseline_value=float(np.mean(ours)) * 1e3,
+                ratio=float(np.mean(ours)) / cpu,
+                note="process CPU time per selection; ratio = wall / CPU (machine contention)",
+            )
+        )
+    return out, median
 
 
 def rows(quick: bool) -> list[BenchRow]:

@@ -90,9 +90,9 @@ def test_pool_path_equals_the_full_search() -> None:
         a = np.linspace(-1.5, 1.5, 31)[:, None]
         xq = np.column_stack([np.broadcast_to(s0, (31, 2)), a])
         full = lwr.predict_detailed(lwr.scale(xq)).value
-        # far actions go to the full index: every answer that of the full search
+        # far actions grow the pool: every answer still that of the full search
         np.testing.assert_allclose(q_s(a * np.sqrt(WEIGHTS[2])), full, rtol=1e-12, atol=1e-12)
-        assert q_s.radius < np.inf
+        assert q_s.grew and q_s.idx.size > 30
 
 
 def test_fallbacks_of_fig_3_6() -> None:
