@@ -42,7 +42,7 @@ REG = 1e-12
 #: relative slack of the elliptic-hull test, Eq. (3.30), for rounding only
 HULL_SLACK = 1e-9
 #: pool entries (nearest states) searched first by :class:`StateQ`
-FIRST_LEVEL = 256
+FIRST_LEVEL = 512
 #: nearest states whose entries :meth:`StateQ.entries_above` considers
 PROBE_POOL = 1024
 #: brute-force distance block: queries x entries per numpy call (memory bound)
