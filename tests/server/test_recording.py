@@ -5,6 +5,7 @@ from __future__ import annotations
 import errno
 import json
 import math
+import threading
 from pathlib import Path
 from typing import IO
 
@@ -255,3 +256,46 @@ def test_summary_record_lists_fast_and_must_match_the_messages(flown, tmp_path: 
         out.finish(rows)
     with pytest.raises(RecordingError, match="does not match the messages"):
         read_recording(tmp_path / "forged.mcap")
+
+
+class _StuckDisk(_FullDisk):
+    """A file whose writes hang until ``release`` is set (a stalled disk)."""
+
+    def __init__(self, path: Path, release: threading.Event) -> None:
+        super().__init__(path, capacity=2**40)
+        self.release = release
+        self.armed = threading.Event()  # set once the recorder has started
+        self.stuck = threading.Event()
+
+    def write(self, b) -> int:  # type: ignore[no-untyped-def]
+        if self.armed.is_set():
+            self.stuck.set()
+            self.release.wait()
+        return super().write(b)
+
+
+def test_add_never_waits_for_the_disk(tmp_path: Path) -> None:
+    from test_recording_util import ConstantSticks
+
+    from server.flight import FlightSession
+    from sim.tasks import make_task
+
+    release = threading.Event()
+    files: list[_StuckDisk] = []
+
+    def opener(path: Path) -> IO[bytes]:
+        files.append(_StuckDisk(path, release))
+        return files[-1]  # type: ignore[return-value]
+
+    task = make_task("waypoint-x+7.0")
+    rec = SessionRecorder.start(tmp_path, "stuck", dict(META, task=task.spec), opener=opener,
+                                fsync_interval_s=60.0)  # fmt: skip
+    files[0].armed.set()
+    session = FlightSession(task, ConstantSticks(), rec)
+    for _ in range(401):  # 4 s of flight while the writer thread is stuck in write()
+        session.step()
+    assert files[0].stuck.wait(5.0)  # the writer is blocked on the disk ...
+    assert not release.is_set()  # ... and every add() returned anyway
+    release.set()
+    summary = rec.finish()
+    assert summary["error"] is None and read_recording(summary["path"]).t[-1] == pytest.approx(4.0)
