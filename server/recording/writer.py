@@ -267,6 +267,10 @@ class SessionRecorder:
     ) -> SessionRecorder:
         """Open ``<folder>/<recording_id>.mcap.part`` and start the writer thread.
 
+        The header, schemas, channels and session metadata are written and
+        synced here, on the caller's thread, before the flight starts; from
+        then on only the writer thread touches the file.
+
         ``start_ns``: session start, epoch ns (default: now; demos pass a fixed
         one so files are reproducible). ``wall_clock_chunks=False`` closes chunks
         by sim time only (headless runs faster than real time: the file then
