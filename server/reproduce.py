@@ -34,6 +34,12 @@ from learner.case_studies import (
     ch4_multi_action,
     ch4_single_action,
 )
+from server.reproduce_ch6 import (
+    ch6_demonstrated,
+    ch6_mission_3d,
+    ch6_selector,
+    ch6_undemonstrated,
+)
 
 #: case name → its computation; add a case by adding one entry
 CASES: dict[str, Callable[[bool, int], CaseResult]] = {
@@ -42,6 +48,10 @@ CASES: dict[str, Callable[[bool, int], CaseResult]] = {
     "ch3-continuous-action": ch3_continuous_action,
     "ch4-single-action": ch4_single_action,
     "ch4-multi-action": ch4_multi_action,
+    "ch6-demonstrated": ch6_demonstrated,
+    "ch6-undemonstrated": ch6_undemonstrated,
+    "ch6-mission-3d": ch6_mission_3d,
+    "ch6-selector": ch6_selector,
 }
 
 

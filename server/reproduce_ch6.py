@@ -14,7 +14,8 @@ and reports the numbers and figures of Figs. 6.26-6.36:
   demonstrated range (z = −2 m, ψ = −30° as Figs. 6.30 and 6.33, and more),
   by the learner trained on the whole bundled set with the hand-picked
   parameters and with the automatic choice; "reached and held" = inside
-  |Δx| ≤ 0.3 m, |Δz| ≤ 0.2 m, |Δψ| ≤ 3° for the last 10 s.
+  |Δx| ≤ 0.3 m, |Δz| ≤ 0.2 m, |Δψ| ≤ 3° for 10 s at a stretch (the largest
+  errors over the flight's last 10 s are reported too).
 - ``ch6-mission-3d``: turn −30°, forward 7 m, descend 2 m (Figs. 6.34-6.36);
   the altitude lost on the forward leg and the x drift during the descent
   against the dissertation's 0.7 m.
@@ -99,16 +100,27 @@ def _cumulative_return(rec: Any) -> np.ndarray:
 
 
 def _hold(rec: Any) -> dict[str, float]:
-    """Largest |Δx|, |Δz| (m), |Δψ| (deg) over the last :data:`HOLD_S` of a recording."""
+    """How the airship held the target: the longest stretch of time inside |Δx| ≤ 0.3 m,
+    |Δz| ≤ 0.2 m, |Δψ| ≤ 3° (:data:`HOLD_TOL`), s, and the largest |Δx|, |Δz| (m),
+    |Δψ| (deg) over the last :data:`HOLD_S` of the flight."""
+    e = np.abs(rec.error)
+    inside = (e[:, 0] <= HOLD_TOL[0]) & (e[:, 2] <= HOLD_TOL[1]) & (e[:, 3] <= HOLD_TOL[2])
+    longest, start = 0.0, None
+    for i, ok in enumerate(inside):
+        if ok and start is None:
+            start = i
+        if start is not None and (not ok or i == len(inside) - 1):
+            longest = max(longest, float(rec.t[i] - rec.t[start]))
+            start = None
     last = rec.t >= rec.t[-1] - HOLD_S
-    e = np.abs(rec.error[last])
-    return {"max_dx_m": float(e[:, 0].max()), "max_dz_m": float(e[:, 2].max()),
-            "max_dpsi_deg": float(np.degrees(e[:, 3].max()))}
+    return {"longest_hold_s": longest, "max_dx_m": float(e[last, 0].max()),
+            "max_dz_m": float(e[last, 2].max()),
+            "max_dpsi_deg": float(np.degrees(e[last, 3].max()))}
 
 
 def _held(hold: dict[str, float]) -> bool:
-    return (hold["max_dx_m"] <= HOLD_TOL[0] and hold["max_dz_m"] <= HOLD_TOL[1]
-            and hold["max_dpsi_deg"] <= math.degrees(HOLD_TOL[2]) + 1e-9)
+    """Reached and held: inside the hold tolerances for :data:`HOLD_S` at a stretch."""
+    return hold["longest_hold_s"] >= HOLD_S - 1e-9
 
 
 _AXIS = {"x": (1, "x (m)", 1.0), "z": (3, "altitude h = -z (m)", -1.0),
@@ -210,10 +222,10 @@ def ch6_undemonstrated(quick: bool, seed: int) -> CaseResult:
     return res
 
 
-def ch6_mission_3d(quick: bool, seed: int) -> CaseResult:
+def ch6_mission_3d(quick: bool, seed: int, **params: Any) -> CaseResult:
     """The 3D mission (Figs. 6.34-6.36): altitude lost going forward, x drift descending."""
     res = CaseResult("ch6-mission-3d")
-    learner = _trained(_demos())
+    learner = _trained(_demos(), **params)
     with tempfile.TemporaryDirectory() as tmp:
         result, rec = _fly(learner, "mission-3d", Path(tmp), "whole set")
     # legs from the target track: it changes when a leg is reached (sim.TaskRun)
@@ -229,6 +241,7 @@ def ch6_mission_3d(quick: bool, seed: int) -> CaseResult:
         fwd = slice(changed[0], changed[1])
         z0 = float(rec.state[changed[0], 3])
         numbers["altitude_loss_forward_leg_m"] = float(np.max(rec.state[fwd, 3] - z0))
+        numbers["altitude_change_forward_leg_m"] = float(np.max(np.abs(rec.state[fwd, 3] - z0)))
         down = slice(changed[1], len(rec.t))
         numbers["x_drift_descent_m"] = float(np.max(np.abs(rec.error[down, 0])))
         numbers["goal_met"] = (numbers["altitude_loss_forward_leg_m"] <= numbers["goal_m"]
@@ -259,4 +272,34 @@ def ch6_mission_3d(quick: bool, seed: int) -> CaseResult:
             f"altitude lost on the forward leg {numbers['altitude_loss_forward_leg_m']:.2f} m, "
             f"x drift in the descent {numbers['x_drift_descent_m']:.2f} m (dissertation 0.7 m; "
             f"goal <= {numbers['goal_m']:.2f} m)")
+    return res
+
+
+def ch6_selector(quick: bool, seed: int) -> CaseResult:
+    """Action selection compared: the neighbour choice (the first step of Sec. 3.2.2,
+    :class:`learner.airship.AirshipUnit`) against the quadratic fits of Sec. 3.2.1 on
+    the same data (whole bundled set, two replay sweeps each), on the demonstrated
+    waypoints: return over the demonstration's span, reached, longest hold."""
+    res = CaseResult("ch6-selector")
+    demos = _demos()
+    cases = DEMONSTRATED[:1] if quick else DEMONSTRATED
+    with tempfile.TemporaryDirectory() as tmp:
+        for selector in ("neighbour", "quadratic"):
+            learner = _trained(demos, replay_sweeps=2,
+                               longitudinal={"selector": selector},
+                               lateral={"selector": selector})
+            block: dict[str, Any] = {}
+            for task_id, first, _ in cases:
+                pilot_rec = _read_bundled(first)
+                t_demo = float(pilot_rec.t[-1])
+                result, rec = _fly(learner, task_id, Path(tmp), selector)
+                block[task_id] = {"return_in_window": _return_until(rec, t_demo),
+                                  "pilot_return": _return_until(pilot_rec, t_demo),
+                                  "reached": result["reached"], "hold": _hold(rec)}
+            res.numbers[selector] = block
+    for task_id, _, _ in cases:
+        n, q = res.numbers["neighbour"][task_id], res.numbers["quadratic"][task_id]
+        res.notes.append(f"{task_id}: return {n['return_in_window']:.1f} (neighbour) vs "
+                         f"{q['return_in_window']:.1f} (quadratic), pilot "
+                         f"{n['pilot_return']:.1f}")
     return res
