@@ -223,17 +223,24 @@ def _notes(numbers: dict) -> list[str]:
     last = f"{max(EXPLORATION_MOVES)} exploration moves"
     if all(last in p.get("returns", {}).get("s0=+4", {}) for p in pulse):
         narrow, wide = (p["returns"] for p in pulse)
+        d, u = narrow["s0=+4"], narrow["s0=+7"]
+        beats = d[last] > d["demonstration"] and u[last] > u["demonstration"]
+        wide_d = wide["s0=+4"][last]
         notes.append(
             "Against Sec. 3.5.3: as there, holding the duty (0.1 s or 0.3 s) leaves the speed as a "
-            "hidden state and exploration does not converge (returns go up and down with the "
-            "number of moves); with the 0.1 s pulse every 0.3 s exploration beats the pilot "
-            f"(narrow kernel, {last}: {narrow['s0=+4'][last]} vs "
-            f"{narrow['s0=+4']['demonstration']} "
-            f"on the demonstrated target, {narrow['s0=+7'][last]} vs "
-            f"{narrow['s0=+7']['demonstration']} on the undemonstrated one; Figs. 3.38–3.39) and "
-            f"the wide kernel does worse on the demonstrated target ({wide['s0=+4'][last]}; "
-            "Fig. 3.40). Unlike Figs. 3.24 and 3.31, our demonstration-only policy flies exactly "
-            "like the pilot: the two demonstrations leave fewer than k = 20 entries, so every "
-            "query falls back to the nearest entry (Fig. 3.6), whose action is the pilot's."
+            "hidden state and the explored policies do not converge (returns go up and down with "
+            "the number of moves). With the 0.1 s pulse every 0.3 s, after "
+            f"{last} with the narrow kernel: {d[last]} (pilot {d['demonstration']}) on the "
+            f"demonstrated target, {u[last]} (pilot {u['demonstration']}) on the undemonstrated "
+            f"one — {'both better than' if beats else 'not both better than'} the pilot "
+            "(Figs. 3.38–3.39: better). The wide kernel gives "
+            f"{wide_d} on the demonstrated target, "
+            f"{'worse' if wide_d < d[last] else 'not worse'} than the narrow one (Fig. 3.40: "
+            "worse). These returns move by a few units when the learner's selection code "
+            "changes (between learner commits the narrow-vs-wide order on the demonstrated "
+            "target flipped); the held-versus-pulsed contrast did not. Unlike "
+            "Figs. 3.24 and 3.31, our demonstration-only policy flies exactly like the pilot: "
+            "the two demonstrations leave fewer than k = 20 entries, so every query falls back "
+            "to the nearest entry (Fig. 3.6), whose action is the pilot's."
         )
     return notes
