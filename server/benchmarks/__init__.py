@@ -65,7 +65,9 @@ def format_table(rows: list[BenchRow]) -> str:
         met = "" if r.met is None else ("yes" if r.met else "NO")
         lines.append((r.area, r.name, f"{r.value:.4g}", r.unit, base, ratio, r.goal, met))
     widths = [max(len(line[i]) for line in lines) for i in range(len(header))]
-    return "\n".join("  ".join(c.ljust(w) for c, w in zip(line, widths)).rstrip() for line in lines)
+    return "\n".join(
+        "  ".join(c.ljust(w) for c, w in zip(line, widths, strict=True)).rstrip() for line in lines
+    )
 
 
 def run(args: argparse.Namespace) -> int:
