@@ -31,9 +31,9 @@ from server.recording.reader import Recording, state_rewards
 
 RGB = tuple[int, int, int]
 #: pilot first, then the ghosts' colours (cycled)
-PILOT_COLOR: RGB = (235, 235, 240)
+PILOT_COLOR: RGB = (31, 119, 180)  # the pilot's blue, airship and plot lines alike
 PILOT_BOX_COLOR: RGB = (40, 200, 90)
-GHOST_COLORS: tuple[RGB, ...] = ((255, 140, 50), (80, 160, 255), (200, 90, 220))
+GHOST_COLORS: tuple[RGB, ...] = ((255, 140, 50), (200, 90, 220), (40, 190, 190))
 GHOST_OPACITY = 0.45
 SPEEDS = ("0.25", "0.5", "1", "2", "4", "8")
 MIN_SPEED, MAX_SPEED = 0.1, 16.0
@@ -286,7 +286,7 @@ class Replay:
         self._gui.append(plots)
         series = [viser.uplot.Series(label="τ (s)")]
         for tr in self.tracks:
-            hex_color = "#{:02x}{:02x}{:02x}".format(*tr.color) if tr.ghost else "#1f77b4"
+            hex_color = "#{:02x}{:02x}{:02x}".format(*tr.color)
             series.append(viser.uplot.Series(label=tr.recording_id, stroke=hex_color, width=2))
         with plots:
             for title, data in plot_data(self.tracks, self.duration_s).items():

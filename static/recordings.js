@@ -121,7 +121,7 @@
     speed.value = String(st.speed);
     legend.innerHTML = "";
     for (const r of st.recordings) {
-      legend.append(el("span", { className: "rec-tag", style: `background:${r.role === "pilot" ? "#1f77b4" : r.color}` }),
+      legend.append(el("span", { className: "rec-tag", style: `background:${r.color}` }),
         `${r.id} (${r.role}, R = ${r.return.toFixed(1)})  `);
     }
     legend.append(`t = ${st.t_s.toFixed(1)} / ${st.duration_s.toFixed(1)} s`);
