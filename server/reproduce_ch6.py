@@ -222,56 +222,75 @@ def ch6_undemonstrated(quick: bool, seed: int) -> CaseResult:
     return res
 
 
-def ch6_mission_3d(quick: bool, seed: int, **params: Any) -> CaseResult:
-    """The 3D mission (Figs. 6.34-6.36): altitude lost going forward, x drift descending."""
-    res = CaseResult("ch6-mission-3d")
-    learner = _trained(_demos(), **params)
-    with tempfile.TemporaryDirectory() as tmp:
-        result, rec = _fly(learner, "mission-3d", Path(tmp), "whole set")
-    # legs from the target track: it changes when a leg is reached (sim.TaskRun)
+#: hold/apply timings flown by ``ch6-mission-3d`` (Sec. 3.5.3): the default applies the
+#: decided action for the whole 0.3 s period; the other for its first half, then neutral
+TIMINGS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("hold 0.3 of 0.3 s (default)", {}), ("hold 0.15 of 0.3 s", {"hold_s": 0.15}))
+
+
+def _mission_3d_numbers(result: dict[str, Any], rec: Any) -> tuple[dict[str, Any], np.ndarray]:
+    """Leg starts (from the target track, which changes when a leg is reached), altitude
+    change on the forward leg and x drift (heading frame) during the descent, m."""
     target = rec.target[np.clip(np.searchsorted(rec.t_target, rec.t), 0, len(rec.target) - 1)]
     changed = np.flatnonzero(np.any(np.abs(np.diff(target, axis=0)) > 1e-9, axis=1)) + 1
-    t_legs = [float(rec.t[i]) for i in changed]
-    numbers: dict[str, Any] = {"completed": result["reached"], "leg_starts_s": t_legs,
-                               "final_error": result["final_error"],
-                               "return": result["return"],
-                               "dissertation_altitude_loss_m": DISSERTATION_ALTITUDE_LOSS_M,
-                               "goal_m": DISSERTATION_ALTITUDE_LOSS_M / 2}
+    goal = DISSERTATION_ALTITUDE_LOSS_M / 2
+    numbers: dict[str, Any] = {"completed": result["reached"],
+                               "leg_starts_s": [float(rec.t[i]) for i in changed],
+                               "final_error": result["final_error"], "return": result["return"]}
     if len(changed) >= 2:
         fwd = slice(changed[0], changed[1])
-        z0 = float(rec.state[changed[0], 3])
-        numbers["altitude_loss_forward_leg_m"] = float(np.max(rec.state[fwd, 3] - z0))
-        numbers["altitude_change_forward_leg_m"] = float(np.max(np.abs(rec.state[fwd, 3] - z0)))
-        down = slice(changed[1], len(rec.t))
-        numbers["x_drift_descent_m"] = float(np.max(np.abs(rec.error[down, 0])))
-        numbers["goal_met"] = (numbers["altitude_loss_forward_leg_m"] <= numbers["goal_m"]
-                               and numbers["x_drift_descent_m"] <= numbers["goal_m"])
+        dz = rec.state[fwd, 3] - rec.state[changed[0], 3]  # + down: altitude lost
+        numbers["altitude_loss_forward_leg_m"] = float(max(np.max(dz), 0.0))
+        numbers["altitude_gain_forward_leg_m"] = float(max(-np.min(dz), 0.0))
+        numbers["altitude_change_forward_leg_m"] = float(np.max(np.abs(dz)))
+        numbers["x_drift_descent_m"] = float(np.max(np.abs(rec.error[changed[1]:, 0])))
+        numbers["goal_met"] = (numbers["altitude_change_forward_leg_m"] <= goal
+                               and numbers["x_drift_descent_m"] <= goal)
     else:
         numbers["goal_met"] = False
-        res.notes.append("the mission did not get past the turn: no forward leg to measure")
-    res.numbers = numbers
+    return numbers, target
+
+
+def ch6_mission_3d(quick: bool, seed: int) -> CaseResult:
+    """The 3D mission (Figs. 6.34-6.36) by the learner of the whole bundled set: altitude
+    change on the forward leg and x drift in the descent against the dissertation's
+    0.7 m (goal: at most half), for each hold/apply timing of :data:`TIMINGS`."""
+    res = CaseResult("ch6-mission-3d")
+    res.numbers = {"dissertation_altitude_loss_m": DISSERTATION_ALTITUDE_LOSS_M,
+                   "goal_m": DISSERTATION_ALTITUDE_LOSS_M / 2}
+    demos = _demos()
     deg = 180.0 / math.pi
-    res.figures.append(Figure("mission-3d", "3D mission: turn -30 deg, forward 7 m, descend 2 m "
-                              "(Figs. 6.34-6.36)", (
-        LinePanel("orientation", "t (s)", "deg", (
-            Series.of("psi", rec.t, deg * rec.state[:, 6], "b-"),
-            Series.of("theta", rec.t, deg * rec.state[:, 5], "g-"),
-            Series.of("target psi", rec.t, deg * target[:, 3], "k:"))),
-        LinePanel("position", "t (s)", "m", (
-            Series.of("x", rec.t, rec.state[:, 1], "b-"),
-            Series.of("y", rec.t, rec.state[:, 2], "g-"),
-            Series.of("h = -z", rec.t, -rec.state[:, 3], "r-"),
-            Series.of("target x", rec.t, target[:, 0], "b:"),
-            Series.of("target h", rec.t, -target[:, 2], "r:"))),
-        LinePanel("actions", "t (s)", "N, rad", (
-            Series.of("T_M", rec.t_cmd, rec.cmd[:, 0], "b-"),
-            Series.of("mu", rec.t_cmd, rec.cmd[:, 1], "g-"),
-            Series.of("T_T", rec.t_cmd, rec.cmd[:, 2], "r-"))))))
-    if "altitude_loss_forward_leg_m" in numbers:
-        res.notes.append(
-            f"altitude lost on the forward leg {numbers['altitude_loss_forward_leg_m']:.2f} m, "
-            f"x drift in the descent {numbers['x_drift_descent_m']:.2f} m (dissertation 0.7 m; "
-            f"goal <= {numbers['goal_m']:.2f} m)")
+    for i, (label, params) in enumerate(TIMINGS[:1] if quick else TIMINGS):
+        learner = _trained(demos, **params)
+        with tempfile.TemporaryDirectory() as tmp:
+            result, rec = _fly(learner, "mission-3d", Path(tmp), "whole set")
+        numbers, target = _mission_3d_numbers(result, rec)
+        res.numbers[label] = numbers
+        res.figures.append(Figure(f"timing-{i}", f"3D mission, {label}: turn -30 deg, forward "
+                                  "7 m, descend 2 m (Figs. 6.34-6.36)", (
+            LinePanel("orientation", "t (s)", "deg", (
+                Series.of("psi", rec.t, deg * rec.state[:, 6], "b-"),
+                Series.of("theta", rec.t, deg * rec.state[:, 5], "g-"),
+                Series.of("target psi", rec.t, deg * target[:, 3], "k:"))),
+            LinePanel("position", "t (s)", "m", (
+                Series.of("x", rec.t, rec.state[:, 1], "b-"),
+                Series.of("y", rec.t, rec.state[:, 2], "g-"),
+                Series.of("h = -z", rec.t, -rec.state[:, 3], "r-"),
+                Series.of("target x", rec.t, target[:, 0], "b:"),
+                Series.of("target h", rec.t, -target[:, 2], "r:"))),
+            LinePanel("actions", "t (s)", "N, rad", (
+                Series.of("T_M", rec.t_cmd, rec.cmd[:, 0], "b-"),
+                Series.of("mu", rec.t_cmd, rec.cmd[:, 1], "g-"),
+                Series.of("T_T", rec.t_cmd, rec.cmd[:, 2], "r-"))))))
+        if "altitude_change_forward_leg_m" in numbers:
+            res.notes.append(
+                f"{label}: completed {numbers['completed']}; altitude change on the forward "
+                f"leg {numbers['altitude_change_forward_leg_m']:.2f} m (lost "
+                f"{numbers['altitude_loss_forward_leg_m']:.2f}, gained "
+                f"{numbers['altitude_gain_forward_leg_m']:.2f}), x drift in the descent "
+                f"{numbers['x_drift_descent_m']:.2f} m; dissertation 0.7 m, goal <= 0.35 m")
+        else:
+            res.notes.append(f"{label}: the mission did not get past the turn")
     return res
 
 
