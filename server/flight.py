@@ -169,12 +169,12 @@ class FlightLoop:
         recorder_factory: starts a recorder for each flight (``None``: no recording).
         idle_period_s: how often the thread looks for work while idle, s.
         max_catch_up: steps run at once after a stall (the process starved of CPU)
-            before the loop gives up on the lost time (50: half a second).
+            before the loop gives up on the lost time (100: one second).
     """
 
     def __init__(self, clock: Clock | None = None, params: Any = None, dt: float = 0.01,
                  recorder_factory: RecorderFactory | None = None,
-                 idle_period_s: float = 0.01, max_catch_up: int = 50) -> None:
+                 idle_period_s: float = 0.01, max_catch_up: int = 100) -> None:
         self.clock = clock or Clock()
         self.params = params
         self.dt = dt
