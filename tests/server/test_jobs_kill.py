@@ -59,8 +59,11 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
+@pytest.mark.parametrize("sig", [signal.SIGKILL], ids=["SIGKILL"])
 def test_killed_server_leaves_no_worker_and_job_shows_failed(tmp_path: Path, sig: int) -> None:
+    """A worker that never reports (a long computation) still dies with its server: the
+    kernel's PR_SET_PDEATHSIG and the parent-pid watchdog, not a broken pipe, end it.
+    (SIGTERM, the graceful stop, is covered with the real studio below.)"""
     folder, pid_file, port = tmp_path / "jobs", tmp_path / "pid", free_port()
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(HERE), *sys.path]))
     server = subprocess.Popen(
