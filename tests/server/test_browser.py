@@ -156,13 +156,23 @@ def test_physics_keeps_real_time_with_browser_and_hard_polling(page: Any, served
     assert f1["skipped_steps"] == 0
 
 
-def test_sigterm_stops_within_3_s_with_browser_connected(page: Any, served: Served) -> None:
+def test_sigterm_stops_within_3_s_with_browser_and_event_stream(page: Any, served: Served) -> None:
+    # an event stream: a training job on the first flight's recording, followed by SSE
+    code, listing = served.call("GET", "/api/recordings")
+    assert code == 200 and listing, listing
+    code, job = served.call("POST", "/api/training", {"recordings": [listing[0]["id"]]})
+    assert code == 202, job
+    stream = socket.create_connection(("127.0.0.1", served.port))
+    stream.sendall(f"GET /api/jobs/{job['job_id']}/events HTTP/1.1\r\nHost: x\r\n\r\n".encode())
+    head = stream.recv(4096)
+    assert b"200" in head.split(b"\r\n", 1)[0] and b"text/event-stream" in head
     # a slow client that never finishes its request, plus the browser's open websocket
     slow = socket.create_connection(("127.0.0.1", served.port))
     slow.sendall(b"GET /api/flight HTTP/1.1\r\nHost: x\r\n")
     assert flight(served)["state"] == "flying"
     took = served.stop(timeout_s=10)
     slow.close()
+    stream.close()
     assert served.proc.returncode == 0
     assert took < 3.0, f"took {took:.2f} s"
     assert port_is_free(served.port) and port_is_free(served.viser_port)
