@@ -6,6 +6,8 @@ import json
 from pathlib import Path
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from server.clock import FakeClock
 from server.inputs.api import ApiSource
@@ -193,3 +195,32 @@ def test_missing_port_is_reported_and_retried(tmp_path: Path) -> None:
     finally:
         source.disconnect()
     assert not source.is_connected()
+
+
+# -- properties (hypothesis) -----------------------------------------------------------
+
+
+@given(st.binary(max_size=300))
+def test_any_bytes_parse_or_are_malformed_never_raise(line: bytes) -> None:
+    frame = parse_frame(line, required=4)
+    assert frame is None or (len(frame) >= 4 and all(800 <= v <= 2200 for v in frame))
+
+
+@st.composite
+def channels(draw: st.DrawFn) -> ChannelCalibration:
+    lo = draw(st.integers(800, 1400))
+    centre = draw(st.integers(lo + 1, 1999))
+    hi = draw(st.integers(centre + 1, 2200))
+    return ChannelCalibration(channel=1, min_us=lo, centre_us=centre, max_us=hi,
+                              deadband_us=draw(st.integers(0, 100)))
+
+
+@given(channels(), st.integers(800, 2200), st.integers(800, 2200), st.booleans())
+def test_calibrated_sticks_stay_in_range_monotone_and_reverse_mirrors(
+        cal: ChannelCalibration, a: int, b: int, throttle: bool) -> None:
+    lo, hi = sorted((a, b))
+    out_lo, out_hi = cal.apply(lo, throttle), cal.apply(hi, throttle)
+    assert 1000 <= out_lo <= out_hi <= 2000  # in range, and monotone in the raw width
+    mirrored = ChannelCalibration(1, cal.min_us, cal.centre_us, cal.max_us, cal.deadband_us,
+                                  reverse=True)
+    assert mirrored.apply(lo, throttle) == 3000 - out_lo  # reverse mirrors about 1500 µs
