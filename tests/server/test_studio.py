@@ -48,6 +48,9 @@ def test_health_and_tasks(client: TestClient) -> None:
     assert all(set(t) >= {"id", "spec", "description"} for t in tasks)
     assert client.get("/").status_code == 200 and "Airship Studio" in client.get("/").text
     assert client.get("/docs").status_code == 200
+    paths = client.get("/openapi.json").json()["paths"]
+    assert {"/api/health", "/api/tasks", "/api/flight", "/api/flight/start",
+            "/api/flight/sticks", "/api/flight/stop"} <= set(paths)
 
 
 def test_fly_with_api_sticks_then_stop(client: TestClient, tmp_path: Path) -> None:
