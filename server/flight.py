@@ -331,11 +331,11 @@ class FlightLoop:
         session = self._session
         if session is None:
             return 0
-        n = self.pacer.due()
         ended: tuple[FlightSession, str | None] | None = None
         with self._lock:
-            if self._session is not session:  # stopped meanwhile
+            if self._session is not session:  # stopped (or restarted) meanwhile
                 return 0
+            n = self.pacer.due()  # under the lock: start() re-anchors the pacer
             for _ in range(n):
                 session.step()
                 if session.run.finished:  # the task's time is up: the flight ends
