@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from typing import Any, Literal, Protocol
 
@@ -197,6 +197,11 @@ class FlightLoop:
         #: the summary of the last flight that ended (by stop() or by the task's time)
         self.last_stop: StopSummary | None = None
 
+    def _params(self) -> Any:
+        from sim import AirshipParams
+
+        return self.params if self.params is not None else AirshipParams()
+
     # -- readers ---------------------------------------------------------
     @property
     def mode(self) -> Mode:
@@ -230,7 +235,7 @@ class FlightLoop:
             meta = {
                 "task": dict(task.spec), "task_id": task.id, "pilot": pilot,
                 "source": "learner" if source.name == "learner" else "pilot",
-                "input": source.name,
+                "input": source.name, "sim_params": asdict(self._params()),
                 "started_at": datetime.now(UTC).isoformat(), **(meta or {}),
             }
             if self.recorder_factory is not None:

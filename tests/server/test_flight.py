@@ -138,6 +138,7 @@ def test_recorder_gets_every_step_and_is_finished_once() -> None:
     assert rid == recording_id == summary.recording_id
     assert meta["pilot"] == "ada" and meta["source"] == "pilot" and meta["input"] == "api"
     assert meta["task"] == {"kind": "waypoint", "psi_deg": 45.0}
+    assert meta["sim_params"]["I_yy"] == 10.33  # Table 5.1: the params flown are recorded
     assert len(rec.samples) == 50 and rec.finished == 1
     assert summary.summary == {"n": 50}
     assert [s.t for s in rec.samples[:2]] == pytest.approx([0.01, 0.02], abs=1e-12)
