@@ -73,7 +73,13 @@ def test_fly_with_api_sticks_then_stop(client: TestClient, tmp_path: Path) -> No
                                   "p", "q", "r", "thrust_main", "tilt", "thrust_tail"}
     stop = client.post("/api/flight/stop").json()
     assert stop["recording_id"] == recording_id and stop["duration_s"] > 0.5
-    assert (tmp_path / "rec" / f"{recording_id}.mcap").exists()
+    from server.recording.reader import read_recording
+
+    rec = read_recording(tmp_path / "rec" / f"{recording_id}.mcap")
+    assert rec.meta["pilot"] == "ada" and rec.meta["source"] == "pilot"
+    assert rec.meta["task"] == {"kind": "waypoint", "x": 7.0}
+    # /airship/state at 50 Hz (DESIGN.md §4) over the flight: duration * 50 samples
+    assert abs(len(rec.t) - stop["duration_s"] * 50) <= 2
     assert flight(client)["state"] == "idle"
 
 
