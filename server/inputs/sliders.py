@@ -27,6 +27,7 @@ class SliderSource(StickSource):
     def attach(self, server: viser.ViserServer) -> None:
         """Add the sliders to the viser GUI panel."""
         with server.gui.add_folder("Sticks (µs)"):
+            server.gui.add_markdown("fly with these when the dashboard's input is *sliders*")
             for label, value in zip(("main (throttle)", "tilt (elevator)", "tail (rudder)"),
                                     NEUTRAL_STICKS_US, strict=True):
                 slider = server.gui.add_slider(label, min=1000, max=2000, step=10,
