@@ -348,14 +348,19 @@ class AirshipUnit(LWRQ):
     Fig. 3.5 starts its direct search from "among closest k neighbors, the
     action with the highest action-value"; this unit takes that action as the
     best one: of the ``k_select`` stored entries nearest the state (d_s, Eq.
-    3.1), the demonstrated action whose stored action-value is highest. The
+    3.1), those within ``select_radius`` of the nearest, the demonstrated
+    action whose stored action-value is highest (radius 0, the default: the
+    nearest state's action, exact ties broken by value; wider radii let the
+    values pick among neighbours and, measured, fly worse). The
     search beyond it (Nelder-Mead or the quadratic fits of Sec. 3.2.1) reads
     Q(s, a) off a local linear model (Eq. 3.31) fitted to pairs in which,
     along a demonstration, the action is a function of the state; its slope
-    in a is then unidentified and the optimum lands on the edge of the
-    neighbours' action hull. Measured on the bundled demonstrations, that
-    flies far worse than the neighbour choice (``airship-studio reproduce``,
-    case ``ch6-selector``). The same choice gives max_a' Q(s', a') in the
+    in a is then poorly identified and the optimum lands on the edge of the
+    neighbours' action hull. Measured on the bundled demonstrations
+    (``airship-studio reproduce``, case ``ch6-selector``), the quadratic
+    selector reaches the three demonstrated waypoints but holds none of them
+    (it drifts off, the turn spins away), where this choice holds all three
+    for 11-20 s at a stretch. The same choice gives max_a' Q(s', a') in the
     update Eq. (3.33), so learning and acting agree.
     """
 
