@@ -305,6 +305,10 @@ PLOTS: dict[str, list[tuple[str, str, Callable[[FlightSample], float]]]] = {
 }
 
 
+#: every plotted quantity, in PLOTS order
+_SERIES = [f for series in PLOTS.values() for _, _, f in series]
+
+
 def hud_markdown(snap: FlightSnapshot, link: LinkStatus | None) -> str:
     """The heads-up readout: task, error, speeds, thrusts, link (SI; angles in deg)."""
     lines = [f"**{snap.mode.upper()}**" + (f" · {snap.task.id}" if snap.task is not None else "")]
@@ -355,7 +359,8 @@ class SceneUpdater:
         self._last_flight = 0
         self._trail_t = -math.inf
         self._frames = 0
-        self._history: deque[FlightSample] = deque(maxlen=int(plot_window_s * rate_hz))
+        #: plotted rows: t, then every series of PLOTS in order (computed once per sample)
+        self._history: deque[tuple[float, ...]] = deque(maxlen=int(plot_window_s * rate_hz))
         self.pushed: FlightSample | None = None
         self.pushed_wall_s = 0.0
         gui = scene.server.gui
@@ -393,7 +398,7 @@ class SceneUpdater:
                 if sample.t - self._trail_t >= 0.1:  # trail points 10 Hz
                     scene.add_trail_point(sample.state)
                     self._trail_t = sample.t
-                self._history.append(sample)
+                self._history.append((sample.t, *(float(f(sample)) for f in _SERIES)))
             self.pushed = sample
             self.pushed_wall_s = self.clock.now()
         self._frames += 1
@@ -404,11 +409,12 @@ class SceneUpdater:
     def _update_plots(self) -> None:
         if len(self._history) < 2:
             return
-        hist = list(self._history)
-        t = np.array([s.t for s in hist])
+        rows = np.array(self._history)
+        column = 1
         for title, series in PLOTS.items():
-            cols = tuple(np.array([f(s) for s in hist]) for _, _, f in series)
-            self._plots[title].data = (t, *cols)
+            cols = tuple(rows[:, column + i] for i in range(len(series)))
+            self._plots[title].data = (rows[:, 0], *cols)
+            column += len(series)
 
     def _run(self) -> None:
         next_t = self.clock.now()
