@@ -13,9 +13,9 @@ import asyncio
 from pathlib import Path
 
 import viser
-import websockets
 from fastapi import APIRouter, HTTPException, Request, WebSocket
 from fastapi.responses import FileResponse
+from websockets.asyncio.client import connect as ws_connect
 
 from server.deps import token_ok
 
@@ -62,7 +62,7 @@ async def viser_socket(websocket: WebSocket) -> None:
         return
     offered = [p.strip() for p in websocket.headers.get("sec-websocket-protocol", "").split(",")
                if p.strip()]
-    async with websockets.connect(
+    async with ws_connect(
         f"ws://127.0.0.1:{port}/", subprotocols=offered or None,  # type: ignore[arg-type]
         max_size=MAX_MESSAGE_BYTES, compression=None,
     ) as upstream:
