@@ -163,6 +163,15 @@ def test_token_required_off_localhost(tmp_path: Path) -> None:
         studio.close()
 
 
+def test_token_from_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("AIRSHIP_STUDIO_TOKEN", "from-the-environment")
+    assert Settings(host="0.0.0.0").with_token().token == "from-the-environment"
+    assert Settings(host="0.0.0.0", token="given-on-cli").with_token().token == "given-on-cli"
+    monkeypatch.delenv("AIRSHIP_STUDIO_TOKEN")
+    generated = {Settings(host="0.0.0.0").with_token().token for _ in range(3)}
+    assert len(generated) == 3 and all(t and len(t) >= 24 for t in generated)
+
+
 def test_settings_validate() -> None:
     with pytest.raises(ValueError, match="port"):
         Settings(port=70000)
