@@ -112,15 +112,6 @@ def start_studio(tmp_path: Path, *extra: str, host: str = "127.0.0.1",
     raise RuntimeError("studio did not answer /api/health:\n" + "".join(served.output))
 
 
-@pytest.fixture
-def studio_proc(tmp_path: Path) -> Iterator[Served]:
-    served = start_studio(tmp_path)
-    yield served
-    if served.proc.poll() is None:
-        served.proc.kill()
-        served.proc.wait(10)
-
-
 @pytest.fixture(scope="module")
 def chromium() -> Iterator[Any]:
     playwright = pytest.importorskip("playwright.sync_api")
