@@ -126,8 +126,8 @@ class FlightSnapshot:
     """What readers see of the loop; replaced (never mutated) after each step.
 
     ``sample`` is the latest :class:`FlightSample` (``None`` before the first
-    step of the first flight); ``wall_s`` is the clock time of the snapshot
-    and ``flight_wall_s`` the clock time since the flight started, s; ``seq``
+    step of the first flight); ``flight_wall_s`` is the clock time from the
+    flight's start to this snapshot, s; ``seq``
     counts snapshots and ``flight`` flights (1 for the first one).
     """
 
@@ -137,7 +137,6 @@ class FlightSnapshot:
     pilot: str | None = None
     recording_id: str | None = None
     sample: FlightSample | None = None
-    wall_s: float = 0.0
     flight_wall_s: float = 0.0
     reached: bool = False
     finished: bool = False
@@ -187,7 +186,7 @@ class FlightLoop:
         self._meta: dict[str, Any] = {}
         self._recording_id: str | None = None
         self._t_start = 0.0
-        self._snapshot = FlightSnapshot(mode="idle", wall_s=self.clock.now())
+        self._snapshot = FlightSnapshot(mode="idle")
         self._seq = 0
         self._flights = 0
         self._running = threading.Event()
@@ -275,8 +274,8 @@ class FlightLoop:
         self._seq += 1
         self._snapshot = FlightSnapshot(
             mode="idle", task=last.task, input=last.input, pilot=last.pilot,
-            recording_id=self._recording_id, sample=last.sample, wall_s=self.clock.now(),
-            reached=last.reached, finished=last.finished, recorder_error=last.recorder_error,
+            recording_id=self._recording_id, sample=last.sample,
+            flight_wall_s=last.flight_wall_s, reached=last.reached, finished=last.finished, recorder_error=last.recorder_error,
             seq=self._seq, flight=self._flights,
         )
         return session, self._recording_id
@@ -318,7 +317,7 @@ class FlightLoop:
                 raise FlightConflict(f"cannot replay while {self._mode}")
             self._mode = "replaying"
             self._seq += 1
-            self._snapshot = FlightSnapshot(mode="replaying", wall_s=self.clock.now(),
+            self._snapshot = FlightSnapshot(mode="replaying",
                                             seq=self._seq)
 
     def end_replay(self) -> None:
@@ -327,7 +326,7 @@ class FlightLoop:
             if self._mode == "replaying":
                 self._mode = "idle"
                 self._seq += 1
-                self._snapshot = FlightSnapshot(mode="idle", wall_s=self.clock.now(),
+                self._snapshot = FlightSnapshot(mode="idle",
                                                 seq=self._seq)
 
     # -- the thread ------------------------------------------------------
@@ -361,7 +360,7 @@ class FlightLoop:
         self._snapshot = FlightSnapshot(
             mode=self._mode, task=session.task, input=session.source.name,
             pilot=self._meta.get("pilot"), recording_id=self._recording_id,
-            sample=session.last, wall_s=now, flight_wall_s=now - self._t_start,
+            sample=session.last, flight_wall_s=now - self._t_start,
             reached=bool(session.run.reached), finished=bool(session.run.finished),
             recorder_error=None if recorder is None else recorder.error, seq=self._seq,
             flight=self._flights,
