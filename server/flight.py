@@ -275,8 +275,8 @@ class FlightLoop:
         self._snapshot = FlightSnapshot(
             mode="idle", task=last.task, input=last.input, pilot=last.pilot,
             recording_id=self._recording_id, sample=last.sample,
-            flight_wall_s=last.flight_wall_s, reached=last.reached, finished=last.finished, recorder_error=last.recorder_error,
-            seq=self._seq, flight=self._flights,
+            flight_wall_s=last.flight_wall_s, reached=last.reached, finished=last.finished,
+            recorder_error=last.recorder_error, seq=self._seq, flight=self._flights,
         )
         return session, self._recording_id
 
