@@ -85,13 +85,18 @@ const HINTS = {
   sliders: "Sliders are in the 3D view's panel (Sticks).",
   serial: "RC transmitter → receiver → Arduino → USB serial (see the README).",
   gamepad: "Gamepad or RC transmitter in USB-joystick mode, read by this page.",
+  keyboard: "Keys fly the airship while this page has the focus.",
   api: "A program sends PUT /api/flight/sticks.",
 };
 function inputChoice() { return document.querySelector("input[name=input]:checked").value; }
 for (const r of document.querySelectorAll("input[name=input]")) {
   r.addEventListener("change", () => {
     $("input-hint").textContent = HINTS[inputChoice()];
-    $("gamepad-section").hidden = inputChoice() !== "gamepad";
+    const choice = inputChoice();
+    $("gamepad-section").hidden = choice !== "gamepad" && choice !== "keyboard";
+    $("sticks-title").textContent = choice === "keyboard" ? "Keyboard" : "Gamepad";
+    $("gamepad-name").hidden = $("gamepad-options").hidden = choice !== "gamepad";
+    $("keyboard-help").hidden = choice !== "keyboard";
     if (inputChoice() === "serial") $("serial-section").open = true;
   });
 }
@@ -101,7 +106,8 @@ let lastStart = null;
 async function start() {
   try {
     const choice = inputChoice();
-    const body = { task: chosenTask(), input: choice === "gamepad" ? "api" : choice, pilot: $("pilot").value };
+    const viaApi = choice === "gamepad" || choice === "keyboard";  // both send PUT /sticks
+    const body = { task: chosenTask(), input: viaApi ? "api" : choice, pilot: $("pilot").value };
     const out = await api("POST", "/api/flight/start", body);
     lastStart = body;
     say(out.recording_id ? `recording ${out.recording_id}` : "flying (not recorded)", true);
@@ -186,9 +192,32 @@ function readGamepad() {
   const main = $("gp-throttle").value === "full" ? 1500 + 500 * up : 1000 + 1000 * Math.max(0, up);
   return { main: clampUs(main), tilt: clampUs(1500 - 500 * ax(at)), tail: clampUs(1500 + 500 * ax(ar)) };
 }
+// keyboard: W/S throttle and ↑/↓ tilt move at RATE_US per second and stay; ←/→ rudder
+// is full deflection while held and springs back; space = neutral sticks
+const RATE_US = 500;
+const keys = new Set();
+const kb = { main: 1000, tilt: 1500, tail: 1500, t: performance.now() };
+window.addEventListener("keydown", (e) => {
+  if (inputChoice() !== "keyboard" || e.target.matches("input, textarea, select")) return;
+  if (e.key === " ") { kb.main = 1000; kb.tilt = 1500; }
+  keys.add(e.key.length === 1 ? e.key.toLowerCase() : e.key);
+  if (e.key.startsWith("Arrow") || e.key === " ") e.preventDefault();
+});
+window.addEventListener("keyup", (e) => keys.delete(e.key.length === 1 ? e.key.toLowerCase() : e.key));
+window.addEventListener("blur", () => keys.clear());
+function readKeyboard() {
+  const now = performance.now();
+  const step = (RATE_US * (now - kb.t)) / 1000;
+  kb.t = now;
+  kb.main = Math.max(1000, Math.min(2000, kb.main + step * ((keys.has("w") ? 1 : 0) - (keys.has("s") ? 1 : 0))));
+  kb.tilt = Math.max(1000, Math.min(2000, kb.tilt + step * ((keys.has("ArrowUp") ? 1 : 0) - (keys.has("ArrowDown") ? 1 : 0))));
+  const rudder = (keys.has("ArrowRight") || keys.has("d") ? 1 : 0) - (keys.has("ArrowLeft") || keys.has("a") ? 1 : 0);
+  return { main: clampUs(kb.main), tilt: clampUs(kb.tilt), tail: clampUs(1500 + 500 * rudder) };
+}
 function gamepadTick() {
-  if (inputChoice() === "gamepad") {
-    const sticks = readGamepad();
+  const choice = inputChoice();
+  if (choice === "gamepad" || choice === "keyboard") {
+    const sticks = choice === "gamepad" ? readGamepad() : readKeyboard();
     if (sticks) {
       for (const k of ["main", "tilt", "tail"]) { $(`gp-${k}`).value = sticks[k]; $(`gp-${k}-v`).textContent = sticks[k]; }
       const key = JSON.stringify(sticks);
@@ -198,7 +227,7 @@ function gamepadTick() {
         api("PUT", "/api/flight/sticks", { pwm: sticks }).catch((e) => say(e.message));
       }
     }
-  }
+  } else kb.t = performance.now();
   requestAnimationFrame(gamepadTick);
 }
 requestAnimationFrame(gamepadTick);

@@ -115,6 +115,36 @@ def test_gamepad_flies_through_the_api_input(chromium: Any, served: Served) -> N
         pg.close()
 
 
+def test_keyboard_flies_through_the_api_input(chromium: Any, served: Served) -> None:
+    """W holds the throttle up at 500 µs/s (it stays), ← is full left rudder while held."""
+    assert served.call("POST", "/api/flight/stop")[0] == 200
+    pg = chromium.new_page()
+    pg.route(f"http://127.0.0.1:{served.viser_port}/**", lambda route: route.abort())
+    try:
+        pg.goto(served.url)
+        pg.wait_for_function("document.querySelectorAll('#task option').length > 0")
+        pg.check("input[value=keyboard]")
+        assert pg.locator("#keyboard-help").is_visible()
+        pg.click("#start")
+        pg.wait_for_function("document.querySelector('#hud-state').textContent === 'FLYING'")
+        pg.click("#panel h1")  # focus this page (not the 3D view's iframe, not a text field)
+        pg.keyboard.down("w")
+        pg.keyboard.down("ArrowLeft")
+        time.sleep(1.0)
+        pg.keyboard.up("w")
+        time.sleep(0.5)
+        held = flight(served)["pilot_input"]["pwm"]
+        pg.keyboard.up("ArrowLeft")
+        time.sleep(0.5)
+        released = flight(served)["pilot_input"]["pwm"]
+        assert served.call("GET", "/api/flight")[1]["input"] == "api"
+        assert 1300 <= held[0] <= 1800 and held[2] == 1000  # ~1 s of W; rudder full left
+        assert released[0] == held[0] and released[2] == 1500  # throttle stays, rudder centres
+        assert released[1] == 1500
+    finally:
+        pg.close()
+
+
 def test_physics_keeps_real_time_with_browser_and_hard_polling(page: Any, served: Served) -> None:
     """sim time / wall time within 2 % over 6 s while 4 threads poll the API flat out."""
     assert flight(served)["state"] == "flying"
