@@ -41,10 +41,6 @@ RCOND = 1e-10
 REG = 1e-12
 #: relative slack of the elliptic-hull test, Eq. (3.30), for rounding only
 HULL_SLACK = 1e-9
-#: pool entries (nearest states) searched first by :class:`StateQ`
-FIRST_LEVEL = 512
-#: nearest states whose entries :meth:`StateQ.entries_above` considers
-PROBE_POOL = 1024
 #: brute-force distance block: queries x entries per numpy call (memory bound)
 _BLOCK = 1 << 18
 
@@ -308,9 +304,23 @@ class LWR:
         """The k nearest entries in d_s (Eq. 3.1) of scaled states (m, n_state)."""
         return self._knn(zs, k, state_only=True)
 
-    def state_q(self, zs: FloatArray, size: int) -> StateQ:
-        """Q(s0, .) at one scaled state zs for batches of actions, see :class:`StateQ`."""
-        return StateQ(self, zs, size)
+    def states_within(self, zs: FloatArray, radius: float) -> IntArray:
+        """Slots of the alive entries with d_s <= radius (Eq. 3.1) of one scaled
+        state zs (n_state,), in no particular order."""
+        parts: list[IntArray] = []
+        lo, start = self._head, max(self._tree_end, self._head)
+        if self._tree_s is not None and self._tree_end > lo:
+            i = np.asarray(self._tree_s.query_ball_point(zs, radius), dtype=np.intp)
+            parts.append(i[i >= lo] if lo > 0 else i)
+        if self._n > start:
+            d = self._z[start : self._n, : self.n_state] - zs
+            parts.append(start + np.flatnonzero(np.einsum("pd,pd->p", d, d) <= radius**2))
+        return np.concatenate(parts) if parts else np.empty(0, dtype=np.intp)
+
+    def state_q(self, zs: FloatArray, za_probe: FloatArray) -> StateQ:
+        """Q(s0, .) at one scaled state zs for batches of actions, the pool sized
+        by the scaled probe actions za_probe (m, n_action), see :class:`StateQ`."""
+        return StateQ(self, zs, za_probe)
 
     # ------------------------------------------------------------ prediction
     def predict_detailed(self, zq: FloatArray, idx: IntArray | None = None) -> Prediction:
@@ -361,25 +371,23 @@ class LWR:
             source[visited] = VISITED
             fit = np.flatnonzero(~visited)
             diff, d2, b, d2_min = diff[fit], d2[fit], b[fit], d2_min[fit]
-        f, p = d2.shape[0], self.dim + 1
+        f, p, dim = d2.shape[0], self.dim + 1, self.dim
         inv_r = 1.0 / np.sqrt(d2.max(axis=1))  # > 0: not visited, so d2_min > 0
-        kmat = np.empty((f, kk, p))
-        np.multiply(diff, inv_r[:, None, None], out=kmat[:, :, :-1])
-        kmat[:, :, -1] = 1.0
-        wn = np.exp((d2_min[:, None] - d2) * (1.0 / self.h**2))
-        kw = kmat * wn[:, :, None]
-        # one Cholesky for both systems, (p+1) x (p+1) each:
-        #   [[K^T K, 0], [0, 1]]                      -> lev_q = 1 / L_pp^2
-        #   [[K^T W K, K^T W b], [b^T W K, b^T W b + 1]] -> last row y = L^-1 K^T W b,
-        #       the intercept beta_p = y_p / L_pp (Eq. 3.31); the corner stays
-        #       positive: b^T W b - y^T y is a weighted residual sum of squares
-        g = np.zeros((2 * f, p + 1, p + 1))
-        np.matmul(kmat.transpose(0, 2, 1), kmat, out=g[:f, :p, :p])  # Eqs. 3.29-3.30
-        g[:f, p, p] = 1.0
-        np.matmul(kw.transpose(0, 2, 1), kmat, out=g[f:, :p, :p])
-        wb = kw.transpose(0, 2, 1) @ b[:, :, None]
-        g[f:, :p, p] = g[f:, p, :p] = wb[:, :, 0]
-        g[f:, p, p] = np.einsum("mk,mk->m", wn * b, b) + 1.0
+        sw = np.exp((d2_min[:, None] - d2) * (0.5 / self.h**2))  # sqrt of the weights
+        # one Cholesky for both systems, (p+1) x (p+1) each, G = Y^T Y + e e^T:
+        #   Y = [K, 0]        -> [[K^T K, 0], [0, 1]]: lev_q = 1 / L_pp^2
+        #   Y = W^1/2 [K, b]  -> [[K^T W K, K^T W b], [b^T W K, b^T W b + 1]]: last row
+        #       y = L^-1 K^T W b, the intercept beta_p = y_p / L_pp (Eq. 3.31); the
+        #       corner stays positive: b^T W b - y^T y is a weighted residual sum of squares
+        y = np.empty((2 * f, kk, p + 1))
+        kmat = y[:f, :, :p]
+        np.multiply(diff, inv_r[:, None, None], out=y[:f, :, :dim])
+        y[:f, :, dim] = 1.0
+        y[:f, :, p] = 0.0
+        np.multiply(kmat, sw[:, :, None], out=y[f:, :, :p])
+        np.multiply(b, sw, out=y[f:, :, p])
+        g = np.matmul(y.transpose(0, 2, 1), y)  # Eqs. 3.29-3.31
+        g[:, p, p] += 1.0
         diag = np.arange(p)
         scale = g[:, diag, diag].max(axis=1)
         g[:, diag, diag] += (REG * scale)[:, None]
@@ -408,91 +416,94 @@ class LWR:
 class StateQ:
     """Q(s0, a) of one state s0 at many actions a: the action selection's
     evaluator, equal to :meth:`LWR.predict_detailed` on (s0, a) but searching
-    neighbours in a pool of the entries nearest s0 in d_s (Eq. 3.1).
+    neighbours in a pool of the entries near s0 in d_s (Eq. 3.1).
 
-    Every entry outside the pool has d_s > radius, hence d_sa > radius, so a
-    k-NN answer in the pool whose k-th distance is at most the radius is the
-    exact k-NN of the whole dataset. The pool starts as the ``size`` nearest
-    states and doubles while some query is not vouched for (a search of the
-    8-D index costs more than a larger pool). Valid while the dataset does not
-    change.
+    The pool radius R is the largest k-th neighbour distance (d_sa, Eq. 3.2)
+    of some probe actions (the action box's lattice: its corners are the
+    farthest from the data), found by the dataset's own index; the pool is
+    every entry with d_s <= R. Any entry outside has d_s > R, hence d_sa > R,
+    so a pool answer whose k-th distance is at most R is the exact k-NN of the
+    whole dataset; the others go to the dataset's index. R is set by the data
+    near s0, not by a count of entries. In the pool,
+    d_sa^2 = d_s^2 + |za - za_i|^2 is the Euclidean distance of the lifted
+    point (za, 0) to (za_i, d_s,i), so one small KD-tree over the lifted pool
+    answers the k-NN searches. Valid while the dataset does not change.
     """
 
-    def __init__(self, lwr: LWR, zs: FloatArray, size: int) -> None:
+    def __init__(self, lwr: LWR, zs: FloatArray, za_probe: FloatArray) -> None:
         if len(lwr) == 0:
             raise ValueError("the dataset is empty: no action-value to predict")
         self._lwr = lwr
         self.z_state = np.array(zs, dtype=np.float64)
-        self.grew = False  # whether some query made the pool grow
-        self._gather(size)
-
-    def _gather(self, size: int) -> None:
-        """Make the pool the ``size`` nearest states."""
-        lwr = self._lwr
-        idx = lwr.state_neighbours(self.z_state[None, :], size)[0]
+        self.fallbacks = 0  # queries the pool could not vouch for (full index)
+        self._k = min(lwr.k, len(lwr))
+        zq = self._pairs(za_probe)
+        d = lwr._z[lwr.neighbours(zq)[:, -1]] - zq
+        self.radius = float(np.sqrt(np.einsum("md,md->m", d, d).max())) * (1 + 1e-9)
+        idx = lwr.states_within(self.z_state, self.radius)
         z = lwr.scaled_at(idx)
-        self.idx = idx  # nearest state first
-        self._dz_s = z[:, : lwr.n_state] - self.z_state  # z_i - z_q, state part
-        self._d2_s = np.einsum("pd,pd->p", self._dz_s, self._dz_s)
-        self._z_a = np.ascontiguousarray(z[:, lwr.n_state :].T)  # (n_action, P): fast rows
+        self.idx = idx  # the pool's slots
+        self._dz = z  # z_i - (z_s, 0): offsets in the state part, actions in the rest
+        self._dz[:, : lwr.n_state] -= self.z_state
+        d2_s = np.einsum("pd,pd->p", self._dz[:, : lwr.n_state], self._dz[:, : lwr.n_state])
         self._b = lwr.value_at(idx)
-        self.radius = np.inf if idx.size >= len(lwr) else float(np.sqrt(self._d2_s[-1]))
+        self._tree: cKDTree | None = None
+        if idx.size >= self._k:
+            lifted = np.column_stack([z[:, lwr.n_state :], np.sqrt(d2_s)])
+            self._tree = cKDTree(lifted, balanced_tree=False, compact_nodes=False)
 
     def entries_above(self, value: float, limit: int) -> IntArray:
-        """Slots of the (at most ``limit`` highest) entries among the
-        ``PROBE_POOL`` nearest states whose stored value exceeds ``value``: the
-        only nearest-neighbour plateaus (Fig. 3.6 fallbacks) there that could
-        beat an action of that value. Independent of the pool's size."""
-        above = np.flatnonzero(self._b[:PROBE_POOL] > value)
+        """Slots of the (at most ``limit`` highest) pool entries whose stored
+        value exceeds ``value``: the only nearest-neighbour plateaus (Fig. 3.6
+        fallbacks) on the slice that could beat an action of that value."""
+        above = np.flatnonzero(self._b > value)
         if above.size > limit:
-            above = above[np.argsort(self._b[above])[-limit:]]
+            above = above[np.argsort(self._b[above], kind="stable")[-limit:]]
         return self.idx[above]
 
-    def _nearest(self, za: FloatArray, size: int, k: int) -> tuple[IntArray, FloatArray]:
-        """Pool positions (m, k) of the k nearest in d_sa among the first ``size``
-        pool entries (ascending position: the same order for any pool size) and
-        their squared distances."""
-        m = za.shape[0]
-        d2 = np.broadcast_to(self._d2_s[:size], (m, size)).copy()
-        for j in range(za.shape[1]):  # one action at a time: long contiguous loops
-            dj = self._z_a[j, :size][None, :] - za[:, j, None]
-            d2 += dj * dj
-        if k < size:
-            local = np.sort(np.argpartition(d2, k - 1, axis=1)[:, :k], axis=1)
-        else:
-            local = np.broadcast_to(np.arange(size), (m, size))
-        return local, d2[np.arange(m)[:, None], local]
+    def _pairs(self, za: FloatArray) -> FloatArray:
+        """Scaled queries (s0, a) of scaled actions za (m, n_action)."""
+        zs = np.broadcast_to(self.z_state, (za.shape[0], self.z_state.size))
+        return np.concatenate([zs, za], axis=1)
 
-    def __call__(self, za: FloatArray) -> FloatArray:
+    def _full(self, za: FloatArray, floor: float | None = None) -> FloatArray:
+        """Q(s0, a) by the dataset's index (:meth:`LWR.predict_detailed`), -inf
+        where the nearest entry stores at most ``floor``."""
+        lwr = self._lwr
+        pred = lwr.predict_detailed(self._pairs(za))
+        if floor is None:
+            return pred.value
+        return np.where(lwr._y[pred.idx[:, 0]] > floor, pred.value, -np.inf)
+
+    def __call__(self, za: FloatArray, floor: float | None = None) -> FloatArray:
         """Q(s0, a) for scaled actions za (m, n_action).
 
-        Searched first among the pool's nearest ``FIRST_LEVEL`` states (most
-        queries are vouched for there), then the whole pool, then a pool of
-        twice the size (and so on).
+        With a ``floor``, an action whose nearest entry stores at most the
+        floor gets -inf instead (not evaluated): the plateau probes of action
+        selection look only for Fig. 3.6 fallbacks that beat the floor.
         """
-        lwr = self._lwr
-        k = min(lwr.k, len(lwr))
-        value = np.empty(za.shape[0])
-        todo = np.arange(za.shape[0])
-        size = self.idx.size
-        first = max(FIRST_LEVEL, k)
-        levels = [(size, self.radius)]
-        if first < size:
-            levels.insert(0, (first, float(np.sqrt(self._d2_s[first - 1]))))
-        for level_size, radius in levels:
-            zt = za[todo]
-            local, kd2 = self._nearest(zt, level_size, k)
-            ok = kd2.max(axis=1) <= radius**2
-            if ok.any():
-                loc = local[ok]
-                diff = np.concatenate(
-                    [self._dz_s[loc], self._z_a.T[loc] - zt[ok][:, None, :]], axis=2
-                )
-                value[todo[ok]] = lwr._fit(diff, kd2[ok], self._b[loc])[0]
-            todo = todo[~ok]
+        lwr, k, m = self._lwr, self._k, za.shape[0]
+        if self._tree is None:
+            self.fallbacks += m
+            return self._full(za, floor)
+        lifted = np.concatenate([za, np.zeros((m, 1))], axis=1)
+        value = np.full(m, -np.inf)
+        todo = np.arange(m)
+        if floor is not None:  # a nearest entry beyond R may lie outside: keep those
+            d1, near = self._tree.query(lifted, 1)
+            todo = np.flatnonzero(
+                (self._b[np.asarray(near, dtype=np.intp)] > floor) | (d1 > self.radius)
+            )
             if todo.size == 0:
                 return value
-        self.grew = True
-        self._gather(2 * size)
-        value[todo] = self(za[todo])
+            lifted, za = lifted[todo], za[todo]
+        loc = np.asarray(self._tree.query(lifted, k)[1], dtype=np.intp).reshape(-1, k)
+        diff = self._dz[loc]
+        diff[:, :, lwr.n_state :] -= za[:, None, :]
+        d2 = np.einsum("mkd,mkd->mk", diff, diff)
+        value[todo] = lwr._fit(diff, d2, self._b[loc])[0]
+        far = np.flatnonzero(d2.max(axis=1) > self.radius**2 * (1 - 1e-9))
+        if far.size:  # an entry outside the pool may be nearer: ask the full index
+            value[todo[far]] = self._full(za[far], floor)
+            self.fallbacks += far.size
         return value

@@ -26,12 +26,16 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from learner import persistence
-from learner.lwr import LWR, PROBE_POOL, VISITED, FloatArray, Prediction, StateQ, check_array
-from learner.selection import lattice, nelder_mead, quadratic_1d, quadratic_2d
+from learner.lwr import LWR, VISITED, FloatArray, Prediction, StateQ, check_array
+from learner.selection import lattice, nelder_mead, quadratic_1d, quadratic_2d, ring
 
 SELECTORS = ("nelder-mead", "quadratic")
+#: Nelder-Mead iterations (batched, 4 trial points each) of the direct search
+NM_ITER = 4
 #: most nearest-neighbour plateaus probed after the Nelder-Mead search
-PROBES = 64
+PROBES = 24
+#: radii of the probe rings about a plateau entry's action, x (high - low)
+PROBE_RADII = (0.015, 0.04, 0.08)
 
 
 def _vector(name: str, value: object, size: int) -> FloatArray:
@@ -122,7 +126,6 @@ class LWRQ:
         if selector == "quadratic" and self.action_dim > 2:
             raise ValueError("the quadratic selector handles 1 or 2 actions (Sec. 3.2.1)")
         self.selector = selector
-        self._pool_size = PROBE_POOL  # entries gathered around a state for selection
         self.lwr = LWR(
             np.concatenate([sw, aw]), self.state_dim, h=h, k=k, visited_distance=sparsify_distance
         )
@@ -253,17 +256,17 @@ class LWRQ:
 
     def q_of_state(self, state: Any) -> Any:
         """Q(s0, .) for one state as a batched callable actions (m, A) -> (m,):
-        neighbours are searched among the entries nearest s0 (exact, see
-        :class:`learner.lwr.StateQ`)."""
+        neighbours are searched among the entries near s0 (exact, see
+        :class:`learner.lwr.StateQ`, also for its optional ``floor``)."""
         return self._q_of_state(check_array("state", state, self.state_dim)[0])[0]
 
     def _q_of_state(self, s: FloatArray) -> tuple[Any, StateQ]:
         zs = self.lwr.scale(np.concatenate([s, np.zeros(self.action_dim)]))[: self.state_dim]
-        q_s = self.lwr.state_q(zs, self._pool_size)
         scale_a = np.sqrt(self.action_weights)
+        q_s = self.lwr.state_q(zs, lattice(self.action_low, self.action_high) * scale_a)
 
-        def q_of(actions: FloatArray) -> FloatArray:
-            return q_s(actions * scale_a)
+        def q_of(actions: FloatArray, floor: float | None = None) -> FloatArray:
+            return q_s(actions * scale_a, floor)
 
         return q_of, q_s
 
@@ -273,24 +276,26 @@ class LWRQ:
         Fewer than k_select entries: the nearest state's action (Fig. 3.5).
         "quadratic": Sec. 3.2.1 from the k_select nearest states' actions.
         "nelder-mead": the bounded search of :func:`learner.selection.nelder_mead`
-        seeded with those actions (Eq. 3.20) and a lattice of the action box;
-        then the actions of the entries near s whose stored value beats the
-        result are tried (the nearest-neighbour plateaus of Fig. 3.6 a simplex
-        cannot see). Raises ValueError on an empty dataset.
+        (``NM_ITER`` batched iterations) seeded with those actions (Eq. 3.20)
+        and a lattice of the action box; then the nearest-neighbour plateaus
+        of Fig. 3.6 that a simplex cannot see: for the ``PROBES`` entries near
+        s storing the most above the result, rings of actions about theirs
+        (:func:`learner.selection.ring`; a plateau sits next to its entry's
+        action, not always on it), all in one batch, each evaluated only where
+        that entry's plateau could beat the result (its nearest entry stores
+        more). Raises ValueError on an empty dataset.
         """
         s = check_array("state", state, self.state_dim)[0]
         if len(self.lwr) == 0:
             raise ValueError("the dataset is empty: no best action")
         q_of, q_s = self._q_of_state(s)
-        result = self._select(q_of, q_s)
-        size = q_s.idx.size  # the next selection starts from what this one needed
-        self._pool_size = size if q_s.grew else max(PROBE_POOL, size // 2)
-        return result
+        return self._select(q_of, q_s)
 
     def _select(self, q_of: Any, q_s: StateQ) -> tuple[NDArray[np.float64], float]:
-        """The selection of :meth:`best_action` with Q(s, .) evaluated by ``q_of``
-        (the benchmarks pass the dissertation's sort-based evaluation)."""
-        slots = q_s.idx[: self.k_select]  # the pool is sorted by d_s
+        """The selection of :meth:`best_action` with Q(s, .) evaluated by
+        ``q_of(actions, floor=None)`` (see :class:`learner.lwr.StateQ`; the
+        benchmarks pass the dissertation's sort-based evaluation)."""
+        slots = self.lwr.state_neighbours(q_s.z_state[None, :], min(self.k_select, len(self)))[0]
         low, high = self.action_low, self.action_high
         starts = np.clip(self.lwr.features_at(slots)[:, self.state_dim :], low, high)
         if len(self.lwr) < self.k_select:
@@ -298,11 +303,13 @@ class LWRQ:
         if self.selector == "quadratic":
             pick = quadratic_1d if self.action_dim == 1 else quadratic_2d
             return pick(q_of, starts, low, high)
-        a, value = nelder_mead(q_of, np.concatenate([starts, lattice(low, high)]), low, high)
+        seeds = np.concatenate([starts, lattice(low, high)])
+        a, value = nelder_mead(q_of, seeds, low, high, max_iter=NM_ITER)
         above = q_s.entries_above(value, PROBES)
         if above.size:
-            cand = np.clip(self.lwr.features_at(above)[:, self.state_dim :], low, high)
-            q = q_of(cand)
+            centres = self.lwr.features_at(above)[:, self.state_dim :]
+            cand = ring(centres, low, high, PROBE_RADII)
+            q = q_of(cand, value)
             if q.max() > value:
                 a, value = cand[int(np.argmax(q))].copy(), float(q.max())
         return a, value

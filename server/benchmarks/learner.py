@@ -79,18 +79,27 @@ def _learner(n: int, seed: int = 0, uniform: bool = False) -> Any:
     return learner
 
 
-def _sort_q_of(learner: Any, s: FloatArray) -> Callable[[FloatArray], FloatArray]:
-    """Q(s, .) by the dissertation's search: every distance, sorted."""
-    from learner.lwr import neighbours_by_sort
+def _sort_q_of(learner: Any, s: FloatArray) -> Callable[..., FloatArray]:
+    """Q(s, .) by the dissertation's search: every distance, sorted; with a
+    floor (the plateau probes, see :class:`learner.lwr.StateQ`), -inf where the
+    nearest entry (one pass over the distances) stores at most the floor."""
+    from learner.lwr import neighbours_by_sort, sq_dist
 
     lwr = learner.lwr
     z_all = lwr.scale(lwr.features)
     first = lwr.slots[0]
 
-    def q_of(actions: FloatArray) -> FloatArray:
+    def q_of(actions: FloatArray, floor: float | None = None) -> FloatArray:
         zq = lwr.scale(np.column_stack([np.broadcast_to(s, (len(actions), 6)), actions]))
-        idx = neighbours_by_sort(z_all, zq, lwr.k) + first
-        return np.asarray(lwr.predict_detailed(zq, idx).value)
+        value = np.full(len(actions), -np.inf)
+        todo = np.arange(len(actions))
+        if floor is not None:
+            near = np.argmin(sq_dist(zq, z_all), axis=1) + first
+            todo = np.flatnonzero(lwr.value_at(near) > floor)
+        if todo.size:
+            idx = neighbours_by_sort(z_all, zq[todo], lwr.k) + first
+            value[todo] = lwr.predict_detailed(zq[todo], idx).value
+        return value
 
     return q_of
 

@@ -85,14 +85,42 @@ def test_batched_equals_single_query() -> None:
 def test_pool_path_equals_the_full_search() -> None:
     lwr = make_lwr(2000, curved, h=0.5)
     rng = np.random.default_rng(4)
+    sqrt_m = np.sqrt(WEIGHTS[2])
     for s0 in rng.uniform(-1, 1, (5, 2)):
-        q_s = lwr.state_q(lwr.scale(np.array([*s0, 0.0]))[:2], 30)
+        zs = lwr.scale(np.array([*s0, 0.0]))[:2]
         a = np.linspace(-1.5, 1.5, 31)[:, None]
         xq = np.column_stack([np.broadcast_to(s0, (31, 2)), a])
         full = lwr.predict_detailed(lwr.scale(xq)).value
-        # far actions grow the pool: every answer still that of the full search
-        np.testing.assert_allclose(q_s(a * np.sqrt(WEIGHTS[2])), full, rtol=1e-12, atol=1e-12)
-        assert q_s.grew and q_s.idx.size > 30
+        # pool sized by the box corners: inside it every answer comes from the
+        # pool, beyond the box some from the full index; all equal the full
+        # search (same neighbours, same fit: rounding only)
+        q_s = lwr.state_q(zs, np.array([[-1.0], [1.0]]) * sqrt_m)
+        inside = np.abs(a[:, 0]) <= 1.0
+        np.testing.assert_allclose(q_s(a[inside] * sqrt_m), full[inside], rtol=1e-12, atol=1e-12)
+        assert q_s.fallbacks == 0 and 0 < q_s.idx.size < len(lwr)
+        np.testing.assert_allclose(q_s(a * sqrt_m), full, rtol=1e-12, atol=1e-12)
+        assert q_s.fallbacks > 0
+        # every entry within the pool radius (d_s, Eq. 3.1) is in the pool
+        d_s = np.sqrt(((lwr.scale(lwr.features)[:, :2] - zs) ** 2).sum(axis=1))
+        assert set((lwr.slots[d_s <= q_s.radius]).tolist()) == set(q_s.idx.tolist())
+
+
+def test_pool_floor_skips_only_plateaus_that_cannot_beat_it() -> None:
+    lwr = make_lwr(2000, curved, h=0.5)
+    sqrt_m = np.sqrt(WEIGHTS[2])
+    s0 = np.array([0.2, -0.3])
+    q_s = lwr.state_q(lwr.scale(np.array([*s0, 0.0]))[:2], np.array([[-1.0], [1.0]]) * sqrt_m)
+    a = np.linspace(-1.5, 1.5, 61)[:, None]
+    pred = lwr.predict_detailed(lwr.scale(np.column_stack([np.broadcast_to(s0, (61, 2)), a])))
+    floor = float(np.median(pred.value))
+    # reference: the full search's value where its nearest entry stores more
+    # than the floor, -inf elsewhere (far actions beyond the pool included)
+    expected = np.where(lwr.labels[pred.idx[:, 0] - lwr.slots[0]] > floor, pred.value, -np.inf)
+    got = q_s(a * sqrt_m, floor)
+    assert np.isinf(expected).any() and np.isfinite(expected).any()
+    np.testing.assert_array_equal(np.isinf(got), np.isinf(expected))
+    fin = np.isfinite(expected)
+    np.testing.assert_allclose(got[fin], expected[fin], rtol=1e-12, atol=1e-12)
 
 
 def test_fallbacks_of_fig_3_6() -> None:

@@ -4,7 +4,14 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from learner.selection import convex_hull_2d, lattice, nelder_mead, quadratic_1d, quadratic_2d
+from learner.selection import (
+    convex_hull_2d,
+    lattice,
+    nelder_mead,
+    quadratic_1d,
+    quadratic_2d,
+    ring,
+)
 
 LOW2, HIGH2 = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
 
@@ -95,3 +102,17 @@ def test_lattice() -> None:
     assert lattice(-np.ones(3), np.ones(3)).shape == (27, 3)
     big = lattice(-np.ones(6), np.ones(6))
     assert big.shape == (13, 6) and np.all(np.abs(big) <= 0.5)
+
+
+def test_ring() -> None:
+    low, high = np.array([-1.0, 0.0]), np.array([1.0, 4.0])
+    centres = np.array([[0.0, 2.0], [0.99, 2.0]])
+    pts = ring(centres, low, high, (0.1, 0.2)).reshape(2, 17, 2)
+    np.testing.assert_array_equal(pts[:, 0], centres)  # each centre first
+    # 8 unit directions x r (high - low): offsets (0.2 cos t, 0.4 sin t) for r = 0.1
+    off = (pts[0, 1:9] - centres[0]) / (0.1 * (high - low))
+    np.testing.assert_allclose(np.linalg.norm(off, axis=1), 1.0, rtol=1e-12)
+    assert len({tuple(np.round(o, 9)) for o in off}) == 8
+    assert np.all(pts >= low) and np.all(pts <= high)  # clipped: 0.99 + 0.2 -> 1
+    assert pts[1, :, 0].max() == 1.0
+    assert ring(np.zeros((1, 5)), -np.ones(5), np.ones(5), (0.1,)).shape == (11, 5)
