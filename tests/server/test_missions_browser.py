@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from conftest import start_studio
+from tests.server.conftest import start_studio
 
 BUNDLED = Path(__file__).resolve().parents[2] / "recordings"
 

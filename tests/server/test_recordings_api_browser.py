@@ -7,7 +7,7 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-from conftest import start_studio
+from tests.server.conftest import start_studio
 
 BUNDLED = Path(__file__).resolve().parents[2] / "recordings"
 PILOT, GHOST = "demo-waypoint-xp7_0", "demo-waypoint-xp3_5"
