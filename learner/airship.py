@@ -199,8 +199,8 @@ class AirshipLearnerParams:
         longitudinal, lateral: the two units' :class:`UnitParams`.
     """
 
-    decision_period_s: float = 0.3
-    hold_s: float = 0.3
+    decision_period_s: float = 0.2  # s: with 0.3 s the learner's return on the demonstrated
+    hold_s: float = 0.2  # x = 7 m fell just below the pilot's; 0.1 s missed mission-3d's box
     replay_sweeps: int = 20
     replay_tol: float = 0.01
     auto: bool = False

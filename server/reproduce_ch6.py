@@ -223,9 +223,9 @@ def ch6_undemonstrated(quick: bool, seed: int) -> CaseResult:
 
 
 #: hold/apply timings flown by ``ch6-mission-3d`` (Sec. 3.5.3): the default applies the
-#: decided action for the whole 0.3 s period; the other for its first half, then neutral
+#: decided action for the whole 0.2 s period; the other for its first half, then neutral
 TIMINGS: tuple[tuple[str, dict[str, Any]], ...] = (
-    ("hold 0.3 of 0.3 s (default)", {}), ("hold 0.15 of 0.3 s", {"hold_s": 0.15}))
+    ("hold 0.2 of 0.2 s (default)", {}), ("hold 0.1 of 0.2 s", {"hold_s": 0.1}))
 
 
 def _mission_3d_numbers(result: dict[str, Any], rec: Any) -> tuple[dict[str, Any], np.ndarray]:

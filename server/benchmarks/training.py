@@ -10,7 +10,7 @@
   selection, Sec. 3.2, plus the mission-stage Q-update) during a mission
   (waypoint x = 7 m), median and p99. Baseline: the quadratic selector's
   ``best_action`` at the same states; ratio = baseline / value. Goal ≤ 10 ms
-  (half an RC frame; the decision period is 300 ms).
+  (half an RC frame; the decision period is 200 ms).
 - ``mission speed``: sim seconds per wall second of that mission (physics,
   learner, MCAP recording); baseline the synthetic pilot flying the same
   task through the same session and recorder; ratio = value / baseline.

@@ -205,7 +205,8 @@ def trained() -> AirshipLearner:
 def test_training_fills_both_units_and_records_its_history(trained: AirshipLearner) -> None:
     sizes = trained.dataset_sizes()
     assert sizes["longitudinal"] > 10 and sizes["lateral"] > 1
-    assert trained.info["transitions"]["longitudinal"] == 2 * 49  # 15 s / 0.3 s, per demo
+    # decisions at 0.01 + 0.2 k s up to 15 s: 75 edges, 74 transitions per demonstration
+    assert trained.info["transitions"]["longitudinal"] == 2 * 74
     assert trained.info["demonstrations"] == ["waypoint-psi+45", "waypoint-z-3.5"]
     assert len(trained.info["replay_change"]["longitudinal"]) <= 3
 
