@@ -14,9 +14,9 @@ from pathlib import Path
 
 import httpx
 import pytest
-from test_jobs import pid_alive, wait_for
 
 from server.jobs import JobRunner
+from tests.server.test_jobs import pid_alive, wait_for
 
 HERE = Path(__file__).resolve().parent
 
@@ -131,7 +131,7 @@ def test_killed_studio_during_training_leaves_no_worker_and_shows_the_job_failed
     """The real `airship-studio serve`, a training job on the whole bundled set."""
     import shutil
 
-    from conftest import port_is_free, start_studio
+    from tests.server.conftest import port_is_free, start_studio
 
     bundled = HERE.parents[1] / "recordings"
     (tmp_path / "recordings").mkdir()

@@ -15,7 +15,6 @@ import pytest
 from mcap.reader import make_reader
 from mcap.writer import Writer
 from scipy.spatial.transform import Rotation
-from test_recording_util import META, fly
 
 from server.recording import schemas
 from server.recording.reader import RecordingError, flight_return, read_recording
@@ -26,6 +25,7 @@ from server.recording.writer import (
     quaternion_yaw,
 )
 from sim.tasks import reward
+from tests.server.test_recording_util import META, fly
 
 START_NS = 1_700_000_000_000_000_000
 
@@ -275,10 +275,9 @@ class _StuckDisk(_FullDisk):
 
 
 def test_add_never_waits_for_the_disk(tmp_path: Path) -> None:
-    from test_recording_util import ConstantSticks
-
     from server.flight import FlightSession
     from sim.tasks import make_task
+    from tests.server.test_recording_util import ConstantSticks
 
     release = threading.Event()
     files: list[_StuckDisk] = []

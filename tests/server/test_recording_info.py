@@ -6,10 +6,10 @@ import json
 from pathlib import Path
 
 import pytest
-from test_recording_util import fly
 
 from server.cli import main
 from server.recording.reader import read_recording
+from tests.server.test_recording_util import fly
 
 
 def test_info_summarises_a_recording(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -13,11 +13,11 @@ from typing import Any
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from test_recording_util import fly
 
 from server.recording.reader import read_recording
 from server.recording.recovery import recover_folder, recover_part
 from server.recording.store import list_recordings
+from tests.server.test_recording_util import fly
 
 #: the child flies in real time (paced by sleep), printing the sim time after each add()
 CHILD = textwrap.dedent(

@@ -13,11 +13,11 @@ import pytest
 import uvicorn
 from fastapi.testclient import TestClient
 from mcap.writer import Writer
-from test_recording_util import fly
 
 from server.app import create_app
 from server.recording.reader import read_recording
 from server.settings import Settings
+from tests.server.test_recording_util import fly
 
 SECRET = b"secret outside the recordings folder"
 

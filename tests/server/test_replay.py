@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
-from test_recording_util import fly
 
 from server.app import create_app
 from server.clock import FakeClock
@@ -18,6 +17,7 @@ from server.recording.reader import read_recording
 from server.replay import Replay, ReplayError, Track, plot_data
 from server.settings import Settings
 from server.studio import Studio
+from tests.server.test_recording_util import fly
 
 
 @pytest.fixture(scope="module")
