@@ -445,12 +445,24 @@ class StateQ:
         self.idx = idx  # the pool's slots
         self._dz = z  # z_i - (z_s, 0): offsets in the state part, actions in the rest
         self._dz[:, : lwr.n_state] -= self.z_state
-        d2_s = np.einsum("pd,pd->p", self._dz[:, : lwr.n_state], self._dz[:, : lwr.n_state])
+        self._d2_s = d2_s = np.einsum(
+            "pd,pd->p", self._dz[:, : lwr.n_state], self._dz[:, : lwr.n_state]
+        )
         self._b = lwr.value_at(idx)
         self._tree: cKDTree | None = None
         if idx.size >= self._k:
             lifted = np.column_stack([z[:, lwr.n_state :], np.sqrt(d2_s)])
             self._tree = cKDTree(lifted, balanced_tree=False, compact_nodes=False)
+
+    def nearest_states(self, count: int) -> IntArray:
+        """Slots of the ``count`` entries nearest s0 in d_s (Eq. 3.1), nearest
+        first: from the pool when it holds that many (then it holds the
+        nearest ones), else from the dataset's index."""
+        if count > self.idx.size:
+            return self._lwr.state_neighbours(self.z_state[None, :], count)[0]
+        part = np.argpartition(self._d2_s, count - 1)[:count] if count < self.idx.size else None
+        part = np.arange(self.idx.size) if part is None else part
+        return self.idx[part[np.argsort(self._d2_s[part], kind="stable")]]
 
     def entries_above(self, value: float, limit: int) -> IntArray:
         """Slots of the (at most ``limit`` highest) pool entries whose stored

@@ -27,7 +27,7 @@ from scipy.spatial import cKDTree
 
 from learner import persistence
 from learner.lwr import LWR, VISITED, FloatArray, Prediction, StateQ, check_array
-from learner.selection import lattice, nelder_mead, quadratic_1d, quadratic_2d, ring
+from learner.selection import lattice, nelder_mead, quadratic_1d, quadratic_2d, ring_offsets
 
 SELECTORS = ("nelder-mead", "quadratic")
 #: Nelder-Mead iterations (batched, 4 trial points each) of the direct search
@@ -35,7 +35,7 @@ NM_ITER = 4
 #: most nearest-neighbour plateaus probed after the Nelder-Mead search
 PROBES = 24
 #: radii of the probe rings about a plateau entry's action, x (high - low)
-PROBE_RADII = (0.015, 0.04, 0.08)
+PROBE_RADII = (0.03, 0.08)
 
 
 def _vector(name: str, value: object, size: int) -> FloatArray:
@@ -126,6 +126,8 @@ class LWRQ:
         if selector == "quadratic" and self.action_dim > 2:
             raise ValueError("the quadratic selector handles 1 or 2 actions (Sec. 3.2.1)")
         self.selector = selector
+        self._lattice = lattice(self.action_low, self.action_high)  # seeds and pool probes
+        self._ring = ring_offsets(self.action_low, self.action_high, PROBE_RADII)
         self.lwr = LWR(
             np.concatenate([sw, aw]), self.state_dim, h=h, k=k, visited_distance=sparsify_distance
         )
@@ -263,7 +265,7 @@ class LWRQ:
     def _q_of_state(self, s: FloatArray) -> tuple[Any, StateQ]:
         zs = self.lwr.scale(np.concatenate([s, np.zeros(self.action_dim)]))[: self.state_dim]
         scale_a = np.sqrt(self.action_weights)
-        q_s = self.lwr.state_q(zs, lattice(self.action_low, self.action_high) * scale_a)
+        q_s = self.lwr.state_q(zs, self._lattice * scale_a)
 
         def q_of(actions: FloatArray, floor: float | None = None) -> FloatArray:
             return q_s(actions * scale_a, floor)
@@ -280,7 +282,7 @@ class LWRQ:
         and a lattice of the action box; then the nearest-neighbour plateaus
         of Fig. 3.6 that a simplex cannot see: for the ``PROBES`` entries near
         s storing the most above the result, rings of actions about theirs
-        (:func:`learner.selection.ring`; a plateau sits next to its entry's
+        (:func:`learner.selection.ring_offsets`; a plateau sits next to its entry's
         action, not always on it), all in one batch, each evaluated only where
         that entry's plateau could beat the result (its nearest entry stores
         more). Raises ValueError on an empty dataset.
@@ -295,7 +297,7 @@ class LWRQ:
         """The selection of :meth:`best_action` with Q(s, .) evaluated by
         ``q_of(actions, floor=None)`` (see :class:`learner.lwr.StateQ`; the
         benchmarks pass the dissertation's sort-based evaluation)."""
-        slots = self.lwr.state_neighbours(q_s.z_state[None, :], min(self.k_select, len(self)))[0]
+        slots = q_s.nearest_states(min(self.k_select, len(self)))
         low, high = self.action_low, self.action_high
         starts = np.clip(self.lwr.features_at(slots)[:, self.state_dim :], low, high)
         if len(self.lwr) < self.k_select:
@@ -303,12 +305,12 @@ class LWRQ:
         if self.selector == "quadratic":
             pick = quadratic_1d if self.action_dim == 1 else quadratic_2d
             return pick(q_of, starts, low, high)
-        seeds = np.concatenate([starts, lattice(low, high)])
+        seeds = np.concatenate([starts, self._lattice])
         a, value = nelder_mead(q_of, seeds, low, high, max_iter=NM_ITER)
         above = q_s.entries_above(value, PROBES)
         if above.size:
             centres = self.lwr.features_at(above)[:, self.state_dim :]
-            cand = ring(centres, low, high, PROBE_RADII)
+            cand = np.clip(centres[:, None, :] + self._ring, low, high).reshape(-1, self.action_dim)
             q = q_of(cand, value)
             if q.max() > value:
                 a, value = cand[int(np.argmax(q))].copy(), float(q.max())

@@ -149,15 +149,12 @@ def lattice(low: FloatArray, high: FloatArray) -> FloatArray:
     return np.concatenate([centre[None], centre + np.diag(half), centre - np.diag(half)])
 
 
-def ring(
-    centres: FloatArray, low: FloatArray, high: FloatArray, radii: tuple[float, ...]
-) -> FloatArray:
-    """Probe points about actions (m, A): each centre itself and, for each
-    radius r (x (high - low)), the points r away along the unit directions
-    of {-1, 0, 1}^A (8 for two actions; the 2A axis directions above 3
-    actions), clipped to [low, high]. (m (1 + len(radii) n_dir), A), centre by
-    centre. The nearest-neighbour plateaus of Fig. 3.6 sit next to an entry's
-    action, not always on it."""
+def ring_offsets(low: FloatArray, high: FloatArray, radii: tuple[float, ...]) -> FloatArray:
+    """Offsets of probe points about an action: zero (the action itself) and,
+    for each radius r (x (high - low)), r along the unit directions of
+    {-1, 0, 1}^A (8 for two actions; the 2A axis directions above 3 actions).
+    (1 + len(radii) n_dir, A). The nearest-neighbour plateaus of Fig. 3.6 sit
+    next to an entry's action, not always on it."""
     n = low.size
     if n <= 3:
         dirs = np.stack(np.meshgrid(*[[-1.0, 0.0, 1.0]] * n, indexing="ij"), -1).reshape(-1, n)
@@ -165,8 +162,7 @@ def ring(
         dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
     else:
         dirs = np.concatenate([np.eye(n), -np.eye(n)])
-    offsets = np.concatenate([np.zeros((1, n))] + [r * dirs * (high - low) for r in radii])
-    return np.clip(centres[:, None, :] + offsets[None, :, :], low, high).reshape(-1, n)
+    return np.concatenate([np.zeros((1, n))] + [r * dirs * (high - low) for r in radii])
 
 
 def nelder_mead(

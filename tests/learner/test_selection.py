@@ -10,7 +10,7 @@ from learner.selection import (
     nelder_mead,
     quadratic_1d,
     quadratic_2d,
-    ring,
+    ring_offsets,
 )
 
 LOW2, HIGH2 = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
@@ -104,15 +104,14 @@ def test_lattice() -> None:
     assert big.shape == (13, 6) and np.all(np.abs(big) <= 0.5)
 
 
-def test_ring() -> None:
+def test_ring_offsets() -> None:
     low, high = np.array([-1.0, 0.0]), np.array([1.0, 4.0])
-    centres = np.array([[0.0, 2.0], [0.99, 2.0]])
-    pts = ring(centres, low, high, (0.1, 0.2)).reshape(2, 17, 2)
-    np.testing.assert_array_equal(pts[:, 0], centres)  # each centre first
-    # 8 unit directions x r (high - low): offsets (0.2 cos t, 0.4 sin t) for r = 0.1
-    off = (pts[0, 1:9] - centres[0]) / (0.1 * (high - low))
-    np.testing.assert_allclose(np.linalg.norm(off, axis=1), 1.0, rtol=1e-12)
-    assert len({tuple(np.round(o, 9)) for o in off}) == 8
-    assert np.all(pts >= low) and np.all(pts <= high)  # clipped: 0.99 + 0.2 -> 1
-    assert pts[1, :, 0].max() == 1.0
-    assert ring(np.zeros((1, 5)), -np.ones(5), np.ones(5), (0.1,)).shape == (11, 5)
+    off = ring_offsets(low, high, (0.1, 0.2))
+    assert off.shape == (17, 2)
+    np.testing.assert_array_equal(off[0], [0.0, 0.0])  # the action itself first
+    # 8 unit directions x r (high - low): (0.2 cos t, 0.4 sin t) for r = 0.1
+    unit = off[1:9] / (0.1 * (high - low))
+    np.testing.assert_allclose(np.linalg.norm(unit, axis=1), 1.0, rtol=1e-12)
+    assert len({tuple(np.round(u, 9)) for u in unit}) == 8
+    np.testing.assert_allclose(off[9:], 2 * off[1:9], rtol=1e-12)
+    assert ring_offsets(-np.ones(5), np.ones(5), (0.1,)).shape == (11, 5)  # 2A axis points
