@@ -357,10 +357,11 @@ class AirshipUnit(LWRQ):
     along a demonstration, the action is a function of the state; its slope
     in a is then poorly identified and the optimum lands on the edge of the
     neighbours' action hull. Measured on the bundled demonstrations
-    (``airship-studio reproduce``, case ``ch6-selector``), the quadratic
-    selector reaches the three demonstrated waypoints but holds none of them
-    (it drifts off, the turn spins away), where this choice holds all three
-    for 11-20 s at a stretch. The same choice gives max_a' Q(s', a') in the
+    (``airship-studio reproduce``, case ``ch6-selector``: learners of the whole
+    set, the three demonstrated waypoints), the quadratic selector holds
+    none of them for more than 0.4 s at a stretch and its x = 7 m return is
+    36 % below the pilot's; this choice holds z and ψ for 35-41 s and matches
+    the pilot's x = 7 m return. The same choice gives max_a' Q(s', a') in the
     update Eq. (3.33), so learning and acting agree.
     """
 
