@@ -388,11 +388,12 @@ class LWR:
         np.multiply(b, sw, out=y[f:, :, p])
         g = np.matmul(y.transpose(0, 2, 1), y)  # Eqs. 3.29-3.31
         g[:, p, p] += 1.0
-        diag = np.arange(p)
-        scale = g[:, diag, diag].max(axis=1)
-        g[:, diag, diag] += (REG * scale)[:, None]
+        step = p + 2  # flat stride of a (p+1) x (p+1) diagonal: views, no copies
+        diag = g.reshape(2 * f, -1)[:, : p * step : step]  # the first p diagonal entries
+        scale = diag.max(axis=1)
+        diag += (REG * scale)[:, None]
         chol, failed = _cholesky(g)
-        pivots = chol[:, diag, diag]
+        pivots = chol.reshape(2 * f, -1)[:, : p * step : step]
         singular = failed | (pivots.min(axis=1) ** 2 <= RCOND * scale)
         bad = singular[:f] | singular[f:]
         lev_q = 1.0 / np.where(bad, 1.0, pivots[:f, -1]) ** 2  # x_p^T (K^T K)^-1 x_p
