@@ -479,44 +479,65 @@ class StateQ:
         zs = np.broadcast_to(self.z_state, (za.shape[0], self.z_state.size))
         return np.concatenate([zs, za], axis=1)
 
-    def _full(self, za: FloatArray, floor: float | None = None) -> FloatArray:
-        """Q(s0, a) by the dataset's index (:meth:`LWR.predict_detailed`), -inf
-        where the nearest entry stores at most ``floor``."""
-        lwr = self._lwr
-        pred = lwr.predict_detailed(self._pairs(za))
-        if floor is None:
-            return pred.value
-        return np.where(lwr._y[pred.idx[:, 0]] > floor, pred.value, -np.inf)
+    def _full(self, za: FloatArray) -> FloatArray:
+        """Q(s0, a) by the dataset's index (:meth:`LWR.predict_detailed`)."""
+        return self._lwr.predict_detailed(self._pairs(za)).value
 
-    def __call__(self, za: FloatArray, floor: float | None = None) -> FloatArray:
+    def __call__(
+        self, za: FloatArray, floor: float | None = None, budget: int | None = None
+    ) -> FloatArray:
         """Q(s0, a) for scaled actions za (m, n_action).
 
-        With a ``floor``, an action whose nearest entry stores at most the
-        floor gets -inf instead (not evaluated): the plateau probes of action
-        selection look only for Fig. 3.6 fallbacks that beat the floor.
+        With a ``floor``, only the actions whose nearest entry stores more
+        than the floor are evaluated (at most ``budget`` of them: those whose
+        nearest entries store the most, ties in order), the others get -inf:
+        the plateau probes of action selection look for Fig. 3.6 fallbacks
+        above the floor.
         """
-        lwr, k, m = self._lwr, self._k, za.shape[0]
+        m = za.shape[0]
+        if floor is not None:
+            near_value = self._nearest_value(za)
+            todo = plateau_candidates(near_value, floor, budget)
+            value = np.full(m, -np.inf)
+            if todo.size:
+                value[todo] = self(za[todo])
+            return value
         if self._tree is None:
             self.fallbacks += m
-            return self._full(za, floor)
+            return self._full(za)
+        lwr, k = self._lwr, self._k
         lifted = np.concatenate([za, np.zeros((m, 1))], axis=1)
-        value = np.full(m, -np.inf)
-        todo = np.arange(m)
-        if floor is not None:  # a nearest entry beyond R may lie outside: keep those
-            d1, near = self._tree.query(lifted, 1)
-            todo = np.flatnonzero(
-                (self._b[np.asarray(near, dtype=np.intp)] > floor) | (d1 > self.radius)
-            )
-            if todo.size == 0:
-                return value
-            lifted, za = lifted[todo], za[todo]
         loc = np.asarray(self._tree.query(lifted, k)[1], dtype=np.intp).reshape(-1, k)
         diff = self._dz[loc]
         diff[:, :, lwr.n_state :] -= za[:, None, :]
         d2 = np.einsum("mkd,mkd->mk", diff, diff)
-        value[todo] = lwr._fit(diff, d2, self._b[loc])[0]
+        value = lwr._fit(diff, d2, self._b[loc])[0]
         far = np.flatnonzero(d2.max(axis=1) > self.radius**2 * (1 - 1e-9))
         if far.size:  # an entry outside the pool may be nearer: ask the full index
-            value[todo[far]] = self._full(za[far], floor)
+            value[far] = self._full(za[far])
             self.fallbacks += far.size
         return value
+
+    def _nearest_value(self, za: FloatArray) -> FloatArray:
+        """Stored value of the nearest entry (d_sa) of each (s0, a)."""
+        if self._tree is not None:
+            lifted = np.concatenate([za, np.zeros((za.shape[0], 1))], axis=1)
+            d1, near = self._tree.query(lifted, 1)
+            value = self._b[np.asarray(near, dtype=np.intp).reshape(-1)]
+            far = np.flatnonzero(np.reshape(d1, -1) > self.radius)
+        else:
+            value, far = np.empty(za.shape[0]), np.arange(za.shape[0])
+        if far.size:  # beyond R an entry outside the pool may be nearer
+            lwr = self._lwr
+            value[far] = lwr._y[lwr.neighbours(self._pairs(za[far]), 1)[:, 0]]
+        return value
+
+
+def plateau_candidates(near_value: FloatArray, floor: float, budget: int | None) -> IntArray:
+    """Positions of the probe actions worth evaluating for a plateau above
+    ``floor``: those whose nearest entry stores more than it, at most
+    ``budget`` (the highest such values first, ties in order), ascending."""
+    todo = np.flatnonzero(near_value > floor)
+    if budget is not None and todo.size > budget:
+        todo = np.sort(todo[np.argsort(-near_value[todo], kind="stable")[:budget]])
+    return todo

@@ -36,6 +36,8 @@ NM_ITER = 4
 PROBES = 24
 #: radii of the probe rings about a plateau entry's action, x (high - low)
 PROBE_RADII = (0.03, 0.08)
+#: most probe actions evaluated (those whose nearest entries store the most)
+PROBE_BUDGET = 64
 
 
 def _vector(name: str, value: object, size: int) -> FloatArray:
@@ -267,8 +269,10 @@ class LWRQ:
         scale_a = np.sqrt(self.action_weights)
         q_s = self.lwr.state_q(zs, self._lattice * scale_a)
 
-        def q_of(actions: FloatArray, floor: float | None = None) -> FloatArray:
-            return q_s(actions * scale_a, floor)
+        def q_of(
+            actions: FloatArray, floor: float | None = None, budget: int | None = None
+        ) -> FloatArray:
+            return q_s(actions * scale_a, floor, budget)
 
         return q_of, q_s
 
@@ -283,9 +287,10 @@ class LWRQ:
         of Fig. 3.6 that a simplex cannot see: for the ``PROBES`` entries near
         s storing the most above the result, rings of actions about theirs
         (:func:`learner.selection.ring_offsets`; a plateau sits next to its entry's
-        action, not always on it), all in one batch, each evaluated only where
-        that entry's plateau could beat the result (its nearest entry stores
-        more). Raises ValueError on an empty dataset.
+        action, not always on it), all in one batch, evaluated only where a
+        plateau could beat the result (the nearest entry stores more; at most
+        ``PROBE_BUDGET`` of them, highest first). Raises ValueError on an empty
+        dataset.
         """
         s = check_array("state", state, self.state_dim)[0]
         if len(self.lwr) == 0:
@@ -295,7 +300,7 @@ class LWRQ:
 
     def _select(self, q_of: Any, q_s: StateQ) -> tuple[NDArray[np.float64], float]:
         """The selection of :meth:`best_action` with Q(s, .) evaluated by
-        ``q_of(actions, floor=None)`` (see :class:`learner.lwr.StateQ`; the
+        ``q_of(actions, floor=None, budget=None)`` (see :class:`learner.lwr.StateQ`; the
         benchmarks pass the dissertation's sort-based evaluation)."""
         slots = q_s.nearest_states(min(self.k_select, len(self)))
         low, high = self.action_low, self.action_high
@@ -311,7 +316,7 @@ class LWRQ:
         if above.size:
             centres = self.lwr.features_at(above)[:, self.state_dim :]
             cand = np.clip(centres[:, None, :] + self._ring, low, high).reshape(-1, self.action_dim)
-            q = q_of(cand, value)
+            q = q_of(cand, value, PROBE_BUDGET)
             if q.max() > value:
                 a, value = cand[int(np.argmax(q))].copy(), float(q.max())
         return a, value

@@ -81,21 +81,23 @@ def _learner(n: int, seed: int = 0, uniform: bool = False) -> Any:
 
 def _sort_q_of(learner: Any, s: FloatArray) -> Callable[..., FloatArray]:
     """Q(s, .) by the dissertation's search: every distance, sorted; with a
-    floor (the plateau probes, see :class:`learner.lwr.StateQ`), -inf where the
-    nearest entry (one pass over the distances) stores at most the floor."""
-    from learner.lwr import neighbours_by_sort, sq_dist
+    floor (the plateau probes, see :class:`learner.lwr.StateQ`) the nearest
+    entries come from one pass over the distances."""
+    from learner.lwr import neighbours_by_sort, plateau_candidates, sq_dist
 
     lwr = learner.lwr
     z_all = lwr.scale(lwr.features)
     first = lwr.slots[0]
 
-    def q_of(actions: FloatArray, floor: float | None = None) -> FloatArray:
+    def q_of(
+        actions: FloatArray, floor: float | None = None, budget: int | None = None
+    ) -> FloatArray:
         zq = lwr.scale(np.column_stack([np.broadcast_to(s, (len(actions), 6)), actions]))
         value = np.full(len(actions), -np.inf)
         todo = np.arange(len(actions))
         if floor is not None:
             near = np.argmin(sq_dist(zq, z_all), axis=1) + first
-            todo = np.flatnonzero(lwr.value_at(near) > floor)
+            todo = plateau_candidates(lwr.value_at(near), floor, budget)
         if todo.size:
             idx = neighbours_by_sort(z_all, zq[todo], lwr.k) + first
             value[todo] = lwr.predict_detailed(zq[todo], idx).value

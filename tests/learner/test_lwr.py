@@ -121,6 +121,14 @@ def test_pool_floor_skips_only_plateaus_that_cannot_beat_it() -> None:
     np.testing.assert_array_equal(np.isinf(got), np.isinf(expected))
     fin = np.isfinite(expected)
     np.testing.assert_allclose(got[fin], expected[fin], rtol=1e-12, atol=1e-12)
+    # a budget keeps the 5 whose nearest entries store the most (plateaus of
+    # one entry tie: the first positions)
+    near_value = lwr.labels[pred.idx[:, 0] - lwr.slots[0]]
+    above = np.flatnonzero(near_value > floor)
+    top5 = above[np.argsort(-near_value[above], kind="stable")[:5]]  # ties: in order
+    got5 = q_s(a * sqrt_m, floor, 5)
+    np.testing.assert_array_equal(np.flatnonzero(np.isfinite(got5)), np.sort(top5))
+    np.testing.assert_allclose(got5[top5], pred.value[top5], rtol=1e-12, atol=1e-12)
 
 
 def test_fallbacks_of_fig_3_6() -> None:
