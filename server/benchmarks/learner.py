@@ -11,7 +11,8 @@ k = 20, k_select = 10. Query states are drawn like the data.
   (:meth:`learner.LWRQ.best_action`, Nelder-Mead selector), median and p99
   at 10^3, 10^4, 10^5 entries. Baseline, in the same run: the dissertation's
   neighbour search (all distances, fully sorted, Sec. 3.3.2) with the same
-  fit and the same selection algorithm; ratio = baseline / value. At 10^5 the
+  fit and the same selection algorithm (the plateau probes' nearest entries
+  by one pass over all distances); ratio = baseline / value. At 10^5 the
   selection baseline is timed on a few states only.
 - ``selection quality``: share of states whose chosen action's Q is within
   1 % of Q's range below the best of a 41 x 41 grid of actions (same Q); the

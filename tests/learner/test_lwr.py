@@ -186,6 +186,9 @@ def test_incremental_index_equals_the_sort(n0, adds, drops, seed) -> None:
         np.testing.assert_array_equal(
             got_s, neighbours_by_sort(z[:, :2], zq[:, :2], min(3, len(lwr)))
         )
+        d_s = np.sqrt(((z[:, :2] - zq[0, :2]) ** 2).sum(axis=1))
+        within = lwr.states_within(zq[0, :2], 0.5) - lwr.slots[0]
+        np.testing.assert_array_equal(np.sort(within), np.flatnonzero(d_s <= 0.5))
 
 
 def test_bad_parameters() -> None:

@@ -213,3 +213,29 @@ def test_bad_parameters() -> None:
         make(n=0, action_low=[0, 0], action_high=[1, 0])
     with pytest.raises(ValueError, match="state_weights must have 2"):
         make(n=0, state_weights=[1, 1, 1])
+
+
+def test_selection_on_the_pool_equals_selection_on_the_full_search() -> None:
+    """best_action's pool evaluator against LWRQ.explain (the full search) as
+    the evaluator of the same selection: same action, same value."""
+    from learner.lwr import plateau_candidates
+
+    learner = make(n=5000, seed=6)
+    for s in np.random.default_rng(8).uniform(-0.9, 0.9, (6, 2)):
+
+        def reference(actions, floor=None, budget=None, s=s):
+            pred = learner.explain(np.broadcast_to(s, (len(actions), 2)), actions)
+            if floor is None:
+                return pred.value
+            near_value = learner.lwr.value_at(pred.idx[:, 0])
+            out = np.full(len(actions), -np.inf)
+            todo = plateau_candidates(near_value, floor, budget)
+            out[todo] = pred.value[todo]
+            return out
+
+        a, value = learner.best_action(s)
+        _, q_s = learner._q_of_state(s)
+        a_ref, value_ref = learner._select(reference, q_s)
+        # same neighbours and fits: rounding only (1e-12)
+        np.testing.assert_allclose(a, a_ref, rtol=0, atol=1e-12)
+        assert value == pytest.approx(value_ref, abs=1e-12)
