@@ -398,9 +398,9 @@ class LWR:
         bad = singular[:f] | singular[f:]
         lev_q = 1.0 / np.where(bad, 1.0, pivots[:f, -1]) ** 2  # x_p^T (K^T K)^-1 x_p
         beta = chol[f:, p, p - 1] / np.where(bad, 1.0, pivots[f:, -1])  # y_p
-        # max_i h_ii >= mean h_ii = trace(H) / k = p / k: below that, inside
-        check = np.flatnonzero(~bad & (lev_q > p / kk))
-        outside = np.zeros(f, dtype=bool)
+        # p / k = mean h_ii <= max_i h_ii <= 1: below p / k inside, above 1 outside
+        outside = ~bad & (lev_q > 1 + HULL_SLACK)
+        check = np.flatnonzero(~bad & ~outside & (lev_q > p / kk))
         if check.size:
             inv0 = np.linalg.inv(g[check, :p, :p])  # (K^T K)^-1
             km = kmat[check]
