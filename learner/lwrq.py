@@ -128,7 +128,12 @@ class LWRQ:
         if selector == "quadratic" and self.action_dim > 2:
             raise ValueError("the quadratic selector handles 1 or 2 actions (Sec. 3.2.1)")
         self.selector = selector
-        self._lattice = lattice(self.action_low, self.action_high)  # seeds and pool probes
+        self._lattice = lattice(self.action_low, self.action_high)  # Nelder-Mead seeds
+        # pool probes: the box corners on the lattice (farthest from the data), else all of it
+        corner = np.all(
+            (self._lattice == self.action_low) | (self._lattice == self.action_high), axis=1
+        )
+        self._probes = self._lattice[corner] if corner.any() else self._lattice
         self._ring = ring_offsets(self.action_low, self.action_high, PROBE_RADII)
         self.lwr = LWR(
             np.concatenate([sw, aw]), self.state_dim, h=h, k=k, visited_distance=sparsify_distance
@@ -267,7 +272,7 @@ class LWRQ:
     def _q_of_state(self, s: FloatArray) -> tuple[Any, StateQ]:
         zs = self.lwr.scale(np.concatenate([s, np.zeros(self.action_dim)]))[: self.state_dim]
         scale_a = np.sqrt(self.action_weights)
-        q_s = self.lwr.state_q(zs, self._lattice * scale_a)
+        q_s = self.lwr.state_q(zs, self._probes * scale_a)
 
         def q_of(
             actions: FloatArray, floor: float | None = None, budget: int | None = None
