@@ -22,6 +22,8 @@ QOf = Callable[[FloatArray], FloatArray]
 
 #: extension of the neighbour action range / hull (Eq. 3.8: 20 %)
 EXTEND = 0.2
+#: Nelder-Mead trial points: reflection, expansion, outside and inside contraction
+_NM_COEF = np.array([[1.0], [2.0], [0.5], [-0.5]])
 
 
 def _best(actions: FloatArray, values: FloatArray) -> tuple[FloatArray, float]:
@@ -207,11 +209,8 @@ def nelder_mead(
             np.abs(f[1:] - f[0])
         ) <= ftol * (1 + abs(f[0])):
             break
-        centroid = simplex[:-1].mean(axis=0)
-        worst = simplex[-1]
-        trial = np.clip(
-            centroid + np.array([1.0, 2.0, 0.5, -0.5])[:, None] * (centroid - worst), low, high
-        )
+        centroid = simplex[:-1].sum(axis=0) / n  # the mean, as np.mean computes it
+        trial = np.minimum(np.maximum(centroid + _NM_COEF * (centroid - simplex[-1]), low), high)
         fr, fe, foc, fic = -q_of(trial)
         if fr < f[0]:
             simplex[-1], f[-1] = (trial[1], fe) if fe < fr else (trial[0], fr)
