@@ -31,13 +31,13 @@ from learner.selection import lattice, nelder_mead, quadratic_1d, quadratic_2d, 
 
 SELECTORS = ("nelder-mead", "quadratic")
 #: Nelder-Mead iterations (batched, 4 trial points each) of the direct search
-NM_ITER = 4
+NM_ITER = 8
 #: most nearest-neighbour plateaus probed after the Nelder-Mead search
-PROBES = 24
+PROBES = 32
 #: radii of the probe rings about a plateau entry's action, x (high - low)
 PROBE_RADII = (0.03, 0.08)
 #: most probe actions evaluated (those whose nearest entries store the most)
-PROBE_BUDGET = 64
+PROBE_BUDGET = 128
 
 
 def _vector(name: str, value: object, size: int) -> FloatArray:

@@ -187,9 +187,11 @@ def nelder_mead(
     Minimises f = -Q (Eq. 3.20 prints -Q^2, which for negative values would
     seek the worst action). Each iteration evaluates the reflection, expansion
     and both contractions in one batch (standard coefficients 1, 2, 1/2, 1/2);
-    points are clipped to [low, high]. Stops after ``max_iter`` iterations or
+    points are clipped to [low, high]. Stops after ``max_iter`` iterations,
     when the simplex is within ``xtol`` x (high - low) of its best corner and
-    the values within ``ftol`` x (1 + |f_best|) (fminsearch's two tests).
+    the values within ``ftol`` x (1 + |f_best|) (fminsearch's two tests), or
+    when all its values are equal (a nearest-neighbour plateau of Fig. 3.6,
+    where the simplex could only shrink).
     """
     span = high - low
     q_starts = q_of(starts)
@@ -208,6 +210,8 @@ def nelder_mead(
         if np.max(np.abs(simplex[1:] - simplex[0]) / span) <= xtol and np.max(
             np.abs(f[1:] - f[0])
         ) <= ftol * (1 + abs(f[0])):
+            break
+        if f[-1] == f[0]:  # flat: one nearest-neighbour plateau, NM could only shrink
             break
         centroid = simplex[:-1].sum(axis=0) / n  # the mean, as np.mean computes it
         trial = np.minimum(np.maximum(centroid + _NM_COEF * (centroid - simplex[-1]), low), high)

@@ -115,3 +115,17 @@ def test_ring_offsets() -> None:
     assert len({tuple(np.round(u, 9)) for u in unit}) == 8
     np.testing.assert_allclose(off[9:], 2 * off[1:9], rtol=1e-12)
     assert ring_offsets(-np.ones(5), np.ones(5), (0.1,)).shape == (11, 5)  # 2A axis points
+
+
+def test_nelder_mead_stops_on_a_plateau() -> None:
+    calls = []
+
+    def q_of(a):
+        calls.append(len(a))
+        return np.full(len(a), 0.5)  # one nearest-neighbour plateau (Fig. 3.6)
+
+    starts = np.array([[0.2, 0.1], [-0.3, 0.4]])
+    a, value = nelder_mead(q_of, starts, LOW2, HIGH2)
+    # the starts and the simplex are evaluated, then the flat simplex stops it
+    assert calls == [2, 2] and value == 0.5
+    np.testing.assert_array_equal(a, starts[0])
