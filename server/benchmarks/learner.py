@@ -14,6 +14,9 @@ k = 20, k_select = 10. Query states are drawn like the data.
   fit and the same selection algorithm (the plateau probes' nearest entries
   by one pass over all distances); ratio = baseline / value. At 10^5 the
   selection baseline is timed on a few states only.
+- ``action selection growth``: the 10^5 and 10^3 selections timed
+  alternately on the same states (a load change between the size rows would
+  otherwise show up as growth).
 - ``selection quality``: share of states whose chosen action's Q is within
   1 % of Q's range below the best of a 41 x 41 grid of actions (same Q); the
   baseline is scipy's Nelder-Mead (fminsearch's method) from Eq. (3.20)'s
@@ -170,8 +173,8 @@ def _quality(learner: Any, states: FloatArray) -> tuple[float, float, float]:
     )
 
 
-def _size_rows(n: int, rng: np.random.Generator, quick: bool) -> tuple[list[BenchRow], float]:
-    """Predict and selection latency at n entries; also the selection median (s)."""
+def _size_rows(n: int, rng: np.random.Generator, quick: bool) -> list[BenchRow]:
+    """Predict and selection latency at n entries."""
     from learner.lwr import neighbours_by_sort
 
     n_pred, n_sel = (30, 15) if quick else (200, 60)
@@ -220,17 +223,31 @@ def _size_rows(n: int, rng: np.random.Generator, quick: bool) -> tuple[list[Benc
                 note="process CPU time per selection; ratio = wall / CPU (machine contention)",
             )
         )
-    return out, median
+    return out
+
+
+def _growth(quick: bool) -> float:
+    """Median selection time at 10^5 over that at 10^3, the two learners timed
+    alternately on the same states, so machine load falls on both alike."""
+    small, big = _learner(1_000), _learner(100_000)
+    states = _states(np.random.default_rng(5), 15 if quick else 60)
+    small.best_action(states[0])  # warm-up
+    big.best_action(states[0])
+    pairs = np.empty((len(states), 2))
+    for i, s in enumerate(states):
+        for j, learner in enumerate((small, big)):
+            t0 = time.perf_counter()
+            learner.best_action(s)
+            pairs[i, j] = time.perf_counter() - t0
+    return float(np.median(pairs[:, 1]) / np.median(pairs[:, 0]))
 
 
 def rows(quick: bool) -> list[BenchRow]:
     rng = np.random.default_rng(1)
     out: list[BenchRow] = []
-    medians: dict[int, float] = {}
     for n in SIZES:
-        size_rows, medians[n] = _size_rows(n, rng, quick)
-        out += size_rows
-    growth = medians[100_000] / medians[1_000]
+        out += _size_rows(n, rng, quick)
+    growth = _growth(quick)
     out.append(
         BenchRow(
             area="learner",
@@ -239,7 +256,7 @@ def rows(quick: bool) -> list[BenchRow]:
             unit="x",
             goal="< 2x",
             met=growth < 2,
-            note="median at 1e5 / median at 1e3",
+            note="median at 1e5 / median at 1e3, timed alternately on the same states",
         )
     )
     n_q = 20 if quick else 60
