@@ -135,6 +135,11 @@ class UnitParams:
         select_radius: the ``neighbour`` selector weighs the stored values of
             the entries within this state distance (Eq. 3.1) beyond the
             nearest one; 0 takes the nearest state's action (ties: the higher value).
+        trust_region: the ``neighbour`` selector then searches Q(s, a) (Eq. 3.31)
+            on the 5^A lattice a0 + {-1, -1/2, 0, 1/2, 1} x trust_region x (each
+            action's range) about the chosen action a0, within the limits, and
+            takes the highest (the Q-based step of Sec. 3.2.2 kept inside a
+            trust region); 0 (default) stops at a0. Fraction of the range, ≤ 0.5.
     """
 
     state_weights: tuple[float, ...]
@@ -148,6 +153,7 @@ class UnitParams:
     capacity: int = 50_000
     selector: str = "neighbour"
     select_radius: float = 0.0
+    trust_region: float = 0.0
 
     def check(self, name: str, n_state: int, n_action: int) -> None:
         """ValueError naming the first absurd field."""
@@ -163,6 +169,7 @@ class UnitParams:
                   ("gamma", 0 <= self.gamma < 1),
                   ("sparsify_distance", 0 <= self.sparsify_distance < 10),
                   ("select_radius", 0 <= self.select_radius <= 100),
+                  ("trust_region", 0 <= self.trust_region <= 0.5),
                   ("capacity", 100 <= self.capacity <= 10_000_000)]
         checks.append(("selector", self.selector in ("neighbour", "quadratic", "nelder-mead")))
         for key, ok in checks:
@@ -342,6 +349,10 @@ UNITS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
 }
 
 
+#: lattice steps of the trust-region search, in units of ``trust_region`` × the action range
+TRUST_STEPS = (-1.0, -0.5, 0.0, 0.5, 1.0)
+
+
 class AirshipUnit(LWRQ):
     """An LWRQ whose action selection stops at the first step of Sec. 3.2.2.
 
@@ -363,10 +374,24 @@ class AirshipUnit(LWRQ):
     36 % below the pilot's; this choice holds z and ψ for 35-41 s and matches
     the pilot's x = 7 m return. The same choice gives max_a' Q(s', a') in the
     update Eq. (3.33), so learning and acting agree.
+
+    So by default the flight is imitation: the learned values only pick among
+    equally near stored actions. ``trust_region`` > 0 makes the values steer:
+    Q(s, ·) of the local model is searched on a small lattice about that
+    action (:meth:`_trust_region_search`) and its maximum is both the action
+    and max_a' Q(s', a'). Measured on ``mission-3d`` (``ch6-mission-3d``,
+    0.05 of the range, both units), it cuts the climb on the forward leg
+    from 1.14 m to 0.16 m, but the airship reaches the forward box still
+    moving, drifts 1.76 m in x during the descent (default: 0.53 m) and ends
+    0.59 m to the side, outside the box; on ψ = −45° it lowers the return
+    (one demonstration −5.74, two −5.90; default −5.12, −5.57); hence the
+    default 0.
     """
 
     #: candidates lie within this state distance (Eq. 3.1) beyond the nearest one
     select_radius: float = 0.0
+    #: half-width of the Q search about the chosen action, fraction of each action's range
+    trust_region: float = 0.0
 
     def best_action(self, state: Any) -> tuple[NDArray[np.float64], float]:
         s = np.asarray(state, dtype=np.float64).reshape(-1)
@@ -382,7 +407,22 @@ class AirshipUnit(LWRQ):
         values = self.lwr.value_at(slots)
         best = int(np.argmax(values))
         action = self.lwr.features_at(slots[best : best + 1])[0, self.state_dim :]
-        return np.clip(action, self.action_low, self.action_high), float(values[best])
+        action = np.clip(action, self.action_low, self.action_high)
+        if self.trust_region <= 0:
+            return action, float(values[best])
+        return self._trust_region_search(s, action)
+
+    def _trust_region_search(self, s: FloatArray, a0: FloatArray
+                             ) -> tuple[NDArray[np.float64], float]:
+        """argmax of the LWR's Q(s, a) (Eq. 3.31) over the lattice of
+        :attr:`trust_region` about ``a0`` (``a0`` itself included), within the limits."""
+        span = self.action_high - self.action_low
+        steps = np.stack(np.meshgrid(*[TRUST_STEPS] * self.action_dim, indexing="ij"),
+                         axis=-1).reshape(-1, self.action_dim)
+        cand = np.clip(a0 + steps * self.trust_region * span, self.action_low, self.action_high)
+        q = self.predict(np.repeat(s[None, :], len(cand), axis=0), cand)
+        best = int(np.argmax(q))
+        return cand[best].copy(), float(q[best])
 
     def mission_update(self, s: Any, a: Any, r: float, s_next: Any) -> float:
         """The mission-stage Q-update (Ch. 6.3: "new entries on the dataset are rarely
@@ -413,6 +453,7 @@ def make_unit(name: str, params: UnitParams, limits: dict[str, tuple[float, floa
                selector="quadratic" if params.selector == "neighbour" else params.selector)
     if isinstance(unit, AirshipUnit):
         unit.select_radius = params.select_radius
+        unit.trust_region = params.trust_region
     return unit
 
 
@@ -687,6 +728,7 @@ class AirshipLearner:
             unit = cls_.load(folder / f"{name}.npz")
             if isinstance(unit, AirshipUnit):
                 unit.select_radius = unit_params.select_radius
+                unit.trust_region = unit_params.trust_region
             learner.units[name] = unit
         return learner
 

@@ -222,10 +222,14 @@ def ch6_undemonstrated(quick: bool, seed: int) -> CaseResult:
     return res
 
 
-#: hold/apply timings flown by ``ch6-mission-3d`` (Sec. 3.5.3): the default applies the
-#: decided action for the whole 0.2 s period; the other for its first half, then neutral
+#: learner variants flown by ``ch6-mission-3d``: the hold/apply timings of Sec. 3.5.3 (the
+#: default applies the decided action for the whole 0.2 s period; the other for its first
+#: half, then neutral) and the Q-based trust-region search about the neighbour action
+#: (:class:`learner.airship.AirshipUnit`, 0.05 of each action's range, both units)
 TIMINGS: tuple[tuple[str, dict[str, Any]], ...] = (
-    ("hold 0.2 of 0.2 s (default)", {}), ("hold 0.1 of 0.2 s", {"hold_s": 0.1}))
+    ("hold 0.2 of 0.2 s (default)", {}), ("hold 0.1 of 0.2 s", {"hold_s": 0.1}),
+    ("trust region 0.05 (Q search)", {"longitudinal": {"trust_region": 0.05},
+                                      "lateral": {"trust_region": 0.05}}))
 
 
 def _mission_3d_numbers(result: dict[str, Any], rec: Any) -> tuple[dict[str, Any], np.ndarray]:
@@ -254,7 +258,7 @@ def _mission_3d_numbers(result: dict[str, Any], rec: Any) -> tuple[dict[str, Any
 def ch6_mission_3d(quick: bool, seed: int) -> CaseResult:
     """The 3D mission (Figs. 6.34-6.36) by the learner of the whole bundled set: altitude
     change on the forward leg and x drift in the descent against the dissertation's
-    0.7 m (goal: at most half), for each hold/apply timing of :data:`TIMINGS`."""
+    0.7 m (goal: at most half), for each learner variant of :data:`TIMINGS`."""
     res = CaseResult("ch6-mission-3d")
     res.numbers = {"dissertation_altitude_loss_m": DISSERTATION_ALTITUDE_LOSS_M,
                    "goal_m": DISSERTATION_ALTITUDE_LOSS_M / 2}

@@ -100,6 +100,7 @@ def test_too_short_demonstration_is_refused() -> None:
     ({"lateral": {"state_weights": [1.0]}}, "lateral: need 2 state_weights"),
     ({"lateral": {"action_weights": [float("nan")]}}, "finite"),
     ({"longitudinal": {"selector": "magic"}}, "selector"),
+    ({"lateral": {"trust_region": 0.9}}, "lateral.trust_region"),
     ({"warp": 9}, "unknown learner parameter"),
     ({"lateral": {"bandwidth": 1}}, "unknown lateral parameter"),
 ])
@@ -143,6 +144,24 @@ def test_neighbour_selection_takes_the_nearest_state_and_breaks_ties_by_value() 
     unit.select_radius = 10.0
     action, value = unit.best_action(np.array([0.31, 0.0]))
     assert action[0] == pytest.approx(0.0) and value == pytest.approx(5.0)
+
+
+def test_trust_region_search_climbs_a_linear_q_within_its_lattice() -> None:
+    # stored values linear in the action, Q = 10 T_T at every state: the local linear fit
+    # (Eq. 3.31) is exact, so the search about the nearest state's action a0 = 0 takes the
+    # top of its lattice, a0 + trust_region x range (closed form), with Q = 10 a (tol 1e-6)
+    unit = lateral_unit(sparsify_distance=0.0, trust_region=0.1)
+    rng = np.random.default_rng(3)
+    s = rng.uniform(-0.5, 0.5, (60, 2))
+    a = rng.uniform(-0.05, 0.05, (60, 1))
+    a[0] = 0.0
+    unit.add(s, a, 10.0 * a[:, 0])
+    low, high = unit.action_low[0], unit.action_high[0]
+    action, value = unit.best_action(s[0] + 1e-4)
+    assert action[0] == pytest.approx(0.1 * (high - low), abs=1e-9)
+    assert value == pytest.approx(10.0 * action[0], abs=1e-6)
+    unit.trust_region = 0.0  # no search: the nearest state's action itself
+    assert unit.best_action(s[0] + 1e-4)[0][0] == pytest.approx(0.0)
 
 
 def test_replay_of_a_self_loop_settles_at_the_closed_form_value() -> None:
@@ -222,6 +241,15 @@ def test_save_and_load_give_the_same_decisions(trained: AirshipLearner, tmp_path
     (tmp_path / "L" / "learner.json").write_text("{}")
     with pytest.raises(ValueError, match="not an airship learner"):
         AirshipLearner.load(tmp_path / "L")
+
+
+def test_trust_region_is_kept_through_save_and_load(tmp_path: Path) -> None:
+    learner = AirshipLearner(AirshipLearnerParams.from_dict(
+        {"longitudinal": {"trust_region": 0.05}}))
+    learner.save(tmp_path / "L")
+    again = AirshipLearner.load(tmp_path / "L")
+    assert isinstance(again.longitudinal, AirshipUnit) and isinstance(again.lateral, AirshipUnit)
+    assert (again.longitudinal.trust_region, again.lateral.trust_region) == (0.05, 0.0)
 
 
 def test_controller_holds_then_goes_neutral_and_learns_only_if_asked(
