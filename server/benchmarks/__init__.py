@@ -9,6 +9,7 @@ Each area module (``server/benchmarks/<area>.py``) exposes
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import json
 import sys
@@ -46,12 +47,17 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def collect(areas: Iterable[str], quick: bool) -> list[BenchRow]:
-    """Run the benchmark areas and return their rows."""
+    """Run the benchmark areas and return their rows.
+
+    Whatever the measured code prints (viser's banner, say) goes to stderr, so
+    stdout carries only the table or the JSON.
+    """
     rows: list[BenchRow] = []
     for area in areas:
-        module = importlib.import_module(f"server.benchmarks.{area}")
         print(f"bench: {area} ...", file=sys.stderr, flush=True)
-        rows.extend(module.rows(quick))
+        with contextlib.redirect_stdout(sys.stderr):
+            module = importlib.import_module(f"server.benchmarks.{area}")
+            rows.extend(module.rows(quick))
     return rows
 
 
