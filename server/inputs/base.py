@@ -114,6 +114,21 @@ class InputSource(ABC):
         )
 
 
+class DeviceFreeSource(InputSource):
+    """A source with no device to open: connect / disconnect only flip a flag."""
+
+    _connected: bool = False
+
+    def connect(self) -> None:
+        self._connected = True
+
+    def disconnect(self) -> None:
+        self._connected = False
+
+    def is_connected(self) -> bool:
+        return self._connected
+
+
 def check_sticks(main_us: int, tilt_us: int, tail_us: int) -> tuple[int, int, int]:
     """Validate three stick values, µs; ``ValueError`` naming the bad one."""
     out = []
@@ -128,7 +143,7 @@ def check_sticks(main_us: int, tilt_us: int, tail_us: int) -> tuple[int, int, in
     return out[0], out[1], out[2]
 
 
-class StickSource(InputSource):
+class StickSource(DeviceFreeSource):
     """A source whose sticks are set from outside (sliders, gamepad, HTTP).
 
     :meth:`set_sticks` may be called from any thread (viser callbacks, the
@@ -143,16 +158,6 @@ class StickSource(InputSource):
         self._sticks: tuple[int, int, int] = NEUTRAL_STICKS_US
         self._fresh = False
         self._updates = 0
-        self._connected = False
-
-    def connect(self) -> None:
-        self._connected = True
-
-    def disconnect(self) -> None:
-        self._connected = False
-
-    def is_connected(self) -> bool:
-        return self._connected
 
     def set_sticks(self, main_us: int, tilt_us: int, tail_us: int) -> None:
         """Set the sticks, µs; ``ValueError`` (and no change) when out of range."""

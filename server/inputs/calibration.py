@@ -46,6 +46,12 @@ class ChannelCalibration:
         if not 0 <= self.deadband_us <= 100:
             raise ValueError(f"channel {self.channel}: deadband_us must be 0-100, "
                              f"got {self.deadband_us}")
+        half_range = min(self.centre_us - self.min_us, self.max_us - self.centre_us)
+        if self.deadband_us >= half_range:
+            raise ValueError(
+                f"channel {self.channel}: deadband_us = {self.deadband_us} must be smaller "
+                f"than the stick's travel either side of the centre ({half_range} µs)"
+            )
 
     def apply(self, raw_us: int, throttle: bool) -> int:
         """Raw pulse width → stick µs in 1000–2000."""
@@ -60,9 +66,9 @@ class ChannelCalibration:
             if abs(raw_us - c) <= db:
                 return 1500
             if raw_us > c:
-                x = (raw_us - c - db) / max(hi - c - db, 1)
+                x = (raw_us - c - db) / (hi - c - db)
             else:
-                x = (raw_us - c + db) / max(c - lo - db, 1)
+                x = (raw_us - c + db) / (c - lo - db)
             stick = 1500.0 + 500.0 * min(max(x, -1.0), 1.0)
         if self.reverse:
             stick = 3000.0 - stick

@@ -20,13 +20,13 @@ from typing import Any
 
 import numpy as np
 
-from server.inputs.base import NEUTRAL_STICKS_US, InputSource, PilotInput
+from server.inputs.base import NEUTRAL_STICKS_US, DeviceFreeSource, InputSource, PilotInput
 
 #: TaskError fields in the order the learner expects (learner.airship.ERROR_FIELDS)
 _ERROR_FIELDS = ("dx", "dy", "dz", "dpsi", "du", "dv", "dw", "dr")
 
 
-class LearnerSource(InputSource):
+class LearnerSource(DeviceFreeSource):
     """Sticks from a learner controller.
 
     Args:
@@ -39,17 +39,7 @@ class LearnerSource(InputSource):
     def __init__(self, controller: Any, params: Any = None) -> None:
         self.controller = controller
         self.params = params
-        self._connected = False
         self._decisions = -1
-
-    def connect(self) -> None:
-        self._connected = True
-
-    def disconnect(self) -> None:
-        self._connected = False
-
-    def is_connected(self) -> bool:
-        return self._connected
 
     def read(self, now_s: float, state: Any, pose: Any) -> PilotInput:
         """The learner's sticks for ``state`` against the box ``pose``; ``fresh`` on decisions."""

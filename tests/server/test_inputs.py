@@ -211,8 +211,15 @@ def channels(draw: st.DrawFn) -> ChannelCalibration:
     lo = draw(st.integers(800, 1400))
     centre = draw(st.integers(lo + 1, 1999))
     hi = draw(st.integers(centre + 1, 2200))
+    deadband = draw(st.integers(0, min(100, centre - lo - 1, hi - centre - 1)))
     return ChannelCalibration(channel=1, min_us=lo, centre_us=centre, max_us=hi,
-                              deadband_us=draw(st.integers(0, 100)))
+                              deadband_us=deadband)
+
+
+def test_a_deadband_as_wide_as_the_stick_travel_is_refused() -> None:
+    # found by hypothesis: min 800, centre 801, max 802, deadband 2 left no live range
+    with pytest.raises(ValueError, match="deadband_us = 2 must be smaller"):
+        ChannelCalibration(channel=1, min_us=800, centre_us=801, max_us=802, deadband_us=2)
 
 
 @given(channels(), st.integers(800, 2200), st.integers(800, 2200), st.booleans())

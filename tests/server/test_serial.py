@@ -140,7 +140,10 @@ def test_rc_link_flies_counts_garbage_fails_safe_and_recovers(tmp_path: Path) ->
         wait_for(served, lambda s: not s["link"]["ok"], timeout_s=3.0)
         time.sleep(0.5)
         arduino.plug_in()
-        back = wait_for(served, lambda s: s["link"]["ok"], timeout_s=5.0)
+        # the link status (serial thread) and the applied input (the next physics step) are
+        # read a moment apart: wait for both rather than assume their order
+        back = wait_for(served, lambda s: s["link"]["ok"] and s["pilot_input"]["link_ok"],
+                        timeout_s=5.0)
         assert back["state"] == "flying" and back["pilot_input"]["thrust_main_cmd"] > 0
         code, stop = served.call("POST", "/api/flight/stop")
         assert code == 200 and stop["duration_s"] > 1.0
