@@ -80,7 +80,24 @@ _ALONG_X = _rot_y(math.pi / 2)  # a cylinder's z axis turned onto body x
 _ALONG_Y = (math.cos(math.pi / 4), -math.sin(math.pi / 4), 0.0, 0.0)  # z axis onto body y
 
 
-class AirshipHandle:
+class _FrameHandle:
+    """A scene object under one viser frame node: shown, hidden or removed as a whole."""
+
+    _frame: Any
+
+    @property
+    def visible(self) -> bool:
+        return bool(self._frame.visible)
+
+    @visible.setter
+    def visible(self, value: bool) -> None:
+        self._frame.visible = value
+
+    def remove(self) -> None:
+        self._frame.remove()
+
+
+class AirshipHandle(_FrameHandle):
     """One airship in the scene; :meth:`set_pose` moves it (thread-safe, cheap)."""
 
     def __init__(self, server: viser.ViserServer, name: str, shape: AirshipShape,
@@ -154,19 +171,9 @@ class AirshipHandle:
         else:
             self._tail_arrow.visible = False
 
-    @property
-    def visible(self) -> bool:
-        return bool(self._frame.visible)
-
-    @visible.setter
-    def visible(self, value: bool) -> None:
-        self._frame.visible = value
-
-    def remove(self) -> None:
-        self._frame.remove()
 
 
-class TargetBoxHandle:
+class TargetBoxHandle(_FrameHandle):
     """The translucent virtual target box (Ch. 5.3.1), large enough to hold the airship."""
 
     def __init__(self, server: viser.ViserServer, name: str, color: RGB,
@@ -186,16 +193,6 @@ class TargetBoxHandle:
         self._frame.position = position
         self._frame.wxyz = wxyz
 
-    @property
-    def visible(self) -> bool:
-        return bool(self._frame.visible)
-
-    @visible.setter
-    def visible(self, value: bool) -> None:
-        self._frame.visible = value
-
-    def remove(self) -> None:
-        self._frame.remove()
 
 
 class Scene:
