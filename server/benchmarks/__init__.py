@@ -24,8 +24,8 @@ AREAS = ("sim", "learner", "flight", "recording", "training")
 class BenchRow:
     """One measured quantity, with the baseline measured in the same run.
 
-    ``ratio`` is baseline / value for times (> 1: faster than the baseline)
-    or value / baseline for rates, as the area module states in ``note``.
+    ``ratio`` (> 1: better than the baseline) is derived: baseline / value for
+    times and costs, value / baseline when ``higher_is_better`` (rates, shares).
     """
 
     area: str
@@ -34,10 +34,19 @@ class BenchRow:
     unit: str
     baseline: str = ""
     baseline_value: float | None = None
-    ratio: float | None = None
     goal: str = ""
     met: bool | None = None
     note: str = ""
+    higher_is_better: bool = False
+
+    @property
+    def ratio(self) -> float | None:
+        """How many times better than the baseline; ``None`` without one (or at 0)."""
+        if self.baseline_value is None:
+            return None
+        num, den = ((self.value, self.baseline_value) if self.higher_is_better
+                    else (self.baseline_value, self.value))
+        return num / den if den > 0 else None
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -79,7 +88,7 @@ def format_table(rows: list[BenchRow]) -> str:
 def run(args: argparse.Namespace) -> int:
     rows = collect(args.only or AREAS, args.quick)
     if args.json:
-        print(json.dumps([asdict(r) for r in rows], indent=2))
+        print(json.dumps([{**asdict(r), "ratio": r.ratio} for r in rows], indent=2))
     else:
         print(format_table(rows))
     return 0

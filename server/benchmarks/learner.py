@@ -133,7 +133,6 @@ def _latency_rows(
                 unit="ms",
                 baseline="sort",
                 baseline_value=b,
-                ratio=b / v,
                 goal=goal if stat == "median" else "",
                 met=met if stat == "median" else None,
                 note=f"{len(ours)} queries, baseline {len(base)}; ratio = baseline / value",
@@ -219,7 +218,6 @@ def _size_rows(n: int, rng: np.random.Generator, quick: bool) -> list[BenchRow]:
                 unit="ms",
                 baseline="wall mean",
                 baseline_value=float(np.mean(ours)) * 1e3,
-                ratio=float(np.mean(ours)) / cpu,
                 note="process CPU time per selection; ratio = wall / CPU (machine contention)",
             )
         )
@@ -273,7 +271,7 @@ def rows(quick: bool) -> list[BenchRow]:
                 unit="% within 1%",
                 baseline="scipy NM",
                 baseline_value=100 * base_share,
-                ratio=share / base_share if base_share > 0 else None,
+                higher_is_better=True,
                 goal="" if uniform else ">= 90 %",
                 met=None if uniform else share >= 0.9,
                 note=f"{n_q} states; p90 gap {100 * p90:.2f} % of Q's range (41x41 grid)",
@@ -296,7 +294,6 @@ def rows(quick: bool) -> list[BenchRow]:
             unit="ms",
             baseline="KD-tree rebuild",
             baseline_value=float(np.median(rebuild)) * 1e3,
-            ratio=float(np.median(rebuild)) / add_s,
             note=f"amortised over {n_add} single adds (buffer + periodic rebuild)",
         )
     )

@@ -81,7 +81,7 @@ def rows(quick: bool) -> list[BenchRow]:
         add_us, noop_us = min(add_s) * 1e6, min(noop_s) * 1e6
         out.append(BenchRow(
             "recording", "add() per physics step", add_us, "µs", "no-op add", noop_us,
-            noop_us / add_us, goal="< 20 µs (0.2 % of the 10 ms step)", met=add_us < 20.0,
+            goal="< 20 µs (0.2 % of the 10 ms step)", met=add_us < 20.0,
             note="ratio = baseline / value",
         ))  # fmt: skip
         # whole physics steps, recorded (writer thread running) vs not
@@ -94,7 +94,7 @@ def rows(quick: bool) -> list[BenchRow]:
         rec_us, bare_us = min(rec_steps) * 1e6, min(bare_steps) * 1e6
         out.append(BenchRow(
             "recording", "physics step, recorded", rec_us, "µs", "unrecorded step", bare_us,
-            bare_us / rec_us, goal="< 10 ms/step (real time at 100 Hz)", met=rec_us < 10_000,
+            goal="< 10 ms/step (real time at 100 Hz)", met=rec_us < 10_000,
             note="includes the writer thread's GIL share; ratio = baseline / value",
         ))  # fmt: skip
         path = folder / "step0.mcap"
@@ -111,7 +111,7 @@ def rows(quick: bool) -> list[BenchRow]:
         read_v, iter_v = min(read_s), min(iter_s)
         out.append(BenchRow(
             "recording", f"read {FLIGHT_S:.0f} s recording → arrays", read_v, "s",
-            "mcap iter_messages", iter_v, iter_v / read_v, goal="< 1 s", met=read_v < 1.0,
+            "mcap iter_messages", iter_v, goal="< 1 s", met=read_v < 1.0,
             note="JSON decode, arrays, sim.reward per sample; ratio = baseline / value",
         ))  # fmt: skip
     return out

@@ -165,16 +165,16 @@ def rows(quick: bool) -> list[BenchRow]:
     out = [
         BenchRow("sim", "airship RK4 100 Hz, real-time factor", rtf, "x real time",
                  baseline=f"solve_ivp RK45 rtol={chosen:g}", baseline_value=ivp_rtf,
-                 ratio=rtf / ivp_rtf, goal=f">= {RTF_GOAL:g}x and > solve_ivp",
+                 higher_is_better=True, goal=f">= {RTF_GOAL:g}x and > solve_ivp",
                  met=rtf >= RTF_GOAL and rtf > ivp_rtf,
                  note=f"{flight}; ratio = RTF / solve_ivp RTF; max position error vs "
                       f"RK4 dt/20: RK4 {rk4_err:.1e} m, solve_ivp {ivp_err:.1e} m"),
         BenchRow("sim", "pilot flight loop (pilot + task + reward + physics)",
                  full_s / loop_wall, "x real time",
-                 baseline="physics alone", baseline_value=rtf, ratio=full_s / loop_wall / rtf,
+                 baseline="physics alone", baseline_value=rtf, higher_is_better=True,
                  note=f"fly({task_id!r}), {full_s:g} s; ratio = loop RTF / physics RTF"),
         BenchRow("sim", "import sim + first step (cached numba kernel)", import_s, "s",
-                 baseline="import numpy", baseline_value=numpy_s, ratio=numpy_s / import_s,
+                 baseline="import numpy", baseline_value=numpy_s,
                  note="new process; ratio = numpy import / sim import"),
     ]
     if not quick:
@@ -182,7 +182,7 @@ def rows(quick: bool) -> list[BenchRow]:
             cold_s = _import_time(empty)
         out.append(BenchRow(
             "sim", "import sim + first step, cold numba compile", cold_s, "s",
-            baseline="cached kernel", baseline_value=import_s, ratio=import_s / cold_s,
+            baseline="cached kernel", baseline_value=import_s,
             note="empty NUMBA_CACHE_DIR: once per machine, then cached in sim/__pycache__; "
                  "ratio = cached / cold"))
     return out

@@ -56,23 +56,23 @@ def rows(quick: bool) -> list[BenchRow]:
                 "lateral": {"selector": "quadratic"}}
         baseline, _ = _train_s(ids, folder, quad)
         out.append(BenchRow("training", f"train bundled set ({len(ids)} demos)", value, "s",
-                            "quadratic selector", baseline, baseline / value, "<= 60 s",
+                            "quadratic selector", baseline, "<= 60 s",
                             value <= 60.0, "ratio = baseline / value"))
         learner = load_learner(folder, learner_id)
         result, states = _mission(learner, folder)
         lat = result["decision_latency_ms"]
         quad_ms = _quadratic_latency_ms(learner, states)
         out.append(BenchRow("training", "decision latency median", lat["median"], "ms",
-                            "quadratic best_action", quad_ms[0], quad_ms[0] / lat["median"],
+                            "quadratic best_action", quad_ms[0],
                             "<= 10 ms", lat["median"] <= 10.0, "ratio = baseline / value"))
         out.append(BenchRow("training", "decision latency p99", lat["p99"], "ms",
-                            "quadratic best_action", quad_ms[1], quad_ms[1] / lat["p99"],
+                            "quadratic best_action", quad_ms[1],
                             "<= 10 ms", lat["p99"] <= 10.0, "ratio = baseline / value"))
         pilot_rt = _pilot_speed(folder)
         rt = result["realtime_factor"]
         out.append(BenchRow("training", "mission speed (x+7 m, recorded)", rt, "x real time",
-                            "synthetic pilot", pilot_rt, rt / pilot_rt, "", None,
-                            "ratio = value / baseline"))
+                            "synthetic pilot", pilot_rt, "", None,
+                            "ratio = value / baseline", higher_is_better=True))
     return out
 
 

@@ -19,14 +19,17 @@ def test_bench_json_is_pure_json_even_when_the_measured_code_prints(
     names = [row["name"] for row in rows]
     assert "physics loop jitter p50" in names
     for row in rows:
-        assert set(row) == set(BenchRow.__dataclass_fields__)
+        assert set(row) == {*BenchRow.__dataclass_fields__, "ratio"}
+        if row["baseline_value"] is not None and row["value"] > 0:
+            # jitter and latency are times: ratio = baseline / value
+            assert row["ratio"] == pytest.approx(row["baseline_value"] / row["value"])
         assert row["area"] == "flight"
         assert row["value"] >= 0.0
 
 
 def test_table_has_one_line_per_row_with_the_ratio() -> None:
     rows = [
-        BenchRow("sim", "a", 2.0, "ms", "base", 4.0, 2.0, "<= 3 ms", True),
+        BenchRow("sim", "a", 2.0, "ms", "base", 4.0, "<= 3 ms", True),
         BenchRow("sim", "b", 1.5, "x"),
     ]
     lines = format_table(rows).splitlines()
