@@ -114,10 +114,12 @@ def start_studio(tmp_path: Path, *extra: str, host: str = "127.0.0.1",
 
 @pytest.fixture(scope="module")
 def chromium() -> Iterator[Any]:
-    playwright = pytest.importorskip("playwright.sync_api")
+    # the browser tests are part of the suite: a missing browser fails them, never skips them
+    from playwright.sync_api import sync_playwright
+
     if not Path(CHROMIUM).exists():
-        pytest.skip("Debian's chromium is not installed (apt-get install chromium)")
-    with playwright.sync_playwright() as pw:
+        pytest.fail("Debian's chromium is missing: `make install` apt-installs it")
+    with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
         yield browser
         browser.close()
