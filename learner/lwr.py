@@ -41,6 +41,8 @@ RCOND = 1e-10
 REG = 1e-12
 #: relative slack of the elliptic-hull test, Eq. (3.30), for rounding only
 HULL_SLACK = 1e-9
+#: the last two columns of [K, 0] (Eqs. 3.29-3.30): the intercept column and zero
+_ONE_ZERO = np.array([1.0, 0.0])
 #: brute-force distance block: queries x entries per numpy call (memory bound)
 _BLOCK = 1 << 18
 
@@ -100,11 +102,12 @@ class Prediction:
     w: FloatArray
 
 
-def _cholesky(g: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
+def _cholesky(g: FloatArray) -> tuple[FloatArray, NDArray[np.bool_] | None]:
     """Batched Cholesky factors of symmetric (m, q, q) matrices; a matrix that
-    rounding made indefinite gets zeros and True in the returned mask."""
+    rounding made indefinite gets zeros and True in the returned mask (None:
+    every factorisation succeeded)."""
     try:
-        return np.asarray(np.linalg.cholesky(g), dtype=np.float64), np.zeros(g.shape[0], dtype=bool)
+        return np.linalg.cholesky(g), None
     except np.linalg.LinAlgError:
         out, failed = np.zeros_like(g), np.zeros(g.shape[0], dtype=bool)
         for i in range(g.shape[0]):
@@ -356,24 +359,28 @@ class LWR:
         """
         m, kk = d2.shape
         rows = np.arange(m)
-        near = np.argmin(d2, axis=1)
+        near = d2.argmin(axis=1)
         d2_min = d2[rows, near]
         value = b[rows, near]  # nearest neighbour's value: every fallback
-        source = np.full(m, REGRESSION, dtype=np.int8)
-        visited = d2_min <= self.visited_distance**2
         if kk < self.k:
-            source[:] = TOO_FEW
-        if kk < self.k or visited.all():
-            source[visited] = VISITED
+            return value, np.where(d2_min <= self.visited_distance**2, VISITED, TOO_FEW).astype(
+                np.int8
+            )
+        fit = np.flatnonzero(d2_min > self.visited_distance**2)
+        if fit.size < m:  # visited pairs keep their stored value
+            source = np.full(m, VISITED, dtype=np.int8)
+            if fit.size:
+                value[fit], source[fit] = self._regress(diff[fit], d2[fit], b[fit], value[fit])
             return value, source
-        fit = None
-        if visited.any():
-            source[visited] = VISITED
-            fit = np.flatnonzero(~visited)
-            diff, d2, b, d2_min = diff[fit], d2[fit], b[fit], d2_min[fit]
-        f, p, dim = d2.shape[0], self.dim + 1, self.dim
-        inv_r = 1.0 / np.sqrt(d2.max(axis=1))  # > 0: not visited, so d2_min > 0
-        sw = np.exp((d2_min[:, None] - d2) * (0.5 / self.h**2))  # sqrt of the weights
+        return self._regress(diff, d2, b, value)
+
+    def _regress(
+        self, diff: FloatArray, d2: FloatArray, b: FloatArray, nearest: FloatArray
+    ) -> tuple[FloatArray, NDArray[np.int8]]:
+        """Eqs. 3.29-3.31 for queries that are no visited pair (see :meth:`_fit`);
+        ``nearest`` holds the nearest neighbour's value, the fallback."""
+        f, kk, dim = diff.shape
+        p = dim + 1
         # one Cholesky for both systems, (p+1) x (p+1) each, G = Y^T Y + e e^T:
         #   Y = [K, 0]        -> [[K^T K, 0], [0, 1]]: lev_q = 1 / L_pp^2
         #   Y = W^1/2 [K, b]  -> [[K^T W K, K^T W b], [b^T W K, b^T W b + 1]]: last row
@@ -381,37 +388,36 @@ class LWR:
         #       corner stays positive: b^T W b - y^T y is a weighted residual sum of squares
         y = np.empty((2 * f, kk, p + 1))
         kmat = y[:f, :, :p]
-        np.multiply(diff, inv_r[:, None, None], out=y[:f, :, :dim])
-        y[:f, :, dim] = 1.0
-        y[:f, :, p] = 0.0
+        # K: the offsets over the neighbourhood radius (> 0: no visited pair), and 1
+        np.multiply(diff, 1.0 / np.sqrt(d2.max(axis=1))[:, None, None], out=y[:f, :, :dim])
+        y[:f, :, dim:] = _ONE_ZERO
+        sw = np.exp((d2.min(axis=1)[:, None] - d2) * (0.5 / self.h**2))  # sqrt of the weights
         np.multiply(kmat, sw[:, :, None], out=y[f:, :, :p])
         np.multiply(b, sw, out=y[f:, :, p])
         g = np.matmul(y.transpose(0, 2, 1), y)  # Eqs. 3.29-3.31
-        g[:, p, p] += 1.0
         step = p + 2  # flat stride of a (p+1) x (p+1) diagonal: views, no copies
-        diag = g.reshape(2 * f, -1)[:, : p * step : step]  # the first p diagonal entries
-        scale = diag.max(axis=1)
-        diag += (REG * scale)[:, None]
+        diag = g.reshape(2 * f, -1)[:, ::step]
+        scale = diag[:, :p].max(axis=1)
+        diag[:, :p] += (REG * scale)[:, None]
+        diag[:, p] += 1.0
         chol, failed = _cholesky(g)
         pivots = chol.reshape(2 * f, -1)[:, : p * step : step]
-        singular = failed | (pivots.min(axis=1) ** 2 <= RCOND * scale)
+        singular = pivots.min(axis=1) ** 2 <= RCOND * scale
+        if failed is not None:
+            singular |= failed
         bad = singular[:f] | singular[f:]
         lev_q = 1.0 / np.where(bad, 1.0, pivots[:f, -1]) ** 2  # x_p^T (K^T K)^-1 x_p
         beta = chol[f:, p, p - 1] / np.where(bad, 1.0, pivots[f:, -1])  # y_p
         # p / k = mean h_ii <= max_i h_ii <= 1: below p / k inside, above 1 outside
-        outside = ~bad & (lev_q > 1 + HULL_SLACK)
-        check = np.flatnonzero(~bad & ~outside & (lev_q > p / kk))
+        outside = lev_q > 1 + HULL_SLACK
+        check = np.flatnonzero((lev_q > p / kk) & ~outside & ~bad)
         if check.size:
-            inv0 = np.linalg.inv(g[check, :p, :p])  # (K^T K)^-1
             km = kmat[check]
+            inv0 = np.linalg.inv(g[check, :p, :p])  # (K^T K)^-1
             h_ii = np.einsum("mki,mki->mk", np.matmul(km, inv0), km)  # hat matrix diagonal
             outside[check] = lev_q[check] > h_ii.max(axis=1) * (1 + HULL_SLACK)
-        code = np.where(bad, SINGULAR, np.where(outside, OUTSIDE_HULL, REGRESSION))
-        fitted = np.where(bad | outside, value if fit is None else value[fit], beta)
-        if fit is None:
-            return fitted, code.astype(np.int8)
-        value[fit], source[fit] = fitted, code
-        return value, source
+        code = np.where(bad, SINGULAR, np.where(outside, OUTSIDE_HULL, REGRESSION)).astype(np.int8)
+        return np.where(code == REGRESSION, beta, nearest), code
 
 
 class StateQ:
