@@ -107,7 +107,7 @@ def _cholesky(g: FloatArray) -> tuple[FloatArray, NDArray[np.bool_] | None]:
     rounding made indefinite gets zeros and True in the returned mask (None:
     every factorisation succeeded)."""
     try:
-        return np.linalg.cholesky(g), None
+        return np.asarray(np.linalg.cholesky(g), dtype=np.float64), None
     except np.linalg.LinAlgError:
         out, failed = np.zeros_like(g), np.zeros(g.shape[0], dtype=bool)
         for i in range(g.shape[0]):
