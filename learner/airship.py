@@ -7,9 +7,19 @@ weights M (Eq. 3.2) and kernel bandwidth h (Eq. 3.32):
 =============  ==========================================  ==================
 unit           states s (heading frame, DESIGN.md §2)      actions a
 =============  ==========================================  ==================
-longitudinal   u m/s, w m/s, q rad/s, θ rad, Δx m, Δz m     T_M N, μ rad
+longitudinal   u m/s, w m/s, q rad/s, θ rad, Δx m, Δz m,    T_M N, μ rad
+               turn 1 − cos Δψ (dimensionless)
 lateral        Δψ rad (wrapped to (−π, π]), r rad/s        T_T N
 =============  ==========================================  ==================
+
+The longitudinal unit's seventh state, ``turn`` = 1 − cos Δψ, is ours, not
+Ch. 6.1's: the pilot's surge and heave during a turn depend on how far it has
+to turn (it backs the hull so that the yaw pivot, not the CB, ends in the box:
+``sim.pilot``), and without it a longitudinal unit trained on ψ = −45° and
+−90° copies the −90° pilot's backing on the −45° turn (ch6-demonstrated:
+return −5.57 against the pilot's −5.12; with it −5.11). It is even in Δψ, as
+the pivot's surge offset PIVOT·(cos Δψ − 1), and 0 when there is no turn, so
+straight flights see the six states of Ch. 6.1.
 
 Rewards (reward *rates*, 1/s; a transition's reward is their integral over
 the decision period, so it does not depend on the sampling rate). They are
@@ -50,7 +60,7 @@ from learner.lwrq import LWRQ
 
 FloatArray = NDArray[np.float64]
 
-LONGITUDINAL_STATES = ("u", "w", "q", "theta", "dx", "dz")
+LONGITUDINAL_STATES = ("u", "w", "q", "theta", "dx", "dz", "turn")
 LONGITUDINAL_ACTIONS = ("T_M", "mu")
 LATERAL_STATES = ("dpsi", "r")
 LATERAL_ACTIONS = ("T_T",)
@@ -63,14 +73,15 @@ _IDX = {name: i for i, name in enumerate(STATE_FIELDS)}
 ERROR_FIELDS = ("dx", "dy", "dz", "dpsi", "du", "dv", "dw", "dr")
 _E = {name: i for i, name in enumerate(ERROR_FIELDS)}
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: the longitudinal ``turn`` state
 
 
 # ---- features, rewards ---------------------------------------------------------------------
 
 
 def longitudinal_state(state: FloatArray, error: FloatArray) -> FloatArray:
-    """(u, w, q, θ, Δx, Δz) from AirshipState rows (…, 16) and TaskError rows (…, 8).
+    """(u, w, q, θ, Δx, Δz, 1 − cos Δψ) from AirshipState rows (…, 16) and TaskError
+    rows (…, 8) (the module docstring's table).
 
     u and w are taken relative to the target box (u − u_box = −Δu, w − w_box = −Δw):
     the airship's own speeds for a waypoint, and what the pilot tracks in a
@@ -78,8 +89,8 @@ def longitudinal_state(state: FloatArray, error: FloatArray) -> FloatArray:
     """
     state, error = np.asarray(state, float), np.asarray(error, float)
     return np.stack([-error[..., _E["du"]], -error[..., _E["dw"]], state[..., _IDX["q"]],
-                     state[..., _IDX["theta"]], error[..., _E["dx"]], error[..., _E["dz"]]],
-                    axis=-1)
+                     state[..., _IDX["theta"]], error[..., _E["dx"]], error[..., _E["dz"]],
+                     1.0 - np.cos(error[..., _E["dpsi"]])], axis=-1)
 
 
 def lateral_state(state: FloatArray, error: FloatArray) -> FloatArray:
@@ -182,8 +193,9 @@ def _default_longitudinal() -> UnitParams:
     # trial and error", Sec. 3.3.2): speeds scaled by their anticipated max 0.3 m/s (Sec. 3.1);
     # position errors, pitch rate and pitch by 1 m, 1 rad/s, 1 rad, so that a 1 m error
     # weighs as much as 0.3 m/s and the small pitch motion hardly separates states;
+    # the turn state by 0.3 (1 - cos 45 deg: the -45 and -90 deg turns' starts lie 2.4 apart);
     # actions by their ranges (T_M 0.8 N, mu pi rad).
-    return UnitParams(state_weights=(1 / 0.3**2, 1 / 0.3**2, 1.0, 1.0, 1.0, 1.0),
+    return UnitParams(state_weights=(1 / 0.3**2, 1 / 0.3**2, 1.0, 1.0, 1.0, 1.0, 1 / 0.3**2),
                       action_weights=(1 / 0.8**2, 1 / math.pi**2))
 
 
@@ -642,7 +654,7 @@ class AirshipLearner:
         if self.params.auto:
             self._choose_params(per_unit, progress)
         curves: dict[str, list[float]] = {}
-        # progress: the longitudinal unit costs most (2 actions, 6 states): 85 %
+        # progress: the longitudinal unit costs most (2 actions, 7 states): 85 %
         share = {"longitudinal": (0.0, 0.85), "lateral": (0.85, 0.15)}
         for name, trs in per_unit.items():
             lo, width = share[name]

@@ -56,7 +56,8 @@ def test_state_features_are_the_ch6_states_relative_to_the_box() -> None:
     e = {k: error[:, i] for i, k in enumerate(ERROR_FIELDS)}
     s = {k: state[:, i] for i, k in enumerate(STATE_FIELDS)}
     np.testing.assert_array_equal(lon, np.stack(
-        [-e["du"], -e["dw"], s["q"], s["theta"], e["dx"], e["dz"]], axis=1))
+        [-e["du"], -e["dw"], s["q"], s["theta"], e["dx"], e["dz"], 1 - np.cos(e["dpsi"])],
+        axis=1))
     np.testing.assert_array_equal(lat, np.stack([e["dpsi"], -e["dr"]], axis=1))
 
 
