@@ -526,6 +526,8 @@ def action_replay(unit: LWRQ, demos: Sequence[Transitions], sweeps: int, tol: fl
 H_GRID = (0.03, 0.1, 0.3, 1.0, 3.0)
 #: factors on the position-error weights tried by :func:`choose_weights`
 ERROR_EMPHASIS = (0.25, 1.0, 4.0)
+#: factors on one feature weight at a time in the coordinate pass of :func:`choose_weights`
+COORDINATE_STEPS = (0.25, 4.0)
 
 
 def action_cv_error(trs: Sequence[Transitions], state_weights: FloatArray,
@@ -556,24 +558,38 @@ def action_cv_error(trs: Sequence[Transitions], state_weights: FloatArray,
 
 def choose_weights(name: str, trs: Sequence[Transitions], base: UnitParams
                    ) -> tuple[tuple[float, ...], dict[str, float]]:
-    """State weights of M from the data: 1/σ² of each state feature over the
-    demonstrations (their spread), the position-error features (Δx, Δz or Δψ)
-    scaled by each of :data:`ERROR_EMPHASIS`; the candidate with the lowest
-    :func:`action_cv_error` wins against the hand-picked ``base`` weights too.
-    Returns the weights and each candidate's error.
+    """State weights of M from the data, by :func:`action_cv_error` (lowest wins).
+
+    Candidates: the hand-picked ``base`` weights; 1/σ² of each state feature
+    over the demonstrations (their spread), the position-error features (Δx,
+    Δz or Δψ) scaled by each of :data:`ERROR_EMPHASIS`; then one coordinate
+    pass from the best of those: each feature's weight times each of
+    :data:`COORDINATE_STEPS` in turn, kept when it lowers the error. Returns
+    the weights and each candidate's error (coordinate steps named
+    ``"<start>, <feature> x<factor>"``).
     """
     s_all = np.concatenate([t.s for t in trs])
     spread = 1.0 / np.maximum(np.std(s_all, axis=0), 1e-6) ** 2
-    errors_at = [i for i, n in enumerate(UNITS[name][0]) if n in ("dx", "dz", "dpsi")]
+    features = UNITS[name][0]
+    errors_at = [i for i, n in enumerate(features) if n in ("dx", "dz", "dpsi")]
     aw = np.asarray(base.action_weights)
-    candidates: dict[str, FloatArray] = {"hand-picked": np.asarray(base.state_weights)}
+    candidates: dict[str, FloatArray] = {"hand-picked": np.asarray(base.state_weights, float)}
     for f in ERROR_EMPHASIS:
         w = spread.copy()
         w[errors_at] *= f
         candidates[f"spread, errors x{f:g}"] = w
     scores = {k: action_cv_error(trs, w, aw) for k, w in candidates.items()}
     best = min(scores, key=lambda k: scores[k])
-    return tuple(float(v) for v in candidates[best]), scores
+    weights, score, label = candidates[best], scores[best], best
+    for i, feature in enumerate(features):
+        for f in COORDINATE_STEPS:
+            w = weights.copy()
+            w[i] *= f
+            key = f"{label}, {feature} x{f:g}"
+            scores[key] = action_cv_error(trs, w, aw)
+            if scores[key] < score:
+                weights, score, label = w, scores[key], key
+    return tuple(float(v) for v in weights), scores
 
 
 def choose_h(name: str, unit: LWRQ, params: UnitParams, limits: dict[str, tuple[float, float]],
@@ -582,7 +598,11 @@ def choose_h(name: str, unit: LWRQ, params: UnitParams, limits: dict[str, tuple[
     the entries of a trained ``unit`` (its states, actions, values) are split
     at random (``seed``); each fold's values are predicted by an LWR (Eq.
     3.31-3.32) built on the other folds, for each h of :data:`H_GRID`.
-    Returns the h of the lowest RMS error and every h's error."""
+    Returns the h of the lowest RMS error and every h's error.
+
+    With the ``neighbour`` selector h shapes only the values (Eq. 3.32), which
+    break ties between equally near stored actions and steer the trust-region
+    search; the flown actions are the weights' (:func:`choose_weights`) doing."""
     rng = np.random.default_rng(seed)
     n = len(unit)
     if n < 2 * folds:

@@ -12,6 +12,7 @@ import pytest
 from learner.airship import (
     ERROR_FIELDS,
     STATE_FIELDS,
+    UNITS,
     AirshipLearner,
     AirshipLearnerParams,
     AirshipUnit,
@@ -186,6 +187,25 @@ def test_action_cv_error_matches_a_hand_computation() -> None:
     weights, scores = choose_weights("lateral", [t1, t2], base)
     # with one entry per demonstration the nearest is the only one, whatever the weights
     assert all(v == pytest.approx(base.action_weights[0] * 0.2**2) for v in scores.values())
+    assert weights == base.state_weights  # no candidate is strictly better: hand-picked kept
+
+
+def test_weight_choice_finds_the_feature_the_actions_follow() -> None:
+    # three one-transition demos, s = (dpsi, r): A (0, 0) -> 0, B (0.1, 1) -> 1,
+    # C (1, 0.2) -> 0; the action follows r. Leave-one-out by hand: with equal weights
+    # A's nearest is B (d^2 1.01 < 1.04) and B's is A: errors 1, 1, 0 -> mean 2/3 (x w_a);
+    # B is unlike both others, so 1/3 is the least possible, reached when r weighs
+    # enough that A and C pick each other (e.g. the spread weights with dpsi x 1/4)
+    demos = [Transitions(np.array([s]), np.array([[a]]), np.zeros(1), np.zeros((1, 2)))
+             for s, a in (([0.0, 0.0], 0.0), ([0.1, 1.0], 1.0), ([1.0, 0.2], 0.0))]
+    base = replace(AirshipLearnerParams().lateral, state_weights=(1.0, 1.0))
+    w_a = base.action_weights[0]
+    weights, scores = choose_weights("lateral", demos, base)
+    assert scores["hand-picked"] == pytest.approx(w_a * 2 / 3, rel=1e-12)
+    chosen = action_cv_error(demos, np.array(weights), np.array(base.action_weights))
+    assert chosen == pytest.approx(w_a / 3, rel=1e-12)
+    assert chosen == min(scores.values())  # the pass keeps a step only when it helps
+    assert weights[1] / weights[0] > 1.0  # r weighs more than dpsi
 
 
 def small_demos() -> list[Demonstration]:
@@ -290,7 +310,8 @@ def test_automatic_choice_reports_its_cross_validation(tmp_path: Path) -> None:
     auto = learner.info["auto"]
     for name in ("longitudinal", "lateral"):
         scores = auto[name]["weights_cv"]
-        assert "hand-picked" in scores and len(scores) == 4
+        # 4 starting candidates, then each feature's weight x 1/4 and x 4 (COORDINATE_STEPS)
+        assert "hand-picked" in scores and len(scores) == 4 + 2 * len(UNITS[name][0])
         h_scores = auto[name]["h_cv_rmse"]
         assert auto[name]["h"] == pytest.approx(float(min(h_scores, key=h_scores.get)))
         assert getattr(learner.params, name).h == auto[name]["h"]
