@@ -382,22 +382,22 @@ class AirshipUnit(LWRQ):
     neighbours' action hull. Measured on the bundled demonstrations
     (``airship-studio reproduce``, case ``ch6-selector``: learners of the whole
     set, the three demonstrated waypoints), the quadratic selector holds
-    none of them for more than 0.4 s at a stretch and its x = 7 m return is
-    36 % below the pilot's; this choice holds z and ψ for 35-41 s and matches
-    the pilot's x = 7 m return. The same choice gives max_a' Q(s', a') in the
-    update Eq. (3.33), so learning and acting agree.
+    none of them for more than 0.3 s at a stretch and its x = 7 m return is
+    65 % below the pilot's (−1016.9 against −615.7); this choice holds z and ψ
+    for 46-53 s and matches the pilot's x = 7 m return. The same choice gives
+    max_a' Q(s', a') in the update Eq. (3.33), so learning and acting agree.
 
     So by default the flight is imitation: the learned values only pick among
     equally near stored actions. ``trust_region`` > 0 makes the values steer:
     Q(s, ·) of the local model is searched on a small lattice about that
     action (:meth:`_trust_region_search`) and its maximum is both the action
-    and max_a' Q(s', a'). Measured on ``mission-3d`` (``ch6-mission-3d``,
-    0.05 of the range, both units), it cuts the climb on the forward leg
-    from 1.14 m to 0.16 m, but the airship reaches the forward box still
-    moving, drifts 1.76 m in x during the descent (default: 0.53 m) and ends
-    0.59 m to the side, outside the box; on ψ = −45° it lowers the return
-    (one demonstration −5.74, two −5.90; default −5.12, −5.57); hence the
-    default 0.
+    and max_a' Q(s', a'). Measured with 0.05 of the range in both units: on
+    ``mission-3d`` (``ch6-mission-3d``) the forward-leg climb is 0.13 m
+    (default 0.24 m) but the x drift in the descent 1.77 m (default 1.86 m) and
+    the mission ends outside the box; flying the ``ch6-demonstrated``
+    waypoints with it, x = 7 m is not reached (return −739.3, pilot
+    −615.7) and ψ = −45° returns −5.82 / −5.90 with one / two demonstrations
+    (default −5.11 / −5.11, pilot −5.12); hence the default 0.
     """
 
     #: candidates lie within this state distance (Eq. 3.1) beyond the nearest one

@@ -18,7 +18,10 @@ and reports the numbers and figures of Figs. 6.26-6.36:
   errors over the flight's last 10 s are reported too).
 - ``ch6-mission-3d``: turn −30°, forward 7 m, descend 2 m (Figs. 6.34-6.36);
   the altitude lost on the forward leg and the x drift during the descent
-  against the dissertation's 0.7 m.
+  (the largest |Δx| to the target) against the dissertation's 0.7 m. The
+  descent leg begins the moment the forward box is entered, |Δx| ≤ 0.5 m, so
+  on an approach where x comes in last that drift starts at 0.5 m; the
+  entry speed and the x distance moved while descending are reported beside it.
 """
 
 from __future__ import annotations
@@ -248,6 +251,12 @@ def _mission_3d_numbers(result: dict[str, Any], rec: Any) -> tuple[dict[str, Any
         numbers["altitude_gain_forward_leg_m"] = float(max(-np.min(dz), 0.0))
         numbers["altitude_change_forward_leg_m"] = float(np.max(np.abs(dz)))
         numbers["x_drift_descent_m"] = float(np.max(np.abs(rec.error[changed[1]:, 0])))
+        # why it drifts: the speed it enters the forward box with (the descent leg begins
+        # on entry, |dx| <= 0.5 m) and how far it moves in x once descending
+        numbers["forward_box_entry_u_mps"] = float(rec.state[changed[1], 7])
+        numbers["forward_box_entry_dx_m"] = float(rec.error[changed[1], 0])
+        numbers["x_moved_descent_m"] = float(np.max(np.abs(
+            rec.error[changed[1]:, 0] - rec.error[changed[1], 0])))
         numbers["goal_met"] = (numbers["altitude_change_forward_leg_m"] <= goal
                                and numbers["x_drift_descent_m"] <= goal)
     else:
@@ -292,7 +301,11 @@ def ch6_mission_3d(quick: bool, seed: int) -> CaseResult:
                 f"leg {numbers['altitude_change_forward_leg_m']:.2f} m (lost "
                 f"{numbers['altitude_loss_forward_leg_m']:.2f}, gained "
                 f"{numbers['altitude_gain_forward_leg_m']:.2f}), x drift in the descent "
-                f"{numbers['x_drift_descent_m']:.2f} m; dissertation 0.7 m, goal <= 0.35 m")
+                f"{numbers['x_drift_descent_m']:.2f} m (it entered the forward box at u = "
+                f"{numbers['forward_box_entry_u_mps']:.2f} m/s, dx = "
+                f"{numbers['forward_box_entry_dx_m']:+.2f} m, and moved "
+                f"{numbers['x_moved_descent_m']:.2f} m in x while descending); dissertation "
+                "0.7 m, goal <= 0.35 m")
         else:
             res.notes.append(f"{label}: the mission did not get past the turn")
     return res
