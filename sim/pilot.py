@@ -12,6 +12,10 @@ Figs. 6.2-6.25:
   (about 40 % over 0.1 m/s in Fig. 6.2's task, ~0.9 m past the 7 m waypoint);
 - steady-state error: it ignores errors inside deadbands well within the box,
   and holds a commanded speed some 10-20 % off;
+- x before height: with more than 1 m to climb or descend it first stops a
+  surge and holds x within 0.25 m (the single-axis demonstrations never need
+  it; flying mission-3d it keeps the descent within the box's 0.5 m in x,
+  where it drifted 1.4 m without);
 - seeded: stick noise (N(0, 4 µs)) and a per-pilot gain (±7.5 %); same seed,
   same flight, bit for bit.
 
@@ -43,6 +47,9 @@ K_X, K_Z, K_PSI = 0.15, 0.15, 0.35
 K_U, K_W, K_R = 1.2, 2.5, 4.0
 U_MAX, W_MAX, R_MAX = 0.25, 0.20, 0.20
 PIVOT_M = 0.6  #: m, the pilot's feel for the yaw pivot ahead of the CB
+#: with more than BIG_DZ_M (m) to climb or descend, the pilot stops a surge faster than
+#: U_CREEP (m/s) and lets the x error grow to X_HOLD_M (m) at most before climbing on
+BIG_DZ_M, U_CREEP, X_HOLD_M = 1.0, 0.04, 0.25
 
 
 class SyntheticPilot:
@@ -119,8 +126,13 @@ class SyntheticPilot:
         F_down = p.c_w * abs(w_d) * w_d + K_W * k * (w_d - seen.w)
         N_z = p.c_r * r_d + K_R * k * (r_d - seen.r)
 
-        # out of the tilt range (back and down), serve the axis further out of the box
-        up_first = abs(err.dz) / 0.4 > abs(ex) / 0.5 * (
+        # out of the tilt range (back and down), serve the axis further out of the box;
+        # but with a big height change ahead x comes first while it is surging or off by
+        # X_HOLD_M: with the ducts pointing down the airship would drift on for metres
+        # (quadratic drag hardly slows a slow surge), as after mission-3d's forward leg
+        hold_x = abs(err.dz) > BIG_DZ_M and (abs(ex) > X_HOLD_M or (
+            abs(seen.u - box_u) > U_CREEP and F_x * (seen.u - box_u) < 0.0))
+        up_first = not hold_x and abs(err.dz) / 0.4 > abs(ex) / 0.5 * (
             1.5 if self._end_stop == p.mu_max else 0.67)
         T_M, mu = self._thrust_vector(F_x, -F_down, up_first)
         if abs(mu - seen.tilt) > math.radians(25.0):

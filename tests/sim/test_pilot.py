@@ -99,3 +99,21 @@ def test_flight_return_is_the_sum_of_reward_rates() -> None:
     # a better flight (reaching sooner) has a higher return than a slow one
     slow = fly(make_task("waypoint-z-1.0"), seed=0)
     assert slow.return_ < flight.return_
+
+
+def test_pilot_holds_x_while_descending_after_a_surge() -> None:
+    # mission-3d: the descent leg starts the moment the forward box is entered (|dx| <=
+    # 0.5 m, sim.REACH_TOL), the airship still surging at ~0.17 m/s; the pilot stops and
+    # holds x within that tolerance while descending 2 m (without the x-first rule it
+    # drifted 1.4 m past the target: measured, sim/pilot.py history)
+    task = make_task("mission-3d")
+    flight = fly(task, seed=0)
+    run = task.start(flight.states[0])
+    descent_dx = []
+    for state in flight.states[1:]:
+        run.update(state)
+        if run.leg == 2:
+            descent_dx.append(abs(run.error(state).dx))
+    assert descent_dx, "the pilot never got to the descent"
+    assert max(descent_dx) <= 0.5 + 0.02  # the box's x tolerance at entry, 2 cm of sampling
+    assert flight.reached
