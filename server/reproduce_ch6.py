@@ -22,12 +22,18 @@ and reports the numbers and figures of Figs. 6.26-6.36:
   descent leg begins the moment the forward box is entered, |Δx| ≤ 0.5 m, so
   on an approach where x comes in last that drift starts at 0.5 m; the
   entry speed and the x distance moved while descending are reported beside it.
+  Besides the learner variants of :data:`TIMINGS`, the full case flies Ch.
+  1.2.6's "reengaging the expert": the synthetic pilot takes the learner's
+  descent over (:func:`takeover_demonstration`, the studio's takeover path) and
+  the learner retrained on the bundled set plus that demonstration flies again.
 """
 
 from __future__ import annotations
 
 import math
 import tempfile
+from collections.abc import Callable
+from dataclasses import astuple, replace
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +41,7 @@ import numpy as np
 
 from learner.airship import AirshipLearner, AirshipLearnerParams, Demonstration
 from learner.case_studies import CaseResult, Figure, LinePanel, Series
+from server.inputs.synthetic import SyntheticSource
 from server.missions import HOLD_TOL, fly_mission
 
 #: the bundled demonstrations (DESIGN.md §1)
@@ -235,6 +242,60 @@ TIMINGS: tuple[tuple[str, dict[str, Any]], ...] = (
                                       "lateral": {"trust_region": 0.05}}))
 
 
+#: the mission leg at whose start the synthetic pilot takes mission-3d over (the descent)
+TAKEOVER_LEG = 2
+TAKEOVER_LABEL = "whole set + the pilot's takeover of the descent (Ch. 1.2.6)"
+
+
+class _WatchingPilot(SyntheticSource):
+    """The synthetic pilot watching a learner fly: its link reads as down (so a
+    :class:`server.inputs.learner.TakeoverSource` keeps the learner flying) until
+    ``armed()``, then its sticks take over, as a pilot's moved stick does in the studio."""
+
+    def __init__(self, task: Any, armed: Callable[[], bool], seed: int = 0) -> None:
+        super().__init__(task, seed=seed)
+        self.armed = armed
+
+    def read(self, now_s: float, state: Any, pose: Any) -> Any:
+        sample = super().read(now_s, state, pose)
+        return sample if self.armed() else replace(sample, link_ok=False)
+
+
+def takeover_demonstration(learner: AirshipLearner, task: Any, leg: int, seed: int = 0
+                           ) -> tuple[Demonstration, float]:
+    """Ch. 1.2.6 "reengaging the expert", headless: ``learner`` flies the mission ``task``
+    (learning as it flies); the moment leg ``leg`` begins, ``sim.SyntheticPilot(task,
+    seed)`` takes over through :class:`server.inputs.learner.TakeoverSource` (the
+    studio's takeover path) and has the airship for the rest of the flight, the
+    task's duration (as in the studio; the station keeping after the last box is
+    part of what it shows). Returns what the pilot flew as a demonstration (100 Hz
+    states, TaskErrors and commands) and the takeover time, s."""
+    from server.flight import FlightSession
+    from server.inputs.learner import LearnerSource, TakeoverSource
+    from sim import AirshipParams
+
+    params = AirshipParams()
+    session: list[FlightSession] = []
+    pilot = _WatchingPilot(task, lambda: session[0].run.leg >= leg, seed)
+    source = TakeoverSource(LearnerSource(learner.controller(True), params), pilot)
+    source.connect()
+    session.append(FlightSession(task, source, None, params))
+    flown = []
+    for _ in range(round(task.duration_s / session[0].dt)):
+        sample = session[0].step()
+        if source.pilot_has_it:
+            flown.append(sample)
+    if source.took_over_s is None or len(flown) < 2:
+        raise RuntimeError(f"{task.id}: the learner never got to leg {leg} for the pilot "
+                           "to take over")
+    t = np.array([f.t for f in flown])
+    cmd = np.array([[f.pilot.thrust_main_cmd, f.pilot.tilt_cmd, f.pilot.thrust_tail_cmd]
+                    for f in flown])
+    demo = Demonstration(f"takeover-{task.id}", t, np.array([f.state.as_array() for f in flown]),
+                         np.array([astuple(f.error) for f in flown]), t, cmd)
+    return demo, float(source.took_over_s)
+
+
 def _mission_3d_numbers(result: dict[str, Any], rec: Any) -> tuple[dict[str, Any], np.ndarray]:
     """Leg starts (from the target track, which changes when a leg is reached), altitude
     change on the forward leg and x drift (heading frame) during the descent, m."""
@@ -250,13 +311,20 @@ def _mission_3d_numbers(result: dict[str, Any], rec: Any) -> tuple[dict[str, Any
         numbers["altitude_loss_forward_leg_m"] = float(max(np.max(dz), 0.0))
         numbers["altitude_gain_forward_leg_m"] = float(max(-np.min(dz), 0.0))
         numbers["altitude_change_forward_leg_m"] = float(np.max(np.abs(dz)))
-        numbers["x_drift_descent_m"] = float(np.max(np.abs(rec.error[changed[1]:, 0])))
+        # the descent: from its leg's start until the final box is first reached (then
+        # the airship holds station for the rest of the mission's time)
+        t_reached = result["time_to_reach_s"]
+        end = (int(np.searchsorted(rec.t, t_reached - 1e-9)) + 1 if t_reached is not None
+               else len(rec.t))
+        descent = rec.error[changed[1]:max(end, changed[1] + 1), 0]
+        numbers["x_drift_descent_m"] = float(np.max(np.abs(descent)))
         # why it drifts: the speed it enters the forward box with (the descent leg begins
-        # on entry, |dx| <= 0.5 m) and how far it moves in x once descending
+        # on entry, |dx| <= 0.5 m) and how far it moves in x while descending
         numbers["forward_box_entry_u_mps"] = float(rec.state[changed[1], 7])
-        numbers["forward_box_entry_dx_m"] = float(rec.error[changed[1], 0])
-        numbers["x_moved_descent_m"] = float(np.max(np.abs(
-            rec.error[changed[1]:, 0] - rec.error[changed[1], 0])))
+        numbers["forward_box_entry_dx_m"] = float(descent[0])
+        numbers["x_moved_descent_m"] = float(np.max(np.abs(descent - descent[0])))
+        # and over the whole last leg, the station keeping after the descent included
+        numbers["x_error_max_last_leg_m"] = float(np.max(np.abs(rec.error[changed[1]:, 0])))
         numbers["goal_met"] = (numbers["altitude_change_forward_leg_m"] <= goal
                                and numbers["x_drift_descent_m"] <= goal)
     else:
@@ -267,14 +335,33 @@ def _mission_3d_numbers(result: dict[str, Any], rec: Any) -> tuple[dict[str, Any
 def ch6_mission_3d(quick: bool, seed: int) -> CaseResult:
     """The 3D mission (Figs. 6.34-6.36) by the learner of the whole bundled set: altitude
     change on the forward leg and x drift in the descent against the dissertation's
-    0.7 m (goal: at most half), for each learner variant of :data:`TIMINGS`."""
+    0.7 m (goal: at most half), for each learner variant of :data:`TIMINGS`, and (not
+    ``quick``) for the learner retrained after the pilot took its descent over
+    (:func:`takeover_demonstration`)."""
+    from sim import make_task
+
     res = CaseResult("ch6-mission-3d")
     res.numbers = {"dissertation_altitude_loss_m": DISSERTATION_ALTITUDE_LOSS_M,
                    "goal_m": DISSERTATION_ALTITUDE_LOSS_M / 2}
     demos = _demos()
     deg = 180.0 / math.pi
-    for i, (label, params) in enumerate(TIMINGS[:1] if quick else TIMINGS):
-        learner = _trained(demos, **params)
+    def with_params(params: dict[str, Any]) -> Callable[[], AirshipLearner]:
+        return lambda: _trained(demos, **params)
+
+    variants = [(label, with_params(params))
+                for label, params in (TIMINGS[:1] if quick else TIMINGS)]
+    if not quick:
+        def after_takeover() -> AirshipLearner:
+            demo, took_over_s = takeover_demonstration(_trained(demos), make_task("mission-3d"),
+                                                       TAKEOVER_LEG)
+            res.numbers["takeover_demonstration"] = {
+                "took_over_s": took_over_s, "duration_s": float(demo.t[-1] - demo.t[0]),
+                "pilot_x_error_max_m": float(np.max(np.abs(demo.error[:, 0])))}
+            return _trained([*demos, demo])
+
+        variants.append((TAKEOVER_LABEL, after_takeover))
+    for i, (label, make) in enumerate(variants):
+        learner = make()
         with tempfile.TemporaryDirectory() as tmp:
             result, rec = _fly(learner, "mission-3d", Path(tmp), "whole set")
         numbers, target = _mission_3d_numbers(result, rec)
@@ -304,8 +391,9 @@ def ch6_mission_3d(quick: bool, seed: int) -> CaseResult:
                 f"{numbers['x_drift_descent_m']:.2f} m (it entered the forward box at u = "
                 f"{numbers['forward_box_entry_u_mps']:.2f} m/s, dx = "
                 f"{numbers['forward_box_entry_dx_m']:+.2f} m, and moved "
-                f"{numbers['x_moved_descent_m']:.2f} m in x while descending); dissertation "
-                "0.7 m, goal <= 0.35 m")
+                f"{numbers['x_moved_descent_m']:.2f} m in x while descending; largest |dx| "
+                f"over the whole last leg {numbers['x_error_max_last_leg_m']:.2f} m); "
+                "dissertation 0.7 m, goal <= 0.35 m")
         else:
             res.notes.append(f"{label}: the mission did not get past the turn")
     return res

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
+import numpy as np
 import pytest
 
 from server import reproduce
+from server.missions import fly_mission
 from server.recording import store
 from server.reproduce_ch6 import RECORDINGS, ch6_demonstrated
 
@@ -31,3 +34,26 @@ def test_demonstrated_case_compares_with_the_pilot_over_the_same_span() -> None:
         assert r["return_full"] <= r["return_in_window"]  # rewards are <= 0 (sim.reward)
         assert r["time_to_reach_s"] is not None  # the learner reaches the demonstrated box
     assert [f.name for f in result.figures] == ["waypoint-x+7.0"]
+
+
+def test_takeover_demonstration_starts_where_the_leg_begins(tmp_path: Path) -> None:
+    # Ch. 1.2.6 headless: the learner flies until the second leg begins, then the pilot.
+    # Reference: the same learner (trained afresh, deterministic) flown by the mission path
+    # (server.missions.fly_mission, recorded); its target track changes at the leg start
+    from server.recording.reader import read_recording
+    from server.reproduce_ch6 import _demos, _trained, takeover_demonstration
+    from sim import make_task
+
+    demos = _demos(["demo-waypoint-psi-45", "demo-waypoint-z-6_5"])
+    task = make_task({"kind": "mission", "legs": [{"turn_deg": -45.0}, {"climb_m": -1.5}]})
+    demo, took_over_s = takeover_demonstration(_trained(demos, replay_sweeps=2), task, 1)
+    result = fly_mission(_trained(demos, replay_sweeps=2), task, tmp_path, "L")
+    rec = read_recording(store.recording_path(tmp_path, result["recording_id"]))
+    target = rec.target[np.clip(np.searchsorted(rec.t_target, rec.t), 0, len(rec.target) - 1)]
+    leg_start = rec.t[np.flatnonzero(np.any(np.diff(target, axis=0) != 0, axis=1))[0] + 1]
+    assert took_over_s == pytest.approx(leg_start, abs=0.011)  # one 10 ms physics step
+    # the first sample is the state after the first step the pilot flew (dt = 10 ms)
+    assert demo.t[0] == pytest.approx(took_over_s + 0.01, abs=1e-9)
+    # the pilot flies the second leg's box: 1.5 m below (dz > 0: target below)
+    assert demo.error[0, 2] > 0.5
+    assert demo.t[-1] == pytest.approx(task.duration_s, abs=1e-6)  # the rest of the flight
