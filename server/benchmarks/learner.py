@@ -1,9 +1,10 @@
 """Bench rows of the learner area (issue 3).
 
-Dataset: the airship's longitudinal unit shape, 6 states + 2 actions (8-D),
-in scaled units (feature weights 1, Eq. 3.2). States lie near a 2-D surface
-in the 6-D state space (as demonstrations and the exploration around them
-do), with N(0, 0.05) noise; actions are uniform in [-1, 1]^2 (exploration);
+Dataset: the shape issue 3 asks for, 6 states + 2 actions (8-D: Ch. 6.1's
+longitudinal unit; ``learner.airship`` adds a seventh state, the turn), in
+scaled units (feature weights 1, Eq. 3.2). States lie near a 2-D surface in
+the 6-D state space (as demonstrations and the exploration around them do),
+with N(0, 0.05) noise; actions are uniform in [-1, 1]^2 (exploration);
 values are a smooth Q, linear in the state and concave in the action. h = 0.5,
 k = 20, k_select = 10. Query states are drawn like the data.
 
