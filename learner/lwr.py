@@ -443,6 +443,7 @@ class StateQ:
         self._lwr = lwr
         self.z_state = np.array(zs, dtype=np.float64)
         self.fallbacks = 0  # queries the pool could not vouch for (full index)
+        self.evaluations = 0  # batched fitted evaluations (calls without a floor)
         self._k = min(lwr.k, len(lwr))
         zq = self._pairs(za_probe)
         d = lwr._z[lwr.neighbours(zq)[:, -1]] - zq
@@ -508,6 +509,7 @@ class StateQ:
             if todo.size:
                 value[todo] = self(za[todo])
             return value
+        self.evaluations += 1
         if self._tree is None:
             self.fallbacks += m
             return self._full(za)

@@ -15,6 +15,10 @@ k = 20, k_select = 10. Query states are drawn like the data.
   fit and the same selection algorithm (the plateau probes' nearest entries
   by one pass over all distances); ratio = baseline / value. At 10^5 the
   selection baseline is timed on a few states only.
+- ``action selection fixed-cost floor`` (at 10^4): the median count of
+  batched Q evaluations in a selection times the cost of one evaluation of a
+  single action, plus building the state's neighbour pool: what a selection
+  costs however few actions it evaluates; baseline the selection median.
 - ``action selection growth``: the 10^5 and 10^3 selections timed
   alternately on the same states (a load change between the size rows would
   otherwise show up as growth).
@@ -211,6 +215,7 @@ def _size_rows(n: int, rng: np.random.Generator, quick: bool) -> list[BenchRow]:
         goal, met = ">= 50x sort", float(np.median(base)) / median >= 50
     out += _latency_rows("action selection", ours, base, n, goal, met)
     if n == 10_000:
+        out.append(_floor_row(learner, states, float(np.median(ours))))
         out.append(
             BenchRow(
                 area="learner",
@@ -223,6 +228,36 @@ def _size_rows(n: int, rng: np.random.Generator, quick: bool) -> list[BenchRow]:
             )
         )
     return out
+
+
+def _floor_row(learner: Any, states: FloatArray, median_s: float) -> BenchRow:
+    """The fixed cost in a selection: its count of batched Q evaluations (each one
+    KD-tree query and one batched fit, Fig. 3.6) times the cost of evaluating a
+    single action, plus building the state's neighbour pool; none of it shrinks
+    with fewer candidate actions."""
+    one = np.zeros((1, 2))
+    calls, single, pool = [], [], []
+    for s in states:
+        t0 = time.perf_counter()
+        q_of, q_s = learner._q_of_state(s)
+        pool.append(time.perf_counter() - t0)
+        learner._select(q_of, q_s)
+        calls.append(q_s.evaluations)
+        q_of(one)  # warm
+        t0 = time.perf_counter()
+        q_of(one)
+        single.append(time.perf_counter() - t0)
+    n_calls, t_one, t_pool = (float(np.median(v)) for v in (calls, single, pool))
+    return BenchRow(
+        area="learner",
+        name="action selection fixed-cost floor @ 1e+04",
+        value=(n_calls * t_one + t_pool) * 1e3,
+        unit="ms",
+        baseline="selection median",
+        baseline_value=median_s * 1e3,
+        note=f"{n_calls:g} batched Q evaluations x {t_one * 1e6:.0f} us (one action each) + "
+        f"neighbour pool {t_pool * 1e3:.2f} ms (medians); ratio = selection / floor",
+    )
 
 
 def _growth(quick: bool) -> float:
