@@ -46,7 +46,8 @@ def demo_id(task_id: str) -> str:
 
 
 def fly_demo(task_id: str, folder: Path, seed: int, index: int = 0) -> dict[str, Any]:
-    """Fly one demonstration into ``folder``; the recorder's summary.
+    """Fly one demonstration into ``folder``; the recorder's summary and
+    ``time_reached_s`` (when the box, a mission's last one, was first reached; None: never).
 
     An existing recording of the same id is replaced.
     """
@@ -79,7 +80,7 @@ def fly_demo(task_id: str, folder: Path, seed: int, index: int = 0) -> dict[str,
     summary = recorder.finish()
     if summary["error"]:
         raise OSError(summary["error"])
-    return summary
+    return {**summary, "time_reached_s": session.run.time_reached_s}
 
 
 def configure(parser: argparse.ArgumentParser) -> None:

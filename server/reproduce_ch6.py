@@ -17,15 +17,21 @@ and reports the numbers and figures of Figs. 6.26-6.36:
   |Δx| ≤ 0.3 m, |Δz| ≤ 0.2 m, |Δψ| ≤ 3° for 10 s at a stretch (the largest
   errors over the flight's last 10 s are reported too).
 - ``ch6-mission-3d``: turn −30°, forward 7 m, descend 2 m (Figs. 6.34-6.36);
-  the altitude lost on the forward leg and the x drift during the descent
-  (the largest |Δx| to the target) against the dissertation's 0.7 m. The
+  the altitude change on the forward leg ("by the time airship reaches 7 m,
+  airship altitude has decreased by 0.7 m") and the x drift the descent
+  causes ("the altitude maneuver causing deviation from the commanded
+  x-position"), each against the dissertation's 0.7 m (goal: half). The
   descent leg begins the moment the forward box is entered, |Δx| ≤ 0.5 m, so
-  on an approach where x comes in last that drift starts at 0.5 m; the
-  entry speed and the x distance moved while descending are reported beside it.
-  Besides the learner variants of :data:`TIMINGS`, the full case flies Ch.
-  1.2.6's "reengaging the expert": the synthetic pilot takes the learner's
-  descent over (:func:`takeover_demonstration`, the studio's takeover path) and
-  the learner retrained on the bundled set plus that demonstration flies again.
+  the largest |Δx| of the descent is at least the ~0.5 m it starts with, the
+  pilot's own flight included; the drift is therefore how far beyond that
+  start error the descent takes the airship, max(0, max |Δx| − |Δx₀|), and
+  the largest |Δx|, the entry speed and the x distance moved are reported
+  beside it. The synthetic pilot's own flight of the mission is the
+  reference. Besides the learner variants of :data:`TIMINGS`, the full case
+  flies Ch. 1.2.6's "reengaging the expert": the synthetic pilot takes the
+  learner's descent over (:func:`takeover_demonstration`, the studio's
+  takeover path) and the learner retrained on the bundled set plus that
+  demonstration flies again.
 """
 
 from __future__ import annotations
@@ -317,9 +323,13 @@ def _mission_3d_numbers(result: dict[str, Any], rec: Any) -> tuple[dict[str, Any
         end = (int(np.searchsorted(rec.t, t_reached - 1e-9)) + 1 if t_reached is not None
                else len(rec.t))
         descent = rec.error[changed[1]:max(end, changed[1] + 1), 0]
-        numbers["x_drift_descent_m"] = float(np.max(np.abs(descent)))
-        # why it drifts: the speed it enters the forward box with (the descent leg begins
-        # on entry, |dx| <= 0.5 m) and how far it moves in x while descending
+        numbers["x_error_max_descent_m"] = float(np.max(np.abs(descent)))
+        # the drift the descent causes: beyond the x error it starts with (the leg begins
+        # on entering the forward box, |dx| <= 0.5 m)
+        numbers["x_drift_descent_m"] = max(numbers["x_error_max_descent_m"]
+                                           - abs(float(descent[0])), 0.0)
+        # why it drifts: the speed it enters the forward box with and how far it moves in
+        # x while descending
         numbers["forward_box_entry_u_mps"] = float(rec.state[changed[1], 7])
         numbers["forward_box_entry_dx_m"] = float(descent[0])
         numbers["x_moved_descent_m"] = float(np.max(np.abs(descent - descent[0])))
@@ -332,12 +342,30 @@ def _mission_3d_numbers(result: dict[str, Any], rec: Any) -> tuple[dict[str, Any
     return numbers, target
 
 
+PILOT_LABEL = "the synthetic pilot (reference)"
+
+
+def _pilot_mission_3d(folder: Path, seed: int) -> tuple[dict[str, Any], Any]:
+    """``sim.SyntheticPilot`` flies mission-3d as it flies a demonstration (until 10 s
+    after the last box is reached, ``server.demos.fly_demo``); (result, recording)."""
+    from server.demos import fly_demo
+    from server.recording.reader import read_recording
+
+    summary = fly_demo("mission-3d", folder, seed)
+    rec = read_recording(summary["path"])
+    e = rec.error[-1]
+    return {"reached": summary["time_reached_s"] is not None,
+            "time_to_reach_s": summary["time_reached_s"], "return": summary["return"],
+            "final_error": {"dx": e[0], "dy": e[1], "dz": e[2],
+                            "dpsi_deg": math.degrees(e[3])}}, rec
+
+
 def ch6_mission_3d(quick: bool, seed: int) -> CaseResult:
     """The 3D mission (Figs. 6.34-6.36) by the learner of the whole bundled set: altitude
     change on the forward leg and x drift in the descent against the dissertation's
-    0.7 m (goal: at most half), for each learner variant of :data:`TIMINGS`, and (not
-    ``quick``) for the learner retrained after the pilot took its descent over
-    (:func:`takeover_demonstration`)."""
+    0.7 m (goal: at most half), for the synthetic pilot (reference), each learner
+    variant of :data:`TIMINGS`, and (not ``quick``) the learner retrained after the
+    pilot took its descent over (:func:`takeover_demonstration`)."""
     from sim import make_task
 
     res = CaseResult("ch6-mission-3d")
@@ -345,11 +373,18 @@ def ch6_mission_3d(quick: bool, seed: int) -> CaseResult:
                    "goal_m": DISSERTATION_ALTITUDE_LOSS_M / 2}
     demos = _demos()
     deg = 180.0 / math.pi
+    Flyer = Callable[[Path], tuple[dict[str, Any], Any]]
+
+    def learner_flies(make: Callable[[], AirshipLearner]) -> Flyer:
+        return lambda tmp: _fly(make(), "mission-3d", tmp, "whole set")
+
     def with_params(params: dict[str, Any]) -> Callable[[], AirshipLearner]:
         return lambda: _trained(demos, **params)
 
-    variants = [(label, with_params(params))
-                for label, params in (TIMINGS[:1] if quick else TIMINGS)]
+    variants: list[tuple[str, Flyer]] = [
+        (PILOT_LABEL, lambda tmp: _pilot_mission_3d(tmp, seed)),
+        *[(label, learner_flies(with_params(params)))
+          for label, params in (TIMINGS[:1] if quick else TIMINGS)]]
     if not quick:
         def after_takeover() -> AirshipLearner:
             demo, took_over_s = takeover_demonstration(_trained(demos), make_task("mission-3d"),
@@ -359,14 +394,13 @@ def ch6_mission_3d(quick: bool, seed: int) -> CaseResult:
                 "pilot_x_error_max_m": float(np.max(np.abs(demo.error[:, 0])))}
             return _trained([*demos, demo])
 
-        variants.append((TAKEOVER_LABEL, after_takeover))
-    for i, (label, make) in enumerate(variants):
-        learner = make()
+        variants.append((TAKEOVER_LABEL, learner_flies(after_takeover)))
+    for i, (label, fly) in enumerate(variants):
         with tempfile.TemporaryDirectory() as tmp:
-            result, rec = _fly(learner, "mission-3d", Path(tmp), "whole set")
+            result, rec = fly(Path(tmp))
         numbers, target = _mission_3d_numbers(result, rec)
         res.numbers[label] = numbers
-        res.figures.append(Figure(f"timing-{i}", f"3D mission, {label}: turn -30 deg, forward "
+        res.figures.append(Figure(f"variant-{i}", f"3D mission, {label}: turn -30 deg, forward "
                                   "7 m, descend 2 m (Figs. 6.34-6.36)", (
             LinePanel("orientation", "t (s)", "deg", (
                 Series.of("psi", rec.t, deg * rec.state[:, 6], "b-"),
@@ -388,11 +422,12 @@ def ch6_mission_3d(quick: bool, seed: int) -> CaseResult:
                 f"leg {numbers['altitude_change_forward_leg_m']:.2f} m (lost "
                 f"{numbers['altitude_loss_forward_leg_m']:.2f}, gained "
                 f"{numbers['altitude_gain_forward_leg_m']:.2f}), x drift in the descent "
-                f"{numbers['x_drift_descent_m']:.2f} m (it entered the forward box at u = "
-                f"{numbers['forward_box_entry_u_mps']:.2f} m/s, dx = "
-                f"{numbers['forward_box_entry_dx_m']:+.2f} m, and moved "
-                f"{numbers['x_moved_descent_m']:.2f} m in x while descending; largest |dx| "
-                f"over the whole last leg {numbers['x_error_max_last_leg_m']:.2f} m); "
+                f"{numbers['x_drift_descent_m']:.2f} m beyond its start error (it entered "
+                f"the forward box at u = {numbers['forward_box_entry_u_mps']:.2f} m/s, dx = "
+                f"{numbers['forward_box_entry_dx_m']:+.2f} m; largest |dx| while descending "
+                f"{numbers['x_error_max_descent_m']:.2f} m, moved "
+                f"{numbers['x_moved_descent_m']:.2f} m in x; largest |dx| over the whole "
+                f"last leg {numbers['x_error_max_last_leg_m']:.2f} m); "
                 "dissertation 0.7 m, goal <= 0.35 m")
         else:
             res.notes.append(f"{label}: the mission did not get past the turn")

@@ -57,3 +57,34 @@ def test_takeover_demonstration_starts_where_the_leg_begins(tmp_path: Path) -> N
     # the pilot flies the second leg's box: 1.5 m below (dz > 0: target below)
     assert demo.error[0, 2] > 0.5
     assert demo.t[-1] == pytest.approx(task.duration_s, abs=1e-6)  # the rest of the flight
+
+
+def test_mission_3d_numbers_measure_the_drift_beyond_the_descent_start_error() -> None:
+    # a hand-made track (1 s samples): the turn leg to t = 3 s, the forward leg to 6 s,
+    # then the descent; reference values worked by hand from the arrays below
+    from types import SimpleNamespace
+
+    from server.reproduce_ch6 import _mission_3d_numbers
+
+    t = np.arange(10.0)
+    target = np.zeros((10, 4))
+    target[3:, 3] = -0.5   # the turn box reached at t = 3 s: the forward box appears
+    target[6:, 0] = 7.0    # the forward box reached at t = 6 s: the descent box appears
+    state, error = np.zeros((10, 16)), np.zeros((10, 8))
+    state[:, 3] = [-5.0, -5.0, -5.0, -5.0, -5.1, -5.3, -5.2, -4.0, -3.0, -3.0]  # z, m
+    state[6, 7] = 0.17  # u at the forward box's entry, m/s
+    error[:, 0] = [7.0, 7.0, 7.0, 6.0, 3.0, 1.0, 0.5, 0.2, -0.3, -0.7]  # dx, m
+    rec = SimpleNamespace(t=t, t_target=t, target=target, state=state, error=error)
+    result = {"reached": True, "time_to_reach_s": 9.0, "final_error": None, "return": -1.0}
+    numbers, _ = _mission_3d_numbers(result, rec)
+    assert numbers["leg_starts_s"] == [3.0, 6.0]
+    # forward leg z - z(3 s) = 0, -0.1, -0.3: 0.3 m gained (z down), none lost
+    assert numbers["altitude_gain_forward_leg_m"] == pytest.approx(0.3)
+    assert numbers["altitude_loss_forward_leg_m"] == 0.0
+    # descent dx 0.5, 0.2, -0.3, -0.7 (until the final box, t = 9 s): |dx| peaks at 0.7,
+    # 0.2 m beyond the 0.5 m it started with; x moved 1.2 m; entry u 0.17 m/s
+    assert numbers["x_error_max_descent_m"] == pytest.approx(0.7)
+    assert numbers["x_drift_descent_m"] == pytest.approx(0.2)
+    assert numbers["x_moved_descent_m"] == pytest.approx(1.2)
+    assert numbers["forward_box_entry_u_mps"] == pytest.approx(0.17)
+    assert numbers["goal_met"] is True  # 0.3 and 0.2 m, both <= 0.35 m
