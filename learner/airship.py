@@ -394,10 +394,11 @@ class AirshipUnit(LWRQ):
     and max_a' Q(s', a'). Measured with 0.05 of the range in both units: on
     ``mission-3d`` (``ch6-mission-3d``) the forward-leg climb is 0.13 m
     (default 0.24 m) but the descent drifts 1.27 m in x beyond the 0.5 m it
-    starts with (default 1.36 m) and the mission ends outside the box; flying the ``ch6-demonstrated``
-    waypoints with it, x = 7 m is not reached (return −739.3, pilot
-    −615.7) and ψ = −45° returns −5.82 / −5.90 with one / two demonstrations
-    (default −5.11 / −5.11, pilot −5.12); hence the default 0.
+    starts with (default 1.36 m) and the mission ends outside the box;
+    flying the ``ch6-demonstrated`` waypoints with it, x = 7 m is not
+    reached (return −739.3, pilot −615.7) and ψ = −45° returns −5.82 / −5.90
+    with one / two demonstrations (default −5.11 / −5.11, pilot −5.12); hence
+    the default 0.
     """
 
     #: candidates lie within this state distance (Eq. 3.1) beyond the nearest one
