@@ -7,10 +7,15 @@ const params = new URLSearchParams(location.search);
 if (params.get("token")) sessionStorage.setItem("airship-token", params.get("token"));
 const TOKEN = sessionStorage.getItem("airship-token");
 
-async function api(method, path, body) {
-  const headers = { "Content-Type": "application/json" };
+// The one HTTP helper of the dashboard's scripts (app, recordings, learning panels): JSON
+// in and out (``raw``: the body is sent as bytes), the error detail as the Error's message.
+async function api(method, path, body, raw = false) {
+  const headers = {};
   if (TOKEN) headers.Authorization = `Bearer ${TOKEN}`;
-  const res = await fetch(path, { method, headers, body: body === undefined ? undefined : JSON.stringify(body) });
+  if (body !== undefined) headers["Content-Type"] = raw ? "application/octet-stream" : "application/json";
+  const res = await fetch(path, { method, headers,
+    body: body === undefined ? undefined : raw ? body : JSON.stringify(body) });
+  if (res.status === 204) return {};
   const data = await res.json().catch(() => ({}));
   if (!res.ok) {
     let detail = data.detail;
@@ -19,6 +24,13 @@ async function api(method, path, body) {
   }
   return data;
 }
+
+// A DOM element with properties and children (the panels build their markup with it).
+const el = (tag, props = {}, ...children) => {
+  const e = Object.assign(document.createElement(tag), props);
+  for (const c of children) e.append(c);
+  return e;
+};
 
 function say(text, ok = false) {
   const m = $("message");

@@ -4,28 +4,10 @@
 // (POST /api/missions) and let the learner fly the live airship with takeover
 // (POST /api/flight/start, input "learner": a pilot stick beyond 50 µs takes over).
 "use strict";
+// Uses app.js (loaded first): api(), el(), TOKEN.
 
 (() => {
-  const token = sessionStorage.getItem("airship-token");
-  const q = token ? `?token=${encodeURIComponent(token)}` : "";
-  const el = (tag, props = {}, ...children) => {
-    const e = Object.assign(document.createElement(tag), props);
-    for (const c of children) e.append(c);
-    return e;
-  };
-
-  async function call(method, path, body) {
-    const headers = { "Content-Type": "application/json" };
-    if (token) headers.Authorization = `Bearer ${token}`;
-    const res = await fetch(path, { method, headers, body: body === undefined ? undefined : JSON.stringify(body) });
-    const data = await res.json().catch(() => ({}));
-    if (!res.ok) {
-      let detail = data.detail;
-      if (Array.isArray(detail)) detail = detail.map((d) => d.msg).join("; ");
-      throw new Error(detail || `${res.status} ${res.statusText}`);
-    }
-    return data;
-  }
+  const q = TOKEN ? `?token=${encodeURIComponent(TOKEN)}` : "";
 
   const learners = el("select", { id: "learn-learner", "aria-label": "learner" });
   const takeover = el("select", { id: "learn-takeover", title: "the input whose sticks take over" });
@@ -54,7 +36,7 @@
 
   async function refreshLearners(select) {
     let rows;
-    try { rows = await call("GET", "/api/learners"); } catch (e) { say(`learners: ${e.message}`); return; }
+    try { rows = await api("GET", "/api/learners"); } catch (e) { say(`learners: ${e.message}`); return; }
     const keep = select || learners.value;
     learners.innerHTML = "";
     for (const r of rows.reverse()) {
@@ -82,14 +64,14 @@
 
   trainBtn.onclick = async () => {
     try {
-      const { job_id } = await call("POST", "/api/training", {});
+      const { job_id } = await api("POST", "/api/training", {});
       follow(job_id, (r) => { say(`trained ${r.learner_id}`); refreshLearners(r.learner_id); });
     } catch (e) { say(`training: ${e.message}`); }
   };
   missionBtn.onclick = async () => {
     if (!learners.value) { say("train a learner first"); return; }
     try {
-      const { job_id } = await call("POST", "/api/missions", { learner: learners.value, task: task() });
+      const { job_id } = await api("POST", "/api/missions", { learner: learners.value, task: task() });
       follow(job_id, (r) => say(`mission done, ${r.recording_id}: return ${r.return.toFixed(1)}, ` +
         `reached ${r.reached}` + (r.time_to_reach_s === null ? "" : ` at ${r.time_to_reach_s.toFixed(1)} s`)));
     } catch (e) { say(`mission: ${e.message}`); }
@@ -97,7 +79,7 @@
   flyBtn.onclick = async () => {
     if (!learners.value) { say("train a learner first"); return; }
     try {
-      const r = await call("POST", "/api/flight/start", { task: task(), input: "learner",
+      const r = await api("POST", "/api/flight/start", { task: task(), input: "learner",
         learner: learners.value, takeover: takeover.value });
       say(`the learner flies (${r.recording_id}); move a ${takeover.value} stick to take over`);
     } catch (e) { say(`learner flight: ${e.message}`); }

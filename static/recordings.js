@@ -4,32 +4,9 @@
 // (POST /api/replay: the first ticked is the pilot, the others ghosts) with
 // play / pause / scrub / speed (PUT /api/replay) and stop (DELETE /api/replay).
 "use strict";
+// Uses app.js (loaded first): api(), el(), TOKEN.
 
 (() => {
-  const token = sessionStorage.getItem("airship-token");
-  const el = (tag, props = {}, ...children) => {
-    const e = Object.assign(document.createElement(tag), props);
-    for (const c of children) e.append(c);
-    return e;
-  };
-
-  async function call(method, path, body, raw = false) {
-    const headers = {};
-    if (token) headers.Authorization = `Bearer ${token}`;
-    if (body !== undefined && !raw) headers["Content-Type"] = "application/json";
-    if (raw) headers["Content-Type"] = "application/octet-stream";
-    const res = await fetch(path, { method, headers,
-      body: body === undefined ? undefined : raw ? body : JSON.stringify(body) });
-    if (res.status === 204) return {};
-    const data = await res.json().catch(() => ({}));
-    if (!res.ok) {
-      let detail = data.detail;
-      if (Array.isArray(detail)) detail = detail.map((d) => d.msg).join("; ");
-      throw new Error(detail || `${res.status} ${res.statusText}`);
-    }
-    return data;
-  }
-
   // -- the panel -----------------------------------------------------------
   const css = el("link", { rel: "stylesheet", href: "recordings.css" });
   document.head.append(css);
@@ -64,7 +41,7 @@
   let shown = "";
   async function refresh() {
     let rows;
-    try { rows = await call("GET", "/api/recordings"); } catch (e) { say(`recordings: ${e.message}`); return; }
+    try { rows = await api("GET", "/api/recordings"); } catch (e) { say(`recordings: ${e.message}`); return; }
     const key = JSON.stringify(rows.map((r) => [r.id, r.size_bytes]));
     if (key === shown) return;
     shown = key;
@@ -73,11 +50,11 @@
     rows.sort((a, b) => (b.started_at || "").localeCompare(a.started_at || "") || a.id.localeCompare(b.id));
     for (const r of rows) {
       const task = r.task && r.task.kind ? Object.entries(r.task).map(([k, v]) => (k === "kind" ? v : `${k} ${JSON.stringify(v)}`)).join(" ") : "?";
-      const q = token ? `?token=${encodeURIComponent(token)}` : "";
+      const q = TOKEN ? `?token=${encodeURIComponent(TOKEN)}` : "";
       const del = el("button", { textContent: "✕", title: "delete" });
       del.onclick = async () => {
         if (!confirm(`Delete recording ${r.id}?`)) return;
-        try { await call("DELETE", `/api/recordings/${encodeURIComponent(r.id)}`); say(`deleted ${r.id}`, true); refresh(); }
+        try { await api("DELETE", `/api/recordings/${encodeURIComponent(r.id)}`); say(`deleted ${r.id}`, true); refresh(); }
         catch (e) { say(e.message); }
       };
       const tr = el("tr", {},
@@ -101,7 +78,7 @@
     if (!file) return;
     const id = file.name.replace(/\.mcap$/i, "").replace(/[^A-Za-z0-9_-]/g, "_").slice(0, 64);
     try {
-      const r = await call("POST", `/api/recordings?id=${encodeURIComponent(id)}`, await file.arrayBuffer(), true);
+      const r = await api("POST", `/api/recordings?id=${encodeURIComponent(id)}`, await file.arrayBuffer(), true);
       say(`uploaded ${r.id}`, true);
       refresh();
     } catch (e) { say(`upload refused: ${e.message}`); }
@@ -129,21 +106,21 @@
   replayBtn.onclick = async () => {
     const ids = ticked();
     if (!ids.length) { say("tick one recording (pilot) and up to three more (ghosts)"); return; }
-    try { showReplay({ state: "replaying", ...(await call("POST", "/api/replay", { recordings: ids })) }); say("replaying", true); }
+    try { showReplay({ state: "replaying", ...(await api("POST", "/api/replay", { recordings: ids })) }); say("replaying", true); }
     catch (e) { say(`replay: ${e.message}`); }
   };
-  const control = async (body) => { try { showReplay(await call("PUT", "/api/replay", body)); } catch (e) { say(e.message); } };
+  const control = async (body) => { try { showReplay(await api("PUT", "/api/replay", body)); } catch (e) { say(e.message); } };
   playBtn.onclick = () => control({ playing: playBtn.textContent === "▶" });
   speed.onchange = () => control({ speed: Number(speed.value) });
   scrub.oninput = () => { scrubbing = true; };
   scrub.onchange = async () => { await control({ t_s: Number(scrub.value) }); scrubbing = false; };
   stopBtn.onclick = async () => {
-    try { await call("DELETE", "/api/replay"); showReplay({ state: "idle" }); say("replay ended", true); }
+    try { await api("DELETE", "/api/replay"); showReplay({ state: "idle" }); say("replay ended", true); }
     catch (e) { say(e.message); }
   };
 
   async function poll() {
-    try { showReplay(await call("GET", "/api/replay")); } catch (e) { /* server away: keep the panel */ }
+    try { showReplay(await api("GET", "/api/replay")); } catch (e) { /* server away: keep the panel */ }
   }
   refresh();
   poll();
