@@ -16,14 +16,12 @@ the pilot has the airship for the rest of the flight (Ch. 1.2.6,
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import astuple
 from typing import Any
 
 import numpy as np
 
 from server.inputs.base import NEUTRAL_STICKS_US, DeviceFreeSource, InputSource, PilotInput
-
-#: TaskError fields in the order the learner expects (learner.airship.ERROR_FIELDS)
-_ERROR_FIELDS = ("dx", "dy", "dz", "dpsi", "du", "dv", "dw", "dr")
 
 
 class LearnerSource(DeviceFreeSource):
@@ -47,7 +45,7 @@ class LearnerSource(DeviceFreeSource):
 
         err = task_error(state, pose)
         T_M, mu, T_T = self.controller.act(
-            now_s, state.as_array(), np.array([getattr(err, k) for k in _ERROR_FIELDS])
+            now_s, state.as_array(), np.array(astuple(err))  # TaskError field order
         )
         main_us, tilt_us, tail_us = command_to_sticks(Command(T_M, mu, T_T), self.params)
         sticks = (int(round(main_us)), int(round(tilt_us)), int(round(tail_us)))

@@ -316,3 +316,15 @@ def test_automatic_choice_reports_its_cross_validation(tmp_path: Path) -> None:
         assert auto[name]["h"] == pytest.approx(float(min(h_scores, key=h_scores.get)))
         assert getattr(learner.params, name).h == auto[name]["h"]
     assert math.isfinite(auto["longitudinal"]["weights_cv"]["hand-picked"])
+
+
+def test_the_learners_field_orders_are_the_recordings_and_the_simulators() -> None:
+    # the learner reads recorded rows and the live state/error by these orders; the
+    # references are the MCAP schema (server.recording.schemas) and the sim dataclasses
+    from dataclasses import fields
+
+    from server.recording import schemas
+    from sim import AirshipState, TaskError
+
+    assert ERROR_FIELDS == schemas.ERROR_FIELDS == tuple(f.name for f in fields(TaskError))
+    assert STATE_FIELDS == schemas.STATE_FIELDS == tuple(f.name for f in fields(AirshipState))
