@@ -27,7 +27,7 @@ import numpy as np
 
 from server.clock import Clock
 from server.recording import schemas
-from server.recording.reader import Recording, state_rewards
+from server.recording.reader import Recording, cumulative_return, state_rewards
 
 RGB = tuple[int, int, int]
 #: pilot first, then the ghosts' colours (cycled)
@@ -64,8 +64,7 @@ class Track:
         if len(rec.t) == 0:
             raise ReplayError(f"recording {recording_id!r} has no state samples to replay")
         t0 = float(rec.t[0])
-        r = state_rewards(rec.state, rec.error)
-        cum = np.concatenate([[0.0], np.cumsum(r[:-1] * np.diff(rec.t))])
+        cum = cumulative_return(rec.t, state_rewards(rec.state, rec.error))
         ghost = index > 0
         color = GHOST_COLORS[(index - 1) % len(GHOST_COLORS)] if ghost else PILOT_COLOR
         return cls(recording_id, rec, rec.t - t0, rec.t_target - t0, cum, color, ghost)

@@ -109,10 +109,10 @@ def _return_until(rec: Any, t_end: float) -> float:
 
 
 def _cumulative_return(rec: Any) -> np.ndarray:
-    from server.recording.reader import state_rewards
+    """R(t) of a recording at its state samples (Eq. 2.1)."""
+    from server.recording.reader import cumulative_return, state_rewards
 
-    r = state_rewards(rec.state, rec.error)
-    return np.concatenate([[0.0], np.cumsum(r[:-1] * np.diff(rec.t))])
+    return cumulative_return(rec.t, state_rewards(rec.state, rec.error))
 
 
 def _hold(rec: Any) -> dict[str, float]:

@@ -111,6 +111,15 @@ def flight_return(t: Sequence[float] | np.ndarray, rewards: Sequence[float] | np
     return float(np.sum(r_arr[:-1] * np.diff(t_arr)))
 
 
+def cumulative_return(t: np.ndarray, rewards: np.ndarray) -> np.ndarray:
+    """R(t_i) = Σ_{j<i} r_j · (t_{j+1} − t_j) at each state sample (Eq. 2.1, γ = 1):
+    0 at the first sample, :func:`flight_return` (to rounding) at the last."""
+    t_arr, r_arr = np.asarray(t, dtype=float), np.asarray(rewards, dtype=float)
+    if t_arr.shape != r_arr.shape:
+        raise ValueError(f"t and rewards differ in shape: {t_arr.shape} vs {r_arr.shape}")
+    return np.concatenate([[0.0], np.cumsum(r_arr[:-1] * np.diff(t_arr))])[: t_arr.size]
+
+
 def state_rewards(state: np.ndarray, error: np.ndarray) -> np.ndarray:
     """``sim.reward(err, state)`` (the project's one reward function) at every sample."""
     from sim.airship import AirshipState

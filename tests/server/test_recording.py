@@ -17,7 +17,12 @@ from mcap.writer import Writer
 from scipy.spatial.transform import Rotation
 
 from server.recording import schemas
-from server.recording.reader import RecordingError, flight_return, read_recording
+from server.recording.reader import (
+    RecordingError,
+    cumulative_return,
+    flight_return,
+    read_recording,
+)
 from server.recording.writer import (
     DECIMALS,
     SessionRecorder,
@@ -124,6 +129,10 @@ def test_flight_return_closed_form() -> None:
     assert flight_return([0.0, 1.0, 2.0, 3.0], [-2.0] * 4) == pytest.approx(-6.0)
     with pytest.raises(ValueError, match="shape"):
         flight_return([0.0, 1.0], [1.0])
+    # cumulative, by hand: rates -2, -1, -4 over 1, 0.5, 1 s → 0, -2, -2.5, -6.5
+    t, r = np.array([0.0, 1.0, 1.5, 2.5]), np.array([-2.0, -1.0, -4.0, -9.0])
+    np.testing.assert_allclose(cumulative_return(t, r), [0.0, -2.0, -2.5, -6.5], atol=1e-12)
+    assert cumulative_return(t, r)[-1] == pytest.approx(flight_return(t, r), abs=1e-12)
 
 
 def test_quaternion_matches_scipy_and_yaw_inverts() -> None:
