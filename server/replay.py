@@ -73,6 +73,11 @@ class Track:
     def duration_s(self) -> float:
         return float(self.tau[-1])
 
+    @property
+    def hex_color(self) -> str:
+        """``color`` as ``#rrggbb`` (the API's and the plots' colour)."""
+        return "#{:02x}{:02x}{:02x}".format(*self.color)
+
     def index_at(self, tau: float) -> int:
         """The state sample shown at replay time ``tau`` (the last one at or before it)."""
         return max(int(np.searchsorted(self.tau, tau + 1e-9, side="right")) - 1, 0)
@@ -196,7 +201,7 @@ class Replay:
                         "role": "ghost" if tr.ghost else "pilot",
                         "duration_s": tr.duration_s,
                         "return": float(tr.cum_return[-1]),
-                        "color": "#{:02x}{:02x}{:02x}".format(*tr.color),
+                        "color": tr.hex_color,
                     }  # fmt: skip
                     for tr in self.tracks
                 ],
@@ -285,8 +290,7 @@ class Replay:
         self._gui.append(plots)
         series = [viser.uplot.Series(label="τ (s)")]
         for tr in self.tracks:
-            hex_color = "#{:02x}{:02x}{:02x}".format(*tr.color)
-            series.append(viser.uplot.Series(label=tr.recording_id, stroke=hex_color, width=2))
+            series.append(viser.uplot.Series(label=tr.recording_id, stroke=tr.hex_color, width=2))
         with plots:
             for title, data in plot_data(self.tracks, self.duration_s).items():
                 gui.add_uplot(data=data, series=tuple(series), title=title, aspect=2.0,
