@@ -172,7 +172,6 @@ class AirshipHandle(_FrameHandle):
             self._tail_arrow.visible = False
 
 
-
 class TargetBoxHandle(_FrameHandle):
     """The translucent virtual target box (Ch. 5.3.1), large enough to hold the airship."""
 
@@ -192,7 +191,6 @@ class TargetBoxHandle(_FrameHandle):
         position, wxyz = ned_to_scene_pose(pose.x, pose.y, pose.z, 0.0, 0.0, pose.psi)
         self._frame.position = position
         self._frame.wxyz = wxyz
-
 
 
 class Scene:
