@@ -21,7 +21,7 @@ from mcap.records import Channel, Message, Metadata
 from server.recording import schemas
 from server.recording.reader import RecordingError, iter_records, state_row
 from server.recording.store import ID_PATTERN, PART_SUFFIX, UPLOAD_SUFFIX, recording_path
-from server.recording.writer import McapOut
+from server.recording.writer import McapOut, summary_metadata
 
 
 @dataclass(frozen=True)
@@ -69,7 +69,8 @@ def recover_part(part: Path) -> Recovered:
             out = McapOut(f, session)
             for topic, log_time, data in messages:
                 out.write(topic, log_time, data)
-            out.finish([state_row(d) for topic, _, d in messages if topic == "/airship/state"])
+            out.finish(summary_metadata(
+                [state_row(d) for topic, _, d in messages if topic == "/airship/state"]))
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, target)

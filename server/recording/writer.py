@@ -173,10 +173,10 @@ class McapOut:
         """End the chunk in progress and flush it to the OS."""
         self.writer.flush()
 
-    def finish(self, rows: list[list[float]]) -> None:
-        """Write the ``airship_studio.summary`` metadata of the recorded state ``rows``,
+    def finish(self, summary: dict[str, str]) -> None:
+        """Write the ``airship_studio.summary`` metadata (:func:`summary_metadata`),
         the MCAP summary section and the closing magic."""
-        self.writer.add_metadata(schemas.SUMMARY_METADATA, summary_metadata(rows))
+        self.writer.add_metadata(schemas.SUMMARY_METADATA, summary)
         self.writer.finish()
         self.stream.flush()
 
@@ -240,6 +240,7 @@ class SessionRecorder:
         self._fsync_wall = time.monotonic()
         self._pending = False
         self._finished = False
+        self._summary: dict[str, str] = {}  # summary_metadata of the rows, set by finish()
         try:
             self._stream = opener(self.part)
             self._out = McapOut(self._stream, meta)
@@ -314,9 +315,10 @@ class SessionRecorder:
             self._finished = True
             self._queue.put(_STOP)
             self._thread.join()
+            self._summary = summary_metadata(self._rows)
             try:
                 if self._out is not None and self.error is None:
-                    self._out.finish(self._rows)
+                    self._out.finish(self._summary)
                     self._sync()
             except OSError as exc:
                 self._fail(exc)
@@ -328,12 +330,11 @@ class SessionRecorder:
                         self._fail(exc)
             if self.error is None:
                 os.replace(self.part, self.path)
-        summary = summary_metadata(self._rows)
         return {
             "recording_id": self.recording_id,
-            "duration_s": float(summary["duration_s"]),
+            "duration_s": float(self._summary["duration_s"]),
             "path": str(self.path if self.error is None else self.part),
-            "return": float(summary["return"]),
+            "return": float(self._summary["return"]),
             "error": self.error,
         }
 

@@ -28,6 +28,7 @@ from server.recording.writer import (
     SessionRecorder,
     euler_to_quaternion,
     quaternion_yaw,
+    summary_metadata,
 )
 from sim.tasks import reward
 from tests.server.test_recording_util import META, fly
@@ -262,7 +263,7 @@ def test_summary_record_lists_fast_and_must_match_the_messages(flown, tmp_path: 
         out = McapOut(f, dict(session.metadata))
         for m in msgs:
             out.write(topics[m.channel_id], m.log_time, m.data)
-        out.finish(rows)
+        out.finish(summary_metadata(rows))
     with pytest.raises(RecordingError, match="does not match the messages"):
         read_recording(tmp_path / "forged.mcap")
 
