@@ -56,6 +56,15 @@ _WATCHDOG_S = 0.25
 _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 
+class JobRequestError(ValueError):
+    """A job request (training, mission) that cannot run, found before it is queued;
+    ``status`` is the HTTP code (404 or 422)."""
+
+    def __init__(self, message: str, status: int = 422) -> None:
+        super().__init__(message)
+        self.status = status
+
+
 @dataclass(frozen=True)
 class Job:
     """The public record of one job (the body of ``GET /api/jobs/{id}``)."""

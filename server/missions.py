@@ -27,6 +27,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from server.jobs import JobRequestError
 from server.recording import store
 
 Progress = Callable[[float, str], None]
@@ -34,33 +35,25 @@ Progress = Callable[[float, str], None]
 HOLD_TOL = (0.3, 0.2, math.radians(3.0))
 
 
-class MissionRequestError(ValueError):
-    """A mission request that cannot run; ``status`` is the HTTP code (404 or 422)."""
-
-    def __init__(self, message: str, status: int = 422) -> None:
-        super().__init__(message)
-        self.status = status
-
-
 def check_request(learners_dir: Path, learner_id: str, task_ref: Any,
                   duration_s: float | None = None) -> Any:
-    """Validate a mission request; returns the ``sim.Task``. Raises MissionRequestError."""
+    """Validate a mission request; returns the ``sim.Task``. Raises JobRequestError."""
     from server.training import learner_path
     from sim import make_task
 
     try:
         path = learner_path(learners_dir, learner_id)
     except ValueError as exc:
-        raise MissionRequestError(str(exc)) from None
+        raise JobRequestError(str(exc)) from None
     if not (path / "learner.json").is_file():
-        raise MissionRequestError(f"unknown learner {learner_id!r}", 404)
+        raise JobRequestError(f"unknown learner {learner_id!r}", 404)
     try:
         task = make_task(task_ref)
     except (ValueError, TypeError) as exc:
         status = 404 if isinstance(task_ref, str) else 422
-        raise MissionRequestError(f"bad task: {exc}", status) from None
+        raise JobRequestError(f"bad task: {exc}", status) from None
     if duration_s is not None and not 1.0 <= duration_s <= 3600.0:
-        raise MissionRequestError(f"duration_s = {duration_s} s is out of range 1-3600 s")
+        raise JobRequestError(f"duration_s = {duration_s} s is out of range 1-3600 s")
     return task
 
 
@@ -178,7 +171,7 @@ def run(args: argparse.Namespace) -> int:
             return 2
     try:
         check_request(args.learners_dir, args.learner, task_ref, args.duration)
-    except MissionRequestError as exc:
+    except JobRequestError as exc:
         print(f"airship-studio mission: {exc}", file=sys.stderr)
         return 2
     with tqdm(total=1.0, bar_format="{l_bar}{bar}| {elapsed} {postfix}") as bar:

@@ -8,7 +8,7 @@ its recordings and its dataset sizes (``learner.json``; the summary of
 ``GET /api/learners/{id}``).
 
 :func:`check_request` validates a request before any work (unknown or
-non-pilot recording, absurd parameters → ``TrainingRequestError``, HTTP 4xx);
+non-pilot recording, absurd parameters → ``JobRequestError``, HTTP 4xx);
 :func:`train` does the work; :func:`training_job` is the job-runner entry.
 """
 
@@ -26,19 +26,12 @@ from pathlib import Path
 from typing import Any
 
 from learner.airship import AirshipLearner, AirshipLearnerParams, Demonstration
+from server.jobs import JobRequestError
 from server.recording import store
 
 Progress = Callable[[float, str], None]
 #: share of the progress bar spent reading recordings
 _READ_SHARE = 0.1
-
-
-class TrainingRequestError(ValueError):
-    """A training request that cannot run; ``status`` is the HTTP code (404 or 422)."""
-
-    def __init__(self, message: str, status: int = 422) -> None:
-        super().__init__(message)
-        self.status = status
 
 
 @dataclass(frozen=True)
@@ -61,35 +54,35 @@ def check_request(recordings_dir: Path, recording_ids: Sequence[str] | None,
 
     ``recording_ids`` ``None`` means every pilot recording; they are listed by
     :func:`train` (reading every file's metadata is slow for a request).
-    Raises :class:`TrainingRequestError` naming the problem.
+    Raises :class:`JobRequestError` naming the problem.
     """
     from server.recording.reader import RecordingError
 
     try:
         learner_params = AirshipLearnerParams.from_dict(params)
     except (ValueError, TypeError) as exc:
-        raise TrainingRequestError(f"bad params: {exc}") from None
+        raise JobRequestError(f"bad params: {exc}") from None
     if recording_ids is None:
         return TrainingRequest(None, learner_params)
     if not recording_ids:
-        raise TrainingRequestError("recordings is empty: give recording ids or omit the field")
+        raise JobRequestError("recordings is empty: give recording ids or omit the field")
     if len(set(recording_ids)) != len(recording_ids):
-        raise TrainingRequestError("recordings lists an id twice")
+        raise JobRequestError("recordings lists an id twice")
     for rid in recording_ids:
         try:
             entry = store.describe(recordings_dir, rid)
         except store.InvalidRecordingId as exc:
-            raise TrainingRequestError(str(exc)) from None
+            raise JobRequestError(str(exc)) from None
         except FileNotFoundError:
-            raise TrainingRequestError(f"unknown recording {rid!r}", 404) from None
+            raise JobRequestError(f"unknown recording {rid!r}", 404) from None
         except RecordingError as exc:
-            raise TrainingRequestError(f"recording {rid!r} is not readable: {exc}") from None
+            raise JobRequestError(f"recording {rid!r} is not readable: {exc}") from None
         if entry["source"] != "pilot":
-            raise TrainingRequestError(
+            raise JobRequestError(
                 f"recording {rid!r} was flown by the {entry['source']}, not a pilot: "
                 "only pilot demonstrations train a learner")
         if entry["duration_s"] < 2 * learner_params.decision_period_s:
-            raise TrainingRequestError(
+            raise JobRequestError(
                 f"recording {rid!r} lasts {entry['duration_s']:.2f} s, less than two "
                 f"decision periods ({learner_params.decision_period_s} s)")
     return TrainingRequest(tuple(recording_ids), learner_params)
@@ -234,7 +227,7 @@ def run(args: argparse.Namespace) -> int:
         if not isinstance(params, dict):
             raise ValueError("--params must be a JSON object")
         request = check_request(args.recordings_dir, args.recordings or None, params)
-    except (ValueError, TrainingRequestError) as exc:
+    except (ValueError, JobRequestError) as exc:
         print(f"airship-studio train: {exc}", file=sys.stderr)
         return 2
     with tqdm(total=1.0, unit="", bar_format="{l_bar}{bar}| {elapsed} {postfix}") as bar:

@@ -15,7 +15,8 @@ from fastapi import APIRouter, HTTPException
 from pydantic import BaseModel, Field
 
 from server.deps import SettingsDep
-from server.missions import MissionRequestError, check_request, mission_job
+from server.jobs import JobRequestError
+from server.missions import check_request, mission_job
 from server.routes.jobs import JobsDep
 
 router = APIRouter(prefix="/api/missions", tags=["missions"])
@@ -34,7 +35,7 @@ def start_mission(body: MissionIn, settings: SettingsDep, jobs: JobsDep) -> dict
     """Queue a mission job → ``{"job_id"}``; follow it at ``/api/jobs/{job_id}``."""
     try:
         check_request(settings.learners_dir, body.learner, body.task, body.duration_s)
-    except MissionRequestError as exc:
+    except JobRequestError as exc:
         raise HTTPException(exc.status, str(exc)) from None
     job = jobs.submit(
         "mission", mission_job,

@@ -14,8 +14,9 @@ from fastapi import APIRouter, HTTPException
 from pydantic import BaseModel, Field
 
 from server.deps import SettingsDep
+from server.jobs import JobRequestError
 from server.routes.jobs import JobsDep
-from server.training import TrainingRequestError, check_request, training_job
+from server.training import check_request, training_job
 
 router = APIRouter(prefix="/api/training", tags=["training"])
 
@@ -33,7 +34,7 @@ def start_training(body: TrainingIn, settings: SettingsDep, jobs: JobsDep) -> di
     """Queue a training job → ``{"job_id"}``; follow it at ``/api/jobs/{job_id}``."""
     try:
         request = check_request(settings.recordings_dir, body.recordings, body.params)
-    except TrainingRequestError as exc:
+    except JobRequestError as exc:
         raise HTTPException(exc.status, str(exc)) from None
     job = jobs.submit(
         "training", training_job,
