@@ -27,6 +27,7 @@ from scipy.spatial import cKDTree
 
 from learner import persistence
 from learner.lwr import LWR, VISITED, FloatArray, Prediction, StateQ, check_array
+from learner.lwrq_params import LWRQParams
 from learner.selection import lattice, nelder_mead, quadratic_1d, quadratic_2d, ring_offsets
 
 SELECTORS = ("nelder-mead", "quadratic")
@@ -38,17 +39,6 @@ PROBES = 32
 PROBE_RADII = (0.03, 0.08)
 #: most probe actions evaluated (those whose nearest entries store the most)
 PROBE_BUDGET = 128
-
-
-def _vector(name: str, value: object, size: int) -> FloatArray:
-    arr = np.asarray(value, dtype=np.float64)
-    if arr.shape == ():
-        arr = np.full(size, float(arr))
-    if arr.shape != (size,):
-        raise ValueError(f"{name} must have {size} components, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} contains NaN or inf")
-    return arr
 
 
 class LWRQ:
@@ -80,7 +70,12 @@ class LWRQ:
     selector:
         "nelder-mead" (any action_dim, Sec. 3.2.2) or "quadratic"
         (action_dim 1 or 2, Sec. 3.2.1).
+
+    The arguments are validated by :class:`learner.lwrq_params.LWRQParams`.
     """
+
+    #: the selector names this class implements
+    selectors: tuple[str, ...] = SELECTORS
 
     def __init__(
         self,
@@ -100,34 +95,31 @@ class LWRQ:
         capacity: int,
         selector: str = "nelder-mead",
     ) -> None:
-        if int(state_dim) < 1 or int(action_dim) < 1:
-            raise ValueError(
-                f"state_dim and action_dim must be >= 1, got {state_dim}, {action_dim}"
-            )
-        self.state_dim, self.action_dim = int(state_dim), int(action_dim)
-        sw = _vector("state_weights", state_weights, self.state_dim)
-        aw = _vector("action_weights", action_weights, self.action_dim)
-        for name, val in (("alpha", alpha), ("gamma", gamma)):
-            if not 0.0 <= float(val) <= 1.0:
-                raise ValueError(f"{name} must lie in [0, 1], got {val}")
-        self.alpha, self.gamma = float(alpha), float(gamma)
-        self.action_low = _vector("action_low", action_low, self.action_dim)
-        self.action_high = _vector("action_high", action_high, self.action_dim)
-        if np.any(self.action_high <= self.action_low):
-            raise ValueError(
-                f"action_high {self.action_high} must exceed action_low {self.action_low}"
-            )
-        if int(k_select) < 1:
-            raise ValueError(f"k_select must be >= 1, got {k_select}")
-        self.k_select = int(k_select)
-        if int(capacity) < 1:
-            raise ValueError(f"capacity must be >= 1, got {capacity}")
-        self.capacity = int(capacity)
-        if selector not in SELECTORS:
-            raise ValueError(f"selector must be one of {SELECTORS}, got {selector!r}")
-        if selector == "quadratic" and self.action_dim > 2:
+        p = LWRQParams(
+            state_dim=state_dim,
+            action_dim=action_dim,
+            state_weights=state_weights,
+            action_weights=action_weights,
+            h=h,
+            k=k,
+            k_select=k_select,
+            alpha=alpha,
+            gamma=gamma,
+            action_low=action_low,
+            action_high=action_high,
+            sparsify_distance=sparsify_distance,
+            capacity=capacity,
+            selector=selector,
+        )
+        if p.selector not in self.selectors:
+            raise ValueError(f"selector must be one of {self.selectors}, got {selector!r}")
+        if p.selector == "quadratic" and p.action_dim > 2:
             raise ValueError("the quadratic selector handles 1 or 2 actions (Sec. 3.2.1)")
-        self.selector = selector
+        self.state_dim, self.action_dim = p.state_dim, p.action_dim
+        sw, aw = np.array(p.state_weights), np.array(p.action_weights)
+        self.alpha, self.gamma = p.alpha, p.gamma
+        self.action_low, self.action_high = np.array(p.action_low), np.array(p.action_high)
+        self.k_select, self.capacity, self.selector = p.k_select, p.capacity, p.selector
         self._lattice = lattice(self.action_low, self.action_high)  # Nelder-Mead seeds
         # pool probes: the box corners on the lattice (farthest from the data), else all of it
         corner = np.all(

@@ -1,7 +1,8 @@
-"""The airship learning units of Ch. 6.1 (learner/airship.py)."""
+"""The airship learning units of Ch. 6.1 (learner/airship/)."""
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -11,6 +12,7 @@ import pytest
 
 from learner.airship import (
     ERROR_FIELDS,
+    FORMAT_VERSION,
     STATE_FIELDS,
     UNITS,
     AirshipLearner,
@@ -29,7 +31,10 @@ from learner.airship import (
     longitudinal_state,
     make_unit,
 )
+from learner.lwrq import LWRQ
 from sim import AirshipParams, AirshipState, TaskError, reward
+
+DATA = Path(__file__).parent / "data"
 
 
 def random_rows(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -99,7 +104,7 @@ def test_too_short_demonstration_is_refused() -> None:
     ({"hold_s": 1.0}, "hold_s"),
     ({"replay_sweeps": 0}, "replay_sweeps"),
     ({"longitudinal": {"h": -1.0}}, "longitudinal.h"),
-    ({"lateral": {"state_weights": [1.0]}}, "lateral: need 2 state_weights"),
+    ({"lateral": {"state_weights": [1.0]}}, "lateral.state_weights must have 2"),
     ({"lateral": {"action_weights": [float("nan")]}}, "finite"),
     ({"longitudinal": {"selector": "magic"}}, "selector"),
     ({"lateral": {"trust_region": 0.9}}, "lateral.trust_region"),
@@ -116,6 +121,24 @@ def test_params_round_trip_through_a_dict() -> None:
                                         "lateral": {"h": 0.7}})
     assert p.lateral.h == 0.7 and p.hold_s == 0.25
     assert AirshipLearnerParams.from_dict(p.as_dict()) == p
+
+
+@pytest.mark.parametrize(("field", "value"), [
+    ("capacity", 0), ("k", 1), ("k_select", 0), ("alpha", 0.0), ("gamma", 1.0), ("h", 2e3),
+    ("sparsify_distance", 10.0), ("action_weights", (-1.0,)),
+])
+def test_a_unit_and_its_lwrq_refuse_the_same_values_in_the_same_words(
+    field: str, value: object
+) -> None:
+    # one rule set (learner.lwrq_params.LWRQParams): the request's refusal is the LWRQ's,
+    # prefixed with the unit's name
+    with pytest.raises(ValueError) as by_request:
+        AirshipLearnerParams.from_dict({"lateral": {field: value}})
+    lwrq = AirshipLearnerParams().lateral.lwrq("lateral", actuator_limits()).as_dict()
+    with pytest.raises(ValueError) as by_lwrq:
+        LWRQ(**{**lwrq, "selector": "quadratic", field: value})
+    assert str(by_request.value) == f"lateral.{by_lwrq.value}"
+    assert str(by_lwrq.value).startswith(field)
 
 
 def test_actuator_limits_come_from_the_simulator_tables() -> None:
@@ -271,6 +294,38 @@ def test_trust_region_is_kept_through_save_and_load(tmp_path: Path) -> None:
     again = AirshipLearner.load(tmp_path / "L")
     assert isinstance(again.longitudinal, AirshipUnit) and isinstance(again.lateral, AirshipUnit)
     assert (again.longitudinal.trust_region, again.lateral.trust_region) == (0.05, 0.0)
+
+
+def test_a_unit_file_names_its_selector_and_must_match_the_learner(tmp_path: Path) -> None:
+    learner = AirshipLearner(AirshipLearnerParams.from_dict({"lateral": {"select_radius": 0.5}}))
+    learner.save(tmp_path / "L")
+    unit = AirshipUnit.load(tmp_path / "L" / "lateral.npz")  # the file alone describes the unit
+    assert unit.selector == "neighbour" and unit.select_radius == 0.5
+    with pytest.raises(ValueError, match="bad learner parameters"):
+        LWRQ.load(tmp_path / "L" / "lateral.npz")  # not a plain LWRQ
+    meta = json.loads((tmp_path / "L" / "learner.json").read_text())
+    meta["params"]["lateral"]["h"] = 0.7
+    (tmp_path / "L" / "learner.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="lateral.npz: the unit's parameters are not the"):
+        AirshipLearner.load(tmp_path / "L")
+
+
+def test_a_format_2_learner_still_loads_and_decides_as_it_did(tmp_path: Path) -> None:
+    # reference: data/learner-v2 and the decisions it took, both written by the format-2 code
+    # (learner/airship.py at commit abbbb76: neighbour units stored as selector "quadratic")
+    ref = json.loads((DATA / "learner-v2-decisions.json").read_text())
+    learner = AirshipLearner.load(DATA / "learner-v2")
+    assert all(isinstance(unit, AirshipUnit) for unit in learner.units.values())
+    assert (learner.longitudinal.trust_region, learner.lateral.trust_region) == (0.05, 0.0)
+    assert learner.dataset_sizes() == {"longitudinal": 12, "lateral": 12}
+    for row in ref["rows"]:
+        lon, lat = learner.decide(np.array(row["state"]), np.array(row["error"]))
+        np.testing.assert_array_equal(lon, row["longitudinal"])
+        np.testing.assert_array_equal(lat, row["lateral"])
+    learner.save(tmp_path / "L")  # written again: the current format
+    assert json.loads((tmp_path / "L" / "learner.json").read_text())["version"] == FORMAT_VERSION
+    again = AirshipLearner.load(tmp_path / "L")
+    np.testing.assert_array_equal(again.longitudinal.values, learner.longitudinal.values)
 
 
 def test_controller_holds_then_goes_neutral_and_learns_only_if_asked(

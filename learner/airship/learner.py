@@ -1,0 +1,168 @@
+"""The airship learner: the longitudinal and lateral units, their training and their file.
+
+A learner folder holds ``learner.json`` (format, version, parameters, actuator
+limits, info) and one LWRQ learner file per unit (:mod:`learner.persistence`).
+Version 3 files describe each unit completely (a ``neighbour`` unit's file
+says so and holds its NeighbourParams); version 2 ones are still read.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from learner.airship.features import UNITS, FloatArray, lateral_state, longitudinal_state
+from learner.airship.params import AirshipLearnerParams, UnitParams, actuator_limits
+from learner.airship.replay import Progress, action_replay
+from learner.airship.transitions import Demonstration, Transitions, demonstration_transitions
+from learner.airship.tuning import choose_h, choose_weights
+from learner.airship.units import load_unit, make_unit
+from learner.lwrq import LWRQ
+
+if TYPE_CHECKING:
+    from learner.airship.controller import AirshipController
+
+FORMAT = "airship-studio-airship-learner"
+#: 2: the longitudinal ``turn`` state; 3: unit files describe their unit (selector, NeighbourParams)
+FORMAT_VERSION = 3
+#: the versions :meth:`AirshipLearner.load` reads
+READABLE_VERSIONS = (2, 3)
+
+
+class AirshipLearner:
+    """The longitudinal and lateral units together, with their parameters and history.
+
+    ``info`` records what the learner was made from: recordings, dataset
+    sizes, replay convergence curves, the automatic parameter choice.
+    """
+
+    def __init__(self, params: AirshipLearnerParams | None = None, sim_params: Any = None,
+                 info: dict[str, Any] | None = None) -> None:
+        self.params = params or AirshipLearnerParams()
+        self.limits = actuator_limits(sim_params)
+        self.units: dict[str, LWRQ] = self._empty_units()
+        self.info: dict[str, Any] = dict(info or {})
+
+    def _empty_units(self) -> dict[str, LWRQ]:
+        return {name: make_unit(name, getattr(self.params, name), self.limits) for name in UNITS}
+
+    @property
+    def longitudinal(self) -> LWRQ:
+        return self.units["longitudinal"]
+
+    @property
+    def lateral(self) -> LWRQ:
+        return self.units["lateral"]
+
+    def dataset_sizes(self) -> dict[str, int]:
+        """Entries of each unit's dataset."""
+        return {name: len(unit) for name, unit in self.units.items()}
+
+    def transitions(self, demos: Sequence[Demonstration]) -> dict[str, list[Transitions]]:
+        """Each unit's transitions of each demonstration, at the decision period."""
+        out: dict[str, list[Transitions]] = {"longitudinal": [], "lateral": []}
+        for demo in demos:
+            lon, lat = demonstration_transitions(demo, self.params.decision_period_s,
+                                                 self.params.hold_s)
+            out["longitudinal"].append(lon)
+            out["lateral"].append(lat)
+        return out
+
+    def train(self, demos: Sequence[Demonstration], progress: Progress | None = None) -> None:
+        """The pilot-demonstration stage (Ch. 6.1): action replay of every
+        demonstration into both units (:func:`action_replay`)."""
+        if not demos:
+            raise ValueError("training needs at least one demonstration")
+        per_unit = self.transitions(demos)
+        if self.params.auto:
+            self._choose_params(per_unit, progress)
+        curves: dict[str, list[float]] = {}
+        # progress: the longitudinal unit costs most (2 actions, 7 states): 85 %
+        share = {"longitudinal": (0.0, 0.85), "lateral": (0.85, 0.15)}
+        for name, trs in per_unit.items():
+            lo, width = share[name]
+
+            def report(f: float, msg: str, lo: float = lo, width: float = width,
+                       name: str = name) -> None:
+                if progress is not None:
+                    progress(lo + width * f, f"{name}: {msg}")
+
+            curves[name] = action_replay(self.units[name], trs, self.params.replay_sweeps,
+                                         self.params.replay_tol, report)
+        self.info.setdefault("demonstrations", []).extend(d.name for d in demos)
+        self.info["transitions"] = {n: int(sum(len(t) for t in trs))
+                                    for n, trs in per_unit.items()}
+        self.info["replay_change"] = curves
+        self.info["dataset_sizes"] = self.dataset_sizes()
+
+    def _choose_params(self, per_unit: dict[str, list[Transitions]],
+                       progress: Progress | None) -> None:
+        """The automatic choice (``params.auto``): each unit's state weights by
+        :func:`choose_weights`, then its h by :func:`choose_h` on a one-sweep
+        replay; the units are rebuilt empty with the chosen values."""
+        chosen: dict[str, UnitParams] = {}
+        report: dict[str, Any] = {}
+        for name, trs in per_unit.items():
+            base: UnitParams = getattr(self.params, name)
+            weights, w_scores = choose_weights(name, trs, base)
+            unit_params = replace(base, state_weights=weights)
+            probe = make_unit(name, unit_params, self.limits)
+            action_replay(probe, trs, 1, 1.0)
+            h, h_scores = choose_h(name, probe, unit_params, self.limits)
+            chosen[name] = replace(unit_params, h=h)
+            report[name] = {"weights_cv": w_scores, "h_cv_rmse": h_scores,
+                            "state_weights": list(weights), "h": h}
+            if progress is not None:
+                progress(0.0, f"{name}: chose h = {h:g}")
+        self.params = replace(self.params, longitudinal=chosen["longitudinal"],
+                              lateral=chosen["lateral"])
+        self.units = self._empty_units()
+        self.info["auto"] = report
+
+    def decide(self, state: FloatArray, error: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Best actions (Sec. 3.2) of both units: ((T_M, μ), (T_T,)), within the limits."""
+        a_lon, _ = self.longitudinal.best_action(longitudinal_state(state, error))
+        a_lat, _ = self.lateral.best_action(lateral_state(state, error))
+        return a_lon, a_lat
+
+    def controller(self, learn: bool = True) -> AirshipController:
+        """A controller flying with this learner (learning as it flies if ``learn``)."""
+        from learner.airship.controller import AirshipController
+
+        return AirshipController(self, learn)
+
+    # ---- persistence -----------------------------------------------------------------------
+
+    def save(self, folder: str | Path) -> None:
+        """Write ``learner.json`` (parameters, info) and one LWRQ file per unit into ``folder``."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        for name, unit in self.units.items():
+            unit.save(folder / f"{name}.npz")
+        meta = {"format": FORMAT, "version": FORMAT_VERSION,
+                "params": self.params.as_dict(), "limits": self.limits, "info": self.info}
+        (folder / "learner.json").write_text(json.dumps(meta, indent=1))
+
+    @classmethod
+    def load(cls, folder: str | Path) -> AirshipLearner:
+        """Read a learner written by :meth:`save`; ValueError naming what is wrong."""
+        folder = Path(folder)
+        try:
+            meta = json.loads((folder / "learner.json").read_text())
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"{folder}: not an airship learner ({exc})") from None
+        if meta.get("format") != FORMAT:
+            raise ValueError(f"{folder}: not an airship learner (format {meta.get('format')!r})")
+        version = meta.get("version")
+        if version not in READABLE_VERSIONS:
+            raise ValueError(f"{folder}: learner version {version}, expected one of "
+                             f"{READABLE_VERSIONS}")
+        learner = cls(AirshipLearnerParams.from_dict(meta["params"]), info=meta.get("info"))
+        learner.limits = {k: (float(v[0]), float(v[1])) for k, v in meta["limits"].items()}
+        learner.units = {name: load_unit(folder / f"{name}.npz", name,
+                                         getattr(learner.params, name), learner.limits, version)
+                         for name in UNITS}
+        return learner
