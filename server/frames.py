@@ -1,7 +1,7 @@
 """The ONE conversion from the simulator's NED frames to the viser scene (DESIGN.md §2).
 
 The simulator works in NED (x north/forward of the start pose, y east, z
-down) with body axes x forward, y right, z down and 3-2-1 Euler angles
+down) with body axes x forward, y right, z down (FRD) and 3-2-1 Euler angles
 (ψ, θ, φ), Eq. (5.13). The viser scene is Z-up: scene = (x, −y, −z) of NED,
 i.e. a rotation by π about the x axis, C = diag(1, −1, −1). Scene meshes are
 modelled in the body's FLU axes (x forward, y left, z up) = C · FRD, so a
@@ -14,12 +14,30 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from server.recording.writer import euler_to_quaternion
+from sim.flight_data import euler_to_quaternion
+
+Quaternion = tuple[float, float, float, float]
+
+
+def _c(x: float, y: float, z: float) -> tuple[float, float, float]:
+    """C = diag(1, −1, −1): NED → scene, and body FRD → FLU."""
+    return (x, -y, -z)
 
 
 def ned_to_scene_position(x: float, y: float, z: float) -> npt.NDArray[np.float64]:
     """NED position, m → scene (Z-up) position, m."""
-    return np.array([x, -y, -z], dtype=np.float64)
+    return np.array(_c(x, y, z), dtype=np.float64)
+
+
+def frd_to_flu(v: tuple[float, float, float]) -> tuple[float, float, float]:
+    """A body vector in FRD (the simulator's body axes) → the scene body's FLU axes."""
+    return _c(*v)
+
+
+def frd_rotation_to_flu(wxyz: Quaternion) -> Quaternion:
+    """A rotation about body FRD axes (w, x, y, z) → the same rotation in FLU, C R C."""
+    w, x, y, z = wxyz
+    return (w, x, -y, -z)
 
 
 def ned_to_scene_pose(
@@ -27,4 +45,5 @@ def ned_to_scene_pose(
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """NED pose (m, rad; 3-2-1 Euler) → scene (position m, wxyz of the FLU body)."""
     qx, qy, qz, w = euler_to_quaternion(phi, theta, psi)  # body → NED, Eq. (5.13)
-    return ned_to_scene_position(x, y, z), np.array([w, qx, -qy, -qz], dtype=np.float64)
+    return ned_to_scene_position(x, y, z), np.array(frd_rotation_to_flu((w, qx, qy, qz)),
+                                                    dtype=np.float64)

@@ -26,8 +26,8 @@ from typing import Any
 import numpy as np
 
 from server.clock import Clock
-from server.recording import schemas
 from server.recording.reader import Recording, cumulative_return, state_rewards
+from sim.flight_data import STATE_COLUMNS as _S
 
 RGB = tuple[int, int, int]
 #: pilot first, then the ghosts' colours (cycled)
@@ -39,7 +39,6 @@ SPEEDS = ("0.25", "0.5", "1", "2", "4", "8")
 MIN_SPEED, MAX_SPEED = 0.1, 16.0
 MAX_TRACKS = 4
 PLOT_DT_S = 0.1  # s, resampling step of the plots
-_I = {name: i for i, name in enumerate(schemas.STATE_FIELDS)}
 
 
 class ReplayError(ValueError):
@@ -94,19 +93,19 @@ class Track:
 
         if len(self.tau_target) == 0:
             s = self.rec.state[self.index_at(tau)]
-            return TargetPose(float(s[_I["x"]]), float(s[_I["y"]]), float(s[_I["z"]]), 0.0)
+            return TargetPose(float(_S(s, "x")), float(_S(s, "y")), float(_S(s, "z")), 0.0)
         k = max(int(np.searchsorted(self.tau_target, tau + 1e-9, side="right")) - 1, 0)
         return TargetPose(*map(float, self.rec.target[k]))
 
 
 #: plot title → value of a track at its samples
 PLOTS: dict[str, Callable[[Track], np.ndarray]] = {
-    "x (m, NED north)": lambda tr: tr.rec.state[:, _I["x"]],
-    "altitude h = −z (m)": lambda tr: -tr.rec.state[:, _I["z"]],
-    "heading ψ (°)": lambda tr: np.degrees(tr.rec.state[:, _I["psi"]]),
-    "main thrust T_M (N)": lambda tr: tr.rec.state[:, _I["thrust_main"]],
-    "thrust tilt μ (°)": lambda tr: np.degrees(tr.rec.state[:, _I["tilt"]]),
-    "tail thrust T_T (N)": lambda tr: tr.rec.state[:, _I["thrust_tail"]],
+    "x (m, NED north)": lambda tr: _S(tr.rec.state, "x"),
+    "altitude h = −z (m)": lambda tr: -_S(tr.rec.state, "z"),
+    "heading ψ (°)": lambda tr: np.degrees(_S(tr.rec.state, "psi")),
+    "main thrust T_M (N)": lambda tr: _S(tr.rec.state, "thrust_main"),
+    "thrust tilt μ (°)": lambda tr: np.degrees(_S(tr.rec.state, "tilt")),
+    "tail thrust T_T (N)": lambda tr: _S(tr.rec.state, "thrust_tail"),
     "cumulative return R (Eq. 2.1)": lambda tr: tr.cum_return,
 }
 

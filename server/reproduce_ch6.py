@@ -49,6 +49,8 @@ from learner.airship import AirshipLearner, AirshipLearnerParams, Demonstration
 from learner.case_studies import CaseResult, Figure, LinePanel, Series
 from server.inputs.synthetic import SyntheticSource
 from server.missions import HOLD_TOL, fly_mission
+from sim.flight_data import ERROR_COLUMNS as _E
+from sim.flight_data import STATE_COLUMNS as _S
 
 #: the bundled demonstrations (DESIGN.md §1)
 RECORDINGS = Path(__file__).resolve().parent.parent / "recordings"
@@ -120,7 +122,8 @@ def _hold(rec: Any) -> dict[str, float]:
     |Δz| ≤ 0.2 m, |Δψ| ≤ 3° (:data:`HOLD_TOL`), s, and the largest |Δx|, |Δz| (m),
     |Δψ| (deg) over the last :data:`HOLD_S` of the flight."""
     e = np.abs(rec.error)
-    inside = (e[:, 0] <= HOLD_TOL[0]) & (e[:, 2] <= HOLD_TOL[1]) & (e[:, 3] <= HOLD_TOL[2])
+    inside = ((_E(e, "dx") <= HOLD_TOL[0]) & (_E(e, "dz") <= HOLD_TOL[1])
+              & (_E(e, "dpsi") <= HOLD_TOL[2]))
     longest, start = 0.0, None
     for i, ok in enumerate(inside):
         if ok and start is None:
@@ -139,8 +142,8 @@ def _held(hold: dict[str, float]) -> bool:
     return hold["longest_hold_s"] >= HOLD_S - 1e-9
 
 
-_AXIS = {"x": (1, "x (m)", 1.0), "z": (3, "altitude h = -z (m)", -1.0),
-         "psi": (6, "psi (deg)", 180.0 / math.pi)}
+_AXIS = {"x": ("x", "x (m)", 1.0), "z": ("z", "altitude h = -z (m)", -1.0),
+         "psi": ("psi", "psi (deg)", 180.0 / math.pi)}
 
 
 def ch6_demonstrated(quick: bool, seed: int) -> CaseResult:
@@ -155,7 +158,7 @@ def ch6_demonstrated(quick: bool, seed: int) -> CaseResult:
             pilot_return = _return_until(pilot_rec, t_demo)
             axis = "x" if "-x" in task_id else "z" if "-z" in task_id else "psi"
             col, ylabel, k = _AXIS[axis]
-            series_pos = [Series.of("pilot", pilot_rec.t, k * pilot_rec.state[:, col], "k-")]
+            series_pos = [Series.of("pilot", pilot_rec.t, k * _S(pilot_rec.state, col), "k-")]
             series_ret = [Series.of("pilot", pilot_rec.t, _cumulative_return(pilot_rec), "k-")]
             row: dict[str, Any] = {"pilot_return": pilot_return, "window_s": t_demo}
             for label, ids in (("one demo", [first]), ("two demos", [first, second])):
@@ -171,7 +174,7 @@ def ch6_demonstrated(quick: bool, seed: int) -> CaseResult:
                 }
                 row[key]["return_ge_pilot"] = row[key]["return_in_window"] >= pilot_return
                 style = "b-" if label == "one demo" else "r--"
-                series_pos.append(Series.of(f"learner, {label}", rec.t, k * rec.state[:, col],
+                series_pos.append(Series.of(f"learner, {label}", rec.t, k * _S(rec.state, col),
                                             style))
                 series_ret.append(Series.of(f"learner, {label}", rec.t, _cumulative_return(rec),
                                             style))
@@ -222,7 +225,7 @@ def ch6_undemonstrated(quick: bool, seed: int) -> CaseResult:
                 col, ylabel, k = _AXIS[axis]
                 target = k * (math.radians(spec["psi_deg"]) if axis == "psi" else spec[axis])
                 panels.append(LinePanel(tid, "t (s)", ylabel, (
-                    Series.of("learner", rec.t, k * rec.state[:, col], "b-"),
+                    Series.of("learner", rec.t, k * _S(rec.state, col), "b-"),
                     Series.of("target", rec.t[[0, -1]], [target, target], "k:"))))
             block["all_reached_and_held"] = all(
                 v["reached_and_held"] for v in block.values()
@@ -313,7 +316,8 @@ def _mission_3d_numbers(result: dict[str, Any], rec: Any) -> tuple[dict[str, Any
                                "final_error": result["final_error"], "return": result["return"]}
     if len(changed) >= 2:
         fwd = slice(changed[0], changed[1])
-        dz = rec.state[fwd, 3] - rec.state[changed[0], 3]  # + down: altitude lost
+        z = _S(rec.state, "z")
+        dz = z[fwd] - z[changed[0]]  # + down: altitude lost
         numbers["altitude_loss_forward_leg_m"] = float(max(np.max(dz), 0.0))
         numbers["altitude_gain_forward_leg_m"] = float(max(-np.min(dz), 0.0))
         numbers["altitude_change_forward_leg_m"] = float(np.max(np.abs(dz)))
@@ -322,7 +326,7 @@ def _mission_3d_numbers(result: dict[str, Any], rec: Any) -> tuple[dict[str, Any
         t_reached = result["time_to_reach_s"]
         end = (int(np.searchsorted(rec.t, t_reached - 1e-9)) + 1 if t_reached is not None
                else len(rec.t))
-        descent = rec.error[changed[1]:max(end, changed[1] + 1), 0]
+        descent = _E(rec.error, "dx")[changed[1]:max(end, changed[1] + 1)]
         numbers["x_error_max_descent_m"] = float(np.max(np.abs(descent)))
         # the drift the descent causes: beyond the x error it starts with (the leg begins
         # on entering the forward box, |dx| <= 0.5 m)
@@ -330,11 +334,11 @@ def _mission_3d_numbers(result: dict[str, Any], rec: Any) -> tuple[dict[str, Any
                                            - abs(float(descent[0])), 0.0)
         # why it drifts: the speed it enters the forward box with and how far it moves in
         # x while descending
-        numbers["forward_box_entry_u_mps"] = float(rec.state[changed[1], 7])
+        numbers["forward_box_entry_u_mps"] = float(_S(rec.state, "u")[changed[1]])
         numbers["forward_box_entry_dx_m"] = float(descent[0])
         numbers["x_moved_descent_m"] = float(np.max(np.abs(descent - descent[0])))
         # and over the whole last leg, the station keeping after the descent included
-        numbers["x_error_max_last_leg_m"] = float(np.max(np.abs(rec.error[changed[1]:, 0])))
+        numbers["x_error_max_last_leg_m"] = float(np.max(np.abs(_E(rec.error, "dx")[changed[1]:])))
         numbers["goal_met"] = (numbers["altitude_change_forward_leg_m"] <= goal
                                and numbers["x_drift_descent_m"] <= goal)
     else:
@@ -356,8 +360,8 @@ def _pilot_mission_3d(folder: Path, seed: int) -> tuple[dict[str, Any], Any]:
     e = rec.error[-1]
     return {"reached": summary["time_reached_s"] is not None,
             "time_to_reach_s": summary["time_reached_s"], "return": summary["return"],
-            "final_error": {"dx": e[0], "dy": e[1], "dz": e[2],
-                            "dpsi_deg": math.degrees(e[3])}}, rec
+            "final_error": {"dx": _E(e, "dx"), "dy": _E(e, "dy"), "dz": _E(e, "dz"),
+                            "dpsi_deg": math.degrees(_E(e, "dpsi"))}}, rec
 
 
 def ch6_mission_3d(quick: bool, seed: int) -> CaseResult:
@@ -391,7 +395,7 @@ def ch6_mission_3d(quick: bool, seed: int) -> CaseResult:
                                                        TAKEOVER_LEG)
             res.numbers["takeover_demonstration"] = {
                 "took_over_s": took_over_s, "duration_s": float(demo.t[-1] - demo.t[0]),
-                "pilot_x_error_max_m": float(np.max(np.abs(demo.error[:, 0])))}
+                "pilot_x_error_max_m": float(np.max(np.abs(_E(demo.error, "dx"))))}
             return _trained([*demos, demo])
 
         variants.append((TAKEOVER_LABEL, learner_flies(after_takeover)))
@@ -403,13 +407,13 @@ def ch6_mission_3d(quick: bool, seed: int) -> CaseResult:
         res.figures.append(Figure(f"variant-{i}", f"3D mission, {label}: turn -30 deg, forward "
                                   "7 m, descend 2 m (Figs. 6.34-6.36)", (
             LinePanel("orientation", "t (s)", "deg", (
-                Series.of("psi", rec.t, deg * rec.state[:, 6], "b-"),
-                Series.of("theta", rec.t, deg * rec.state[:, 5], "g-"),
+                Series.of("psi", rec.t, deg * _S(rec.state, "psi"), "b-"),
+                Series.of("theta", rec.t, deg * _S(rec.state, "theta"), "g-"),
                 Series.of("target psi", rec.t, deg * target[:, 3], "k:"))),
             LinePanel("position", "t (s)", "m", (
-                Series.of("x", rec.t, rec.state[:, 1], "b-"),
-                Series.of("y", rec.t, rec.state[:, 2], "g-"),
-                Series.of("h = -z", rec.t, -rec.state[:, 3], "r-"),
+                Series.of("x", rec.t, _S(rec.state, "x"), "b-"),
+                Series.of("y", rec.t, _S(rec.state, "y"), "g-"),
+                Series.of("h = -z", rec.t, -_S(rec.state, "z"), "r-"),
                 Series.of("target x", rec.t, target[:, 0], "b:"),
                 Series.of("target h", rec.t, -target[:, 2], "r:"))),
             LinePanel("actions", "t (s)", "N, rad", (

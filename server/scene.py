@@ -35,7 +35,12 @@ import viser
 
 from server.clock import Clock
 from server.flight import FlightSample, FlightSnapshot
-from server.frames import ned_to_scene_pose, ned_to_scene_position
+from server.frames import (
+    frd_rotation_to_flu,
+    frd_to_flu,
+    ned_to_scene_pose,
+    ned_to_scene_position,
+)
 from server.inputs.base import LinkStatus
 
 RGB = tuple[int, int, int]
@@ -65,11 +70,6 @@ class AirshipShape:
             rho_main=(float(p.x_M), 0.0, float(p.z_M)),
             rho_tail=(float(p.x_T), 0.0, float(p.z_T)),
         )
-
-
-def _flu(v: tuple[float, float, float]) -> tuple[float, float, float]:
-    """Body FRD → FLU (the scene's body axes), m."""
-    return (v[0], -v[1], -v[2])
 
 
 def _rot_y(angle: float) -> tuple[float, float, float, float]:
@@ -121,7 +121,7 @@ class AirshipHandle(_FrameHandle):
         ):
             s.add_box(f"{name}/{fin}", color=fin_color, dimensions=dims, position=pos,
                       opacity=opacity)
-        mx, _, mz = _flu(shape.rho_main)
+        mx, _, mz = frd_to_flu(shape.rho_main)
         s.add_box(f"{name}/gondola", color=(70, 74, 84), opacity=opacity,
                   dimensions=(0.14 * L, 0.2 * D, 0.1 * D), position=(mx, 0.0, mz + 0.04 * D))
         duct_r = 0.075 * D
@@ -137,7 +137,7 @@ class AirshipHandle(_FrameHandle):
                             position=(-(0.175 * D + 1.2 * duct_r), 0.0, 0.0), opacity=opacity)
             self._ducts.append(pivot)
             self._jets.append(jet)
-        tx, ty, tz = _flu(shape.rho_tail)
+        tx, ty, tz = frd_to_flu(shape.rho_tail)
         s.add_cylinder(f"{name}/tail_thruster", radius=0.06 * D, height=0.1 * D,
                        color=(240, 128, 40), position=(tx, ty, tz), opacity=opacity,
                        wxyz=_ALONG_Y)
@@ -155,7 +155,7 @@ class AirshipHandle(_FrameHandle):
         thrust_tail = float(getattr(state, "thrust_tail", 0.0))
         self._frame.position = position
         self._frame.wxyz = wxyz
-        duct_q = _rot_y(-tilt)  # μ > 0 tilts thrust up (Eq. 5.16), −μ about FLU y
+        duct_q = frd_rotation_to_flu(_rot_y(tilt))  # μ > 0 tilts thrust up (Eq. 5.16)
         for duct in self._ducts:
             duct.wxyz = duct_q
         thrust_on = float(getattr(state, "thrust_main", 0.0)) > 1e-3
@@ -163,10 +163,10 @@ class AirshipHandle(_FrameHandle):
             if jet.visible != thrust_on:
                 jet.visible = thrust_on
         if abs(thrust_tail) > 1e-3:
-            # T_T > 0 pushes along body +y (right, Eq. 5.16) = FLU −y
-            direction = -1.0 if thrust_tail > 0 else 1.0
+            # T_T > 0 pushes along body +y (right, Eq. 5.16)
+            dy = frd_to_flu((0.0, math.copysign(0.15 * self._D, thrust_tail), 0.0))[1]
             tx, ty, tz = self._tail_pos
-            self._tail_arrow.position = (tx, ty + direction * 0.15 * self._D, tz)
+            self._tail_arrow.position = (tx, ty + dy, tz)
             self._tail_arrow.visible = True
         else:
             self._tail_arrow.visible = False

@@ -11,21 +11,23 @@ Frames: NED inertial, body x forward / y right / z down; SI units.
 - ``make_task`` / ``CATALOGUE`` (24 demonstrations + ``mission-3d``), ``Task.start`` ->
   ``TaskRun`` (``update``, ``error``, ``reached``), ``TargetPose``, ``TaskError``,
   ``task_error``, ``REACH_TOL``, ``wrap_angle``; ``reward`` (a rate, 1/s).
+- ``sim.flight_data``: the flight data once: ``AirshipState`` and ``TaskError`` with
+  their units, ``STATE_COLUMNS`` / ``ERROR_COLUMNS`` over rows of them, the reward's
+  named terms (``REWARD_TERMS``, ``reward_rate``), the Euler/quaternion conversions.
 - ``SyntheticPilot(task, seed).act(state, pose)`` -> sticks; ``fly(task, seed)`` -> ``Flight``.
 - The UGV of Ch. 4.1: ``UGV``, ``UGVParams``, ...
 
 docs/ARCHITECTURE.md ("sim → everyone") gives the seam in full.
 """
 
-from sim.airship import Airship, AirshipState, Command
+from sim.airship import Airship, Command
+from sim.flight_data import REACH_TOL, AirshipState, TaskError
 from sim.params import AirshipParams
 from sim.pilot import Flight, SyntheticPilot, fly
 from sim.tasks import (
     CATALOGUE,
-    REACH_TOL,
     TargetPose,
     Task,
-    TaskError,
     TaskRun,
     make_task,
     reward,

@@ -1,18 +1,11 @@
 """The MAE Blimp 6-DOF flight model (Daskiran 2016, Ch. 5.1), RK4 at 100 Hz.
 
-State (inertial NED, body x forward / y right / z down, DESIGN.md §2):
-
-====================  =====  =========================================
-component             unit   meaning
-====================  =====  =========================================
-x, y, z               m      CB position, NED (altitude h = -z)
-phi, theta, psi       rad    3-2-1 Euler angles, Eq. (5.13)
-u, v, w               m/s    CB velocity relative to the air, body, Eq. (5.10)
-p, q, r               rad/s  angular velocity, body
-thrust_main           N      actual total main thrust T_M (first-order lag)
-tilt                  rad    actual tilt angle mu (servo: lag + rate limit)
-thrust_tail           N      actual tail thrust T_T (lag, reversal stop)
-====================  =====  =========================================
+State: :class:`sim.flight_data.AirshipState` (inertial NED, body x forward /
+y right / z down, DESIGN.md §2): CB position x, y, z; 3-2-1 Euler angles
+phi, theta, psi (Eq. 5.13); CB velocity relative to the air u, v, w (body,
+Eq. 5.10); angular velocity p, q, r (body); the actual actuator values
+thrust_main T_M (first-order lag), tilt mu (servo: lag + rate limit) and
+thrust_tail T_T (lag, reversal stop).
 
 Equations: kinematics (5.9) and (5.13); translational (5.12) and rotational
 (5.14) dynamics with added mass omitted (A_1, A_2, M_1, M_2 = 0) as in Ch. 5.1.1;
@@ -27,24 +20,24 @@ in (5.12), (5.14) vanish. With S×(a) b = a × b (the dissertation's S(a) is
 
 with M_RB = AirshipParams.mass_matrix, inverted once. The derivative and the
 RK4 step are compiled by numba (``@njit(cache=True)``): at this size a numpy
-call costs more than the arithmetic, and the same code run uncompiled reaches
-only ~65x real time (~150 µs a step), against ~1800x compiled
-(``airship-studio bench --only sim``).
+call costs more than the arithmetic (``airship-studio bench --only sim``).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import astuple, dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
+from sim.flight_data import STATE_FIELDS, AirshipState
 from sim.params import AirshipParams
 
 #: number of integrated states: 12 rigid-body + 3 actuators
 N_STATE = 15
-_FIELDS_REST = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
+#: the rigid-body states (AirshipState between t and the actuators): what ``reset`` sets
+_FIELDS_REST = STATE_FIELDS[1:13]
 
 
 @dataclass(frozen=True)
@@ -68,41 +61,6 @@ class Command:
             value = getattr(self, name)
             if not isinstance(value, int | float) or not math.isfinite(value):
                 raise ValueError(f"Command.{name} must be a finite number, got {value!r}")
-
-
-@dataclass(frozen=True, slots=True)
-class AirshipState:
-    """One sample of the airship state (the ``/airship/state`` fields, DESIGN.md §4).
-
-    t in s; x, y, z in m (NED); phi, theta, psi in rad; u, v, w in m/s (body);
-    p, q, r in rad/s (body); thrust_main in N, tilt in rad, thrust_tail in N:
-    the actuators' actual values.
-    """
-
-    t: float
-    x: float
-    y: float
-    z: float
-    phi: float
-    theta: float
-    psi: float
-    u: float
-    v: float
-    w: float
-    p: float
-    q: float
-    r: float
-    thrust_main: float
-    tilt: float
-    thrust_tail: float
-
-    def as_dict(self) -> dict[str, float]:
-        """The fields as a dict of floats, in field order."""
-        return {f.name: float(getattr(self, f.name)) for f in fields(self)}
-
-    def as_array(self) -> np.ndarray:
-        """The 16 fields as a float array, in field order (recordings' state row)."""
-        return np.array(astuple(self), dtype=float)
 
 
 def pack_params(params: AirshipParams) -> np.ndarray:

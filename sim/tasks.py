@@ -32,7 +32,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from sim.airship import AirshipState
+from sim.flight_data import AirshipState, TaskError, reward_rate
 
 SPEED_ON_S = 5.0  #: s, speed tasks: the box starts moving
 SPEED_OFF_S = 30.0  #: s, speed tasks: the box stops (the second, opposite step)
@@ -40,8 +40,6 @@ SPEED_DURATION_S = 60.0  #: s, the 60 s episodes of Ch. 6.1.1
 WAYPOINT_DURATION_S = 120.0  #: s, time for a waypoint demonstration
 MISSION_LEG_S = 100.0  #: s, mission duration per leg
 BOX_SIZE_M = (6.0, 2.6, 2.4)  #: box length, width, height (m), Ch. 5.3.1
-#: reach tolerances: |dx|, |dy|, |dz| (m), |dpsi| (rad)
-REACH_TOL = (0.5, 0.5, 0.4, math.radians(10.0))
 MAX_SPEED = {"u": 0.4, "w": 0.3, "r": 0.4}  #: |value| limits of speed tasks (m/s, rad/s)
 MAX_WAYPOINT_M = 50.0  #: |x|, |y|, |z| limit of waypoints (m): the virtual hall
 
@@ -58,26 +56,6 @@ class TargetPose:
     u: float = 0.0
     w: float = 0.0
     r: float = 0.0
-
-
-@dataclass(frozen=True)
-class TaskError:
-    """Target minus airship in the heading frame (see module docstring)."""
-
-    dx: float
-    dy: float
-    dz: float
-    dpsi: float
-    du: float = 0.0
-    dv: float = 0.0
-    dw: float = 0.0
-    dr: float = 0.0
-
-    def inside(self) -> bool:
-        """True when the airship is inside the box (``REACH_TOL``)."""
-        tx, ty, tz, tpsi = REACH_TOL
-        return (abs(self.dx) <= tx and abs(self.dy) <= ty and abs(self.dz) <= tz
-                and abs(self.dpsi) <= tpsi)
 
 
 def wrap_angle(a: float) -> float:
@@ -100,28 +78,12 @@ def task_error(state: AirshipState, pose: TargetPose) -> TaskError:
                      dw=pose.w - state.w, dr=pose.r - state.r)
 
 
-#: reward weights: position (1/(m^2 s)), heading (1/(rad^2 s)), speeds (s/m^2),
-#: angular rates (s/rad^2)
-REWARD_WEIGHTS = {"position": 1.0, "heading": 1.0, "speed": 0.2, "rate": 0.2}
-
-
 def reward(err: TaskError, state: AirshipState) -> float:
-    """Reward rate (1/s) at one instant; the return of a flight is sum(r * dt) (Eq. 2.1).
-
-    In the spirit of Eqs. (4.4) and (4.6), quadratic in the task errors and speeds:
-
-        r = -[ (dx^2 + dy^2 + dz^2) + dpsi^2 + 0.2 (du^2 + dv^2 + dw^2)
-               + 0.2 (dr^2 + p^2 + q^2) ]
-
-    (weights ``REWARD_WEIGHTS``, each making its term 1/s). The speed errors are
-    relative to the box (``err``); the box never rolls or pitches, so p and q
-    come from ``state``. Being a rate, the return does not depend on the
-    sampling rate. Recordings, the learner and the UI all use this function.
-    """
-    wp, wh, ws, wr = (REWARD_WEIGHTS[k] for k in ("position", "heading", "speed", "rate"))
-    return -(wp * (err.dx ** 2 + err.dy ** 2 + err.dz ** 2) + wh * err.dpsi ** 2
-             + ws * (err.du ** 2 + err.dv ** 2 + err.dw ** 2)
-             + wr * (err.dr ** 2 + state.p ** 2 + state.q ** 2))
+    """Reward rate (1/s) at one instant, the sum of every term of
+    :data:`sim.flight_data.REWARD_TERMS` (:func:`sim.flight_data.reward_rate`, where
+    the equation is); the return of a flight is sum(r * dt) (Eq. 2.1). Recordings,
+    the learner and the UI all use this reward."""
+    return float(reward_rate(state, err))
 
 
 def _finite(name: str, value: Any) -> float:

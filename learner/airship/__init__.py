@@ -16,12 +16,12 @@ weights M (Eq. 3.2) and kernel bandwidth h (Eq. 3.32). One concern per module:
 
 from learner.airship.controller import AirshipController
 from learner.airship.features import (
-    ERROR_FIELDS,
     LATERAL_ACTIONS,
     LATERAL_STATES,
+    LATERAL_TERMS,
     LONGITUDINAL_ACTIONS,
     LONGITUDINAL_STATES,
-    STATE_FIELDS,
+    LONGITUDINAL_TERMS,
     UNITS,
     lateral_reward,
     lateral_state,
@@ -51,14 +51,14 @@ from learner.airship.units import TRUST_STEPS, AirshipUnit, load_unit, make_unit
 __all__ = [
     "COORDINATE_STEPS",
     "ERROR_EMPHASIS",
-    "ERROR_FIELDS",
     "FORMAT_VERSION",
     "H_GRID",
     "LATERAL_ACTIONS",
     "LATERAL_STATES",
+    "LATERAL_TERMS",
     "LONGITUDINAL_ACTIONS",
     "LONGITUDINAL_STATES",
-    "STATE_FIELDS",
+    "LONGITUDINAL_TERMS",
     "TRUST_STEPS",
     "UNITS",
     "UNIT_SELECTORS",

@@ -17,7 +17,8 @@ pivot's surge offset PIVOT·(cos Δψ − 1), and 0 when there is no turn, so
 straight flights see the six states of Ch. 6.1.
 
 Rewards are reward *rates* (1/s): the project's one reward, ``sim.reward``
-(weights ``sim.tasks.REWARD_WEIGHTS`` w_p, w_h, w_s, w_r), split by mode::
+(weights ``sim.flight_data.REWARD_WEIGHTS`` w_p, w_h, w_s, w_r), split by
+mode into its named terms (:data:`LONGITUDINAL_TERMS`, :data:`LATERAL_TERMS`)::
 
     r_lon = −[w_p (Δx² + Δz²) + w_s (Δu² + Δw²) + w_r q²]
     r_lat = −[w_h Δψ² + w_r Δr²]
@@ -30,6 +31,8 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
+
+from sim.flight_data import ERROR_COLUMNS, STATE_COLUMNS, reward_rate
 
 FloatArray = NDArray[np.float64]
 
@@ -44,13 +47,12 @@ UNITS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "lateral": (LATERAL_STATES, LATERAL_ACTIONS),
 }
 
-#: AirshipState field order (ARCHITECTURE.md): t x y z phi theta psi u v w p q r T_M mu T_T
-STATE_FIELDS = ("t", "x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r",
-                "thrust_main", "tilt", "thrust_tail")
-_IDX = {name: i for i, name in enumerate(STATE_FIELDS)}
-#: TaskError order (server.recording.schemas.ERROR_FIELDS): heading frame, m, rad, m/s, rad/s
-ERROR_FIELDS = ("dx", "dy", "dz", "dpsi", "du", "dv", "dw", "dr")
-_E = {name: i for i, name in enumerate(ERROR_FIELDS)}
+#: the reward terms (:data:`sim.flight_data.REWARD_TERMS`) each unit's reward sums; the rest,
+#: dy, dv and p (sway and roll), neither unit controls
+LONGITUDINAL_TERMS = ("dx", "dz", "du", "dw", "q")
+LATERAL_TERMS = ("dpsi", "dr")
+
+_S, _E = STATE_COLUMNS, ERROR_COLUMNS
 
 
 def longitudinal_state(state: FloatArray, error: FloatArray) -> FloatArray:
@@ -62,35 +64,22 @@ def longitudinal_state(state: FloatArray, error: FloatArray) -> FloatArray:
     speed command (Ch. 6.1.1), so both kinds of demonstration mean the same.
     """
     state, error = np.asarray(state, float), np.asarray(error, float)
-    return np.stack([-error[..., _E["du"]], -error[..., _E["dw"]], state[..., _IDX["q"]],
-                     state[..., _IDX["theta"]], error[..., _E["dx"]], error[..., _E["dz"]],
-                     1.0 - np.cos(error[..., _E["dpsi"]])], axis=-1)
+    return np.stack([-_E(error, "du"), -_E(error, "dw"), _S(state, "q"), _S(state, "theta"),
+                     _E(error, "dx"), _E(error, "dz"), 1.0 - np.cos(_E(error, "dpsi"))], axis=-1)
 
 
 def lateral_state(state: FloatArray, error: FloatArray) -> FloatArray:
     """(Δψ, r) from AirshipState rows (…, 16) and TaskError rows (…, 8); r relative to
     the box (r − r_box = −Δr), as u and w in :func:`longitudinal_state`."""
     error = np.asarray(error, float)
-    return np.stack([error[..., _E["dpsi"]], -error[..., _E["dr"]]], axis=-1)
-
-
-def _weights() -> tuple[float, float, float, float]:
-    from sim.tasks import REWARD_WEIGHTS as W
-
-    return W["position"], W["heading"], W["speed"], W["rate"]
+    return np.stack([_E(error, "dpsi"), -_E(error, "dr")], axis=-1)
 
 
 def longitudinal_reward(state: FloatArray, error: FloatArray) -> FloatArray:
-    """r_lon (1/s) of the module docstring, per row."""
-    wp, _, ws, wr = _weights()
-    state, e = np.asarray(state, float), np.asarray(error, float)
-    return -(wp * (e[..., _E["dx"]] ** 2 + e[..., _E["dz"]] ** 2)
-             + ws * (e[..., _E["du"]] ** 2 + e[..., _E["dw"]] ** 2)
-             + wr * state[..., _IDX["q"]] ** 2)
+    """r_lon (1/s) of the module docstring, per row: the :data:`LONGITUDINAL_TERMS`."""
+    return np.asarray(reward_rate(state, error, LONGITUDINAL_TERMS), dtype=float)
 
 
 def lateral_reward(state: FloatArray, error: FloatArray) -> FloatArray:
-    """r_lat (1/s) of the module docstring, per row."""
-    _, wh, _, wr = _weights()
-    e = np.asarray(error, float)
-    return -(wh * e[..., _E["dpsi"]] ** 2 + wr * e[..., _E["dr"]] ** 2)
+    """r_lat (1/s) of the module docstring, per row: the :data:`LATERAL_TERMS`."""
+    return np.asarray(reward_rate(state, error, LATERAL_TERMS), dtype=float)

@@ -21,7 +21,7 @@ from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
 from server.recording import schemas
-from server.recording.writer import quaternion_yaw
+from sim.flight_data import STATE_COLUMNS, quaternion_yaw, reward_rate
 
 #: topics a studio recording must have, with their schema (name from schemas.TOPICS)
 REQUIRED_TOPICS = ("/airship/state", "/pilot/input", "/airship/pose", "/target/pose")
@@ -121,17 +121,9 @@ def cumulative_return(t: np.ndarray, rewards: np.ndarray) -> np.ndarray:
 
 
 def state_rewards(state: np.ndarray, error: np.ndarray) -> np.ndarray:
-    """``sim.reward(err, state)`` (the project's one reward function) at every sample."""
-    from sim.airship import AirshipState
-    from sim.tasks import TaskError, reward
-
-    return np.array(
-        [
-            reward(TaskError(*map(float, e)), AirshipState(*map(float, s)))
-            for s, e in zip(state, error, strict=True)
-        ],
-        dtype=float,
-    )
+    """``sim.reward`` (the project's one reward rate, 1/s) at every sample: state rows
+    (N, 16), error rows (N, 8) → (N,)."""
+    return np.asarray(reward_rate(state, error), dtype=float)
 
 
 def recorded_return(rows: Sequence[Sequence[float]] | np.ndarray) -> float:
@@ -227,7 +219,7 @@ def read_recording(path: str | Path) -> Recording:
     n_state = len(schemas.STATE_FIELDS)
     rows = np.array(state_rows, dtype=float).reshape(-1, n_state + len(schemas.ERROR_FIELDS))
     state, error = rows[:, :n_state], rows[:, n_state:]
-    t = rows[:, 0].copy()
+    t = STATE_COLUMNS(state, "t").copy()
     try:
         cmd = np.array([[float(m[k]) for k in schemas.COMMAND_FIELDS] for m in inputs], dtype=float)
         t_cmd = np.array([float(m["t"]) for m in inputs], dtype=float)

@@ -16,29 +16,13 @@ from typing import Any
 
 from mcap.well_known import MessageEncoding, SchemaEncoding
 
-#: the /airship/state fields, in AirshipState field order (ARCHITECTURE.md, sim seam)
-STATE_FIELDS: tuple[str, ...] = (
-    "t", "x", "y", "z", "phi", "theta", "psi", "u", "v", "w",
-    "p", "q", "r", "thrust_main", "tilt", "thrust_tail",
-)  # fmt: skip
+from sim import flight_data
 
-#: the units of STATE_FIELDS, for the schema descriptions and `info`
-STATE_UNITS: dict[str, str] = {
-    "t": "s since session start", "x": "m, NED north", "y": "m, NED east",
-    "z": "m, NED down", "phi": "rad, roll", "theta": "rad, pitch", "psi": "rad, yaw",
-    "u": "m/s, body x", "v": "m/s, body y", "w": "m/s, body z",
-    "p": "rad/s, body roll rate", "q": "rad/s, body pitch rate", "r": "rad/s, body yaw rate",
-    "thrust_main": "N, actual main thrust T_M", "tilt": "rad, actual thrust tilt mu",
-    "thrust_tail": "N, actual tail thrust T_T",
-    "dx": "m, task error forward (heading frame)", "dy": "m, task error right (heading frame)",
-    "dz": "m, task error down", "dpsi": "rad, heading error wrapped to (-pi, pi]",
-    "du": "m/s, box minus airship speed, forward", "dv": "m/s, box minus airship speed, right",
-    "dw": "m/s, box minus airship speed, down", "dr": "rad/s, box minus airship yaw rate",
-}  # fmt: skip
-
-#: the task error ``sim.TaskError`` (heading frame, DESIGN.md §2), in its field order, also
-#: carried by /airship/state so the return is recomputed exactly (reader.recorded_return)
-ERROR_FIELDS: tuple[str, ...] = ("dx", "dy", "dz", "dpsi", "du", "dv", "dw", "dr")
+#: the /airship/state fields: AirshipState's, then sim.TaskError's (heading frame, DESIGN.md
+#: §2), so the return is recomputed exactly (reader.recorded_return); their units describe them
+STATE_FIELDS: tuple[str, ...] = flight_data.STATE_FIELDS
+ERROR_FIELDS: tuple[str, ...] = flight_data.ERROR_FIELDS
+STATE_UNITS: dict[str, str] = flight_data.UNITS
 
 #: the /pilot/input command fields (numbers), in the order of Recording.cmd
 COMMAND_FIELDS: tuple[str, ...] = ("thrust_main_cmd", "tilt_cmd", "thrust_tail_cmd")

@@ -39,6 +39,7 @@ from mcap.writer import CompressionType, Writer
 
 from server.recording import schemas
 from server.recording.store import part_path, recording_path, validate_id
+from sim.flight_data import euler_to_quaternion
 
 STATE_RATE_HZ = 50.0  # /airship/state: DESIGN.md §4 (≥ 50 Hz)
 POSE_RATE_HZ = 100.0 / 3.0  # /airship/pose, /target/pose: every 3rd 100 Hz step (≥ 30 Hz)
@@ -61,27 +62,6 @@ def library_name() -> str:
         return f"airship-studio {version('airship-studio')}"
     except PackageNotFoundError:  # pragma: no cover - running from an uninstalled tree
         return "airship-studio 0+unknown"
-
-
-def euler_to_quaternion(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
-    """Body → NED rotation of the 3-2-1 Euler angles (Eq. 5.13) as (x, y, z, w).
-
-    q = q_z(psi) ⊗ q_y(theta) ⊗ q_x(phi); angles in rad.
-    """
-    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
-    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
-    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
-    return (
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-        cr * cp * cy + sr * sp * sy,
-    )
-
-
-def quaternion_yaw(x: float, y: float, z: float, w: float) -> float:
-    """psi (rad) of a body → NED quaternion, the inverse of :func:`euler_to_quaternion`."""
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 def _stamp(log_time_ns: int) -> dict[str, int]:

@@ -11,9 +11,7 @@ import numpy as np
 import pytest
 
 from learner.airship import (
-    ERROR_FIELDS,
     FORMAT_VERSION,
-    STATE_FIELDS,
     UNITS,
     AirshipLearner,
     AirshipLearnerParams,
@@ -33,6 +31,7 @@ from learner.airship import (
 )
 from learner.lwrq import LWRQ
 from sim import AirshipParams, AirshipState, TaskError, reward
+from sim.flight_data import ERROR_FIELDS, STATE_FIELDS
 
 DATA = Path(__file__).parent / "data"
 
@@ -45,7 +44,7 @@ def random_rows(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
 def test_unit_rewards_are_sim_reward_split_by_mode() -> None:
     # reference: sim.reward, the project's one reward (scalar implementation in sim/tasks.py);
     # the rest is the sway/roll part -(w_p dy^2 + w_s dv^2 + w_r p^2) with the sim's weights
-    from sim.tasks import REWARD_WEIGHTS as W
+    from sim.flight_data import REWARD_WEIGHTS as W
 
     state, error = random_rows(50)
     lon, lat = longitudinal_reward(state, error), lateral_reward(state, error)
@@ -371,15 +370,3 @@ def test_automatic_choice_reports_its_cross_validation(tmp_path: Path) -> None:
         assert auto[name]["h"] == pytest.approx(float(min(h_scores, key=h_scores.get)))
         assert getattr(learner.params, name).h == auto[name]["h"]
     assert math.isfinite(auto["longitudinal"]["weights_cv"]["hand-picked"])
-
-
-def test_the_learners_field_orders_are_the_recordings_and_the_simulators() -> None:
-    # the learner reads recorded rows and the live state/error by these orders; the
-    # references are the MCAP schema (server.recording.schemas) and the sim dataclasses
-    from dataclasses import fields
-
-    from server.recording import schemas
-    from sim import AirshipState, TaskError
-
-    assert ERROR_FIELDS == schemas.ERROR_FIELDS == tuple(f.name for f in fields(TaskError))
-    assert STATE_FIELDS == schemas.STATE_FIELDS == tuple(f.name for f in fields(AirshipState))
