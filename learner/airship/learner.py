@@ -12,8 +12,9 @@ import json
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+from learner.airship.controller import AirshipController
 from learner.airship.features import UNITS, FloatArray, lateral_state, longitudinal_state
 from learner.airship.params import AirshipLearnerParams, UnitParams, actuator_limits
 from learner.airship.replay import Progress, action_replay
@@ -21,9 +22,6 @@ from learner.airship.transitions import Demonstration, Transitions, demonstratio
 from learner.airship.tuning import choose_h, choose_weights
 from learner.airship.units import load_unit, make_unit
 from learner.lwrq import LWRQ
-
-if TYPE_CHECKING:
-    from learner.airship.controller import AirshipController
 
 FORMAT = "airship-studio-airship-learner"
 #: 2: the longitudinal ``turn`` state; 3: unit files describe their unit (selector, NeighbourParams)
@@ -130,8 +128,6 @@ class AirshipLearner:
 
     def controller(self, learn: bool = True) -> AirshipController:
         """A controller flying with this learner (learning as it flies if ``learn``)."""
-        from learner.airship.controller import AirshipController
-
         return AirshipController(self, learn)
 
     # ---- persistence -----------------------------------------------------------------------
