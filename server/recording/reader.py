@@ -7,24 +7,42 @@ studio's (DESIGN.md §4), otherwise :class:`RecordingError` names the problem.
 
 from __future__ import annotations
 
+import dataclasses
+import io
 import json
 import math
+import os
 import struct
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from mcap.exceptions import McapError
-from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.opcode import Opcode
+from mcap.records import (
+    Channel,
+    Chunk,
+    ChunkIndex,
+    Footer,
+    Header,
+    McapRecord,
+    Message,
+    Metadata,
+    Schema,
+)
+from mcap.stream_reader import StreamReader, breakup_chunk
 
 from server.recording import schemas
 from server.recording.writer import quaternion_yaw
 
 #: topics a studio recording must have, with their schema (name from schemas.TOPICS)
 REQUIRED_TOPICS = ("/airship/state", "/pilot/input", "/airship/pose", "/target/pose")
+#: the largest uncompressed chunk read, bytes (the studio closes a chunk every 0.5 s: ~100 kB)
+MAX_CHUNK_BYTES = 256 * 2**20
+#: the largest uncompressed / compressed size of a chunk (the studio's JSON: ~11)
+MAX_CHUNK_RATIO = 1000
 
 
 class RecordingError(ValueError):
@@ -158,18 +176,98 @@ def decode_session_meta(data: dict[str, str]) -> dict[str, Any]:
     return meta
 
 
-def iter_records(path: Path) -> Any:
-    """Every record of the file in order, CRCs checked; damage → :class:`RecordingError`."""
+class _SizedFile:
+    """A binary file that refuses any read asking for more bytes than remain in it,
+    so a record's declared length never becomes an allocation beyond the file's size."""
+
+    def __init__(self, f: io.BufferedReader, name: str) -> None:
+        self._f = f
+        self._name = name
+        self.size = os.fstat(f.fileno()).st_size
+        self._pos = f.tell()
+
+    def read(self, n: int = -1) -> bytes:
+        left = self.size - self._pos
+        if n is None or n < 0:
+            n = left
+        if n > left:
+            raise RecordingError(f"{self._name}: a record declares {n} bytes where {left} remain "
+                                 "(truncated or crafted)")
+        data = self._f.read(n)
+        self._pos += len(data)
+        return data
+
+    def seek(self, offset: int, whence: int = io.SEEK_SET) -> int:
+        self._pos = self._f.seek(offset, whence)
+        return self._pos
+
+    def tell(self) -> int:
+        return self._pos
+
+    def seekable(self) -> bool:
+        return True
+
+
+def _inflate(chunk: Chunk, name: str) -> bytes:
+    """The chunk's records, decompressed into at most its declared ``uncompressed_size``
+    bytes, which must be ≤ :data:`MAX_CHUNK_BYTES` and ≤ :data:`MAX_CHUNK_RATIO` × the
+    compressed size, and must be exactly what the data holds."""
+    n = chunk.uncompressed_size
+    bound = min(MAX_CHUNK_BYTES, MAX_CHUNK_RATIO * max(len(chunk.data), 1))
+    if n > bound:
+        raise RecordingError(f"{name}: a chunk declares {n} bytes uncompressed from "
+                             f"{len(chunk.data)} compressed (at most {bound} are read)")
+    if chunk.compression == "zstd":
+        import zstandard
+
+        with zstandard.ZstdDecompressor().stream_reader(io.BytesIO(chunk.data)) as z:
+            parts, got = [], 0
+            while got <= n:
+                part = z.read(n + 1 - got)
+                if not part:
+                    break
+                parts.append(part)
+                got += len(part)
+        data = b"".join(parts)
+    elif chunk.compression == "lz4":
+        import lz4.frame
+
+        data = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data, max_length=n + 1)
+    elif chunk.compression == "":
+        data = chunk.data
+    else:
+        raise RecordingError(f"{name}: a chunk uses unsupported compression "
+                             f"{chunk.compression!r} (zstd, lz4 or none)")
+    if len(data) != n:
+        raise RecordingError(f"{name}: a chunk declares {n} bytes uncompressed but holds "
+                             f"{len(data)}{'+' if len(data) > n else ''}")
+    return data
+
+
+def iter_records(path: Path) -> Iterator[McapRecord]:
+    """Every record of the file in order, CRCs checked, chunks opened; damage →
+    :class:`RecordingError`. No record or chunk may declare more than the file holds."""
+    name = Path(path).name
     try:
         with open(path, "rb") as f:
-            yield from StreamReader(f, validate_crcs=True).records
-    except OSError:
+            sized = _SizedFile(f, name)
+            reader = StreamReader(sized, emit_chunks=True, validate_crcs=True,  # type: ignore[arg-type]
+                                  record_size_limit=sized.size)
+            for record in reader.records:
+                if isinstance(record, Chunk):
+                    plain = dataclasses.replace(record, compression="",
+                                                data=_inflate(record, name))
+                    yield from breakup_chunk(plain, validate_crc=True)
+                else:
+                    yield record
+    except (OSError, RecordingError):
         raise
-    except (McapError, struct.error, ValueError, EOFError, KeyError) as exc:
-        raise RecordingError(f"{Path(path).name} is damaged or not an MCAP file ({exc})") from exc
-    except Exception as exc:  # zstd decompression errors have their own class
-        if type(exc).__module__.startswith("zstandard") or "zstd" in type(exc).__name__.lower():
-            raise RecordingError(f"{Path(path).name} has a damaged chunk ({exc})") from exc
+    except (McapError, struct.error, ValueError, EOFError, KeyError, UnicodeDecodeError) as exc:
+        raise RecordingError(f"{name} is damaged or not an MCAP file ({exc})") from exc
+    except Exception as exc:  # zstd and lz4 decompression errors have their own classes
+        module = type(exc).__module__
+        if module.startswith(("zstandard", "lz4")) or "zstd" in type(exc).__name__.lower():
+            raise RecordingError(f"{name} has a damaged chunk ({exc})") from exc
         raise
 
 
@@ -298,12 +396,18 @@ def _checked_return(rows: np.ndarray, summary: dict[str, str] | None) -> float:
 def read_summary(path: str | Path) -> tuple[dict[str, Any], dict[str, str]] | None:
     """The session and summary metadata from the file's index, without reading the
     messages; ``None`` when the file has no summary record or no usable index."""
-    from mcap.reader import make_reader
+    from mcap.reader import SeekingReader
 
+    name = Path(path).name
     try:
         with open(path, "rb") as f:
-            found = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
-    except (McapError, struct.error, ValueError, EOFError, KeyError):
+            sized = _SizedFile(f, name)
+            reader = SeekingReader(sized, record_size_limit=sized.size)  # type: ignore[arg-type]
+            summary = reader.get_summary()
+            if summary is None or not _chunks_match_index(sized, summary.chunk_indexes):
+                return None  # no usable index: the caller reads the messages
+            found = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+    except (McapError, struct.error, ValueError, EOFError, KeyError, UnicodeDecodeError):
         return None
     if schemas.SESSION_METADATA not in found or schemas.SUMMARY_METADATA not in found:
         return None
@@ -311,6 +415,24 @@ def read_summary(path: str | Path) -> tuple[dict[str, Any], dict[str, str]] | No
         return decode_session_meta(found[schemas.SESSION_METADATA]), found[schemas.SUMMARY_METADATA]
     except RecordingError:
         return None
+
+
+def _chunks_match_index(f: _SizedFile, indexes: list[ChunkIndex]) -> bool:
+    """Every chunk record's header agrees with its index entry and within the limits of
+    :func:`_inflate` (a few bytes read per chunk: the listing trusts no index blindly)."""
+    head = struct.Struct("<BQQQQII")  # opcode, length, start, end, size, crc, compression
+    for index in indexes:
+        if index.uncompressed_size > min(MAX_CHUNK_BYTES,
+                                         MAX_CHUNK_RATIO * max(index.compressed_size, 1)):
+            return False
+        f.seek(index.chunk_start_offset)
+        opcode, length, _, _, size, _, clen = head.unpack(f.read(head.size))
+        f.seek(clen, io.SEEK_CUR)
+        (records_length,) = struct.unpack("<Q", f.read(8))
+        if (opcode, length + 9, size, records_length) != (
+                Opcode.CHUNK, index.chunk_length, index.uncompressed_size, index.compressed_size):
+            return False
+    return True
 
 
 def _json(data: bytes, topic: str) -> dict[str, Any]:

@@ -6,7 +6,8 @@ CRC-valid chunk, writes those messages into a fresh MCAP with the same
 session metadata plus ``recovered = "true"`` and a summary record of what was
 kept, and removes the ``.part``.
 A ``.part`` without session metadata (killed before its first chunk) holds no
-flight and is renamed to ``<id>.mcap.damaged``.
+flight and is renamed to ``<id>.mcap.damaged``; so is one that cannot be read
+at all (garbage, a crafted record): it is logged and the studio starts.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from pathlib import Path
 from mcap.records import Channel, Message, Metadata
 
 from server.recording import schemas
-from server.recording.reader import RecordingError, iter_records, state_row
+from server.recording.reader import RecordingError, decode_session_meta, iter_records, state_row
 from server.recording.store import ID_PATTERN, PART_SUFFIX, UPLOAD_SUFFIX, recording_path
 from server.recording.writer import McapOut, summary_metadata
 
@@ -42,12 +43,15 @@ def recover_part(part: Path) -> Recovered:
     channels: dict[int, Channel] = {}
     session: dict[str, str] | None = None
     messages: list[tuple[str, int, bytes]] = []
+    state_rows: list[list[float]] = []
     note = "complete"
     try:
         for record in iter_records(part):
             if isinstance(record, Message):
                 channel = channels.get(record.channel_id)
                 if channel is not None and channel.topic in schemas.TOPICS:
+                    if channel.topic == "/airship/state":  # a malformed one cuts the file
+                        state_rows.append(state_row(record.data))
                     messages.append((channel.topic, record.log_time, record.data))
             elif isinstance(record, Channel):
                 channels[record.id] = record
@@ -56,11 +60,8 @@ def recover_part(part: Path) -> Recovered:
     except RecordingError as exc:
         note = f"cut off: {exc}"
     if session is None:
-        damaged = part.with_name(f"{recording_id}.mcap.damaged")
-        os.replace(part, damaged)
-        return Recovered(
-            recording_id, None, 0, None, f"no session metadata; kept as {damaged.name}"
-        )
+        return _set_aside(part, "no session metadata")
+    decode_session_meta(session)  # RecordingError: not the studio's session record
     target = recording_path(part.parent, recording_id)
     tmp = part.with_name(f".{recording_id}.recovering")
     session["recovered"] = "true"
@@ -69,8 +70,7 @@ def recover_part(part: Path) -> Recovered:
             out = McapOut(f, session)
             for topic, log_time, data in messages:
                 out.write(topic, log_time, data)
-            out.finish(summary_metadata(
-                [state_row(d) for topic, _, d in messages if topic == "/airship/state"]))
+            out.finish(summary_metadata(state_rows))
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, target)
@@ -79,6 +79,14 @@ def recover_part(part: Path) -> Recovered:
     part.unlink()
     last = messages[-1][1] if messages else None
     return Recovered(recording_id, target, len(messages), last, note)
+
+
+def _set_aside(part: Path, why: str) -> Recovered:
+    """Rename an unrecoverable ``<id>.mcap.part`` to ``<id>.mcap.damaged``."""
+    recording_id = part.name[: -len(PART_SUFFIX)]
+    damaged = part.with_name(f"{recording_id}.mcap.damaged")
+    os.replace(part, damaged)
+    return Recovered(recording_id, None, 0, None, f"{why}; kept as {damaged.name}")
 
 
 def recover_folder(folder: Path) -> list[Recovered]:
@@ -97,5 +105,8 @@ def recover_folder(folder: Path) -> list[Recovered]:
         if recording_path(folder, part.name[: -len(PART_SUFFIX)]).exists():
             print(f"recovery: {part.name} left alone, its .mcap exists", file=sys.stderr)
             continue
-        results.append(recover_part(part))
+        try:
+            results.append(recover_part(part))
+        except (RecordingError, OSError) as exc:  # e.g. session metadata that is not JSON
+            results.append(_set_aside(part, f"unrecoverable: {exc}"))
     return results

@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import re
 import secrets
+import sys
 import threading
 from datetime import UTC, datetime
 from pathlib import Path
@@ -20,7 +21,8 @@ PART_SUFFIX = ".mcap.part"
 UPLOAD_SUFFIX = ".upload"
 
 _cache_lock = threading.Lock()
-_listing_cache: dict[Path, tuple[tuple[int, int, bool], dict[str, Any]]] = {}
+#: path → (size, mtime, full) and the entry or the reason the file is damaged
+_listing_cache: dict[Path, tuple[tuple[int, int, bool], dict[str, Any] | Exception]] = {}
 
 
 class InvalidRecordingId(ValueError):
@@ -73,10 +75,11 @@ def describe(folder: Path, recording_id: str, full: bool = False) -> dict[str, A
     recovered, learner_id``; with ``full`` also ``channels`` (topic → schema,
     count, rate_hz) from a full read. Without ``full`` the entry comes from the
     file's metadata index (its ``airship_studio.summary`` record) when there is
-    one, else from a full read; cached by file size and mtime. Raises
-    ``FileNotFoundError`` or ``RecordingError``.
+    one, else from a full read; cached by file size and mtime, and so is the
+    reason a damaged file was refused. Raises ``FileNotFoundError`` or
+    ``RecordingError``.
     """
-    from server.recording.reader import read_recording, read_summary
+    from server.recording.reader import RecordingError
 
     path = recording_path(folder, recording_id)
     st = path.stat()
@@ -84,7 +87,23 @@ def describe(folder: Path, recording_id: str, full: bool = False) -> dict[str, A
     with _cache_lock:
         hit = _listing_cache.get(path)
     if hit is not None and hit[0] == key:
+        if isinstance(hit[1], Exception):
+            raise hit[1]
         return dict(hit[1])
+    try:
+        entry = _read_entry(path, recording_id, st.st_size, full)
+    except RecordingError as exc:
+        with _cache_lock:
+            _listing_cache[path] = (key, exc)
+        raise
+    with _cache_lock:
+        _listing_cache[path] = (key, entry)
+    return dict(entry)
+
+
+def _read_entry(path: Path, recording_id: str, size_bytes: int, full: bool) -> dict[str, Any]:
+    from server.recording.reader import read_recording, read_summary
+
     quick = None if full else read_summary(path)
     if quick is not None:
         meta, summary = quick
@@ -101,28 +120,34 @@ def describe(folder: Path, recording_id: str, full: bool = False) -> dict[str, A
         "source": meta["source"],
         "started_at": meta["started_at"],
         "duration_s": duration_s,
-        "size_bytes": st.st_size,
+        "size_bytes": size_bytes,
         "return": ret,
         "recovered": meta["recovered"],
         "learner_id": meta.get("learner_id"),
     }
     if full:
         entry["channels"] = channels
-    with _cache_lock:
-        _listing_cache[path] = (key, entry)
-    return dict(entry)
+    return entry
 
 
 def list_recordings(folder: Path) -> list[dict[str, Any]]:
-    """Every readable recording of ``folder`` (unreadable files are skipped), by id."""
+    """Every readable recording of ``folder``, by id; a damaged file is skipped, and
+    the reason is printed once per version of the file (``GET /api/recordings/{id}``
+    answers it with 422)."""
     from server.recording.reader import RecordingError
 
-    out = []
+    out: list[dict[str, Any]] = []
     for recording_id in recording_ids(folder):
+        path = recording_path(folder, recording_id)
+        with _cache_lock:
+            known = _listing_cache.get(path)
         try:
             out.append(describe(folder, recording_id))
-        except (FileNotFoundError, RecordingError):
+        except FileNotFoundError:
             continue
+        except RecordingError as exc:
+            if known is None or not isinstance(known[1], Exception):
+                print(f"recordings: skipped {path.name}: {exc}", file=sys.stderr, flush=True)
     return out
 
 
@@ -132,6 +157,15 @@ def delete_recording(folder: Path, recording_id: str) -> None:
     path.unlink()
     with _cache_lock:
         _listing_cache.pop(path, None)
+
+
+def check_free(folder: Path, recording_id: str) -> None:
+    """``FileExistsError`` when ``recording_id`` names a recording, or a flight being
+    recorded right now (its ``.mcap.part``)."""
+    if recording_path(folder, recording_id).exists():
+        raise FileExistsError(f"recording {recording_id!r} already exists")
+    if part_path(folder, recording_id).exists():
+        raise FileExistsError(f"recording {recording_id!r} is being recorded right now")
 
 
 def upload_temp_path(folder: Path, recording_id: str) -> Path:
@@ -147,8 +181,9 @@ def commit_upload(folder: Path, recording_id: str, tmp: Path) -> Path:
     """Keep the uploaded file ``tmp`` as ``<id>.mcap`` only if it is a valid studio recording.
 
     ``tmp`` (from :func:`upload_temp_path`) is validated with
-    :func:`server.recording.reader.read_recording`, then renamed; on any
-    failure it is removed, so the folder is as before the upload.
+    :func:`server.recording.reader.read_recording`, then linked in place (a
+    link never replaces a file that appeared meanwhile); on any failure it is
+    removed, so the folder is as before the upload.
     Raises ``FileExistsError`` or ``RecordingError``.
     """
     from server.recording.reader import read_recording
@@ -156,9 +191,8 @@ def commit_upload(folder: Path, recording_id: str, tmp: Path) -> Path:
     target = recording_path(folder, recording_id)
     try:
         read_recording(tmp)
-        if target.exists():
-            raise FileExistsError(f"recording {recording_id!r} already exists")
-        os.replace(tmp, target)
+        check_free(folder, recording_id)
+        os.link(tmp, target)
         return target
     finally:
         tmp.unlink(missing_ok=True)
