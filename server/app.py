@@ -7,13 +7,20 @@ open without the token (DESIGN.md §5).
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
+from urllib.parse import quote
 
-from fastapi import APIRouter, Depends, FastAPI
+from fastapi import APIRouter, Depends, FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.openapi.docs import get_swagger_ui_html
+from fastapi.responses import HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
+from starlette.routing import Match, Mount
+from starlette.types import Scope
 
-from server.deps import require_token
+from server.deps import RequestGuard, require_token
 from server.routes import (
     flight,
     health,
@@ -50,11 +57,43 @@ ROUTERS: list[APIRouter] = [
 ]
 
 
+class DashboardMount(Mount):
+    """The dashboard's files at ``/``, for every path but ``/api/...``: an unknown API path
+    gets the API's 404, a known one with the wrong method its 405 with ``Allow``."""
+
+    def matches(self, scope: Scope) -> tuple[Match, Scope]:
+        path = scope.get("path", "")
+        if path == "/api" or path.startswith("/api/"):
+            return Match.NONE, {}
+        return super().matches(scope)
+
+
+def _printable(value: Any) -> Any:
+    """``value`` with every non-finite float as its text (JSON has no NaN)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return repr(value)
+    if isinstance(value, dict):
+        return {k: _printable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_printable(v) for v in value]
+    return value
+
+
+async def validation_error(request: Request, exc: Exception) -> JSONResponse:
+    """422 listing what is wrong, its echoed input printable whatever it held."""
+    from fastapi.encoders import jsonable_encoder
+
+    errors = exc.errors() if isinstance(exc, RequestValidationError) else []
+    return JSONResponse(status_code=422, content={"detail": _printable(jsonable_encoder(errors))})
+
+
 def create_app(settings: Settings, studio: Studio | None = None, **state: Any) -> FastAPI:
     """The studio's HTTP app. ``studio`` is ``None`` for an API-only app (tests);
     extra keyword arguments land in ``app.state`` (e.g. ``jobs=JobRunner(...)``)."""
-    app = FastAPI(title="Airship Studio", version=package_version(),
+    app = FastAPI(title="Airship Studio", version=package_version(), docs_url=None,
                   description="Fly, record, train and replay the MAE Blimp (Daskiran 2016).")
+    app.add_middleware(RequestGuard, settings=settings)
+    app.add_exception_handler(RequestValidationError, validation_error)
     app.state.settings = settings
     app.state.studio = studio
     for key, value in state.items():
@@ -63,5 +102,14 @@ def create_app(settings: Settings, studio: Studio | None = None, **state: Any) -
         app.include_router(router)
     for router in ROUTERS:
         app.include_router(router, dependencies=[Depends(require_token)])
-    app.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="dashboard")
+
+    @app.get("/docs", include_in_schema=False)
+    def docs(request: Request) -> HTMLResponse:
+        """Swagger UI; off localhost its ``?token=`` is passed on to ``/openapi.json``."""
+        token = request.query_params.get("token")
+        url = "/openapi.json" if token is None else f"/openapi.json?token={quote(token)}"
+        return get_swagger_ui_html(openapi_url=url, title=f"{app.title} - API")
+
+    app.router.routes.append(
+        DashboardMount("/", StaticFiles(directory=STATIC_DIR, html=True), name="dashboard"))
     return app

@@ -10,6 +10,8 @@ from pathlib import Path
 
 #: environment variable holding the bearer token (DESIGN.md §5)
 TOKEN_ENV = "AIRSHIP_STUDIO_TOKEN"
+#: bind addresses meaning "every interface"
+WILDCARD_HOSTS = ("0.0.0.0", "::", "")
 
 
 def is_loopback(host: str) -> bool:
@@ -38,6 +40,9 @@ class Settings:
         serial_port: the Arduino's serial device (``None``: none configured).
         baud: serial baud rate (115200, DESIGN.md §3).
         calibration_path: the saved RC calibration (JSON).
+        allowed_hosts: ``Host`` names served besides the loopback names and ``host``
+            itself (DNS-rebinding guard, DESIGN.md §5); ``"*"`` serves any. Bound
+            to every interface (``0.0.0.0``, ``::``) with none given: any.
     """
 
     host: str = "127.0.0.1"
@@ -48,6 +53,7 @@ class Settings:
     serial_port: str | None = None
     baud: int = 115200
     calibration_path: Path = Path.home() / ".config" / "airship-studio" / "calibration.json"
+    allowed_hosts: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("port", "viser_port"):
@@ -60,6 +66,19 @@ class Settings:
             raise ValueError(f"baud must be positive, got {self.baud}")
         if self.token is not None and len(self.token) < 8:
             raise ValueError("token must be at least 8 characters")
+        for name in self.allowed_hosts:
+            if name != "*" and (not name or any(c in name for c in "/:@ ")):
+                raise ValueError(f"allowed host {name!r} must be a bare host name or '*'")
+        object.__setattr__(self, "allowed_hosts",
+                           tuple(name.lower() for name in self.allowed_hosts))
+
+    def host_allowed(self, name: str) -> bool:
+        """Whether a request for ``Host`` name ``name`` (no port) is served."""
+        if "*" in self.allowed_hosts or name in self.allowed_hosts:
+            return True
+        if is_loopback(name.removeprefix("[").removesuffix("]")) or name == self.host.lower():
+            return True
+        return not self.allowed_hosts and self.host in WILDCARD_HOSTS
 
     @property
     def jobs_dir(self) -> Path:

@@ -229,6 +229,45 @@ class Studio:
         }
 
 
+def viser_peer_ok(settings: Settings, viser_port: int, host: str | None,
+                  origin: str | None) -> bool:
+    """Whether a websocket to viser's own port comes from the studio's pages: a ``Host``
+    the studio serves and, from a browser, an ``Origin`` of such a host on the viser
+    port (the embedded view) or the studio's port (the dashboard)."""
+    from urllib.parse import urlsplit
+
+    from server.deps import host_name
+
+    if host is not None and not settings.host_allowed(host_name(host)):
+        return False
+    if origin is None:
+        return True  # not a browser: nothing a foreign page could drive
+    try:
+        parts = urlsplit(origin)
+        port = parts.port
+    except ValueError:
+        return False
+    return (parts.scheme in ("http", "https") and parts.hostname is not None
+            and settings.host_allowed(parts.hostname)
+            and port in (viser_port, settings.port))
+
+
+def guard_viser(viser_server: Any, settings: Settings) -> None:
+    """Close every websocket of viser's own port that :func:`viser_peer_ok` refuses, before
+    viser reads a message from it (a foreign page or a DNS-rebound name could else move the
+    sliders). viser has no hook for the handshake; its connect callbacks run first."""
+    infra = viser_server._websock_server
+    port = int(viser_server.get_port())
+
+    async def check(conn: Any) -> None:
+        ws = infra._live_connections.get(conn.client_id)
+        if ws is not None and not viser_peer_ok(settings, port, ws.request.headers.get("Host"),
+                                                ws.request.headers.get("Origin")):
+            await ws.close(1008, "foreign origin")
+
+    infra.on_client_connect(check)
+
+
 # -- the command ---------------------------------------------------------
 def configure(parser: argparse.ArgumentParser) -> None:
     d = Settings()
@@ -246,6 +285,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="RC calibration file (JSON; written by the dashboard)")
     parser.add_argument("--token", default=None,
                         help=f"bearer token off localhost (default ${TOKEN_ENV} or generated)")
+    parser.add_argument("--allowed-host", metavar="NAME", action="append", default=[],
+                        help="a Host name to serve besides 127.0.0.1/localhost and --host "
+                             "(repeatable; '*': any), e.g. the machine's name on the LAN")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -259,7 +301,8 @@ def run(args: argparse.Namespace) -> int:
         settings = Settings(host=args.host, port=args.port, viser_port=args.viser_port,
                             token=args.token, recordings_dir=args.recordings,
                             serial_port=args.serial, baud=args.baud,
-                            calibration_path=args.calibration)
+                            calibration_path=args.calibration,
+                            allowed_hosts=tuple(args.allowed_host))
     except ValueError as exc:
         print(f"airship-studio serve: {exc}", file=sys.stderr)
         return 2
@@ -271,6 +314,7 @@ def run(args: argparse.Namespace) -> int:
     for recovered in recover_folder(settings.recordings_dir):  # crash leftovers (DESIGN.md §4)
         print(f"Airship Studio: recovered {recovered.recording_id}: {recovered.note}", flush=True)
     viser_server = viser.ViserServer(host="127.0.0.1", port=settings.viser_port, verbose=False)
+    guard_viser(viser_server, settings)
     studio = Studio(settings, viser_server=viser_server)
     studio.open()
     jobs = JobRunner(settings.jobs_dir)  # training and missions (/api/jobs)

@@ -39,7 +39,8 @@ def viser_client(path: str, request: Request) -> FileResponse:
     """The viser client files (token required off localhost)."""
     if not token_ok(request.app.state.settings, request.headers.get("authorization"),
                     request.query_params.get("token")):
-        raise HTTPException(401, "the 3D view needs ?token=<token> off localhost")
+        raise HTTPException(401, "the 3D view needs ?token=<token> off localhost",
+                            headers={"WWW-Authenticate": "Bearer"})
     _viser_port(request.app)
     target = (CLIENT_DIR / (path or "index.html")).resolve()
     if CLIENT_DIR not in target.parents and target != CLIENT_DIR / "index.html" or \

@@ -193,12 +193,13 @@ def test_sigterm_stops_within_3_s_with_browser_and_event_stream(page: Any, serve
     code, job = served.call("POST", "/api/training", {"recordings": [listing[0]["id"]]})
     assert code == 202, job
     stream = socket.create_connection(("127.0.0.1", served.port))
-    stream.sendall(f"GET /api/jobs/{job['job_id']}/events HTTP/1.1\r\nHost: x\r\n\r\n".encode())
+    stream.sendall(f"GET /api/jobs/{job['job_id']}/events HTTP/1.1\r\n"
+                   "Host: 127.0.0.1\r\n\r\n".encode())
     head = stream.recv(4096)
     assert b"200" in head.split(b"\r\n", 1)[0] and b"text/event-stream" in head
     # a slow client that never finishes its request, plus the browser's open websocket
     slow = socket.create_connection(("127.0.0.1", served.port))
-    slow.sendall(b"GET /api/flight HTTP/1.1\r\nHost: x\r\n")
+    slow.sendall(b"GET /api/flight HTTP/1.1\r\nHost: 127.0.0.1\r\n")
     assert flight(served)["state"] == "flying"
     took = served.stop(timeout_s=10)
     slow.close()

@@ -16,7 +16,7 @@ from server.recording.reader import RecordingError, read_recording
 from server.recording.recovery import recover_folder
 from server.settings import Settings
 from server.studio import Studio
-from tests.server.conftest import start_studio
+from tests.server.conftest import LOCAL, start_studio
 from tests.server.crafted_mcap import crafted
 from tests.server.test_recording_util import fly
 
@@ -35,7 +35,7 @@ def client(tmp_path: Path) -> Iterator[TestClient]:
     studio = Studio(settings, record=False)
     jobs = JobRunner(settings.jobs_dir)
     try:
-        with TestClient(create_app(settings, studio, jobs=jobs)) as c:
+        with TestClient(create_app(settings, studio, jobs=jobs), base_url=LOCAL) as c:
             yield c
     finally:
         jobs.shutdown(timeout_s=1.0)

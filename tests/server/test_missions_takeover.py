@@ -16,6 +16,7 @@ from server.jobs import JobRunner
 from server.recording import store
 from server.recording.reader import read_recording
 from server.settings import Settings
+from tests.server.conftest import LOCAL
 
 BUNDLED = Path(__file__).resolve().parents[2] / "recordings"
 
@@ -38,7 +39,7 @@ def test_pilot_takes_over_and_the_rest_is_a_new_pilot_demonstration(tmp_path: Pa
     runner = JobRunner(settings.jobs_dir)
     runner.start()
     try:
-        with TestClient(create_app(settings, studio, jobs=runner)) as client:
+        with TestClient(create_app(settings, studio, jobs=runner), base_url=LOCAL) as client:
             bad = client.post("/api/flight/start", json={"task": "waypoint-psi-45",
                                                          "input": "learner"})
             assert bad.status_code == 422 and "learner id" in bad.json()["detail"]

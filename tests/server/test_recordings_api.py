@@ -17,6 +17,7 @@ from mcap.writer import Writer
 from server.app import create_app
 from server.recording.reader import read_recording
 from server.settings import Settings
+from tests.server.conftest import LOCAL
 from tests.server.test_recording_util import fly
 
 SECRET = b"secret outside the recordings folder"
@@ -40,7 +41,7 @@ def folder(tmp_path: Path, source_folder: Path) -> Path:
 
 @pytest.fixture
 def client(folder: Path) -> Iterator[TestClient]:
-    with TestClient(create_app(Settings(recordings_dir=folder))) as c:
+    with TestClient(create_app(Settings(recordings_dir=folder)), base_url=LOCAL) as c:
         yield c
 
 
@@ -147,7 +148,8 @@ def live_server(folder: Path) -> Iterator[int]:
 def _raw(port: int, method: str, target: str) -> tuple[int, bytes]:
     """Send the request line exactly as given (no client-side normalisation)."""
     with socket.create_connection(("127.0.0.1", port), timeout=5) as s:
-        s.sendall(f"{method} {target} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n".encode())
+        s.sendall(f"{method} {target} HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+                  "Connection: close\r\n\r\n".encode())
         response = b""
         while chunk := s.recv(65536):
             response += chunk

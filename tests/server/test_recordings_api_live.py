@@ -15,6 +15,7 @@ from server.app import create_app
 from server.recording import schemas
 from server.settings import Settings
 from server.studio import Studio
+from tests.server.conftest import LOCAL
 
 
 def test_live_flight_is_recorded_with_every_channel_at_its_rate(tmp_path: Path) -> None:
@@ -22,7 +23,7 @@ def test_live_flight_is_recorded_with_every_channel_at_its_rate(tmp_path: Path) 
     studio = Studio(settings)  # records every flight (SessionRecorder.factory)
     studio.open()
     try:
-        with TestClient(create_app(settings, studio)) as client:
+        with TestClient(create_app(settings, studio), base_url=LOCAL) as client:
             start = {"task": "waypoint-x+7.0", "input": "api", "pilot": "ada"}
             r = client.post("/api/flight/start", json=start)
             assert r.status_code == 201

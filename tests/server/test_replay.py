@@ -17,6 +17,7 @@ from server.recording.reader import read_recording
 from server.replay import Replay, ReplayError, Track, plot_data
 from server.settings import Settings
 from server.studio import Studio
+from tests.server.conftest import LOCAL
 from tests.server.test_recording_util import fly
 
 
@@ -104,7 +105,7 @@ def client(folder: Path) -> Iterator[tuple[TestClient, Studio, FakeClock]]:
     clock = FakeClock()
     settings = Settings(recordings_dir=folder)
     studio = Studio(settings, clock=clock, record=False)
-    with TestClient(create_app(settings, studio)) as c:
+    with TestClient(create_app(settings, studio), base_url=LOCAL) as c:
         yield c, studio, clock
 
 

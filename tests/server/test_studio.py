@@ -13,6 +13,7 @@ from fastapi.testclient import TestClient
 from server.app import create_app
 from server.settings import Settings
 from server.studio import Studio
+from tests.server.conftest import LOCAL
 
 TOKEN = "correct-horse-battery"
 
@@ -22,7 +23,7 @@ def make_client(tmp_path: Path, host: str = "127.0.0.1") -> tuple[TestClient, St
                         calibration_path=tmp_path / "cal.json")
     studio = Studio(settings)
     studio.open()
-    return TestClient(create_app(settings, studio)), studio
+    return TestClient(create_app(settings, studio), base_url=LOCAL), studio
 
 
 @pytest.fixture

@@ -16,6 +16,7 @@ from fastapi.testclient import TestClient
 from server.app import create_app
 from server.jobs import JobRunner
 from server.settings import Settings
+from tests.server.conftest import LOCAL
 
 BUNDLED = Path(__file__).resolve().parents[2] / "recordings"
 #: two short bundled demonstrations (16 s and 20 s)
@@ -40,7 +41,7 @@ def api(folder: Path) -> Iterator[tuple[TestClient, JobRunner]]:
     runner.start()
     studio = Studio(settings, record=False)  # headless: no viser, for POST /api/replay
     try:
-        with TestClient(create_app(settings, studio, jobs=runner)) as client:
+        with TestClient(create_app(settings, studio, jobs=runner), base_url=LOCAL) as client:
             yield client, runner
     finally:
         runner.shutdown()
