@@ -12,6 +12,7 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, HTTPException, Query, Request, Response
 from fastapi.responses import FileResponse
+from starlette.concurrency import run_in_threadpool
 
 from server.recording import store
 from server.recording.reader import RecordingError
@@ -70,6 +71,10 @@ def download_recording(recording_id: str, folder: FolderDep) -> FileResponse:
     return FileResponse(path, media_type="application/octet-stream", filename=path.name)
 
 
+#: bytes handed to the writing thread at once
+_WRITE_BYTES = 2**20
+
+
 @router.post("", status_code=201)
 async def upload_recording(
     request: Request,
@@ -79,30 +84,54 @@ async def upload_recording(
     """Upload an ``.mcap`` as the raw request body (``?id=`` names it; default: a new id).
 
     Kept only if it is a complete studio recording (DESIGN.md §4); garbage, a
-    truncated file or a foreign MCAP → 422 and the folder is unchanged.
+    truncated file or a foreign MCAP → 422 and the folder is unchanged. A
+    declared ``Content-Length`` beyond the limit → 413 before a byte is read;
+    the id of a recording or of the flight being recorded → 409. Writing and
+    validating run on worker threads: the event loop keeps answering.
     """
+    declared = request.headers.get("content-length", "")
+    if declared.isdigit() and int(declared) > MAX_UPLOAD_BYTES:
+        raise HTTPException(413, f"upload of {declared} bytes is larger than "
+                                 f"{MAX_UPLOAD_BYTES} bytes")
     rid = checked_id(recording_id) if recording_id is not None else store.new_id("upload")
-    if store.recording_path(folder, rid).exists():
-        raise HTTPException(409, f"recording {rid!r} already exists")
+    try:
+        store.check_free(folder, rid)
+    except FileExistsError as exc:
+        raise HTTPException(409, str(exc)) from None
     tmp = store.upload_temp_path(folder, rid)
     try:
-        size = 0
-        with open(tmp, "xb") as f:
-            async for chunk in request.stream():
-                size += len(chunk)
-                if size > MAX_UPLOAD_BYTES:
-                    raise HTTPException(413, f"upload larger than {MAX_UPLOAD_BYTES} bytes")
-                f.write(chunk)
+        size = await _receive(request, tmp)
         if size == 0:
             raise HTTPException(422, "empty upload: send the .mcap file as the request body")
-        store.commit_upload(folder, rid, tmp)
+        await run_in_threadpool(store.commit_upload, folder, rid, tmp)
     except RecordingError as exc:
         raise HTTPException(422, f"not kept: {exc}") from None
     except FileExistsError as exc:
         raise HTTPException(409, str(exc)) from None
     finally:
         tmp.unlink(missing_ok=True)
-    return _describe(folder, rid)
+    return await run_in_threadpool(_describe, folder, rid)
+
+
+async def _receive(request: Request, tmp: Path) -> int:
+    """Stream the request body into the new file ``tmp`` (written on a worker thread,
+    :data:`_WRITE_BYTES` at a time); its size, bytes; 413 beyond :data:`MAX_UPLOAD_BYTES`."""
+    size = 0
+    pending = bytearray()
+    f = await run_in_threadpool(open, tmp, "xb")
+    try:
+        async for chunk in request.stream():
+            size += len(chunk)
+            if size > MAX_UPLOAD_BYTES:
+                raise HTTPException(413, f"upload larger than {MAX_UPLOAD_BYTES} bytes")
+            pending += chunk
+            if len(pending) >= _WRITE_BYTES:
+                await run_in_threadpool(f.write, bytes(pending))
+                pending.clear()
+        await run_in_threadpool(f.write, bytes(pending))
+    finally:
+        await run_in_threadpool(f.close)
+    return size
 
 
 @router.delete("/{recording_id}", status_code=204)

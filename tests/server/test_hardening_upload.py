@@ -1,0 +1,136 @@
+"""Uploads: validated on a worker thread (the API answers meanwhile), a declared
+oversize refused before a byte is read, the id of the flight being recorded refused."""
+
+from __future__ import annotations
+
+import http.client
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+import uvicorn
+from fastapi.testclient import TestClient
+
+from server.app import create_app
+from server.recording import reader, store
+from server.routes.recordings import MAX_UPLOAD_BYTES
+from server.settings import Settings
+from server.studio import Studio
+from tests.server.conftest import LOCAL
+from tests.server.test_recording_util import fly
+
+
+@pytest.fixture(scope="module")
+def valid(tmp_path_factory: pytest.TempPathFactory) -> bytes:
+    folder = tmp_path_factory.mktemp("valid")
+    fly(folder, "good", seconds=2.0)
+    return (folder / "good.mcap").read_bytes()
+
+
+@pytest.fixture
+def studio(tmp_path: Path) -> Iterator[Studio]:
+    settings = Settings(recordings_dir=tmp_path / "rec", calibration_path=tmp_path / "cal.json")
+    s = Studio(settings)  # records every flight
+    s.open()
+    yield s
+    s.close()
+
+
+@pytest.fixture
+def live(studio: Studio) -> Iterator[int]:
+    """``create_app`` under a real uvicorn on a loopback port."""
+    sock = socket.socket()
+    sock.bind(("127.0.0.1", 0))
+    server = uvicorn.Server(uvicorn.Config(create_app(studio.settings, studio),
+                                           log_level="warning"))
+    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
+    thread.start()
+    while not server.started:
+        thread.join(0.02)
+    yield sock.getsockname()[1]
+    server.should_exit = True
+    thread.join(5)
+    sock.close()
+
+
+def _post(port: int, path: str, body: bytes, out: list[Any]) -> None:
+    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=120)
+    conn.request("POST", path, body=body, headers={"Content-Type": "application/octet-stream"})
+    res = conn.getresponse()
+    out.append((res.status, res.read()))
+    conn.close()
+
+
+def test_get_is_answered_while_an_upload_is_being_validated(
+        live: int, valid: bytes, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The validator is held until GET /api/flight has been answered: if validation ran
+    on the event loop, the GET could only be answered after the hold gave up."""
+    validating, answered = threading.Event(), threading.Event()
+    released_by_the_answer: list[bool] = []
+    real = reader.read_recording
+
+    def held(path: Any) -> Any:
+        validating.set()
+        released_by_the_answer.append(answered.wait(timeout=60))
+        return real(path)
+
+    monkeypatch.setattr(reader, "read_recording", held)
+    upload: list[Any] = []
+    sender = threading.Thread(target=_post, args=(live, "/api/recordings?id=big", valid, upload))
+    sender.start()
+    assert validating.wait(timeout=60), "the upload never reached validation"
+    conn = http.client.HTTPConnection("127.0.0.1", live, timeout=120)
+    conn.request("GET", "/api/flight")
+    status = conn.getresponse().status
+    conn.close()
+    assert upload == []  # the upload is still being validated
+    answered.set()
+    sender.join(120)
+    assert status == 200 and released_by_the_answer[0] is True  # then the listing entry
+    assert upload[0][0] == 201
+
+
+def test_declared_oversize_is_refused_before_the_body_is_read(live: int,
+                                                              studio: Studio) -> None:
+    """Content-Length beyond the limit → 413 at once: no body sent, no file written."""
+    declared = MAX_UPLOAD_BYTES + 1
+    with socket.create_connection(("127.0.0.1", live), timeout=30) as s:
+        s.sendall(f"POST /api/recordings?id=huge HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+                  "Content-Type: application/octet-stream\r\n"
+                  f"Content-Length: {declared}\r\n\r\n".encode())
+        head = s.recv(65536)  # the server answers without waiting for 256 MiB
+        files = sorted(p.name for p in studio.settings.recordings_dir.iterdir())
+    assert head.split(b" ", 2)[1] == b"413" and b"larger than" in head
+    assert files == []
+
+
+def test_stream_beyond_the_limit_without_length_is_cut_at_the_limit(
+        studio: Studio, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A chunked body (no Content-Length) is counted as it arrives: 413, temp file gone."""
+    from server.routes import recordings
+
+    monkeypatch.setattr(recordings, "MAX_UPLOAD_BYTES", 1000)
+    with TestClient(create_app(studio.settings, studio), base_url=LOCAL) as client:
+        r = client.post("/api/recordings?id=chunked", content=iter([b"x" * 600] * 3),
+                        headers={"Content-Type": "application/octet-stream"})
+    assert r.status_code == 413
+    assert list(studio.settings.recordings_dir.iterdir()) == []
+
+
+def test_upload_with_the_live_flights_id_is_refused(studio: Studio, valid: bytes) -> None:
+    with TestClient(create_app(studio.settings, studio), base_url=LOCAL) as client:
+        r = client.post("/api/flight/start", json={"task": "waypoint-x+7.0", "input": "api",
+                                                   "pilot": "ada"})
+        rid = r.json()["recording_id"]
+        time.sleep(0.3)  # a few physics steps recorded
+        r = client.post(f"/api/recordings?id={rid}", content=valid,
+                        headers={"Content-Type": "application/octet-stream"})
+        assert r.status_code == 409 and "being recorded" in r.json()["detail"]
+        client.post("/api/flight/stop")
+        kept = client.get(f"/api/recordings/{rid}").json()
+    assert kept["pilot"] == "ada"  # the flight, not the upload (pilot "tester")
+    assert store.recording_path(studio.settings.recordings_dir, rid).read_bytes() != valid
