@@ -31,19 +31,18 @@ MAX_LINE_BYTES = 256
 #: wait between attempts to reopen a lost port, s
 REOPEN_S = 0.25
 
-_SEP = re.compile(rb"[,\s]+")
+#: a frame: ASCII decimal fields, each pair separated by one comma (blanks around it
+#: allowed) or by blanks alone; no sign, no ``_``, no empty field
+_FRAME = re.compile(rb"[0-9]+(?:(?:[ \t]*,[ \t]*|[ \t]+)[0-9]+)*")
+_FIELD = re.compile(rb"[0-9]+")
 
 
 def parse_frame(line: bytes, required: int) -> tuple[int, ...] | None:
     """One line (without ``\\n``) → the pulse widths, µs; ``None`` if malformed."""
-    text = line.rstrip(b"\r").strip()
-    if not text:
+    text = line.rstrip(b"\r").strip(b" \t")
+    if len(text) > MAX_LINE_BYTES or _FRAME.fullmatch(text) is None:
         return None
-    parts = _SEP.split(text)
-    try:
-        values = tuple(int(p) for p in parts)
-    except ValueError:
-        return None
+    values = tuple(int(p) for p in _FIELD.findall(text))
     if len(values) < required or not all(PWM_MIN_US <= v <= PWM_MAX_US for v in values):
         return None
     return values
@@ -122,7 +121,7 @@ class SerialRCSource(StickSource):
         while not self._stop.is_set():
             try:
                 ser = serial.Serial(self.port, self.baud, timeout=0.05)
-            except (serial.SerialException, OSError) as exc:
+            except (serial.SerialException, OSError, ValueError) as exc:  # ValueError: a NUL
                 self.last_error = f"cannot open {self.port}: {exc}"
                 self._stop.wait(REOPEN_S)
                 continue

@@ -85,7 +85,8 @@ class StopOut(BaseModel):
 
 
 class SerialIn(BaseModel):
-    port: str = Field(min_length=1, max_length=256)
+    port: str = Field(min_length=1, max_length=256, pattern=r"^[^\x00-\x1f\x7f]+$",
+                      description="serial device path (no control characters)")
     baud: int = Field(default=115200, gt=0, le=4_000_000)
 
 
