@@ -22,6 +22,7 @@ import argparse
 import os
 import signal
 import sys
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +34,10 @@ from server.inputs.calibration import Calibration, CalibrationCapture
 from server.inputs.serial_rc import SerialRCSource
 from server.inputs.sliders import SliderSource
 from server.settings import TOKEN_ENV, Settings
+
+
+#: how long a stop waits for viser's server thread, s
+VISER_STOP_S = 0.5
 
 
 class TaskNotFound(LookupError):
@@ -337,7 +342,12 @@ def run(args: argparse.Namespace) -> int:
     finally:
         jobs.shutdown(timeout_s=1.0)
         studio.close()  # stops the flight and finalises its recording
-        viser_server.stop()
+        # viser's stop() waits up to 6 s for its thread, which waits for any client that
+        # opened a TCP connection but never finished the websocket handshake; nothing
+        # depends on it any more (os._exit below closes its sockets), so it gets a bound
+        stopper = threading.Thread(target=viser_server.stop, name="viser-stop", daemon=True)
+        stopper.start()
+        stopper.join(VISER_STOP_S)
     print("Airship Studio: stopped", flush=True)
     sys.stderr.flush()
     # Every thread is stopped and every file closed; skip the interpreter's teardown,

@@ -1,0 +1,50 @@
+"""Stopping the studio: SIGTERM with a client stuck before viser's websocket handshake,
+and ``kill -9`` in the middle of an upload (nothing half-written survives the next start)."""
+
+from __future__ import annotations
+
+import signal
+import socket
+import time
+from pathlib import Path
+
+from tests.server.conftest import start_studio
+
+#: the studio's stop contract (tests/server/test_browser.py): Ctrl-C / SIGTERM within 3 s
+STOP_S = 3.0
+
+
+def test_sigterm_with_a_half_open_viser_connection_stops_in_time(tmp_path: Path) -> None:
+    served = start_studio(tmp_path)
+    stuck = socket.create_connection(("127.0.0.1", served.viser_port))  # no handshake, ever
+    try:
+        assert served.call("GET", "/api/health")[0] == 200
+        took = served.stop(timeout_s=30)  # before: 6.2 s, viser waited for the handshake
+    finally:
+        stuck.close()
+    assert served.proc.returncode == 0 and "Airship Studio: stopped" in "".join(
+        served.output + [served.proc.stdout.read() if served.proc.stdout else ""])
+    assert took < STOP_S
+
+
+def test_kill_9_during_an_upload_leaves_nothing_and_the_next_start_works(tmp_path: Path) -> None:
+    served = start_studio(tmp_path)
+    folder = tmp_path / "recordings"
+    upload = socket.create_connection(("127.0.0.1", served.port))
+    upload.sendall(b"POST /api/recordings?id=halfway HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+                   b"Content-Type: application/octet-stream\r\nContent-Length: 50000000\r\n\r\n"
+                   + b"\x89MCAP0\r\n" + b"\0" * 4_000_000)
+    deadline = time.monotonic() + 30
+    while not list(folder.glob(".halfway.*.upload")) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert list(folder.glob(".halfway.*.upload")), "the upload never reached the disk"
+    served.proc.send_signal(signal.SIGKILL)
+    served.proc.wait(10)
+    upload.close()
+    again = start_studio(tmp_path)
+    try:
+        assert again.call("GET", "/api/recordings") == (200, [])
+        assert again.call("GET", "/api/recordings/halfway")[0] == 404
+        assert sorted(p.name for p in folder.iterdir() if p.is_file()) == []
+    finally:
+        again.stop()
