@@ -28,3 +28,9 @@ def ned_to_scene_pose(
     """NED pose (m, rad; 3-2-1 Euler) → scene (position m, wxyz of the FLU body)."""
     qx, qy, qz, w = euler_to_quaternion(phi, theta, psi)  # body → NED, Eq. (5.13)
     return ned_to_scene_position(x, y, z), np.array([w, qx, -qy, -qz], dtype=np.float64)
+
+
+#: hangar floor size, m (the motion-capture area is 16 ft × 16 ft, Ch. 5.2,
+#: the virtual hangar is larger so the waypoints of Ch. 6.1.2 fit); drawn by the viser
+#: scene and by the recordings' /scene
+HANGAR_SIZE_M = 30.0

@@ -35,14 +35,11 @@ import viser
 
 from server.clock import Clock
 from server.flight import FlightSample, FlightSnapshot
-from server.frames import ned_to_scene_pose, ned_to_scene_position
+from server.frames import HANGAR_SIZE_M, ned_to_scene_pose, ned_to_scene_position
 from server.inputs.base import LinkStatus
 
 RGB = tuple[int, int, int]
 
-#: hangar floor size, m (the motion-capture area is 16 ft × 16 ft, Ch. 5.2,
-#: the virtual hangar is larger so the waypoints of Ch. 6.1.2 fit)
-HANGAR_SIZE_M = 30.0
 
 
 @dataclass(frozen=True)

@@ -1,10 +1,9 @@
 """The JSON Schemas of the recording channels (DESIGN.md §4).
 
-One schema per topic. ``foxglove.PoseInFrame`` and ``foxglove.SceneUpdate``
-follow the field layout of Foxglove's published message schemas
-(https://docs.foxglove.dev/docs/visualization/message-schemas), so that
-Foxglove's 3D panel shows the flight; ``SCENE_UPDATE`` covers the parts the
-studio writes (deletions, and entities made of cubes and spheres).
+One schema per topic. The ``foxglove.*`` schemas (``PoseInFrame``,
+``SceneUpdate``, ``FrameTransforms``) are Foxglove's own, vendored unedited
+from the npm package ``@foxglove/schemas`` (``foxglove/SOURCE.md`` beside this
+file), so Foxglove's 3D panel reads the flight as it reads its own messages.
 ``airship_studio.AirshipState`` and ``airship_studio.PilotInput`` are the
 studio's own: SI units, NED frame (DESIGN.md §2).
 """
@@ -12,6 +11,7 @@ studio's own: SI units, NED frame (DESIGN.md §2).
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Any
 
 from mcap.well_known import MessageEncoding, SchemaEncoding
@@ -60,135 +60,19 @@ def _number(description: str) -> dict[str, Any]:
     return {"type": "number", "description": description}
 
 
-def _object(title: str, description: str, properties: dict[str, Any]) -> dict[str, Any]:
-    return {"title": title, "description": description, "type": "object", "properties": properties}
+#: the vendored official Foxglove schemas (foxglove/SOURCE.md)
+FOXGLOVE_DIR = Path(__file__).resolve().parent / "foxglove"
 
 
-def _time(description: str) -> dict[str, Any]:
-    return {
-        "type": "object",
-        "title": "time",
-        "properties": {
-            "sec": {"type": "integer", "minimum": 0},
-            "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999},
-        },
-        "description": description,
-    }
+def foxglove_schema(name: str) -> dict[str, Any]:
+    """The official JSON Schema ``foxglove.<name>`` (e.g. ``SceneUpdate``), as vendored."""
+    schema: dict[str, Any] = json.loads((FOXGLOVE_DIR / f"{name}.json").read_text("utf-8"))
+    return schema
 
 
-def _vector3(description: str) -> dict[str, Any]:
-    return _object(
-        "foxglove.Vector3",
-        description,
-        {axis: _number(f"{axis} coordinate length") for axis in ("x", "y", "z")},
-    )
-
-
-def _pose(description: str) -> dict[str, Any]:
-    quaternion = _object(
-        "foxglove.Quaternion",
-        "Quaternion denoting orientation in 3D space",
-        {k: _number(f"{k} value") for k in ("x", "y", "z", "w")},
-    )
-    return _object(
-        "foxglove.Pose",
-        description,
-        {"position": _vector3("Point denoting position in 3D space"), "orientation": quaternion},
-    )
-
-
-def _color(description: str) -> dict[str, Any]:
-    return _object(
-        "foxglove.Color",
-        description,
-        {
-            k: _number(f"{name} value between 0 and 1")
-            for k, name in zip("rgba", ("Red", "Green", "Blue", "Alpha"), strict=True)
-        },
-    )
-
-
-def _primitive(title: str, description: str, pose: str, size: str) -> dict[str, Any]:
-    return {
-        "type": "array",
-        "items": _object(
-            title,
-            description,
-            {"pose": _pose(pose), "size": _vector3(size), "color": _color("Color")},
-        ),
-    }
-
-
-POSE_IN_FRAME: dict[str, Any] = {
-    "title": "foxglove.PoseInFrame",
-    "description": "A timestamped pose for an object or reference frame in 3D space",
-    "type": "object",
-    "properties": {
-        "timestamp": _time("Timestamp of pose"),
-        "frame_id": {
-            "type": "string",
-            "description": "Frame of reference for pose position and orientation",
-        },
-        "pose": _pose("Pose in 3D space"),
-    },
-}
-
-SCENE_UPDATE: dict[str, Any] = {
-    "title": "foxglove.SceneUpdate",
-    "description": "An update to the entities displayed in a 3D scene",
-    "type": "object",
-    "properties": {
-        "deletions": {
-            "type": "array",
-            "items": _object(
-                "foxglove.SceneEntityDeletion",
-                "Command to remove previously published entities",
-                {
-                    "timestamp": _time("Only matching entities earlier than this are deleted"),
-                    "type": {
-                        "type": "integer",
-                        "enum": [0, 1],
-                        "description": "0 MATCHING_ID, 1 ALL",
-                    },
-                    "id": {"type": "string"},
-                },
-            ),
-        },
-        "entities": {
-            "type": "array",
-            "items": _object(
-                "foxglove.SceneEntity",
-                "A visual element in a 3D scene",
-                {
-                    "timestamp": _time("Timestamp of the entity"),
-                    "frame_id": {"type": "string", "description": "Frame of reference"},
-                    "id": {"type": "string", "description": "Identifier for the entity"},
-                    "lifetime": {
-                        "type": "object",
-                        "title": "duration",
-                        "properties": {
-                            "sec": {"type": "integer"},
-                            "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999},
-                        },
-                    },
-                    "frame_locked": {"type": "boolean"},
-                    "cubes": _primitive(
-                        "foxglove.CubePrimitive",
-                        "A cube or rectangular prism",
-                        "Position of the center of the cube and its orientation",
-                        "Size of the cube along each axis",
-                    ),
-                    "spheres": _primitive(
-                        "foxglove.SpherePrimitive",
-                        "A sphere or ellipsoid",
-                        "Position of the center of the sphere and its orientation",
-                        "Size (diameter) of the sphere along each axis",
-                    ),
-                },
-            ),
-        },
-    },
-}
+POSE_IN_FRAME = foxglove_schema("PoseInFrame")
+SCENE_UPDATE = foxglove_schema("SceneUpdate")
+FRAME_TRANSFORMS = foxglove_schema("FrameTransforms")
 
 AIRSHIP_STATE: dict[str, Any] = {
     "title": "airship_studio.AirshipState",
@@ -226,6 +110,7 @@ TOPICS: dict[str, tuple[str, dict[str, Any]]] = {
     "/airship/state": ("airship_studio.AirshipState", AIRSHIP_STATE),
     "/pilot/input": ("airship_studio.PilotInput", PILOT_INPUT),
     "/scene": ("foxglove.SceneUpdate", SCENE_UPDATE),
+    "/tf": ("foxglove.FrameTransforms", FRAME_TRANSFORMS),
 }
 
 

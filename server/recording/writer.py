@@ -8,7 +8,12 @@ samples into messages:
 - ``/airship/pose`` and ``/target/pose`` at ``POSE_RATE_HZ`` (33 Hz, DESIGN.md
   allows thinning poses to ≥ 30 Hz to keep files small),
 - ``/pilot/input`` on every fresh input and at least at 50 Hz,
-- ``/scene`` (Foxglove SceneUpdate: hull ellipsoid and target box) at 1 Hz.
+- ``/tf`` (Foxglove FrameTransforms) with every pose: the frame tree
+  ``world`` (Z-up, the hangar floor) → ``ned`` → ``airship`` (body) and ``target``,
+- ``/scene`` (Foxglove SceneUpdate: hull ellipsoid, target box, hangar outline) at
+  1 Hz; hull and box are frame-locked to ``airship`` and ``target``, so in Foxglove
+  they move at the pose rate; the repeats only let a player that starts mid-file
+  find them.
 
 ``log_time`` = session-start epoch ns + sim time (integer ns). The file is
 written as ``<id>.mcap.part``; a chunk is closed (zstd) and flushed to the OS
@@ -31,7 +36,6 @@ import threading
 import time
 from collections.abc import Callable, Mapping
 from datetime import UTC, datetime
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import IO, Any
 
@@ -43,8 +47,17 @@ from server.recording.store import part_path, recording_path, validate_id
 STATE_RATE_HZ = 50.0  # /airship/state: DESIGN.md §4 (≥ 50 Hz)
 POSE_RATE_HZ = 100.0 / 3.0  # /airship/pose, /target/pose: every 3rd 100 Hz step (≥ 30 Hz)
 INPUT_RATE_HZ = 50.0  # /pilot/input at least this often (the RC frame rate)
-SCENE_RATE_HZ = 1.0  # /scene: a low-rate Foxglove SceneUpdate
+SCENE_RATE_HZ = 1.0  # /scene: static shapes in moving frames, repeated for mid-file starts
 FRAME_ID = "ned"
+#: the Z-up frame Foxglove displays in: x north, y west, z up, origin on the hangar floor
+#: below the NED origin; world = (x, -y, -z) of NED, the viser scene's axes (server/frames.py)
+WORLD_FRAME = "world"
+#: the rotation world → ned, π about x, as (x, y, z, w)
+WORLD_TO_NED_Q = (1.0, 0.0, 0.0, 0.0)
+#: the body frames (x forward, y right, z down) of the airship and of the target box,
+#: origin at the nose point (the body origin, Eq. 5.13)
+AIRSHIP_FRAME = "airship"
+TARGET_FRAME = "target"
 #: recorded floats keep 4 decimals of their SI unit (0.1 mm, 0.1 mrad, 0.1 mm/s, 0.1 mN): below
 #: motion-capture noise, and the files are ~30 % smaller than with full float precision
 DECIMALS = 4
@@ -56,11 +69,11 @@ Opener = Callable[[Path], IO[bytes]]
 
 
 def library_name() -> str:
-    """The MCAP header ``library``: ``airship-studio <version>`` (DESIGN.md §4)."""
-    try:
-        return f"airship-studio {version('airship-studio')}"
-    except PackageNotFoundError:  # pragma: no cover - running from an uninstalled tree
-        return "airship-studio 0+unknown"
+    """The MCAP header ``library``: ``airship-studio <version>`` (DESIGN.md §4), the
+    version of the code that writes (``server.__version__``), installed or not."""
+    from server import __version__
+
+    return f"airship-studio {__version__}"
 
 
 def euler_to_quaternion(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
@@ -381,8 +394,9 @@ class SessionRecorder:
             tq = euler_to_quaternion(0.0, 0.0, float(target.psi))
             tpose = _pose(_r(target.x), _r(target.y), _r(target.z), tq)
             self._out.write("/target/pose", log_ns, _json(_in_frame(stamp, tpose)))
+            self._out.write("/tf", log_ns, _json(_transforms(stamp, pose, tpose)))
             if self._tick("scene", t, SCENE_RATE_HZ):
-                self._out.write("/scene", log_ns, _json(_scene(stamp, values, target)))
+                self._out.write("/scene", log_ns, _json(_scene(stamp)))
         if getattr(pilot, "fresh", False) or t - self._input_t >= 1.0 / INPUT_RATE_HZ - 1e-6:
             self._input_t = t
             msg = {
@@ -437,49 +451,86 @@ def _open_part(path: Path) -> IO[bytes]:
     return open(path, "xb")
 
 
-def _scene(stamp: dict[str, int], state: dict[str, float], target: Any) -> dict[str, Any]:
-    """A Foxglove SceneUpdate with the hull (ellipsoid) and the target box (cube).
+def _transform(stamp: dict[str, int], parent: str, child: str,
+               pose: dict[str, Any]) -> dict[str, Any]:
+    """A foxglove.FrameTransform: the child frame's origin and axes in the parent frame,
+    p_parent = R p_child + t."""
+    return {"timestamp": stamp, "parent_frame_id": parent, "child_frame_id": child,
+            "translation": pose["position"], "rotation": pose["orientation"]}  # fmt: skip
 
-    Sizes from ``sim``: the hull ``AirshipParams`` length × diameter (Table 5.1),
-    the box ``BOX_SIZE_M`` (Ch. 5.3.1). Poses are of the nose point (the body
-    origin), so both shapes are centred L/2 behind it along their body x axis.
+
+def _transforms(stamp: dict[str, int], airship: dict[str, Any],
+                target: dict[str, Any]) -> dict[str, Any]:
+    """The /tf foxglove.FrameTransforms: world → ned, ned → airship, ned → target.
+
+    ``airship`` and ``target`` are their NED poses (as in /airship/pose, /target/pose);
+    world → ned is constant and sent every time, so a seek anywhere finds the whole tree.
     """
+    world = _pose(0.0, 0.0, 0.0, WORLD_TO_NED_Q)
+    return {"transforms": [
+        _transform(stamp, WORLD_FRAME, FRAME_ID, world),
+        _transform(stamp, FRAME_ID, AIRSHIP_FRAME, airship),
+        _transform(stamp, FRAME_ID, TARGET_FRAME, target),
+    ]}  # fmt: skip
+
+
+def _entity(stamp: dict[str, int], frame: str, eid: str, **primitives: Any) -> dict[str, Any]:
+    """A foxglove.SceneEntity with every array the schema requires (empty unless given),
+    frame-locked unless it is drawn in the world frame."""
+    entity: dict[str, Any] = {
+        "timestamp": stamp, "frame_id": frame, "id": eid, "lifetime": {"sec": 0, "nsec": 0},
+        "frame_locked": frame != WORLD_FRAME, "metadata": [],
+    }  # fmt: skip
+    for kind in ("arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts",
+                 "models"):  # fmt: skip
+        entity[kind] = primitives.pop(kind, [])
+    if primitives:
+        raise ValueError(f"not SceneEntity primitives: {', '.join(primitives)}")
+    return entity
+
+
+def _rgba(r: float, g: float, b: float, a: float) -> dict[str, float]:
+    return {"r": r, "g": g, "b": b, "a": a}
+
+
+def _scene(stamp: dict[str, int]) -> dict[str, Any]:
+    """A foxglove.SceneUpdate: the hull (ellipsoid) in the airship frame, the target box
+    (cube) in the target frame, the hangar floor outline and a north label in the world frame.
+
+    Sizes from ``sim``: the hull ``AirshipParams`` length × diameter (Table 5.1), the
+    box ``BOX_SIZE_M`` (Ch. 5.3.1); the hangar ``server.frames.HANGAR_SIZE_M``, as in the
+    studio's view. Both frames' origins are the nose point, so both shapes are centred
+    L/2 behind it on their x axis.
+    """
+    from server.frames import HANGAR_SIZE_M
     from sim.params import AirshipParams
     from sim.tasks import BOX_SIZE_M
 
     params = AirshipParams()
-    half = float(params.length_m) / 2
-    diameter = float(params.diameter_m)
-    phi, theta, psi = state["phi"], state["theta"], state["psi"]
-    bx = (math.cos(theta) * math.cos(psi), math.cos(theta) * math.sin(psi), -math.sin(theta))
-    hx, hy, hz = (_r(state[k] - half * b) for k, b in zip("xyz", bx, strict=True))
-    hull = _pose(hx, hy, hz, euler_to_quaternion(phi, theta, psi))
-    tpsi = float(target.psi)
-    box = _pose(
-        _r(target.x - half * math.cos(tpsi)),
-        _r(target.y - half * math.sin(tpsi)),
-        _r(target.z),
-        euler_to_quaternion(0.0, 0.0, tpsi),
-    )
-
-    def entity(eid: str, kind: str, pose: dict[str, Any], size: tuple[float, ...],
-               rgba: tuple[float, ...]) -> dict[str, Any]:  # fmt: skip
-        primitive = {
-            "pose": pose,
-            "size": dict(zip("xyz", size, strict=True)),
-            "color": dict(zip("rgba", rgba, strict=True)),
-        }
-        return {
-            "timestamp": stamp, "frame_id": FRAME_ID, "id": eid,
-            "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": False, kind: [primitive],
-        }  # fmt: skip
-
+    length, diameter = float(params.length_m), float(params.diameter_m)
+    behind = _pose(-length / 2, 0.0, 0.0, (0.0, 0.0, 0.0, 1.0))
+    hull = {"pose": behind, "size": {"x": length, "y": diameter, "z": diameter},
+            "color": _rgba(0.85, 0.85, 0.9, 1.0)}  # fmt: skip
+    box = {"pose": behind, "size": dict(zip("xyz", map(float, BOX_SIZE_M), strict=True)),
+           "color": _rgba(0.2, 0.8, 0.3, 0.35)}  # fmt: skip
+    half = HANGAR_SIZE_M / 2
+    origin = _pose(0.0, 0.0, 0.0, (0.0, 0.0, 0.0, 1.0))
+    outline = {
+        "type": 1, "pose": origin, "thickness": 0.05, "scale_invariant": False,
+        "points": [{"x": sx * half, "y": sy * half, "z": 0.0}
+                   for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1))],
+        "color": _rgba(0.45, 0.5, 0.55, 1.0), "colors": [], "indices": [],
+    }  # fmt: skip
+    north = {
+        "pose": _pose(half, 0.0, 0.1, (0.0, 0.0, 0.0, 1.0)), "billboard": True,
+        "font_size": 0.8, "scale_invariant": False, "color": _rgba(0.2, 0.2, 0.25, 1.0),
+        "text": "N (+x)",
+    }  # fmt: skip
     return {
         "deletions": [],
         "entities": [
-            entity(
-                "airship", "spheres", hull, (2 * half, diameter, diameter), (0.85, 0.85, 0.9, 1)
-            ),
-            entity("target", "cubes", box, tuple(BOX_SIZE_M), (0.2, 0.8, 0.3, 0.35)),
+            _entity(stamp, AIRSHIP_FRAME, "airship", spheres=[hull]),
+            _entity(stamp, TARGET_FRAME, "target", cubes=[box]),
+            _entity(stamp, WORLD_FRAME, "hangar", lines=[outline], texts=[north]),
         ],
     }

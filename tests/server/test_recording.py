@@ -16,6 +16,7 @@ from mcap.reader import make_reader
 from mcap.writer import Writer
 from scipy.spatial.transform import Rotation
 
+import server
 from server.recording import schemas
 from server.recording.reader import (
     RecordingError,
@@ -56,7 +57,7 @@ def _messages(path: Path):
 def test_every_channel_at_its_rate_with_log_time_never_decreasing(flown) -> None:
     folder, summary, samples = flown
     header, meta, mcap_summary, msgs = _messages(folder / "flight-1.mcap")
-    assert header.library == "airship-studio 0.1.0"  # DESIGN.md §4 header library
+    assert header.library == f"airship-studio {server.__version__}"  # DESIGN.md §4 library
     assert not (folder / "flight-1.mcap.part").exists()
     times = [m.log_time for _, _, m in msgs]
     assert times == sorted(times)  # file order: log_time never decreases
@@ -64,10 +65,10 @@ def test_every_channel_at_its_rate_with_log_time_never_decreasing(flown) -> None
     for topic, schema, m in msgs:
         assert schema == schemas.TOPICS[topic][0]
         by_topic.setdefault(topic, []).append(m.log_time)
-    # 3 s of flight: minimum rates of DESIGN.md §4 (state, input ≥ 50 Hz; poses ≥ 30 Hz);
-    # /scene rides on the 33 Hz pose ticks at 1 Hz, so its gaps may reach 1.03 s
+    # 3 s of flight: minimum rates of DESIGN.md §4 (state, input ≥ 50 Hz; poses and their
+    # /tf ≥ 30 Hz); /scene rides on the 33 Hz pose ticks at 1 Hz, so its gaps may reach 1.03 s
     minimum = {"/airship/state": 50, "/pilot/input": 50, "/airship/pose": 30,
-               "/target/pose": 30, "/scene": 0.95}  # fmt: skip
+               "/target/pose": 30, "/tf": 30, "/scene": 0.95}  # fmt: skip
     for topic, rate in minimum.items():
         ns = np.array(by_topic[topic], dtype=np.int64)
         assert (len(ns) - 1) / ((ns[-1] - ns[0]) / 1e9) >= rate - 1e-6, topic
