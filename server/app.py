@@ -7,13 +7,14 @@ open without the token (DESIGN.md §5).
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from fastapi import APIRouter, Depends, FastAPI
 from fastapi.staticfiles import StaticFiles
+from fastapi_offline import FastAPIOffline
 
 from server.deps import require_token
+from server.logs import RequestLog
 from server.routes import (
     flight,
     health,
@@ -27,13 +28,10 @@ from server.routes import (
     view,
 )
 from server.routes.health import package_version
-from server.settings import Settings
+from server.settings import Settings, static_dir
 
 if TYPE_CHECKING:
     from server.studio import Studio
-
-#: the dashboard (static/index.html, app.js, style.css)
-STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
 
 #: open without the token (the view checks ``?token=`` itself: iframes send no headers)
 PUBLIC_ROUTERS: list[APIRouter] = [health.router, view.router]
@@ -53,8 +51,10 @@ ROUTERS: list[APIRouter] = [
 def create_app(settings: Settings, studio: Studio | None = None, **state: Any) -> FastAPI:
     """The studio's HTTP app. ``studio`` is ``None`` for an API-only app (tests);
     extra keyword arguments land in ``app.state`` (e.g. ``jobs=JobRunner(...)``)."""
-    app = FastAPI(title="Airship Studio", version=package_version(),
-                  description="Fly, record, train and replay the MAE Blimp (Daskiran 2016).")
+    # FastAPIOffline: /docs and /redoc load Swagger UI and ReDoc from the package, no CDN
+    app = FastAPIOffline(title="Airship Studio", version=package_version(),
+                         description="Fly, record, train and replay the MAE Blimp (Daskiran 2016).")
+    app.add_middleware(RequestLog)
     app.state.settings = settings
     app.state.studio = studio
     for key, value in state.items():
@@ -63,5 +63,5 @@ def create_app(settings: Settings, studio: Studio | None = None, **state: Any) -
         app.include_router(router)
     for router in ROUTERS:
         app.include_router(router, dependencies=[Depends(require_token)])
-    app.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="dashboard")
+    app.mount("/", StaticFiles(directory=static_dir(), html=True), name="dashboard")
     return app

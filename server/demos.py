@@ -84,8 +84,11 @@ def fly_demo(task_id: str, folder: Path, seed: int, index: int = 0) -> dict[str,
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    from server.settings import default_recordings_dir
+
     parser.add_argument("--seed", type=int, default=0, help="seed of the synthetic pilots")
-    parser.add_argument("--out", type=Path, default=Path("recordings"), help="output folder")
+    parser.add_argument("--out", type=Path, default=default_recordings_dir(),
+                        help="output folder (default: as the studio)")
     parser.add_argument("--task", action="append", metavar="ID",
                         help="only these catalogue ids (repeatable)")  # fmt: skip
 

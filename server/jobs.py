@@ -30,6 +30,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import json
+import logging
 import multiprocessing
 import multiprocessing.connection
 import os
@@ -54,6 +55,8 @@ _POLL_S = 0.05
 #: seconds between two parent-alive checks in the worker
 _WATCHDOG_S = 0.25
 _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+#: one line per job event: queued, started, every 10 % of progress, finished/failed/cancelled
+LOG = logging.getLogger("airship_studio.jobs")
 
 
 class JobRequestError(ValueError):
@@ -160,6 +163,22 @@ class _Slot:
     version: int = 0
 
 
+def _log_event(old: Job, new: Job) -> None:
+    """The :data:`LOG` line of a record change, if it is an event (see LOG)."""
+    if new.status != old.status:
+        if new.status == "running":
+            LOG.info("job %s started", new.id)
+        elif new.status == "succeeded":
+            took = (new.finished_at or 0.0) - (new.started_at or new.created_at)
+            LOG.info("job %s finished in %.1f s", new.id, took)
+        elif new.status == "failed":
+            LOG.warning("job %s failed: %s", new.id, new.message)
+        else:
+            LOG.info("job %s %s", new.id, new.status)
+    elif new.status == "running" and int(new.progress * 10) > int(old.progress * 10):
+        LOG.info("job %s %d %% %s", new.id, int(new.progress * 10) * 10, new.message)
+
+
 class JobRunner:
     """Runs jobs in worker processes, at most ``max_workers`` at a time.
 
@@ -241,6 +260,7 @@ class JobRunner:
             self._order.append(job.id)
             self._write(job)
             self._lock.notify_all()
+        LOG.info("job %s queued", job.id)
         return job
 
     def get(self, job_id: str) -> Job:
@@ -304,7 +324,8 @@ class JobRunner:
         """Change a record (caller holds the lock); progress never decreases."""
         if "progress" in changes:
             changes["progress"] = max(slot.job.progress, min(1.0, float(changes["progress"])))
-        slot.job = replace(slot.job, **changes)
+        old, slot.job = slot.job, replace(slot.job, **changes)
+        _log_event(old, slot.job)
         slot.version += 1
         now = time.monotonic()
         if persist or slot.job.done or now - slot.persisted_at >= _PERSIST_PERIOD_S:

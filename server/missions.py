@@ -141,13 +141,15 @@ def mission_job(ctx: Any, learners_dir: str, recordings_dir: str, learner_id: st
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    from server.settings import default_recordings_dir
+
     parser.add_argument("learner", help="learner id (see `airship-studio train`)")
     parser.add_argument("task", help="task id (e.g. waypoint-x+7.0) or a JSON task spec")
     parser.add_argument("--learners-dir", type=Path, default=None,
                         help="folder of the saved learners (default <recordings-dir>/learners, "
                              "as the studio)")
-    parser.add_argument("--recordings-dir", type=Path, default=Path("recordings"),
-                        help="where the mission recording goes")
+    parser.add_argument("--recordings-dir", type=Path, default=default_recordings_dir(),
+                        help="where the mission recording goes (default: as the studio)")
     parser.add_argument("--duration", type=float, default=None, metavar="S",
                         help="flight time, s (default: the task's episode length)")
     parser.add_argument("--no-learning", action="store_true",

@@ -5,11 +5,63 @@ from __future__ import annotations
 import ipaddress
 import os
 import secrets
-from dataclasses import dataclass, replace
+import shutil
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 #: environment variable holding the bearer token (DESIGN.md §5)
 TOKEN_ENV = "AIRSHIP_STUDIO_TOKEN"
+
+_PACKAGE = Path(__file__).resolve().parent
+_CHECKOUT = _PACKAGE.parent
+
+
+def _shipped(installed: str, checkout: str) -> Path:
+    """A folder of the distribution: ``server/<installed>`` in an installed wheel, else
+    the checkout's top-level ``<checkout>`` (a source tree or an editable install)."""
+    inside = _PACKAGE / installed
+    return inside if inside.is_dir() else _CHECKOUT / checkout
+
+
+def static_dir() -> Path:
+    """The dashboard (``static/`` of the layout, DESIGN.md §1)."""
+    return _shipped("_static", "static")
+
+
+def bundled_recordings_dir() -> Path:
+    """The bundled demonstrations ``demo-*.mcap`` (``recordings/`` of the layout)."""
+    return _shipped("_recordings", "recordings")
+
+
+def user_recordings_dir() -> Path:
+    """``$XDG_DATA_HOME/airship-studio/recordings`` (``~/.local/share/...`` by default)."""
+    data = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(data) / "airship-studio" / "recordings"
+
+
+def default_recordings_dir() -> Path:
+    """Where recordings go unless a command is told (DESIGN.md §4): ``./recordings`` when
+    the current folder has one (a checkout, or a folder the user made), else the user
+    data folder :func:`user_recordings_dir`."""
+    here = Path("recordings")
+    return here if here.is_dir() else user_recordings_dir()
+
+
+def prepare_recordings_dir(folder: Path, with_demos: bool) -> list[str]:
+    """Create ``folder`` if needed. With ``with_demos`` (the default folder, not one the
+    user named), a folder created here gets a copy of the bundled demonstrations, so a
+    fresh studio has flights to replay and train on. Returns the ids copied (none for a
+    folder that existed: deleted demos stay deleted)."""
+    folder = Path(folder)
+    if folder.is_dir() or not with_demos:
+        folder.mkdir(parents=True, exist_ok=True)
+        return []
+    folder.mkdir(parents=True)
+    copied = []
+    for demo in sorted(bundled_recordings_dir().glob("demo-*.mcap")):
+        shutil.copyfile(demo, folder / demo.name)
+        copied.append(demo.name[: -len(".mcap")])
+    return copied
 
 
 def is_loopback(host: str) -> bool:
@@ -34,7 +86,8 @@ class Settings:
             proxy at ``/viser/``.
         token: bearer token; required on every endpoint but ``/api/health``
             when ``host`` is not a loopback address.
-        recordings_dir: where flights are recorded (DESIGN.md §4).
+        recordings_dir: where flights are recorded (DESIGN.md §4); default
+            :func:`default_recordings_dir`.
         serial_port: the Arduino's serial device (``None``: none configured).
         baud: serial baud rate (115200, DESIGN.md §3).
         calibration_path: the saved RC calibration (JSON).
@@ -44,7 +97,7 @@ class Settings:
     port: int = 8000
     viser_port: int = 8080
     token: str | None = None
-    recordings_dir: Path = Path("recordings")
+    recordings_dir: Path = field(default_factory=default_recordings_dir)
     serial_port: str | None = None
     baud: int = 115200
     calibration_path: Path = Path.home() / ".config" / "airship-studio" / "calibration.json"

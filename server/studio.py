@@ -32,7 +32,8 @@ from server.inputs.base import InputSource, LinkStatus
 from server.inputs.calibration import Calibration, CalibrationCapture
 from server.inputs.serial_rc import SerialRCSource
 from server.inputs.sliders import SliderSource
-from server.settings import TOKEN_ENV, Settings
+from server.logs import LEVELS
+from server.settings import TOKEN_ENV, Settings, default_recordings_dir, prepare_recordings_dir
 
 
 class TaskNotFound(LookupError):
@@ -240,12 +241,17 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--serial", metavar="PORT", default=None,
                         help="the Arduino's serial port, e.g. /dev/ttyUSB0")
     parser.add_argument("--baud", type=int, default=d.baud, help="serial baud (115200)")
-    parser.add_argument("--recordings", metavar="DIR", type=Path, default=d.recordings_dir,
-                        help="folder of the MCAP recordings")
+    parser.add_argument("--recordings", metavar="DIR", type=Path, default=None,
+                        help="folder of the MCAP recordings (default ./recordings if it "
+                             "exists, else the user data folder, created with the bundled "
+                             "demonstrations; DESIGN.md §4)")
     parser.add_argument("--calibration", metavar="FILE", type=Path, default=d.calibration_path,
                         help="RC calibration file (JSON; written by the dashboard)")
     parser.add_argument("--token", default=None,
                         help=f"bearer token off localhost (default ${TOKEN_ENV} or generated)")
+    parser.add_argument("--log-level", choices=LEVELS, default="info",
+                        help="server log on stderr: info = jobs, writes and errors; "
+                             "debug = every request too")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -254,10 +260,12 @@ def run(args: argparse.Namespace) -> int:
 
     from server.app import create_app
     from server.jobs import JobRunner
+    from server.logs import configure as configure_log
 
     try:
         settings = Settings(host=args.host, port=args.port, viser_port=args.viser_port,
-                            token=args.token, recordings_dir=args.recordings,
+                            token=args.token,
+                            recordings_dir=args.recordings or default_recordings_dir(),
                             serial_port=args.serial, baud=args.baud,
                             calibration_path=args.calibration)
     except ValueError as exc:
@@ -265,7 +273,10 @@ def run(args: argparse.Namespace) -> int:
         return 2
     if settings.auth_required:
         settings = settings.with_token()
-    settings.recordings_dir.mkdir(parents=True, exist_ok=True)
+    configure_log(args.log_level)
+    copied = prepare_recordings_dir(settings.recordings_dir, with_demos=args.recordings is None)
+    print(f"Airship Studio: recordings in {settings.recordings_dir}"
+          + (f" ({len(copied)} bundled demonstrations copied in)" if copied else ""), flush=True)
     from server.recording.recovery import recover_folder
 
     for recovered in recover_folder(settings.recordings_dir):  # crash leftovers (DESIGN.md §4)
@@ -276,7 +287,8 @@ def run(args: argparse.Namespace) -> int:
     jobs = JobRunner(settings.jobs_dir)  # training and missions (/api/jobs)
     jobs.start()
     app = create_app(settings, studio, jobs=jobs)
-    config = uvicorn.Config(app, host=settings.host, port=settings.port, log_level="warning",
+    uvicorn_level = "debug" if args.log_level == "debug" else "warning"
+    config = uvicorn.Config(app, host=settings.host, port=settings.port, log_level=uvicorn_level,
                             timeout_graceful_shutdown=1, access_log=False)
     server = uvicorn.Server(config)
     url = f"http://{settings.host}:{settings.port}/"

@@ -202,10 +202,12 @@ def training_job(ctx: Any, recordings_dir: str, learners_dir: str,
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    from server.settings import default_recordings_dir
+
     parser.add_argument("recordings", nargs="*", metavar="ID",
                         help="recording ids (default: every pilot recording)")
-    parser.add_argument("--recordings-dir", type=Path, default=Path("recordings"),
-                        help="folder of the MCAP recordings")
+    parser.add_argument("--recordings-dir", type=Path, default=default_recordings_dir(),
+                        help="folder of the MCAP recordings (default: as the studio)")
     parser.add_argument("--learners-dir", type=Path, default=None,
                         help="folder of the saved learners (default <recordings-dir>/learners, "
                              "as the studio)")
