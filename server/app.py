@@ -1,4 +1,5 @@
-"""create_app(settings, studio) → the FastAPI app: API routers, OpenAPI at /docs, dashboard at /.
+"""create_app(settings, studio) → the FastAPI app: API routers, OpenAPI at /docs and /redoc,
+dashboard at /.
 
 To add a resource, append its router to :data:`ROUTERS` (token-protected
 when the studio listens beyond localhost); only :data:`PUBLIC_ROUTERS` are
@@ -8,19 +9,20 @@ open without the token (DESIGN.md §5).
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 from urllib.parse import quote
 
 from fastapi import APIRouter, Depends, FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.openapi.docs import get_swagger_ui_html
+from fastapi.openapi.docs import get_redoc_html, get_swagger_ui_html
 from fastapi.responses import HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
+from fastapi_offline import FastAPIOffline
 from starlette.routing import Match, Mount
 from starlette.types import Scope
 
 from server.deps import RequestGuard, require_token
+from server.logs import RequestLog
 from server.routes import (
     flight,
     health,
@@ -34,14 +36,13 @@ from server.routes import (
     view,
 )
 from server.routes.health import package_version
-from server.settings import Settings
+from server.settings import Settings, static_dir
 
 if TYPE_CHECKING:
     from server.studio import Studio
 
-#: the dashboard (static/index.html, app.js, style.css)
-STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
-
+#: where Swagger UI's and ReDoc's files are served (from the fastapi-offline package)
+OFFLINE_DOCS = "/static-offline-docs"
 #: open without the token (the view checks ``?token=`` itself: iframes send no headers)
 PUBLIC_ROUTERS: list[APIRouter] = [health.router, view.router]
 #: everything else: one router per resource (ARCHITECTURE.md), token-protected off localhost
@@ -90,9 +91,13 @@ async def validation_error(request: Request, exc: Exception) -> JSONResponse:
 def create_app(settings: Settings, studio: Studio | None = None, **state: Any) -> FastAPI:
     """The studio's HTTP app. ``studio`` is ``None`` for an API-only app (tests);
     extra keyword arguments land in ``app.state`` (e.g. ``jobs=JobRunner(...)``)."""
-    app = FastAPI(title="Airship Studio", version=package_version(), docs_url=None,
-                  description="Fly, record, train and replay the MAE Blimp (Daskiran 2016).")
+    # FastAPIOffline serves Swagger UI's and ReDoc's files from the package (no CDN) at
+    # OFFLINE_DOCS; the two pages are below, passing the token on
+    app = FastAPIOffline(title="Airship Studio", version=package_version(), docs_url=None,
+                         redoc_url=None, static_url=OFFLINE_DOCS,
+                         description="Fly, record, train and replay the MAE Blimp (Daskiran 2016).")
     app.add_middleware(RequestGuard, settings=settings)
+    app.add_middleware(RequestLog)  # outermost: the guard's refusals are logged too
     app.add_exception_handler(RequestValidationError, validation_error)
     app.state.settings = settings
     app.state.studio = studio
@@ -103,13 +108,27 @@ def create_app(settings: Settings, studio: Studio | None = None, **state: Any) -
     for router in ROUTERS:
         app.include_router(router, dependencies=[Depends(require_token)])
 
+    def openapi_url(request: Request) -> str:
+        """``/openapi.json``, with the page's ``?token=`` passed on (off localhost)."""
+        token = request.query_params.get("token")
+        return "/openapi.json" if token is None else f"/openapi.json?token={quote(token)}"
+
     @app.get("/docs", include_in_schema=False)
     def docs(request: Request) -> HTMLResponse:
-        """Swagger UI; off localhost its ``?token=`` is passed on to ``/openapi.json``."""
-        token = request.query_params.get("token")
-        url = "/openapi.json" if token is None else f"/openapi.json?token={quote(token)}"
-        return get_swagger_ui_html(openapi_url=url, title=f"{app.title} - API")
+        """Swagger UI, its files from the studio itself."""
+        return get_swagger_ui_html(openapi_url=openapi_url(request), title=f"{app.title} - API",
+                                   swagger_js_url=f"{OFFLINE_DOCS}/swagger-ui-bundle.js",
+                                   swagger_css_url=f"{OFFLINE_DOCS}/swagger-ui.css",
+                                   swagger_favicon_url=f"{OFFLINE_DOCS}/favicon.png")
+
+    @app.get("/redoc", include_in_schema=False)
+    def redoc(request: Request) -> HTMLResponse:
+        """ReDoc, its files from the studio itself (no web fonts)."""
+        return get_redoc_html(openapi_url=openapi_url(request), title=f"{app.title} - ReDoc",
+                              redoc_js_url=f"{OFFLINE_DOCS}/redoc.standalone.js",
+                              redoc_favicon_url=f"{OFFLINE_DOCS}/favicon.png",
+                              with_google_fonts=False)
 
     app.router.routes.append(
-        DashboardMount("/", StaticFiles(directory=STATIC_DIR, html=True), name="dashboard"))
+        DashboardMount("/", StaticFiles(directory=static_dir(), html=True), name="dashboard"))
     return app

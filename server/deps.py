@@ -78,7 +78,7 @@ SIMPLE_CONTENT_TYPES = frozenset({"text/plain", "application/x-www-form-urlencod
 #: the largest JSON body read, bytes (the largest the API takes, a calibration, is ~1 kB)
 MAX_JSON_BYTES = 2**20
 #: the API description, token-protected like the API off localhost
-DOC_PATHS = frozenset({"/openapi.json", "/docs", "/docs/oauth2-redirect"})
+DOC_PATHS = frozenset({"/openapi.json", "/docs", "/docs/oauth2-redirect", "/redoc"})
 
 
 def host_name(authority: str) -> str:
@@ -126,7 +126,7 @@ class RequestGuard:
       (what a page can send cross-site without a CORS preflight);
     - 422 for a JSON body holding ``NaN``/``Infinity`` (JSON has none), 413 above
       :data:`MAX_JSON_BYTES`;
-    - 401 for ``/docs`` and ``/openapi.json`` without the token off localhost.
+    - 401 for ``/docs``, ``/redoc`` and ``/openapi.json`` without the token off localhost.
     """
 
     def __init__(self, app: ASGIApp, settings: Settings) -> None:

@@ -36,6 +36,7 @@ import viser
 from server.clock import Clock
 from server.flight import FlightSample, FlightSnapshot
 from server.frames import (
+    HANGAR_SIZE_M,
     frd_rotation_to_flu,
     frd_to_flu,
     ned_to_scene_pose,
@@ -45,9 +46,6 @@ from server.inputs.base import LinkStatus
 
 RGB = tuple[int, int, int]
 
-#: hangar floor size, m (the motion-capture area is 16 ft × 16 ft, Ch. 5.2,
-#: the virtual hangar is larger so the waypoints of Ch. 6.1.2 fit)
-HANGAR_SIZE_M = 30.0
 
 
 @dataclass(frozen=True)

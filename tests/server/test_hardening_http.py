@@ -222,11 +222,15 @@ def test_non_ascii_token_on_the_view_websocket_is_refused(remote_app: int) -> No
 
 
 def test_docs_need_the_token_off_localhost(remote_app: int) -> None:
-    for path in ("/docs", "/openapi.json"):
+    for path in ("/docs", "/redoc", "/openapi.json"):
         assert raw(remote_app, f"GET {path} HTTP/1.1")[0] == 401
     assert raw(remote_app, "GET /openapi.json?token=s3cret-token HTTP/1.1")[0] == 200
-    status, _, page = raw(remote_app, "GET /docs?token=s3cret-token HTTP/1.1")
-    assert status == 200 and "/openapi.json?token=s3cret-token" in page
+    for page_path in ("/docs", "/redoc"):
+        status, _, page = raw(remote_app, f"GET {page_path}?token=s3cret-token HTTP/1.1")
+        assert status == 200 and "/openapi.json?token=s3cret-token" in page
+        assert "/static-offline-docs/" in page  # the offline assets, off localhost too
+    # the pages' scripts are code like the dashboard's, loaded without the token
+    assert raw(remote_app, "GET /static-offline-docs/swagger-ui-bundle.js HTTP/1.1")[0] == 200
     assert raw(remote_app, "GET / HTTP/1.1")[0] == 200  # the dashboard's code: open
     assert raw(remote_app, "GET /api/health HTTP/1.1")[0] == 200
 
