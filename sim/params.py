@@ -20,6 +20,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from sim.rc import STICK_CENTRE_US, STICK_MAX_US, STICK_MIN_US
+
 
 @dataclass(frozen=True)
 class AirshipParams:
@@ -114,14 +116,16 @@ class AirshipParams:
             raise ValueError("AirshipParams: need mu_min < 0 < mu_max")
         self._check_table("main", self.main_table_us, self.main_table_N)
         self._check_table("tail", self.tail_table_us, self.tail_table_N)
-        if min(self.main_table_N) != 0.0 or self.main_table_us[0] != 1000.0:
-            raise ValueError("AirshipParams.main_table: 1000 µs must give 0 N (throttle low)")
+        if min(self.main_table_N) != 0.0 or self.main_table_us[0] != STICK_MIN_US:
+            raise ValueError(f"AirshipParams.main_table: {STICK_MIN_US} µs must give 0 N "
+                             "(throttle low)")
         if any(b < a for a, b in zip(self.main_table_N[:-1], self.main_table_N[1:], strict=True)):
             raise ValueError("AirshipParams.main_table_N must be non-decreasing")
         if any(b > a for a, b in zip(self.tail_table_N[:-1], self.tail_table_N[1:], strict=True)):
             raise ValueError("AirshipParams.tail_table_N must be non-increasing")
-        if 1500.0 not in self.tail_table_us or self.tail_at_centre_N != 0.0:
-            raise ValueError("AirshipParams.tail_table: 1500 µs must give 0 N (rudder centred)")
+        if STICK_CENTRE_US not in self.tail_table_us or self.tail_at_centre_N != 0.0:
+            raise ValueError(f"AirshipParams.tail_table: {STICK_CENTRE_US} µs must give 0 N "
+                             "(rudder centred)")
         if np.linalg.eigvalsh(self.inertia).min() <= self.m * self.z_CM**2:
             raise ValueError("AirshipParams: inertia not positive definite about the CM")
 
@@ -131,14 +135,15 @@ class AirshipParams:
             raise ValueError(f"AirshipParams.{name}_table: µs and N need the same length >= 2")
         if any(b <= a for a, b in zip(us[:-1], us[1:], strict=True)):
             raise ValueError(f"AirshipParams.{name}_table_us must be strictly increasing")
-        if us[0] != 1000.0 or us[-1] != 2000.0:
-            raise ValueError(f"AirshipParams.{name}_table_us must span 1000..2000 µs")
+        if us[0] != STICK_MIN_US or us[-1] != STICK_MAX_US:
+            raise ValueError(f"AirshipParams.{name}_table_us must span the stick range "
+                             f"{STICK_MIN_US}..{STICK_MAX_US} µs")
 
     # --- derived quantities ------------------------------------------------
     @property
     def tail_at_centre_N(self) -> float:
-        """Tail thrust at the centred rudder (1500 µs); 0 by construction."""
-        return float(np.interp(1500.0, self.tail_table_us, self.tail_table_N))
+        """Tail thrust at the centred rudder (``STICK_CENTRE_US``); 0 by construction."""
+        return float(np.interp(STICK_CENTRE_US, self.tail_table_us, self.tail_table_N))
 
     @property
     def weight_N(self) -> float:

@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 from sim.airship import Airship, AirshipState, Command
 from sim.params import AirshipParams
+from sim.rc import STICK_MAX_US, STICK_MIN_US
 from sim.tasks import TargetPose, Task, TaskError, reward, task_error
 from sim.thrusters import command_to_sticks, sticks_to_command
 
@@ -86,10 +87,10 @@ class SyntheticPilot:
         cmd = self.command(seen, err)
         sticks = command_to_sticks(cmd, self.params)
         noise = [self._rng.gauss(0.0, self.noise_us) for _ in range(3)]
-        main = round(sticks[0] + noise[0]) if cmd.thrust_main > 0.0 else 1000
-        return (int(min(max(main, 1000), 2000)),
-                int(min(max(round(sticks[1] + noise[1]), 1000), 2000)),
-                int(min(max(round(sticks[2] + noise[2]), 1000), 2000)))
+        main = round(sticks[0] + noise[0]) if cmd.thrust_main > 0.0 else STICK_MIN_US
+        return (int(min(max(main, STICK_MIN_US), STICK_MAX_US)),
+                int(min(max(round(sticks[1] + noise[1]), STICK_MIN_US), STICK_MAX_US)),
+                int(min(max(round(sticks[2] + noise[2]), STICK_MIN_US), STICK_MAX_US)))
 
     def command(self, seen: AirshipState, err: TaskError) -> Command:
         """The pilot's intended actuator command for the (delayed) view ``seen``."""

@@ -2,7 +2,7 @@
 
 The one stick path for RC pilots, sliders, the synthetic pilot and the
 learner (DESIGN.md §3): throttle (main, ch3), elevator (tilt, ch2), rudder
-(tail, ch4), each in 1000–2000 µs.
+(tail, ch4), each in the stick range of ``sim.rc`` (1000–2000 µs).
 
 - main: ``AirshipParams.main_table_us/_N`` (Fig. 5.7), 1000 µs = 0 N; linear
   interpolation between the table points.
@@ -11,7 +11,7 @@ learner (DESIGN.md §3): throttle (main, ch3), elevator (tilt, ch2), rudder
 - tail: ``tail_table_us/_N`` (Fig. 5.9), 1500 µs = 0 N, right and left sides
   with different tables; rudder right (> 1500 µs) gives T_T < 0 (nose right).
 
-Pulse widths outside 1000–2000 µs are clipped (the receiver's end points);
+Pulse widths outside the stick range are clipped (the receiver's end points);
 non-finite values raise ``ValueError`` naming the stick. The dynamics of the
 actuators (first-order lags, tilt servo, tail reversal stop) are in
 ``sim.airship``.
@@ -24,16 +24,13 @@ from bisect import bisect_right
 
 from sim.airship import Command
 from sim.params import AirshipParams
-
-PWM_MIN_US = 1000.0
-PWM_CENTRE_US = 1500.0
-PWM_MAX_US = 2000.0
+from sim.rc import STICK_CENTRE_US, STICK_MAX_US, STICK_MIN_US
 
 
 def _clip_us(name: str, value: float) -> float:
     if not isinstance(value, int | float) or not math.isfinite(value):
         raise ValueError(f"stick {name} must be a finite pulse width in µs, got {value!r}")
-    return min(max(float(value), PWM_MIN_US), PWM_MAX_US)
+    return float(min(max(float(value), STICK_MIN_US), STICK_MAX_US))
 
 
 def _interp(x: float, xs: tuple[float, ...], ys: tuple[float, ...]) -> float:
@@ -55,29 +52,29 @@ def main_us_from_thrust(thrust_N: float, params: AirshipParams) -> float:
     """
     T = min(max(thrust_N, 0.0), params.max_main_thrust_N)
     if T <= 0.0:
-        return PWM_MIN_US
+        return float(STICK_MIN_US)
     us, newton = params.main_table_us, params.main_table_N
     for i in range(1, len(us)):
         if newton[i] >= T and newton[i] > newton[i - 1]:
             frac = (T - newton[i - 1]) / (newton[i] - newton[i - 1])
             return us[i - 1] + frac * (us[i] - us[i - 1])
-    return PWM_MAX_US
+    return float(STICK_MAX_US)
 
 
 def tilt_from_us(us: float, params: AirshipParams) -> float:
     """Tilt command mu (rad) for an elevator pulse (µs): linear each side of 1500."""
     x = _clip_us("tilt", us)
-    if x >= PWM_CENTRE_US:
-        return (x - PWM_CENTRE_US) / (PWM_MAX_US - PWM_CENTRE_US) * params.mu_max
-    return (PWM_CENTRE_US - x) / (PWM_CENTRE_US - PWM_MIN_US) * params.mu_min
+    if x >= STICK_CENTRE_US:
+        return (x - STICK_CENTRE_US) / (STICK_MAX_US - STICK_CENTRE_US) * params.mu_max
+    return (STICK_CENTRE_US - x) / (STICK_CENTRE_US - STICK_MIN_US) * params.mu_min
 
 
 def tilt_us_from_tilt(mu: float, params: AirshipParams) -> float:
     """Inverse of ``tilt_from_us``; mu clipped to [mu_min, mu_max]."""
     m = min(max(mu, params.mu_min), params.mu_max)
     if m >= 0.0:
-        return PWM_CENTRE_US + m / params.mu_max * (PWM_MAX_US - PWM_CENTRE_US)
-    return PWM_CENTRE_US - m / params.mu_min * (PWM_CENTRE_US - PWM_MIN_US)
+        return STICK_CENTRE_US + m / params.mu_max * (STICK_MAX_US - STICK_CENTRE_US)
+    return STICK_CENTRE_US - m / params.mu_min * (STICK_CENTRE_US - STICK_MIN_US)
 
 
 def tail_thrust_from_us(us: float, params: AirshipParams) -> float:
@@ -93,9 +90,9 @@ def tail_us_from_thrust(thrust_N: float, params: AirshipParams) -> float:
     lo, hi = params.tail_thrust_range_N
     T = min(max(thrust_N, lo), hi)
     if T == 0.0:
-        return PWM_CENTRE_US
+        return float(STICK_CENTRE_US)
     us, newton = params.tail_table_us, params.tail_table_N
-    centre = us.index(PWM_CENTRE_US)
+    centre = us.index(STICK_CENTRE_US)
     # walk outwards from the centre on the side whose thrust has T's sign
     step = -1 if T > 0.0 else 1
     i = centre

@@ -190,7 +190,21 @@ async function poll() {
 setInterval(poll, 200);
 
 // -- gamepad (Gamepad API → PUT /api/flight/sticks) -----------------------------
-const clampUs = (v) => Math.max(1000, Math.min(2000, Math.round(v)));
+// RC pulse widths, µs, from GET /api/flight/sticks/range (DESIGN.md §3): the stick range
+// and the neutral sticks the gamepad and keyboard sticks are built on; null until read
+let RC = null;
+const keys = new Set();
+const kb = { main: 0, tilt: 0, tail: 0, t: performance.now() };
+api("GET", "/api/flight/sticks/range").then((r) => {
+  RC = r;
+  Object.assign(kb, r.neutral_us);
+  for (const k of ["main", "tilt", "tail"]) {
+    Object.assign($(`gp-${k}`), { min: r.stick_min_us, max: r.stick_max_us, value: r.neutral_us[k] });
+  }
+}).catch((e) => say(`stick range: ${e.message}`));
+const clamp = (v) => Math.max(RC.stick_min_us, Math.min(RC.stick_max_us, v));
+const clampUs = (v) => clamp(Math.round(v));
+const halfRange = () => RC.stick_max_us - RC.stick_centre_us;
 let lastSent = "";
 let lastSentAt = 0;
 function readGamepad() {
@@ -201,17 +215,17 @@ function readGamepad() {
   const [am, at, ar] = $("gp-axes").value.split(",").map((x) => parseInt(x, 10));
   const ax = (i) => (Number.isInteger(i) && i < gp.axes.length ? gp.axes[i] : 0);
   const up = -ax(am); // stick up = −1 on the Gamepad API
-  const main = $("gp-throttle").value === "full" ? 1500 + 500 * up : 1000 + 1000 * Math.max(0, up);
-  return { main: clampUs(main), tilt: clampUs(1500 - 500 * ax(at)), tail: clampUs(1500 + 500 * ax(ar)) };
+  const c = RC.stick_centre_us;
+  const main = $("gp-throttle").value === "full" ? c + halfRange() * up
+    : RC.stick_min_us + (RC.stick_max_us - RC.stick_min_us) * Math.max(0, up);
+  return { main: clampUs(main), tilt: clampUs(c - halfRange() * ax(at)), tail: clampUs(c + halfRange() * ax(ar)) };
 }
 // keyboard: W/S throttle and ↑/↓ tilt move at RATE_US per second and stay; ←/→ rudder
 // is full deflection while held and springs back; space = neutral sticks
 const RATE_US = 500;
-const keys = new Set();
-const kb = { main: 1000, tilt: 1500, tail: 1500, t: performance.now() };
 window.addEventListener("keydown", (e) => {
-  if (inputChoice() !== "keyboard" || e.target.matches("input, textarea, select")) return;
-  if (e.key === " ") { kb.main = 1000; kb.tilt = 1500; }
+  if (!RC || inputChoice() !== "keyboard" || e.target.matches("input, textarea, select")) return;
+  if (e.key === " ") { kb.main = RC.neutral_us.main; kb.tilt = RC.neutral_us.tilt; }
   keys.add(e.key.length === 1 ? e.key.toLowerCase() : e.key);
   if (e.key.startsWith("Arrow") || e.key === " ") e.preventDefault();
 });
@@ -221,14 +235,14 @@ function readKeyboard() {
   const now = performance.now();
   const step = (RATE_US * (now - kb.t)) / 1000;
   kb.t = now;
-  kb.main = Math.max(1000, Math.min(2000, kb.main + step * ((keys.has("w") ? 1 : 0) - (keys.has("s") ? 1 : 0))));
-  kb.tilt = Math.max(1000, Math.min(2000, kb.tilt + step * ((keys.has("ArrowUp") ? 1 : 0) - (keys.has("ArrowDown") ? 1 : 0))));
+  kb.main = clamp(kb.main + step * ((keys.has("w") ? 1 : 0) - (keys.has("s") ? 1 : 0)));
+  kb.tilt = clamp(kb.tilt + step * ((keys.has("ArrowUp") ? 1 : 0) - (keys.has("ArrowDown") ? 1 : 0)));
   const rudder = (keys.has("ArrowRight") || keys.has("d") ? 1 : 0) - (keys.has("ArrowLeft") || keys.has("a") ? 1 : 0);
-  return { main: clampUs(kb.main), tilt: clampUs(kb.tilt), tail: clampUs(1500 + 500 * rudder) };
+  return { main: clampUs(kb.main), tilt: clampUs(kb.tilt), tail: clampUs(RC.stick_centre_us + halfRange() * rudder) };
 }
 function gamepadTick() {
   const choice = inputChoice();
-  if (choice === "gamepad" || choice === "keyboard") {
+  if (RC && (choice === "gamepad" || choice === "keyboard")) {
     const sticks = choice === "gamepad" ? readGamepad() : readKeyboard();
     if (sticks) {
       for (const k of ["main", "tilt", "tail"]) { $(`gp-${k}`).value = sticks[k]; $(`gp-${k}-v`).textContent = sticks[k]; }

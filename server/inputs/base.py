@@ -18,11 +18,7 @@ from abc import ABC, abstractmethod
 from dataclasses import asdict, dataclass
 from typing import Any
 
-#: neutral sticks (DESIGN.md §3): throttle low, elevator and rudder centred, µs
-NEUTRAL_STICKS_US: tuple[int, int, int] = (1000, 1500, 1500)
-#: the pulse widths a stick value may take, µs (DESIGN.md §3)
-PWM_MIN_US = 800
-PWM_MAX_US = 2200
+from sim.rc import FRAME_MAX_US, FRAME_MIN_US, NEUTRAL_STICKS_US
 
 
 @dataclass(frozen=True)
@@ -130,14 +126,15 @@ class DeviceFreeSource(InputSource):
 
 
 def check_sticks(main_us: int, tilt_us: int, tail_us: int) -> tuple[int, int, int]:
-    """Validate three stick values, µs; ``ValueError`` naming the bad one."""
+    """Validate three stick values, µs (the valid frame range of ``sim.rc``);
+    ``ValueError`` naming the bad one."""
     out = []
     for key, value in (("main", main_us), ("tilt", tilt_us), ("tail", tail_us)):
         if isinstance(value, bool) or not isinstance(value, int):
             raise ValueError(f"stick {key!r} must be an integer in µs, got {value!r}")
-        if not PWM_MIN_US <= value <= PWM_MAX_US:
+        if not FRAME_MIN_US <= value <= FRAME_MAX_US:
             raise ValueError(
-                f"stick {key!r} = {value} µs is outside {PWM_MIN_US}-{PWM_MAX_US} µs"
+                f"stick {key!r} = {value} µs is outside {FRAME_MIN_US}-{FRAME_MAX_US} µs"
             )
         out.append(value)
     return out[0], out[1], out[2]

@@ -1,11 +1,12 @@
 """RC calibration: channel map, per-channel min / centre / max, deadband, reverse (DESIGN.md §3).
 
-A raw RC frame (pulse widths µs, channel 1 first) becomes the three sticks
-(main, tilt, tail) in the standard range 1000–2000 µs through a
-piecewise-linear map (min → 1000, centre → 1500, max → 2000). Within
-``deadband_us`` of the centre the tilt and tail sticks read exactly 1500;
-the throttle's deadband is at its low end (≤ min + deadband → 1000, no
-thrust). ``reverse`` mirrors a stick about 1500. Default map (mode-2
+A raw RC frame (pulse widths µs, channel 1 first, each in the valid frame
+range of ``sim.rc``) becomes the three sticks (main, tilt, tail) in the stick
+range (``sim.rc``: 1000–2000 µs) through a piecewise-linear map (min → stick
+min, centre → stick centre, max → stick max). Within ``deadband_us`` of the
+centre the tilt and tail sticks read exactly the centre; the throttle's
+deadband is at its low end (≤ min + deadband → stick min, no thrust).
+``reverse`` mirrors a stick about the centre. Default map (mode-2
 transmitter): ch3 throttle → main, ch2 elevator → tilt, ch4 rudder → tail.
 """
 
@@ -18,7 +19,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from server.inputs.base import PWM_MAX_US, PWM_MIN_US
+from sim.rc import FRAME_MAX_US, FRAME_MIN_US, STICK_CENTRE_US, STICK_MAX_US, STICK_MIN_US
 
 STICKS = ("main", "tilt", "tail")
 
@@ -28,19 +29,19 @@ class ChannelCalibration:
     """One stick's channel (1-based) and its calibration, µs."""
 
     channel: int
-    min_us: int = 1000
-    centre_us: int = 1500
-    max_us: int = 2000
+    min_us: int = STICK_MIN_US
+    centre_us: int = STICK_CENTRE_US
+    max_us: int = STICK_MAX_US
     deadband_us: int = 10
     reverse: bool = False
 
     def __post_init__(self) -> None:
         if not 1 <= self.channel <= 16:
             raise ValueError(f"channel must be 1-16, got {self.channel}")
-        if not PWM_MIN_US <= self.min_us < self.centre_us < self.max_us <= PWM_MAX_US:
+        if not FRAME_MIN_US <= self.min_us < self.centre_us < self.max_us <= FRAME_MAX_US:
             raise ValueError(
-                f"channel {self.channel}: need {PWM_MIN_US} <= min < centre < max <= "
-                f"{PWM_MAX_US} µs, got min={self.min_us} centre={self.centre_us} "
+                f"channel {self.channel}: need {FRAME_MIN_US} <= min < centre < max <= "
+                f"{FRAME_MAX_US} µs, got min={self.min_us} centre={self.centre_us} "
                 f"max={self.max_us}"
             )
         if not 0 <= self.deadband_us <= 100:
@@ -54,24 +55,24 @@ class ChannelCalibration:
             )
 
     def apply(self, raw_us: int, throttle: bool) -> int:
-        """Raw pulse width → stick µs in 1000–2000."""
+        """Raw pulse width → stick µs in the stick range."""
         lo, c, hi, db = self.min_us, self.centre_us, self.max_us, self.deadband_us
         if throttle:
             if raw_us <= lo + db:
                 x = 0.0
             else:
                 x = (raw_us - lo - db) / (hi - lo - db)
-            stick = 1000.0 + 1000.0 * min(max(x, 0.0), 1.0)
+            stick = STICK_MIN_US + (STICK_MAX_US - STICK_MIN_US) * min(max(x, 0.0), 1.0)
         else:
             if abs(raw_us - c) <= db:
-                return 1500
+                return STICK_CENTRE_US
             if raw_us > c:
                 x = (raw_us - c - db) / (hi - c - db)
             else:
                 x = (raw_us - c + db) / (c - lo - db)
-            stick = 1500.0 + 500.0 * min(max(x, -1.0), 1.0)
+            stick = STICK_CENTRE_US + (STICK_MAX_US - STICK_CENTRE_US) * min(max(x, -1.0), 1.0)
         if self.reverse:
-            stick = 3000.0 - stick
+            stick = 2 * STICK_CENTRE_US - stick
         return int(round(stick))
 
 

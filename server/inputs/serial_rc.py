@@ -4,8 +4,8 @@ The Arduino (``server/arduino/rc_reader.ino``) prints one ASCII line per RC
 frame, ~50 Hz: pulse widths in µs, channel 1 first, separated by commas,
 spaces or tabs, ending in ``\\n`` (a ``\\r`` before it is ignored). A reader
 thread parses the lines; a frame is valid when it has at least as many
-integers as the highest mapped channel and every value is within
-800–2200 µs; anything else is counted as malformed and never applied.
+integers as the highest mapped channel and every value is within the valid
+frame range of ``sim.rc``; anything else is counted as malformed and never applied.
 With no valid frame for :data:`FAILSAFE_S` the source is in failsafe: main and
 tail thrust zero, tilt held. When the port disappears the thread closes it
 and reopens it as soon as it comes back.
@@ -21,8 +21,9 @@ from typing import Any
 import serial
 
 from server.clock import Clock
-from server.inputs.base import PWM_MAX_US, PWM_MIN_US, LinkStatus, PilotInput, StickSource
+from server.inputs.base import LinkStatus, PilotInput, StickSource
 from server.inputs.calibration import Calibration, CalibrationCapture
+from sim.rc import FRAME_MAX_US, FRAME_MIN_US
 
 #: no valid frame for this long → failsafe, s (DESIGN.md §3)
 FAILSAFE_S = 0.5
@@ -44,7 +45,7 @@ def parse_frame(line: bytes, required: int) -> tuple[int, ...] | None:
         values = tuple(int(p) for p in parts)
     except ValueError:
         return None
-    if len(values) < required or not all(PWM_MIN_US <= v <= PWM_MAX_US for v in values):
+    if len(values) < required or not all(FRAME_MIN_US <= v <= FRAME_MAX_US for v in values):
         return None
     return values
 

@@ -6,7 +6,8 @@ from typing import Any
 
 import viser
 
-from server.inputs.base import NEUTRAL_STICKS_US, PWM_MAX_US, PWM_MIN_US, StickSource
+from server.inputs.base import StickSource
+from sim.rc import NEUTRAL_STICKS_US, STICK_MAX_US, STICK_MIN_US
 
 
 class SliderSource(StickSource):
@@ -30,7 +31,7 @@ class SliderSource(StickSource):
             server.gui.add_markdown("fly with these when the dashboard's input is *sliders*")
             for label, value in zip(("main (throttle)", "tilt (elevator)", "tail (rudder)"),
                                     NEUTRAL_STICKS_US, strict=True):
-                slider = server.gui.add_slider(label, min=1000, max=2000, step=10,
+                slider = server.gui.add_slider(label, min=STICK_MIN_US, max=STICK_MAX_US, step=10,
                                                initial_value=value)
                 slider.on_update(lambda _event: self._from_gui())
                 self._sliders.append(slider)
@@ -39,7 +40,7 @@ class SliderSource(StickSource):
 
     def _from_gui(self) -> None:
         values = [int(round(float(s.value))) for s in self._sliders]
-        values = [min(max(v, PWM_MIN_US), PWM_MAX_US) for v in values]
+        values = [min(max(v, STICK_MIN_US), STICK_MAX_US) for v in values]
         super().set_sticks(values[0], values[1], values[2])
 
     def set_sticks(self, main_us: int, tilt_us: int, tail_us: int) -> None:

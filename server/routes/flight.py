@@ -17,10 +17,11 @@ from server.deps import StudioDep
 from server.flight import FlightConflict
 from server.routes.tasks import TaskOut, task_out
 from server.studio import InputUnavailable, TaskNotFound
+from sim import rc
 
 router = APIRouter(prefix="/api/flight", tags=["flight"])
 
-Pwm = Field(ge=800, le=2200, description="pulse width, µs (DESIGN.md §3)")
+Pwm = Field(ge=rc.FRAME_MIN_US, le=rc.FRAME_MAX_US, description="pulse width, µs (DESIGN.md §3)")
 
 
 class LinkOut(BaseModel):
@@ -151,6 +152,28 @@ async def put_sticks(body: SticksIn, studio: StudioDep) -> SticksOut:
     """Stick input of the ``api`` source (programs, the dashboard's gamepad)."""
     applied = studio.set_sticks(body.pwm.main, body.pwm.tilt, body.pwm.tail)
     return SticksOut(applied=applied)
+
+
+class SticksRangeOut(BaseModel):
+    """``GET /api/flight/sticks/range``: the RC pulse widths of DESIGN.md §3 (``sim.rc``), µs."""
+
+    stick_min_us: int = Field(description="throttle low; elevator, rudder full one way")
+    stick_centre_us: int = Field(description="elevator and rudder centred")
+    stick_max_us: int = Field(description="throttle full; elevator, rudder full the other way")
+    neutral_us: dict[str, int] = Field(description="neutral sticks: main, tilt, tail")
+    frame_min_us: int = Field(description="the lowest pulse width of a valid frame")
+    frame_max_us: int = Field(description="the highest pulse width of a valid frame")
+
+
+@router.get("/sticks/range")
+def sticks_range() -> SticksRangeOut:
+    """The stick range, the neutral sticks and the valid frame range (the dashboard's
+    gamepad and keyboard sticks are built on them)."""
+    return SticksRangeOut(
+        stick_min_us=rc.STICK_MIN_US, stick_centre_us=rc.STICK_CENTRE_US,
+        stick_max_us=rc.STICK_MAX_US,
+        neutral_us=dict(zip(("main", "tilt", "tail"), rc.NEUTRAL_STICKS_US, strict=True)),
+        frame_min_us=rc.FRAME_MIN_US, frame_max_us=rc.FRAME_MAX_US)
 
 
 @router.post("/stop")

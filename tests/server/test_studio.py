@@ -181,3 +181,19 @@ def test_settings_validate() -> None:
         Settings(token="short")
     assert not Settings().auth_required and Settings(host="0.0.0.0").auth_required
     assert Settings(host="0.0.0.0").with_token().token
+
+
+def test_stick_range_is_the_rc_constants_and_bounds_the_api_sticks(client: TestClient) -> None:
+    # reference: DESIGN.md §3 (sticks 1000-2000 µs, neutral 1000/1500/1500, frames 800-2200 µs)
+    r = client.get("/api/flight/sticks/range").json()
+    assert r == {"stick_min_us": 1000, "stick_centre_us": 1500, "stick_max_us": 2000,
+                 "neutral_us": {"main": 1000, "tilt": 1500, "tail": 1500},
+                 "frame_min_us": 800, "frame_max_us": 2200}
+    for main in (r["frame_min_us"] - 1, r["frame_max_us"] + 1):
+        res = client.put("/api/flight/sticks", json={"pwm": {"main": main, "tilt": 1500,
+                                                             "tail": 1500}})
+        assert res.status_code == 422
+    for main in (r["frame_min_us"], r["frame_max_us"]):
+        res = client.put("/api/flight/sticks", json={"pwm": {"main": main, "tilt": 1500,
+                                                             "tail": 1500}})
+        assert res.status_code == 200
