@@ -33,14 +33,10 @@ from typing import Any
 import numpy as np
 import viser
 
+from server import frames
 from server.clock import Clock
 from server.flight import FlightSample, FlightSnapshot
-from server.frames import (
-    frd_rotation_to_flu,
-    frd_to_flu,
-    ned_to_scene_pose,
-    ned_to_scene_position,
-)
+from server.frames import ned_to_scene_pose, ned_to_scene_position
 from server.inputs.base import LinkStatus
 
 RGB = tuple[int, int, int]
@@ -121,7 +117,7 @@ class AirshipHandle(_FrameHandle):
         ):
             s.add_box(f"{name}/{fin}", color=fin_color, dimensions=dims, position=pos,
                       opacity=opacity)
-        mx, _, mz = frd_to_flu(shape.rho_main)
+        mx, _, mz = frames.frd_to_flu(shape.rho_main)
         s.add_box(f"{name}/gondola", color=(70, 74, 84), opacity=opacity,
                   dimensions=(0.14 * L, 0.2 * D, 0.1 * D), position=(mx, 0.0, mz + 0.04 * D))
         duct_r = 0.075 * D
@@ -137,7 +133,7 @@ class AirshipHandle(_FrameHandle):
                             position=(-(0.175 * D + 1.2 * duct_r), 0.0, 0.0), opacity=opacity)
             self._ducts.append(pivot)
             self._jets.append(jet)
-        tx, ty, tz = frd_to_flu(shape.rho_tail)
+        tx, ty, tz = frames.frd_to_flu(shape.rho_tail)
         s.add_cylinder(f"{name}/tail_thruster", radius=0.06 * D, height=0.1 * D,
                        color=(240, 128, 40), position=(tx, ty, tz), opacity=opacity,
                        wxyz=_ALONG_Y)
@@ -155,7 +151,7 @@ class AirshipHandle(_FrameHandle):
         thrust_tail = float(getattr(state, "thrust_tail", 0.0))
         self._frame.position = position
         self._frame.wxyz = wxyz
-        duct_q = frd_rotation_to_flu(_rot_y(tilt))  # μ > 0 tilts thrust up (Eq. 5.16)
+        duct_q = frames.frd_rotation_to_flu(_rot_y(tilt))  # μ > 0 tilts thrust up (Eq. 5.16)
         for duct in self._ducts:
             duct.wxyz = duct_q
         thrust_on = float(getattr(state, "thrust_main", 0.0)) > 1e-3
@@ -164,7 +160,7 @@ class AirshipHandle(_FrameHandle):
                 jet.visible = thrust_on
         if abs(thrust_tail) > 1e-3:
             # T_T > 0 pushes along body +y (right, Eq. 5.16)
-            dy = frd_to_flu((0.0, math.copysign(0.15 * self._D, thrust_tail), 0.0))[1]
+            dy = frames.frd_to_flu((0.0, math.copysign(0.15 * self._D, thrust_tail), 0.0))[1]
             tx, ty, tz = self._tail_pos
             self._tail_arrow.position = (tx, ty + dy, tz)
             self._tail_arrow.visible = True

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap.writer import Writer
+from scipy.spatial.transform import Rotation
 
 from server.recording import schemas
 from server.recording.reader import (
@@ -27,6 +28,7 @@ from server.recording.writer import (
     SessionRecorder,
     summary_metadata,
 )
+from sim.flight_data import euler_to_quaternion, quaternion_yaw
 from sim.tasks import reward
 from tests.server.test_recording_util import META, fly
 
@@ -131,6 +133,15 @@ def test_flight_return_closed_form() -> None:
     t, r = np.array([0.0, 1.0, 1.5, 2.5]), np.array([-2.0, -1.0, -4.0, -9.0])
     np.testing.assert_allclose(cumulative_return(t, r), [0.0, -2.0, -2.5, -6.5], atol=1e-12)
     assert cumulative_return(t, r)[-1] == pytest.approx(flight_return(t, r), abs=1e-12)
+
+
+def test_quaternion_matches_scipy_and_yaw_inverts() -> None:
+    rng = np.random.default_rng(3)
+    for phi, theta, psi in rng.uniform([-1, -1.2, -3.1], [1, 1.2, 3.1], size=(50, 3)):
+        ref = Rotation.from_euler("ZYX", [psi, theta, phi]).as_quat()  # x, y, z, w; Eq. 5.13
+        q = np.array(euler_to_quaternion(phi, theta, psi))
+        assert min(np.abs(q - ref).max(), np.abs(q + ref).max()) < 1e-12
+        assert quaternion_yaw(*euler_to_quaternion(0.0, 0.0, psi)) == pytest.approx(psi, abs=1e-12)
 
 
 def test_chunks_are_closed_every_half_second(flown) -> None:

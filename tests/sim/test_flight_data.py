@@ -1,12 +1,10 @@
-"""The flight data of sim.flight_data: fields, columns, reward terms, attitude."""
+"""The flight data of sim.flight_data: fields, columns, reward terms (the attitude
+conversions are checked against scipy in tests/server/test_recording.py)."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
 
 from sim import AirshipState, TaskError, reward
 from sim.flight_data import (
@@ -16,8 +14,6 @@ from sim.flight_data import (
     STATE_COLUMNS,
     STATE_FIELDS,
     UNITS,
-    euler_to_quaternion,
-    quaternion_yaw,
     reward_rate,
 )
 
@@ -58,13 +54,3 @@ def test_reward_is_the_closed_form_and_the_sum_of_its_terms() -> None:
     np.testing.assert_allclose(sum(parts), total, rtol=1e-13)
     with pytest.raises(ValueError, match="unknown reward term"):
         reward_rate(state, error, ("dx", "warp"))
-
-
-def test_quaternion_matches_scipy_and_yaw_inverts() -> None:
-    rng = np.random.default_rng(3)
-    for phi, theta, psi in rng.uniform([-1, -1.2, -3.1], [1, 1.2, 3.1], size=(50, 3)):
-        ref = Rotation.from_euler("ZYX", [psi, theta, phi]).as_quat()  # x, y, z, w; Eq. 5.13
-        q = np.array(euler_to_quaternion(phi, theta, psi))
-        assert min(np.abs(q - ref).max(), np.abs(q + ref).max()) < 1e-12
-        assert quaternion_yaw(*euler_to_quaternion(0.0, 0.0, psi)) == pytest.approx(psi, abs=1e-12)
-    assert quaternion_yaw(*euler_to_quaternion(0.0, 0.0, math.pi / 2)) == pytest.approx(math.pi / 2)
