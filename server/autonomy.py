@@ -1,4 +1,4 @@
-"""Live autonomy with takeover (issue 7; Ch. 1.2.6 "reengaging the expert").
+"""Live autonomy with takeover (Ch. 1.2.6 "reengaging the expert").
 
 A trained learner flies the live airship in the studio (real time, through
 the same stick path as a pilot, learning as it flies). The moment the pilot

@@ -1,4 +1,4 @@
-"""`airship-studio demos`: the bundled demonstration set (Ch. 6.1, issue 6).
+"""`airship-studio demos`: the bundled demonstration set (Ch. 6.1).
 
 Flies the 24 demonstration tasks of the Ch. 6 catalogue — the 12 speed
 commands of Ch. 6.1.1 and the 12 waypoints of Ch. 6.1.2 (``mission-3d`` is a

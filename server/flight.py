@@ -291,7 +291,7 @@ class FlightLoop:
         return summary
 
     def handover(self, input_name: str, pilot: str) -> str | None:
-        """The pilot took the airship over from the learner (issue 7): end the flight's
+        """The pilot took the airship over from the learner: end the flight's
         recording here and record the rest of the flight as a new pilot demonstration;
         returns its id. Called by the flying source during a step, on the physics
         thread (which holds the loop's lock: none is taken here); the learner's

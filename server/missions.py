@@ -31,7 +31,7 @@ from server.jobs import JobRequestError
 from server.recording import store
 
 Progress = Callable[[float, str], None]
-#: |Δx| m, |Δz| m, |Δψ| rad of "reached and held" (issue 7)
+#: |Δx| m, |Δz| m, |Δψ| rad of "reached and held"
 HOLD_TOL = (0.3, 0.2, math.radians(3.0))
 
 

@@ -1,6 +1,6 @@
 """The replay engine: one or several recordings played into the 3D scene, in sync.
 
-``POST /api/replay {"recordings": [ids]}`` (DESIGN.md §5, issue 7 item 5):
+``POST /api/replay {"recordings": [ids]}`` (DESIGN.md §5):
 the first recording is the pilot's (solid airship, green box), the others are
 ghosts (translucent airships, each with its own target box in its colour).
 All tracks share one replay clock: replay time τ (s) shows each recording at

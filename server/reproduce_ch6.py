@@ -1,4 +1,4 @@
-"""The Ch. 6.3 mission-execution cases of `airship-studio reproduce` (issue 7).
+"""The Ch. 6.3 mission-execution cases of `airship-studio reproduce`.
 
 Every case trains learners on the bundled pilot demonstrations
 (``recordings/demo-*.mcap``, made by `airship-studio demos`), flies them

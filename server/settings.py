@@ -68,7 +68,7 @@ class Settings:
 
     @property
     def learners_dir(self) -> Path:
-        """Where trained learners are saved (issue 7): ``learners/`` in the recordings folder."""
+        """Where trained learners are saved: ``learners/`` in the recordings folder."""
         return self.recordings_dir / "learners"
 
     @property

@@ -8,11 +8,9 @@ Three timing variants (decision period / duty held): 0.1 s / 0.1 s
 with two kernel bandwidths.
 
 Distances (Eqs. 3.1–3.2): state weight 1 per δ², action weight 1 per duty²
-(100 % duty counts as 1 δ). With 10 % ≡ 1 δ instead, the greedy policies
-after 500 and 5000 exploration moves ran away from the target in the two
-variants we tried (0.1 s hold, 0.3 s pulse; h = 0.5): the nearest entries of
-other states win the selection, the effect described at
-:data:`learner.case_studies.ch4.ACTION_WEIGHT`. The dissertation's
+(100 % duty counts as 1 δ): a heavier action weight lets the nearest entries
+of other states win the selection, the effect described at
+:data:`learner.case_studies.ch4.ACTION_WEIGHT` (README, "measured"). The dissertation's
 h = 5 × 10⁻⁶ belongs to its own (unstated) scaling; ours are
 :data:`BANDWIDTHS` in these weighted units.
 Episodes (demonstrations, exploration, missions) last :data:`EPISODE_S`

@@ -57,7 +57,7 @@ SPARSIFY = 0.001  # Sec. 4.1.1
 #: 1.0 both stall at 0.42 m of 1 m). At 0.01 the neighbours are chosen by
 #: state and the selection stays among the demonstrated actions.
 ACTION_WEIGHT = 0.01
-REACH_M = 0.1  # waypoint reached within this distance (the "must show" of issue 4)
+REACH_M = 0.1  # m: a waypoint counts as reached within this distance
 CONTROL_PERIOD_S = 0.1
 
 EXPERT = GNCExpert()

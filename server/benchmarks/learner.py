@@ -1,6 +1,6 @@
-"""Bench rows of the learner area (issue 3).
+"""Bench rows of the learner area.
 
-Dataset: the shape issue 3 asks for, 6 states + 2 actions (8-D: Ch. 6.1's
+Dataset: 6 states + 2 actions (8-D: Ch. 6.1's
 longitudinal unit; ``learner.airship`` adds a seventh state, the turn), in
 scaled units (feature weights 1, Eq. 3.2). States lie near a 2-D surface in
 the 6-D state space (as demonstrations and the exploration around them do),

@@ -1,4 +1,4 @@
-"""Bench rows of the recordings area (issue 6).
+"""Bench rows of the recordings area.
 
 - ``add() per physics step``: the cost the flight loop pays for recording, one
   ``SessionRecorder.add`` per step, against a no-op recorder's ``add`` in the

@@ -1,4 +1,4 @@
-"""Bench rows of the training area (issue 7).
+"""Bench rows of the training area.
 
 - ``train bundled set``: wall time of :func:`server.training.train` on every
   bundled pilot demonstration (``recordings/demo-*``; ``--quick``: four of

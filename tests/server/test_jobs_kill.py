@@ -1,5 +1,5 @@
 """A server killed (SIGTERM, SIGKILL) while a job runs leaves no worker behind, and the
-next start shows the job as failed (issue 7)."""
+next start shows the job as failed."""
 
 from __future__ import annotations
 
