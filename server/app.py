@@ -13,14 +13,16 @@ from typing import TYPE_CHECKING, Any
 from urllib.parse import quote
 
 from fastapi import APIRouter, Depends, FastAPI, Request
+from fastapi.exception_handlers import http_exception_handler
 from fastapi.exceptions import RequestValidationError
 from fastapi.openapi.docs import get_swagger_ui_html
-from fastapi.responses import HTMLResponse, JSONResponse
+from fastapi.responses import HTMLResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
-from starlette.routing import Match, Mount
+from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match, Mount, compile_path
 from starlette.types import Scope
 
-from server.deps import RequestGuard, require_token
+from server.deps import UNSAFE_METHODS, RequestGuard, require_token
 from server.routes import (
     flight,
     health,
@@ -33,6 +35,7 @@ from server.routes import (
     training,
     view,
 )
+from server.routes.errors import MEANING
 from server.routes.health import package_version
 from server.settings import Settings
 
@@ -68,6 +71,35 @@ class DashboardMount(Mount):
         return super().matches(scope)
 
 
+def document_guard(schema: dict[str, Any]) -> dict[str, Any]:
+    """Add to each API operation of the OpenAPI ``schema`` the responses any request may
+    get before the route runs (DESIGN.md §5): 400 (Host) everywhere, 401 off localhost
+    but on ``/api/health``, 403 and 415 on state changes, 413 and 422 with a body, 422
+    with parameters; every 422 is an :class:`ErrorOut` (a string or the error list)."""
+    error = {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorOut"}}}
+    for path, operations in schema.get("paths", {}).items():
+        for method, op in operations.items():
+            codes = [400]
+            if path != "/api/health":
+                codes.append(401)
+            if method.upper() in UNSAFE_METHODS:
+                codes += [403, 415]
+            if "requestBody" in op:
+                codes += [413, 422]
+            elif op.get("parameters"):
+                codes.append(422)
+            responses = op.setdefault("responses", {})
+            for code in codes:
+                responses.setdefault(str(code), {"description": MEANING[code]})
+            for code, response in responses.items():
+                if int(code) < 400:
+                    continue
+                response["content"] = error
+                if code == "422":
+                    response["description"] = MEANING[422]
+    return schema
+
+
 def _printable(value: Any) -> Any:
     """``value`` with every non-finite float as its text (JSON has no NaN)."""
     if isinstance(value, float) and not math.isfinite(value):
@@ -77,6 +109,19 @@ def _printable(value: Any) -> Any:
     if isinstance(value, (list, tuple)):
         return [_printable(v) for v in value]
     return value
+
+
+async def method_not_allowed(request: Request, exc: Exception) -> Response:
+    """405 whose ``Allow`` lists every method of the path (Starlette names only those of
+    the first route matching it); other HTTP errors as FastAPI answers them."""
+    if not isinstance(exc, StarletteHTTPException) or exc.status_code != 405:
+        return await http_exception_handler(request, exc)  # type: ignore[arg-type]
+    allowed: set[str] = set()
+    for route in request.app.openapi().get("paths", {}):
+        if compile_path(route)[0].fullmatch(request.url.path):
+            allowed |= {m.upper() for m in request.app.openapi()["paths"][route]}
+    headers = {"Allow": ", ".join(sorted(allowed))} if allowed else exc.headers
+    return JSONResponse({"detail": "Method Not Allowed"}, status_code=405, headers=headers)
 
 
 async def validation_error(request: Request, exc: Exception) -> JSONResponse:
@@ -94,6 +139,7 @@ def create_app(settings: Settings, studio: Studio | None = None, **state: Any) -
                   description="Fly, record, train and replay the MAE Blimp (Daskiran 2016).")
     app.add_middleware(RequestGuard, settings=settings)
     app.add_exception_handler(RequestValidationError, validation_error)
+    app.add_exception_handler(StarletteHTTPException, method_not_allowed)
     app.state.settings = settings
     app.state.studio = studio
     for key, value in state.items():
@@ -102,6 +148,13 @@ def create_app(settings: Settings, studio: Studio | None = None, **state: Any) -
         app.include_router(router)
     for router in ROUTERS:
         app.include_router(router, dependencies=[Depends(require_token)])
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            app.openapi_schema = document_guard(FastAPI.openapi(app))
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
 
     @app.get("/docs", include_in_schema=False)
     def docs(request: Request) -> HTMLResponse:

@@ -107,7 +107,7 @@ def non_finite_json(body: bytes) -> str | None:
     try:
         json.loads(body, parse_constant=_reject_constant, parse_float=_finite_float)
     except ValueError as exc:
-        if isinstance(exc, json.JSONDecodeError):
+        if isinstance(exc, (json.JSONDecodeError, UnicodeDecodeError)):
             return None
         return str(exc)
     except RecursionError:

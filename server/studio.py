@@ -35,7 +35,6 @@ from server.inputs.serial_rc import SerialRCSource
 from server.inputs.sliders import SliderSource
 from server.settings import TOKEN_ENV, Settings
 
-
 #: how long a stop waits for viser's server thread, s
 VISER_STOP_S = 0.5
 

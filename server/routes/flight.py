@@ -15,6 +15,7 @@ from pydantic import BaseModel, Field
 
 from server.deps import StudioDep
 from server.flight import FlightConflict
+from server.routes.errors import errors
 from server.routes.tasks import TaskOut, task_out
 from server.studio import InputUnavailable, TaskNotFound
 
@@ -90,6 +91,16 @@ class SerialIn(BaseModel):
     baud: int = Field(default=115200, gt=0, le=4_000_000)
 
 
+class ViewOut(BaseModel):
+    """Where the dashboard embeds the 3D view from, and what the loop runs at."""
+
+    viser_port: int | None = Field(description="viser's own port (on this machine)")
+    viser_path: str | None = Field(description="/viser/ off localhost: the relay")
+    physics_hz: float
+    serial_port: str | None
+    capturing: bool
+
+
 class CaptureIn(BaseModel):
     step: Literal["begin", "centre", "finish", "cancel"]
 
@@ -122,7 +133,7 @@ async def flight_status(studio: StudioDep) -> FlightOut:
     )
 
 
-@router.post("/start", status_code=201)
+@router.post("/start", status_code=201, responses=errors(404, 409, 422))
 def start_flight(body: StartIn, studio: StudioDep) -> StartOut:
     """Start a flight: 201 ``{"recording_id"}``; 404 unknown task, 409 busy or input missing."""
     try:
@@ -154,7 +165,7 @@ async def put_sticks(body: SticksIn, studio: StudioDep) -> SticksOut:
     return SticksOut(applied=applied)
 
 
-@router.post("/stop")
+@router.post("/stop", responses=errors(409))
 def stop_flight(studio: StudioDep) -> StopOut:
     """End the flight and finalise its recording; 409 when not flying."""
     try:
@@ -164,7 +175,7 @@ def stop_flight(studio: StudioDep) -> StopOut:
     return StopOut(recording_id=summary.recording_id, duration_s=summary.duration_s)
 
 
-@router.put("/serial")
+@router.put("/serial", responses=errors(409, 422))
 def configure_serial(body: SerialIn, studio: StudioDep) -> LinkOut:
     """Choose the Arduino's serial port and baud (409 while the serial input flies)."""
     try:
@@ -180,7 +191,7 @@ def get_calibration(studio: StudioDep) -> dict[str, Any]:
     return studio.calibration.to_json()
 
 
-@router.put("/calibration")
+@router.put("/calibration", responses=errors(422))
 def put_calibration(body: dict[str, Any], studio: StudioDep) -> dict[str, Any]:
     """Replace (and save) the RC calibration; 422 naming the bad field."""
     try:
@@ -189,9 +200,13 @@ def put_calibration(body: dict[str, Any], studio: StudioDep) -> dict[str, Any]:
         raise HTTPException(422, str(exc)) from None
 
 
-@router.post("/calibration/capture")
+@router.post("/calibration/capture", responses=errors(409, 422))
 def capture(body: CaptureIn, studio: StudioDep) -> dict[str, Any]:
-    """Guided capture: ``begin`` → sweep the sticks → ``centre`` → ``finish`` (saves)."""
+    """Guided capture: ``begin`` → sweep the sticks → ``centre`` → ``finish`` (saves);
+    409 without the serial link or, but for ``begin``, without a capture running."""
+    if body.step != "begin" and studio.serial is not None and \
+            not studio.capture_progress()["capturing"]:
+        raise HTTPException(409, "no capture in progress: begin one first")
     try:
         return studio.capture_step(body.step)
     except InputUnavailable as exc:
@@ -206,7 +221,7 @@ async def capture_progress(studio: StudioDep) -> dict[str, Any]:
     return studio.capture_progress()
 
 
-@router.get("/view")
+@router.get("/view", response_model=ViewOut)
 def view(studio: StudioDep) -> dict[str, Any]:
     """Where the dashboard finds the 3D view and what the loop runs at."""
     return studio.view_info()

@@ -13,8 +13,10 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, HTTPException, Request
 from fastapi.responses import StreamingResponse
+from pydantic import BaseModel, Field
 
-from server.jobs import Job, JobRunner
+from server.jobs import Job, JobRunner, JobStatus
+from server.routes.errors import errors
 
 router = APIRouter(prefix="/api/jobs", tags=["jobs"])
 
@@ -35,6 +37,27 @@ def get_job_runner(request: Request) -> JobRunner:
 JobsDep = Annotated[JobRunner, Depends(get_job_runner)]
 
 
+class JobIdOut(BaseModel):
+    """A queued job: follow it at ``/api/jobs/{job_id}``."""
+
+    job_id: str
+
+
+class JobOut(BaseModel):
+    """One job (:class:`server.jobs.Job`)."""
+
+    id: str
+    kind: str = Field(description="training or mission")
+    status: JobStatus
+    progress: float = Field(ge=0.0, le=1.0)
+    message: str
+    result: dict[str, Any] | None
+    params: dict[str, Any]
+    created_at: float = Field(description="epoch s")
+    started_at: float | None
+    finished_at: float | None
+
+
 def job_or_404(jobs: JobRunner, job_id: str) -> Job:
     try:
         return jobs.get(job_id)
@@ -42,19 +65,19 @@ def job_or_404(jobs: JobRunner, job_id: str) -> Job:
         raise HTTPException(404, f"no job with id {job_id!r}") from None
 
 
-@router.get("")
+@router.get("", response_model=list[JobOut])
 def list_jobs(jobs: JobsDep) -> list[dict[str, Any]]:
     """Every job the server knows, oldest first."""
     return [j.as_dict() for j in jobs.jobs()]
 
 
-@router.get("/{job_id}")
+@router.get("/{job_id}", response_model=JobOut, responses=errors(404))
 def get_job(job_id: str, jobs: JobsDep) -> dict[str, Any]:
     """``status``, ``progress`` 0..1, ``message``, ``result`` of one job."""
     return job_or_404(jobs, job_id).as_dict()
 
 
-@router.get("/{job_id}/events")
+@router.get("/{job_id}/events", responses=errors(404))
 async def job_events(job_id: str, jobs: JobsDep, request: Request) -> StreamingResponse:
     """The job's record as server-sent events (``event: job``), one per change,
     until the job ends (the last event carries the final status)."""
@@ -87,7 +110,7 @@ async def job_events(job_id: str, jobs: JobsDep, request: Request) -> StreamingR
     )
 
 
-@router.delete("/{job_id}")
+@router.delete("/{job_id}", response_model=JobOut, responses=errors(404, 409))
 def cancel_job(job_id: str, jobs: JobsDep) -> dict[str, Any]:
     """Cancel a queued or running job (409 if it has already ended)."""
     job_or_404(jobs, job_id)

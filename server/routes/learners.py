@@ -12,6 +12,8 @@ from typing import Any
 from fastapi import APIRouter, HTTPException
 
 from server.deps import SettingsDep
+from server.routes.errors import errors
+from server.routes.recordings import IdPath
 from server.training import describe_learner, list_learners
 
 router = APIRouter(prefix="/api/learners", tags=["learners"])
@@ -23,8 +25,8 @@ def get_learners(settings: SettingsDep) -> list[dict[str, Any]]:
     return list_learners(settings.learners_dir)
 
 
-@router.get("/{learner_id}")
-def get_learner(learner_id: str, settings: SettingsDep) -> dict[str, Any]:
+@router.get("/{learner_id}", responses=errors(400, 404))
+def get_learner(learner_id: IdPath, settings: SettingsDep) -> dict[str, Any]:
     """One learner's summary (404 if there is none)."""
     try:
         return describe_learner(settings.learners_dir, learner_id)

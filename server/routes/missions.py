@@ -17,20 +17,22 @@ from pydantic import BaseModel, Field
 from server.deps import SettingsDep
 from server.jobs import JobRequestError
 from server.missions import check_request, mission_job
-from server.routes.jobs import JobsDep
+from server.routes.errors import errors
+from server.routes.jobs import JobIdOut, JobsDep
+from server.routes.recordings import IdItem
 
 router = APIRouter(prefix="/api/missions", tags=["missions"])
 
 
 class MissionIn(BaseModel):
-    learner: str = Field(description="learner id (GET /api/learners)")
+    learner: IdItem = Field(description="learner id (GET /api/learners)")
     task: str | dict[str, Any] = Field(description="task id or spec (DESIGN.md §5)")
     learn: bool = Field(default=True, description="keep learning during the mission (Ch. 6.3)")
-    duration_s: float | None = Field(default=None,
+    duration_s: float | None = Field(default=None, ge=1.0, le=3600.0,
                                      description="flight time, s (default: the task's)")
 
 
-@router.post("", status_code=202)
+@router.post("", status_code=202, response_model=JobIdOut, responses=errors(404, 422))
 def start_mission(body: MissionIn, settings: SettingsDep, jobs: JobsDep) -> dict[str, str]:
     """Queue a mission job → ``{"job_id"}``; follow it at ``/api/jobs/{job_id}``."""
     try:

@@ -11,16 +11,36 @@ from pathlib import Path
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, HTTPException, Query, Request, Response
+from fastapi import Path as FastApiPath
 from fastapi.responses import FileResponse
+from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 
 from server.recording import store
 from server.recording.reader import RecordingError
+from server.routes.errors import errors
 
 router = APIRouter(prefix="/api/recordings", tags=["recordings"])
 
 #: the largest upload kept, bytes (a 10 min flight is ~5 MB)
 MAX_UPLOAD_BYTES = 256 * 2**20
+
+
+class RecordingOut(BaseModel):
+    """A listing entry (DESIGN.md §5); ``channels`` only in ``GET /api/recordings/{id}``."""
+
+    id: str
+    task: dict[str, Any] = Field(description="the task spec flown")
+    pilot: str
+    source: str = Field(description="pilot or learner")
+    started_at: str = Field(description="ISO 8601")
+    duration_s: float
+    size_bytes: int
+    return_: float = Field(alias="return", description="undiscounted return (Eq. 2.1)")
+    recovered: bool
+    learner_id: str | None = None
+    channels: dict[str, dict[str, Any]] | None = Field(
+        default=None, description="topic → schema, count, rate_hz")
 
 
 def get_recordings_dir(request: Request) -> Path:
@@ -31,6 +51,12 @@ def get_recordings_dir(request: Request) -> Path:
 
 
 FolderDep = Annotated[Path, Depends(get_recordings_dir)]
+#: the id rule in the OpenAPI document (checked by :func:`checked_id`: 400, not 422)
+ID_SCHEMA = {"pattern": f"^{store.ID_PATTERN.pattern}$"}
+#: a recording (or learner) id in a path
+IdPath = Annotated[str, FastApiPath(json_schema_extra=ID_SCHEMA, description="[A-Za-z0-9_-]{1,64}")]
+#: a recording id in a body
+IdItem = Annotated[str, Field(json_schema_extra=ID_SCHEMA)]
 
 
 def checked_id(recording_id: str) -> str:
@@ -50,20 +76,21 @@ def _describe(folder: Path, recording_id: str) -> dict[str, Any]:
         raise HTTPException(422, f"recording {recording_id!r} is unreadable: {exc}") from None
 
 
-@router.get("")
+@router.get("", response_model=list[RecordingOut], response_model_exclude_unset=True)
 def list_recordings(folder: FolderDep) -> list[dict[str, Any]]:
     """Every recording: ``id, task, pilot, source, started_at, duration_s, size_bytes, return``."""
     return store.list_recordings(folder)
 
 
-@router.get("/{recording_id}")
-def get_recording(recording_id: str, folder: FolderDep) -> dict[str, Any]:
+@router.get("/{recording_id}", response_model=RecordingOut, responses=errors(400, 404, 422))
+def get_recording(recording_id: IdPath, folder: FolderDep) -> dict[str, Any]:
     """The metadata of one recording, with its channels (count, rate)."""
     return _describe(folder, recording_id)
 
 
-@router.get("/{recording_id}/mcap")
-def download_recording(recording_id: str, folder: FolderDep) -> FileResponse:
+@router.get("/{recording_id}/mcap", responses=errors(400, 404),
+            response_class=FileResponse)
+def download_recording(recording_id: IdPath, folder: FolderDep) -> FileResponse:
     """The ``.mcap`` file itself, streamed."""
     path = store.recording_path(folder, checked_id(recording_id))
     if not path.is_file():
@@ -75,11 +102,14 @@ def download_recording(recording_id: str, folder: FolderDep) -> FileResponse:
 _WRITE_BYTES = 2**20
 
 
-@router.post("", status_code=201)
+@router.post("", status_code=201, response_model=RecordingOut,
+             responses=errors(400, 409, 413, 422),
+             openapi_extra={"requestBody": {"required": True, "content": {
+                 "application/octet-stream": {"schema": {"type": "string", "format": "binary"}}}}})
 async def upload_recording(
     request: Request,
     folder: FolderDep,
-    recording_id: Annotated[str | None, Query(alias="id")] = None,
+    recording_id: Annotated[str | None, Query(alias="id", json_schema_extra=ID_SCHEMA)] = None,
 ) -> dict[str, Any]:
     """Upload an ``.mcap`` as the raw request body (``?id=`` names it; default: a new id).
 
@@ -134,8 +164,8 @@ async def _receive(request: Request, tmp: Path) -> int:
     return size
 
 
-@router.delete("/{recording_id}", status_code=204)
-def delete_recording(recording_id: str, folder: FolderDep) -> Response:
+@router.delete("/{recording_id}", status_code=204, responses=errors(400, 404))
+def delete_recording(recording_id: IdPath, folder: FolderDep) -> Response:
     """Remove one recording."""
     try:
         store.delete_recording(folder, checked_id(recording_id))

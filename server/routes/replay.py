@@ -19,14 +19,15 @@ from server.flight import FlightConflict
 from server.recording import store
 from server.recording.reader import RecordingError, read_recording
 from server.replay import MAX_SPEED, MAX_TRACKS, MIN_SPEED, Replay, ReplayError
-from server.routes.recordings import FolderDep, checked_id
+from server.routes.errors import errors
+from server.routes.recordings import FolderDep, IdItem, checked_id
 
 router = APIRouter(prefix="/api/replay", tags=["replay"])
 _lock = threading.Lock()  # one replay start/stop at a time
 
 
 class ReplayIn(BaseModel):
-    recordings: list[str] = Field(
+    recordings: list[IdItem] = Field(
         min_length=1, max_length=MAX_TRACKS,
         description="recording ids; the first is the pilot's, the others ghosts",
     )  # fmt: skip
@@ -50,7 +51,7 @@ def _stop(request: Request, studio: Any) -> None:
         studio.loop.end_replay()
 
 
-@router.post("", status_code=201)
+@router.post("", status_code=201, responses=errors(400, 404, 409, 422))
 def start_replay(
     body: ReplayIn, request: Request, studio: StudioDep, folder: FolderDep
 ) -> dict[str, Any]:
@@ -89,7 +90,7 @@ def get_replay(request: Request) -> dict[str, Any]:
     return {"state": "idle"} if replay is None else {"state": "replaying", **replay.status()}
 
 
-@router.put("")
+@router.put("", responses=errors(409, 422))
 def control_replay(body: ReplayControl, request: Request) -> dict[str, Any]:
     """Play / pause (``playing``), scrub (``t_s``), speed; 409 when no replay runs."""
     replay = _current(request)

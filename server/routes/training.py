@@ -15,21 +15,23 @@ from pydantic import BaseModel, Field
 
 from server.deps import SettingsDep
 from server.jobs import JobRequestError
-from server.routes.jobs import JobsDep
+from server.routes.errors import errors
+from server.routes.jobs import JobIdOut, JobsDep
+from server.routes.recordings import IdItem
 from server.training import check_request, training_job
 
 router = APIRouter(prefix="/api/training", tags=["training"])
 
 
 class TrainingIn(BaseModel):
-    recordings: list[str] | None = Field(
+    recordings: list[IdItem] | None = Field(
         default=None, description="pilot recording ids (omitted: every pilot recording)")
     params: dict[str, Any] = Field(
         default_factory=dict,
         description="learner parameters (learner.airship.AirshipLearnerParams)")
 
 
-@router.post("", status_code=202)
+@router.post("", status_code=202, response_model=JobIdOut, responses=errors(404, 422))
 def start_training(body: TrainingIn, settings: SettingsDep, jobs: JobsDep) -> dict[str, str]:
     """Queue a training job → ``{"job_id"}``; follow it at ``/api/jobs/{job_id}``."""
     try:

@@ -239,3 +239,29 @@ def test_wrong_method_gets_405_with_allow_and_unknown_api_path_404(served: Serve
     status, _, body = raw(served.port, "GET /api/no-such-thing HTTP/1.1")
     assert status == 404 and body == {"detail": "Not Found"}
     assert raw(served.port, "GET /app.js HTTP/1.1")[0] == 200
+
+
+def test_openapi_names_every_response_the_upload_and_the_id_rule(served: Served) -> None:
+    status, doc = served.call("GET", "/openapi.json")
+    assert status == 200
+    paths = doc["paths"]
+    upload = paths["/api/recordings"]["post"]
+    assert set(upload["responses"]) >= {"201", "400", "401", "403", "409", "413", "415", "422"}
+    assert upload["requestBody"]["content"]["application/octet-stream"]["schema"] == {
+        "type": "string", "format": "binary"}
+    one = paths["/api/recordings/{recording_id}"]
+    assert {p["schema"].get("pattern") for p in one["get"]["parameters"]} == {
+        "^[A-Za-z0-9_-]{1,64}$"}
+    assert set(one["delete"]["responses"]) >= {"204", "400", "401", "404"}
+    assert set(paths["/api/flight/stop"]["post"]["responses"]) >= {"200", "409", "403", "415"}
+    error = doc["components"]["schemas"]["ErrorOut"]["properties"]["detail"]
+    assert {t.get("type") for t in error["anyOf"]} == {"string", "array"}
+    for path, operations in paths.items():
+        for method, op in operations.items():
+            assert "400" in op["responses"], (method, path)  # the Host guard
+            for code, response in op["responses"].items():
+                if int(code) >= 400:
+                    ref = response["content"]["application/json"]["schema"]["$ref"]
+                    assert ref.endswith("/ErrorOut"), (method, path, code)
+    assert paths["/api/jobs/{job_id}"]["get"]["responses"]["200"]["content"][
+        "application/json"]["schema"]["$ref"].endswith("/JobOut")

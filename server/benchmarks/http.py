@@ -1,0 +1,153 @@
+"""Bench rows of the HTTP server: the API stays responsive during a large upload.
+
+- ``GET /api/flight p99 during a 50 MB upload``: latency of the live-status
+  route, polled back to back while a 50 MB recording is uploaded (streamed to
+  disk, then validated on a worker thread), against the same polling with no
+  upload in the same run (ratio = baseline / value, < 1: slower).
+- ``upload 50 MB``: the upload's throughput (stream + write + validate +
+  listing entry), against ``read_recording`` of the same file alone.
+
+The server is ``create_app`` with a headless studio (physics thread running)
+under uvicorn on a loopback port, the client in the same process: both share
+the GIL, as a busy studio's own threads do.
+"""
+
+from __future__ import annotations
+
+import http.client
+import json
+import os
+import socket
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from server.benchmarks import BenchRow
+
+#: the upload's size, bytes
+UPLOAD_BYTES = 50 * 10**6
+#: copies of a bundled demonstration's messages in it (the rest: an attachment)
+FLIGHT_COPIES = 10
+BUNDLED = Path(__file__).resolve().parents[2] / "recordings"
+
+
+def big_recording(path: Path, copies: int = FLIGHT_COPIES, size: int = UPLOAD_BYTES) -> None:
+    """A valid studio recording of ``size`` bytes: the messages of the longest bundled
+    demonstration ``copies`` times one after the other, padded by an MCAP attachment."""
+    from mcap.records import Channel, Message, Metadata
+
+    from server.recording import schemas
+    from server.recording.reader import iter_records, state_row
+    from server.recording.writer import McapOut, summary_metadata
+
+    demo = max(BUNDLED.glob("demo-*.mcap"), key=lambda p: p.stat().st_size)
+    topics: dict[int, str] = {}
+    session: dict[str, str] = {}
+    messages: list[tuple[str, int, bytes]] = []
+    for record in iter_records(demo):
+        if isinstance(record, Message):
+            messages.append((topics[record.channel_id], record.log_time, record.data))
+        elif isinstance(record, Metadata) and record.name == schemas.SESSION_METADATA:
+            session = dict(record.metadata)
+        elif isinstance(record, Channel):
+            topics[record.id] = record.topic
+    span = messages[-1][1] - messages[0][1] + 10**7
+    rows = []
+    with open(path, "wb") as f:
+        out = McapOut(f, session)
+        for k in range(copies):
+            for topic, log_time, data in messages:
+                out.write(topic, log_time + k * span, data)
+                if topic == "/airship/state":
+                    rows.append(state_row(data))
+        out.writer.add_attachment(0, 0, "padding", "application/octet-stream",
+                                  os.urandom(max(0, size - f.tell() - 4096)))
+        out.finish(summary_metadata(rows))
+
+
+def _gets(port: int, until: threading.Event | None, n: int) -> list[float]:
+    """Back-to-back ``GET /api/flight`` latencies, s: ``n`` of them, or until ``until``."""
+    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=60)
+    out: list[float] = []
+    while (until is None and len(out) < n) or (until is not None and not until.is_set()):
+        t0 = time.perf_counter()
+        conn.request("GET", "/api/flight")
+        res = conn.getresponse()
+        res.read()
+        out.append(time.perf_counter() - t0)
+        if res.status != 200:
+            raise RuntimeError(f"GET /api/flight → {res.status}")
+    conn.close()
+    return out
+
+
+def _upload(port: int, body: bytes, done: threading.Event, result: dict[str, Any]) -> None:
+    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=600)
+    t0 = time.perf_counter()
+    conn.request("POST", "/api/recordings?id=bench-upload", body=body,
+                 headers={"Content-Type": "application/octet-stream"})
+    res = conn.getresponse()
+    result["body"] = json.loads(res.read())
+    result["status"], result["s"] = res.status, time.perf_counter() - t0
+    conn.close()
+    done.set()
+
+
+def rows(quick: bool) -> list[BenchRow]:
+    import uvicorn
+
+    from server.app import create_app
+    from server.recording.reader import read_recording
+    from server.settings import Settings
+    from server.studio import Studio
+
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        source = folder / "big.mcap"
+        big_recording(source)
+        body = source.read_bytes()
+        t0 = time.perf_counter()
+        read_recording(source)
+        validate_s = time.perf_counter() - t0
+        settings = Settings(recordings_dir=folder / "rec", calibration_path=folder / "cal.json")
+        studio = Studio(settings, record=False)
+        studio.open()
+        sock = socket.socket()
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+        server = uvicorn.Server(uvicorn.Config(create_app(settings, studio), log_level="warning"))
+        thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
+        thread.start()
+        try:
+            while not server.started:
+                thread.join(0.02)
+            idle = _gets(port, None, 200 if quick else 1000)
+            done = threading.Event()
+            result: dict[str, Any] = {}
+            sender = threading.Thread(target=_upload, args=(port, body, done, result))
+            sender.start()
+            during = _gets(port, done, 0)
+            sender.join()
+        finally:
+            server.should_exit = True
+            thread.join(5)
+            sock.close()
+            studio.close()
+    if result.get("status") != 201:
+        raise RuntimeError(f"the bench upload was refused: {result}")
+    p99, idle_p99 = (float(np.percentile(x, 99)) * 1e3 for x in (during, idle))
+    mb = len(body) / 1e6
+    return [
+        BenchRow("http", "GET /api/flight p99 during a 50 MB upload", p99, "ms",
+                 "no upload", idle_p99, goal="≤ 100 ms", met=p99 <= 100.0,
+                 note=f"{len(during)} GETs during the upload, max "
+                      f"{max(during) * 1e3:.1f} ms; ratio = baseline / value"),
+        BenchRow("http", "upload 50 MB (stream, write, validate)", mb / result["s"], "MB/s",
+                 "read_recording alone", mb / validate_s, higher_is_better=True,
+                 note=f"{result['s']:.2f} s for {FLIGHT_COPIES} copies of a demonstration "
+                      "padded by an attachment; ratio = value / baseline"),
+    ]
