@@ -18,6 +18,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "demos": ("server.demos", "regenerate the bundled demonstrations with the synthetic pilot"),
     "train": ("server.training", "train a learner from recordings"),
     "mission": ("server.missions", "fly a learner on a task into a recording"),
+    "practice": ("server.practice", "a learner practises a task in the simulator (a new learner)"),
     "reproduce": ("server.reproduce", "re-run the dissertation's case studies"),
     "info": ("server.recording.info", "summarise an MCAP recording"),
     "bench": ("server.benchmarks", "print the performance table"),

@@ -58,6 +58,8 @@ class FlightSample:
         target: ``sim.TargetPose`` of the virtual target at ``t``.
         error: ``sim.TaskError`` at ``t`` (heading frame, Δψ wrapped).
         reward: reward rate at ``t``, 1/s (``sim.reward``; return = Σ r·dt, Eq. 2.1).
+        legs_to_go: a mission's progress term in ``reward`` at ``t``, 1/s
+            (``sim.TaskRun.legs_to_go``; 0 for other tasks).
     """
 
     t: float
@@ -66,6 +68,7 @@ class FlightSample:
     target: Any
     error: Any
     reward: float
+    legs_to_go: float = 0.0
 
 
 class FlightSession:
@@ -108,12 +111,13 @@ class FlightSession:
         self.state = self.airship.step(command)
         self.target = self.run.update(self.state)
         error = self.run.error(self.state)
-        r = float(reward(error, self.state))
+        legs_to_go = self.run.legs_to_go
+        r = float(reward(error, self.state, legs_to_go))
         self.total_return += r * self.dt
         self.steps += 1
         sample = FlightSample(
             t=float(self.state.t), state=self.state, pilot=pilot, target=self.target,
-            error=error, reward=r,
+            error=error, reward=r, legs_to_go=legs_to_go,
         )
         if self.recorder is not None:
             self.recorder.add(sample)

@@ -7,6 +7,8 @@ keeps one record per job::
     status    queued → running → succeeded | failed | cancelled
     progress  0..1, never decreasing (clamped here, whatever the worker sends)
     message   the latest human-readable line from the worker (or why it failed)
+    data      the latest structured progress the worker sent (a practice job's
+              learning curve so far), or None
     result    the JSON-able dict the job function returned
 
 Records are persisted as ``<folder>/<job_id>.json`` (written atomically) on
@@ -22,7 +24,7 @@ ends, and request-handler threads come and go.
 
 A job function is a module-level callable ``fn(ctx: JobContext, **kwargs) ->
 dict`` (importable by the spawned worker); it reports with
-``ctx.progress(fraction, message)``.
+``ctx.progress(fraction, message, data=None)``.
 """
 
 from __future__ import annotations
@@ -74,6 +76,7 @@ class Job:
     status: JobStatus = "queued"
     progress: float = 0.0
     message: str = ""
+    data: dict[str, Any] | None = None
     result: dict[str, Any] | None = None
     params: dict[str, Any] = field(default_factory=dict)
     created_at: float = 0.0  # epoch s
@@ -95,19 +98,22 @@ class JobContext:
         self._conn = conn
         self._last_sent = (-1.0, "", 0.0)
 
-    def progress(self, fraction: float, message: str = "") -> None:
-        """Report ``fraction`` (0..1) done, with an optional message.
+    def progress(self, fraction: float, message: str = "",
+                 data: dict[str, Any] | None = None) -> None:
+        """Report ``fraction`` (0..1) done, with an optional message and JSON-able data.
 
         Sends are thinned (a change of ≥ 0.5 %, a new message, or 0.2 s
-        passed) so a tight loop can call this every iteration.
+        passed) so a tight loop can call this every iteration; a call with
+        ``data`` is always sent.
         """
         fraction = float(min(max(fraction, 0.0), 1.0))
         last_f, last_m, last_t = self._last_sent
         now = time.monotonic()
-        if fraction - last_f < 0.005 and message == last_m and now - last_t < 0.2:
+        if (data is None and fraction - last_f < 0.005 and message == last_m
+                and now - last_t < 0.2):
             return
         self._last_sent = (fraction, message, now)
-        self._conn.send(("progress", fraction, message))
+        self._conn.send(("progress", fraction, message, data))
 
 
 def _die_with_parent(parent_pid: int) -> None:
@@ -352,7 +358,9 @@ class JobRunner:
             while slot.conn.poll():
                 msg = slot.conn.recv()
                 if msg[0] == "progress":
-                    self._update(slot, False, progress=msg[1], message=msg[2] or slot.job.message)
+                    data = msg[3] if msg[3] is not None else slot.job.data
+                    self._update(slot, False, progress=msg[1], message=msg[2] or slot.job.message,
+                                 data=data)
                 elif msg[0] == "result":
                     self._update(slot, True, status="succeeded", progress=1.0, result=msg[1],
                                  finished_at=time.time(), message="done")

@@ -12,7 +12,9 @@ task's box test at the end), ``time_to_reach_s`` (first time inside the final
 box, ``None`` if never), ``final_error`` {dx, dy, dz m, dpsi_deg}; and
 ``held_s``: how long, at the end, the airship stayed in the final box
 (``reached``) and within the hold tolerances :data:`HOLD_TOL` (|Δx| ≤ 0.3 m,
-|Δz| ≤ 0.2 m, |Δψ| ≤ 3°).
+|Δz| ≤ 0.2 m, |Δψ| ≤ 3°); ``left_hangar_s`` (when the airship left the
+hangar geofence, ``sim.hangar``, which ends the flight; else ``None``) and a
+``message`` saying so.
 """
 
 from __future__ import annotations
@@ -90,6 +92,8 @@ def fly_mission(learner: Any, task: Any, recordings_dir: Path | None, learner_id
         held_steps = held_steps + 1 if inside else 0
         if progress is not None and i % 500 == 0:
             progress(i / steps, f"t = {sample.t:.0f} s")
+        if session.run.left_hangar_s is not None:
+            break
     wall = time.perf_counter() - wall
     summary = recorder.finish() if recorder is not None else {}
     if summary.get("error"):
@@ -106,8 +110,11 @@ def fly_mission(learner: Any, task: Any, recordings_dir: Path | None, learner_id
         "final_error": {"dx": e.dx, "dy": e.dy, "dz": e.dz,
                         "dpsi_deg": math.degrees(e.dpsi)} if e is not None else None,
         "held_s": held_steps * session.dt,
-        "duration_s": steps * session.dt,
-        "realtime_factor": steps * session.dt / max(wall, 1e-9),
+        "left_hangar_s": session.run.left_hangar_s,
+        "message": (f"left the hangar at t = {session.run.left_hangar_s:.1f} s"
+                    if session.run.left_hangar_s is not None else "flown to the end"),
+        "duration_s": session.steps * session.dt,
+        "realtime_factor": session.steps * session.dt / max(wall, 1e-9),
         "decision_latency_ms": {"median": 1e3 * decisions[len(decisions) // 2],
                                 "p99": 1e3 * decisions[int(0.99 * (len(decisions) - 1))]}
         if decisions else None,

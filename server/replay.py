@@ -64,7 +64,7 @@ class Track:
         if len(rec.t) == 0:
             raise ReplayError(f"recording {recording_id!r} has no state samples to replay")
         t0 = float(rec.t[0])
-        cum = cumulative_return(rec.t, state_rewards(rec.state, rec.error))
+        cum = cumulative_return(rec.t, state_rewards(rec.state, rec.error, rec.legs_to_go))
         ghost = index > 0
         color = GHOST_COLORS[(index - 1) % len(GHOST_COLORS)] if ghost else PILOT_COLOR
         return cls(recording_id, rec, rec.t - t0, rec.t_target - t0, cum, color, ghost)

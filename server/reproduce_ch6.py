@@ -105,14 +105,15 @@ def _return_until(rec: Any, t_end: float) -> float:
     from server.recording.reader import flight_return, state_rewards
 
     keep = rec.t <= t_end + 1e-9
-    return flight_return(rec.t[keep], state_rewards(rec.state[keep], rec.error[keep]))
+    return flight_return(rec.t[keep], state_rewards(rec.state[keep], rec.error[keep],
+                                                    rec.legs_to_go[keep]))
 
 
 def _cumulative_return(rec: Any) -> np.ndarray:
     """R(t) of a recording at its state samples (Eq. 2.1)."""
     from server.recording.reader import cumulative_return, state_rewards
 
-    return cumulative_return(rec.t, state_rewards(rec.state, rec.error))
+    return cumulative_return(rec.t, state_rewards(rec.state, rec.error, rec.legs_to_go))
 
 
 def _hold(rec: Any) -> dict[str, float]:

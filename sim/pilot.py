@@ -216,6 +216,6 @@ def fly(task: Task, seed: int = 0, params: AirshipParams | None = None, dt: floa
         state = ship.step(cmd)
         states.append(state)
         pose = run.update(state)
-        total += reward(run.error(state), state) * dt
+        total += reward(run.error(state), state, run.legs_to_go) * dt
     return Flight(task, states, stick_t, sticks, run.reached, run.time_reached_s,
                   run.error(state), total)

@@ -24,6 +24,8 @@ around a 5.0 m x 1.6 m x ~1.6 m hull; the hull is inside it when its centre is
 within |dx| <= 0.5 m, |dy| <= 0.5 m, |dz| <= 0.4 m and |dpsi| <= 10°
 (a 10° yaw swings the 2.5 m half-hull by 0.43 m). A speed task counts as
 reached only once its box has stopped; a mission once its last box is reached.
+A flight ends when the task's time is up or when the airship leaves the hangar
+(``sim.hangar``).
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from sim.airship import AirshipState
+from sim.hangar import inside_hangar
 
 SPEED_ON_S = 5.0  #: s, speed tasks: the box starts moving
 SPEED_OFF_S = 30.0  #: s, speed tasks: the box stops (the second, opposite step)
@@ -105,23 +108,46 @@ def task_error(state: AirshipState, pose: TargetPose) -> TaskError:
 REWARD_WEIGHTS = {"position": 1.0, "heading": 1.0, "speed": 0.2, "rate": 0.2}
 
 
-def reward(err: TaskError, state: AirshipState) -> float:
+def reward(err: TaskError, state: AirshipState, legs_to_go: float = 0.0) -> float:
     """Reward rate (1/s) at one instant; the return of a flight is sum(r * dt) (Eq. 2.1).
 
     In the spirit of Eqs. (4.4) and (4.6), quadratic in the task errors and speeds:
 
         r = -[ (dx^2 + dy^2 + dz^2) + dpsi^2 + 0.2 (du^2 + dv^2 + dw^2)
-               + 0.2 (dr^2 + p^2 + q^2) ]
+               + 0.2 (dr^2 + p^2 + q^2) ] - legs_to_go
 
     (weights ``REWARD_WEIGHTS``, each making its term 1/s). The speed errors are
     relative to the box (``err``); the box never rolls or pitches, so p and q
-    come from ``state``. Being a rate, the return does not depend on the
-    sampling rate. Recordings, the learner and the UI all use this function.
+    come from ``state``. ``legs_to_go`` (1/s) is a mission's progress term,
+    :attr:`TaskRun.legs_to_go` (0 for every other task). Being a rate, the
+    return does not depend on the sampling rate. Recordings, the learner and
+    the UI all use this function.
     """
     wp, wh, ws, wr = (REWARD_WEIGHTS[k] for k in ("position", "heading", "speed", "rate"))
     return -(wp * (err.dx ** 2 + err.dy ** 2 + err.dz ** 2) + wh * err.dpsi ** 2
              + ws * (err.du ** 2 + err.dv ** 2 + err.dw ** 2)
-             + wr * (err.dr ** 2 + state.p ** 2 + state.q ** 2))
+             + wr * (err.dr ** 2 + state.p ** 2 + state.q ** 2)) - legs_to_go
+
+
+def leg_costs(spec: dict[str, Any]) -> tuple[float, ...]:
+    """A mission's leg costs c_j (1/s): the position and heading terms of the reward
+    for leg j's own displacement, c_j = w_p d_j^2 (forward or climb d_j, m) or
+    w_h theta_j^2 (turn theta_j, rad); () for a task that is not a mission.
+
+    While leg i is flown the reward carries legs_to_go = sum_{j > i} c_j, so a
+    mission that never enters a leg's box pays every later leg's cost for as
+    long as it flies, and entering a box trades c_{i+1} for the error to the
+    next box, which starts at about the same rate: no mission scores better by
+    stopping short of a box than by completing it.
+    """
+    if spec.get("kind") != "mission":
+        return ()
+    wp, wh = REWARD_WEIGHTS["position"], REWARD_WEIGHTS["heading"]
+    costs = []
+    for leg in spec["legs"]:
+        (key, value), = leg.items()
+        costs.append(wh * math.radians(value) ** 2 if key == "turn_deg" else wp * value ** 2)
+    return tuple(costs)
 
 
 def _finite(name: str, value: Any) -> float:
@@ -257,8 +283,11 @@ class TaskRun:
             self._poses = []
         self.pose = self.pose_at(state.t)
         self._last = (state, self.pose, task_error(state, self.pose))
+        self._leg_costs = leg_costs(task.spec)
         self.reached = False
         self.time_reached_s: float | None = None
+        #: task time (s) at which the airship left the hangar (``sim.hangar``), or None
+        self.left_hangar_s: float | None = None
         self.finished = False
 
     def pose_at(self, t: float) -> TargetPose:
@@ -294,8 +323,16 @@ class TaskRun:
         self.reached = box_final and inside
         if self.reached and self.time_reached_s is None:
             self.time_reached_s = tau
-        self.finished = tau >= self.task.duration_s - 1e-9
+        if self.left_hangar_s is None and not inside_hangar(state.x, state.y, state.z):
+            self.left_hangar_s = tau
+        self.finished = tau >= self.task.duration_s - 1e-9 or self.left_hangar_s is not None
         return self.pose
+
+    @property
+    def legs_to_go(self) -> float:
+        """The progress term of the reward (1/s): the costs of the legs after the
+        current one (:func:`leg_costs`); 0 for tasks that are not missions."""
+        return float(sum(self._leg_costs[self.leg + 1:]))
 
     def error(self, state: AirshipState) -> TaskError:
         """The task error of ``state`` against the current box (heading frame)."""

@@ -1,13 +1,25 @@
-"""Flying with a learner: decisions every period, hold/apply timing, learning as it flies."""
+"""Flying with a learner: decisions every period, hold/apply timing, the sticks, the log.
+
+The learner acts through the pilot's stick path (Ch. 5.3.2): its command
+(T_M N, μ rad, T_T N) becomes RC pulse widths with ``sim.command_to_sticks``,
+rounded to whole µs as an RC frame carries them, and those become the applied
+command with ``sim.sticks_to_command``. The studio's live flight, missions and
+practice flights all fly through :meth:`AirshipController.sticks`, so the same
+learner flies the same flight everywhere.
+"""
 
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING
+from dataclasses import dataclass, field
+from operator import attrgetter
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from learner.airship.features import (
+    ERROR_FIELDS,
+    STATE_FIELDS,
     UNITS,
     FloatArray,
     lateral_reward,
@@ -20,6 +32,56 @@ from learner.airship.units import AirshipUnit
 if TYPE_CHECKING:
     from learner.airship.learner import AirshipLearner
 
+Sticks = tuple[int, int, int]
+#: one physics step as the controller keeps it: (t s, the state's fields, the error's fields)
+Row = tuple[float, tuple[float, ...], tuple[float, ...]]
+
+
+_state_fields = attrgetter(*STATE_FIELDS)
+_error_fields = attrgetter(*ERROR_FIELDS)
+
+
+def state_row(state: Any) -> FloatArray:
+    """An ``sim.AirshipState`` as its (16,) row (field order of ``STATE_FIELDS``)."""
+    return np.array(_state_fields(state), dtype=np.float64)
+
+
+def error_row(error: Any) -> FloatArray:
+    """A ``sim.TaskError`` as its (8,) row (field order of ``ERROR_FIELDS``)."""
+    return np.array(_error_fields(error), dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class Exploration:
+    """A held exploratory offset: from ``start_s`` to ``end_s`` (s of flight time) every
+    decision's action is the greedy one plus ``offsets[unit]`` (action units, one per
+    action of the unit), clipped to the actuator limits."""
+
+    start_s: float
+    end_s: float
+    offsets: dict[str, tuple[float, ...]]
+
+    def active(self, t: float) -> bool:
+        return self.start_s <= t < self.end_s
+
+
+@dataclass
+class FlightLog:
+    """Per unit, the flown decisions: states (K, S), applied actions (K, A) and the
+    rewards R (K,) of their periods (the integral of the unit reward rate, Eq. 2.1)."""
+
+    s: dict[str, list[FloatArray]] = field(default_factory=lambda: {n: [] for n in UNITS})
+    a: dict[str, list[FloatArray]] = field(default_factory=lambda: {n: [] for n in UNITS})
+    R: dict[str, list[float]] = field(default_factory=lambda: {n: [] for n in UNITS})
+
+    def arrays(self, unit: str) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(s, a, R) of ``unit`` over the decisions whose period has ended."""
+        k = len(self.R[unit])
+        width_s, width_a = len(UNITS[unit][0]), len(UNITS[unit][1])
+        s = np.array(self.s[unit][:k]).reshape(k, width_s)
+        a = np.array(self.a[unit][:k]).reshape(k, width_a)
+        return s, a, np.array(self.R[unit], dtype=np.float64)
+
 
 class AirshipController:
     """Flies with an :class:`AirshipLearner`: decisions every period, hold/apply
@@ -27,45 +89,91 @@ class AirshipController:
     the mission-execution stage of Ch. 6.3 ("learning continues parallel to
     the execution of the mission"; :meth:`AirshipUnit.mission_update`).
 
-    :meth:`act` is called at every physics step with the current state and
-    task error; it returns the command (T_M N, μ rad, T_T N) to apply.
+    :meth:`sticks` is called at every physics step with the current state and
+    task error; it returns the (main, tilt, tail) pulse widths to apply.
+    ``exploration`` adds a held offset to the greedy actions (practice flights).
+    ``log`` holds every decision's state, applied action and period reward.
     """
 
-    def __init__(self, learner: AirshipLearner, learn: bool = True) -> None:
+    def __init__(self, learner: AirshipLearner, learn: bool = True,
+                 exploration: Exploration | None = None, sim_params: Any = None) -> None:
+        from sim import AirshipParams
+
         self.learner = learner
         self.learn = learn
+        self.exploration = exploration
+        self.sim_params = sim_params if sim_params is not None else AirshipParams()
         self.decisions = 0
         self.decision_s: list[float] = []  # wall time of each decision, s (latency)
+        self.log = FlightLog()
         self._t_decision: float | None = None
-        self._s: tuple[FloatArray, FloatArray] | None = None
-        self._a: tuple[FloatArray, FloatArray] | None = None
-        self._R = np.zeros(2)
-        self._last: tuple[float, FloatArray, FloatArray] | None = None
+        self._apply: Sticks = (0, 0, 0)  # sticks during the hold window
+        self._rest: Sticks = (0, 0, 0)  # sticks for the rest of the period
+        self._rows: list[Row] = []  # the period's steps
 
-    def act(self, t: float, state: FloatArray, error: FloatArray) -> tuple[float, float, float]:
-        """The command at sim time ``t`` (s) for an AirshipState row and a TaskError row."""
+    def sticks(self, t: float, state: Any, error: Any) -> Sticks:
+        """The pulse widths (µs) at sim time ``t`` (s) for a ``sim.AirshipState`` and a
+        ``sim.TaskError``."""
         p = self.learner.params
-        if self._last is not None:  # integrate the unit rewards (rectangle rule, Eq. 2.1)
-            t_prev, st_prev, er_prev = self._last
-            dt = t - t_prev
-            self._R += dt * np.array([float(longitudinal_reward(st_prev, er_prev)),
-                                      float(lateral_reward(st_prev, er_prev))])
-        self._last = (t, np.asarray(state, float), np.asarray(error, float))
+        row = (t, _state_fields(state), _error_fields(error))
         if self._t_decision is None or t >= self._t_decision + p.decision_period_s - 1e-9:
-            wall = time.perf_counter()
-            s_now = (longitudinal_state(state, error), lateral_state(state, error))
-            if self.learn and self._s is not None and self._a is not None:
-                for i, name in enumerate(UNITS):
-                    unit = self.learner.units[name]
-                    learn = unit.mission_update if isinstance(unit, AirshipUnit) else unit.update
-                    learn(self._s[i], self._a[i], float(self._R[i]), s_now[i])
-            self._a = self.learner.decide(state, error)
-            self._s, self._R = s_now, np.zeros(2)
-            self._t_decision = t
-            self.decisions += 1
-            self.decision_s.append(time.perf_counter() - wall)
-        assert self._a is not None and self._t_decision is not None
-        (T_M, mu), (T_T,) = self._a
-        if t < self._t_decision + p.hold_s - 1e-9:
-            return float(T_M), float(mu), float(T_T)
-        return 0.0, float(mu), 0.0  # the rest of the period: thrusters neutral, tilt kept
+            self._decide(row)
+        else:
+            self._rows.append(row)
+        assert self._t_decision is not None
+        return self._apply if t < self._t_decision + p.hold_s - 1e-9 else self._rest
+
+    def _decide(self, row: Row) -> None:
+        from sim import Command, command_to_sticks, sticks_to_command
+
+        wall = time.perf_counter()
+        t, st, er = row[0], np.array(row[1]), np.array(row[2])
+        s_now = {"longitudinal": longitudinal_state(st, er), "lateral": lateral_state(st, er)}
+        if self._t_decision is not None:
+            self._close_period(t, s_now)
+        actions = dict(zip(UNITS, self.learner.decide(st, er), strict=True))
+        if self.exploration is not None and self.exploration.active(t):
+            for name, offset in self.exploration.offsets.items():
+                unit = self.learner.units[name]
+                actions[name] = np.clip(actions[name] + np.asarray(offset, float),
+                                        unit.action_low, unit.action_high)
+        (T_M, mu), (T_T,) = actions["longitudinal"], actions["lateral"]
+        apply = command_to_sticks(Command(float(T_M), float(mu), float(T_T)), self.sim_params)
+        self._apply = (round(apply[0]), round(apply[1]), round(apply[2]))
+        rest = command_to_sticks(Command(0.0, float(mu), 0.0), self.sim_params)
+        self._rest = (round(rest[0]), round(rest[1]), round(rest[2]))
+        applied = sticks_to_command(*self._apply, self.sim_params)
+        flown = {"longitudinal": np.array([applied.thrust_main, applied.tilt]),
+                 "lateral": np.array([applied.thrust_tail])}
+        for name in UNITS:
+            self.log.s[name].append(s_now[name])
+            self.log.a[name].append(flown[name])
+        self._rows = [row]
+        self._t_decision = t
+        self.decisions += 1
+        self.decision_s.append(time.perf_counter() - wall)
+
+    def _close_period(self, t_end: float, s_next: dict[str, FloatArray]) -> None:
+        """The rewards of the period that ends at ``t_end`` (rectangle rule, Eq. 2.1) into
+        the log, and the mission-stage update if ``learn``."""
+        times = np.array([r[0] for r in self._rows] + [t_end])
+        st = np.array([r[1] for r in self._rows])
+        er = np.array([r[2] for r in self._rows])
+        dt = np.diff(times)
+        R = {"longitudinal": float(longitudinal_reward(st, er) @ dt),
+             "lateral": float(lateral_reward(st, er) @ dt)}
+        for name in UNITS:
+            self.log.R[name].append(R[name])
+            if self.learn:
+                unit = self.learner.units[name]
+                update = unit.mission_update if isinstance(unit, AirshipUnit) else unit.update
+                update(self.log.s[name][-1], self.log.a[name][-1], R[name], s_next[name])
+
+    def finish(self, t_end: float, state: Any, error: Any) -> FlightLog:
+        """Close the last period at ``t_end`` (s; the state and error there) and return the
+        log: every decision with its period's reward."""
+        if self._t_decision is not None and len(self.log.R["lateral"]) < self.decisions:
+            st, er = state_row(state), error_row(error)
+            s_end = {"longitudinal": longitudinal_state(st, er), "lateral": lateral_state(st, er)}
+            self._close_period(t_end, s_end)
+        return self.log

@@ -14,16 +14,19 @@ from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from learner.airship.features import UNITS, FloatArray, lateral_state, longitudinal_state
 from learner.airship.params import AirshipLearnerParams, UnitParams, actuator_limits
 from learner.airship.replay import Progress, action_replay
 from learner.airship.transitions import Demonstration, Transitions, demonstration_transitions
 from learner.airship.tuning import choose_h, choose_weights
 from learner.airship.units import load_unit, make_unit
+from learner.airship.values import return_to_go
 from learner.lwrq import LWRQ
 
 if TYPE_CHECKING:
-    from learner.airship.controller import AirshipController
+    from learner.airship.controller import AirshipController, Exploration
 
 FORMAT = "airship-studio-airship-learner"
 #: 2: the longitudinal ``turn`` state; 3: unit files describe their unit (selector, NeighbourParams)
@@ -72,13 +75,61 @@ class AirshipLearner:
         return out
 
     def train(self, demos: Sequence[Demonstration], progress: Progress | None = None) -> None:
-        """The pilot-demonstration stage (Ch. 6.1): action replay of every
-        demonstration into both units (:func:`action_replay`)."""
+        """The pilot-demonstration stage (Ch. 6.1): every demonstration's transitions
+        into both units, valued by their returns-to-go (``values`` ``return-to-go``,
+        :func:`learner.airship.values.return_to_go`) or by action replay
+        (``q-learning``, :func:`action_replay`)."""
         if not demos:
             raise ValueError("training needs at least one demonstration")
         per_unit = self.transitions(demos)
         if self.params.auto:
             self._choose_params(per_unit, progress)
+        self.info.setdefault("demonstrations", []).extend(d.name for d in demos)
+        self.info["transitions"] = {n: int(sum(len(t) for t in trs))
+                                    for n, trs in per_unit.items()}
+        if self.params.values == "return-to-go":
+            for name, trs in per_unit.items():
+                for tr in trs:
+                    self.add_transitions(name, tr.s, tr.a, tr.R)
+        else:
+            self.info["replay_change"] = self._replay(per_unit, progress)
+        self.info["dataset_sizes"] = self.dataset_sizes()
+        if progress is not None:
+            progress(1.0, "trained")
+
+    def add_transitions(self, unit: str, s: FloatArray, a: FloatArray, R: FloatArray,
+                        sparsify: bool = True) -> None:
+        """One flight's decisions (states, applied actions, period rewards, in time
+        order) into ``unit``, each valued by its return-to-go. With ``sparsify``
+        (Sec. 3.1), a pair that visits a stored one overwrites that one's value;
+        without, every pair is stored as flown (a practice flight: the pairs are
+        the course the learner must fly again, and a visited pair would keep its
+        old action), the oldest entries making room beyond the capacity."""
+        if not len(R):
+            return
+        target = self.units[unit]
+        values = return_to_go(R, target.gamma)
+        if sparsify:
+            target.add(s, a, values)
+            return
+        pairs = np.concatenate([np.asarray(s, float), np.asarray(a, float)], axis=1)
+        overflow = len(target) + len(pairs) - target.capacity
+        if overflow > 0:
+            target.lwr.drop_oldest(overflow)
+        target.lwr.append(pairs[-target.capacity:], values[-target.capacity:])
+
+    def copy(self) -> AirshipLearner:
+        """An independent learner with the same parameters, limits, info and data."""
+        twin = AirshipLearner(self.params, info=json.loads(json.dumps(self.info)))
+        twin.limits = dict(self.limits)
+        twin.units = twin._empty_units()
+        for name, unit in self.units.items():
+            twin.units[name].lwr.append(unit.lwr.features, unit.lwr.labels)
+        return twin
+
+    def _replay(self, per_unit: dict[str, list[Transitions]],
+                progress: Progress | None) -> dict[str, list[float]]:
+        """Action replay of every demonstration into both units; each unit's curve."""
         curves: dict[str, list[float]] = {}
         # progress: the longitudinal unit costs most (2 actions, 7 states): 85 %
         share = {"longitudinal": (0.0, 0.85), "lateral": (0.85, 0.15)}
@@ -92,11 +143,7 @@ class AirshipLearner:
 
             curves[name] = action_replay(self.units[name], trs, self.params.replay_sweeps,
                                          self.params.replay_tol, report)
-        self.info.setdefault("demonstrations", []).extend(d.name for d in demos)
-        self.info["transitions"] = {n: int(sum(len(t) for t in trs))
-                                    for n, trs in per_unit.items()}
-        self.info["replay_change"] = curves
-        self.info["dataset_sizes"] = self.dataset_sizes()
+        return curves
 
     def _choose_params(self, per_unit: dict[str, list[Transitions]],
                        progress: Progress | None) -> None:
@@ -128,11 +175,13 @@ class AirshipLearner:
         a_lat, _ = self.lateral.best_action(lateral_state(state, error))
         return a_lon, a_lat
 
-    def controller(self, learn: bool = True) -> AirshipController:
-        """A controller flying with this learner (learning as it flies if ``learn``)."""
+    def controller(self, learn: bool = True, exploration: Exploration | None = None,
+                   sim_params: Any = None) -> AirshipController:
+        """A controller flying with this learner (learning as it flies if ``learn``;
+        with a held exploratory offset if ``exploration``)."""
         from learner.airship.controller import AirshipController
 
-        return AirshipController(self, learn)
+        return AirshipController(self, learn, exploration, sim_params)
 
     # ---- persistence -----------------------------------------------------------------------
 

@@ -22,6 +22,8 @@ Limits = dict[str, tuple[float, float]]
 #: the selectors of an airship unit: ``neighbour`` (:class:`learner.airship.AirshipUnit`)
 #: and the LWRQ's own
 UNIT_SELECTORS = ("neighbour", *SELECTORS)
+#: how a learner's values are learned (:class:`AirshipLearnerParams` ``values``)
+VALUE_TARGETS = ("return-to-go", "q-learning")
 
 
 def actuator_limits(sim_params: Any = None) -> Limits:
@@ -62,7 +64,10 @@ class UnitParams:
     Attributes:
         state_weights: diagonal of M for the states (Eq. 3.2), 1/unit², one per state.
         action_weights: diagonal of M for the actions (Eq. 3.2), 1/unit², one per action.
-        h, k, k_select, alpha, gamma, sparsify_distance, capacity: as in LWRQ.
+        h, k, k_select, alpha, sparsify_distance, capacity: as in LWRQ.
+        gamma: discount per decision, of the returns-to-go
+            (:mod:`learner.airship.values`) and of Eq. (3.33); 0.995 per 0.2 s
+            decision is a horizon of 1 / (1 - γ) = 200 decisions, 40 s.
         selector: one of :data:`UNIT_SELECTORS`: ``neighbour`` (the best stored
             neighbour action, the first step of Sec. 3.2.2), ``quadratic``
             (Sec. 3.2.1) or ``nelder-mead`` (Sec. 3.2.2).
@@ -75,7 +80,7 @@ class UnitParams:
     k: int = 20
     k_select: int = 10
     alpha: float = 0.45
-    gamma: float = 0.9
+    gamma: float = 0.995
     sparsify_distance: float = 0.02
     capacity: int = 50_000
     selector: str = "neighbour"
@@ -138,6 +143,10 @@ class AirshipLearnerParams:
     Attributes:
         decision_period_s: time between two decisions (and two learning updates), s.
         hold_s: how long a decided action is applied within its period, s (≤ period).
+        values: how the stored action-values are learned from the demonstrations:
+            ``return-to-go`` (each transition's discounted return-to-go,
+            :func:`learner.airship.values.return_to_go`) or ``q-learning``
+            (the dissertation's action replay of Eq. 3.33 until the values settle).
         replay_sweeps: most passes of action replay over the demonstrations.
         replay_tol: replay stops when the largest value change of a pass is
             below this fraction of the value range ("until the values settle").
@@ -148,6 +157,7 @@ class AirshipLearnerParams:
 
     decision_period_s: float = 0.2  # s; README "measured": why 0.2 s and not 0.3 or 0.1 s
     hold_s: float = 0.2
+    values: str = "return-to-go"
     replay_sweeps: int = 20
     replay_tol: float = 0.01
     auto: bool = False
@@ -160,6 +170,8 @@ class AirshipLearnerParams:
                              "range 0.01-5 s")
         if not 0 < self.hold_s <= self.decision_period_s + 1e-12:
             raise ValueError(f"hold_s = {self.hold_s} s must be in (0, decision_period_s]")
+        if self.values not in VALUE_TARGETS:
+            raise ValueError(f"values = {self.values!r} is not one of {VALUE_TARGETS}")
         if not 1 <= self.replay_sweeps <= 1000:
             raise ValueError(f"replay_sweeps = {self.replay_sweeps} is out of range 1-1000")
         if not 0 < self.replay_tol < 1:

@@ -1,11 +1,10 @@
 """The learner as a pilot: an :class:`InputSource` flown by an airship learner.
 
-The learner acts through the same path as a human pilot (Ch. 5.3.2): its
-command (T_M, μ, T_T) becomes RC stick pulse widths with
-``sim.command_to_sticks`` and those become the applied command with
-``sim.sticks_to_command`` — exactly what an RC frame of the same sticks
-would give. Decisions, hold/apply timing and learning-as-it-flies are the
-:class:`learner.airship.AirshipController`'s.
+The learner acts through the same path as a human pilot (Ch. 5.3.2): the
+:class:`learner.airship.AirshipController` turns its command into RC stick
+pulse widths (decisions, hold/apply timing and learning as it flies are
+its), and those become the applied command with ``sim.sticks_to_command`` —
+exactly what an RC frame of the same sticks would give.
 
 :class:`TakeoverSource` lets the learner fly the live airship while a pilot
 watches: the moment a pilot stick leaves neutral by more than a threshold,
@@ -16,10 +15,7 @@ the pilot has the airship for the rest of the flight (Ch. 1.2.6,
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import astuple
 from typing import Any
-
-import numpy as np
 
 from server.inputs.base import NEUTRAL_STICKS_US, DeviceFreeSource, InputSource, PilotInput
 
@@ -41,14 +37,9 @@ class LearnerSource(DeviceFreeSource):
 
     def read(self, now_s: float, state: Any, pose: Any) -> PilotInput:
         """The learner's sticks for ``state`` against the box ``pose``; ``fresh`` on decisions."""
-        from sim import Command, command_to_sticks, sticks_to_command, task_error
+        from sim import sticks_to_command, task_error
 
-        err = task_error(state, pose)
-        T_M, mu, T_T = self.controller.act(
-            now_s, state.as_array(), np.array(astuple(err))  # TaskError field order
-        )
-        main_us, tilt_us, tail_us = command_to_sticks(Command(T_M, mu, T_T), self.params)
-        sticks = (int(round(main_us)), int(round(tilt_us)), int(round(tail_us)))
+        sticks = self.controller.sticks(now_s, state, task_error(state, pose))
         cmd = sticks_to_command(*sticks, self.params)
         fresh = self.controller.decisions != self._decisions
         self._decisions = self.controller.decisions

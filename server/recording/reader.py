@@ -58,6 +58,8 @@ class Recording:
     - ``t_cmd`` (M,), ``cmd`` (M, 3) = (thrust_main_cmd N, tilt_cmd rad,
       thrust_tail_cmd N), ``pwm`` M tuples of µs as received, ``link_ok`` (M,).
     - ``t_target`` (K,), ``target`` (K, 4) = target box (x, y, z m, psi rad).
+    - ``legs_to_go`` (N,) 1/s: a mission's progress term of the reward at the state
+      samples (``sim.TaskRun.legs_to_go``; 0 for other tasks).
     - ``meta``: the session metadata, ``task`` and ``sim_params`` decoded from
       JSON, ``recovered`` a bool; ``undiscounted_return`` see :func:`flight_return`.
     """
@@ -76,6 +78,7 @@ class Recording:
     target: np.ndarray
     channels: dict[str, ChannelStats]
     undiscounted_return: float
+    legs_to_go: np.ndarray
     input_sources: tuple[str, ...] = field(default=())
 
     @property
@@ -120,25 +123,29 @@ def cumulative_return(t: np.ndarray, rewards: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(r_arr[:-1] * np.diff(t_arr))])[: t_arr.size]
 
 
-def state_rewards(state: np.ndarray, error: np.ndarray) -> np.ndarray:
-    """``sim.reward(err, state)`` (the project's one reward function) at every sample."""
+def state_rewards(state: np.ndarray, error: np.ndarray,
+                  legs_to_go: np.ndarray | None = None) -> np.ndarray:
+    """``sim.reward(err, state, legs_to_go)`` (the project's one reward function) at every
+    sample; ``legs_to_go`` (N,) 1/s, a mission's progress term (0 when None)."""
     from sim.airship import AirshipState
     from sim.tasks import TaskError, reward
 
+    legs = np.zeros(len(state)) if legs_to_go is None else np.asarray(legs_to_go, float)
     return np.array(
         [
-            reward(TaskError(*map(float, e)), AirshipState(*map(float, s)))
-            for s, e in zip(state, error, strict=True)
+            reward(TaskError(*map(float, e)), AirshipState(*map(float, s)), float(g))
+            for s, e, g in zip(state, error, legs, strict=True)
         ],
         dtype=float,
     )
 
 
 def recorded_return(rows: Sequence[Sequence[float]] | np.ndarray) -> float:
-    """The return of recorded /airship/state rows (STATE_FIELDS then ERROR_FIELDS values)."""
-    arr = np.asarray(rows, dtype=float).reshape(-1, len(_STATE_AND_ERROR))
-    n = len(schemas.STATE_FIELDS)
-    return flight_return(arr[:, 0], state_rewards(arr[:, :n], arr[:, n:]))
+    """The return of recorded /airship/state rows (STATE_FIELDS, ERROR_FIELDS, then
+    ``legs_to_go`` values)."""
+    arr = np.asarray(rows, dtype=float).reshape(-1, len(_STATE_AND_ERROR) + 1)
+    n, m = len(schemas.STATE_FIELDS), len(_STATE_AND_ERROR)
+    return flight_return(arr[:, 0], state_rewards(arr[:, :n], arr[:, n:m], arr[:, m]))
 
 
 def decode_session_meta(data: dict[str, str]) -> dict[str, Any]:
@@ -225,8 +232,9 @@ def read_recording(path: str | Path) -> Recording:
     meta = decode_session_meta(session)
     _check_channels(channels)
     n_state = len(schemas.STATE_FIELDS)
-    rows = np.array(state_rows, dtype=float).reshape(-1, n_state + len(schemas.ERROR_FIELDS))
-    state, error = rows[:, :n_state], rows[:, n_state:]
+    n_error = len(schemas.ERROR_FIELDS)
+    rows = np.array(state_rows, dtype=float).reshape(-1, n_state + n_error + 1)
+    state, error = rows[:, :n_state], rows[:, n_state:n_state + n_error]
     t = rows[:, 0].copy()
     try:
         cmd = np.array([[float(m[k]) for k in schemas.COMMAND_FIELDS] for m in inputs], dtype=float)
@@ -260,6 +268,7 @@ def read_recording(path: str | Path) -> Recording:
         target=target,
         channels=channel_stats,
         undiscounted_return=_checked_return(rows, summary),
+        legs_to_go=rows[:, -1].copy(),
         input_sources=sources,
     )
 
@@ -268,10 +277,11 @@ _STATE_AND_ERROR = schemas.STATE_FIELDS + schemas.ERROR_FIELDS
 
 
 def state_row(data: bytes) -> list[float]:
-    """One /airship/state message → its STATE_FIELDS then ERROR_FIELDS values."""
+    """One /airship/state message → its STATE_FIELDS, ERROR_FIELDS and ``legs_to_go``
+    values (0 when the message has none)."""
     msg = _json(data, "/airship/state")
     try:
-        return [float(msg[k]) for k in _STATE_AND_ERROR]
+        return [float(msg[k]) for k in _STATE_AND_ERROR] + [float(msg.get(schemas.LEGS_TO_GO, 0))]
     except (KeyError, TypeError, ValueError) as exc:
         raise RecordingError(f"/airship/state message lacks a number field: {exc}") from exc
 

@@ -40,6 +40,10 @@ STATE_UNITS: dict[str, str] = {
 #: carried by /airship/state so the return is recomputed exactly (reader.recorded_return)
 ERROR_FIELDS: tuple[str, ...] = ("dx", "dy", "dz", "dpsi", "du", "dv", "dw", "dr")
 
+#: the optional /airship/state field of a mission's progress term, 1/s (``sim.TaskRun.legs_to_go``;
+#: written while it is not 0, read as 0 where it is absent)
+LEGS_TO_GO = "legs_to_go"
+
 #: the /pilot/input command fields (numbers), in the order of Recording.cmd
 COMMAND_FIELDS: tuple[str, ...] = ("thrust_main_cmd", "tilt_cmd", "thrust_tail_cmd")
 
@@ -195,7 +199,9 @@ AIRSHIP_STATE: dict[str, Any] = {
     "description": "Airship state at sim time t (Eqs. 5.7-5.17); actuators are the actual "
     "values; dx, dy, dz, dpsi the task error at t",
     "type": "object",
-    "properties": {name: _number(STATE_UNITS[name]) for name in STATE_FIELDS + ERROR_FIELDS},
+    "properties": {**{name: _number(STATE_UNITS[name]) for name in STATE_FIELDS + ERROR_FIELDS},
+                   LEGS_TO_GO: _number("1/s, a mission's progress term of the reward: the "
+                                       "costs of the legs after the current one")},
     "required": list(STATE_FIELDS + ERROR_FIELDS),
 }
 

@@ -370,9 +370,12 @@ class SessionRecorder:
             values = {name: _r(getattr(state, name)) for name in schemas.STATE_FIELDS}
             for name in schemas.ERROR_FIELDS:
                 values[name] = _r(getattr(sample.error, name))
+            if sample.legs_to_go:
+                values[schemas.LEGS_TO_GO] = _r(sample.legs_to_go)
         if state_due:
             self._out.write("/airship/state", log_ns, _json(values))
-            self._rows.append([values[k] for k in _ROW_FIELDS])
+            self._rows.append([values[k] for k in _ROW_FIELDS]
+                              + [values.get(schemas.LEGS_TO_GO, 0.0)])
         if pose_due:
             q = euler_to_quaternion(values["phi"], values["theta"], values["psi"])
             pose = _pose(values["x"], values["y"], values["z"], q)

@@ -2,7 +2,9 @@
 
 A summary: ``id``, ``created_at``, ``recordings`` (what it was trained on),
 ``dataset_sizes`` and ``transitions`` per unit, ``replay_change`` (the
-action-replay convergence curve), ``train_s`` and ``params``.
+action-replay convergence curve, ``q-learning`` values only), ``train_s``,
+``params``, and for a practised learner ``parent_id`` and ``practice``.
+``POST /api/learners/{id}/practice`` starts a practice job (:mod:`server.practice`).
 """
 
 from __future__ import annotations
@@ -10,8 +12,12 @@ from __future__ import annotations
 from typing import Any
 
 from fastapi import APIRouter, HTTPException
+from pydantic import BaseModel, Field
 
 from server.deps import SettingsDep
+from server.jobs import JobRequestError
+from server.practice import check_request, practice_job
+from server.routes.jobs import JobsDep
 from server.training import describe_learner, list_learners
 
 router = APIRouter(prefix="/api/learners", tags=["learners"])
@@ -32,3 +38,32 @@ def get_learner(learner_id: str, settings: SettingsDep) -> dict[str, Any]:
         raise HTTPException(400, str(exc)) from None
     except FileNotFoundError:
         raise HTTPException(404, f"no learner with id {learner_id!r}") from None
+
+
+class PracticeIn(BaseModel):
+    task: str | dict[str, Any] = Field(description="task id or spec (DESIGN.md §5)")
+    flights: int = Field(default=30, description="practice flights, 1-200")
+    seed: int = Field(default=0, description="seed of the exploration draws")
+    offset: float = Field(default=0.15,
+                          description="largest exploratory offset, fraction of each action's "
+                                      "range, (0, 0.5]")
+    window_s: tuple[float, float] = Field(default=(1.0, 6.0),
+                                          description="(shortest, longest) exploration window, s")
+
+
+@router.post("/{learner_id}/practice", status_code=202)
+def start_practice(learner_id: str, body: PracticeIn, settings: SettingsDep,
+                   jobs: JobsDep) -> dict[str, str]:
+    """Queue a practice job → ``{"job_id"}`` (404: unknown learner or task id; 422: bad
+    spec or parameters); its progress ``data.curve`` is the greedy return after each
+    flight, its result names the practised learner (a new one, ``parent_id`` this one)."""
+    params = body.model_dump(exclude={"task"})
+    try:
+        check_request(settings.learners_dir, learner_id, body.task, params)
+    except JobRequestError as exc:
+        raise HTTPException(exc.status, str(exc)) from None
+    job = jobs.submit("practice", practice_job,
+                      {"learners_dir": str(settings.learners_dir), "learner_id": learner_id,
+                       "task": body.task, "params": params},
+                      params={"learner": learner_id, **body.model_dump()})
+    return {"job_id": job.id}

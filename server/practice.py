@@ -1,0 +1,123 @@
+"""`airship-studio practice` and ``POST /api/learners/{id}/practice``: a learner practises a task.
+
+The practice stage (:mod:`learner.airship.practice`) in the simulator, headless
+and faster than real time: practice flights with held exploratory offsets,
+value updates, and an acceptance test that keeps a change only if the greedy
+flight's whole-task return improves. The practised learner is saved as a new
+learner whose ``parent_id`` is the learner it started from (DESIGN.md §5).
+
+Result: ``learner_id`` (the new learner), ``parent_id``, ``task``,
+``imitation_return`` (the greedy return before practice), ``curve`` (the greedy
+return after each flight), ``practice_returns``, ``accepted``, ``final`` (the
+final greedy flight: return, reached, final error, left_hangar_s), ``wall_s``
+and ``realtime_factor``. Progress events carry the curve so far in ``data``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from server.jobs import JobRequestError
+
+Progress = Callable[..., None]
+
+
+def check_request(learners_dir: Path, learner_id: str, task_ref: Any,
+                  params: dict[str, Any]) -> tuple[Any, Any]:
+    """Validate a practice request; (``sim.Task``, ``PracticeParams``). Raises
+    JobRequestError (404: unknown learner or task id; 422: bad spec or parameters)."""
+    from learner.airship.practice import PracticeParams
+    from server.missions import check_request as check_mission
+
+    task = check_mission(learners_dir, learner_id, task_ref)
+    try:
+        practice = PracticeParams(**{k: tuple(v) if k == "window_s" else v
+                                     for k, v in params.items()})
+    except (TypeError, ValueError) as exc:
+        raise JobRequestError(f"bad practice parameters: {exc}") from None
+    return task, practice
+
+
+def run_practice(learners_dir: Path, learner_id: str, task_ref: Any, params: dict[str, Any],
+                 progress: Progress | None = None) -> dict[str, Any]:
+    """Check, load, practise and save; returns the result of the module docstring."""
+    from learner.airship.practice import practise
+    from server.training import load_learner, save_learner
+
+    task, practice_params = check_request(learners_dir, learner_id, task_ref, params)
+    learner = load_learner(learners_dir, learner_id)
+    curve: list[float] = []
+
+    def report(fraction: float, message: str, greedy: float | None = None) -> None:
+        if greedy is not None:
+            curve.append(greedy)
+        if progress is not None:
+            progress(fraction, message, {"curve": list(curve)})
+
+    practised, result = practise(learner, task, practice_params,
+                                 lambda f, m, g: report(0.99 * f, m, g))
+    practised.info.update(parent_id=learner_id,
+                          created_at=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
+    new_id = save_learner(learners_dir, practised, "practised")
+    report(1.0, f"saved learner {new_id}")
+    return {"learner_id": new_id, "parent_id": learner_id, **result.as_dict()}
+
+
+def practice_job(ctx: Any, learners_dir: str, learner_id: str, task: Any,
+                 params: dict[str, Any]) -> dict[str, Any]:
+    """Job-runner entry (``server.jobs``)."""
+    return run_practice(Path(learners_dir), learner_id, task, params, ctx.progress)
+
+
+# ---- CLI -------------------------------------------------------------------------------------
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("learner", help="learner id (see `airship-studio train`)")
+    parser.add_argument("task", help="task id (e.g. waypoint-x+7.0) or a JSON task spec")
+    parser.add_argument("--flights", type=int, default=30, help="practice flights (1-200)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the exploration draws")
+    parser.add_argument("--learners-dir", type=Path, default=None,
+                        help="folder of the saved learners (default <recordings-dir>/learners, "
+                             "as the studio)")
+    parser.add_argument("--recordings-dir", type=Path, default=Path("recordings"),
+                        help="the studio's recordings folder (locates the learners)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from server.settings import Settings
+
+    if args.learners_dir is None:
+        args.learners_dir = Settings(recordings_dir=args.recordings_dir).learners_dir
+    task_ref: Any = args.task
+    if args.task.lstrip().startswith("{"):
+        try:
+            task_ref = json.loads(args.task)
+        except ValueError as exc:
+            print(f"airship-studio practice: task is not valid JSON: {exc}", file=sys.stderr)
+            return 2
+    params = {"flights": args.flights, "seed": args.seed}
+    try:
+        check_request(args.learners_dir, args.learner, task_ref, params)
+    except JobRequestError as exc:
+        print(f"airship-studio practice: {exc}", file=sys.stderr)
+        return 2
+    with tqdm(total=args.flights, unit="flight",
+              bar_format="{l_bar}{bar}| {n:.0f}/{total} {elapsed} {postfix}") as bar:
+        def progress(f: float, msg: str, data: dict[str, Any]) -> None:
+            bar.n = min(len(data["curve"]), args.flights)
+            bar.set_postfix_str(msg[:70])
+
+        result = run_practice(args.learners_dir, args.learner, task_ref, params, progress)
+    print(json.dumps({k: result[k] for k in ("learner_id", "parent_id", "task",
+                                             "imitation_return", "curve", "final", "wall_s",
+                                             "realtime_factor")}, indent=1))
+    return 0
