@@ -10,7 +10,8 @@ Result: ``learner_id`` (the new learner), ``parent_id``, ``task``,
 ``imitation_return`` (the greedy return before practice), ``curve`` (the greedy
 return after each flight), ``practice_returns``, ``accepted``, ``final`` (the
 final greedy flight: return, reached, final error, left_hangar_s), ``wall_s``
-and ``realtime_factor``. Progress events carry the curve so far in ``data``.
+and ``realtime_factor``. Progress events carry ``data`` = {``imitation_return``,
+``curve``, ``practice_returns``} so far.
 """
 
 from __future__ import annotations
@@ -47,25 +48,24 @@ def check_request(learners_dir: Path, learner_id: str, task_ref: Any,
 def run_practice(learners_dir: Path, learner_id: str, task_ref: Any, params: dict[str, Any],
                  progress: Progress | None = None) -> dict[str, Any]:
     """Check, load, practise and save; returns the result of the module docstring."""
-    from learner.airship.practice import practise
+    from learner.airship.practice import PracticeResult, practise
     from server.training import load_learner, save_learner
 
     task, practice_params = check_request(learners_dir, learner_id, task_ref, params)
     learner = load_learner(learners_dir, learner_id)
-    curve: list[float] = []
 
-    def report(fraction: float, message: str, greedy: float | None = None) -> None:
-        if greedy is not None:
-            curve.append(greedy)
+    def report(fraction: float, message: str, so_far: PracticeResult) -> None:
         if progress is not None:
-            progress(fraction, message, {"curve": list(curve)})
+            progress(0.99 * fraction, message,
+                     {"imitation_return": so_far.imitation_return, "curve": list(so_far.curve),
+                      "practice_returns": list(so_far.practice_returns)})
 
-    practised, result = practise(learner, task, practice_params,
-                                 lambda f, m, g: report(0.99 * f, m, g))
+    practised, result = practise(learner, task, practice_params, report)
     practised.info.update(parent_id=learner_id,
                           created_at=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
     new_id = save_learner(learners_dir, practised, "practised")
-    report(1.0, f"saved learner {new_id}")
+    if progress is not None:
+        progress(1.0, f"saved learner {new_id}", None)
     return {"learner_id": new_id, "parent_id": learner_id, **result.as_dict()}
 
 
@@ -112,8 +112,9 @@ def run(args: argparse.Namespace) -> int:
         return 2
     with tqdm(total=args.flights, unit="flight",
               bar_format="{l_bar}{bar}| {n:.0f}/{total} {elapsed} {postfix}") as bar:
-        def progress(f: float, msg: str, data: dict[str, Any]) -> None:
-            bar.n = min(len(data["curve"]), args.flights)
+        def progress(f: float, msg: str, data: dict[str, Any] | None) -> None:
+            if data is not None:
+                bar.n = min(len(data["curve"]), args.flights)
             bar.set_postfix_str(msg[:70])
 
         result = run_practice(args.learners_dir, args.learner, task_ref, params, progress)

@@ -41,8 +41,9 @@ from learner.airship.controller import Exploration, FlightLog
 from learner.airship.features import UNITS
 from learner.airship.learner import AirshipLearner
 
-#: called after each practice flight: (fraction done, message, greedy return now)
-Progress = Callable[[float, str, float], None]
+#: called after the imitation flight and after each practice flight: (fraction done,
+#: message, the result so far)
+Progress = Callable[[float, str, "PracticeResult"], None]
 
 
 @dataclass(frozen=True)
@@ -189,6 +190,8 @@ def practise(learner: AirshipLearner, task: Any, params: PracticeParams | None =
     flown_s = greedy.duration_s
     result = PracticeResult(task=task.id, params=asdict(params),
                             imitation_return=greedy.return_)
+    if progress is not None:
+        progress(0.0, f"imitation flight: {greedy.return_:.1f}", result)
     repeat: Exploration | None = None
     for n in range(params.flights):
         exploration = repeat or draw_exploration(rng, greedy, current, params, task.duration_s)
@@ -209,7 +212,7 @@ def practise(learner: AirshipLearner, task: Any, params: PracticeParams | None =
         if progress is not None:
             progress((n + 1) / params.flights,
                      f"flight {n + 1}/{params.flights}: practice {practice.return_:.1f}, "
-                     f"greedy {greedy.return_:.1f}{' (kept)' if kept else ''}", greedy.return_)
+                     f"greedy {greedy.return_:.1f}{' (kept)' if kept else ''}", result)
     result.final = greedy.summary()
     result.wall_s = time.perf_counter() - wall
     result.realtime_factor = flown_s / max(result.wall_s, 1e-9)
