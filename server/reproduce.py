@@ -40,6 +40,7 @@ from server.reproduce_ch6 import (
     ch6_selector,
     ch6_undemonstrated,
 )
+from server.reproduce_practice import ch6_practice
 
 #: case name → its computation; add a case by adding one entry
 CASES: dict[str, Callable[[bool, int], CaseResult]] = {
@@ -52,6 +53,7 @@ CASES: dict[str, Callable[[bool, int], CaseResult]] = {
     "ch6-undemonstrated": ch6_undemonstrated,
     "ch6-mission-3d": ch6_mission_3d,
     "ch6-selector": ch6_selector,
+    "ch6-practice": ch6_practice,
 }
 
 

@@ -6,7 +6,9 @@ exploratory offset (:class:`learner.airship.controller.Exploration`): for a
 window of ``window_s`` seconds every action is the greedy one plus a fixed
 offset of up to ``offset`` of each action's range. Where to explore: the
 window covers a decision drawn with probability proportional to its cost
-−(R_lon + R_lat) in the current greedy flight, where the flight loses return.
+−(R_lon + R_lat) in the current greedy flight, where the flight loses return,
+and the offset is given to one unit, drawn in proportion to its share of that
+decision's cost.
 
 A practice flight that beats the current greedy return is a candidate: its
 decisions join a copy of the learner, valued by their returns-to-go
@@ -44,6 +46,7 @@ from learner.airship.learner import AirshipLearner
 #: called after the imitation flight and after each practice flight: (fraction done,
 #: message, the result so far)
 Progress = Callable[[float, str, "PracticeResult"], None]
+UNITS_ORDER = tuple(UNITS)
 
 
 @dataclass(frozen=True)
@@ -160,21 +163,22 @@ class PracticeResult:
 
 def draw_exploration(rng: np.random.Generator, greedy: Flight, learner: AirshipLearner,
                      params: PracticeParams, duration_s: float) -> Exploration:
-    """A window about a decision drawn ∝ its cost in ``greedy``, and one offset per action,
-    uniform in ±``offset`` of its range."""
+    """A window about a decision drawn ∝ its cost in ``greedy``; the unit to explore drawn
+    ∝ its share of that decision's cost (one unit at a time: a change is credited to
+    it), an offset per action of that unit uniform in ±``offset`` of its range."""
     period = learner.params.decision_period_s
     cost = np.maximum(greedy.decision_costs(), 0.0)
     k = int(rng.choice(cost.size, p=cost / cost.sum())) if cost.sum() > 0 else 0
     width = float(rng.uniform(*params.window_s))
     start = min(max(k * period - float(rng.uniform(0.0, width)), 0.0),
                 max(duration_s - width, 0.0))
-    offsets = {}
-    for name in UNITS:
-        unit = learner.units[name]
-        span = unit.action_high - unit.action_low
-        offsets[name] = tuple(float(v) for v in
-                              rng.uniform(-1.0, 1.0, span.size) * params.offset * span)
-    return Exploration(start, start + width, offsets)
+    unit_cost = np.array([max(-greedy.log.R[name][k], 0.0) for name in UNITS])
+    name = UNITS_ORDER[int(rng.choice(len(UNITS), p=unit_cost / unit_cost.sum()))
+                       if unit_cost.sum() > 0 else 0]
+    unit = learner.units[name]
+    span = unit.action_high - unit.action_low
+    offset = tuple(float(v) for v in rng.uniform(-1.0, 1.0, span.size) * params.offset * span)
+    return Exploration(start, start + width, {name: offset})
 
 
 def practise(learner: AirshipLearner, task: Any, params: PracticeParams | None = None,

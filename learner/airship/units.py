@@ -26,10 +26,13 @@ class AirshipUnit(LWRQ):
 
     Fig. 3.5 starts its direct search from "among closest k neighbors, the
     action with the highest action-value"; this unit takes that action as the
-    best one: of the ``k_select`` stored entries nearest the state (d_s, Eq.
-    3.1), those within ``select_radius`` of the nearest, the demonstrated
-    action whose stored action-value is highest (radius 0: the nearest
-    state's action, exact ties broken by value). Why not the search beyond
+    best one: of the stored entries within ``select_radius`` (d_s, Eq. 3.1) of
+    the nearest state's distance, the flown action whose stored action-value
+    is highest (radius 0: the nearest state's action, every exact tie weighed,
+    the oldest entry first among equal values). Entries at the same state
+    differ only in their actions, so comparing their values (returns-to-go) is
+    comparing actions at that state: the advantage, with the state's value
+    cancelling. Why not the search beyond
     it: along a demonstration the action is a function of the state, so the
     slope in a of the local linear model (Eq. 3.31) is poorly identified and
     its optimum lands on the edge of the neighbours' action hull (README,
@@ -69,10 +72,11 @@ class AirshipUnit(LWRQ):
         if len(self) == 0:
             raise ValueError("the dataset is empty: no best action")
         zs = self.lwr.scale(np.concatenate([s, np.zeros(self.action_dim)]))[: self.state_dim]
-        slots = self.lwr.state_neighbours(zs[None, :], min(self.k_select, len(self)))[0]
-        d = self.lwr.scaled_at(slots)[:, : self.state_dim] - zs
-        d_s = np.sqrt(np.einsum("kd,kd->k", d, d))
-        slots = slots[d_s <= d_s[0] + self.select_radius]
+        nearest = self.lwr.state_neighbours(zs[None, :], 1)[0]
+        d0 = float(np.linalg.norm(self.lwr.scaled_at(nearest)[0, : self.state_dim] - zs))
+        slots = np.sort(self.lwr.states_within(zs, d0 * (1 + 1e-12) + self.select_radius))
+        if slots.size == 0:  # rounding: the nearest entry itself
+            slots = nearest
         values = self.lwr.value_at(slots)
         best = int(np.argmax(values))
         action = self.lwr.features_at(slots[best : best + 1])[0, self.state_dim :]
