@@ -64,6 +64,11 @@ class Exploration:
     def active(self, t: float) -> bool:
         return self.start_s <= t < self.end_s
 
+    def mirrored(self) -> Exploration:
+        """The same window with the opposite offsets."""
+        flipped = {name: tuple(-v for v in offset) for name, offset in self.offsets.items()}
+        return Exploration(self.start_s, self.end_s, flipped)
+
 
 @dataclass
 class FlightLog:

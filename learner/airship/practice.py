@@ -17,7 +17,10 @@ values are updated), and the candidate's greedy flight is flown. The
 acceptance test keeps the candidate only if that greedy flight's whole-task
 return is higher than the current one, so the greedy learning curve never
 goes down. A kept offset is tried again at once on the new greedy flight
-(a pattern move: a success hints that more of the same pays).
+(a pattern move: a success hints that more of the same pays); a drawn offset
+that fails is tried mirrored, the same window with the opposite offset (for a
+small offset, one of the two directions improves the return unless the
+greedy flight is already at a local optimum there).
 
 Why the candidate flies the practice flight's better course: the simulator
 is deterministic, the greedy flight and the practice flight agree up to the
@@ -196,12 +199,14 @@ def practise(learner: AirshipLearner, task: Any, params: PracticeParams | None =
                             imitation_return=greedy.return_)
     if progress is not None:
         progress(0.0, f"imitation flight: {greedy.return_:.1f}", result)
-    repeat: Exploration | None = None
+    upcoming: Exploration | None = None
     for n in range(params.flights):
-        exploration = repeat or draw_exploration(rng, greedy, current, params, task.duration_s)
+        exploration = upcoming or draw_exploration(rng, greedy, current, params, task.duration_s)
         practice = fly(current, task, exploration, sim_params)
         flown_s += practice.duration_s
-        repeat, kept = None, False
+        # a drawn offset that fails is mirrored next (the same window, the opposite offset)
+        upcoming = exploration.mirrored() if exploration is not upcoming else None
+        kept = False
         if practice.return_ > greedy.return_:
             candidate = current.copy()
             for name in UNITS:
@@ -209,7 +214,7 @@ def practise(learner: AirshipLearner, task: Any, params: PracticeParams | None =
             trial = fly(candidate, task, sim_params=sim_params)
             flown_s += trial.duration_s
             if trial.return_ > greedy.return_:
-                current, greedy, repeat, kept = candidate, trial, exploration, True
+                current, greedy, upcoming, kept = candidate, trial, exploration, True
         result.practice_returns.append(practice.return_)
         result.accepted.append(kept)
         result.curve.append(greedy.return_)
