@@ -16,7 +16,6 @@ from learner.airship.params import Limits, NeighbourParams, UnitParams
 from learner.lwrq import LWRQ
 
 FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.intp]
 
 #: lattice steps of the trust-region search, in units of ``trust_region`` × the action range
 TRUST_STEPS = (-1.0, -0.5, 0.0, 0.5, 1.0)
@@ -79,20 +78,12 @@ class AirshipUnit(LWRQ):
         if slots.size == 0:  # rounding: the nearest entry itself
             slots = nearest
         values = self.lwr.value_at(slots)
-        score = values if slots.size == 1 else values - self._state_values(slots)
-        best = int(np.argmax(score))
+        best = int(np.argmax(values))
         action = self.lwr.features_at(slots[best : best + 1])[0, self.state_dim :]
         action = np.clip(action, self.action_low, self.action_high)
         if self.trust_region <= 0:
             return action, float(values[best])
         return self._trust_region_search(s, action)
-
-    def _state_values(self, slots: IntArray) -> FloatArray:
-        """V(s_i) of the entries at ``slots``: the mean stored value of the ``k_select``
-        entries nearest s_i (d_s, Eq. 3.1), the baseline of the advantage Q - V."""
-        z = self.lwr.scaled_at(slots)[:, : self.state_dim]
-        near = self.lwr.state_neighbours(z, min(self.k_select, len(self)))
-        return np.asarray(self.lwr.value_at(near.reshape(-1)).reshape(near.shape).mean(axis=1))
 
     def _trust_region_search(self, s: FloatArray, a0: FloatArray
                              ) -> tuple[NDArray[np.float64], float]:
