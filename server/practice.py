@@ -37,9 +37,9 @@ def check_request(learners_dir: Path, learner_id: str, task_ref: Any,
     from server.missions import check_request as check_mission
 
     task = check_mission(learners_dir, learner_id, task_ref)
+    kwargs: dict[str, Any] = {k: tuple(v) if k == "window_s" else v for k, v in params.items()}
     try:
-        practice = PracticeParams(**{k: tuple(v) if k == "window_s" else v
-                                     for k, v in params.items()})
+        practice = PracticeParams(**kwargs)
     except (TypeError, ValueError) as exc:
         raise JobRequestError(f"bad practice parameters: {exc}") from None
     return task, practice

@@ -2,10 +2,10 @@
 
 - ``train bundled set``: wall time of :func:`server.training.train` on every
   bundled pilot demonstration (``recordings/demo-*``; ``--quick``: four of
-  them), default parameters, reading the recordings included. Goal ≤ 60 s.
-  Baseline, same run and data: the same training with the LWRQ's quadratic
-  selector (Sec. 3.2.1) in place of the neighbour choice; ratio = baseline /
-  value. ``--quick``: at most two replay sweeps, both runs.
+  them), default parameters (returns-to-go values), reading the recordings
+  included. Goal ≤ 5 s. Baseline, same run and data: the same training with
+  ``q-learning`` values (action replay until the values settle, Ch. 4.2);
+  ratio = baseline / value. ``--quick``: at most two replay sweeps.
 - ``decision latency``: one decision of the learner (both units' action
   selection, Sec. 3.2, plus the mission-stage Q-update) during a mission
   (waypoint x = 7 m), median and p99. Baseline: the quadratic selector's
@@ -14,6 +14,12 @@
 - ``mission speed``: sim seconds per wall second of that mission (physics,
   learner, MCAP recording); baseline the synthetic pilot flying the same
   task through the same session and recorder; ratio = value / baseline.
+- ``practice``: wall time of :func:`learner.airship.practice.practise`, 30
+  practice flights of waypoint x = 7 m (``--quick``: 2) by the trained
+  learner, greedy and candidate flights included. Goal ≤ 120 s. Baseline:
+  the synthetic pilot flying the same number of whole tasks (``sim.fly``);
+  ratio = baseline / value. And the practice loop's real-time factor (sim
+  seconds flown per wall second), against the pilot's.
 """
 
 from __future__ import annotations
@@ -50,14 +56,12 @@ def rows(quick: bool) -> list[BenchRow]:
     out: list[BenchRow] = []
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        base: dict[str, Any] = {"replay_sweeps": 2} if quick else {}
-        value, learner_id = _train_s(ids, folder, base)
-        quad = {**base, "longitudinal": {"selector": "quadratic"},
-                "lateral": {"selector": "quadratic"}}
-        baseline, _ = _train_s(ids, folder, quad)
+        value, learner_id = _train_s(ids, folder, {})
+        replay: dict[str, Any] = {"values": "q-learning", **({"replay_sweeps": 2} if quick else {})}
+        baseline, _ = _train_s(ids, folder, replay)
         out.append(BenchRow("training", f"train bundled set ({len(ids)} demos)", value, "s",
-                            "quadratic selector", baseline, "<= 60 s",
-                            value <= 60.0, "ratio = baseline / value"))
+                            "q-learning replay", baseline, "<= 5 s",
+                            value <= 5.0, "ratio = baseline / value"))
         learner = load_learner(folder, learner_id)
         result, states = _mission(learner, folder)
         lat = result["decision_latency_ms"]
@@ -71,9 +75,30 @@ def rows(quick: bool) -> list[BenchRow]:
         pilot_rt = _pilot_speed(folder)
         rt = result["realtime_factor"]
         out.append(BenchRow("training", "mission speed (x+7 m, recorded)", rt, "x real time",
-                            "synthetic pilot", pilot_rt, "", None,
+                            "synthetic pilot", pilot_rt, ">= 300x", rt >= 300.0,
                             "ratio = value / baseline", higher_is_better=True))
+        out.extend(_practice_rows(learner, 2 if quick else 30))
     return out
+
+
+def _practice_rows(learner: object, flights: int) -> list[BenchRow]:
+    from learner.airship.practice import PracticeParams, practise
+    from sim import fly, make_task
+
+    task = make_task("waypoint-x+7.0")
+    _, result = practise(learner, task, PracticeParams(flights=flights))  # type: ignore[arg-type]
+    t0 = time.perf_counter()
+    for seed in range(flights):
+        fly(task, seed=seed)
+    pilot_s = time.perf_counter() - t0
+    pilot_rt = flights * task.duration_s / pilot_s
+    return [BenchRow("training", f"practice, {flights} flights (x+7 m)", result.wall_s, "s",
+                     f"{flights} pilot flights", pilot_s, "<= 120 s" if flights == 30 else "",
+                     result.wall_s <= 120.0 if flights == 30 else None,
+                     "ratio = baseline / value"),
+            BenchRow("training", "practice loop speed", result.realtime_factor, "x real time",
+                     "synthetic pilot (sim.fly)", pilot_rt, "", None,
+                     "ratio = value / baseline", higher_is_better=True)]
 
 
 def _mission(learner: object, folder: Path) -> tuple[dict[str, Any], list[np.ndarray]]:

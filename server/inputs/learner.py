@@ -39,8 +39,9 @@ class LearnerSource(DeviceFreeSource):
         """The learner's sticks for ``state`` against the box ``pose``; ``fresh`` on decisions."""
         from sim import sticks_to_command, task_error
 
-        sticks = self.controller.sticks(now_s, state, task_error(state, pose))
-        cmd = sticks_to_command(*sticks, self.params)
+        main_us, tilt_us, tail_us = self.controller.sticks(now_s, state, task_error(state, pose))
+        sticks = (main_us, tilt_us, tail_us)
+        cmd = sticks_to_command(main_us, tilt_us, tail_us, self.params)
         fresh = self.controller.decisions != self._decisions
         self._decisions = self.controller.decisions
         return PilotInput(t=now_s, source=self.name, pwm=sticks,
