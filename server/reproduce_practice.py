@@ -91,6 +91,7 @@ def _practised(learner: AirshipLearner, task_id: str, flights: int, seed: int,
     worst = min(result.practice_returns)
     res.numbers[task_id] = {
         "pilot_return": pilot, "imitation_return": result.imitation_return,
+        "imitation": result.imitation,
         "curve": result.curve, "practice_returns": result.practice_returns,
         "accepted": result.accepted, "final_return": final,
         "better_than_pilot_pct": 100.0 * (final - pilot) / abs(pilot),

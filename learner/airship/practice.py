@@ -146,13 +146,15 @@ class PracticeParams:
 
 @dataclass
 class PracticeResult:
-    """What practice did: the greedy return before practice (the imitation return) and
-    after each flight (``curve``, never down), each practice flight's return and whether
-    its candidate was kept, the final greedy flight, wall time and real-time factor."""
+    """What practice did: the greedy return before practice (the imitation return; that
+    flight's summary ``imitation``) and after each flight (``curve``, never down), each
+    practice flight's return and whether its candidate was kept, the final greedy
+    flight, wall time and real-time factor."""
 
     task: str
     params: dict[str, Any]
     imitation_return: float
+    imitation: dict[str, Any] = field(default_factory=dict)
     curve: list[float] = field(default_factory=list)
     practice_returns: list[float] = field(default_factory=list)
     accepted: list[bool] = field(default_factory=list)
@@ -196,7 +198,7 @@ def practise(learner: AirshipLearner, task: Any, params: PracticeParams | None =
     greedy = fly(current, task, sim_params=sim_params)
     flown_s = greedy.duration_s
     result = PracticeResult(task=task.id, params=asdict(params),
-                            imitation_return=greedy.return_)
+                            imitation_return=greedy.return_, imitation=greedy.summary())
     if progress is not None:
         progress(0.0, f"imitation flight: {greedy.return_:.1f}", result)
     upcoming: Exploration | None = None
