@@ -130,7 +130,7 @@ class PracticeParams:
     flights: int = 30
     seed: int = 0
     offset: float = 0.15
-    window_s: tuple[float, float] = (1.0, 6.0)
+    window_s: tuple[float, float] = (2.0, 12.0)
 
     def __post_init__(self) -> None:
         if isinstance(self.flights, bool) or not 1 <= self.flights <= 200:

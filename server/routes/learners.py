@@ -47,7 +47,7 @@ class PracticeIn(BaseModel):
     offset: float = Field(default=0.15,
                           description="largest exploratory offset, fraction of each action's "
                                       "range, (0, 0.5]")
-    window_s: tuple[float, float] = Field(default=(1.0, 6.0),
+    window_s: tuple[float, float] = Field(default=(2.0, 12.0),
                                           description="(shortest, longest) exploration window, s")
 
 
