@@ -18,8 +18,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from learner.airship.features import (
-    ERROR_FIELDS,
-    STATE_FIELDS,
     UNITS,
     FloatArray,
     lateral_reward,
@@ -28,6 +26,7 @@ from learner.airship.features import (
     longitudinal_state,
 )
 from learner.airship.units import AirshipUnit
+from sim.flight_data import ERROR_FIELDS, STATE_FIELDS
 
 if TYPE_CHECKING:
     from learner.airship.learner import AirshipLearner

@@ -30,7 +30,7 @@ from learner.airship import (
     make_unit,
 )
 from learner.lwrq import LWRQ
-from sim import AirshipParams, AirshipState, TaskError, reward
+from sim import AirshipParams, AirshipState, Command, TaskError, command_to_sticks, reward
 from sim.flight_data import ERROR_FIELDS, STATE_FIELDS
 
 DATA = Path(__file__).parent / "data"
@@ -327,6 +327,10 @@ def test_a_format_2_learner_still_loads_and_decides_as_it_did(tmp_path: Path) ->
     np.testing.assert_array_equal(again.longitudinal.values, learner.longitudinal.values)
 
 
+def stick_frame(cmd: Command) -> tuple[int, ...]:
+    return tuple(round(v) for v in command_to_sticks(cmd))
+
+
 def test_controller_holds_then_goes_neutral_and_learns_only_if_asked(
     trained: AirshipLearner,
 ) -> None:
@@ -343,12 +347,15 @@ def test_controller_holds_then_goes_neutral_and_learns_only_if_asked(
             unit.add(src.states, src.actions, src.values)
         before = len(learner.longitudinal)
         ctl = learner.controller(learn)
-        out = [ctl.act(0.01 * i, state[0] + 0.01 * i, error[0]) for i in range(90)]
+        err = TaskError(*map(float, error[0]))
+        out = [ctl.sticks(0.01 * i, AirshipState(*map(float, state[0] + 0.01 * i)), err)
+               for i in range(90)]
         assert ctl.decisions == 3  # t = 0, 0.3, 0.6 s
-        decided = learner.decide(state[0], error[0])
-        assert out[0] == pytest.approx((decided[0][0], decided[0][1], decided[1][0]))
+        (T_M, mu), (T_T,) = learner.decide(state[0], error[0])
+        # the decided command as the whole-µs pulse widths of an RC frame (DESIGN.md §3)
+        assert out[0] == out[9] == stick_frame(Command(T_M, mu, T_T))
         # after hold_s the thrusters are neutral, the tilt is kept (Sec. 3.5.3.3)
-        assert out[15] == (0.0, pytest.approx(out[9][1]), 0.0)
+        assert out[15] == stick_frame(Command(0.0, mu, 0.0))
         sizes.append(len(learner.longitudinal) - before)
         values.append(learner.longitudinal.values)
     # learning (Eq. 3.33 after each of the 2 finished periods) changes stored values but adds
