@@ -131,7 +131,8 @@ class FlightSnapshot:
 
     ``sample`` is the latest :class:`FlightSample` (``None`` before the first
     step of the first flight); ``flight_wall_s`` is the clock time from the
-    flight's start to this snapshot, s; ``seq``
+    flight's start to this snapshot, s; ``left_hangar_s`` when the flight left
+    the hangar geofence, which ended it (``sim.TaskRun.left_hangar_s``), s; ``seq``
     counts snapshots and ``flight`` flights (1 for the first one).
     """
 
@@ -144,6 +145,7 @@ class FlightSnapshot:
     flight_wall_s: float = 0.0
     reached: bool = False
     finished: bool = False
+    left_hangar_s: float | None = None
     recorder_error: str | None = None
     seq: int = 0
     flight: int = 0
@@ -280,7 +282,8 @@ class FlightLoop:
             mode="idle", task=last.task, input=last.input, pilot=last.pilot,
             recording_id=self._recording_id, sample=last.sample,
             flight_wall_s=last.flight_wall_s, reached=last.reached, finished=last.finished,
-            recorder_error=last.recorder_error, seq=self._seq, flight=self._flights,
+            left_hangar_s=last.left_hangar_s, recorder_error=last.recorder_error, seq=self._seq,
+            flight=self._flights,
         )
         return session, self._recording_id
 
@@ -366,6 +369,7 @@ class FlightLoop:
             pilot=self._meta.get("pilot"), recording_id=self._recording_id,
             sample=session.last, flight_wall_s=now - self._t_start,
             reached=bool(session.run.reached), finished=bool(session.run.finished),
+            left_hangar_s=session.run.left_hangar_s,
             recorder_error=None if recorder is None else recorder.error, seq=self._seq,
             flight=self._flights,
         )

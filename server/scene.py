@@ -1,6 +1,8 @@
 """The viser 3D view of the studio (Ch. 5.3.1, Fig. 5.18).
 
-Scene nodes by path: ``/hangar`` (floor grid of the motion-capture hangar),
+Scene nodes by path: ``/hangar`` (the floor grid of the virtual hangar and, as
+faint lines, ``/hangar/walls``: the geofence of :mod:`sim.hangar`, walls at
+±``HANGAR_HALF_WIDTH_M``, floor z = 0, ceiling z = −``HANGAR_HEIGHT_M``, NED),
 ``/airship`` (the real-size blimp: envelope, gondola, the two ducted main
 thrusters showing their tilt μ, fins, tail thruster), ``/target`` (the
 translucent virtual target box that moves and rotates with the task),
@@ -23,6 +25,7 @@ the HUD readout and the live plots of Figs. 6.2–6.25.
 
 from __future__ import annotations
 
+import itertools
 import math
 import threading
 from collections import deque
@@ -31,6 +34,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import viser
 
 from server.clock import Clock
@@ -40,9 +44,17 @@ from server.inputs.base import LinkStatus
 
 RGB = tuple[int, int, int]
 
-#: hangar floor size, m (the motion-capture area is 16 ft × 16 ft, Ch. 5.2,
-#: the virtual hangar is larger so the waypoints of Ch. 6.1.2 fit)
-HANGAR_SIZE_M = 30.0
+
+def hangar_edges() -> npt.NDArray[np.float32]:
+    """The hangar geofence's 12 edges in the scene, (12, 2, 3) m: the corners (±W, ±W,
+    0 or −H) NED (``sim.hangar``) joined where they differ in one coordinate."""
+    from sim.hangar import HANGAR_HALF_WIDTH_M as W
+    from sim.hangar import HANGAR_HEIGHT_M as H
+
+    corners = list(itertools.product((-W, W), (-W, W), (0.0, -H)))
+    return np.array([[ned_to_scene_position(*a), ned_to_scene_position(*b)]
+                     for a, b in itertools.combinations(corners, 2)
+                     if sum(u != v for u, v in zip(a, b, strict=True)) == 1], dtype=np.float32)
 
 
 @dataclass(frozen=True)
@@ -203,10 +215,16 @@ class Scene:
                                    brand_color=(58, 160, 255))
         server.gui.main_panel.dock_right()  # beside the view, not over it
         server.scene.set_up_direction("+z")
-        server.scene.add_grid("/hangar", width=HANGAR_SIZE_M, height=HANGAR_SIZE_M,
+        from sim.hangar import HANGAR_HALF_WIDTH_M
+
+        floor = 2 * HANGAR_HALF_WIDTH_M  # the hangar's floor, m
+        server.scene.add_grid("/hangar", width=floor, height=floor,
                               cell_size=1.0, section_size=5.0, plane="xy",
                               plane_color=(235, 238, 242), plane_opacity=1.0)
-        server.scene.add_label("/hangar/north", "N (+x)", position=(HANGAR_SIZE_M / 2, 0, 0.1))
+        server.scene.add_label("/hangar/north", "N (+x)", position=(15.0, 0, 0.1))
+        server.scene.add_line_segments("/hangar/walls", points=hangar_edges(),
+                                       colors=(150, 160, 175),
+                                       thickness=1.5, thickness_units="screen")
         server.initial_camera.position = (-1.0, -11.0, 9.0)
         server.initial_camera.look_at = (3.0, 0.0, 5.0)
         self.airship = self.add_airship("/airship", color=(235, 235, 240), opacity=None)
@@ -321,6 +339,8 @@ def hud_markdown(snap: FlightSnapshot, link: LinkStatus | None) -> str:
             f"T_T {st.thrust_tail:+.3f} N",
             f"input {s.pilot.source}: {', '.join(str(v) for v in s.pilot.pwm) or '—'} µs",
         ]
+    if snap.left_hangar_s is not None:
+        lines.append(f"**left the hangar at t = {snap.left_hangar_s:.1f} s** (flight ended)")
     if link is not None:
         age = "—" if link.last_frame_age_s is None else f"{link.last_frame_age_s:.2f} s"
         state = "link **ok**" if link.ok else "**LINK LOST — failsafe**"

@@ -154,7 +154,9 @@ async function poll() {
     const f = await api("GET", "/api/flight");
     $("health").className = "dot ok";
     if (lastState === "flying" && f.state === "idle" && f.finished) {
-      say(`the task's time is up: flight ended${f.recording_id ? ` · saved ${f.recording_id}` : ""}`, true);
+      const saved = f.recording_id ? ` · saved ${f.recording_id}` : "";
+      if (f.left_hangar_s !== null && f.left_hangar_s !== undefined) say(`left the hangar at t = ${f.left_hangar_s.toFixed(1)} s: flight ended${saved}`);
+      else say(`the task's time is up: flight ended${saved}`, true);
     }
     lastState = f.state;
     const badge = $("hud-state");
@@ -162,6 +164,9 @@ async function poll() {
     badge.className = `badge ${f.state}`;
     $("hud-task").textContent = f.task ? f.task.id + (f.input ? ` · ${f.input}` : "") : "no flight";
     $("hud-reached").hidden = !f.reached;
+    const left = f.left_hangar_s !== null && f.left_hangar_s !== undefined;
+    $("hud-hangar").hidden = !left;
+    if (left) $("hud-hangar").textContent = `⚠ left the hangar at t = ${f.left_hangar_s.toFixed(1)} s`;
     $("start").disabled = f.state !== "idle";
     $("stop").disabled = f.state !== "flying";
     if (f.sim) {

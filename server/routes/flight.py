@@ -46,6 +46,7 @@ class FlightOut(BaseModel):
     error: dict[str, float] | None = Field(description="dx, dy, dz (m, heading frame), dpsi (rad)")
     reached: bool
     finished: bool
+    left_hangar_s: float | None = Field(description="when the flight left the hangar, s")
     link: LinkOut | None
     recorder_error: str | None
     flight_wall_s: float
@@ -113,7 +114,7 @@ async def flight_status(studio: StudioDep) -> FlightOut:
         pilot_input=None if s is None else s.pilot.as_dict(),
         target=None if s is None else _fields(s.target, ("x", "y", "z", "psi")),
         error=None if s is None else _fields(s.error, ("dx", "dy", "dz", "dpsi")),
-        reached=snap.reached, finished=snap.finished,
+        reached=snap.reached, finished=snap.finished, left_hangar_s=snap.left_hangar_s,
         link=None if link is None else LinkOut(**link.as_dict()),
         recorder_error=snap.recorder_error,
         flight_wall_s=snap.flight_wall_s if math.isfinite(snap.flight_wall_s) else 0.0,
