@@ -3,11 +3,24 @@
 // over server-sent events (GET /api/jobs/{id}/events), fly a headless mission
 // (POST /api/missions) and let the learner fly the live airship with takeover
 // (POST /api/flight/start, input "learner": a pilot stick beyond 50 µs takes over).
+// Practice (POST /api/learners/{id}/practice): the learner practises the task in the
+// simulator; the job's progress data.curve (the greedy whole-task return after each
+// flight) is plotted as it comes in, with the imitation return (the greedy return before
+// practice, in the job's result) as a dashed line; the practised learner joins the list.
 "use strict";
 // Uses app.js (loaded first): api(), el(), TOKEN.
 
 (() => {
   const q = TOKEN ? `?token=${encodeURIComponent(TOKEN)}` : "";
+  // the learning-curve plot: an SVG of W × H user units, the axes inside the margins M
+  const W = 300, H = 160, M = { left: 50, right: 8, top: 10, bottom: 26 };
+  const NS = "http://www.w3.org/2000/svg";
+  const svg = (tag, attrs = {}, text) => {
+    const e = document.createElementNS(NS, tag);
+    for (const [k, v] of Object.entries(attrs)) e.setAttribute(k, v);
+    if (text !== undefined) e.textContent = text;
+    return e;
+  };
 
   const learners = el("select", { id: "learn-learner", "aria-label": "learner" });
   const takeover = el("select", { id: "learn-takeover", title: "the input whose sticks take over" });
@@ -17,16 +30,38 @@
   const trainBtn = el("button", { textContent: "train on all pilot recordings", id: "learn-train" });
   const missionBtn = el("button", { textContent: "mission (headless)", id: "learn-mission" });
   const flyBtn = el("button", { textContent: "▶ learner flies", id: "learn-fly", className: "go" });
+  const info = el("p", { className: "hint", id: "learn-info" });
+  const flights = el("input", { id: "learn-flights", type: "number", min: 1, max: 200, value: 30,
+    title: "practice flights (1-200)" });
+  const practiceBtn = el("button", { textContent: "practise the task", id: "learn-practice" });
+  const cancelBtn = el("button", { textContent: "■ cancel", id: "learn-practice-cancel", hidden: true });
+  const plot = svg("svg", { id: "learn-curve", viewBox: `0 0 ${W} ${H}`, role: "img",
+    "aria-label": "learning curve: greedy return after each practice flight" });
+  const plotBox = el("div", { className: "learn-plot", hidden: true }, plot,
+    el("div", { className: "hint" }, el("span", { className: "key greedy" }), "greedy return after each flight ",
+      el("span", { className: "key imitation" }), "imitation (before practice)"));
+  const pmsg = el("p", { className: "hint", id: "learn-practice-message", role: "status" });
   const section = el("section", { id: "learn-section" },
     el("h2", { textContent: "Learning" }),
     el("div", { className: "row-buttons" }, trainBtn),
     el("label", { className: "row" }, "learner ", learners),
+    info,
     el("div", { className: "row-buttons" }, missionBtn, flyBtn),
     el("label", { className: "row" }, "take over with ", takeover),
-    progress, msg);
+    progress, msg,
+    el("h3", { textContent: "Practice" }),
+    el("div", { className: "learn-practice" },
+      el("label", { className: "row" }, "flights ", flights), practiceBtn, cancelBtn),
+    plotBox, pmsg);
+  document.head.append(el("link", { rel: "stylesheet", href: "learning.css" }));
   const footer = document.querySelector("#panel footer");
   footer ? footer.before(section) : document.body.append(section);
   const say = (text) => { msg.textContent = text || ""; };
+  // tone: "ok" (done), "info" (a job's progress) or "bad" (refused, failed, cancelled)
+  const sayPractice = (text, tone = "bad") => {
+    pmsg.textContent = text || "";
+    pmsg.style.color = { ok: "var(--go)", info: "var(--muted)", bad: "var(--warn)" }[tone];
+  };
   const task = () => {
     const spec = document.getElementById("task-spec");
     if (spec && spec.value.trim()) { try { return JSON.parse(spec.value); } catch { /* use the id */ } }
@@ -34,38 +69,67 @@
     return sel ? sel.value : "waypoint-x+7.0";
   };
 
+  let known = [];  // the learners' summaries, newest first
   async function refreshLearners(select) {
     let rows;
     try { rows = await api("GET", "/api/learners"); } catch (e) { say(`learners: ${e.message}`); return; }
     const keep = select || learners.value;
+    known = rows.reverse();
     learners.innerHTML = "";
-    for (const r of rows.reverse()) {
+    for (const r of known) {
       const sizes = r.dataset_sizes ? ` (${r.dataset_sizes.longitudinal}+${r.dataset_sizes.lateral})` : "";
-      learners.append(el("option", { value: r.id, textContent: `${r.id}${sizes}`, selected: r.id === keep }));
+      const parent = r.parent_id ? ` ← ${r.parent_id}` : "";
+      learners.append(el("option", { value: r.id, textContent: `${r.id}${sizes}${parent}`,
+        title: `${r.id}${sizes}${parent}`, selected: r.id === keep }));
+    }
+    showLearner();
+  }
+  // what the chosen learner is: trained on which recordings, or practised from which learner
+  function showLearner() {
+    const r = known.find((x) => x.id === learners.value);
+    if (!r) { info.textContent = ""; return; }
+    const practice = (r.practice || []).at(-1);
+    if (r.parent_id && practice) {
+      const end = practice.curve.length ? practice.curve.at(-1) : practice.imitation_return;
+      info.textContent = `practised from ${r.parent_id} on ${practice.task}: ` +
+        `${practice.curve.length} flights, return ${practice.imitation_return.toFixed(1)} → ${end.toFixed(1)}`;
+    } else {
+      const n = (r.recordings || []).length;
+      info.textContent = `trained on ${n} recording${n === 1 ? "" : "s"}`;
     }
   }
+  learners.addEventListener("change", showLearner);
 
-  function follow(jobId, done) {
-    progress.hidden = false;
-    progress.value = 0;
+  // Follow a job over server-sent events: the bar and ``tell`` show its progress and
+  // message (and a tone), ``onJob`` sees every record, ``onEnd`` the end of following,
+  // ``done`` the result of a job that succeeded.
+  function follow(jobId, done, { bar = progress, tell = say, onJob = () => {}, onEnd = () => {} } = {}) {
+    bar.hidden = false;
+    bar.value = 0;
     const events = new EventSource(`/api/jobs/${encodeURIComponent(jobId)}/events${q}`);
     events.addEventListener("job", (ev) => {
       const job = JSON.parse(ev.data);
-      progress.value = job.progress;
-      say(`${job.kind} ${job.status}: ${job.message}`);
+      bar.value = job.progress;
+      onJob(job);
+      tell(job.message && job.message !== job.status ? `${job.kind} ${job.status}: ${job.message}`
+        : `${job.kind} ${job.status}`, ["failed", "cancelled"].includes(job.status) ? "bad" : "info");
       if (["succeeded", "failed", "cancelled"].includes(job.status)) {
         events.close();
-        progress.hidden = true;
+        bar.hidden = true;
+        onEnd();
         if (job.status === "succeeded") done(job.result);
       }
     });
-    events.onerror = () => { events.close(); progress.hidden = true; };
+    events.onerror = () => {
+      events.close(); bar.hidden = true; onEnd();
+      tell(`lost the events of job ${jobId}`);
+    };
   }
 
   trainBtn.onclick = async () => {
     try {
       const { job_id } = await api("POST", "/api/training", {});
-      follow(job_id, (r) => { say(`trained ${r.learner_id}`); refreshLearners(r.learner_id); });
+      follow(job_id, async (r) => { await refreshLearners(r.learner_id); say(`trained ${r.learner_id}`); });
     } catch (e) { say(`training: ${e.message}`); }
   };
   missionBtn.onclick = async () => {
@@ -73,7 +137,8 @@
     try {
       const { job_id } = await api("POST", "/api/missions", { learner: learners.value, task: task() });
       follow(job_id, (r) => say(`mission done, ${r.recording_id}: return ${r.return.toFixed(1)}, ` +
-        `reached ${r.reached}` + (r.time_to_reach_s === null ? "" : ` at ${r.time_to_reach_s.toFixed(1)} s`)));
+        `reached ${r.reached}` + (r.time_to_reach_s === null ? "" : ` at ${r.time_to_reach_s.toFixed(1)} s`) +
+        (r.left_hangar_s === null || r.left_hangar_s === undefined ? "" : ` · ${r.message}`)));
     } catch (e) { say(`mission: ${e.message}`); }
   };
   flyBtn.onclick = async () => {
@@ -84,5 +149,106 @@
       say(`the learner flies (${r.recording_id}); move a ${takeover.value} stick to take over`);
     } catch (e) { say(`learner flight: ${e.message}`); }
   };
+
+  // -- the learning curve -----------------------------------------------------------
+  // Round tick values 1, 2 or 5 × 10^k apart covering [lo, hi], and their decimals.
+  function ticks(lo, hi, n) {
+    const raw = (hi - lo) / n, mag = 10 ** Math.floor(Math.log10(raw));
+    const step = [1, 2, 5, 10].map((m) => m * mag).find((v) => v >= raw * (1 - 1e-9));
+    const values = [];
+    for (let v = Math.ceil(lo / step - 1e-9) * step; v <= hi + step * 1e-9; v += step) values.push(v);
+    return { values, decimals: Math.max(0, -Math.floor(Math.log10(step) + 1e-9)) };
+  }
+  const num = (v, d) => v.toFixed(d).replace("-", "−");
+
+  // Draw ``curve`` {flights, points: greedy return after flight 1..n, imitation: the
+  // return before practice or null}: x = practice flight 0..flights, y = whole-task return.
+  function drawCurve(curve) {
+    plot.replaceChildren();
+    const x0 = M.left, x1 = W - M.right, y0 = H - M.bottom, y1 = M.top;
+    const values = [...curve.points, ...(curve.imitation === null ? [] : [curve.imitation])];
+    plot.append(svg("rect", { x: x0, y: y1, width: x1 - x0, height: y0 - y1, class: "frame" }));
+    const xs = ticks(0, curve.flights, Math.min(curve.flights, 5));
+    const X = (i) => x0 + ((x1 - x0) * i) / curve.flights;
+    for (const v of xs.values) {
+      plot.append(svg("text", { x: X(v), y: y0 + 12, class: "tick", "text-anchor": "middle" }, num(v, 0)));
+    }
+    plot.append(svg("text", { x: (x0 + x1) / 2, y: H - 2, class: "axis", "text-anchor": "middle" },
+      "practice flight"));
+    plot.append(svg("text", { x: 10, y: (y0 + y1) / 2, class: "axis", "text-anchor": "middle",
+      transform: `rotate(-90 10 ${(y0 + y1) / 2})` }, "return"));
+    if (!values.length) {
+      plot.append(svg("text", { x: (x0 + x1) / 2, y: (y0 + y1) / 2, class: "tick", "text-anchor": "middle" },
+        "flying: the first point comes after flight 1"));
+      return;
+    }
+    // the y range: the values, at least 1 % of their size (or 1) wide, 10 % margin
+    let lo = Math.min(...values), hi = Math.max(...values);
+    const span = Math.max(hi - lo, 0.01 * Math.max(Math.abs(lo), Math.abs(hi)), 1);
+    const mid = (lo + hi) / 2;
+    lo = mid - 0.6 * span; hi = mid + 0.6 * span;
+    const Y = (v) => y0 + ((y1 - y0) * (v - lo)) / (hi - lo);
+    const ys = ticks(lo, hi, 4);
+    for (const v of ys.values) {
+      plot.append(svg("line", { x1: x0, x2: x1, y1: Y(v), y2: Y(v), class: "grid" }));
+      plot.append(svg("text", { x: x0 - 4, y: Y(v) + 3.5, class: "tick", "text-anchor": "end" }, num(v, ys.decimals)));
+    }
+    if (curve.imitation !== null) {
+      const y = Y(curve.imitation);
+      plot.append(svg("line", { x1: x0, x2: x1, y1: y, y2: y, class: "imitation" }));
+      plot.append(svg("text", { x: x1 - 3, y: y + 11, class: "imitation-label", "text-anchor": "end" },
+        `imitation ${num(curve.imitation, 1)}`));
+    }
+    const pts = curve.points.map((v, i) => [X(i + 1), Y(v)]);
+    if (curve.imitation !== null) pts.unshift([X(0), Y(curve.imitation)]);
+    plot.append(svg("polyline", { points: pts.map((p) => p.join(",")).join(" "), class: "greedy" }));
+    curve.points.forEach((v, i) => {
+      const dot = svg("circle", { cx: X(i + 1), cy: Y(v), r: 2.6, class: "point" });
+      dot.append(svg("title", {}, `flight ${i + 1}: greedy return ${num(v, 2)}`));
+      plot.append(dot);
+    });
+  }
+
+  // -- practice ----------------------------------------------------------------
+  const ppBar = el("progress", { id: "learn-practice-progress", max: 1, value: 0, hidden: true });
+  plotBox.after(ppBar);
+  let practiceJob = null;
+  practiceBtn.onclick = async () => {
+    if (!learners.value) { sayPractice("train a learner first"); return; }
+    const n = Number(flights.value);
+    if (!Number.isInteger(n) || n < 1 || n > 200) { sayPractice("flights: a whole number from 1 to 200"); return; }
+    let job_id;
+    try {
+      ({ job_id } = await api("POST", `/api/learners/${encodeURIComponent(learners.value)}/practice`,
+        { task: task(), flights: n }));
+    } catch (e) { sayPractice(`practice: ${e.message}`); return; }
+    practiceJob = job_id;
+    const curve = { flights: n, points: [], imitation: null };
+    drawCurve(curve);
+    plotBox.hidden = false;
+    practiceBtn.disabled = true;
+    cancelBtn.hidden = false;
+    const ended = () => { practiceBtn.disabled = false; cancelBtn.hidden = true; practiceJob = null; };
+    follow(job_id, async (r) => {
+      curve.points = r.curve;
+      curve.imitation = r.imitation_return;
+      drawCurve(curve);
+      await refreshLearners(r.learner_id);  // the practised learner, chosen for missions
+      const end = r.curve.length ? r.curve.at(-1) : r.imitation_return;
+      sayPractice(`practised ${r.learner_id} (from ${r.parent_id}): return ` +
+        `${r.imitation_return.toFixed(1)} → ${end.toFixed(1)}` +
+        (r.final && r.final.left_hangar_s !== null ? `, left the hangar at t = ${r.final.left_hangar_s.toFixed(1)} s` : ""), "ok");
+    }, { bar: ppBar, tell: sayPractice, onJob: (job) => {
+      if (job.data && Array.isArray(job.data.curve) && job.data.curve.length !== curve.points.length) {
+        curve.points = job.data.curve;
+        drawCurve(curve);
+      }
+    }, onEnd: ended });
+  };
+  cancelBtn.onclick = async () => {
+    if (!practiceJob) return;
+    try { await api("DELETE", `/api/jobs/${encodeURIComponent(practiceJob)}`); } catch (e) { sayPractice(`cancel: ${e.message}`); }
+  };
+
   refreshLearners();
 })();
