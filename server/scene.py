@@ -221,6 +221,7 @@ class Scene:
         server.scene.add_grid("/hangar", width=floor, height=floor,
                               cell_size=1.0, section_size=5.0, plane="xy",
                               plane_color=(235, 238, 242), plane_opacity=1.0)
+        # 15 m north of the start: in view, beyond the catalogue waypoints (|x| ≤ 7 m)
         server.scene.add_label("/hangar/north", "N (+x)", position=(15.0, 0, 0.1))
         server.scene.add_line_segments("/hangar/walls", points=hangar_edges(),
                                        colors=(150, 160, 175),
