@@ -15,6 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sim.flight_data import euler_to_quaternion
+from sim.hangar import HANGAR_HALF_WIDTH_M
 
 Quaternion = tuple[float, float, float, float]
 
@@ -49,7 +50,7 @@ def ned_to_scene_pose(
                                                     dtype=np.float64)
 
 
-#: hangar floor size, m (the motion-capture area is 16 ft × 16 ft, Ch. 5.2,
-#: the virtual hangar is larger so the waypoints of Ch. 6.1.2 fit); drawn by the viser
-#: scene and by the recordings' /scene
-HANGAR_SIZE_M = 30.0
+#: hangar floor size, m: the geofence's (``sim.hangar``; the motion-capture area is
+#: 16 ft × 16 ft, Ch. 5.2, the virtual hangar is larger so every waypoint a task may name
+#: fits); drawn by the viser scene and by the recordings' /scene
+HANGAR_SIZE_M = 2 * HANGAR_HALF_WIDTH_M
