@@ -270,7 +270,25 @@ def test_training_fills_both_units_and_records_its_history(trained: AirshipLearn
     # decisions at 0.01 + 0.2 k s up to 15 s: 75 edges, 74 transitions per demonstration
     assert trained.info["transitions"]["longitudinal"] == 2 * 74
     assert trained.info["demonstrations"] == ["waypoint-psi+45", "waypoint-z-3.5"]
-    assert len(trained.info["replay_change"]["longitudinal"]) <= 3
+    assert "replay_change" not in trained.info  # return-to-go values: no replay
+
+
+def test_q_learning_values_replay_until_they_settle() -> None:
+    learner = AirshipLearner(AirshipLearnerParams(values="q-learning", replay_sweeps=3))
+    learner.train(small_demos())
+    assert 1 <= len(learner.info["replay_change"]["longitudinal"]) <= 3
+
+
+def test_return_to_go_values_are_the_demonstrations_returns() -> None:
+    from learner.airship.values import return_to_go
+
+    demo = small_demos()[:1]
+    learner = AirshipLearner(AirshipLearnerParams.from_dict(
+        {"lateral": {"sparsify_distance": 0.0}}))
+    learner.train(demo)
+    lateral = learner.transitions(demo)["lateral"][0]
+    np.testing.assert_allclose(learner.lateral.values,
+                               return_to_go(lateral.R, learner.lateral.gamma), rtol=1e-12)
 
 
 def test_save_and_load_give_the_same_decisions(trained: AirshipLearner, tmp_path: Path) -> None:
