@@ -8,6 +8,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 import urllib.error
 import urllib.request
@@ -60,6 +61,8 @@ class Served:
     url: str
     token: str | None = None
     output: list[str] = field(default_factory=list)
+    #: reads the rest of the output into ``output``, so the server log never fills the pipe
+    drain: threading.Thread | None = None
 
     def call(self, method: str, path: str, body: Any = None,
              token: str | None = None) -> tuple[int, Any]:
@@ -81,7 +84,10 @@ class Served:
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGTERM)
             self.proc.wait(timeout_s)
-        return time.monotonic() - t0
+        took = time.monotonic() - t0
+        if self.drain is not None:
+            self.drain.join(timeout_s)
+        return took
 
 
 def start_studio(tmp_path: Path, *extra: str, host: str = "127.0.0.1",
@@ -106,6 +112,9 @@ def start_studio(tmp_path: Path, *extra: str, host: str = "127.0.0.1",
         if "open http" in line:
             served.url = line.split("open ", 1)[1].strip()
             break
+    stdout = proc.stdout
+    served.drain = threading.Thread(target=lambda: served.output.extend(stdout), daemon=True)
+    served.drain.start()
     while time.monotonic() < deadline:
         try:
             if served.call("GET", "/api/health")[0] == 200:
