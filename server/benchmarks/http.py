@@ -2,14 +2,13 @@
 
 - ``GET /api/flight p99 during a 50 MB upload``: latency of the live-status
   route, polled back to back while a 50 MB recording is uploaded (streamed to
-  disk, then validated on a worker thread), against the same polling with no
-  upload in the same run (ratio = baseline / value, < 1: slower).
+  disk, then validated in the upload validator process), against the same
+  polling with no upload in the same run (ratio = baseline / value, < 1: slower).
 - ``upload 50 MB``: the upload's throughput (stream + write + validate +
   listing entry), against ``read_recording`` of the same file alone.
 
-The server is ``create_app`` with a headless studio (physics thread running)
-under uvicorn on a loopback port, the client in the same process: both share
-the GIL, as a busy studio's own threads do.
+The server is a real ``airship-studio serve`` (a subprocess: physics, viser,
+job runner) on loopback ports; this process is the client.
 """
 
 from __future__ import annotations
@@ -17,7 +16,10 @@ from __future__ import annotations
 import http.client
 import json
 import os
+import signal
 import socket
+import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -97,13 +99,35 @@ def _upload(port: int, body: bytes, done: threading.Event, result: dict[str, Any
     done.set()
 
 
-def rows(quick: bool) -> list[BenchRow]:
-    import uvicorn
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
 
-    from server.app import create_app
+
+def _serve(folder: Path) -> tuple[subprocess.Popen[bytes], int]:
+    """``airship-studio serve`` on free loopback ports, answering /api/health."""
+    port = _free_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "server.cli", "serve", "--port", str(port), "--viser-port",
+         str(_free_port()), "--recordings", str(folder / "rec"), "--calibration",
+         str(folder / "calibration.json")],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            conn = http.client.HTTPConnection("127.0.0.1", port, timeout=5)
+            conn.request("GET", "/api/health")
+            if conn.getresponse().status == 200:
+                return proc, port
+        except OSError:
+            time.sleep(0.2)
+    proc.kill()
+    raise RuntimeError("airship-studio serve did not start for the bench")
+
+
+def rows(quick: bool) -> list[BenchRow]:
     from server.recording.reader import read_recording
-    from server.settings import Settings
-    from server.studio import Studio
 
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
@@ -113,18 +137,8 @@ def rows(quick: bool) -> list[BenchRow]:
         t0 = time.perf_counter()
         read_recording(source)
         validate_s = time.perf_counter() - t0
-        settings = Settings(recordings_dir=folder / "rec", calibration_path=folder / "cal.json")
-        studio = Studio(settings, record=False)
-        studio.open()
-        sock = socket.socket()
-        sock.bind(("127.0.0.1", 0))
-        port = sock.getsockname()[1]
-        server = uvicorn.Server(uvicorn.Config(create_app(settings, studio), log_level="warning"))
-        thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
-        thread.start()
+        proc, port = _serve(folder)
         try:
-            while not server.started:
-                thread.join(0.02)
             idle = _gets(port, None, 200 if quick else 1000)
             done = threading.Event()
             result: dict[str, Any] = {}
@@ -133,10 +147,8 @@ def rows(quick: bool) -> list[BenchRow]:
             during = _gets(port, done, 0)
             sender.join()
         finally:
-            server.should_exit = True
-            thread.join(5)
-            sock.close()
-            studio.close()
+            proc.send_signal(signal.SIGTERM)
+            proc.wait(30)
     if result.get("status") != 201:
         raise RuntimeError(f"the bench upload was refused: {result}")
     p99, idle_p99 = (float(np.percentile(x, 99)) * 1e3 for x in (during, idle))

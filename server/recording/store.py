@@ -11,6 +11,7 @@ import re
 import secrets
 import sys
 import threading
+import time
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -105,15 +106,24 @@ def _read_entry(path: Path, recording_id: str, size_bytes: int, full: bool) -> d
     from server.recording.reader import read_recording, read_summary
 
     quick = None if full else read_summary(path)
-    if quick is not None:
-        meta, summary = quick
-        duration_s, ret = float(summary["duration_s"]), float(summary["return"])
-        channels = None
-    else:
-        rec = read_recording(path)
-        meta, duration_s, ret = rec.meta, rec.duration_s, rec.undiscounted_return
-        channels = rec.channel_summary()
-    entry = {
+    if quick is None:
+        return _entry(read_recording(path), recording_id, size_bytes, full)
+    meta, summary = quick
+    return _fields(meta, recording_id, size_bytes, float(summary["duration_s"]),
+                   float(summary["return"]))
+
+
+def _entry(rec: Any, recording_id: str, size_bytes: int, full: bool) -> dict[str, Any]:
+    """The listing entry of a read :class:`~server.recording.reader.Recording`."""
+    entry = _fields(rec.meta, recording_id, size_bytes, rec.duration_s, rec.undiscounted_return)
+    if full:
+        entry["channels"] = rec.channel_summary()
+    return entry
+
+
+def _fields(meta: dict[str, Any], recording_id: str, size_bytes: int, duration_s: float,
+            ret: float) -> dict[str, Any]:
+    return {
         "id": recording_id,
         "task": meta["task"],
         "pilot": meta["pilot"],
@@ -125,9 +135,6 @@ def _read_entry(path: Path, recording_id: str, size_bytes: int, full: bool) -> d
         "recovered": meta["recovered"],
         "learner_id": meta.get("learner_id"),
     }
-    if full:
-        entry["channels"] = channels
-    return entry
 
 
 def list_recordings(folder: Path) -> list[dict[str, Any]]:
@@ -177,22 +184,40 @@ def upload_temp_path(folder: Path, recording_id: str) -> Path:
     return Path(folder) / f".{recording_id}.{secrets.token_hex(4)}{UPLOAD_SUFFIX}"
 
 
-def commit_upload(folder: Path, recording_id: str, tmp: Path) -> Path:
-    """Keep the uploaded file ``tmp`` as ``<id>.mcap`` only if it is a valid studio recording.
-
-    ``tmp`` (from :func:`upload_temp_path`) is validated with
-    :func:`server.recording.reader.read_recording`, then linked in place (a
-    link never replaces a file that appeared meanwhile); on any failure it is
-    removed, so the folder is as before the upload.
-    Raises ``FileExistsError`` or ``RecordingError``.
-    """
+def validated_entry(tmp: Path, recording_id: str) -> dict[str, Any]:
+    """Read the uploaded file ``tmp`` as a studio recording → its full listing entry
+    (``size_bytes`` 0: the caller's file); ``RecordingError`` if it is not one. Runs in
+    the upload validator's process (``server.routes.recordings``)."""
     from server.recording.reader import read_recording
 
+    return _entry(read_recording(tmp), recording_id, 0, True)
+
+
+def commit_upload(folder: Path, recording_id: str, tmp: Path, entry: dict[str, Any]) -> Path:
+    """Keep the validated upload ``tmp`` (from :func:`upload_temp_path`; ``entry`` from
+    :func:`validated_entry`) as ``<id>.mcap``: linked in place (a link never replaces a
+    file that appeared meanwhile), its listing entry cached, ``tmp`` removed either way.
+    Raises ``FileExistsError``."""
     target = recording_path(folder, recording_id)
     try:
-        read_recording(tmp)
         check_free(folder, recording_id)
         os.link(tmp, target)
+        st = target.stat()
+        with _cache_lock:
+            _listing_cache[target] = ((st.st_size, st.st_mtime_ns, True),
+                                      {**entry, "size_bytes": st.st_size})
         return target
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def exit_with_parent(parent_pid: int) -> None:
+    """In a worker process: exit as soon as ``parent_pid`` is no longer the parent
+    (it was killed), so no orphan outlives the studio."""
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(0.2)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()

@@ -7,6 +7,12 @@ folder) and the work is done by :mod:`server.recording.store`. The folder is
 
 from __future__ import annotations
 
+import asyncio
+import multiprocessing
+import os
+import threading
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -103,7 +109,7 @@ _WRITE_BYTES = 2**20
 
 
 @router.post("", status_code=201, response_model=RecordingOut,
-             responses=errors(400, 409, 413, 422),
+             responses=errors(400, 409, 413, 422, 503),
              openapi_extra={"requestBody": {"required": True, "content": {
                  "application/octet-stream": {"schema": {"type": "string", "format": "binary"}}}}})
 async def upload_recording(
@@ -116,8 +122,8 @@ async def upload_recording(
     Kept only if it is a complete studio recording (DESIGN.md §4); garbage, a
     truncated file or a foreign MCAP → 422 and the folder is unchanged. A
     declared ``Content-Length`` beyond the limit → 413 before a byte is read;
-    the id of a recording or of the flight being recorded → 409. Writing and
-    validating run on worker threads: the event loop keeps answering.
+    the id of a recording or of the flight being recorded → 409. Writing runs on
+    worker threads, validating in a worker process: the API keeps answering.
     """
     declared = request.headers.get("content-length", "")
     if declared.isdigit() and int(declared) > MAX_UPLOAD_BYTES:
@@ -133,7 +139,8 @@ async def upload_recording(
         size = await _receive(request, tmp)
         if size == 0:
             raise HTTPException(422, "empty upload: send the .mcap file as the request body")
-        await run_in_threadpool(store.commit_upload, folder, rid, tmp)
+        entry = await validate(tmp, rid)
+        await run_in_threadpool(store.commit_upload, folder, rid, tmp, entry)
     except RecordingError as exc:
         raise HTTPException(422, f"not kept: {exc}") from None
     except FileExistsError as exc:
@@ -141,6 +148,30 @@ async def upload_recording(
     finally:
         tmp.unlink(missing_ok=True)
     return await run_in_threadpool(_describe, folder, rid)
+
+
+_validator: ProcessPoolExecutor | None = None
+_validator_lock = threading.Lock()
+
+
+async def validate(tmp: Path, recording_id: str) -> dict[str, Any]:
+    """:func:`store.validated_entry` in the upload validator, a worker process of its own:
+    reading a recording is Python-bound, and on a thread of this process it would take
+    the GIL from the event loop and the physics. 503 if the worker died."""
+    global _validator
+    with _validator_lock:
+        if _validator is None:
+            _validator = ProcessPoolExecutor(
+                max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                initializer=store.exit_with_parent, initargs=(os.getpid(),))
+        pool = _validator
+    try:
+        return await asyncio.wrap_future(pool.submit(store.validated_entry, tmp, recording_id))
+    except BrokenProcessPool:
+        with _validator_lock:
+            if _validator is pool:
+                _validator = None
+        raise HTTPException(503, "the upload validator stopped; send the file again") from None
 
 
 async def _receive(request: Request, tmp: Path) -> int:

@@ -16,7 +16,8 @@ import uvicorn
 from fastapi.testclient import TestClient
 
 from server.app import create_app
-from server.recording import reader, store
+from server.benchmarks.http import big_recording
+from server.recording import store
 from server.routes.recordings import MAX_UPLOAD_BYTES
 from server.settings import Settings
 from server.studio import Studio
@@ -65,32 +66,29 @@ def _post(port: int, path: str, body: bytes, out: list[Any]) -> None:
     conn.close()
 
 
-def test_get_is_answered_while_an_upload_is_being_validated(
-        live: int, valid: bytes, monkeypatch: pytest.MonkeyPatch) -> None:
-    """The validator is held until GET /api/flight has been answered: if validation ran
-    on the event loop, the GET could only be answered after the hold gave up."""
-    validating, answered = threading.Event(), threading.Event()
-    released_by_the_answer: list[bool] = []
-    real = reader.read_recording
-
-    def held(path: Any) -> Any:
-        validating.set()
-        released_by_the_answer.append(answered.wait(timeout=60))
-        return real(path)
-
-    monkeypatch.setattr(reader, "read_recording", held)
+def test_get_is_answered_while_an_upload_is_being_validated(live: int, studio: Studio,
+                                                           tmp_path: Path) -> None:
+    """A long flight (eight demonstrations in a row: seconds of validation) is uploaded;
+    once its body is on disk, GET /api/flight is sent. Were the validation on the event
+    loop, that loop would answer the upload first, then the GET."""
+    big = tmp_path / "long.mcap"
+    big_recording(big, copies=8, size=0)
+    body = big.read_bytes()
     upload: list[Any] = []
-    sender = threading.Thread(target=_post, args=(live, "/api/recordings?id=big", valid, upload))
+    sender = threading.Thread(target=_post, args=(live, "/api/recordings?id=long", body, upload))
     sender.start()
-    assert validating.wait(timeout=60), "the upload never reached validation"
+    folder = studio.settings.recordings_dir
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not any(
+            p.stat().st_size == len(body) for p in folder.glob(".long.*.upload")):
+        time.sleep(0.01)
     conn = http.client.HTTPConnection("127.0.0.1", live, timeout=120)
     conn.request("GET", "/api/flight")
     status = conn.getresponse().status
     conn.close()
-    assert upload == []  # the upload is still being validated
-    answered.set()
+    pending = upload == []  # the upload was still being validated when the GET came back
     sender.join(120)
-    assert status == 200 and released_by_the_answer[0] is True  # then the listing entry
+    assert status == 200 and pending
     assert upload[0][0] == 201
 
 
@@ -102,7 +100,9 @@ def test_declared_oversize_is_refused_before_the_body_is_read(live: int,
         s.sendall(f"POST /api/recordings?id=huge HTTP/1.1\r\nHost: 127.0.0.1\r\n"
                   "Content-Type: application/octet-stream\r\n"
                   f"Content-Length: {declared}\r\n\r\n".encode())
-        head = s.recv(65536)  # the server answers without waiting for 256 MiB
+        head = b""  # the server answers without waiting for 256 MiB
+        while b"larger than" not in head and (chunk := s.recv(65536)):
+            head += chunk
         files = sorted(p.name for p in studio.settings.recordings_dir.iterdir())
     assert head.split(b" ", 2)[1] == b"413" and b"larger than" in head
     assert files == []
