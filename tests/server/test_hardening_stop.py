@@ -8,6 +8,7 @@ import socket
 import time
 from pathlib import Path
 
+from server.benchmarks.http import big_recording
 from tests.server.conftest import start_studio
 
 #: the studio's stop contract (tests/server/test_browser.py): Ctrl-C / SIGTERM within 3 s
@@ -46,5 +47,58 @@ def test_kill_9_during_an_upload_leaves_nothing_and_the_next_start_works(tmp_pat
         assert again.call("GET", "/api/recordings") == (200, [])
         assert again.call("GET", "/api/recordings/halfway")[0] == 404
         assert sorted(p.name for p in folder.iterdir() if p.is_file()) == []
+    finally:
+        again.stop()
+
+
+def _children(pid: int) -> set[int]:
+    """The processes whose parent is ``pid`` (Linux /proc)."""
+    out = set()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.add(int(stat.parent.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def test_kill_9_during_validation_leaves_no_orphan(tmp_path: Path) -> None:
+    """The upload validator (a worker process) dies with the studio."""
+    served = start_studio(tmp_path)
+    body_file = tmp_path / "long.mcap"
+    big_recording(body_file, copies=8, size=0)
+    body = body_file.read_bytes()
+    folder = tmp_path / "recordings"
+    upload = socket.create_connection(("127.0.0.1", served.port))
+    upload.sendall(b"POST /api/recordings?id=long HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+                   b"Content-Type: application/octet-stream\r\n"
+                   + f"Content-Length: {len(body)}\r\n\r\n".encode() + body)
+    deadline = time.monotonic() + 60
+    children: set[int] = set()
+    while time.monotonic() < deadline and not children:
+        if any(p.stat().st_size == len(body) for p in folder.glob(".long.*.upload")):
+            children = _children(served.proc.pid)  # the validator and its helpers
+        time.sleep(0.05)
+    assert children, "the validator never started"
+    served.proc.send_signal(signal.SIGKILL)
+    served.proc.wait(10)
+    upload.close()
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and any(_alive(pid) for pid in children):
+        time.sleep(0.1)
+    assert not any(_alive(pid) for pid in children)
+    again = start_studio(tmp_path)
+    try:
+        assert again.call("GET", "/api/recordings/long")[0] == 404  # never half kept
     finally:
         again.stop()
