@@ -2,7 +2,9 @@
 
 To add a resource, append its router to :data:`ROUTERS` (token-protected
 when the studio listens beyond localhost); only :data:`PUBLIC_ROUTERS` are
-open without the token (DESIGN.md §5).
+open without the token (DESIGN.md §5). Every request passes
+:class:`server.deps.RequestGuard` first; the OpenAPI document lists what it
+may answer (:func:`document_guard`).
 """
 
 from __future__ import annotations
@@ -111,7 +113,7 @@ def _printable(value: Any) -> Any:
     return value
 
 
-async def method_not_allowed(request: Request, exc: Exception) -> Response:
+async def http_error(request: Request, exc: Exception) -> Response:
     """405 whose ``Allow`` lists every method of the path (Starlette names only those of
     the first route matching it); other HTTP errors as FastAPI answers them."""
     if not isinstance(exc, StarletteHTTPException) or exc.status_code != 405:
@@ -139,7 +141,7 @@ def create_app(settings: Settings, studio: Studio | None = None, **state: Any) -
                   description="Fly, record, train and replay the MAE Blimp (Daskiran 2016).")
     app.add_middleware(RequestGuard, settings=settings)
     app.add_exception_handler(RequestValidationError, validation_error)
-    app.add_exception_handler(StarletteHTTPException, method_not_allowed)
+    app.add_exception_handler(StarletteHTTPException, http_error)
     app.state.settings = settings
     app.state.studio = studio
     for key, value in state.items():
