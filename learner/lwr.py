@@ -7,8 +7,8 @@ sqrt(M_jj), so the plain Euclidean distance of the scaled coordinates z is
 d_sa (all features) or d_s (the state features only).
 
 Neighbour search. The dissertation sorts all n distances per query
-(Sec. 3.3.2); here two KD-trees (scipy.spatial.cKDTree, one over z, one over
-the state part of z) hold the bulk of the entries, and the most recent
+(Sec. 3.3.2); here two KD-trees (:func:`learner.kernel.build_tree`, one over
+z, one over the state part of z) hold the bulk of the entries, and the most recent
 entries sit in a small buffer searched by brute force; the k nearest of the
 union are exact. The trees are rebuilt (and dropped entries compacted away)
 once the buffer or the count of dropped entries passes a threshold growing
@@ -28,19 +28,26 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from learner import kernel
+from learner.kernel import (
+    HULL_SLACK,
+    OUTCOMES,
+    OUTSIDE_HULL,
+    RCOND,
+    REG,
+    REGRESSION,
+    SINGULAR,
+    TOO_FEW,
+    VISITED,
+)
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
-#: Fig. 3.6 outcome codes of :meth:`LWR.predict_detailed`
-REGRESSION, VISITED, TOO_FEW, OUTSIDE_HULL, SINGULAR = 0, 1, 2, 3, 4
-#: pivot ratio below which K^T K or K^T W K counts as singular (Fig. 3.6)
-RCOND = 1e-10
-#: diagonal loading of K^T K and K^T W K, x their largest diagonal entry: makes
-#: them positive definite for the Cholesky factorisation, changes results by
-#: ~1e-12 relative
-REG = 1e-12
-#: relative slack of the elliptic-hull test, Eq. (3.30), for rounding only
-HULL_SLACK = 1e-9
+#: the spread tolerance tau of :class:`LWR`: a column whose weighted residual spread
+#: among the neighbours is below tau x their weighted rms distance from the query is
+#: dropped from Eq. (3.31)
+SPREAD_TOL = 0.2
 #: the last two columns of [K, 0] (Eqs. 3.29-3.30): the intercept column and zero
 _ONE_ZERO = np.array([1.0, 0.0])
 #: brute-force distance block: queries x entries per numpy call (memory bound)
@@ -90,6 +97,13 @@ def neighbours_by_sort(z: FloatArray, zq: FloatArray, k: int) -> IntArray:
     return np.argsort(d2, axis=1, kind="quicksort")[:, :k]
 
 
+def count_outcomes(source: NDArray[np.integer]) -> dict[str, int]:
+    """How many of the outcome codes ``source`` (e.g. ``Prediction.source``)
+    are each Fig. 3.6 outcome, by name (:data:`OUTCOMES`)."""
+    counts = np.bincount(np.asarray(source, dtype=np.intp).reshape(-1), minlength=len(OUTCOMES))
+    return dict(zip(OUTCOMES, (int(c) for c in counts), strict=True))
+
+
 @dataclass(frozen=True)
 class Prediction:
     """Batched outcome of Fig. 3.6: ``value`` (m,), ``source`` (m,) one of the
@@ -136,6 +150,38 @@ class LWR:
     visited_distance:
         a query closer than this (d_sa) to an entry counts as that visited
         pair and gets its stored value (Fig. 3.6); 0 means exact matches only.
+    spread_tol:
+        tau, the spread below which a column is dropped from the local model
+        (default :data:`SPREAD_TOL`; 0 keeps every column: the plain Eq. 3.31
+        of the dissertation, singular on degenerate neighbours).
+
+    Degenerate neighbours. The local model is fitted in K = [(z_i - z_q) / r, 1],
+    the scaled offsets divided by the neighbourhood radius r = max_i |z_i - z_q|.
+    Taking the intercept first and then the columns in order (states, then
+    actions), column j is dropped when its weighted residual sum of squares,
+    after the intercept and the kept columns before it (d_j, the j-th
+    pivot^2 of the Cholesky factor of K^T W K), is at most tau^2 times the
+    neighbours' weighted sum of squared distances from the query:
+
+        d_j <= tau^2 sum_i w_i |k_i|^2   (k_i the offsets of row i of K).
+
+    A constant feature (d = 0 after the intercept), the second of duplicated
+    columns, an action that is a function of the state along a
+    demonstration (a rank-deficient action block) carry no information the
+    neighbours can fit. The test is relative, so it does not depend on the
+    data's scale or on how the kernel concentrates the weights: in an
+    isotropic neighbourhood of D columns about the query each column holds
+    1/D of the sum and is kept for tau^2 < 1/D; a query far from its
+    neighbours' centre raises the sum, and a direction in which they spread
+    little against that distance is not fitted. A dropped column gets slope
+    0 (the limit of an infinite ridge on it: Eq. 3.31 on the remaining
+    columns), and it is dropped from the elliptic hull too (Eqs. 3.29-3.30
+    on the same columns: x_p^T (K_S^T K_S)^-1 x_p <= max_i h_ii): the query's
+    offset along a direction the neighbours do not span is neither fitted
+    nor tested. If no column is kept there is no local model: singular. The
+    kept columns are fitted exactly (no shrinkage: a linear function is
+    still reproduced to rounding), with pivots bounded below, so K^T W K
+    (and K^T K, which dominates it as w_i <= 1) stays positive definite.
     """
 
     def __init__(
@@ -146,6 +192,7 @@ class LWR:
         h: float,
         k: int,
         visited_distance: float,
+        spread_tol: float = SPREAD_TOL,
     ) -> None:
         m = np.asarray(feature_weights, dtype=np.float64)
         if m.ndim != 1 or m.size < 1 or not np.all(np.isfinite(m)) or np.any(m <= 0):
@@ -158,11 +205,14 @@ class LWR:
             raise ValueError(f"k must be >= 1, got {k}")
         if not (np.isfinite(visited_distance) and visited_distance >= 0):
             raise ValueError(f"visited distance must be >= 0, got {visited_distance}")
+        if not (np.isfinite(spread_tol) and 0 <= spread_tol < 1):
+            raise ValueError(f"spread tolerance must lie in [0, 1), got {spread_tol}")
         self.feature_weights = m
         self.n_state = int(n_state)
         self.h = float(h)
         self.k = int(k)
         self.visited_distance = float(visited_distance)
+        self.spread_tol = float(spread_tol)
         self._sqrt_m = np.sqrt(m)
         dim = m.size
         self._x = np.empty((1024, dim))  # raw features, slots [head, n) alive
@@ -171,8 +221,9 @@ class LWR:
         self._head = 0  # first alive slot: slots < head were dropped (oldest first)
         self._n = 0  # slots in use
         self._tree_end = 0  # slots [0, tree_end) are in the trees
-        self._tree_sa: cKDTree | None = None
-        self._tree_s: cKDTree | None = None
+        self._tree_sa = self._tree_s = kernel.build_tree(np.empty((0, 1)))
+        #: Fig. 3.6 outcomes counted since construction or reset, by code
+        self.outcomes = np.zeros(len(OUTCOMES), dtype=np.int64)
 
     # ----------------------------------------------------------------- data
     @property
@@ -259,44 +310,19 @@ class LWR:
                 arr[:alive] = arr[self._head : self._n].copy()
             self._n, self._head = alive, 0
         self._tree_end = self._n
-        if self._n == 0:
-            self._tree_sa = self._tree_s = None
-            return
         z = self._z[: self._n]
-        self._tree_sa = cKDTree(z, balanced_tree=False, compact_nodes=False)
-        self._tree_s = cKDTree(z[:, : self.n_state], balanced_tree=False, compact_nodes=False)
+        self._tree_sa = kernel.build_tree(z)
+        self._tree_s = kernel.build_tree(np.ascontiguousarray(z[:, : self.n_state]))
 
     # ------------------------------------------------------------ neighbours
     def _knn(self, zq: FloatArray, k: int, state_only: bool) -> IntArray:
         """Slots of the k nearest alive entries per query row, nearest first
         (d_s of Eq. 3.1 if ``state_only``, else d_sa of Eq. 3.2). Exact."""
         cols = self.n_state if state_only else self.dim
-        zq = np.ascontiguousarray(zq[:, :cols])
-        m = zq.shape[0]
-        k = min(k, len(self))
         tree = self._tree_s if state_only else self._tree_sa
-        lo = self._head
-        cand: list[IntArray] = []
-        kk = min(k, self._tree_end - lo)
-        if tree is not None and kk > 0:
-            _, i = tree.query(zq, [*range(1, kk + 1)])
-            i = np.asarray(i, dtype=np.intp)
-            if lo > 0:
-                bad = (i < lo).any(axis=1)
-                if bad.any():  # dropped entries among them: at most lo, ask for that many more
-                    kk2 = min(kk + lo, self._tree_end)
-                    _, i2 = tree.query(zq[bad], [*range(1, kk2 + 1)])
-                    i2 = np.asarray(i2, dtype=np.intp)
-                    keep = np.argsort(i2 < lo, axis=1, kind="stable")[:, :kk]
-                    i[bad] = np.take_along_axis(i2, keep, axis=1)
-            cand.append(i)
-        start = max(self._tree_end, lo)
-        if self._n > start:
-            cand.append(np.broadcast_to(np.arange(start, self._n), (m, self._n - start)))
-        idx = np.concatenate(cand, axis=1) if len(cand) > 1 else cand[0]
-        diff = self._z[idx, :cols] - zq[:, None, :]
-        d2 = np.einsum("mkd,mkd->mk", diff, diff)
-        return np.take_along_axis(idx, k_smallest(d2, k), axis=1)
+        zq = np.ascontiguousarray(zq[:, :cols], dtype=np.float64)
+        k = min(k, len(self))
+        return kernel.knn_index(self._z, tree, self._tree_end, self._head, self._n, zq, k)
 
     def neighbours(self, zq: FloatArray, k: int | None = None) -> IntArray:
         """The k (default: self.k) nearest entries in d_sa (Eq. 3.2) of scaled
@@ -310,15 +336,19 @@ class LWR:
     def states_within(self, zs: FloatArray, radius: float) -> IntArray:
         """Slots of the alive entries with d_s <= radius (Eq. 3.1) of one scaled
         state zs (n_state,), in no particular order."""
-        parts: list[IntArray] = []
-        lo, start = self._head, max(self._tree_end, self._head)
-        if self._tree_s is not None and self._tree_end > lo:
-            i = np.asarray(self._tree_s.query_ball_point(zs, radius), dtype=np.intp)
-            parts.append(i[i >= lo] if lo > 0 else i)
-        if self._n > start:
-            d = self._z[start : self._n, : self.n_state] - zs
-            parts.append(start + np.flatnonzero(np.einsum("pd,pd->p", d, d) <= radius**2))
-        return np.concatenate(parts) if parts else np.empty(0, dtype=np.intp)
+        zs = np.ascontiguousarray(zs, dtype=np.float64)
+        return kernel.ball_index(
+            self._z, self._tree_s, self._tree_end, self._head, self._n, zs, float(radius)
+        )
+
+    def state_pool(self, zs: FloatArray, za_probe: FloatArray) -> tuple[float, IntArray]:
+        """The neighbour pool of one scaled state zs (see :class:`StateQ`): its
+        radius R, the largest k-th neighbour distance (d_sa) of the scaled probe
+        actions za_probe (m, n_action) at zs, and the slots with d_s <= R."""
+        zq = np.concatenate([np.broadcast_to(zs, (za_probe.shape[0], zs.size)), za_probe], axis=1)
+        d = self._z[self.neighbours(zq)[:, -1]] - zq
+        radius = float(np.sqrt(np.einsum("md,md->m", d, d).max())) * (1 + 1e-9)
+        return radius, self.states_within(zs, radius)
 
     def state_q(self, zs: FloatArray, za_probe: FloatArray) -> StateQ:
         """Q(s0, .) at one scaled state zs for batches of actions, the pool sized
@@ -328,8 +358,23 @@ class LWR:
     # ------------------------------------------------------------ prediction
     def predict_detailed(self, zq: FloatArray, idx: IntArray | None = None) -> Prediction:
         """Fig. 3.6 for scaled queries zq (m, dim) and their k nearest slots
-        ``idx`` (found here when None); see :meth:`_fit`. The dataset must not
-        be empty."""
+        ``idx`` (found here when None), by the compiled kernel
+        (:func:`learner.kernel.predict_slots`; :meth:`predict_reference` is its
+        numpy reference). The outcomes are counted in :attr:`outcomes`. The
+        dataset must not be empty."""
+        if len(self) == 0:
+            raise ValueError("the dataset is empty: no action-value to predict")
+        if idx is None:
+            idx = self.neighbours(zq)
+        value, source, d2 = kernel.predict_slots(
+            self._z, self._y, idx, zq, self.k, self.h, self.visited_distance**2, self.spread_tol
+        )
+        self.outcomes += np.bincount(source, minlength=len(OUTCOMES))
+        return Prediction(value, source, idx, np.exp(-d2 / self.h**2))
+
+    def predict_reference(self, zq: FloatArray, idx: IntArray | None = None) -> Prediction:
+        """:meth:`predict_detailed` in numpy (:meth:`_fit`): the reference of
+        the compiled kernel (not counted in :attr:`outcomes`)."""
         if len(self) == 0:
             raise ValueError("the dataset is empty: no action-value to predict")
         if idx is None:
@@ -338,6 +383,15 @@ class LWR:
         d2 = np.einsum("mkd,mkd->mk", diff, diff)
         value, source = self._fit(diff, d2, self._y[idx])
         return Prediction(value, source, idx, np.exp(-d2 / self.h**2))
+
+    def outcome_counts(self) -> dict[str, int]:
+        """Fig. 3.6 outcomes of every prediction since the last
+        :meth:`reset_outcomes` (or construction), by name (:data:`OUTCOMES`)."""
+        return dict(zip(OUTCOMES, (int(c) for c in self.outcomes), strict=True))
+
+    def reset_outcomes(self) -> None:
+        """Zero the outcome counters of :meth:`outcome_counts`."""
+        self.outcomes[:] = 0
 
     def _fit(
         self, diff: FloatArray, d2: FloatArray, b: FloatArray
@@ -349,10 +403,11 @@ class LWR:
         visited pair (nearest d_sa <= visited distance) -> its stored value;
         fewer than k entries -> nearest neighbour's value; else K = [z_i - z_q, 1]
         (the offsets divided by the neighbourhood radius, and the intercept
-        column; both leave Eqs. 3.29-3.31 unchanged); a query outside the
-        elliptic hull, x_p^T (K^T K)^-1 x_p > max_i h_ii (Eqs. 3.29-3.30, with
-        x_p = (0, ..., 0, 1)), or K^T K or K^T W K singular -> the nearest
-        neighbour's value; else y_p = x_p (K^T W K)^-1 K^T W b (Eq. 3.31).
+        column), less the columns dropped for their spread (see :class:`LWR`);
+        a query outside the elliptic hull, x_p^T (K^T K)^-1 x_p > max_i h_ii
+        (Eqs. 3.29-3.30, with x_p = (0, ..., 0, 1)), or K^T K or K^T W K
+        singular -> the nearest neighbour's value; else
+        y_p = x_p (K^T W K)^-1 K^T W b (Eq. 3.31).
         The regression weights are exp(-(d^2 - d_1^2)/h^2): the Gaussian of
         Eq. (3.32) divided by its largest value, which leaves Eq. (3.31)
         unchanged and keeps a small h from underflowing.
@@ -377,8 +432,9 @@ class LWR:
     def _regress(
         self, diff: FloatArray, d2: FloatArray, b: FloatArray, nearest: FloatArray
     ) -> tuple[FloatArray, NDArray[np.int8]]:
-        """Eqs. 3.29-3.31 for queries that are no visited pair (see :meth:`_fit`);
-        ``nearest`` holds the nearest neighbour's value, the fallback."""
+        """Eqs. 3.29-3.31 on the kept columns (see :class:`LWR`) for queries
+        that are no visited pair (see :meth:`_fit`); ``nearest`` holds the
+        nearest neighbour's value, the fallback."""
         f, kk, dim = diff.shape
         p = dim + 1
         # one Cholesky for both systems, (p+1) x (p+1) each, G = Y^T Y + e e^T:
@@ -395,9 +451,19 @@ class LWR:
         np.multiply(kmat, sw[:, :, None], out=y[f:, :, :p])
         np.multiply(b, sw, out=y[f:, :, p])
         g = np.matmul(y.transpose(0, 2, 1), y)  # Eqs. 3.29-3.31
+        # the columns dropped for their weighted spread: zero rows and columns
+        order = [dim, *range(dim)]  # intercept first
+        g1 = g[f:, :p, :p]
+        total = np.einsum("mjj->m", g1[:, :dim, :dim])  # sum_i w_i |k_i|^2
+        keep = kept_columns(g1[:, order][:, :, order], self.spread_tol**2 * total)
+        mask = np.ones((f, p + 1))
+        mask[:, :dim] = keep[:, 1:]
+        mask = np.concatenate([mask, mask])
+        g *= mask[:, :, None] * mask[:, None, :]
         step = p + 2  # flat stride of a (p+1) x (p+1) diagonal: views, no copies
         diag = g.reshape(2 * f, -1)[:, ::step]
         scale = diag[:, :p].max(axis=1)
+        diag[:, :dim] += scale[:, None] * (1.0 - mask[:, :dim])  # a dropped column: 0 ... 0, s
         diag[:, :p] += (REG * scale)[:, None]
         diag[:, p] += 1.0
         chol, failed = _cholesky(g)
@@ -405,24 +471,50 @@ class LWR:
         singular = pivots.min(axis=1) ** 2 <= RCOND * scale
         if failed is not None:
             singular |= failed
-        bad = singular[:f] | singular[f:]
+        bad = singular[:f] | singular[f:] | ~keep[:, 1:].any(axis=1)  # no slope left
         lev_q = 1.0 / np.where(bad, 1.0, pivots[:f, -1]) ** 2  # x_p^T (K^T K)^-1 x_p
         beta = chol[f:, p, p - 1] / np.where(bad, 1.0, pivots[f:, -1])  # y_p
-        # p / k = mean h_ii <= max_i h_ii <= 1: below p / k inside, above 1 outside
+        # mean h_ii = (kept columns + 1) / k <= max_i h_ii <= 1: inside below, outside above
         outside = lev_q > 1 + HULL_SLACK
-        check = np.flatnonzero((lev_q > p / kk) & ~outside & ~bad)
+        inside = lev_q <= mask[:f, :p].sum(axis=1) / kk
+        check = np.flatnonzero(~inside & ~outside & ~bad)
         if check.size:
-            km = kmat[check]
-            inv0 = np.linalg.inv(g[check, :p, :p])  # (K^T K)^-1
+            km = kmat[check] * mask[check, None, :p]
+            inv0 = np.linalg.inv(g[check, :p, :p])  # (K^T K)^-1 on the kept columns
             h_ii = np.einsum("mki,mki->mk", np.matmul(km, inv0), km)  # hat matrix diagonal
             outside[check] = lev_q[check] > h_ii.max(axis=1) * (1 + HULL_SLACK)
         code = np.where(bad, SINGULAR, np.where(outside, OUTSIDE_HULL, REGRESSION)).astype(np.int8)
         return np.where(code == REGRESSION, beta, nearest), code
 
 
+def kept_columns(g: FloatArray, tol: FloatArray) -> NDArray[np.bool_]:
+    """Which columns of symmetric positive semi-definite (m, p, p) matrices to
+    keep, column 0 always: column j is dropped when its pivot^2 in the
+    Cholesky factorisation of the kept columns before it is at most tol (m,)
+    (the residual sum of squares of column j after them); tol <= 0 keeps all."""
+    m, p, _ = g.shape
+    keep = np.ones((m, p), dtype=bool)
+    if not np.any(tol > 0):
+        return keep
+    low = np.zeros_like(g)
+    for j in range(p):
+        lj = low[:, j, :j]
+        d = g[:, j, j] - np.einsum("mt,mt->m", lj, lj)
+        if j:
+            keep[:, j] = (d > tol) | (tol <= 0)
+        piv = np.sqrt(np.where(keep[:, j], d, 1.0))
+        if j + 1 < p:
+            col = g[:, j + 1 :, j] - np.einsum("mit,mt->mi", low[:, j + 1 :, :j], lj)
+            col /= piv[:, None]
+            low[:, j + 1 :, j] = np.where(keep[:, j, None], col, 0.0)
+        low[:, j, j] = np.where(keep[:, j], piv, 0.0)
+    return keep
+
+
 class StateQ:
     """Q(s0, a) of one state s0 at many actions a: the action selection's
-    evaluator, equal to :meth:`LWR.predict_detailed` on (s0, a) but searching
+    evaluator in numpy (the reference of :func:`learner.kernel.select`), equal
+    to :meth:`LWR.predict_reference` on (s0, a) but searching
     neighbours in a pool of the entries near s0 in d_s (Eq. 3.1).
 
     The pool radius R is the largest k-th neighbour distance (d_sa, Eq. 3.2)
@@ -445,10 +537,7 @@ class StateQ:
         self.fallbacks = 0  # queries the pool could not vouch for (full index)
         self.evaluations = 0  # batched fitted evaluations (calls without a floor)
         self._k = min(lwr.k, len(lwr))
-        zq = self._pairs(za_probe)
-        d = lwr._z[lwr.neighbours(zq)[:, -1]] - zq
-        self.radius = float(np.sqrt(np.einsum("md,md->m", d, d).max())) * (1 + 1e-9)
-        idx = lwr.states_within(self.z_state, self.radius)
+        self.radius, idx = lwr.state_pool(self.z_state, za_probe)
         z = lwr.scaled_at(idx)
         self.idx = idx  # the pool's slots
         self._dz = z  # z_i - (z_s, 0): offsets in the state part, actions in the rest
@@ -487,8 +576,10 @@ class StateQ:
         return np.concatenate([zs, za], axis=1)
 
     def _full(self, za: FloatArray) -> FloatArray:
-        """Q(s0, a) by the dataset's index (:meth:`LWR.predict_detailed`)."""
-        return self._lwr.predict_detailed(self._pairs(za)).value
+        """Q(s0, a) by the dataset's index (:meth:`LWR.predict_reference`)."""
+        pred = self._lwr.predict_reference(self._pairs(za))
+        self._lwr.outcomes += np.bincount(pred.source, minlength=len(OUTCOMES))
+        return pred.value
 
     def __call__(
         self, za: FloatArray, floor: float | None = None, budget: int | None = None
@@ -519,8 +610,10 @@ class StateQ:
         diff = self._dz[loc]
         diff[:, :, lwr.n_state :] -= za[:, None, :]
         d2 = np.einsum("mkd,mkd->mk", diff, diff)
-        value = lwr._fit(diff, d2, self._b[loc])[0]
-        far = np.flatnonzero(d2.max(axis=1) > self.radius**2 * (1 - 1e-9))
+        value, source = lwr._fit(diff, d2, self._b[loc])
+        far = d2.max(axis=1) > self.radius**2 * (1 - 1e-9)
+        lwr.outcomes += np.bincount(source[~far], minlength=len(OUTCOMES))
+        far = np.flatnonzero(far)
         if far.size:  # an entry outside the pool may be nearer: ask the full index
             value[far] = self._full(za[far])
             self.fallbacks += far.size

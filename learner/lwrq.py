@@ -25,8 +25,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from learner import persistence
-from learner.lwr import LWR, VISITED, FloatArray, Prediction, StateQ, check_array
+from learner import kernel, persistence
+from learner.lwr import LWR, OUTCOMES, VISITED, FloatArray, Prediction, StateQ, check_array
 from learner.selection import lattice, nelder_mead, quadratic_1d, quadratic_2d, ring_offsets
 
 SELECTORS = ("nelder-mead", "quadratic")
@@ -263,6 +263,16 @@ class LWRQ:
             raise ValueError("the dataset is empty: no action-value to predict")
         return self.lwr.predict_detailed(self.lwr.scale(x))
 
+    def outcome_counts(self) -> dict[str, int]:
+        """Fig. 3.6 outcomes of every Q evaluation (predictions, explanations,
+        updates and action selections) since the last :meth:`reset_outcomes`,
+        by name (:data:`learner.lwr.OUTCOMES`)."""
+        return self.lwr.outcome_counts()
+
+    def reset_outcomes(self) -> None:
+        """Zero the counters of :meth:`outcome_counts`."""
+        self.lwr.reset_outcomes()
+
     def q_of_state(self, state: Any) -> Any:
         """Q(s0, .) for one state as a batched callable actions (m, A) -> (m,):
         neighbours are searched among the entries near s0 (exact, see
@@ -297,6 +307,31 @@ class LWRQ:
         ``PROBE_BUDGET`` of them, highest first). Raises ValueError on an empty
         dataset.
         """
+        s = check_array("state", state, self.state_dim)[0]
+        if len(self.lwr) == 0:
+            raise ValueError("the dataset is empty: no best action")
+        if self.selector == "nelder-mead" and len(self.lwr) >= self.k_select:
+            lwr = self.lwr
+            zs = lwr.scale(np.concatenate([s, np.zeros(self.action_dim)]))[: self.state_dim]
+            scale_a = np.sqrt(self.action_weights)
+            radius, pool = lwr.state_pool(zs, self._probes * scale_a)
+            counts = np.zeros(len(OUTCOMES), dtype=np.int64)
+            a, value, status = kernel.select(
+                lwr._x, lwr._z, lwr._y, pool, zs, radius, scale_a, self.action_low,
+                self.action_high, self._lattice, self._ring, min(lwr.k, len(lwr)), lwr.k,
+                self.k_select, lwr.h, lwr.visited_distance**2, lwr.spread_tol, NM_ITER, PROBES,
+                PROBE_BUDGET, counts,
+            )  # fmt: skip
+            if status == kernel.DONE:
+                lwr.outcomes += counts
+                return a, float(value)
+        return self.best_action_reference(s)
+
+    def best_action_reference(self, state: Any) -> tuple[NDArray[np.float64], float]:
+        """:meth:`best_action` in numpy (:class:`learner.lwr.StateQ` and
+        :mod:`learner.selection`): the reference of the compiled selection
+        (:func:`learner.kernel.select`), and its path when the neighbour pool
+        cannot vouch for an answer."""
         s = check_array("state", state, self.state_dim)[0]
         if len(self.lwr) == 0:
             raise ValueError("the dataset is empty: no best action")

@@ -1,4 +1,4 @@
-"""Bench rows of the learner area (issue 3).
+"""Bench rows of the learner area.
 
 Dataset: the shape issue 3 asks for, 6 states + 2 actions (8-D: Ch. 6.1's
 longitudinal unit; ``learner.airship`` adds a seventh state, the turn), in
@@ -9,16 +9,21 @@ values are a smooth Q, linear in the state and concave in the action. h = 0.5,
 k = 20, k_select = 10. Query states are drawn like the data.
 
 - ``LWR predict`` (one query, Fig. 3.6) and ``action selection``
-  (:meth:`learner.LWRQ.best_action`, Nelder-Mead selector), median and p99
-  at 10^3, 10^4, 10^5 entries. Baseline, in the same run: the dissertation's
-  neighbour search (all distances, fully sorted, Sec. 3.3.2) with the same
-  fit and the same selection algorithm (the plateau probes' nearest entries
-  by one pass over all distances); ratio = baseline / value. At 10^5 the
+  (:meth:`learner.LWRQ.best_action`, Nelder-Mead selector, the compiled
+  kernel of :mod:`learner.kernel`), median and p99 at 10^3, 10^4, 10^5
+  entries. Baseline, in the same run: the dissertation's neighbour search
+  (all distances, fully sorted, Sec. 3.3.2) with the same fit and the same
+  selection algorithm in numpy (the plateau probes' nearest entries by one
+  pass over all distances); ratio = baseline / value. At 10^5 the
   selection baseline is timed on a few states only.
-- ``action selection fixed-cost floor`` (at 10^4): the median count of
-  batched Q evaluations in a selection times the cost of one evaluation of a
-  single action, plus building the state's neighbour pool: what a selection
-  costs however few actions it evaluates; baseline the selection median.
+- ``action selection fixed-cost floor`` (at 10^4): what a selection costs
+  however few actions it evaluates: the neighbour pool's two index calls
+  plus one kernel call that builds the pool's tree and evaluates only the
+  seeds (no Nelder-Mead iteration, no plateau probe); baseline the
+  selection median.
+- ``action selection cold start``: the first selection in a fresh process
+  (import, the kernels loaded from numba's cache or compiled, a 10^4
+  learner built outside the timing); baseline the warm selection median.
 - ``action selection growth``: the 10^5 and 10^3 selections timed
   alternately on the same states (a load change between the size rows would
   otherwise show up as growth).
@@ -26,6 +31,13 @@ k = 20, k_select = 10. Query states are drawn like the data.
   1 % of Q's range below the best of a 41 x 41 grid of actions (same Q); the
   baseline is scipy's Nelder-Mead (fminsearch's method) from Eq. (3.20)'s
   start; ratio = value / baseline. Also on uniform 8-D data (no structure).
+- ``LWR regression share, waypoint-x+7.0``: the default airship learner
+  trained on the bundled demonstrations flies waypoint-x+7.0 (headless, no
+  recording); at each decision state Q is asked at the flown action +-5 %
+  of each action's range (within the limits): the share answered by
+  regression (Fig. 3.6), per unit; the note has every outcome. Baseline:
+  the same queries with the dissertation's plain Eq. (3.31) (no column
+  dropped, ``spread_tol`` 0); ratio = value / baseline.
 - ``add one entry``: one labelled entry added to 10^5 (amortised over many
   adds, sparsification check included) against one KD-tree rebuild of the
   same dataset; ratio = baseline / value.
@@ -124,12 +136,17 @@ def _times(fn: Callable[[int], object], count: int) -> FloatArray:
     return out
 
 
+Goal = Callable[[float, float], bool]
+
+
 def _latency_rows(
-    name: str, ours: FloatArray, base: FloatArray, n: int, goal: str, met: bool | None
+    name: str, ours: FloatArray, base: FloatArray, n: int, goals: dict[str, tuple[str, Goal]]
 ) -> list[BenchRow]:
+    """Median and p99 rows; ``goals[stat]`` = (text, test(value ms, ratio))."""
     rows = []
     for stat, q in (("median", 50), ("p99", 99)):
         v, b = float(np.percentile(ours, q)) * 1e3, float(np.percentile(base, q)) * 1e3
+        goal, test = goals.get(stat, ("", None))
         rows.append(
             BenchRow(
                 area="learner",
@@ -138,8 +155,8 @@ def _latency_rows(
                 unit="ms",
                 baseline="sort",
                 baseline_value=b,
-                goal=goal if stat == "median" else "",
-                met=met if stat == "median" else None,
+                goal=goal,
+                met=None if test is None else test(v, b / v),
                 note=f"{len(ours)} queries, baseline {len(base)}; ratio = baseline / value",
             )
         )
@@ -194,7 +211,10 @@ def _size_rows(n: int, rng: np.random.Generator, quick: bool) -> list[BenchRow]:
         lwr.predict_detailed(zq, neighbours_by_sort(z_all, zq, lwr.k) + lwr.slots[0])
 
     base = _times(sort_predict, n_pred if n < 100_000 else max(5, n_pred // 10))
-    out = _latency_rows("LWR predict", ours, base, n, "", None)
+    goals: dict[str, tuple[str, Goal]] = {}
+    if n == 10_000:
+        goals = {"median": ("<= 30 us median", lambda v, r: v <= 0.030)}
+    out = _latency_rows("LWR predict", ours, base, n, goals)
 
     states = _states(rng, n_sel)
     learner.best_action(states[0])  # warm-up
@@ -207,15 +227,18 @@ def _size_rows(n: int, rng: np.random.Generator, quick: bool) -> list[BenchRow]:
         learner._select(_sort_q_of(learner, states[i]), q_s)
 
     base = _times(sort_select, n_sel if n < 100_000 else (2 if quick else 4))
-    median = float(np.median(ours))
-    goal, met = "", None
+    goals = {}
     if n == 10_000:
-        goal, met = "<= 2 ms median", median <= 2e-3
+        goals = {
+            "median": ("<= 0.5 ms and >= 250x sort", lambda v, r: v <= 0.5 and r >= 250),
+            "p99": ("<= 1 ms", lambda v, r: v <= 1.0),
+        }
     if n == 100_000:
-        goal, met = ">= 50x sort", float(np.median(base)) / median >= 50
-    out += _latency_rows("action selection", ours, base, n, goal, met)
+        goals = {"median": (">= 1000x sort", lambda v, r: r >= 1000)}
+    out += _latency_rows("action selection", ours, base, n, goals)
     if n == 10_000:
         out.append(_floor_row(learner, states, float(np.median(ours))))
+        out.append(_cold_start_row(float(np.median(ours))))
         out.append(
             BenchRow(
                 area="learner",
@@ -231,32 +254,79 @@ def _size_rows(n: int, rng: np.random.Generator, quick: bool) -> list[BenchRow]:
 
 
 def _floor_row(learner: Any, states: FloatArray, median_s: float) -> BenchRow:
-    """The fixed cost in a selection: its count of batched Q evaluations (each one
-    KD-tree query and one batched fit, Fig. 3.6) times the cost of evaluating a
-    single action, plus building the state's neighbour pool; none of it shrinks
-    with fewer candidate actions."""
-    one = np.zeros((1, 2))
-    calls, single, pool = [], [], []
+    """The fixed cost in a selection: the neighbour pool's two index calls
+    (:meth:`learner.lwr.LWR.state_pool`) and one kernel call that builds the
+    pool's tree and evaluates the seeds only (no Nelder-Mead iteration, no
+    plateau probe); none of it shrinks with fewer candidate actions."""
+    from learner import kernel
+    from learner.lwrq import PROBE_BUDGET
+
+    lwr = learner.lwr
+    scale_a = np.sqrt(learner.action_weights)
+    pool_t, call_t = [], []
     for s in states:
+        zs = lwr.scale(np.concatenate([s, np.zeros(2)]))[:6]
         t0 = time.perf_counter()
-        q_of, q_s = learner._q_of_state(s)
-        pool.append(time.perf_counter() - t0)
-        learner._select(q_of, q_s)
-        calls.append(q_s.evaluations)
-        q_of(one)  # warm
-        t0 = time.perf_counter()
-        q_of(one)
-        single.append(time.perf_counter() - t0)
-    n_calls, t_one, t_pool = (float(np.median(v)) for v in (calls, single, pool))
+        radius, pool = lwr.state_pool(zs, learner._probes * scale_a)
+        t1 = time.perf_counter()
+        kernel.select(
+            lwr._x, lwr._z, lwr._y, pool, zs, radius, scale_a, learner.action_low,
+            learner.action_high, learner._lattice, learner._ring, lwr.k, lwr.k,
+            learner.k_select, lwr.h, lwr.visited_distance**2, lwr.spread_tol, 0, 0,
+            PROBE_BUDGET, np.zeros(5, dtype=np.int64),
+        )  # fmt: skip
+        pool_t.append(t1 - t0)
+        call_t.append(time.perf_counter() - t1)
+    t_pool, t_call = float(np.median(pool_t)), float(np.median(call_t))
     return BenchRow(
         area="learner",
         name="action selection fixed-cost floor @ 1e+04",
-        value=(n_calls * t_one + t_pool) * 1e3,
+        value=(t_pool + t_call) * 1e3,
         unit="ms",
         baseline="selection median",
         baseline_value=median_s * 1e3,
-        note=f"{n_calls:g} batched Q evaluations x {t_one * 1e6:.0f} us (one action each) + "
-        f"neighbour pool {t_pool * 1e3:.2f} ms (medians); ratio = selection / floor",
+        note=f"neighbour pool {t_pool * 1e3:.3f} ms + seeds-only kernel call "
+        f"{t_call * 1e3:.3f} ms (medians); ratio = selection / floor",
+    )
+
+
+_COLD = """
+import time
+import numpy as np
+from server.benchmarks.learner import _learner, _states
+learner = _learner(10_000)
+s = _states(np.random.default_rng(9), 1)[0]
+t0 = time.perf_counter()
+learner.best_action(s)
+print(time.perf_counter() - t0)
+"""
+
+
+def _cold_start_row(median_s: float) -> BenchRow:
+    """The first selection in a fresh interpreter (the kernels' cache as it
+    is: warm after any earlier run on this machine)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = str(Path(__file__).resolve().parents[2])
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
+    t0 = time.perf_counter()
+    done = subprocess.run(
+        [sys.executable, "-c", _COLD], capture_output=True, text=True, env=env, check=True
+    )
+    wall = time.perf_counter() - t0
+    first = float(done.stdout.strip().splitlines()[-1])
+    return BenchRow(
+        area="learner",
+        name="action selection cold start @ 1e+04",
+        value=first * 1e3,
+        unit="ms",
+        baseline="warm selection median",
+        baseline_value=median_s * 1e3,
+        note=f"first best_action in a fresh process, kernels from numba's cache "
+        f"(process with import and a 1e4 learner: {wall:.1f} s); ratio = warm / cold",
     )
 
 
@@ -288,8 +358,8 @@ def rows(quick: bool) -> list[BenchRow]:
             name="action selection growth 1e3 -> 1e5",
             value=growth,
             unit="x",
-            goal="< 2x",
-            met=growth < 2,
+            goal="< 1.5x",
+            met=growth < 1.5,
             note="median at 1e5 / median at 1e3, timed alternately on the same states",
         )
     )
@@ -308,8 +378,8 @@ def rows(quick: bool) -> list[BenchRow]:
                 baseline="scipy NM",
                 baseline_value=100 * base_share,
                 higher_is_better=True,
-                goal="" if uniform else ">= 90 %",
-                met=None if uniform else share >= 0.9,
+                goal=">= 95 %",
+                met=share >= 0.95,
                 note=f"{n_q} states; p90 gap {100 * p90:.2f} % of Q's range (41x41 grid)",
             )
         )

@@ -143,21 +143,142 @@ def test_fallbacks_of_fig_3_6() -> None:
     # visited pair: its stored value (d_sa = 0.005 < 0.01 with M = diag(1, 4, .25))
     pred = lwr.predict_detailed(lwr.scale(np.array([[0.0, 1.0025, 0.0]])))
     assert pred.source[0] == VISITED and pred.value[0] == 3.0
-    # k entries all with action 0: K^T K singular -> nearest neighbour
-    lwr.append(np.array([[1.0, 1.0, 0.0], [0.5, 0.2, 0.0]]), np.array([4.0, 5.0]))
-    pred = lwr.predict_detailed(lwr.scale(np.array([[0.45, 0.25, 0.0]])))
-    assert pred.source[0] == SINGULAR and pred.value[0] == 5.0
+    # k entries all with action 0: without dropping (the dissertation's Eq. 3.31)
+    # K^T K is singular -> the nearest neighbour's value
+    more = np.array([[1.0, 1.0, 0.0], [0.5, 0.2, 0.0]])
+    lwr.append(more, np.array([4.0, 5.0]))
+    plain = LWR(WEIGHTS, 2, h=1.0, k=5, visited_distance=0.01, spread_tol=0.0)
+    plain.append(np.concatenate([x, more]), np.array([1.0, 2.0, 3.0, 4.0, 5.0]))
+    zq = lwr.scale(np.array([[0.45, 0.25, 0.0]]))
+    for pred in (plain.predict_detailed(zq), plain.predict_reference(zq)):
+        assert pred.source[0] == SINGULAR and pred.value[0] == 5.0
+    # with the default spread tolerance the constant action column is dropped: the
+    # weighted plane through the five entries in the two states (numpy's lstsq)
+    pred = lwr.predict_detailed(zq)
+    assert pred.source[0] == REGRESSION
+    assert pred.value[0] == pytest.approx(wls_at(lwr, zq[0], pred.idx[0], [0, 1]), abs=1e-9)
+
+
+def wls_at(lwr: LWR, zq, idx, cols) -> float:
+    """Eq. (3.31) by numpy's lstsq: the weighted least-squares plane through the
+    entries ``idx`` in the raw feature columns ``cols`` (intercept added),
+    weights of Eq. (3.32), evaluated at the scaled query zq (minimum-norm
+    solution if the columns are rank deficient)."""
+    z = lwr.scale(lwr.features)[idx - lwr.slots[0]]
+    sw = np.sqrt(np.exp(-((z - zq) ** 2).sum(axis=1) / lwr.h**2))
+    design = np.column_stack([np.ones(len(idx)), z[:, cols]])
+    beta = np.linalg.lstsq(design * sw[:, None], lwr.labels[idx - lwr.slots[0]] * sw, rcond=None)[0]
+    return float(beta[0] + zq[cols] @ beta[1:])
+
+
+def degenerate_lwr(kind: str, seed: int = 0) -> tuple[LWR, np.ndarray]:
+    """20 entries in 2 states + 2 actions with a degenerate column, and a query
+    that shares the degeneracy: ``constant`` (the first action is 0.3 for all),
+    ``duplicated`` (the second action repeats the first), ``action-block`` (both
+    actions are a linear function of the states, as along a demonstration)."""
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(-1, 1, (21, 4))
+    if kind == "constant":
+        x[:, 2] = 0.3
+    elif kind == "duplicated":
+        x[:, 3] = x[:, 2]
+    else:
+        x[:, 2] = 0.5 * x[:, 0] - 0.2 * x[:, 1] + 0.1
+        x[:, 3] = -x[:, 0] + 0.7 * x[:, 1]
+    y = np.sin(2 * x[:, 0]) + x[:, 1] ** 2 + 0.5 * x[:, 2] - 0.3 * x[:, 3]
+    lwr = LWR(np.array([1.0, 2.0, 0.5, 0.25]), 2, h=1.0, k=20, visited_distance=1e-9)
+    lwr.append(x[:20], y[:20])
+    query = x[20] * 0.5 + x[:20].mean(axis=0) * 0.5  # inside the neighbours' hull
+    if kind == "constant":
+        query[2] = 0.3
+    elif kind == "duplicated":
+        query[3] = query[2]
+    else:
+        query[2:] = [0.5 * query[0] - 0.2 * query[1] + 0.1, -query[0] + 0.7 * query[1]]
+    return lwr, lwr.scale(query[None, :])
+
+
+@pytest.mark.parametrize("kind", ["constant", "duplicated", "action-block"])
+def test_degenerate_neighbours_still_regress(kind: str) -> None:
+    """A constant column, duplicated columns or a rank-deficient action block
+    make K^T K singular (the dissertation's Eq. 3.31 falls back); with the
+    degenerate columns dropped the query is answered by regression, equal to
+    numpy's minimum-norm lstsq of the weighted system on all columns (the
+    query shares the degeneracy, so its prediction is unique) within 1e-9."""
+    lwr, zq = degenerate_lwr(kind)
+    plain = LWR(lwr.feature_weights, 2, h=1.0, k=20, visited_distance=1e-9, spread_tol=0.0)
+    plain.append(lwr.features, lwr.labels)
+    assert plain.predict_reference(zq).source[0] == SINGULAR
+    for pred in (lwr.predict_detailed(zq), lwr.predict_reference(zq)):
+        assert pred.source[0] == REGRESSION
+        expected = wls_at(lwr, zq[0], pred.idx[0], [0, 1, 2, 3])
+        assert pred.value[0] == pytest.approx(expected, abs=1e-9)
+
+
+def test_a_query_off_a_constant_column_ignores_it() -> None:
+    """The neighbours all have the first action 0.3, the query 0.6: the column
+    is dropped, so the value is the weighted plane in the other three columns
+    (lstsq), and the query is not thrown out of the hull for it."""
+    lwr, zq = degenerate_lwr("constant")
+    zq = zq.copy()
+    zq[0, 2] = 0.6 * np.sqrt(lwr.feature_weights[2])
+    pred = lwr.predict_detailed(zq)
+    assert pred.source[0] == REGRESSION
+    assert pred.value[0] == pytest.approx(wls_at(lwr, zq[0], pred.idx[0], [0, 1, 3]), abs=1e-9)
+
+
+def test_spread_tolerance_drops_only_columns_below_it() -> None:
+    """A column spread over +-s (in units of the neighbourhood radius) is kept
+    above the tolerance and dropped below it (kept_columns on K^T K)."""
+    from learner.lwr import kept_columns
+
+    t = np.linspace(-1, 1, 20)
+    for spread, kept in ((0.05, True), (0.01, False)):
+        k = np.column_stack([np.ones(20), spread * t, np.cos(3 * t)])
+        g = (k.T @ k)[None]
+        keep = kept_columns(g, np.array([0.03**2 * 20]))
+        # rms of spread * t is spread * 0.61: above 0.03 for 0.05, below for 0.01
+        assert keep[0].tolist() == [True, kept, True]
+
+
+def test_too_few_entries_still_fall_back() -> None:
+    lwr, zq = degenerate_lwr("constant")
+    small = LWR(lwr.feature_weights, 2, h=1.0, k=25, visited_distance=1e-9)
+    small.append(lwr.features, lwr.labels)
+    pred = small.predict_detailed(zq)
+    nearest = neighbours_by_sort(lwr.scale(lwr.features), zq, 1)[0, 0]
+    assert pred.source[0] == TOO_FEW and pred.value[0] == lwr.labels[nearest]
+
+
+def test_outcomes_are_counted_until_a_reset() -> None:
+    from learner.lwr import count_outcomes
+
+    lwr = make_lwr(500, linear)
+    xq = np.random.default_rng(6).uniform(-1.5, 1.5, (40, 3))
+    pred = lwr.predict_detailed(lwr.scale(xq))
+    counts = count_outcomes(pred.source)
+    assert counts == lwr.outcome_counts()
+    assert counts["regression"] + counts["outside_hull"] == 40 and counts["outside_hull"] > 0
+    lwr.reset_outcomes()
+    lwr.predict_detailed(lwr.scale(xq[:3]))
+    assert sum(lwr.outcome_counts().values()) == 3
 
 
 def test_tiny_bandwidth_does_not_underflow() -> None:
-    # h = 5e-6 (Sec. 3.5.3.1): the Gaussian of every neighbour underflows to 0,
-    # the normalised weights still give the WLS fit (a linear function: exact)
+    # h = 5e-6 (Sec. 3.5.3.1): the Gaussian of every neighbour underflows to 0; the
+    # normalised weights put all weight on the nearest entry, no column spreads
+    # under them: no local model, the nearest neighbour's value (no NaN)
     lwr = make_lwr(500, linear, h=5e-6)
     xq = np.random.default_rng(5).uniform(-0.5, 0.5, (10, 3))
     pred = lwr.predict_detailed(lwr.scale(xq))
     assert np.all(pred.w == 0.0)
-    ok = pred.source == REGRESSION
-    np.testing.assert_allclose(pred.value[ok], linear(xq[ok]), atol=1e-6)
+    assert np.all(pred.source == SINGULAR)
+    np.testing.assert_array_equal(pred.value, lwr.labels[pred.idx[:, 0] - lwr.slots[0]])
+    # an h at which the weights spread again gives the linear function back
+    lwr.h = 0.5
+    pred = lwr.predict_detailed(lwr.scale(xq))
+    assert np.all(pred.source == REGRESSION)
+    np.testing.assert_allclose(pred.value, linear(xq), atol=1e-9)
 
 
 @settings(max_examples=25, deadline=None)

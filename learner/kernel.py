@@ -1,0 +1,848 @@
+"""Compiled kernels of the LWR approximator and the action selection (numba).
+
+The numpy code of :mod:`learner.lwr` (``LWR.predict_reference``, :class:`learner.lwr.StateQ`)
+and :mod:`learner.selection` is the reference these kernels are tested
+against: same Fig. 3.6 outcome codes, values equal to rounding.
+
+- :func:`fit_rows`, :func:`predict_slots`: Eqs. 3.29-3.31 on the columns
+  kept for their spread (:class:`learner.lwr.LWR`) and the Fig. 3.6
+  fallbacks, for a batch of queries whose neighbours are given.
+- :func:`select`: one state's whole action selection (Sec. 3.2.2, see
+  :meth:`learner.lwrq.LWRQ.best_action`): the neighbour pool's lifted
+  KD-tree (:class:`learner.lwr.StateQ`), the seeds, the batched Nelder-Mead
+  search and the plateau probes, in one call.
+
+Every kernel is compiled once per machine (``cache=True``) and releases the
+GIL (``nogil=True``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+#: Fig. 3.6 outcome codes of :meth:`learner.lwr.LWR.predict_detailed`
+REGRESSION, VISITED, TOO_FEW, OUTSIDE_HULL, SINGULAR = 0, 1, 2, 3, 4
+#: the outcome codes' names, by code
+OUTCOMES = ("regression", "visited", "too_few", "outside_hull", "singular")
+#: pivot ratio below which K^T K or K^T W K counts as singular (Fig. 3.6)
+RCOND = 1e-10
+#: diagonal loading of both matrices, x their largest diagonal entry: keeps them positive
+#: definite for the Cholesky factorisation, changes results by ~1e-12 relative
+REG = 1e-12
+#: relative slack of the elliptic-hull test, Eq. (3.30), for rounding only
+HULL_SLACK = 1e-9
+_jit = numba.njit(cache=True, nogil=True)
+#: the fit's sums may be reordered (vectorised): results change by rounding only
+_jit_fast = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract", "nsz"})
+#: points per leaf of the pool's KD-tree
+LEAF = 8
+#: Nelder-Mead trial coefficients: reflection, expansion, outside and inside contraction
+NM_COEF = (1.0, 2.0, 0.5, -0.5)
+#: a KD-tree of :func:`build_tree`: (perm, nodes, lo, hi)
+Tree = tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]
+#: :func:`select` status: done, or the pool cannot vouch for an answer (use the reference)
+DONE, FAR = 0, 1
+
+
+# ---------------------------------------------------------------------------- the fit
+@_jit
+def _cholesky(g: NDArray[np.float64], p: int, out: NDArray[np.float64]) -> float:
+    """Lower Cholesky factor of g[:p, :p] into out; the smallest pivot (-1 if
+    g is not positive definite)."""
+    least = np.inf
+    for j in range(p):
+        s = g[j, j]
+        for t in range(j):
+            s -= out[j, t] * out[j, t]
+        if not s > 0.0:
+            return -1.0
+        d = math.sqrt(s)
+        out[j, j] = d
+        least = min(least, d)
+        for i in range(j + 1, p):
+            s = g[i, j]
+            for t in range(j):
+                s -= out[i, t] * out[j, t]
+            out[i, j] = s / d
+    return least
+
+
+@_jit
+def _kept_columns(g: NDArray[np.float64], p: int, tol: float, low: NDArray[np.float64],
+                  keep: NDArray[np.bool_]) -> None:
+    """``learner.lwr.kept_columns`` of g[:p, :p] taken intercept (column p - 1)
+    first, then columns 0 .. p - 2, into keep (p,); low: scratch (p, p)."""
+    keep[:] = True
+    if not tol > 0.0:
+        return
+    low[:, :] = 0.0
+    for jj in range(p):
+        j = p - 1 if jj == 0 else jj - 1
+        d = g[j, j]
+        for tt in range(jj):
+            d -= low[jj, tt] * low[jj, tt]
+        if jj > 0 and not d > tol:
+            keep[j] = False
+            continue
+        piv = math.sqrt(d)
+        low[jj, jj] = piv
+        for ii in range(jj + 1, p):
+            i = ii - 1
+            s = g[i, j]
+            for tt in range(jj):
+                s -= low[ii, tt] * low[jj, tt]
+            low[ii, jj] = s / piv
+
+
+@_jit_fast
+def _fit_one(
+    diff: NDArray[np.float64],
+    d2: NDArray[np.float64],
+    b: NDArray[np.float64],
+    kk: int,
+    k_full: int,
+    h: float,
+    visited2: float,
+    spread_tol: float,
+    work: NDArray[np.float64],
+    kt: NDArray[np.float64],
+) -> tuple[float, int]:
+    """Fig. 3.6 for one query from its kk neighbours (rows of diff (>= kk, dim),
+    d2, b, in any order): (value, outcome code), as ``LWR._fit`` (Eqs.
+    3.29-3.31 on the columns kept for their spread, see :class:`learner.lwr.LWR`).
+    Scratch: work (4 p + 2, p), kt (p + 1, >= kk), p = dim + 1."""
+    dim = diff.shape[1]
+    p = dim + 1
+    near = 0
+    far = 0
+    for i in range(1, kk):
+        if d2[i] < d2[near]:
+            near = i
+        if d2[i] > d2[far]:
+            far = i
+    d2_min = d2[near]
+    value = b[near]
+    if d2_min <= visited2:
+        return value, VISITED
+    if kk < k_full:
+        return value, TOO_FEW
+    g0 = work[:p]
+    g1 = work[p : 2 * p]
+    l0 = work[2 * p : 3 * p]
+    l1 = work[3 * p : 4 * p]
+    kr = work[4 * p]
+    rhs = work[4 * p + 1]
+    wv = kt[p]
+    r_inv = 1.0 / math.sqrt(d2[far])
+    c = 1.0 / (h * h)
+    for i in range(kk):  # K^T = [offsets / r, 1]^T (intercept last), the weights w
+        wv[i] = math.exp((d2_min - d2[i]) * c)
+        for j in range(dim):
+            kt[j, i] = diff[i, j] * r_inv
+        kt[dim, i] = 1.0
+    for j in range(p):  # G0 = K^T K, G1 = K^T W K, K^T W b
+        kj = kt[j]
+        for t in range(j + 1):
+            kt_ = kt[t]
+            s0 = 0.0
+            s1 = 0.0
+            for i in range(kk):
+                prod = kj[i] * kt_[i]
+                s0 += prod
+                s1 += wv[i] * prod
+            g0[j, t] = g0[t, j] = s0
+            g1[j, t] = g1[t, j] = s1
+        s1 = 0.0
+        for i in range(kk):
+            s1 += wv[i] * kj[i] * b[i]
+        rhs[j] = s1
+    keep = np.empty(p, dtype=np.bool_)
+    total = 0.0  # sum_i w_i |k_i|^2
+    for j in range(dim):
+        total += g1[j, j]
+    _kept_columns(g1, p, spread_tol * spread_tol * total, l1, keep)
+    n_kept = 0
+    for j in range(p):
+        if keep[j]:
+            n_kept += 1
+            continue
+        rhs[j] = 0.0
+        for t in range(p):
+            g0[j, t] = g0[t, j] = 0.0
+            g1[j, t] = g1[t, j] = 0.0
+    scale0 = 0.0
+    scale1 = 0.0
+    for j in range(p):
+        scale0 = max(scale0, g0[j, j])
+        scale1 = max(scale1, g1[j, j])
+    for j in range(p):
+        if not keep[j]:  # a dropped column: 0 ... 0, s
+            g0[j, j] = scale0
+            g1[j, j] = scale1
+        g0[j, j] += REG * scale0
+        g1[j, j] += REG * scale1
+    if n_kept == 1:  # no slope left: no local model
+        return value, SINGULAR
+    piv0 = _cholesky(g0, p, l0)
+    piv1 = _cholesky(g1, p, l1)
+    if piv0 < 0.0 or piv1 < 0.0 or piv0 * piv0 <= RCOND * scale0 or piv1 * piv1 <= RCOND * scale1:
+        return value, SINGULAR
+    lev_q = 1.0 / (l0[p - 1, p - 1] * l0[p - 1, p - 1])  # x_p^T (K^T K)^-1 x_p
+    for j in range(p):  # y = L1^-1 K^T W b
+        s = rhs[j]
+        for t in range(j):
+            s -= l1[j, t] * rhs[t]
+        rhs[j] = s / l1[j, j]
+    beta = rhs[p - 1] / l1[p - 1, p - 1]
+    if lev_q > 1.0 + HULL_SLACK:
+        return value, OUTSIDE_HULL
+    if lev_q <= n_kept / kk:
+        return beta, REGRESSION
+    bound = lev_q / (1.0 + HULL_SLACK)
+    for ii in range(kk):  # inside once some h_ii = |L0^-1 k_i|^2 reaches lev_q; farthest first
+        i = far if ii == 0 else (0 if ii == far else ii)
+        hi = 0.0
+        for j in range(p):
+            s = kt[j, i] if (keep[j] or j == dim) else 0.0
+            for t in range(j):
+                s -= l0[j, t] * kr[t]
+            kr[j] = s / l0[j, j]
+            hi += kr[j] * kr[j]
+        if hi >= bound:
+            return beta, REGRESSION
+    return value, OUTSIDE_HULL
+
+
+@_jit
+def fit_rows(
+    diff: NDArray[np.float64],
+    d2: NDArray[np.float64],
+    b: NDArray[np.float64],
+    k_full: int,
+    h: float,
+    visited2: float,
+    spread_tol: float,
+) -> tuple[NDArray[np.float64], NDArray[np.int8]]:
+    """Fig. 3.6 for m queries from their neighbours: offsets diff = z_i - z_q
+    (m, k', dim), squared distances d2 (m, k'), labels b (m, k');
+    (values (m,), outcome codes (m,))."""
+    m, kk, dim = diff.shape
+    p = dim + 1
+    work = np.empty((4 * p + 2, p))
+    kt = np.empty((p + 1, kk))
+    value = np.empty(m)
+    code = np.empty(m, dtype=np.int8)
+    for q in range(m):
+        v, c = _fit_one(diff[q], d2[q], b[q], kk, k_full, h, visited2, spread_tol, work, kt)
+        value[q] = v
+        code[q] = c
+    return value, code
+
+
+@_jit
+def predict_slots(
+    z: NDArray[np.float64],
+    y: NDArray[np.float64],
+    idx: NDArray[np.intp],
+    zq: NDArray[np.float64],
+    k_full: int,
+    h: float,
+    visited2: float,
+    spread_tol: float,
+) -> tuple[NDArray[np.float64], NDArray[np.int8], NDArray[np.float64]]:
+    """Fig. 3.6 for scaled queries zq (m, dim) and their neighbour slots idx
+    (m, k') of the scaled dataset z with labels y: (values, codes, d2 (m, k'))."""
+    m, kk = idx.shape
+    dim = zq.shape[1]
+    p = dim + 1
+    work = np.empty((4 * p + 2, p))
+    kt = np.empty((p + 1, kk))
+    diff = np.empty((kk, dim))
+    b = np.empty(kk)
+    d2 = np.empty((m, kk))
+    value = np.empty(m)
+    code = np.empty(m, dtype=np.int8)
+    for q in range(m):
+        for i in range(kk):
+            s = 0.0
+            for j in range(dim):
+                d = z[idx[q, i], j] - zq[q, j]
+                diff[i, j] = d
+                s += d * d
+            d2[q, i] = s
+            b[i] = y[idx[q, i]]
+        v, c = _fit_one(diff, d2[q], b, kk, k_full, h, visited2, spread_tol, work, kt)
+        value[q] = v
+        code[q] = c
+    return value, code, d2
+
+
+# ------------------------------------------------------------------- the pool's tree
+@_jit
+def _box(pts: NDArray[np.float64], perm: NDArray[np.intp], start: int, end: int,
+         lo: NDArray[np.float64], hi: NDArray[np.float64]) -> None:
+    """Bounding box of the points perm[start:end] into lo, hi."""
+    lo[:] = np.inf
+    hi[:] = -np.inf
+    for i in range(start, end):
+        for j in range(lo.size):
+            v = pts[perm[i], j]
+            lo[j] = min(lo[j], v)
+            hi[j] = max(hi[j], v)
+
+
+@_jit
+def build_tree(pts: NDArray[np.float64]) -> Tree:
+    """A KD-tree of the rows of pts (P, D), split at the midpoint of the widest
+    side of a node's bounding box (scipy's cKDTree splits so by default):
+    (perm, nodes (n, 4) = start, end, left child, right child (-1 at a
+    leaf), bounding boxes lo (n, D), hi (n, D)); a node holds the points
+    perm[start:end]; node 0 is the root."""
+    n_pts, dim = pts.shape
+    cap = 4 * (n_pts // LEAF + 1)
+    perm = np.arange(n_pts)
+    nodes = np.full((cap, 4), -1, dtype=np.intp)
+    lo = np.empty((cap, dim))
+    hi = np.empty((cap, dim))
+    nodes[0, 0], nodes[0, 1] = 0, n_pts
+    _box(pts, perm, 0, n_pts, lo[0], hi[0])
+    count = 1
+    stack = [0]
+    while len(stack) > 0:
+        nd = stack.pop()
+        start, end = nodes[nd, 0], nodes[nd, 1]
+        if end - start <= LEAF:
+            continue
+        axis = 0
+        for j in range(1, dim):
+            if hi[nd, j] - lo[nd, j] > hi[nd, axis] - lo[nd, axis]:
+                axis = j
+        if not hi[nd, axis] > lo[nd, axis]:
+            continue  # identical points: one leaf
+        split = 0.5 * (lo[nd, axis] + hi[nd, axis])
+        i, j = start, end - 1
+        while i <= j:  # partition: pts < split first
+            if pts[perm[i], axis] < split:
+                i += 1
+            else:
+                perm[i], perm[j] = perm[j], perm[i]
+                j -= 1
+        if i == start or i == end:  # rounding put every point on one side: halve instead
+            i = (start + end) // 2
+        if count + 2 > cap:
+            cap *= 2
+            nodes2 = np.full((cap, 4), -1, dtype=np.intp)
+            lo2 = np.empty((cap, dim))
+            hi2 = np.empty((cap, dim))
+            nodes2[:count] = nodes[:count]
+            lo2[:count] = lo[:count]
+            hi2[:count] = hi[:count]
+            nodes, lo, hi = nodes2, lo2, hi2
+        for half in range(2):
+            child = count
+            count += 1
+            c0 = start if half == 0 else i
+            c1 = i if half == 0 else end
+            nodes[child, 0], nodes[child, 1] = c0, c1
+            _box(pts, perm, c0, c1, lo[child], hi[child])
+            nodes[nd, 2 + half] = child
+            stack.append(child)
+    return perm, nodes[:count].copy(), lo[:count].copy(), hi[:count].copy()
+
+
+@_jit
+def _box_d2(lo: NDArray[np.float64], hi: NDArray[np.float64], q: NDArray[np.float64]) -> float:
+    s = 0.0
+    for j in range(q.size):
+        if q[j] < lo[j]:
+            d = lo[j] - q[j]
+            s += d * d
+        elif q[j] > hi[j]:
+            d = q[j] - hi[j]
+            s += d * d
+    return s
+
+
+@_jit
+def knn(
+    pts: NDArray[np.float64],
+    perm: NDArray[np.intp],
+    nodes: NDArray[np.intp],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    q: NDArray[np.float64],
+    k: int,
+    out_i: NDArray[np.intp],
+    out_d2: NDArray[np.float64],
+    stack: NDArray[np.intp],
+) -> None:
+    """The k nearest rows of pts to q (exact), nearest first, into out_i, out_d2
+    (ties: the lower row first). ``stack``: scratch of len(nodes)."""
+    for t in range(k):
+        out_d2[t] = np.inf
+        out_i[t] = -1
+    stack[0] = 0
+    top = 1
+    dim = q.size
+    while top > 0:
+        top -= 1
+        nd = stack[top]
+        if _box_d2(lo[nd], hi[nd], q) > out_d2[k - 1]:
+            continue
+        left = nodes[nd, 2]
+        if left < 0:
+            for t in range(nodes[nd, 0], nodes[nd, 1]):
+                row = perm[t]
+                s = 0.0
+                for j in range(dim):
+                    d = pts[row, j] - q[j]
+                    s += d * d
+                if s < out_d2[k - 1] or (s == out_d2[k - 1] and row < out_i[k - 1]):
+                    u = k - 1
+                    while u > 0 and (
+                        out_d2[u - 1] > s or (out_d2[u - 1] == s and out_i[u - 1] > row)
+                    ):
+                        out_d2[u] = out_d2[u - 1]
+                        out_i[u] = out_i[u - 1]
+                        u -= 1
+                    out_d2[u] = s
+                    out_i[u] = row
+            continue
+        right = nodes[nd, 3]
+        dl = _box_d2(lo[left], hi[left], q)
+        dr = _box_d2(lo[right], hi[right], q)
+        first, second = (left, right) if dl <= dr else (right, left)
+        stack[top] = second  # the farther child is searched last
+        stack[top + 1] = first
+        top += 2
+
+
+# ---------------------------------------------------------------- the dataset's index
+@_jit
+def _knn_index(
+    z: NDArray[np.float64],
+    tree: Tree,
+    tree_end: int,
+    head: int,
+    n: int,
+    q: NDArray[np.float64],
+    k: int,
+    out_i: NDArray[np.intp],
+    out_d2: NDArray[np.float64],
+    stack: NDArray[np.intp],
+) -> None:
+    """The k nearest alive slots (head <= slot < n) of the dataset z to q in
+    its first q.size columns, nearest first: the tree over the slots below
+    tree_end, then the buffer [max(tree_end, head), n) by brute force."""
+    perm, nodes, lo, hi = tree
+    cols = q.size
+    for t in range(k):
+        out_d2[t] = np.inf
+        out_i[t] = -1
+    if tree_end > head:
+        stack[0] = 0
+        top = 1
+    else:
+        top = 0
+    while top > 0:
+        top -= 1
+        nd = stack[top]
+        if _box_d2(lo[nd], hi[nd], q) > out_d2[k - 1]:
+            continue
+        left = nodes[nd, 2]
+        if left >= 0:
+            right = nodes[nd, 3]
+            dl = _box_d2(lo[left], hi[left], q)
+            dr = _box_d2(lo[right], hi[right], q)
+            first, second = (left, right) if dl <= dr else (right, left)
+            stack[top] = second
+            stack[top + 1] = first
+            top += 2
+            continue
+        for t in range(nodes[nd, 0], nodes[nd, 1]):
+            row = perm[t]
+            if row >= head:
+                _insert(z, row, q, cols, k, out_i, out_d2)
+    for row in range(max(tree_end, head), n):
+        _insert(z, row, q, cols, k, out_i, out_d2)
+
+
+@_jit
+def _insert(
+    z: NDArray[np.float64],
+    row: int,
+    q: NDArray[np.float64],
+    cols: int,
+    k: int,
+    out_i: NDArray[np.intp],
+    out_d2: NDArray[np.float64],
+) -> None:
+    """Put row among the k best (ascending distance, ties: lower row first)."""
+    s = 0.0
+    for j in range(cols):
+        d = z[row, j] - q[j]
+        s += d * d
+    if s < out_d2[k - 1] or (s == out_d2[k - 1] and row < out_i[k - 1]):
+        u = k - 1
+        while u > 0 and (out_d2[u - 1] > s or (out_d2[u - 1] == s and out_i[u - 1] > row)):
+            out_d2[u] = out_d2[u - 1]
+            out_i[u] = out_i[u - 1]
+            u -= 1
+        out_d2[u] = s
+        out_i[u] = row
+
+
+@_jit
+def knn_index(
+    z: NDArray[np.float64],
+    tree: Tree,
+    tree_end: int,
+    head: int,
+    n: int,
+    zq: NDArray[np.float64],
+    k: int,
+) -> NDArray[np.intp]:
+    """The k nearest alive slots of each query row zq (m, cols) in the first
+    cols columns of z, nearest first (m, k); k <= the alive count."""
+    m = zq.shape[0]
+    out = np.empty((m, k), dtype=np.intp)
+    d2 = np.empty(k)
+    stack = np.empty(tree[1].shape[0] + 1, dtype=np.intp)
+    for r in range(m):
+        _knn_index(z, tree, tree_end, head, n, zq[r], k, out[r], d2, stack)
+    return out
+
+
+@_jit
+def ball_index(
+    z: NDArray[np.float64],
+    tree: Tree,
+    tree_end: int,
+    head: int,
+    n: int,
+    q: NDArray[np.float64],
+    radius: float,
+) -> NDArray[np.intp]:
+    """The alive slots within ``radius`` of q in the first q.size columns of z,
+    in no particular order."""
+    perm, nodes, lo, hi = tree
+    cols = q.size
+    r2 = radius * radius
+    out = np.empty(n - head, dtype=np.intp)
+    count = 0
+    stack = np.empty(nodes.shape[0] + 1, dtype=np.intp)
+    top = 0
+    if tree_end > head:
+        stack[0] = 0
+        top = 1
+    while top > 0:
+        top -= 1
+        nd = stack[top]
+        if _box_d2(lo[nd], hi[nd], q) > r2:
+            continue
+        left = nodes[nd, 2]
+        if left >= 0:
+            stack[top] = left
+            stack[top + 1] = nodes[nd, 3]
+            top += 2
+            continue
+        for t in range(nodes[nd, 0], nodes[nd, 1]):
+            row = perm[t]
+            if row >= head and _d2(z, row, q, cols) <= r2:
+                out[count] = row
+                count += 1
+    for row in range(max(tree_end, head), n):
+        if _d2(z, row, q, cols) <= r2:
+            out[count] = row
+            count += 1
+    return out[:count].copy()
+
+
+@_jit
+def _d2(z: NDArray[np.float64], row: int, q: NDArray[np.float64], cols: int) -> float:
+    s = 0.0
+    for j in range(cols):
+        d = z[row, j] - q[j]
+        s += d * d
+    return s
+
+
+# --------------------------------------------------------------------- the selection
+@_jit
+def _evaluate(
+    a: NDArray[np.float64],
+    out: NDArray[np.float64],
+    dz: NDArray[np.float64],
+    b: NDArray[np.float64],
+    lifted: NDArray[np.float64],
+    tree: Tree,
+    scale_a: NDArray[np.float64],
+    radius: float,
+    kk: int,
+    k_full: int,
+    h: float,
+    visited2: float,
+    spread_tol: float,
+    counts: NDArray[np.int64],
+) -> bool:
+    """Q(s0, a) of raw actions a (m, A) into out (m,), as :class:`learner.lwr.StateQ`
+    does from its pool; False (and out undefined) if some answer's k-th distance
+    exceeds the pool radius (the pool cannot vouch for it)."""
+    perm, nodes, lo, hi = tree
+    n_action = a.shape[1]
+    dim = dz.shape[1]
+    n_state = dim - n_action
+    p = dim + 1
+    work = np.empty((4 * p + 2, p))
+    kt = np.empty((p + 1, kk))
+    q = np.zeros(n_action + 1)
+    loc = np.empty(kk, dtype=np.intp)
+    dl = np.empty(kk)
+    stack = np.empty(nodes.shape[0], dtype=np.intp)
+    diff = np.empty((kk, dim))
+    d2 = np.empty(kk)
+    bb = np.empty(kk)
+    limit = radius * radius * (1 - 1e-9)
+    for r in range(a.shape[0]):
+        for j in range(n_action):
+            q[j] = a[r, j] * scale_a[j]
+        knn(lifted, perm, nodes, lo, hi, q, kk, loc, dl, stack)
+        far2 = 0.0
+        for i in range(kk):
+            row = loc[i]
+            s = 0.0
+            for j in range(dim):
+                d = dz[row, j] - q[j - n_state] if j >= n_state else dz[row, j]
+                diff[i, j] = d
+                s += d * d
+            d2[i] = s
+            bb[i] = b[row]
+            far2 = max(far2, s)
+        if far2 > limit:
+            return False
+        v, c = _fit_one(diff, d2, bb, kk, k_full, h, visited2, spread_tol, work, kt)
+        out[r] = v
+        counts[c] += 1
+    return True
+
+
+@_jit
+def _argmax(v: NDArray[np.float64]) -> int:
+    best = 0
+    for i in range(1, v.size):
+        if v[i] > v[best]:
+            best = i
+    return best
+
+
+@_jit
+def select(
+    x: NDArray[np.float64],
+    z: NDArray[np.float64],
+    y: NDArray[np.float64],
+    pool: NDArray[np.intp],
+    zs: NDArray[np.float64],
+    radius: float,
+    scale_a: NDArray[np.float64],
+    low: NDArray[np.float64],
+    high: NDArray[np.float64],
+    lattice: NDArray[np.float64],
+    ring: NDArray[np.float64],
+    kk: int,
+    k_full: int,
+    k_select: int,
+    h: float,
+    visited2: float,
+    spread_tol: float,
+    nm_iter: int,
+    probes: int,
+    probe_budget: int,
+    counts: NDArray[np.int64],
+) -> tuple[NDArray[np.float64], float, int]:
+    """The Nelder-Mead selection of :meth:`learner.lwrq.LWRQ.best_action` at
+    one scaled state zs from its neighbour pool (the slots of x raw, z scaled,
+    y labels with d_s <= radius, see :class:`learner.lwr.StateQ`): the
+    k_select nearest states' actions and the lattice seed the batched
+    Nelder-Mead search of :func:`learner.selection.nelder_mead`
+    (``nm_iter`` iterations), then the plateau probes. Returns (action,
+    value, DONE) or (-, -, FAR) when the pool cannot vouch for an answer
+    (fewer than kk or k_select entries, or an answer beyond the radius):
+    the caller then uses the reference path. Outcomes are added to counts."""
+    n_pool = pool.size
+    dim = z.shape[1]
+    n_action = low.size
+    n_state = dim - n_action
+    fail = (np.zeros(n_action), 0.0, FAR)
+    if n_pool < kk or n_pool < k_select:
+        return fail
+    dz = np.empty((n_pool, dim))
+    b = np.empty(n_pool)
+    d2_s = np.empty(n_pool)
+    lifted = np.empty((n_pool, n_action + 1))
+    for i in range(n_pool):
+        s = 0.0
+        for j in range(dim):
+            v = z[pool[i], j]
+            if j < n_state:
+                v -= zs[j]
+                s += v * v
+            else:
+                lifted[i, j - n_state] = v
+            dz[i, j] = v
+        d2_s[i] = s
+        lifted[i, n_action] = math.sqrt(s)
+        b[i] = y[pool[i]]
+    tree = build_tree(lifted)
+    # the k_select nearest states (d_s), nearest first: their actions start the search
+    near = np.full(k_select, -1, dtype=np.intp)
+    near_d = np.full(k_select, np.inf)
+    for i in range(n_pool):
+        s = d2_s[i]
+        if s < near_d[k_select - 1]:
+            u = k_select - 1
+            while u > 0 and near_d[u - 1] > s:
+                near_d[u] = near_d[u - 1]
+                near[u] = near[u - 1]
+                u -= 1
+            near_d[u] = s
+            near[u] = i
+    n_seed = k_select + lattice.shape[0]
+    seeds = np.empty((n_seed, n_action))
+    for i in range(k_select):
+        for j in range(n_action):
+            seeds[i, j] = min(max(x[pool[near[i]], n_state + j], low[j]), high[j])
+    seeds[k_select:] = lattice
+    args = (dz, b, lifted, tree, scale_a, radius, kk, k_full, h, visited2, spread_tol, counts)
+    q_seed = np.empty(n_seed)
+    if not _evaluate(seeds, q_seed, *args):
+        return fail
+    i0 = _argmax(q_seed)
+    best_x = seeds[i0].copy()
+    best_q = q_seed[i0]
+    # Nelder-Mead (learner.selection.nelder_mead, step 0.1, xtol 1e-2, ftol 1e-6)
+    n = n_action
+    span = high - low
+    simplex = np.empty((n + 1, n))
+    for v in range(n + 1):
+        simplex[v] = best_x
+    for j in range(n):
+        d = 0.1 * span[j]
+        simplex[j + 1, j] += d if best_x[j] + d <= high[j] else -d
+    f = np.empty(n + 1)
+    f[0] = -best_q
+    tmp = np.empty(n + 1)
+    if not _evaluate(simplex[1:], tmp, *args):
+        return fail
+    f[1:] = -tmp[:n]
+    trial = np.empty((4, n))
+    q4 = np.empty(4)
+    for _ in range(nm_iter):
+        order = np.argsort(f, kind="mergesort")
+        simplex = simplex[order].copy()
+        f = f[order].copy()
+        xs = 0.0
+        fs = 0.0
+        for v in range(1, n + 1):
+            fs = max(fs, abs(f[v] - f[0]))
+            for j in range(n):
+                xs = max(xs, abs(simplex[v, j] - simplex[0, j]) / span[j])
+        if xs <= 1e-2 and fs <= 1e-6 * (1 + abs(f[0])):
+            break
+        if f[n] == f[0]:
+            break
+        centroid = np.zeros(n)
+        for v in range(n):
+            centroid += simplex[v]
+        centroid /= n
+        for t in range(4):
+            for j in range(n):
+                c = centroid[j] + NM_COEF[t] * (centroid[j] - simplex[n, j])
+                trial[t, j] = min(max(c, low[j]), high[j])
+        if not _evaluate(trial, q4, *args):
+            return fail
+        fr, fe, foc, fic = -q4[0], -q4[1], -q4[2], -q4[3]
+        if fr < f[0]:
+            if fe < fr:
+                simplex[n], f[n] = trial[1], fe
+            else:
+                simplex[n], f[n] = trial[0], fr
+        elif fr < f[n - 1]:
+            simplex[n], f[n] = trial[0], fr
+        elif fr < f[n] and foc <= fr:
+            simplex[n], f[n] = trial[2], foc
+        elif fr >= f[n] and fic < f[n]:
+            simplex[n], f[n] = trial[3], fic
+        else:
+            for v in range(1, n + 1):
+                simplex[v] = simplex[0] + 0.5 * (simplex[v] - simplex[0])
+            if not _evaluate(simplex[1:], tmp, *args):
+                return fail
+            f[1:] = -tmp[:n]
+    i_min = 0
+    for v in range(1, n + 1):
+        if f[v] < f[i_min]:
+            i_min = v
+    if -f[i_min] > best_q:
+        best_x = simplex[i_min].copy()
+        best_q = -f[i_min]
+    # the plateau probes: rings about the actions of the pool entries storing the most
+    n_above = 0
+    for i in range(n_pool):
+        if b[i] > best_q:
+            n_above += 1
+    if n_above == 0:
+        return best_x, best_q, DONE
+    above = np.empty(n_above, dtype=np.intp)
+    t = 0
+    for i in range(n_pool):
+        if b[i] > best_q:
+            above[t] = i
+            t += 1
+    if n_above > probes:
+        above = above[np.argsort(b[above], kind="mergesort")[n_above - probes :]]
+    n_ring = ring.shape[0]
+    cand = np.empty((above.size * n_ring, n))
+    for c in range(above.size):
+        for r in range(n_ring):
+            for j in range(n):
+                v = x[pool[above[c]], n_state + j] + ring[r, j]
+                cand[c * n_ring + r, j] = min(max(v, low[j]), high[j])
+    perm, nodes, lo, hi = tree
+    stack = np.empty(nodes.shape[0], dtype=np.intp)
+    q = np.zeros(n + 1)
+    i1 = np.empty(1, dtype=np.intp)
+    d1 = np.empty(1)
+    near_value = np.empty(cand.shape[0])
+    for r in range(cand.shape[0]):
+        for j in range(n):
+            q[j] = cand[r, j] * scale_a[j]
+        knn(lifted, perm, nodes, lo, hi, q, 1, i1, d1, stack)
+        if math.sqrt(d1[0]) > radius:
+            return fail
+        near_value[r] = b[i1[0]]
+    n_todo = 0
+    for r in range(cand.shape[0]):
+        if near_value[r] > best_q:
+            n_todo += 1
+    if n_todo == 0:
+        return best_x, best_q, DONE
+    todo = np.empty(n_todo, dtype=np.intp)
+    t = 0
+    for r in range(cand.shape[0]):
+        if near_value[r] > best_q:
+            todo[t] = r
+            t += 1
+    if n_todo > probe_budget:
+        todo = np.sort(todo[np.argsort(-near_value[todo], kind="mergesort")[:probe_budget]])
+    q_todo = np.empty(todo.size)
+    if not _evaluate(cand[todo], q_todo, *args):
+        return fail
+    i2 = _argmax(q_todo)
+    if q_todo[i2] > best_q:
+        best_x = cand[todo[i2]].copy()
+        best_q = q_todo[i2]
+    return best_x, best_q, DONE

@@ -1,0 +1,151 @@
+"""The compiled kernels (learner/kernel.py) against their numpy references:
+the fit of Fig. 3.6 (``LWR._fit``), the neighbour index (the dissertation's
+sort), and the action selection (``LWRQ.best_action_reference``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from learner import LWRQ, kernel
+from learner.lwr import LWR, OUTSIDE_HULL, REGRESSION, SINGULAR, neighbours_by_sort
+
+#: values of the two implementations agree to this (rounding, different order of sums)
+TOL = 1e-9
+
+
+def neighbour_sets(seed: int, m: int, dim: int, kind: str) -> tuple[np.ndarray, ...]:
+    """m random neighbour sets of 20 (offsets, squared distances, labels), with
+    the degeneracy ``kind``: none, a constant column, a duplicated column, a
+    column of tiny spread near the tolerance, or offsets on a line."""
+    rng = np.random.default_rng(seed)
+    diff = rng.normal(0, 0.3, (m, 20, dim))
+    if kind == "constant":
+        diff[:, :, 1] = rng.normal(0, 0.3, (m, 1))
+    elif kind == "duplicated":
+        diff[:, :, -1] = diff[:, :, 0]
+    elif kind == "tiny":
+        diff[:, :, 2] = rng.normal(0, 1, (m, 1)) * 0.1 + rng.normal(0, 0.02, (m, 20))
+    elif kind == "line":
+        diff = rng.normal(0, 0.3, (m, 20, 1)) * rng.normal(0, 1, (m, 1, dim))
+        diff += rng.normal(0, 1e-3, diff.shape)
+    diff += rng.normal(0, 0.2, (m, 1, dim))  # the query off the sets' centres: some outside
+    d2 = np.einsum("mkd,mkd->mk", diff, diff)
+    b = np.sin(3 * diff[:, :, 0]) + diff.sum(axis=2) + rng.normal(0, 0.1, (m, 20))
+    return diff, d2, b
+
+
+@pytest.mark.parametrize("kind", ["none", "constant", "duplicated", "tiny", "line"])
+@pytest.mark.parametrize("spread_tol", [0.0, 0.2])
+def test_compiled_fit_equals_the_numpy_reference(kind: str, spread_tol: float) -> None:
+    diff, d2, b = neighbour_sets(1, 400, 5, kind)
+    lwr = LWR(np.ones(5), 3, h=0.4, k=20, visited_distance=0.05, spread_tol=spread_tol)
+    ref_v, ref_c = lwr._fit(diff, d2, b)
+    got_v, got_c = kernel.fit_rows(diff, d2, b, 20, 0.4, 0.05**2, spread_tol)
+    np.testing.assert_array_equal(got_c, ref_c)
+    np.testing.assert_allclose(got_v, ref_v, rtol=0, atol=TOL)
+    # every branch of Fig. 3.6 that the sets can reach is exercised
+    if kind in ("constant", "duplicated") and spread_tol == 0:
+        assert SINGULAR in ref_c  # the dissertation's fit cannot regress on these
+    elif kind == "line" and spread_tol == 0:
+        assert np.all(ref_c == OUTSIDE_HULL)  # every query lies off the line
+    else:
+        assert REGRESSION in ref_c
+    if kind in ("none", "tiny"):
+        assert OUTSIDE_HULL in ref_c
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2**16), n=st.integers(25, 400), h=st.floats(0.05, 2.0))
+def test_compiled_predict_equals_the_reference_on_random_data(seed: int, n: int, h: float) -> None:
+    rng = np.random.default_rng(seed)
+    lwr = LWR(np.array([1.0, 4.0, 0.25, 2.0]), 2, h=h, k=12, visited_distance=1e-3)
+    x = rng.uniform(-1, 1, (n, 4))
+    x[: n // 3, 3] = 0.5  # a third of the entries share an action: degenerate neighbours
+    lwr.append(x, np.cos(x).sum(axis=1))
+    zq = lwr.scale(rng.uniform(-1.3, 1.3, (30, 4)))
+    got, ref = lwr.predict_detailed(zq), lwr.predict_reference(zq)
+    np.testing.assert_array_equal(got.idx, ref.idx)
+    np.testing.assert_array_equal(got.source, ref.source)
+    np.testing.assert_allclose(got.value, ref.value, rtol=0, atol=TOL)
+    np.testing.assert_allclose(got.w, ref.w, rtol=1e-12, atol=0)
+
+
+def test_index_equals_the_sort_with_a_buffer_and_dropped_entries() -> None:
+    rng = np.random.default_rng(3)
+    lwr = LWR(np.ones(3), 2, h=1.0, k=9, visited_distance=0.0)
+    lwr.append(rng.uniform(-1, 1, (3000, 3)), rng.normal(size=3000))
+    lwr.append(rng.uniform(-1, 1, (40, 3)), rng.normal(size=40))  # stays in the buffer
+    lwr.drop_oldest(25)
+    assert lwr._tree_end < lwr._n and lwr._head > 0
+    zq = rng.uniform(-1.2, 1.2, (50, 3))
+    z = lwr.scale(lwr.features)
+    np.testing.assert_array_equal(lwr.neighbours(zq) - lwr.slots[0], neighbours_by_sort(z, zq, 9))
+
+
+def assert_same_selection(learner: LWRQ, states: np.ndarray) -> None:
+    """Compiled and numpy selections: the compiled value is the reference Q at
+    its action (to TOL); the same action and value in most states; where
+    they differ, Q ties between actions (a dropped action column makes Q
+    flat along it) and rounding decided a comparison of the search, whose
+    paths then part: the values stay within 1e-3 of the stored values' range."""
+    same = 0
+    span = np.ptp(learner.values)
+    for s in states:
+        a, value = learner.best_action(s)
+        a_ref, value_ref = learner.best_action_reference(s)
+        q_ref = learner.lwr.predict_reference(learner.lwr.scale(np.concatenate([s, a])[None]))
+        assert q_ref.value[0] == pytest.approx(value, abs=TOL)
+        assert abs(value - value_ref) <= 1e-3 * span
+        same += bool(np.allclose(a, a_ref, rtol=0, atol=TOL) and abs(value - value_ref) <= TOL)
+    assert same >= 2 * len(states) / 3
+
+
+def bench_learner(n: int, uniform: bool, seed: int = 2) -> LWRQ:
+    from server.benchmarks.learner import _learner
+
+    return _learner(n, seed=seed, uniform=uniform)
+
+
+@pytest.mark.parametrize("uniform", [False, True])
+def test_compiled_selection_equals_the_reference_on_the_bench_datasets(uniform: bool) -> None:
+    from server.benchmarks.learner import _states
+
+    learner = bench_learner(3000, uniform)
+    rng = np.random.default_rng(11)
+    states = rng.uniform(-0.9, 0.9, (25, 6)) if uniform else _states(rng, 25)
+    actions = rng.uniform(-1, 1, (25, 2))
+    got = learner.explain(states, actions)
+    ref = learner.lwr.predict_reference(learner.lwr.scale(np.column_stack([states, actions])))
+    np.testing.assert_array_equal(got.source, ref.source)
+    np.testing.assert_allclose(got.value, ref.value, rtol=0, atol=TOL)
+    assert_same_selection(learner, states)
+
+
+def test_compiled_selection_equals_the_reference_on_a_trained_airship_unit() -> None:
+    from learner.airship import AirshipLearner
+    from server.recording.store import recording_path
+    from server.reproduce_ch6 import RECORDINGS
+    from server.training import load_demonstration
+
+    demo = load_demonstration(recording_path(RECORDINGS, "demo-waypoint-xp7_0"))
+    trained = AirshipLearner()
+    trained.train([demo])
+    unit = trained.longitudinal
+    params = {**unit.params(), "selector": "nelder-mead"}
+    learner = LWRQ(**params)
+    learner.lwr.append(unit.lwr.features, unit.lwr.labels)
+    rng = np.random.default_rng(5)
+    rows = rng.choice(len(unit), 30, replace=False)
+    states, actions = unit.states[rows], unit.actions[rows]
+    span = unit.action_high - unit.action_low
+    shifted = np.clip(actions + rng.uniform(-0.05, 0.05, actions.shape) * span,
+                      unit.action_low, unit.action_high)
+    got = unit.explain(states, shifted)
+    ref = unit.lwr.predict_reference(unit.lwr.scale(np.column_stack([states, shifted])))
+    np.testing.assert_array_equal(got.source, ref.source)
+    np.testing.assert_allclose(got.value, ref.value, rtol=0, atol=TOL)
+    assert np.mean(got.source == REGRESSION) > 0.5
+    assert_same_selection(learner, states[:15])
