@@ -33,6 +33,9 @@ RCOND = 1e-10
 #: diagonal loading of both matrices, x their largest diagonal entry: keeps them positive
 #: definite for the Cholesky factorisation, changes results by ~1e-12 relative
 REG = 1e-12
+#: the least spread the column test of :class:`learner.lwr.LWR` keeps, x the neighbourhood
+#: radius (with a spread tolerance > 0)
+SPREAD_FLOOR = 1e-3
 #: relative slack of the elliptic-hull test, Eq. (3.30), for rounding only
 HULL_SLACK = 1e-9
 _jit = numba.njit(cache=True, nogil=True)
@@ -161,10 +164,11 @@ def _fit_one(
             s1 += wv[i] * kj[i] * b[i]
         rhs[j] = s1
     keep = np.empty(p, dtype=np.bool_)
-    total = 0.0  # sum_i w_i |k_i|^2
+    total = 0.0  # weighted sum of squares of the offsets about their weighted mean
     for j in range(dim):
-        total += g1[j, j]
-    _kept_columns(g1, p, spread_tol * spread_tol * total, l1, keep)
+        total += g1[j, j] - g1[j, dim] * g1[j, dim] / g1[dim, dim]
+    tol = spread_tol * spread_tol * total + SPREAD_FLOOR * SPREAD_FLOOR * g1[dim, dim]
+    _kept_columns(g1, p, tol if spread_tol > 0.0 else 0.0, l1, keep)
     n_kept = 0
     for j in range(p):
         if keep[j]:

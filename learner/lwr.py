@@ -37,6 +37,7 @@ from learner.kernel import (
     REG,
     REGRESSION,
     SINGULAR,
+    SPREAD_FLOOR,
     TOO_FEW,
     VISITED,
 )
@@ -45,9 +46,8 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
 #: the spread tolerance tau of :class:`LWR`: a column whose weighted residual spread
-#: among the neighbours is below tau x their weighted rms distance from the query is
-#: dropped from Eq. (3.31)
-SPREAD_TOL = 0.2
+#: among the neighbours is below tau x their total spread is dropped from Eq. (3.31)
+SPREAD_TOL = 0.1
 #: the last two columns of [K, 0] (Eqs. 3.29-3.30): the intercept column and zero
 _ONE_ZERO = np.array([1.0, 0.0])
 #: brute-force distance block: queries x entries per numpy call (memory bound)
@@ -79,15 +79,6 @@ def sq_dist(zq: FloatArray, z: FloatArray) -> FloatArray:
         diff = zq[i : i + step, None, :] - z[None, :, :]
         np.einsum("mnd,mnd->mn", diff, diff, out=out[i : i + step])
     return out
-
-
-def k_smallest(d2: FloatArray, k: int) -> IntArray:
-    """Column indices of the k smallest entries of each row, ascending."""
-    rows = np.arange(d2.shape[0])[:, None]
-    part = np.argpartition(d2, k - 1, axis=1)[:, :k] if k < d2.shape[1] else None
-    if part is None:
-        return np.argsort(d2, axis=1, kind="stable")
-    return part[rows, np.argsort(d2[rows, part], axis=1, kind="stable")]
 
 
 def neighbours_by_sort(z: FloatArray, zq: FloatArray, k: int) -> IntArray:
@@ -161,20 +152,23 @@ class LWR:
     actions), column j is dropped when its weighted residual sum of squares,
     after the intercept and the kept columns before it (d_j, the j-th
     pivot^2 of the Cholesky factor of K^T W K), is at most tau^2 times the
-    neighbours' weighted sum of squared distances from the query:
+    total, the weighted sum of squares of all offsets about their weighted
+    mean:
 
-        d_j <= tau^2 sum_i w_i |k_i|^2   (k_i the offsets of row i of K).
+        d_j <= tau^2 sum_l sum_i w_i (k_il - kbar_l)^2,  kbar_l = sum_i w_i k_il / sum_i w_i.
 
     A constant feature (d = 0 after the intercept), the second of duplicated
     columns, an action that is a function of the state along a
     demonstration (a rank-deficient action block) carry no information the
-    neighbours can fit. The test is relative, so it does not depend on the
-    data's scale or on how the kernel concentrates the weights: in an
-    isotropic neighbourhood of D columns about the query each column holds
-    1/D of the sum and is kept for tau^2 < 1/D; a query far from its
-    neighbours' centre raises the sum, and a direction in which they spread
-    little against that distance is not fitted. A dropped column gets slope
-    0 (the limit of an infinite ridge on it: Eq. 3.31 on the remaining
+    neighbours can fit. The test is relative to the neighbours' own spread,
+    so it depends neither on the data's scale, nor on how the kernel
+    concentrates the weights, nor on how far the query lies (a far query
+    is still caught by the hull); in an isotropic neighbourhood of D columns
+    each holds 1/D of the total, kept for tau^2 < 1/D. The tolerance is at
+    least (SPREAD_FLOOR r)^2 sum_i w_i: a spread below that fraction of the
+    radius is rounding, whatever the weights (it bounds the condition of
+    K^T W K). A dropped column gets
+    slope 0 (the limit of an infinite ridge on it: Eq. 3.31 on the remaining
     columns), and it is dropped from the elliptic hull too (Eqs. 3.29-3.30
     on the same columns: x_p^T (K_S^T K_S)^-1 x_p <= max_i h_ii): the query's
     offset along a direction the neighbours do not span is neither fitted
@@ -454,8 +448,12 @@ class LWR:
         # the columns dropped for their weighted spread: zero rows and columns
         order = [dim, *range(dim)]  # intercept first
         g1 = g[f:, :p, :p]
-        total = np.einsum("mjj->m", g1[:, :dim, :dim])  # sum_i w_i |k_i|^2
-        keep = kept_columns(g1[:, order][:, :, order], self.spread_tol**2 * total)
+        # the weighted sum of squares of the offsets about their weighted mean, all columns
+        total = np.einsum("mjj->m", g1[:, :dim, :dim]) - np.einsum(
+            "mj,mj->m", g1[:, :dim, dim], g1[:, :dim, dim]
+        ) / g1[:, dim, dim]
+        tol = self.spread_tol**2 * total + SPREAD_FLOOR**2 * g1[:, dim, dim]
+        keep = kept_columns(g1[:, order][:, :, order], np.where(self.spread_tol > 0, tol, 0.0))
         mask = np.ones((f, p + 1))
         mask[:, :dim] = keep[:, 1:]
         mask = np.concatenate([mask, mask])
@@ -502,7 +500,7 @@ def kept_columns(g: FloatArray, tol: FloatArray) -> NDArray[np.bool_]:
         d = g[:, j, j] - np.einsum("mt,mt->m", lj, lj)
         if j:
             keep[:, j] = (d > tol) | (tol <= 0)
-        piv = np.sqrt(np.where(keep[:, j], d, 1.0))
+        piv = np.sqrt(np.where(keep[:, j] & (d > 0), d, 1.0))
         if j + 1 < p:
             col = g[:, j + 1 :, j] - np.einsum("mit,mt->mi", low[:, j + 1 :, :j], lj)
             col /= piv[:, None]

@@ -346,6 +346,77 @@ def _growth(quick: bool) -> float:
     return float(np.median(pairs[:, 1]) / np.median(pairs[:, 0]))
 
 
+def regression_shares() -> dict[str, dict[str, Any]]:
+    """Per unit of the default airship learner trained on the bundled
+    demonstrations: the Fig. 3.6 outcomes of Q at the flown action +-5 % of
+    each action's range (within the limits) at the decision states of a
+    waypoint-x+7.0 mission, with the default spread tolerance and with none
+    (the dissertation's plain Eq. 3.31): {unit: {"ours": counts, "plain": counts}}."""
+    from learner.airship import AirshipLearner, lateral_state, longitudinal_state
+    from learner.lwr import count_outcomes
+    from server.missions import fly_mission
+    from server.reproduce_ch6 import _demos
+    from sim import make_task
+
+    learner = AirshipLearner()
+    learner.train(_demos())
+    flown: dict[str, list[tuple[FloatArray, FloatArray]]] = {"longitudinal": [], "lateral": []}
+    decide = learner.decide
+
+    def recording_decide(state: FloatArray, error: FloatArray) -> tuple[FloatArray, FloatArray]:
+        a_lon, a_lat = decide(state, error)
+        flown["longitudinal"].append((longitudinal_state(state, error), a_lon))
+        flown["lateral"].append((lateral_state(state, error), a_lat))
+        return a_lon, a_lat
+
+    learner.decide = recording_decide  # type: ignore[method-assign]
+    fly_mission(learner, make_task("waypoint-x+7.0"), None, "bench")
+    out: dict[str, dict[str, Any]] = {}
+    for name, unit in learner.units.items():
+        s = np.array([row[0] for row in flown[name]])
+        a = np.array([row[1] for row in flown[name]])
+        span = unit.action_high - unit.action_low
+        qs, qa = [], []
+        for j in range(unit.action_dim):
+            for sign in (-1.0, 1.0):
+                shifted = a.copy()
+                shifted[:, j] = np.clip(a[:, j] + sign * 0.05 * span[j], unit.action_low[j],
+                                        unit.action_high[j])
+                moved = shifted[:, j] != a[:, j]  # a query clipped back onto a is none
+                qs.append(s[moved])
+                qa.append(shifted[moved])
+        states, actions = np.concatenate(qs), np.concatenate(qa)
+        ours = count_outcomes(unit.explain(states, actions).source)
+        tol, unit.lwr.spread_tol = unit.lwr.spread_tol, 0.0
+        plain = count_outcomes(unit.explain(states, actions).source)
+        unit.lwr.spread_tol = tol
+        out[name] = {"ours": ours, "plain": plain, "queries": len(states)}
+    return out
+
+
+def _share_rows() -> list[BenchRow]:
+    rows = []
+    for name, res in regression_shares().items():
+        n = res["queries"]
+        share, plain = (100 * res[key]["regression"] / n for key in ("ours", "plain"))
+        counts = ", ".join(f"{k} {v}" for k, v in res["ours"].items() if v)
+        rows.append(
+            BenchRow(
+                area="learner",
+                name=f"LWR regression share, waypoint-x+7.0 {name}",
+                value=share,
+                unit="%",
+                baseline="plain Eq. 3.31",
+                baseline_value=plain,
+                higher_is_better=True,
+                goal=">= 80 %",
+                met=share >= 80,
+                note=f"{n} queries at the flown action +-5 % of range: {counts}",
+            )
+        )
+    return rows
+
+
 def rows(quick: bool) -> list[BenchRow]:
     rng = np.random.default_rng(1)
     out: list[BenchRow] = []
@@ -403,4 +474,4 @@ def rows(quick: bool) -> list[BenchRow]:
             note=f"amortised over {n_add} single adds (buffer + periodic rebuild)",
         )
     )
-    return out
+    return out + _share_rows()

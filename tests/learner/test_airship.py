@@ -153,6 +153,9 @@ def test_trust_region_search_climbs_a_linear_q_within_its_lattice() -> None:
     # (Eq. 3.31) is exact, so the search about the nearest state's action a0 = 0 takes the
     # top of its lattice, a0 + trust_region x range (closed form), with Q = 10 a (tol 1e-6)
     unit = lateral_unit(sparsify_distance=0.0, trust_region=0.1)
+    # the plain Eq. 3.31: T_T spreads +-0.05 N among states spread over +-0.5, below the
+    # default spread tolerance of learner.lwr.LWR, which would drop it from the fit
+    unit.lwr.spread_tol = 0.0
     rng = np.random.default_rng(3)
     s = rng.uniform(-0.5, 0.5, (60, 2))
     a = rng.uniform(-0.05, 0.05, (60, 1))
