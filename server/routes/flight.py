@@ -203,10 +203,7 @@ def put_calibration(body: dict[str, Any], studio: StudioDep) -> dict[str, Any]:
 @router.post("/calibration/capture", responses=errors(409, 422))
 def capture(body: CaptureIn, studio: StudioDep) -> dict[str, Any]:
     """Guided capture: ``begin`` → sweep the sticks → ``centre`` → ``finish`` (saves);
-    409 without the serial link or, but for ``begin``, without a capture running."""
-    if body.step != "begin" and studio.serial is not None and \
-            not studio.capture_progress()["capturing"]:
-        raise HTTPException(409, "no capture in progress: begin one first")
+    409 without the serial link, 422 a step out of order."""
     try:
         return studio.capture_step(body.step)
     except InputUnavailable as exc:
