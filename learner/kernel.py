@@ -167,8 +167,10 @@ def _fit_one(
     total = 0.0  # weighted sum of squares of the offsets about their weighted mean
     for j in range(dim):
         total += g1[j, j] - g1[j, dim] * g1[j, dim] / g1[dim, dim]
-    tol = spread_tol * spread_tol * total + SPREAD_FLOOR * SPREAD_FLOOR * g1[dim, dim]
-    _kept_columns(g1, p, tol if spread_tol > 0.0 else 0.0, l1, keep)
+    tol = 0.0
+    if spread_tol > 0.0:
+        tol = spread_tol * spread_tol * total + SPREAD_FLOOR * SPREAD_FLOOR * float(g1[dim, dim])
+    _kept_columns(g1, p, tol, l1, keep)
     n_kept = 0
     for j in range(p):
         if keep[j]:
