@@ -30,7 +30,7 @@ from server.settings import (
     static_dir,
     user_recordings_dir,
 )
-from tests.server.conftest import CHROMIUM, CHROMIUM_ARGS, free_port
+from tests.server.conftest import CHROMIUM, CHROMIUM_ARGS, LOCAL, free_port
 from tests.server.test_jobs import failing_job, steps_job
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -81,7 +81,8 @@ def test_request_lines_method_path_status_time(
     tmp_path: Path, caplog: pytest.LogCaptureFixture
 ) -> None:
     app = create_app(Settings(recordings_dir=tmp_path))
-    with caplog.at_level(logging.DEBUG, logger="airship_studio"), TestClient(app) as client:
+    with (caplog.at_level(logging.DEBUG, logger="airship_studio"),
+          TestClient(app, base_url=LOCAL) as client):
         assert client.get("/api/health?token=secret-token").status_code == 200
         assert client.delete("/api/recordings/nope").status_code == 404
     lines = [(r.levelno, r.getMessage()) for r in caplog.records if r.name == "airship_studio.http"]
