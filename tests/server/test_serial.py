@@ -157,7 +157,7 @@ def test_guided_calibration_over_the_link_is_saved_and_applied(tmp_path: Path) -
     served = start_studio(tmp_path, "--serial", str(tmp_path / "ttyARDUINO"))
     try:
         wait_for(served, lambda s: s["link"] and s["link"]["ok"])
-        assert served.call("POST", "/api/flight/calibration/capture", {"step": "centre"})[0] == 409
+        assert served.call("POST", "/api/flight/calibration/capture", {"step": "centre"})[0] == 422
         assert served.call("POST", "/api/flight/calibration/capture", {"step": "begin"})[0] == 200
         # the pilot sweeps: elevator 1100..1900, throttle 1050..1950, rudder 1000..2000
         for line in (b"1500,1100,1050,1000\n", b"1500,1900,1950,2000\n"):
