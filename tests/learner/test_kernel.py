@@ -136,7 +136,7 @@ def test_compiled_selection_equals_the_reference_on_a_trained_airship_unit() -> 
     trained = AirshipLearner()
     trained.train([demo])
     unit = trained.longitudinal
-    params = {**unit.params(), "selector": "nelder-mead"}
+    params = {**LWRQ.params(unit), "selector": "nelder-mead"}  # its LWRQ part
     learner = LWRQ(**params)
     learner.lwr.append(unit.lwr.features, unit.lwr.labels)
     rng = np.random.default_rng(5)
