@@ -47,10 +47,12 @@ class JobOut(BaseModel):
     """One job (:class:`server.jobs.Job`)."""
 
     id: str
-    kind: str = Field(description="training or mission")
+    kind: str = Field(description="training, mission or practice")
     status: JobStatus
     progress: float = Field(ge=0.0, le=1.0)
     message: str
+    data: dict[str, Any] | None = Field(
+        default=None, description="the latest structured progress (a practice job's curve)")
     result: dict[str, Any] | None
     params: dict[str, Any]
     created_at: float = Field(description="epoch s")

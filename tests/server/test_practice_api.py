@@ -14,6 +14,7 @@ from fastapi.testclient import TestClient
 from server.app import create_app
 from server.jobs import JobRunner
 from server.settings import Settings
+from tests.server.conftest import LOCAL
 
 BUNDLED = Path(__file__).resolve().parents[2] / "recordings"
 SMALL = ("demo-waypoint-psi-45", "demo-waypoint-z-3_5")
@@ -32,7 +33,7 @@ def api(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[TestClient, 
     runner.start()
     studio = Studio(settings, record=False)
     try:
-        with TestClient(create_app(settings, studio, jobs=runner)) as client:
+        with TestClient(create_app(settings, studio, jobs=runner), base_url=LOCAL) as client:
             job = client.post("/api/training", json={"recordings": list(SMALL)}).json()["job_id"]
             runner.wait(job, timeout_s=300)
             learner_id = client.get(f"/api/jobs/{job}").json()["result"]["learner_id"]
