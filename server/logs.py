@@ -2,8 +2,9 @@
 
 Loggers ``airship_studio.http`` and ``airship_studio.jobs`` (:func:`configure` sends
 them to stderr). A request line is ``METHOD /path STATUS TIME ms``; the query string is
-left out (it can carry the ``?token=``). Successful ``GET``s are logged at DEBUG — the
-dashboard polls the flight status five times a second — everything else (writes, any
+left out (it can carry the ``?token=``). Successful ``GET``s and stick writes are logged
+at DEBUG — the dashboard polls the flight status five times a second and a gamepad or
+the keyboard writes the sticks at the page's frame rate — everything else (writes, any
 4xx/5xx) at INFO.
 """
 
@@ -14,6 +15,9 @@ import sys
 import time
 from typing import Any
 
+#: paths a client writes many times a second (the gamepad's and keyboard's sticks, at the
+#: page's frame rate): logged at DEBUG like the polled GETs
+STREAMED = frozenset({"/api/flight/sticks"})
 #: the ``--log-level`` choices
 LEVELS = ("debug", "info", "warning", "error")
 HTTP = logging.getLogger("airship_studio.http")
@@ -54,7 +58,8 @@ class RequestLog:
         try:
             await self.app(scope, receive, send_and_note)
         finally:
-            quiet = scope["method"] in ("GET", "HEAD") and status < 400
+            quiet = status < 400 and (scope["method"] in ("GET", "HEAD")
+                                      or scope["path"] in STREAMED)
             HTTP.log(logging.DEBUG if quiet else logging.INFO, "%s %s %d %.1f ms",
                      scope["method"], scope["path"], status,
                      (time.perf_counter() - start) * 1e3)  # fmt: skip
