@@ -163,6 +163,17 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="fly greedily without the mission-stage Q-updates")
 
 
+def task_argument(text: str) -> Any:
+    """A command line's task: a catalogue id, or a JSON spec when it starts with ``{``;
+    ValueError when the JSON does not parse."""
+    if not text.lstrip().startswith("{"):
+        return text
+    try:
+        return json.loads(text)
+    except ValueError as exc:
+        raise ValueError(f"task is not valid JSON: {exc}") from None
+
+
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -171,13 +182,11 @@ def run(args: argparse.Namespace) -> int:
     if args.learners_dir is None:
         args.learners_dir = Settings(recordings_dir=args.recordings_dir).learners_dir
 
-    task_ref: Any = args.task
-    if args.task.lstrip().startswith("{"):
-        try:
-            task_ref = json.loads(args.task)
-        except ValueError as exc:
-            print(f"airship-studio mission: task is not valid JSON: {exc}", file=sys.stderr)
-            return 2
+    try:
+        task_ref = task_argument(args.task)
+    except ValueError as exc:
+        print(f"airship-studio mission: {exc}", file=sys.stderr)
+        return 2
     try:
         check_request(args.learners_dir, args.learner, task_ref, args.duration)
     except JobRequestError as exc:

@@ -97,13 +97,13 @@ def run(args: argparse.Namespace) -> int:
 
     if args.learners_dir is None:
         args.learners_dir = Settings(recordings_dir=args.recordings_dir).learners_dir
-    task_ref: Any = args.task
-    if args.task.lstrip().startswith("{"):
-        try:
-            task_ref = json.loads(args.task)
-        except ValueError as exc:
-            print(f"airship-studio practice: task is not valid JSON: {exc}", file=sys.stderr)
-            return 2
+    from server.missions import task_argument
+
+    try:
+        task_ref = task_argument(args.task)
+    except ValueError as exc:
+        print(f"airship-studio practice: {exc}", file=sys.stderr)
+        return 2
     params = {"flights": args.flights, "seed": args.seed}
     try:
         check_request(args.learners_dir, args.learner, task_ref, params)
