@@ -11,72 +11,123 @@
 //     receiver CH1 -> D2, CH2 -> D3, CH3 -> D4, CH4 -> D5, receiver GND -> GND,
 //     receiver + -> VCC (5 V).  USB-serial adapter (FTDI) on the Pro Mini's
 //     serial header: GND, VCC, TX->RX, RX->TX, DTR (for uploading).
-// If a channel sees no pulse for STALE_US (receiver off / out of range) nothing
-// is printed, so the studio's failsafe trips after 0.5 s.
+// If a channel has had no valid pulse for STALE_US (receiver off / out of range)
+// nothing is printed, so the studio's failsafe trips after 0.5 s.
+//
+// Edge times come from timer 1, free-running at F_CPU / 8 (0.5 us a tick at 16 MHz),
+// read first thing in the pin-change interrupt. An edge that arrives while any
+// interrupt runs is timed late by what is left of it, so there are as few as can be:
+// the pin-change one (short), timer 1's 50 Hz frame tick, and no other (timer 0's
+// millis() interrupt is off, the line goes out by polling the UART, not by its
+// interrupt). A width is printed rounded to the nearest microsecond.
 
 #include <Arduino.h>
+#include <avr/sleep.h>
 
 const uint8_t N_CH = 4;
 const uint8_t FIRST_PIN = 2;              // D2..D5 = PORTD bits 2..5 = PCINT18..21
+const uint8_t CH_MASK = 0b00111100;
 const unsigned long FRAME_US = 20000UL;   // print period: 50 Hz, the RC frame rate
 const unsigned long STALE_US = 100000UL;  // a channel silent this long -> no output
-const unsigned int MIN_US = 800, MAX_US = 2200;  // a valid pulse (DESIGN.md §3)
+const uint8_t STALE_FRAMES = STALE_US / FRAME_US;
+const uint8_t TICKS_PER_US = F_CPU / 8 / 1000000UL;
+const uint16_t FRAME_TICKS = FRAME_US * TICKS_PER_US;
+const uint16_t MIN_TICKS = 800 * TICKS_PER_US, MAX_TICKS = 2200 * TICKS_PER_US;  // DESIGN.md §3
 
-volatile unsigned int width_us[N_CH];       // last measured pulse width per channel
-volatile unsigned long rise_us[N_CH];       // time of the last rising edge
-volatile unsigned long last_pulse_us[N_CH]; // time of the last valid pulse
-volatile uint8_t last_port = 0;
+volatile uint16_t width_ticks[N_CH];  // the last valid pulse width per channel
+volatile uint8_t fresh = 0;           // bit i: channel i had a valid pulse since the last frame
+volatile uint8_t frame_due = 0;       // the frame tick has come
+uint16_t rise_ticks[N_CH];            // timer 1 at the last rising edge
+uint8_t rose = 0;                     // bit i: that rising edge was seen (not a start mid-pulse)
+uint8_t last_port = 0;
 
-ISR(PCINT2_vect) {
-  const unsigned long now = micros();
-  const uint8_t port = PIND;
-  const uint8_t changed = port ^ last_port;
-  last_port = port;
-  for (uint8_t i = 0; i < N_CH; i++) {
-    const uint8_t bit = 1 << (FIRST_PIN + i);
-    if (!(changed & bit)) continue;
-    if (port & bit) {
-      rise_us[i] = now;                      // rising edge: the pulse starts
-    } else {
-      const unsigned long w = now - rise_us[i];  // falling edge: its width
-      if (w >= MIN_US && w <= MAX_US) {
-        width_us[i] = (unsigned int)w;
-        last_pulse_us[i] = now;
-      }
+static inline __attribute__((always_inline)) void edge(uint8_t i, uint8_t port, uint8_t changed,
+                                                       uint16_t t) {
+  const uint8_t bit = 1 << (FIRST_PIN + i);
+  if (!(changed & bit)) return;
+  if (port & bit) {
+    rise_ticks[i] = t;  // rising edge: the pulse starts
+    rose |= bit;
+  } else if (rose & bit) {
+    const uint16_t w = t - rise_ticks[i];  // falling edge: its width (wraps after 32 ms)
+    rose &= ~bit;
+    if (w >= MIN_TICKS && w <= MAX_TICKS) {
+      width_ticks[i] = w;
+      fresh |= 1 << i;
     }
   }
 }
 
+ISR(PCINT2_vect) {
+  const uint16_t t = TCNT1;  // the edge's time, before anything else
+  const uint8_t port = PIND;
+  const uint8_t changed = (port ^ last_port) & CH_MASK;
+  last_port = port;
+  edge(0, port, changed, t);
+  edge(1, port, changed, t);
+  edge(2, port, changed, t);
+  edge(3, port, changed, t);
+}
+
+ISR(TIMER1_COMPA_vect) {
+  OCR1A += FRAME_TICKS;  // the next tick, 20 ms on (the 16-bit timer wraps with it)
+  frame_due = 1;
+}
+
+static void put(char c) {  // the byte into the UART, then wait until it takes the next one
+  UDR0 = c;
+  while (!(UCSR0A & (1 << UDRE0))) {}
+}
+
+static void put_uint(uint16_t v) {
+  char digits[5];
+  uint8_t n = 0;
+  do { digits[n++] = '0' + v % 10; v /= 10; } while (v);
+  while (n) put(digits[--n]);
+}
+
 void setup() {
-  Serial.begin(115200);
-  for (uint8_t i = 0; i < N_CH; i++) {
-    pinMode(FIRST_PIN + i, INPUT);
-    width_us[i] = 0;
-    last_pulse_us[i] = 0;
-  }
+  Serial.begin(115200);     // 115200 8N1 (its transmit interrupt stays unused)
+  for (uint8_t i = 0; i < N_CH; i++) pinMode(FIRST_PIN + i, INPUT);
+  TCCR1A = 0;              // timer 1: normal mode (no PWM on D9/D10),
+  TCCR1B = (1 << CS11);    // clock / 8, free-running
+  OCR1A = TCNT1 + FRAME_TICKS;
+  TIFR1 = (1 << OCF1A);
+  TIMSK1 = (1 << OCIE1A);  // the 50 Hz frame tick
+  TIMSK0 = 0;              // no millis(): its interrupt would delay edges
   last_port = PIND;
-  PCMSK2 |= 0b00111100;   // PCINT18..21 (D2..D5)
-  PCICR |= (1 << PCIE2);  // enable the port-D pin-change interrupt
+  PCMSK2 |= CH_MASK;       // PCINT18..21 (D2..D5)
+  PCICR |= (1 << PCIE2);   // enable the port-D pin-change interrupt
+  set_sleep_mode(SLEEP_MODE_IDLE);  // the timers, the UART and pin changes keep running
 }
 
 void loop() {
-  static unsigned long next_us = micros();
-  if ((long)(micros() - next_us) < 0) return;
-  next_us += FRAME_US;
-
-  unsigned int w[N_CH];
-  unsigned long last[N_CH];
-  noInterrupts();  // copy the ISR's values atomically
-  for (uint8_t i = 0; i < N_CH; i++) { w[i] = width_us[i]; last[i] = last_pulse_us[i]; }
+  static uint8_t silent[N_CH] = {STALE_FRAMES, STALE_FRAMES, STALE_FRAMES, STALE_FRAMES};
+  noInterrupts();
+  if (!frame_due) {  // idle until the next interrupt; sei then sleep is one step, no tick lost
+    sleep_enable();
+    interrupts();
+    sleep_cpu();
+    sleep_disable();
+    return;
+  }
+  frame_due = 0;
+  uint16_t w[N_CH];
+  for (uint8_t i = 0; i < N_CH; i++) w[i] = width_ticks[i];  // the interrupt's values, atomically
+  const uint8_t f = fresh;
+  fresh = 0;
   interrupts();
 
-  const unsigned long now = micros();
+  bool ok = true;  // frames since each channel's last valid pulse, saturating
   for (uint8_t i = 0; i < N_CH; i++) {
-    if (w[i] == 0 || now - last[i] > STALE_US) return;  // receiver silent: print nothing
+    if (f & (1 << i)) silent[i] = 0;
+    else if (silent[i] < STALE_FRAMES) silent[i]++;
+    if (silent[i] >= STALE_FRAMES) ok = false;
   }
+  if (!ok) return;  // receiver silent: print nothing
   for (uint8_t i = 0; i < N_CH; i++) {
-    if (i) Serial.print(',');
-    Serial.print(w[i]);
+    if (i) put(',');
+    put_uint((w[i] + TICKS_PER_US / 2) / TICKS_PER_US);
   }
-  Serial.print('\n');
+  put('\n');
 }

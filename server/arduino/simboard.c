@@ -271,10 +271,11 @@ int main(int argc, char **argv) {
     }
     if (!avr) { fputs("simboard: simavr has no atmega328p\n", stderr); return 1; }
 
-    /* the UART: bytes to the pty, not simavr's console */
+    /* the UART: bytes to the pty, not simavr's console; and no host sleep when the
+     * firmware polls the UART's status (simavr's default), which would stall simulated time */
     uint32_t flags = 0;
     avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS('0'), &flags);
-    flags &= ~AVR_UART_FLAG_STDIO;
+    flags &= ~(uint32_t)(AVR_UART_FLAG_STDIO | AVR_UART_FLAG_POLL_SLEEP);
     avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT),
                             on_uart_byte, NULL);
