@@ -23,11 +23,14 @@
  *   glitch CH US [N]  the next N frames (default 1) carry US on channel CH (1..4); 0: none
  *   off | on          the receiver off (pins held low) / on
  *   gap US            the gap between channels, us
+ *   trace on|off      print a "tx" line for every line the board sends
  *   stat              print a "stat" line
  *   quit              exit
  * Replies on stdout: "pty PATH" once the pty exists; "ok" per accepted command, "error ..."
  * per refused one (nothing changes); "edge T" with the CLOCK_MONOTONIC time, s, of the last
- * falling edge of the first frame that carries widths set by a "w" command; "stat
+ * falling edge of the first frame that carries widths set by a "w" command; "last SIM_S T"
+ * at the first frame with the receiver off, SIM_S the simulated time, s, of the last
+ * falling edge before; with trace on, "tx SIM_S T LINE" when the board sent LINE; "stat
  * sim_s=.. wall_s=.. frames=.. bytes=.. lines=.. behind_ms=..".
  */
 #define _GNU_SOURCE
@@ -70,6 +73,10 @@ static int receiver_on = 1;
 static int glitch_ch = -1;
 static unsigned glitch_us, glitch_frames;
 static int report_edge;  /* a "w" command waits for its first frame */
+static int was_on = 1, trace;
+static double last_fall_sim, last_fall_mono;
+static char tx_line[64];
+static size_t tx_len;
 
 /* the frame in flight: edges sorted by cycle */
 struct edge { avr_cycle_count_t cycle; int ch; int level; int report; };
@@ -92,6 +99,7 @@ static avr_cycle_count_t on_edge(avr_t *a, avr_cycle_count_t when, void *param) 
     while (next_edge < n_edges && edges[next_edge].cycle <= when) {
         const struct edge *e = &edges[next_edge++];
         avr_raise_irq(pin_irq[e->ch], (uint32_t)e->level);
+        if (!e->level) last_fall_sim = (double)when / F_CPU, last_fall_mono = mono_s();
         if (e->report) printf("edge %.6f\n", mono_s());
     }
     return next_edge < n_edges ? edges[next_edge].cycle : 0;
@@ -102,6 +110,8 @@ static avr_cycle_count_t on_frame(avr_t *a, avr_cycle_count_t when, void *param)
     (void)param;
     frames++;
     n_edges = next_edge = 0;
+    if (was_on && !receiver_on) printf("last %.6f %.6f\n", last_fall_sim, last_fall_mono);
+    was_on = receiver_on;
     if (receiver_on) {
         avr_cycle_count_t t = when;
         int last_fall = -1;
@@ -136,7 +146,14 @@ static void on_uart_byte(avr_irq_t *irq, uint32_t value, void *param) {
     (void)irq; (void)param;
     const unsigned char c = (unsigned char)value;
     bytes_out++;
-    if (c == '\n') lines_out++;
+    if (c == '\n') {
+        lines_out++;
+        if (trace) printf("tx %.6f %.6f %.*s\n", (double)avr->cycle / F_CPU, mono_s(),
+                          (int)tx_len, tx_line);
+        tx_len = 0;
+    } else if (tx_len < sizeof tx_line) {
+        tx_line[tx_len++] = (char)c;
+    }
     /* nobody reading: the pty buffer fills and the bytes are lost, as on a real adapter */
     if (write(pty_master, &c, 1) < 0 && errno != EAGAIN) perror("simboard: pty write");
 }
@@ -181,6 +198,8 @@ static int command(char *line) {
     }
     if (!strcmp(argv[0], "off") && argc == 1) return receiver_on = 0, 0;
     if (!strcmp(argv[0], "on") && argc == 1) return receiver_on = 1, 0;
+    if (!strcmp(argv[0], "trace") && argc == 2 && (!strcmp(argv[1], "on") || !strcmp(argv[1], "off")))
+        return trace = !strcmp(argv[1], "on"), 0;
     if (!strcmp(argv[0], "stat") && argc == 1) {
         printf("stat sim_s=%.6f wall_s=%.6f frames=%lu bytes=%lu lines=%lu behind_ms=%.3f\n",
                (double)avr->cycle / F_CPU, mono_s() - wall0, frames, bytes_out, lines_out,
