@@ -45,10 +45,11 @@ class SimBoard:
         link: where to put the symlink to the pty.
         widths: the four channel widths at start, µs.
         gap_us: the gap between one channel's falling edge and the next one's rise, µs.
+        period_us: the receiver's frame period, µs.
     """
 
     def __init__(self, link: Path, widths: tuple[int, int, int, int] = (1500, 1500, 1000, 1500),
-                 gap_us: int = 0) -> None:
+                 gap_us: int = 0, period_us: int = 20000) -> None:
         build()
         self.link = link
         self.tx: list[Tx] = []
@@ -58,7 +59,7 @@ class SimBoard:
         self._cond = threading.Condition()
         self.proc = subprocess.Popen(
             [str(SIMBOARD), "-l", str(link), "-w", ",".join(map(str, widths)),
-             "-g", str(gap_us), str(FIRMWARE)],
+             "-g", str(gap_us), "-p", str(period_us), str(FIRMWARE)],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
         assert self.proc.stdout is not None
         first = self.proc.stdout.readline()

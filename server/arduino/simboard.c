@@ -3,16 +3,18 @@
  * simulated RC receiver, its UART bridged to a pseudo-terminal the studio opens like the
  * USB-serial adapter of a real board.
  *
- *   simboard [-l LINK] [-w A,B,C,D] [-g GAP_US] [-o] FIRMWARE.elf
+ *   simboard [-l LINK] [-w A,B,C,D] [-g GAP_US] [-p PERIOD_US] [-o] FIRMWARE.elf
  *
  *   -l LINK   also make LINK a symlink to the pty (a stable port name; removed on exit)
  *   -w        the four channel widths at start, us (default 1500,1500,1000,1500)
  *   -g        the gap between one channel's falling edge and the next one's rising edge, us
  *             (default 0: the next channel rises as the previous falls, as a receiver
  *             decoding a PPM stream does)
+ *   -p        the receiver's frame period, us (default 20000, 50 Hz: in step with the
+ *             sketch's 20 ms print, as no two crystals are; 22000 is a Spektrum receiver's)
  *   -o        start with the receiver off
  *
- * The receiver: every 20 ms (50 Hz) a frame; channel 1 (D2) rises at the frame start, each
+ * The receiver: every PERIOD_US (20 ms, 50 Hz) a frame; channel 1 (D2) rises at the frame start, each
  * later channel (D3, D4, D5) rises GAP_US after the previous one falls; a pulse of width W
  * holds its pin high for W us (exactly W * 16 cycles).  Simulated time is paced to the wall
  * clock (CLOCK_MONOTONIC), so the sketch's 50 Hz lines and the studio's 0.5 s failsafe run
@@ -68,7 +70,7 @@ static volatile sig_atomic_t stopping;
 
 /* the receiver, as the commands set it */
 static unsigned width_us[N_CH] = {1500, 1500, 1000, 1500};
-static unsigned gap_us;
+static unsigned gap_us, period_us = FRAME_US;
 static int receiver_on = 1;
 static int glitch_ch = -1;
 static unsigned glitch_us, glitch_frames;
@@ -139,7 +141,7 @@ static avr_cycle_count_t on_frame(avr_t *a, avr_cycle_count_t when, void *param)
             if (first) avr_cycle_timer_register(a, first - a->cycle, on_edge, NULL);
         }
     }
-    return when + (avr_cycle_count_t)FRAME_US * CYCLES_PER_US;
+    return when + (avr_cycle_count_t)period_us * CYCLES_PER_US;
 }
 
 static void on_uart_byte(avr_irq_t *irq, uint32_t value, void *param) {
@@ -158,14 +160,16 @@ static void on_uart_byte(avr_irq_t *irq, uint32_t value, void *param) {
     if (write(pty_master, &c, 1) < 0 && errno != EAGAIN) perror("simboard: pty write");
 }
 
-static int parse_width(const char *s, unsigned *out) {
+static int parse_uint(const char *s, unsigned max, unsigned *out) {
     char *end;
     errno = 0;
     long v = strtol(s, &end, 10);
-    if (errno || end == s || *end || v < 0 || v > (long)MAX_WIDTH_US) return -1;
+    if (errno || end == s || *end || v < 0 || v > (long)max) return -1;
     *out = (unsigned)v;
     return 0;
 }
+
+static int parse_width(const char *s, unsigned *out) { return parse_uint(s, MAX_WIDTH_US, out); }
 
 /* one command line; returns 0 (ok), 1 (quit) or -1 (refused, nothing changed) */
 static int command(char *line) {
@@ -239,14 +243,15 @@ static void no_sleep(avr_t *a, avr_cycle_count_t how_long) { (void)a; (void)how_
 static void on_signal(int sig) { (void)sig; stopping = 1; }
 
 static void usage(void) {
-    fputs("usage: simboard [-l LINK] [-w A,B,C,D] [-g GAP_US] [-o] FIRMWARE.elf\n", stderr);
+    fputs("usage: simboard [-l LINK] [-w A,B,C,D] [-g GAP_US] [-p PERIOD_US] [-o] FIRMWARE.elf\n",
+          stderr);
     exit(2);
 }
 
 int main(int argc, char **argv) {
     int opt;
     const char *link_arg = NULL;
-    while ((opt = getopt(argc, argv, "l:w:g:o")) != -1) {
+    while ((opt = getopt(argc, argv, "l:w:g:p:o")) != -1) {
         switch (opt) {
         case 'l': link_arg = optarg; break;
         case 'w': {
@@ -258,6 +263,9 @@ int main(int argc, char **argv) {
             break;
         }
         case 'g': if (parse_width(optarg, &gap_us) || gap_us > 1000) usage(); break;
+        case 'p':
+            if (parse_uint(optarg, 40000, &period_us) || period_us < 10000) usage();
+            break;
         case 'o': receiver_on = 0; break;
         default: usage();
         }
