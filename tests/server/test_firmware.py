@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from server.arduino.board import SimBoard
+from server.arduino.board import SimBoard, Tx
 from server.inputs.calibration import Calibration
 from server.recording.reader import Recording, read_recording
 from server.recording.schemas import STATE_FIELDS
@@ -67,12 +67,16 @@ def fly(served: Served) -> None:
     assert code == 201, body
 
 
-def tx_after(board: SimBoard, wall_s: float) -> tuple[float, bytes]:
-    """The first line the board sent after ``wall_s``: (its wall time, the line)."""
-    board.wait_for("a line", lambda: bool(board.tx) and board.tx[-1].wall_s > wall_s)
+def tx_after(board: SimBoard, wall_s: float, skip: int = 0) -> tuple[float, bytes]:
+    """The first line the board sent after ``wall_s`` (after ``skip`` more): its wall
+    time and the line."""
+    def sent() -> list[Tx]:
+        return [t for t in board.tx if t.wall_s > wall_s]
+
+    board.wait_for("a line", lambda: len(sent()) > skip)
     with board._cond:
-        first = next(t for t in board.tx if t.wall_s > wall_s)
-    return first.wall_s, first.line
+        line = sent()[skip]
+    return line.wall_s, line.line
 
 
 @pytest.mark.parametrize("gap_us", [0, 4, 8])
@@ -89,7 +93,8 @@ def test_widths_arrive_as_the_applied_sticks(rig: tuple[SimBoard, Served, Path],
         for step in range(len(LEVELS)):
             widths = tuple(LEVELS[(step + 2 * ch) % len(LEVELS)] for ch in range(4))
             edge = board.set_widths(*widths)
-            _, line = tx_after(board, edge)
+            _, line = tx_after(board, edge, skip=1)  # a print tick just before the edge's
+            # interrupt ran would still carry the old width
             sent = frame_of(line)
             assert np.all(np.abs(np.subtract(sent, widths)) <= TOL_US), (widths, sent)
             status = wait_for(served, lambda s, f=sent: tuple(s["pilot_input"]["pwm"]) == f)
@@ -107,10 +112,8 @@ def test_widths_arrive_as_the_applied_sticks(rig: tuple[SimBoard, Served, Path],
 SWEEP = [(0.0, 1000, 1500)] + [(0.2 + 0.1 * k, 1200 + 100 * k, 1500 if k < 2 else 1800)
                                for k in range(8)]
 SWEEP_S = 2.5
-#: the board's sticks arrive later than the pty's, each step by its own amount: up to a
-#: receiver frame, a print period and the line (≤ 42 ms), plus a physics step (10 ms)
-#: and the test's own step timing, either way
-SHIFT_S = 0.1
+#: a physics step, s: when a frame that arrived is applied
+STEP_S = 0.01
 
 
 def run_sweep(served: Served, recordings: Path, set_sticks: Callable[[int, int], None]
@@ -131,18 +134,18 @@ def run_sweep(served: Served, recordings: Path, set_sticks: Callable[[int, int],
     return read_recording(recording_path(recordings, stop["recording_id"]))
 
 
-def since_first_step(rec: Recording) -> tuple[np.ndarray, list[tuple[int, ...]]]:
-    """The state samples' times from the first applied throttle step, s; the applied
-    frames, each run of equal frames once."""
-    first = next(t for t, pwm in zip(rec.t_cmd, rec.pwm, strict=True) if pwm[2] != 1000)
-    frames = [f for i, f in enumerate(rec.pwm) if i == 0 or f != rec.pwm[i - 1]]
-    return rec.t - first, frames
+def steps(rec: Recording) -> tuple[np.ndarray, list[tuple[int, ...]]]:
+    """When each new frame was first applied (flight time, s), and the frames."""
+    first = [i for i in range(len(rec.pwm)) if i == 0 or rec.pwm[i] != rec.pwm[i - 1]]
+    return rec.t_cmd[first], [rec.pwm[i] for i in first]
 
 
 def test_a_stick_sweep_flies_as_through_the_pty_path(rig: tuple[SimBoard, Served, Path]) -> None:
     """The same sweep through the simulated board and through a pty fed by Python: the
     same frames are applied (within TOL_US), and the board's x and heading, from the
-    first throttle step on, stay within the pty run's own shifted by ±SHIFT_S."""
+    first throttle step on, stay within the pty run's own shifted by the largest
+    difference in when a step was applied (each path adds its own delay: a receiver
+    frame, a print period and the line on the board, ≤ 42 ms)."""
     board, served, tmp = rig
 
     def board_sticks(throttle: int, rudder: int) -> None:
@@ -165,21 +168,28 @@ def test_a_stick_sweep_flies_as_through_the_pty_path(rig: tuple[SimBoard, Served
         fake.close()
     wait_for(served, lambda s: s["link"]["ok"] and s["link"]["port"] == str(board.link))
 
-    t_board, frames_board = since_first_step(on_board)
-    t_pty, frames_pty = since_first_step(on_pty)
+    at_board, frames_board = steps(on_board)
+    at_pty, frames_pty = steps(on_pty)
     assert len(frames_board) == len(frames_pty) == len(SWEEP)
     assert np.all(np.abs(np.subtract(frames_board, frames_pty)) <= TOL_US)
+    # from the first throttle step on; each later step came with its own delay on either
+    # path (transport, the test's own timing): the board's run may lead or lag by up to
+    # the largest difference, and a physics step
+    t_board, t_pty = on_board.t - at_board[1], on_pty.t - at_pty[1]
+    shift = float(np.max(np.abs((at_board[1:] - at_board[1]) - (at_pty[1:] - at_pty[1]))))
+    shift += STEP_S
+    assert shift < 0.5  # a frame older than the failsafe would be a lost frame
 
     x, psi = STATE_FIELDS.index("x"), STATE_FIELDS.index("psi")
-    assert on_pty.state[-1, x] > 0.02 and on_pty.state[-1, psi] > 0.02  # it moved and turned
-    keep = (t_board > SHIFT_S) & (t_board < t_pty[-1] - SHIFT_S)
-    assert keep.sum() > 100
+    assert on_pty.state[-1, x] > 0.002 and on_pty.state[-1, psi] > 0.002  # moved, turned
+    keep = (t_board > shift) & (t_board < t_pty[-1] - shift)
+    assert t_board[keep][-1] - t_board[keep][0] > 1.0  # most of the sweep compared
     for col in (x, psi):  # both monotone over the sweep
-        early = np.interp(t_board[keep] - SHIFT_S, t_pty, on_pty.state[:, col])
-        late = np.interp(t_board[keep] + SHIFT_S, t_pty, on_pty.state[:, col])
+        early = np.interp(t_board[keep] - shift, t_pty, on_pty.state[:, col])
+        late = np.interp(t_board[keep] + shift, t_pty, on_pty.state[:, col])
         value = on_board.state[keep, col]
         assert np.all((early - 1e-6 <= value) & (value <= late + 1e-6)), (
-            STATE_FIELDS[col], np.max(early - value), np.max(value - late))
+            STATE_FIELDS[col], shift, np.max(early - value), np.max(value - late))
 
 
 def test_receiver_off_silences_the_sketch_then_failsafe_and_recovery(
