@@ -10,17 +10,18 @@
  *   -g        the gap between one channel's falling edge and the next one's rising edge, us
  *             (default 0: the next channel rises as the previous falls, as a receiver
  *             decoding a PPM stream does)
- *   -p        the receiver's frame period, us (default 20000, 50 Hz: in step with the
- *             sketch's 20 ms print, as no two crystals are; 22000 is a Spektrum receiver's)
+ *   -p        the receiver's frame period, us, 10000..40000 (default 20000: 50 Hz, in
+ *             step with the sketch's 20 ms print, as no two real crystals are; 22000 is
+ *             a Spektrum receiver's, whose frames drift past the print)
  *   -o        start with the receiver off
  *
- * The receiver: every PERIOD_US (20 ms, 50 Hz) a frame; channel 1 (D2) rises at the frame start, each
+ * The receiver: every PERIOD_US a frame; channel 1 (D2) rises at the frame start, each
  * later channel (D3, D4, D5) rises GAP_US after the previous one falls; a pulse of width W
  * holds its pin high for W us (exactly W * 16 cycles).  Simulated time is paced to the wall
  * clock (CLOCK_MONOTONIC), so the sketch's 50 Hz lines and the studio's 0.5 s failsafe run
  * in real time.
  *
- * Commands on stdin, one a line (applied at the next frame start):
+ * Commands on stdin, one a line (the receiver's take effect at its next frame):
  *   w A B C D         the four widths, us (0..4000; 0: no pulse on that channel)
  *   glitch CH US [N]  the next N frames (default 1) carry US on channel CH (1..4); 0: none
  *   off | on          the receiver off (pins held low) / on
@@ -111,6 +112,11 @@ static avr_cycle_count_t on_edge(avr_t *a, avr_cycle_count_t when, void *param) 
 static avr_cycle_count_t on_frame(avr_t *a, avr_cycle_count_t when, void *param) {
     (void)param;
     frames++;
+    /* a frame longer than the period (wide glitches, a short period): its pulses end now */
+    while (next_edge < n_edges) {
+        const struct edge *e = &edges[next_edge++];
+        if (!e->level) avr_raise_irq(pin_irq[e->ch], 0);
+    }
     n_edges = next_edge = 0;
     if (was_on && !receiver_on) printf("last %.6f %.6f\n", last_fall_sim, last_fall_mono);
     was_on = receiver_on;
@@ -130,11 +136,7 @@ static avr_cycle_count_t on_frame(avr_t *a, avr_cycle_count_t when, void *param)
         }
         if (glitch_frames > 0 && --glitch_frames == 0) glitch_ch = -1;
         if (report_edge && last_fall >= 0) edges[last_fall].report = 1, report_edge = 0;
-        /* a falling edge and the next rising edge may share a cycle: order by cycle only */
-        for (int i = 1; i < n_edges; i++)
-            for (int j = i; j > 0 && edges[j].cycle < edges[j - 1].cycle; j--) {
-                struct edge tmp = edges[j]; edges[j] = edges[j - 1]; edges[j - 1] = tmp;
-            }
+        /* laid out in time order; a fall and the next channel's rise may share a cycle */
         if (n_edges) {
             avr_cycle_count_t first = edges[0].cycle;
             if (first <= when) first = on_edge(a, when, NULL);
