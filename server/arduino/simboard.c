@@ -29,7 +29,8 @@
  *   trace on|off      print a "tx" line for every line the board sends
  *   stat              print a "stat" line
  *   quit              exit
- * Replies on stdout: "pty PATH" once the pty exists; "ok" per accepted command, "error ..."
+ * Replies on stdout: "pty PATH" once the pty exists; "ok" per accepted command but stat
+ * (whose reply is its "stat" line), "error ..."
  * per refused one (nothing changes); "edge T" with the CLOCK_MONOTONIC time, s, of the last
  * falling edge of the first frame that carries widths set by a "w" command; "last SIM_S T"
  * at the first frame with the receiver off, SIM_S the simulated time, s, of the last
@@ -173,7 +174,7 @@ static int parse_uint(const char *s, unsigned max, unsigned *out) {
 
 static int parse_width(const char *s, unsigned *out) { return parse_uint(s, MAX_WIDTH_US, out); }
 
-/* one command line; returns 0 (ok), 1 (quit) or -1 (refused, nothing changed) */
+/* one command line; returns 0 (ok), 1 (quit), 2 (answered) or -1 (refused, nothing changed) */
 static int command(char *line) {
     char *argv[8];
     int argc = 0;
@@ -210,7 +211,7 @@ static int command(char *line) {
         printf("stat sim_s=%.6f wall_s=%.6f frames=%lu bytes=%lu lines=%lu behind_ms=%.3f\n",
                (double)avr->cycle / F_CPU, mono_s() - wall0, frames, bytes_out, lines_out,
                behind_max_s * 1e3);
-        return 0;
+        return 2;
     }
     if (!strcmp(argv[0], "quit") && argc == 1) return 1;
     return -1;
@@ -231,7 +232,7 @@ static int read_commands(int *stdin_open) {
         *nl = '\0';
         int rc = command(buf);
         if (rc == 1) return 1;
-        puts(rc == 0 ? "ok" : "error: unknown or malformed command");
+        if (rc != 2) puts(rc == 0 ? "ok" : "error: unknown or malformed command");
         len -= (size_t)(nl + 1 - buf);
         memmove(buf, nl + 1, len);
     }

@@ -222,14 +222,18 @@ def test_receiver_off_silences_the_sketch_then_failsafe_and_recovery(
         assert lost["link"]["ok"] is False and lost["link"]["last_frame_age_s"] >= 0.5
 
         on = time.monotonic()
+        on_sim = float(board.send("stat").split()[1].split("=")[1])  # sim_s, just before
         assert board.send("on") == "ok"
         back = wait_for(served, lambda s: s["pilot_input"]["link_ok"]
                         and tuple(s["pilot_input"]["pwm"]) == STEADY, timeout_s=3.0)
         assert back["state"] == "flying" and back["pilot_input"]["thrust_main_cmd"] > 0
-        first_wall, first_line = tx_after(board, on)
-        assert frame_of(first_line) == STEADY
-        # the first line once every channel has pulsed again: a frame and a print period
-        assert first_wall - on <= 2 * FRAME_S + FRAME_S + 0.05
+        board.wait_for("a line", lambda: board.tx[-1].wall_s > on)
+        with board._cond:
+            first = next(t for t in board.tx if t.wall_s > on)
+        assert frame_of(first.line) == STEADY
+        # the first line once every channel has pulsed again: the next receiver frame,
+        # its four pulses, the next print tick and the line (simulated time)
+        assert first.sim_s - on_sim <= FRAME_S + sum(STEADY) * 1e-6 + FRAME_S + 20 * BYTE_S
     finally:
         board.send("on")
         served.call("POST", "/api/flight/stop")
