@@ -60,7 +60,9 @@ class Gains:
     force is beyond the tilt range (the errors relative to the box's 0.4 m and
     0.5 m); ``steer`` the heading offset per unit of atan(dy/dx) towards a box
     off to the side; ``lateral`` the forward move per metre of lateral error in
-    the box's frame while the heading is off (× sin dψ); ``min_thrust_N`` and ``min_tail_N`` the smallest main and
+    the box's frame while the heading is off (× sin dψ); ``side`` the heading
+    offset (rad/m) that turns a lateral error of a still box into one the
+    lateral term flies off (within 15°); ``min_thrust_N`` and ``min_tail_N`` the smallest main and
     tail thrusts worth commanding (N).
     """
 
@@ -82,6 +84,8 @@ class Gains:
     z_first: float = 1.0
     steer: float = 0.5
     lateral: float = 1.0
+    side: float = 0.0
+    side_u: float = 0.0
     min_thrust_N: float = 0.01
     min_tail_N: float = 0.004
 
@@ -200,9 +204,15 @@ class FeedbackController:
         by = -math.sin(err.dpsi) * ex + math.cos(err.dpsi) * ey
         ex -= g.lateral * by * math.sin(err.dpsi)
         dpsi = err.dpsi
-        if (box_u == 0.0 and box_w == 0.0 and box_r == 0.0
-                and abs(err.dpsi) < math.radians(20.0) and abs(ex) > 0.6):
-            dpsi += _sat(g.steer * math.atan(ey / ex), math.radians(15.0))
+        if box_u == 0.0 and box_w == 0.0 and box_r == 0.0:
+            # a still box off to the side: the nose (the stern, backing up) steered towards
+            # it on a long way there, and a heading held off by side by (the lateral term
+            # then flies it off) once aligned
+            if abs(err.dpsi) < math.radians(20.0) and abs(ex) > 0.6:
+                dpsi += _sat(g.steer * math.atan(ey / ex), math.radians(15.0))
+            if abs(err.dpsi) < math.radians(20.0):
+                dpsi += _sat(g.side * by, math.radians(15.0))
+                ex += g.side_u * abs(by)
         u_d = box_u + target_speed(ex, state.u - box_u, g.k_x, g.a_x, g.v_x, g.lead_s)
         w_d = box_w + target_speed(err.dz, state.w - box_w, g.k_z, g.a_z, g.v_z, g.lead_s)
         r_d = box_r + target_speed(dpsi, state.r - box_r, g.k_psi, g.a_psi, g.v_psi, g.lead_s)

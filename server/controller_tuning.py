@@ -1,0 +1,144 @@
+"""Tuning the feedback controller's gains (``sim.controller``) with CMA-ES, seeded.
+
+Per task family (``sim.controller.FAMILIES``) the search runs over the
+family's own gains (:data:`SEARCH`; the rest stay at the physics-derived
+``hand_gains``), in log space around the hand gains (CMA-ES of the ``cma``
+package, ``pip install airship-studio[tune]``, σ0 = ``SIGMA0`` in ln units,
+population ``POPSIZE``, its seed), maximising the whole-task return of the
+family's catalogue task (:data:`TUNED_ON`) with completion required: a flight
+that does not end in its (last) box scores its return less
+``INCOMPLETE_PENALTY`` per leg not done. The best flight's gains are written
+to ``sim/controller_gains.json``:
+
+    python -m server.controller_tuning --flights 64 --seed 0 [--family waypoint-x ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sim import make_task
+from sim.controller import Gains, fly, hand_gains
+
+#: the catalogue task each family is tuned on (the issue's reference tasks)
+TUNED_ON = {"waypoint-x": "waypoint-x+7.0", "waypoint-z": "waypoint-z-1.0",
+            "waypoint-psi": "waypoint-psi-45", "mission": "mission-3d",
+            "speed": "speed-r+0.10"}
+#: the gains each family's search moves
+SEARCH = {
+    "waypoint-x": ("k_x", "a_x", "v_x", "kv_x", "lead_s", "swing_deg", "k_z", "kv_z"),
+    "waypoint-z": ("k_z", "a_z", "v_z", "kv_z", "lead_s", "swing_deg", "k_x", "kv_x"),
+    "waypoint-psi": ("k_psi", "a_psi", "v_psi", "kv_psi", "lead_s", "pivot_m", "lateral",
+                     "k_x", "kv_x"),
+    "mission": ("k_x", "a_x", "v_x", "kv_x", "k_z", "a_z", "v_z", "kv_z", "k_psi", "a_psi",
+                "v_psi", "kv_psi", "lead_s", "pivot_m", "lateral", "swing_deg", "z_first"),
+    "speed": ("k_x", "kv_x", "k_psi", "v_psi", "kv_psi", "lead_s", "pivot_m", "lateral",
+              "steer", "side", "side_u"),
+}
+SIGMA0 = 0.3  #: initial step of the search, ln units (±35 % of a gain)
+POPSIZE = 8  #: flights per CMA-ES generation
+INCOMPLETE_PENALTY = 1000.0  #: return units per leg not completed
+START_FLOOR = 0.05  #: a gain that starts at 0 (off) starts the search here instead
+GAINS_FILE = Path(__file__).resolve().parent.parent / "sim" / "controller_gains.json"
+
+
+def score(task_id: str, gains: Gains) -> tuple[float, float, int]:
+    """(score, whole-task return, legs done) of one flight: the return less
+    ``INCOMPLETE_PENALTY`` per leg not done (a waypoint has one leg: its box at the end)."""
+    task = make_task(task_id)
+    flight = fly(task, gains)
+    legs = len(task.spec["legs"]) if task.spec["kind"] == "mission" else 1
+    done = legs if flight.reached else min(flight.legs_done, legs - 1)
+    return flight.return_ - INCOMPLETE_PENALTY * (legs - done), flight.return_, done
+
+
+@dataclass
+class TuneResult:
+    """One family's search: the best gains, their score and return, the start's,
+    the flights flown and the wall time (s)."""
+
+    family: str
+    task: str
+    seed: int
+    gains: Gains
+    score: float
+    return_: float
+    start_return: float
+    flights: int
+    wall_s: float
+
+    def as_entry(self) -> dict[str, Any]:
+        return {"gains": self.gains.as_dict(), "tuned_on": self.task, "seed": self.seed,
+                "flights": self.flights, "return": self.return_,
+                "hand_gains_return": self.start_return, "wall_s": round(self.wall_s, 1)}
+
+
+def tune(family: str, flights: int, seed: int = 0, start: Gains | None = None,
+         progress: Callable[[int, float], None] | None = None) -> TuneResult:
+    """CMA-ES over ``SEARCH[family]`` for ``flights`` flights (the first is the start,
+    ``start`` or the hand gains); deterministic for a seed."""
+    import cma  # the [tune] extra
+
+    if family not in SEARCH:
+        raise ValueError(f"family {family!r} is not tuned; tuned: {', '.join(SEARCH)}")
+    if flights < 1 + POPSIZE:
+        raise ValueError(f"flights must be >= {1 + POPSIZE} (the start and one generation)")
+    wall = time.perf_counter()
+    task_id, names = TUNED_ON[family], SEARCH[family]
+    base = start if start is not None else hand_gains()
+    x0 = np.log([max(getattr(base, n), START_FLOOR) for n in names])
+
+    def gains_of(x: np.ndarray) -> Gains:
+        return replace(base, **{n: float(math.exp(v)) for n, v in zip(names, x, strict=True)})
+
+    best_score, best_return, _ = score(task_id, base)
+    start_return, best = best_return, base
+    done = 1
+    es = cma.CMAEvolutionStrategy(x0, SIGMA0, {"popsize": POPSIZE, "seed": seed + 1,
+                                               "verbose": -9})
+    while done + POPSIZE <= flights:
+        xs = es.ask()
+        costs = []
+        for x in xs:
+            g = gains_of(np.asarray(x))
+            s, ret, _ = score(task_id, g)
+            costs.append(-s)
+            if s > best_score:
+                best_score, best_return, best = s, ret, g
+        es.tell(xs, costs)
+        done += POPSIZE
+        if progress is not None:
+            progress(done, best_return)
+    return TuneResult(family, task_id, seed, best, best_score, best_return, start_return, done,
+                      time.perf_counter() - wall)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--flights", type=int, default=64, help="flights per family")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--family", choices=tuple(SEARCH), action="append")
+    parser.add_argument("--out", type=Path, default=GAINS_FILE)
+    args = parser.parse_args(argv)
+    table = json.loads(args.out.read_text()) if args.out.exists() else {"families": {}}
+    for name in args.family or tuple(SEARCH):
+        result = tune(name, args.flights, args.seed,
+                      progress=lambda n, r, name=name: print(f"{name}: {n} flights, best {r:.1f}",
+                                                             flush=True))
+        table["families"][name] = result.as_entry()
+        print(json.dumps({name: result.as_entry()}), flush=True)
+        args.out.write_text(json.dumps(table, indent=1, sort_keys=True) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

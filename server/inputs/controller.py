@@ -1,0 +1,69 @@
+"""The tuned feedback controller as a pilot aid: it flies the live task, a pilot takes over.
+
+The controller (``sim.controller.FeedbackController``, the task family's
+shipped gains) flies through the same stick path as the learner, deciding
+every 0.2 s, so a pilot can watch what good flying of the current task looks
+like; the moment a stick of the takeover input leaves neutral by more than
+``server.autonomy.TAKEOVER_US`` the pilot has the airship, and the rest of the
+flight is recorded as a new pilot demonstration (``took_over_from``), as with
+a learner (``server.autonomy``). The controller's own recording has session
+``source`` ``controller``, so training never takes it for a pilot's.
+
+Started by ``POST /api/flight/start`` with ``"input": "controller"`` and
+``"takeover": <input>``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from server.inputs.learner import LearnerSource, TakeoverSource
+
+
+class ControllerSource(LearnerSource):
+    """Sticks from the feedback controller flying ``task`` with its family's gains."""
+
+    name = "controller"
+
+    def __init__(self, task: Any, params: Any = None) -> None:
+        from sim.controller import FeedbackController, family, family_gains
+
+        super().__init__(FeedbackController(family_gains(family(task)), params), params)
+
+
+class ControllerTakeover(TakeoverSource):
+    """:class:`TakeoverSource` with the controller flying first."""
+
+    name = "controller"
+
+
+def start_controller(studio: Any, task_ref: Any, takeover_input: str, pilot: str = "") -> str | None:
+    """Start a live flight of ``task_ref`` flown by the controller with ``takeover_input``
+    watching; returns the controller's recording id.
+
+    Raises ``server.studio.TaskNotFound`` (unknown id), ``ValueError`` (bad spec),
+    ``server.studio.InputUnavailable`` /
+    ``FlightConflict`` as :meth:`server.studio.Studio.start_flight`, before anything changed.
+    """
+    from server.autonomy import TAKEOVER_US
+    from server.inputs.base import NEUTRAL_STICKS_US, StickSource
+    from server.studio import TaskNotFound
+    from sim import make_task
+
+    try:
+        task = make_task(task_ref)
+    except ValueError as exc:
+        if isinstance(task_ref, str):
+            raise TaskNotFound(f"unknown task {task_ref!r}: {exc}") from None
+        raise ValueError(f"invalid task spec: {exc}") from None
+    pilot_source = studio.source(takeover_input)
+    if isinstance(pilot_source, StickSource):
+        pilot_source.set_sticks(*NEUTRAL_STICKS_US)  # the controller starts with the sticks idle
+    loop = studio.loop
+
+    def took_over(t_s: float) -> None:
+        loop.handover(pilot_source.name, pilot or f"{pilot_source.name} pilot")
+
+    source = ControllerTakeover(ControllerSource(task, studio.params), pilot_source, TAKEOVER_US,
+                                on_takeover=took_over)
+    return loop.start(task, source, "controller")
