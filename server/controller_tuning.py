@@ -131,9 +131,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     table = json.loads(args.out.read_text()) if args.out.exists() else {"families": {}}
     for name in args.family or tuple(SEARCH):
-        result = tune(name, args.flights, args.seed,
-                      progress=lambda n, r, name=name: print(f"{name}: {n} flights, best {r:.1f}",
-                                                             flush=True))
+
+        def progress(n: int, best: float, name: str = name) -> None:
+            print(f"{name}: {n} flights, best return {best:.1f}", flush=True)
+
+        result = tune(name, args.flights, args.seed, progress=progress)
         table["families"][name] = result.as_entry()
         print(json.dumps({name: result.as_entry()}), flush=True)
         args.out.write_text(json.dumps(table, indent=1, sort_keys=True) + "\n")

@@ -239,7 +239,7 @@ class FlightLoop:
             recorder: Recorder | None = None
             meta = {
                 "task": dict(task.spec), "task_id": task.id, "pilot": pilot,
-                "source": "learner" if source.name == "learner" else "pilot",
+                "source": source.name if source.name in ("learner", "controller") else "pilot",
                 "input": source.name, "sim_params": asdict(self._params()),
                 "started_at": datetime.now(UTC).isoformat(), **(meta or {}),
             }

@@ -37,7 +37,8 @@ class ControllerTakeover(TakeoverSource):
     name = "controller"
 
 
-def start_controller(studio: Any, task_ref: Any, takeover_input: str, pilot: str = "") -> str | None:
+def start_controller(studio: Any, task_ref: Any, takeover_input: str,
+                     pilot: str = "") -> str | None:
     """Start a live flight of ``task_ref`` flown by the controller with ``takeover_input``
     watching; returns the controller's recording id.
 

@@ -32,7 +32,7 @@ LEGS_TO_GO = "legs_to_go"
 COMMAND_FIELDS: tuple[str, ...] = ("thrust_main_cmd", "tilt_cmd", "thrust_tail_cmd")
 
 #: the input sources of DESIGN.md §4
-SOURCES: tuple[str, ...] = ("serial", "sliders", "api", "synthetic", "learner")
+SOURCES: tuple[str, ...] = ("serial", "sliders", "api", "synthetic", "learner", "controller")
 
 #: the name of the session metadata record
 SESSION_METADATA = "airship_studio.session"

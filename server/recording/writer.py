@@ -99,17 +99,17 @@ def _pose(x: float, y: float, z: float, q: tuple[float, float, float, float]) ->
 def encode_session_meta(session_meta: Mapping[str, Any], start_ns: int) -> dict[str, str]:
     """The ``airship_studio.session`` metadata record (string values; JSON for task, params).
 
-    Requires ``task`` (spec dict), ``pilot`` and ``source`` (``pilot``/``learner``);
+    Requires ``task`` (spec dict), ``pilot`` and ``source`` (``pilot``/``learner``/
+    ``controller``);
     ``sim_params`` (dict) and ``learner_id`` are optional; ``started_at`` is
     taken from ``start_ns`` (ISO 8601, UTC) unless given.
     """
     missing = [k for k in ("task", "pilot", "source") if k not in session_meta]
     if missing:
         raise ValueError(f"session_meta lacks {', '.join(missing)}")
-    if session_meta["source"] not in ("pilot", "learner"):
-        raise ValueError(
-            f"session_meta source must be 'pilot' or 'learner', not {session_meta['source']!r}"
-        )
+    if session_meta["source"] not in ("pilot", "learner", "controller"):
+        raise ValueError("session_meta source must be 'pilot', 'learner' or 'controller', "
+                         f"not {session_meta['source']!r}")
     started = datetime.fromtimestamp(start_ns / 1e9, tz=UTC).isoformat()
     out = {
         "task": json.dumps(session_meta["task"], sort_keys=True),

@@ -57,11 +57,12 @@ class FlightOut(BaseModel):
 
 class StartIn(BaseModel):
     task: str | dict[str, Any] = Field(description="catalogue id or task spec (DESIGN.md §5)")
-    input: Literal["sliders", "serial", "api", "learner"] = "sliders"
+    input: Literal["sliders", "serial", "api", "learner", "controller"] = "sliders"
     pilot: str = Field(default="", max_length=64)
     learner: str | None = Field(default=None, description="input learner: the learner id")
     takeover: Literal["sliders", "serial", "api"] = Field(
-        default="sliders", description="input learner: the pilot's input that takes over")
+        default="sliders",
+        description="input learner or controller: the pilot's input that takes over")
 
 
 class StartOut(BaseModel):
@@ -149,6 +150,10 @@ def start_flight(body: StartIn, studio: StudioDep) -> StartOut:
                                               body.pilot)
             except FileNotFoundError as exc:
                 raise HTTPException(404, str(exc)) from None
+        elif body.input == "controller":  # the tuned controller, takeover as the learner's
+            from server.inputs.controller import start_controller
+
+            recording_id = start_controller(studio, body.task, body.takeover, body.pilot)
         else:
             recording_id = studio.start_flight(body.task, body.input, body.pilot)
     except TaskNotFound as exc:

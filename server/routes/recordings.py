@@ -38,7 +38,7 @@ class RecordingOut(BaseModel):
     id: str
     task: dict[str, Any] = Field(description="the task spec flown")
     pilot: str
-    source: str = Field(description="pilot or learner")
+    source: str = Field(description="pilot, learner or controller")
     started_at: str = Field(description="ISO 8601")
     duration_s: float
     size_bytes: int
