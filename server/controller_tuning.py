@@ -10,7 +10,11 @@ that does not end in its (last) box scores its return less
 ``INCOMPLETE_PENALTY`` per leg not done. The best flight's gains are written
 to ``sim/controller_gains.json``:
 
-    python -m server.controller_tuning --flights 64 --seed 0 [--family waypoint-x ...]
+    python -m server.controller_tuning --flights 65 --seed 0 [--family waypoint-x ...]
+    python -m server.controller_tuning --flights 65 --seed 1 --family waypoint-x --warm
+
+(``--warm``: a further round from the gains in the file; an entry's ``rounds`` lists
+each round's seed, flights and wall time.)
 """
 
 from __future__ import annotations
@@ -128,6 +132,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--family", choices=tuple(SEARCH), action="append")
     parser.add_argument("--out", type=Path, default=GAINS_FILE)
+    parser.add_argument("--warm", action="store_true",
+                        help="start from the family's gains in --out (a further round)")
     args = parser.parse_args(argv)
     table = json.loads(args.out.read_text()) if args.out.exists() else {"families": {}}
     for name in args.family or tuple(SEARCH):
@@ -135,8 +141,17 @@ def main(argv: list[str] | None = None) -> int:
         def progress(n: int, best: float, name: str = name) -> None:
             print(f"{name}: {n} flights, best return {best:.1f}", flush=True)
 
-        result = tune(name, args.flights, args.seed, progress=progress)
-        table["families"][name] = result.as_entry()
+        before = table["families"].get(name) if args.warm else None
+        start = None if before is None else Gains.from_dict(before["gains"])
+        result = tune(name, args.flights, args.seed, start=start, progress=progress)
+        entry = result.as_entry()
+        if before is not None:  # the rounds so far, each (seed, flights, wall s)
+            rounds = before.get("rounds", [[before["seed"], before["flights"], before["wall_s"]]])
+            entry["rounds"] = [*rounds, [args.seed, result.flights, round(result.wall_s, 1)]]
+            entry["flights"] = sum(r[1] for r in entry["rounds"])
+            entry["wall_s"] = round(sum(r[2] for r in entry["rounds"]), 1)
+            entry["hand_gains_return"] = before["hand_gains_return"]
+        table["families"][name] = entry
         print(json.dumps({name: result.as_entry()}), flush=True)
         args.out.write_text(json.dumps(table, indent=1, sort_keys=True) + "\n")
     return 0

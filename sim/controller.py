@@ -31,7 +31,7 @@ import math
 from dataclasses import asdict, dataclass, fields, replace
 from functools import lru_cache
 from importlib import resources
-from typing import Any
+from typing import Any, Protocol
 
 from sim.airship import Airship, Command
 from sim.flight_data import AirshipState, TaskError, reward_rate
@@ -277,14 +277,25 @@ class ControllerFlight:
                                 "dpsi_deg": math.degrees(e.dpsi)}}
 
 
+class StickPolicy(Protocol):
+    """What :func:`fly` flies: ``sticks(t, state, error)`` → (main, tilt, tail) µs at every
+    physics step, ``decisions`` counting its decisions (:class:`FeedbackController`,
+    the learner's ``AirshipController``)."""
+
+    decisions: int
+
+    def sticks(self, t: float, state: AirshipState, error: TaskError) -> Sticks: ...
+
+
 def fly(task: Task, gains: Gains | None = None, params: AirshipParams | None = None,
-        dt: float = 0.01) -> ControllerFlight:
+        dt: float = 0.01, policy: StickPolicy | None = None) -> ControllerFlight:
     """Fly ``task`` from the start pose with the controller (``gains``, default the
-    task family's shipped gains) until its time is up or the airship leaves the
-    hangar; physics as the studio's (RK4, ``dt``). Deterministic."""
+    task family's shipped gains; or any ``policy``) until its time is up or the
+    airship leaves the hangar; physics as the studio's (RK4, ``dt``). Deterministic."""
     p = params if params is not None else AirshipParams()
     name = family(task)
-    ctrl = FeedbackController(gains if gains is not None else family_gains(name), p)
+    ctrl = policy if policy is not None else FeedbackController(
+        gains if gains is not None else family_gains(name), p)
     ship = Airship(p, dt=dt)
     state = ship.reset()
     run = task.start(state)

@@ -194,7 +194,7 @@ def test_the_wheel_holds_every_module_the_dashboard_and_the_demos(installed) -> 
     assert {f"server/_static/{p.name}" for p in (ROOT / "static").iterdir()} <= names
     assert {f"server/_recordings/{d}" for d in DEMOS} <= names
     assert {"server/arduino/rc_reader.ino", "server/recording/foxglove/SceneUpdate.json",
-            "server/recording/foxglove/LICENSE"} <= names  # fmt: skip
+            "server/recording/foxglove/LICENSE", "sim/controller_gains.json"} <= names  # fmt: skip
     # the venv runs the installed copy, not this checkout
     assert installed["module"].is_relative_to(installed["venv"])
 

@@ -1,0 +1,136 @@
+"""The tuned feedback controller (sim/controller.py): completes the catalogue, beats the
+synthetic pilot, generalises with its family's gains, and no longer games mission-3d."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from sim import CATALOGUE, AirshipState, TaskError, make_task
+from sim.controller import (
+    DECISION_S,
+    FAMILIES,
+    FeedbackController,
+    Gains,
+    family,
+    family_gains,
+    fly,
+    gains_table,
+    hand_gains,
+    target_speed,
+)
+from sim.pilot import fly as pilot_fly
+from sim.rc import STICK_MAX_US, STICK_MIN_US
+from sim.tasks import leg_costs
+
+
+@pytest.mark.parametrize("task_id", list(CATALOGUE))
+def test_every_catalogue_task_ends_inside_the_box(task_id: str) -> None:
+    flight = fly(CATALOGUE[task_id])
+    assert flight.reached, f"{task_id} ({flight.family}): final error {flight.final_error}"
+    assert flight.left_hangar_s is None
+    assert flight.states[-1].t == pytest.approx(CATALOGUE[task_id].duration_s)
+
+
+#: the issue's table (whole-task returns, seed 0): the tuned controller there, the synthetic
+#: pilot here measured on the same simulator; (task, issue's tuned return)
+ISSUE_TABLE = (("waypoint-x+7.0", -359.6), ("waypoint-z-1.0", -111.1),
+               ("waypoint-psi-45", -3.5))
+
+
+@pytest.mark.parametrize(("task_id", "issue_return"), ISSUE_TABLE)
+def test_the_tuned_returns_of_the_issue_table(task_id: str, issue_return: float) -> None:
+    flight = fly(make_task(task_id))
+    assert flight.reached
+    assert flight.return_ == pytest.approx(issue_return, rel=TABLE_REL[task_id])
+    assert flight.return_ > pilot_fly(make_task(task_id), seed=0).return_
+
+
+#: how close each return comes to the issue's (README "The tuned controller")
+TABLE_REL = {"waypoint-x+7.0": 0.03, "waypoint-z-1.0": 0.02, "waypoint-psi-45": 0.25}
+
+
+@pytest.mark.parametrize("spec", [
+    {"kind": "waypoint", "x": 5.0}, {"kind": "waypoint", "x": -5.0},
+    {"kind": "waypoint", "z": -2.0}, {"kind": "waypoint", "z": -7.5},
+    {"kind": "waypoint", "psi_deg": -30.0}, {"kind": "waypoint", "psi_deg": 60.0},
+])
+def test_the_family_gains_generalise_to_undemonstrated_waypoints(spec: dict) -> None:
+    task = make_task(spec)
+    assert task.id not in CATALOGUE
+    flight = fly(task)
+    assert flight.family in ("waypoint-x", "waypoint-z", "waypoint-psi")
+    assert flight.reached, f"{task.id}: {flight.final_error}"
+    # better than the synthetic pilot flying the same undemonstrated task
+    assert flight.return_ > pilot_fly(task, seed=0).return_
+
+
+def test_mission_completes_and_never_finishing_no_longer_pays() -> None:
+    # The issue: unconstrained, the search scored -24.1 on mission-3d by never finishing
+    # its first leg (the staged return could be gamed). With the progress term
+    # legs_to_go = sum of the later legs' costs (sim.tasks.leg_costs), a policy that never
+    # enters the first box pays at least (c_2 + c_3) * T: c_2 = 7^2, c_3 = 2^2 (1/s) for
+    # T = 300 s, 15 900, while the tuned controller completes all three legs.
+    task = CATALOGUE["mission-3d"]
+    c = leg_costs(task.spec)
+    assert c[1:] == pytest.approx((49.0, 4.0))
+    done = fly(task)
+    assert done.reached and done.legs_done == 3
+
+    class StopsShort(FeedbackController):
+        """Turns to 11° short of the first box's heading and holds there."""
+
+        def command(self, state: AirshipState, err: TaskError):  # type: ignore[no-untyped-def]
+            short = err.dpsi - math.copysign(math.radians(11.0), err.dpsi)
+            return super().command(state, TaskError(err.dx, err.dy, err.dz, short, err.du,
+                                                    err.dv, err.dw, err.dr))
+
+    gamed = fly(task, policy=StopsShort(family_gains("mission")))
+    assert gamed.legs_done == 0 and not gamed.reached
+    assert gamed.return_ < -sum(c[1:]) * task.duration_s
+    assert gamed.return_ < done.return_
+    # under the old reward (no progress term) the same policy beat completing: the
+    # test above can fail, and did before the progress term
+    assert gamed.tracking_return > done.tracking_return
+
+
+def test_deterministic_and_decides_every_period_in_whole_microseconds() -> None:
+    task = CATALOGUE["waypoint-psi-45"]
+    a, b = fly(task), fly(task)
+    assert a.return_ == b.return_ and a.states == b.states and a.sticks == b.sticks
+    gaps = {round(t1 - t0, 9) for t0, t1 in zip(a.stick_t[:-1], a.stick_t[1:], strict=True)}
+    assert gaps == {DECISION_S}
+    assert len(a.sticks) == round(task.duration_s / DECISION_S)
+    for us in a.sticks:
+        assert all(isinstance(v, int) and STICK_MIN_US <= v <= STICK_MAX_US for v in us)
+
+
+def test_families_and_the_shipped_gains() -> None:
+    assert family(make_task("waypoint-x-3.5")) == "waypoint-x"
+    assert family(make_task({"kind": "waypoint", "y": 2.0})) == "waypoint-x"
+    assert family(make_task("waypoint-z-9.0")) == "waypoint-z"
+    assert family(make_task("waypoint-psi+90")) == "waypoint-psi"
+    assert family(make_task({"kind": "waypoint", "x": 3.0, "z": -4.0})) == "mission"
+    assert family(CATALOGUE["mission-3d"]) == "mission"
+    assert family(make_task("speed-r+0.10")) == "speed"
+    table = gains_table()["families"]
+    assert set(table) == set(FAMILIES)
+    for name in FAMILIES:
+        assert family_gains(name) == Gains.from_dict(table[name]["gains"])
+        assert family_gains(name) != hand_gains()  # every family was tuned
+    with pytest.raises(ValueError, match="unknown controller family"):
+        family_gains("waypoint-q")
+    with pytest.raises(ValueError, match="unknown gain"):
+        Gains.from_dict({"k_q": 1.0})
+    with pytest.raises(ValueError, match="k_x"):
+        Gains(k_x=-1.0)
+
+
+def test_target_speed_is_the_smallest_of_the_three_laws() -> None:
+    # sign(e) min(k |e|, sqrt(2 A |e|), cap) of the error led by the speed
+    k, a, cap = 0.3, 0.05, 0.4
+    assert target_speed(0.1, 0.0, k, a, cap, 0.0) == pytest.approx(0.03)  # proportional
+    assert target_speed(-2.0, 0.0, k, a, cap, 0.0) == pytest.approx(-math.sqrt(0.2))  # braking
+    assert target_speed(50.0, 0.0, k, a, 0.4, 0.0) == pytest.approx(0.4)  # cap
+    assert target_speed(0.1, 0.25, k, a, cap, 0.4) == pytest.approx(0.0)  # led to zero
