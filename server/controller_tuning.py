@@ -14,7 +14,8 @@ to ``sim/controller_gains.json``:
     python -m server.controller_tuning --flights 65 --seed 1 --family waypoint-x --warm
 
 (``--warm``: a further round from the gains in the file; an entry's ``rounds`` lists
-each round's seed, flights and wall time.)
+each round's seed, flights and wall time. Without it the mission starts from its axes'
+waypoint families in the file, ``composed_start``, when all three are there.)
 """
 
 from __future__ import annotations
@@ -55,6 +56,23 @@ START_FLOOR = 0.05  #: a gain that starts at 0 (off) starts the search here inst
 GAINS_FILE = Path(__file__).resolve().parent.parent / "sim" / "controller_gains.json"
 
 
+#: the mission family starts from its axes' tuned families: axis gains from each
+AXES = {"waypoint-x": ("k_x", "a_x", "v_x", "kv_x", "lead_s", "swing_deg"),
+        "waypoint-z": ("k_z", "a_z", "v_z", "kv_z"),
+        "waypoint-psi": ("k_psi", "a_psi", "v_psi", "kv_psi", "pivot_m", "lateral")}
+
+
+def composed_start(table: dict[str, Any]) -> Gains | None:
+    """The mission's start: each axis's gains from its waypoint family in ``table``
+    (the gains file's ``families``), the rest the hand gains; None unless all three are."""
+    if not all(name in table for name in AXES):
+        return None
+    values = hand_gains().as_dict()
+    for name, keys in AXES.items():
+        values.update({k: table[name]["gains"][k] for k in keys})
+    return Gains.from_dict(values)
+
+
 def score(task_id: str, gains: Gains) -> tuple[float, float, int]:
     """(score, whole-task return, legs done) of one flight: the return less
     ``INCOMPLETE_PENALTY`` per leg not done (a waypoint has one leg: its box at the end)."""
@@ -83,7 +101,7 @@ class TuneResult:
     def as_entry(self) -> dict[str, Any]:
         return {"gains": self.gains.as_dict(), "tuned_on": self.task, "seed": self.seed,
                 "flights": self.flights, "return": self.return_,
-                "hand_gains_return": self.start_return, "wall_s": round(self.wall_s, 1)}
+                "start_return": self.start_return, "wall_s": round(self.wall_s, 1)}
 
 
 def tune(family: str, flights: int, seed: int = 0, start: Gains | None = None,
@@ -143,6 +161,8 @@ def main(argv: list[str] | None = None) -> int:
 
         before = table["families"].get(name) if args.warm else None
         start = None if before is None else Gains.from_dict(before["gains"])
+        if start is None and name == "mission":
+            start = composed_start(table["families"])
         result = tune(name, args.flights, args.seed, start=start, progress=progress)
         entry = result.as_entry()
         if before is not None:  # the rounds so far, each (seed, flights, wall s)
@@ -150,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
             entry["rounds"] = [*rounds, [args.seed, result.flights, round(result.wall_s, 1)]]
             entry["flights"] = sum(r[1] for r in entry["rounds"])
             entry["wall_s"] = round(sum(r[2] for r in entry["rounds"]), 1)
-            entry["hand_gains_return"] = before["hand_gains_return"]
+            entry["start_return"] = before["start_return"]
         table["families"][name] = entry
         print(json.dumps({name: result.as_entry()}), flush=True)
         args.out.write_text(json.dumps(table, indent=1, sort_keys=True) + "\n")

@@ -15,6 +15,9 @@ Frames: NED inertial, body x forward / y right / z down; SI units.
   their units, ``STATE_COLUMNS`` / ``ERROR_COLUMNS`` over rows of them, the reward's
   named terms (``REWARD_TERMS``, ``reward_rate``), the Euler/quaternion conversions.
 - ``SyntheticPilot(task, seed).act(state, pose)`` -> sticks; ``fly(task, seed)`` -> ``Flight``.
+- ``sim.controller``: the tuned feedback controller, the reference line:
+  ``sim.controller.fly(task)`` -> ``ControllerFlight`` (whole-task return, states, sticks)
+  with the task family's gains (``controller_gains.json``).
 - The UGV of Ch. 4.1: ``UGV``, ``UGVParams``, ...
 
 docs/ARCHITECTURE.md ("sim → everyone") gives the seam in full.

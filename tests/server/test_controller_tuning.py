@@ -23,7 +23,7 @@ def test_the_same_seed_gives_the_same_search(tmp_path: Path) -> None:
     assert entry["flights"] == 1 + POPSIZE and entry["seed"] == 3
     # the start is the hand gains, and the search keeps the best flight it flew
     start_score, start_return, legs = score("waypoint-z-1.0", hand_gains())
-    assert entry["hand_gains_return"] == start_return and legs == 1
+    assert entry["start_return"] == start_return and legs == 1
     assert again.score >= start_score
 
 

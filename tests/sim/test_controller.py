@@ -79,10 +79,10 @@ def test_mission_completes_and_never_finishing_no_longer_pays() -> None:
     assert done.reached and done.legs_done == 3
 
     class StopsShort(FeedbackController):
-        """Turns to 11° short of the first box's heading and holds there."""
+        """Turns to 15° short of the first box's heading and holds there."""
 
         def command(self, state: AirshipState, err: TaskError):  # type: ignore[no-untyped-def]
-            short = err.dpsi - math.copysign(math.radians(11.0), err.dpsi)
+            short = err.dpsi - math.copysign(math.radians(15.0), err.dpsi)
             return super().command(state, TaskError(err.dx, err.dy, err.dz, short, err.du,
                                                     err.dv, err.dw, err.dr))
 
