@@ -48,7 +48,7 @@ def test_the_tuned_returns_of_the_issue_table(task_id: str, issue_return: float)
 
 
 #: how close each return comes to the issue's (README "The tuned controller")
-TABLE_REL = {"waypoint-x+7.0": 0.03, "waypoint-z-1.0": 0.02, "waypoint-psi-45": 0.25}
+TABLE_REL = {"waypoint-x+7.0": 0.02, "waypoint-z-1.0": 0.02, "waypoint-psi-45": 0.07}
 
 
 @pytest.mark.parametrize("spec", [
@@ -131,6 +131,6 @@ def test_target_speed_is_the_smallest_of_the_three_laws() -> None:
     # sign(e) min(k |e|, sqrt(2 A |e|), cap) of the error led by the speed
     k, a, cap = 0.3, 0.05, 0.4
     assert target_speed(0.1, 0.0, k, a, cap, 0.0) == pytest.approx(0.03)  # proportional
-    assert target_speed(-2.0, 0.0, k, a, cap, 0.0) == pytest.approx(-math.sqrt(0.2))  # braking
+    assert target_speed(-2.0, 0.0, k, a, 0.5, 0.0) == pytest.approx(-math.sqrt(0.2))  # braking
     assert target_speed(50.0, 0.0, k, a, 0.4, 0.0) == pytest.approx(0.4)  # cap
     assert target_speed(0.1, 0.25, k, a, cap, 0.4) == pytest.approx(0.0)  # led to zero
