@@ -48,7 +48,7 @@ def test_the_tuned_returns_of_the_issue_table(task_id: str, issue_return: float)
 
 
 #: how close each return comes to the issue's (README "The tuned controller")
-TABLE_REL = {"waypoint-x+7.0": 0.02, "waypoint-z-1.0": 0.02, "waypoint-psi-45": 0.07}
+TABLE_REL = {"waypoint-x+7.0": 0.02, "waypoint-z-1.0": 0.02, "waypoint-psi-45": 0.05}
 
 
 @pytest.mark.parametrize("spec", [
