@@ -53,7 +53,7 @@ def check_request(learners_dir: Path, learner_id: str, task_ref: Any,
         task = make_task(task_ref)
     except (ValueError, TypeError) as exc:
         status = 404 if isinstance(task_ref, str) else 422
-        raise JobRequestError(f"bad task: {exc}", status) from None
+        raise JobRequestError(str(exc), status) from None
     if duration_s is not None and not 1.0 <= duration_s <= 3600.0:
         raise JobRequestError(f"duration_s = {duration_s} s is out of range 1-3600 s")
     return task

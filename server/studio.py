@@ -136,10 +136,10 @@ class Studio:
 
         try:
             task = make_task(task_ref)
-        except (ValueError, KeyError) as exc:
+        except (ValueError, KeyError) as exc:  # the message names the id or the spec's fault
             if isinstance(task_ref, str):
-                raise TaskNotFound(f"unknown task {task_ref!r}: {exc}") from None
-            raise ValueError(f"invalid task spec: {exc}") from None
+                raise TaskNotFound(str(exc)) from None
+            raise ValueError(str(exc)) from None
         source = self.source(input_name)
         if self.loop.mode != "idle":
             raise FlightConflict(f"cannot start a flight while {self.loop.mode}")

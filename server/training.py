@@ -37,22 +37,24 @@ _READ_SHARE = 0.1
 @dataclass(frozen=True)
 class TrainingRequest:
     """A checked request: recording ids (every one a pilot recording; ``None``: every
-    pilot recording, listed when the training runs) and parameters."""
+    pilot recording not tagged bad, listed when the training runs) and parameters."""
 
     recording_ids: tuple[str, ...] | None
     params: AirshipLearnerParams
 
 
 def pilot_recording_ids(recordings_dir: Path) -> list[str]:
-    """Ids of every readable recording whose session ``source`` is ``pilot``."""
-    return [r["id"] for r in store.list_recordings(recordings_dir) if r["source"] == "pilot"]
+    """Ids of every readable recording whose session ``source`` is ``pilot`` and that is
+    not tagged ``bad`` (:mod:`server.recording.tags`)."""
+    return [r["id"] for r in store.list_recordings(recordings_dir)
+            if r["source"] == "pilot" and r["tags"]["quality"] != "bad"]
 
 
 def check_request(recordings_dir: Path, recording_ids: Sequence[str] | None,
                   params: dict[str, Any] | None) -> TrainingRequest:
     """Validate a training request (DESIGN.md §5); nothing is read beyond metadata.
 
-    ``recording_ids`` ``None`` means every pilot recording; they are listed by
+    ``recording_ids`` ``None`` means every pilot recording not tagged bad; listed by
     :func:`train` (reading every file's metadata is slow for a request).
     Raises :class:`JobRequestError` naming the problem.
     """
@@ -191,11 +193,13 @@ def train(recordings_dir: Path, learners_dir: Path, request: TrainingRequest,
 
 def training_job(ctx: Any, recordings_dir: str, learners_dir: str,
                  recording_ids: list[str] | None, params: dict[str, Any]) -> dict[str, Any]:
-    """Job-runner entry (``server.jobs``): result ``{"learner_id", "dataset_sizes"}``."""
+    """Job-runner entry (``server.jobs``): result ``{"learner_id", "recordings",
+    "dataset_sizes"}`` (``recordings``: the ids it was trained on)."""
     request = TrainingRequest(None if recording_ids is None else tuple(recording_ids),
                               AirshipLearnerParams.from_dict(params))
     summary = train(Path(recordings_dir), Path(learners_dir), request, ctx.progress)
-    return {"learner_id": summary["learner_id"], "dataset_sizes": summary["dataset_sizes"]}
+    return {"learner_id": summary["learner_id"], "recordings": summary["recordings"],
+            "dataset_sizes": summary["dataset_sizes"]}
 
 
 # ---- CLI -------------------------------------------------------------------------------------

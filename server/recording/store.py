@@ -73,14 +73,16 @@ def describe(folder: Path, recording_id: str, full: bool = False) -> dict[str, A
     """The listing entry of one recording (DESIGN.md §5).
 
     ``id, task, pilot, source, started_at, duration_s, size_bytes, return,
-    recovered, learner_id``; with ``full`` also ``channels`` (topic → schema,
-    count, rate_hz) from a full read. Without ``full`` the entry comes from the
-    file's metadata index (its ``airship_studio.summary`` record) when there is
-    one, else from a full read; cached by file size and mtime, and so is the
-    reason a damaged file was refused. Raises ``FileNotFoundError`` or
+    recovered, learner_id, tags`` (:mod:`server.recording.tags`, read each time);
+    with ``full`` also ``channels`` (topic → schema, count, rate_hz) from a full
+    read. Without ``full`` the entry comes from the file's metadata index (its
+    ``airship_studio.summary`` record) when there is one, else from a full read;
+    cached by file size and mtime, and so is the reason a damaged file was
+    refused. Raises ``FileNotFoundError`` or
     ``RecordingError``.
     """
     from server.recording.reader import RecordingError
+    from server.recording.tags import read_tags
 
     path = recording_path(folder, recording_id)
     st = path.stat()
@@ -90,7 +92,7 @@ def describe(folder: Path, recording_id: str, full: bool = False) -> dict[str, A
     if hit is not None and hit[0] == key:
         if isinstance(hit[1], Exception):
             raise hit[1]
-        return dict(hit[1])
+        return {**hit[1], "tags": read_tags(folder, recording_id)}
     try:
         entry = _read_entry(path, recording_id, st.st_size, full)
     except RecordingError as exc:
@@ -99,7 +101,7 @@ def describe(folder: Path, recording_id: str, full: bool = False) -> dict[str, A
         raise
     with _cache_lock:
         _listing_cache[path] = (key, entry)
-    return dict(entry)
+    return {**entry, "tags": read_tags(folder, recording_id)}
 
 
 def _read_entry(path: Path, recording_id: str, size_bytes: int, full: bool) -> dict[str, Any]:
@@ -159,9 +161,12 @@ def list_recordings(folder: Path) -> list[dict[str, Any]]:
 
 
 def delete_recording(folder: Path, recording_id: str) -> None:
-    """Remove one recording; ``FileNotFoundError`` if there is none with that id."""
+    """Remove one recording and its tags; ``FileNotFoundError`` if there is none."""
+    from server.recording.tags import delete_tags
+
     path = recording_path(folder, recording_id)
     path.unlink()
+    delete_tags(folder, recording_id)
     with _cache_lock:
         _listing_cache.pop(path, None)
 

@@ -1,4 +1,4 @@
-"""``/api/recordings``: list, metadata, download, upload, delete (DESIGN.md §5).
+"""``/api/recordings``: list, metadata, download, upload, tag, delete (DESIGN.md §5).
 
 Thin: ids are validated here (``[A-Za-z0-9_-]{1,64}``, so no path leaves the
 folder) and the work is done by :mod:`server.recording.store`. The folder is
@@ -22,7 +22,7 @@ from fastapi.responses import FileResponse
 from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 
-from server.recording import store
+from server.recording import store, tags
 from server.recording.reader import RecordingError
 from server.routes.errors import errors
 
@@ -30,6 +30,18 @@ router = APIRouter(prefix="/api/recordings", tags=["recordings"])
 
 #: the largest upload kept, bytes (a 10 min flight is ~5 MB)
 MAX_UPLOAD_BYTES = 256 * 2**20
+
+
+class TagsIn(BaseModel):
+    """A recording's tags: ``quality`` good / bad / null (none) and a short note."""
+
+    quality: str | None = Field(default=None, description="'good', 'bad' or null")
+    note: str = Field(default="", description=f"at most {tags.MAX_NOTE} characters")
+
+
+class TagsOut(BaseModel):
+    quality: str | None
+    note: str
 
 
 class RecordingOut(BaseModel):
@@ -45,6 +57,7 @@ class RecordingOut(BaseModel):
     return_: float = Field(alias="return", description="undiscounted return (Eq. 2.1)")
     recovered: bool
     learner_id: str | None = None
+    tags: TagsOut = Field(description="quality and note (a sidecar file, never the MCAP)")
     channels: dict[str, dict[str, Any]] | None = Field(
         default=None, description="topic → schema, count, rate_hz")
 
@@ -142,7 +155,8 @@ async def upload_recording(
         entry = await validate(tmp, rid)
         await run_in_threadpool(store.commit_upload, folder, rid, tmp, entry)
     except RecordingError as exc:
-        raise HTTPException(422, f"not kept: {exc}") from None
+        # the temporary file's name means nothing to the sender: name the upload instead
+        raise HTTPException(422, f"not kept: {str(exc).replace(tmp.name, 'the upload')}") from None
     except FileExistsError as exc:
         raise HTTPException(409, str(exc)) from None
     finally:
@@ -193,6 +207,20 @@ async def _receive(request: Request, tmp: Path) -> int:
     finally:
         await run_in_threadpool(f.close)
     return size
+
+
+@router.put("/{recording_id}/tags", response_model=RecordingOut,
+            responses=errors(400, 404, 422))
+def tag_recording(recording_id: IdPath, body: TagsIn, folder: FolderDep) -> dict[str, Any]:
+    """Tag one recording (good / bad / a note) → its listing entry; the tags are kept in
+    ``<id>.tags.json`` beside it. A bad quality or an overlong note → 422, unchanged."""
+    try:
+        tags.write_tags(folder, checked_id(recording_id), body.quality, body.note)
+    except FileNotFoundError:
+        raise HTTPException(404, f"no recording with id {recording_id!r}") from None
+    except ValueError as exc:
+        raise HTTPException(422, str(exc)) from None
+    return store.describe(folder, recording_id)
 
 
 @router.delete("/{recording_id}", status_code=204, responses=errors(400, 404))

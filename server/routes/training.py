@@ -3,7 +3,8 @@
 Thin: :func:`server.training.check_request` validates the request (unknown
 recording → 404, non-pilot recording or absurd parameters → 422) before a job
 is queued; the work runs in a worker process (:func:`server.training.training_job`),
-so the flight loop keeps real time. The job result is ``{"learner_id", "dataset_sizes"}``.
+so the flight loop keeps real time. The job result is ``{"learner_id", "recordings",
+"dataset_sizes"}``.
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ router = APIRouter(prefix="/api/training", tags=["training"])
 
 class TrainingIn(BaseModel):
     recordings: list[IdItem] | None = Field(
-        default=None, description="pilot recording ids (omitted: every pilot recording)")
+        default=None,
+        description="pilot recording ids (omitted: every pilot recording not tagged bad)")
     params: dict[str, Any] = Field(
         default_factory=dict,
         description="learner parameters (learner.airship.AirshipLearnerParams)")

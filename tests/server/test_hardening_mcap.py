@@ -65,6 +65,8 @@ def test_crafted_upload_gets_422_and_keeps_nothing(client: TestClient, valid: by
                     headers={"Content-Type": "application/octet-stream"})
     assert r.status_code == 422, r.text
     assert isinstance(r.json()["detail"], str) and "not kept" in r.json()["detail"]
+    # the upload's temporary file (.crafted.<hex>.upload) is not named to the sender
+    assert ".upload" not in r.json()["detail"] and ".crafted." not in r.json()["detail"]
     assert sorted(p.name for p in (tmp_path / "rec").iterdir() if p.is_file()) == []
 
 

@@ -94,7 +94,7 @@ def test_start_with_a_typed_spec(client: TestClient) -> None:
 
 @pytest.mark.parametrize("method,path,body,code,words", [
     ("post", "/api/flight/start", {"task": "waypoint-x+99"}, 404, "unknown task"),
-    ("post", "/api/flight/start", {"task": {"kind": "warp"}}, 422, "invalid task spec"),
+    ("post", "/api/flight/start", {"task": {"kind": "warp"}}, 422, "task spec: kind"),
     ("post", "/api/flight/start", {"task": "waypoint-x+7.0", "input": "joystick"}, 422, "input"),
     ("post", "/api/flight/start", {"input": "api"}, 422, "task"),
     ("post", "/api/flight/start", {"task": "waypoint-x+7.0", "input": "serial"}, 409,

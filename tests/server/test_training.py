@@ -62,7 +62,7 @@ def test_train_mission_replay_end_to_end(api: tuple[TestClient, JobRunner]) -> N
     result = finished(client, runner, r.json()["job_id"])
     learner_id = result["learner_id"]
     summary = client.get(f"/api/learners/{learner_id}").json()
-    assert summary["recordings"] == list(SMALL)
+    assert summary["recordings"] == result["recordings"] == list(SMALL)
     assert summary["dataset_sizes"] == result["dataset_sizes"]
     assert summary["dataset_sizes"]["longitudinal"] > 0
     assert summary["params"]["replay_sweeps"] == 2
