@@ -74,22 +74,40 @@ async function loadTasks() {
     o.textContent = t.id;
     groups[kind].appendChild(o);
   }
-  sel.value = localStorage.getItem("airship-task") || "waypoint-x+7.0";
+  // the typed spec is one more choice of the same list: it flies only while chosen here
+  const own = document.createElement("optgroup");
+  own.label = "your own";
+  own.append(Object.assign(document.createElement("option"), { value: TYPED, textContent: "typed spec (JSON)…" }));
+  sel.appendChild(own);
+  const saved = localStorage.getItem("airship-task");
+  sel.value = saved === TYPED || tasks.some((t) => t.id === saved) ? saved : "waypoint-x+7.0";
+  $("task-spec").value = localStorage.getItem("airship-task-spec") || "";
   showTask();
+  document.dispatchEvent(new Event("airship-tasks"));
 }
+const TYPED = "typed";
 function showTask() {
+  const typed = $("task").value === TYPED;
+  $("task-typed").hidden = !typed;
   const t = tasks.find((x) => x.id === $("task").value);
-  $("task-desc").textContent = t ? `${t.description} · ${t.duration_s.toFixed(0)} s` : "";
+  $("task-desc").textContent = typed ? "Start, the mission and the learner fly the spec typed above."
+    : t ? `${t.description} · ${t.duration_s.toFixed(0)} s` : "";
   localStorage.setItem("airship-task", $("task").value);
 }
 $("task").addEventListener("change", showTask);
+$("task-spec").addEventListener("input", () => localStorage.setItem("airship-task-spec", $("task-spec").value));
 
+// The task every action flies (Start, the headless mission, the live learner, practice):
+// the list's id, or the typed spec when the list says "typed spec"; an Error naming the
+// problem of a typed spec that is not a JSON object (the server checks the rest).
 function chosenTask() {
+  if ($("task").value !== TYPED) return $("task").value;
   const typed = $("task-spec").value.trim();
-  if (typed) {
-    try { return JSON.parse(typed); } catch (e) { throw new Error(`task spec is not JSON: ${e.message}`); }
-  }
-  return $("task").value;
+  if (!typed) throw new Error("task spec: type a JSON object, e.g. {\"kind\": \"waypoint\", \"x\": 5}");
+  let spec;
+  try { spec = JSON.parse(typed); } catch (e) { throw new Error(`task spec is not JSON: ${e.message}`); }
+  if (spec === null || typeof spec !== "object" || Array.isArray(spec)) throw new Error("task spec: a JSON object, e.g. {\"kind\": \"waypoint\", \"x\": 5}");
+  return spec;
 }
 
 // -- input source ---------------------------------------------------------------
@@ -115,6 +133,7 @@ for (const r of document.querySelectorAll("input[name=input]")) {
 
 // -- controls -------------------------------------------------------------------
 let lastStart = null;
+let device = null;  // "gamepad" / "keyboard" while this page flies them through the api input
 async function start() {
   try {
     const choice = inputChoice();
@@ -122,6 +141,7 @@ async function start() {
     const body = { task: chosenTask(), input: viaApi ? "api" : choice, pilot: $("pilot").value };
     const out = await api("POST", "/api/flight/start", body);
     lastStart = body;
+    device = viaApi ? choice : null;
     say(out.recording_id ? `recording ${out.recording_id}` : "flying (not recorded)", true);
   } catch (e) { say(e.message); }
   poll();
@@ -162,7 +182,9 @@ async function poll() {
     const badge = $("hud-state");
     badge.textContent = f.state.toUpperCase();
     badge.className = `badge ${f.state}`;
-    $("hud-task").textContent = f.task ? f.task.id + (f.input ? ` · ${f.input}` : "") : "no flight";
+    // the api input flown by this page's gamepad or keyboard is named as such
+    const input = f.input === "api" && device && f.state === "flying" ? device : f.input;
+    $("hud-task").textContent = f.task ? f.task.id + (input ? ` · ${input}` : "") : "no flight";
     $("hud-reached").hidden = !f.reached;
     const left = f.left_hangar_s !== null && f.left_hangar_s !== undefined;
     $("hud-hangar").hidden = !left;
@@ -182,7 +204,11 @@ async function poll() {
     if (l) {
       $("link-dot").className = `dot ${l.ok ? "ok" : "bad"}`;
       const age = l.last_frame_age_s === null ? "—" : `${l.last_frame_age_s.toFixed(2)} s`;
-      $("link-text").textContent = `${f.input || "serial"}${l.port ? ` ${l.port}` : ""}: ${l.ok ? "link ok" : "LINK LOST — failsafe"} · frames ${l.frames} · malformed ${l.malformed} · age ${age}${l.error ? ` · ${l.error}` : ""}`;
+      // a failsafe only matters while the serial link flies; otherwise it is just no signal
+      const flown = f.state === "flying" && f.input === "serial";
+      const health = l.ok ? "link ok" : flown ? "LINK LOST — failsafe" : "no signal";
+      if (!l.ok && !flown) $("link-dot").className = "dot";
+      $("link-text").textContent = `serial${l.port ? ` ${l.port}` : ""}: ${health} · frames ${l.frames} · malformed ${l.malformed} · age ${age}${l.error ? ` · ${l.error}` : ""}`;
     } else {
       $("link-dot").className = "dot";
       $("link-text").textContent = "no link";
@@ -228,8 +254,10 @@ function readGamepad() {
 // keyboard: W/S throttle and ↑/↓ tilt move at RATE_US per second and stay; ←/→ rudder
 // is full deflection while held and springs back; space = neutral sticks
 const RATE_US = 500;
+// where keys type instead of flying
+const TEXT_ENTRY = "input:not([type=radio]):not([type=checkbox]):not([type=range]), textarea, select";
 window.addEventListener("keydown", (e) => {
-  if (!RC || inputChoice() !== "keyboard" || e.target.matches("input, textarea, select")) return;
+  if (!RC || inputChoice() !== "keyboard" || e.target.matches(TEXT_ENTRY)) return;
   if (e.key === " ") { kb.main = RC.neutral_us.main; kb.tilt = RC.neutral_us.tilt; }
   keys.add(e.key.length === 1 ? e.key.toLowerCase() : e.key);
   if (e.key.startsWith("Arrow") || e.key === " ") e.preventDefault();
@@ -245,8 +273,28 @@ function readKeyboard() {
   const rudder = (keys.has("ArrowRight") || keys.has("d") ? 1 : 0) - (keys.has("ArrowLeft") || keys.has("a") ? 1 : 0);
   return { main: clampUs(kb.main), tilt: clampUs(kb.tilt), tail: clampUs(RC.stick_centre_us + halfRange() * rudder) };
 }
+// Keys reach this page only while it has the focus: a click into the 3D view (its own
+// frame) or a text field takes it. Then a banner over the view says so, and a click on it
+// gives the focus back.
+function keyboardCaptured() {
+  const a = document.activeElement;
+  return document.hasFocus() && !(a && (a.tagName === "IFRAME" || a.matches(TEXT_ENTRY)));
+}
+function showCapture(choice) {
+  const kbd = choice === "keyboard";
+  const ok = kbd && keyboardCaptured();
+  $("kb-capture").hidden = !kbd || ok;
+  $("kb-state").hidden = !kbd;
+  $("kb-state").className = `hint ${ok ? "ok" : "bad"}`;
+  $("kb-state").textContent = ok ? "✓ the keyboard flies" : "✗ the keys go elsewhere: click the banner over the 3D view";
+}
+$("kb-capture").addEventListener("click", () => {
+  $("kb-capture").blur();
+  window.focus();
+});
 function gamepadTick() {
   const choice = inputChoice();
+  showCapture(choice);
   if (RC && (choice === "gamepad" || choice === "keyboard")) {
     const sticks = choice === "gamepad" ? readGamepad() : readKeyboard();
     if (sticks) {

@@ -1,5 +1,6 @@
-// Airship Studio dashboard: the learning panel (issue 7).
-// Train a learner from every pilot recording (POST /api/training), follow the job
+// Airship Studio dashboard: the learning panel.
+// Train a learner on the recordings ticked in the recordings panel (POST /api/training
+// with their ids; window.airshipDataset of recordings.js), follow the job
 // over server-sent events (GET /api/jobs/{id}/events), fly a headless mission
 // (POST /api/missions) and let the learner fly the live airship with takeover
 // (POST /api/flight/start, input "learner": a pilot stick beyond 50 µs takes over).
@@ -8,7 +9,8 @@
 // flight) is plotted as it comes in, with the imitation return (the greedy return before
 // practice, in the job's result) as a dashed line; the practised learner joins the list.
 "use strict";
-// Uses app.js (loaded first): api(), el(), TOKEN.
+// Uses app.js (loaded first): api(), el(), TOKEN, chosenTask() (the one task choice of
+// the Task section: the same task and the same error as Start).
 
 (() => {
   const q = TOKEN ? `?token=${encodeURIComponent(TOKEN)}` : "";
@@ -27,7 +29,13 @@
   for (const s of ["sliders", "serial", "api"]) takeover.append(el("option", { value: s, textContent: s }));
   const progress = el("progress", { id: "learn-progress", max: 1, value: 0, hidden: true });
   const msg = el("p", { className: "hint", id: "learn-message", role: "status" });
-  const trainBtn = el("button", { textContent: "train on all pilot recordings", id: "learn-train" });
+  const trainBtn = el("button", { textContent: "train on the ticked recordings", id: "learn-train",
+    disabled: true });  // until the recordings panel has listed the dataset
+  document.addEventListener("airship-dataset", (ev) => {
+    const n = ev.detail.length;
+    trainBtn.textContent = `train on the ${n} ticked recording${n === 1 ? "" : "s"}`;
+    trainBtn.disabled = n === 0;
+  });
   const missionBtn = el("button", { textContent: "mission (headless)", id: "learn-mission" });
   const flyBtn = el("button", { textContent: "▶ learner flies", id: "learn-fly", className: "go" });
   const info = el("p", { className: "hint", id: "learn-info" });
@@ -62,12 +70,6 @@
     pmsg.textContent = text || "";
     pmsg.style.color = { ok: "var(--go)", info: "var(--muted)", bad: "var(--warn)" }[tone];
   };
-  const task = () => {
-    const spec = document.getElementById("task-spec");
-    if (spec && spec.value.trim()) { try { return JSON.parse(spec.value); } catch { /* use the id */ } }
-    const sel = document.getElementById("task");
-    return sel ? sel.value : "waypoint-x+7.0";
-  };
 
   let known = [];  // the learners' summaries, newest first
   async function refreshLearners(select) {
@@ -77,10 +79,11 @@
     known = rows.reverse();
     learners.innerHTML = "";
     for (const r of known) {
-      const sizes = r.dataset_sizes ? ` (${r.dataset_sizes.longitudinal}+${r.dataset_sizes.lateral})` : "";
-      const parent = r.parent_id ? ` ← ${r.parent_id}` : "";
-      learners.append(el("option", { value: r.id, textContent: `${r.id}${sizes}${parent}`,
-        title: `${r.id}${sizes}${parent}`, selected: r.id === keep }));
+      const n = (r.recordings || []).length;
+      const what = r.parent_id ? `practised from ${r.parent_id}` : `${n} recording${n === 1 ? "" : "s"}`;
+      const sizes = r.dataset_sizes ? `, ${r.dataset_sizes.longitudinal} longitudinal + ${r.dataset_sizes.lateral} lateral samples` : "";
+      learners.append(el("option", { value: r.id, textContent: `${r.id} · ${what}`,
+        title: `${r.id}: ${what}${sizes}`, selected: r.id === keep }));
     }
     showLearner();
   }
@@ -100,6 +103,14 @@
   }
   learners.addEventListener("change", showLearner);
 
+  // " · about 1 min 20 s left": the time so far scaled by the progress still to come,
+  // once the job has run 2 s and made 2 % of its progress; "" before.
+  function timeLeft(since, fraction) {
+    const ran = (performance.now() - since) / 1000;
+    if (since === null || ran < 2 || fraction < 0.02 || fraction >= 1) return "";
+    const s = Math.max(1, Math.round((ran * (1 - fraction)) / fraction));
+    return ` · about ${s >= 60 ? `${Math.floor(s / 60)} min ${s % 60} s` : `${s} s`} left`;
+  }
   // Follow a job over server-sent events: the bar and ``tell`` show its progress and
   // message (and a tone), ``onJob`` sees every record, ``onEnd`` the end of following,
   // ``done`` the result of a job that succeeded.
@@ -107,12 +118,15 @@
     bar.hidden = false;
     bar.value = 0;
     const events = new EventSource(`/api/jobs/${encodeURIComponent(jobId)}/events${q}`);
+    let runningSince = null;  // ms, when this page first saw the job running
     events.addEventListener("job", (ev) => {
       const job = JSON.parse(ev.data);
       bar.value = job.progress;
       onJob(job);
-      tell(job.message && job.message !== job.status ? `${job.kind} ${job.status}: ${job.message}`
-        : `${job.kind} ${job.status}`, ["failed", "cancelled"].includes(job.status) ? "bad" : "info");
+      if (job.status === "running" && runningSince === null) runningSince = performance.now();
+      const left = job.status === "running" ? timeLeft(runningSince, job.progress) : "";
+      tell((job.message && job.message !== job.status ? `${job.kind} ${job.status}: ${job.message}`
+        : `${job.kind} ${job.status}`) + left, ["failed", "cancelled"].includes(job.status) ? "bad" : "info");
       if (["succeeded", "failed", "cancelled"].includes(job.status)) {
         events.close();
         bar.hidden = true;
@@ -127,24 +141,36 @@
   }
 
   trainBtn.onclick = async () => {
+    const ids = window.airshipDataset ? window.airshipDataset.ids() : [];
+    if (!ids.length) { say("tick the pilot recordings to train on (Recordings & dataset)"); return; }
     try {
-      const { job_id } = await api("POST", "/api/training", {});
-      follow(job_id, async (r) => { await refreshLearners(r.learner_id); say(`trained ${r.learner_id}`); });
+      const { job_id } = await api("POST", "/api/training", { recordings: ids });
+      follow(job_id, async (r) => {
+        await refreshLearners(r.learner_id);
+        say(`trained ${r.learner_id} on ${r.recordings.length} recording${r.recordings.length === 1 ? "" : "s"}`);
+      });
     } catch (e) { say(`training: ${e.message}`); }
   };
+  // where the airship was at the end, and when it first reached the box
+  const reachedText = (r) => (r.reached
+    ? `in the box at the end${r.time_to_reach_s === null ? "" : ` (first reached at t = ${r.time_to_reach_s.toFixed(1)} s)`}`
+    : r.time_to_reach_s === null ? "never reached the box"
+      : `reached the box at t = ${r.time_to_reach_s.toFixed(1)} s but not in it at the end`);
   missionBtn.onclick = async () => {
     if (!learners.value) { say("train a learner first"); return; }
     try {
-      const { job_id } = await api("POST", "/api/missions", { learner: learners.value, task: task() });
-      follow(job_id, (r) => say(`mission done, ${r.recording_id}: return ${r.return.toFixed(1)}, ` +
-        `reached ${r.reached}` + (r.time_to_reach_s === null ? "" : ` at ${r.time_to_reach_s.toFixed(1)} s`) +
-        (r.left_hangar_s === null || r.left_hangar_s === undefined ? "" : ` · ${r.message}`)));
+      const { job_id } = await api("POST", "/api/missions", { learner: learners.value, task: chosenTask() });
+      follow(job_id, (r) => {
+        say(`mission done, ${r.recording_id}: return ${r.return.toFixed(1)}, ${reachedText(r)}` +
+          (r.left_hangar_s === null || r.left_hangar_s === undefined ? "" : ` · ${r.message}`));
+        if (window.airshipRecordings) window.airshipRecordings.refresh();
+      });
     } catch (e) { say(`mission: ${e.message}`); }
   };
   flyBtn.onclick = async () => {
     if (!learners.value) { say("train a learner first"); return; }
     try {
-      const r = await api("POST", "/api/flight/start", { task: task(), input: "learner",
+      const r = await api("POST", "/api/flight/start", { task: chosenTask(), input: "learner",
         learner: learners.value, takeover: takeover.value });
       say(`the learner flies (${r.recording_id}); move a ${takeover.value} stick to take over`);
     } catch (e) { say(`learner flight: ${e.message}`); }
@@ -220,7 +246,7 @@
     let job_id;
     try {
       ({ job_id } = await api("POST", `/api/learners/${encodeURIComponent(learners.value)}/practice`,
-        { task: task(), flights: n }));
+        { task: chosenTask(), flights: n }));
     } catch (e) { sayPractice(`practice: ${e.message}`); return; }
     practiceJob = job_id;
     const curve = { flights: n, points: [], imitation: null };

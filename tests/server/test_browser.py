@@ -56,7 +56,7 @@ def flight(served: Served) -> dict[str, Any]:
 
 def test_dashboard_shows_airship_and_box_and_a_slider_flies(page: Any, served: Served) -> None:
     frame = page.frame_locator("#viser")
-    assert page.locator("#task option").count() == 25
+    assert page.locator("#task option").count() == 25 + 1  # the catalogue, a typed spec
     page.select_option("#task", "waypoint-x+7.0")
     page.check("input[value=sliders]")
     page.click("#start")

@@ -30,8 +30,8 @@ def test_recordings_panel_lists_replays_deletes_and_uploads(tmp_path: Path, chro
         assert rows.count() == 3
         assert "recovered" in page.locator('tr[data-id="crashed"]').inner_text()
 
-        page.locator(f'tr[data-id="{PILOT}"] input[type=checkbox]').check()
-        page.locator(f'tr[data-id="{GHOST}"] input[type=checkbox]').check()
+        page.locator(f'tr[data-id="{PILOT}"] select.rec-role').select_option("pilot")
+        page.locator(f'tr[data-id="{GHOST}"] select.rec-role').select_option("ghost")
         page.click("#rec-replay-btn")
         page.locator("#rec-replay").wait_for(state="visible")
         status, flight = served.call("GET", "/api/flight")
