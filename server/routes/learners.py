@@ -31,6 +31,29 @@ def get_learners(settings: SettingsDep) -> list[dict[str, Any]]:
     return list_learners(settings.learners_dir)
 
 
+class ComparisonEntry(BaseModel):
+    who: str = Field(description="pilot or learner")
+    learner_id: str | None
+    return_: float = Field(alias="return", description="undiscounted return (Eq. 2.1)")
+    reached: bool = Field(description="in the task's final box at the end")
+    time_to_reach_s: float | None = Field(description="first time in the final box, s")
+    recording_id: str | None = Field(description="null: a practice flight (not recorded)")
+    flown: str = Field(description="pilot, mission, practice or before practice")
+
+
+class ComparisonTask(BaseModel):
+    task: str
+    rows: list[ComparisonEntry]
+
+
+@router.get("/comparison", response_model=list[ComparisonTask])
+def get_comparison(settings: SettingsDep) -> list[dict[str, Any]]:
+    """Each learner × task it has flown, beside the pilot's best (:mod:`server.comparison`)."""
+    from server.comparison import comparison
+
+    return comparison(settings.recordings_dir, settings.learners_dir)
+
+
 @router.get("/{learner_id}", responses=errors(400, 404))
 def get_learner(learner_id: IdPath, settings: SettingsDep) -> dict[str, Any]:
     """One learner's summary (404 if there is none)."""

@@ -55,7 +55,8 @@ def row(page: Any, rid: str) -> Any:
 
 
 def shown_ids(page: Any) -> list[str]:
-    return list(page.eval_on_selector_all("#rec-section tbody tr", "rs => rs.map(r => r.dataset.id)"))
+    return list(page.eval_on_selector_all("#rec-section tbody tr",
+                                          "rs => rs.map(r => r.dataset.id)"))
 
 
 def text(page: Any, selector: str) -> str:

@@ -76,6 +76,16 @@ def test_train_mission_replay_end_to_end(api: tuple[TestClient, JobRunner]) -> N
     assert mission["reached"] is True  # the demonstrated turn (reached at 6.4 s in the demo)
     rec = client.get(f"/api/recordings/{mission['recording_id']}").json()
     assert rec["source"] == "learner" and rec["learner_id"] == learner_id
+    # the comparison table: the recorded error's box test gives what the flight's own
+    # TaskRun said (reached, first time in the box, to one 10 ms step)
+    table = client.get("/api/learners/comparison").json()
+    assert [t["task"] for t in table] == ["waypoint-psi-45"]
+    pilot, flown = table[0]["rows"]
+    assert (pilot["who"], pilot["recording_id"], pilot["flown"]) == ("pilot", SMALL[0], "pilot")
+    assert (flown["learner_id"], flown["recording_id"]) == (learner_id, mission["recording_id"])
+    assert flown["return"] == pytest.approx(mission["return"], rel=1e-9)
+    assert flown["reached"] == mission["reached"]
+    assert flown["time_to_reach_s"] == pytest.approx(mission["time_to_reach_s"], abs=0.011)
     assert rec["return"] == pytest.approx(mission["return"], rel=1e-9)
     assert rec["duration_s"] == pytest.approx(20.0, abs=0.05)
 
