@@ -74,6 +74,10 @@ def recording_outcome(folder: Path, recording_id: str) -> dict[str, Any]:
     return dict(outcome)
 
 
+#: a learner's entry: its best mission, else its practice, else the flight before practice
+_PREFERRED = ("mission", "practice", "before practice")
+
+
 def _best(entries: list[dict[str, Any]]) -> dict[str, Any] | None:
     return max(entries, key=lambda e: e["return"]) if entries else None
 
@@ -116,7 +120,7 @@ def comparison(recordings_dir: Path, learners_dir: Path) -> list[dict[str, Any]]
             if practice.get("final"):
                 add(task, lr["id"], _flight(practice["final"], "practice"))
             parent = lr.get("parent_id")
-            if parent in known and practice.get("imitation"):
+            if isinstance(parent, str) and parent in known and practice.get("imitation"):
                 add(task, parent, _flight(practice["imitation"], "before practice"))
     out = []
     for task in sorted(flown):
@@ -128,8 +132,8 @@ def comparison(recordings_dir: Path, learners_dir: Path) -> list[dict[str, Any]]
             rows.append({"who": "pilot", "learner_id": None, **pilot})
         ranked = []
         for learner_id, entries in flown[task].items():
-            real = [e for e in entries if e["flown"] != "before practice"] or entries
-            best = _best(real)
+            best = next(b for b in (_best([e for e in entries if e["flown"] == kind])
+                                    for kind in _PREFERRED) if b is not None)
             if best is not None:
                 ranked.append({"who": "learner", "learner_id": learner_id, **best})
         rows += sorted(ranked, key=lambda e: -e["return"])
