@@ -151,6 +151,7 @@ class Replay:
         self._gui: list[Any] = []
         self._slider: Any = None
         self._play_button: Any = None
+        self._speed_dropdown: Any = None
         self._rendered: tuple[float, bool] | None = None  # (τ, playing) last drawn
         if scene is not None:
             self._build_scene()
@@ -188,6 +189,10 @@ class Replay:
         with self._lock:
             self._advance_locked()
             self._speed = float(speed)
+        label = f"{float(speed):g}"  # the 3D view's dropdown shows the speed set anywhere
+        dropdown = self._speed_dropdown
+        if dropdown is not None and label in SPEEDS and dropdown.value != label:
+            dropdown.value = label
 
     def status(self) -> dict[str, Any]:
         """``{"recordings", "t_s", "duration_s", "speed", "playing"}`` (JSON-ready)."""
@@ -265,7 +270,7 @@ class Replay:
             self._slider = gui.add_slider(
                 "t (s)", min=0.0, max=round(self.duration_s, 2), step=0.02, initial_value=0.0
             )
-            speed = gui.add_dropdown("speed ×", SPEEDS, initial_value="1")
+            speed = self._speed_dropdown = gui.add_dropdown("speed ×", SPEEDS, initial_value="1")
 
             @self._play_button.on_click
             def _(_event: Any) -> None:
@@ -280,8 +285,9 @@ class Replay:
                     self.seek(min(float(self._slider.value), self.duration_s))
 
             @speed.on_update
-            def _(_event: Any) -> None:
-                self.set_speed(float(speed.value))
+            def _(event: Any) -> None:
+                if event.client is not None:  # a user chose it (not set_speed's own update)
+                    self.set_speed(float(speed.value))
 
         import viser
 
@@ -327,4 +333,4 @@ class Replay:
         for handle in self._gui:
             handle.remove()
         self._gui.clear()
-        self._slider = self._play_button = None
+        self._slider = self._play_button = self._speed_dropdown = None

@@ -94,6 +94,8 @@ def test_replay_draws_pilot_and_ghost_in_the_scene(folder: Path) -> None:
             b = tr.target_at(0.8)
             np.testing.assert_allclose(box._frame.position, ned_to_scene_position(b.x, b.y, b.z))
         assert replay._slider.value == pytest.approx(0.8)
+        replay.set_speed(4.0)  # as PUT /api/replay from the dashboard: the panel follows
+        assert replay._speed_dropdown.value == "4"
         replay.close()
         assert replay._handles == [] and replay._slider is None
     finally:
