@@ -27,6 +27,8 @@ from typing import Any
 from server.recording import store
 
 _lock = threading.Lock()
+#: held while a recording is read, so requests at once read each file once
+_reading = threading.Lock()
 #: path → ((size, mtime_ns), outcome)
 _outcomes: dict[Path, tuple[tuple[int, int], dict[str, Any]]] = {}
 
@@ -47,8 +49,6 @@ def task_key(task: dict[str, Any] | str) -> str:
 def recording_outcome(folder: Path, recording_id: str) -> dict[str, Any]:
     """``{"return", "reached", "time_to_reach_s"}`` of one recording (module docstring)."""
     from server.recording.reader import read_recording
-    from sim.flight_data import TaskError
-    from sim.tasks import SPEED_OFF_S
 
     path = store.recording_path(folder, recording_id)
     st = path.stat()
@@ -57,7 +57,21 @@ def recording_outcome(folder: Path, recording_id: str) -> dict[str, Any]:
         hit = _outcomes.get(path)
     if hit is not None and hit[0] == key:
         return dict(hit[1])
-    rec = read_recording(path)
+    with _reading:
+        with _lock:
+            hit = _outcomes.get(path)
+        if hit is not None and hit[0] == key:  # read by a request this one waited for
+            return dict(hit[1])
+        outcome = _outcome(read_recording(path))
+        with _lock:
+            _outcomes[path] = (key, outcome)
+    return dict(outcome)
+
+
+def _outcome(rec: Any) -> dict[str, Any]:
+    from sim.flight_data import TaskError
+    from sim.tasks import SPEED_OFF_S
+
     kind = rec.task["kind"]
     time_to_reach = None
     inside = False
@@ -67,11 +81,8 @@ def recording_outcome(folder: Path, recording_id: str) -> dict[str, Any]:
         inside = final and TaskError(*(float(v) for v in rec.error[i])).inside()
         if inside and time_to_reach is None:
             time_to_reach = float(t)
-    outcome = {"return": float(rec.undiscounted_return), "reached": bool(inside),
-               "time_to_reach_s": time_to_reach}
-    with _lock:
-        _outcomes[path] = (key, outcome)
-    return dict(outcome)
+    return {"return": float(rec.undiscounted_return), "reached": bool(inside),
+            "time_to_reach_s": time_to_reach}
 
 
 #: a learner's entry: its best mission, else its practice, else the flight before practice

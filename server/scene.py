@@ -295,21 +295,22 @@ def _path(name: str) -> str:
 
 #: live plots (Figs. 6.2-6.25): title → [(label, colour, value of a sample)]
 PLOTS: dict[str, list[tuple[str, str, Callable[[FlightSample], float]]]] = {
-    "speeds u, w (m/s) · r (rad/s)": [
+    # one unit per plot, angles in degrees as the HUD shows them
+    "speeds u, w (m/s)": [
         ("u", "#1f77b4", lambda s: s.state.u),
         ("w", "#2ca02c", lambda s: s.state.w),
-        ("r", "#d62728", lambda s: s.state.r),
     ],
-    "errors Δx, Δz (m) · Δψ (rad)": [
+    "yaw rate r (°/s)": [("r", "#d62728", lambda s: math.degrees(s.state.r))],
+    "errors Δx, Δz (m)": [
         ("Δx", "#1f77b4", lambda s: s.error.dx),
         ("Δz", "#2ca02c", lambda s: s.error.dz),
-        ("Δψ", "#d62728", lambda s: s.error.dpsi),
     ],
-    "actions T_M, T_T (N) · μ (rad)": [
+    "heading error Δψ (°)": [("Δψ", "#d62728", lambda s: math.degrees(s.error.dpsi))],
+    "thrusts T_M, T_T (N)": [
         ("T_M", "#ff7f0e", lambda s: s.state.thrust_main),
-        ("μ", "#9467bd", lambda s: s.state.tilt),
         ("T_T", "#8c564b", lambda s: s.state.thrust_tail),
     ],
+    "thrust tilt μ (°)": [("μ", "#9467bd", lambda s: math.degrees(s.state.tilt))],
 }
 
 

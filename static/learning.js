@@ -49,6 +49,13 @@
     el("div", { className: "hint" }, el("span", { className: "key greedy" }), "greedy return after each flight ",
       el("span", { className: "key imitation" }), "imitation (before practice)"));
   const pmsg = el("p", { className: "hint", id: "learn-practice-message", role: "status" });
+  // the comparison: each learner × task beside the pilot (GET /api/learners/comparison)
+  const tableBody = el("tbody");
+  const table = el("table", { id: "learn-table" }, el("thead", {}, el("tr", {},
+    el("th", { textContent: "who" }), el("th", { textContent: "return", title: "whole-task return (Eq. 2.1)" }),
+    el("th", { textContent: "at end", title: "in the final box at the end of the flight" }),
+    el("th", { textContent: "reached", title: "first time in the final box" }))), tableBody);
+  const tableMsg = el("p", { className: "hint", id: "learn-table-message", role: "status" });
   const section = el("section", { id: "learn-section" },
     el("h2", { textContent: "Learning" }),
     el("div", { className: "row-buttons" }, trainBtn),
@@ -60,7 +67,8 @@
     el("h3", { textContent: "Practice" }),
     el("div", { className: "learn-practice" },
       el("label", { className: "row" }, "flights ", flights), practiceBtn, cancelBtn),
-    plotBox, pmsg);
+    plotBox, pmsg,
+    el("h3", { textContent: "Learners × tasks" }), table, tableMsg);
   document.head.append(el("link", { rel: "stylesheet", href: "learning.css" }));
   const footer = document.querySelector("#panel footer");
   footer ? footer.before(section) : document.body.append(section);
@@ -131,7 +139,10 @@
         events.close();
         bar.hidden = true;
         onEnd();
-        if (job.status === "succeeded") done(job.result);
+        if (job.status === "succeeded") {
+          done(job.result);
+          document.dispatchEvent(new Event("airship-job-done"));
+        }
       }
     });
     events.onerror = () => {
@@ -276,5 +287,45 @@
     try { await api("DELETE", `/api/jobs/${encodeURIComponent(practiceJob)}`); } catch (e) { sayPractice(`cancel: ${e.message}`); }
   };
 
+  // -- the learners × tasks table --------------------------------------------------
+  const shortId = (id) => id.replace(/^\d{8}T\d{6}-/, "");
+  const whoText = (row) => (row.who === "pilot" ? "pilot"
+    : `${shortId(row.learner_id)}${row.flown === "mission" ? "" : ` (${row.flown})`}`);
+  async function refreshTable() {
+    let tasks;
+    try { tasks = await api("GET", "/api/learners/comparison"); } catch (e) { tableMsg.textContent = `table: ${e.message}`; return; }
+    tableBody.replaceChildren();
+    tableMsg.textContent = tasks.length ? "" : "no learner has flown a task yet: fly a mission or practise";
+    for (const t of tasks) {
+      const pilot = t.rows.find((r) => r.who === "pilot");
+      const best = t.rows.find((r) => r.who === "learner" && r.recording_id);
+      const head = el("td", { colSpan: 4, className: "learn-task" }, t.task);
+      if (pilot && best) {
+        const replay = el("button", { textContent: "▶ replay best beside the pilot", className: "learn-replay-best" });
+        replay.onclick = async () => {
+          try {
+            await api("POST", "/api/replay", { recordings: [pilot.recording_id, best.recording_id] });
+            tableMsg.textContent = `replaying ${best.recording_id} beside the pilot's ${pilot.recording_id}`;
+          } catch (e) { tableMsg.textContent = `replay: ${e.message}`; }
+        };
+        head.append(" ", replay);
+      }
+      tableBody.append(el("tr", { className: "learn-task-row" }, head));
+      t.rows.forEach((r) => {
+        const tr = el("tr", { className: r.who === "pilot" ? "is-pilot" : "" },
+          el("td", { className: "who", textContent: whoText(r), title: r.learner_id || r.recording_id || "" }),
+          el("td", { className: "num", textContent: num(r.return, 1) }),
+          el("td", { textContent: r.reached ? "in box" : "out" }),
+          el("td", { className: "num", textContent: r.time_to_reach_s === null ? "never" : `${r.time_to_reach_s.toFixed(1)} s` }));
+        tr.dataset.task = t.task;
+        tr.dataset.who = r.learner_id || "pilot";
+        tableBody.append(tr);
+      });
+    }
+  }
+  for (const b of [trainBtn, missionBtn, practiceBtn]) b.addEventListener("click", () => { tableMsg.textContent = ""; });
+  document.addEventListener("airship-job-done", refreshTable);
+
   refreshLearners();
+  refreshTable();
 })();

@@ -61,7 +61,7 @@ def test_updater_follows_the_loop_and_hides_live_nodes_in_replay(
     updater = SceneUpdater(scene, loop.snapshot, loop.link_status, clock=clock)
     source = ApiSource()
     source.connect()
-    source.set_sticks(1900, 1500, 1500)
+    source.set_sticks(1900, 1530, 1500)  # full-ish throttle, the ducts a little tilted
     loop.start(make_task("waypoint-x+7.0"), source)
     for _ in range(300):
         loop.tick()
@@ -76,6 +76,15 @@ def test_updater_follows_the_loop_and_hides_live_nodes_in_replay(
     # display frames every 30 ms, a trail point once >= 0.1 s passed: every 4th frame
     # (0.12 s) over 3 s of flight -> 25 points
     assert len(scene._trail_points) == 25
+    # the plots: one unit each, angles in degrees (as the HUD): the last row is the sample's
+    units = {title: title.rsplit("(", 1)[1].rstrip(")") for title in updater._plots}
+    assert sorted(units.values()) == ["N", "m", "m/s", "°", "°", "°/s"]
+    updater._update_plots()  # the plots as of the last pushed sample
+    tilt = updater._plots["thrust tilt μ (°)"].data
+    assert abs(sample.state.tilt) > 0.05  # rad: a tilt whose degrees differ from it
+    assert tilt[1][-1] == pytest.approx(math.degrees(sample.state.tilt), abs=1e-9)
+    dpsi = updater._plots["heading error Δψ (°)"].data
+    assert dpsi[1][-1] == pytest.approx(math.degrees(sample.error.dpsi), abs=1e-9)
     loop.stop()
     loop.begin_replay()
     updater.update()
