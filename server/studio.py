@@ -141,6 +141,12 @@ class Studio:
                 raise TaskNotFound(str(exc)) from None
             raise ValueError(str(exc)) from None
         source = self.source(input_name)
+        if isinstance(source, SerialRCSource) and not source.link_ok():
+            link = source.link_status()
+            raise InputUnavailable(
+                f"no signal on the serial link {link.port}"
+                f"{f' ({link.error})' if link.error else ''}: check the port and the "
+                "transmitter; nothing was started or recorded")
         if self.loop.mode != "idle":
             raise FlightConflict(f"cannot start a flight while {self.loop.mode}")
         if isinstance(source, (SliderSource, ApiSource)):

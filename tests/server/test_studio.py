@@ -198,3 +198,14 @@ def test_stick_range_is_the_rc_constants_and_bounds_the_api_sticks(client: TestC
         res = client.put("/api/flight/sticks", json={"pwm": {"main": main, "tilt": 1500,
                                                              "tail": 1500}})
         assert res.status_code == 200
+
+
+def test_a_serial_flight_without_signal_starts_nothing(client: TestClient, tmp_path: Path) -> None:
+    """A dead port: Start says so (409), flies and records nothing."""
+    res = client.put("/api/flight/serial", json={"port": str(tmp_path / "no-such-tty"),
+                                                 "baud": 115200})
+    assert res.status_code == 200, res.text
+    res = client.post("/api/flight/start", json={"task": "waypoint-x+7.0", "input": "serial"})
+    assert res.status_code == 409 and "no signal on the serial link" in res.json()["detail"]
+    assert flight(client)["state"] == "idle"
+    assert not list((tmp_path / "rec").glob("*.mcap*"))
