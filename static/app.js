@@ -178,6 +178,8 @@ async function poll() {
       if (f.left_hangar_s !== null && f.left_hangar_s !== undefined) say(`left the hangar at t = ${f.left_hangar_s.toFixed(1)} s: flight ended${saved}`);
       else say(`the task's time is up: flight ended${saved}`, true);
     }
+    if (f.state === "flying" && f.sim) track(f);
+    if (lastState === "flying" && f.state !== "flying") endCard();
     lastState = f.state;
     const badge = $("hud-state");
     badge.textContent = f.state.toUpperCase();
@@ -223,6 +225,35 @@ async function poll() {
   } finally { polling = false; }
 }
 setInterval(poll, 200);
+
+// -- the end-of-flight card: return, in the box at the end, time in the box ---------
+let flown = null;  // the flight being followed: {task, recording_id, duration_s, t, in_box_s, reached}
+function track(f) {
+  if (!flown || flown.recording_id !== f.recording_id || f.sim.t < flown.t) {
+    flown = { task: f.task.id, recording_id: f.recording_id, duration_s: f.task.duration_s, t: f.sim.t, in_box_s: 0, reached: false };
+  }
+  if (f.reached && flown.reached) flown.in_box_s += f.sim.t - flown.t;  // polled: to ~0.2 s
+  flown.t = f.sim.t;
+  flown.reached = f.reached;
+}
+async function endCard() {
+  const f = flown;
+  flown = null;
+  if (!f) return;
+  let ret = null;
+  for (let i = 0; i < 10 && f.recording_id && ret === null; i++) {  // the recording is being finished
+    try {
+      const r = (await api("GET", "/api/recordings")).find((x) => x.id === f.recording_id);
+      if (r) ret = r.return;
+    } catch (e) { /* try again */ }
+    if (ret === null) await new Promise((ok) => setTimeout(ok, 500));
+  }
+  const card = $("flight-card");
+  card.replaceChildren(el("b", { textContent: `${f.task}: ${f.t.toFixed(1)} of ${f.duration_s.toFixed(0)} s flown` }),
+    el("div", { textContent: `return ${ret === null ? "— (not recorded)" : ret.toFixed(1)}` }),
+    el("div", { textContent: `${f.reached ? "in the box at the end" : "not in the box at the end"} · in the box for ${f.in_box_s.toFixed(1)} s` }));
+  card.hidden = false;
+}
 
 // -- gamepad (Gamepad API → PUT /api/flight/sticks) -----------------------------
 // RC pulse widths, µs, from GET /api/flight/sticks/range (DESIGN.md §3): the stick range

@@ -127,9 +127,17 @@ def test_the_typed_spec_and_the_list_are_one_choice(page: Any, served: Served) -
     page.check("input[value=api]")
     page.click("#start")
     page.wait_for_function("document.querySelector('#hud-state').textContent === 'FLYING'")
-    assert served.call("GET", "/api/flight")[1]["task"]["id"] == "mission-3d"
+    status = served.call("GET", "/api/flight")[1]
+    assert status["task"]["id"] == "mission-3d"
+    time.sleep(1.0)
     assert served.call("POST", "/api/flight/stop")[0] == 200
     page.wait_for_function("!document.querySelector('#start').disabled")
+    # the end-of-flight card: the recording's return, where the airship ended
+    page.locator("#flight-card").wait_for(state="visible")
+    entry = served.call("GET", f"/api/recordings/{status['recording_id']}")[1]
+    card = text(page, "#flight-card")
+    assert card.startswith("mission-3d: ") and f"return {entry['return']:.1f}" in card
+    assert "not in the box at the end · in the box for 0.0 s" in card
 
     jobs = len(served.call("GET", "/api/jobs")[1])
     for typed, error in (('{"kind": "waypoint", "x": ', "task spec is not JSON"),
@@ -198,6 +206,13 @@ def test_the_keyboard_says_when_a_click_took_its_keys(page: Any, served: Served)
 
 def test_results_and_errors_read_cleanly(page: Any, served: Served, tmp_path: Path) -> None:
     assert page.locator("link[rel=icon]").count() == 1
+    # the calibration's numbers fit their fields (not cut to "150" of 1500)
+    page.click("#serial-section summary")
+    clipped = page.eval_on_selector_all(
+        "#cal-table input[type=number]", "es => es.filter(e => e.scrollWidth > e.clientWidth)"
+        ".map(e => e.dataset.stick + '.' + e.dataset.field)")
+    assert page.locator("#cal-table input[type=number]").count() == 15 and clipped == []
+    page.click("#serial-section summary")
     garbage = tmp_path / "not a flight.mcap"
     garbage.write_bytes(b"\x89MCAP0\r\n" + b"garbage" * 100)
     page.set_input_files("#rec-upload", str(garbage))
