@@ -1,4 +1,5 @@
-"""Bench rows of the HTTP server: the API stays responsive during a large upload.
+"""Bench rows of the HTTP server: the API stays responsive during a large upload and the
+sticks during a training job.
 
 - ``GET /api/flight p99 during a 50 MB upload``: latency of the live-status
   route, polled back to back while a 50 MB recording is uploaded (streamed to
@@ -6,6 +7,10 @@
   polling with no upload in the same run (ratio = baseline / value, < 1: slower).
 - ``upload 50 MB``: the upload's throughput (stream + write + validate +
   listing entry), against ``read_recording`` of the same file alone.
+- ``PUT /api/flight/sticks → applied p95 during training``: from sending a stick value
+  (the dashboard's gamepad and keyboard path) to seeing the physics loop fly it
+  (``pilot_input`` of ``GET /api/flight``), while ``POST /api/training`` trains on the
+  24 bundled demonstrations in the job runner's worker, against the same with no job.
 
 The server is a real ``airship-studio serve`` (a subprocess: physics, viser,
 job runner) on loopback ports; this process is the client.
@@ -126,7 +131,105 @@ def _serve(folder: Path) -> tuple[subprocess.Popen[bytes], int]:
     raise RuntimeError("airship-studio serve did not start for the bench")
 
 
+def _call(conn: http.client.HTTPConnection, method: str, path: str,
+          body: Any = None) -> tuple[int, Any]:
+    conn.request(method, path, body=None if body is None else json.dumps(body),
+                 headers={"Content-Type": "application/json"})
+    res = conn.getresponse()
+    return res.status, json.loads(res.read() or b"null")
+
+
+def _once(port: int, method: str, path: str, body: Any = None) -> tuple[int, Any]:
+    """One request on a connection of its own (an idle kept-alive one times out)."""
+    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=60)
+    try:
+        return _call(conn, method, path, body)
+    finally:
+        conn.close()
+
+
+#: the long task the stick bench flies (mission-3d: 300 s), restarted if it ends
+STICK_TASK = "mission-3d"
+
+
+def _stick_latencies(port: int, until: threading.Event | None, n: int) -> list[float]:
+    """Seconds from ``PUT /api/flight/sticks`` to its rudder value in ``pilot_input``:
+    ``n`` of them, or until ``until``; a new rudder value each time (1400-1590 µs)."""
+    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=60)
+    out: list[float] = []
+    k = 0
+    while (until is None and len(out) < n) or (until is not None and not until.is_set()):
+        tail = 1400 + 10 * (k % 20)
+        k += 1
+        t0 = time.perf_counter()
+        status, _ = _call(conn, "PUT", "/api/flight/sticks",
+                          {"pwm": {"main": 1300, "tilt": 1500, "tail": tail}})
+        if status != 200:
+            raise RuntimeError(f"PUT /api/flight/sticks → {status}")
+        while True:
+            flight = _call(conn, "GET", "/api/flight")[1]
+            if flight["state"] != "flying":  # the task ended: fly it again, drop this one
+                _call(conn, "POST", "/api/flight/start", {"task": STICK_TASK, "input": "api"})
+                break
+            pwm = (flight["pilot_input"] or {}).get("pwm") or []
+            if len(pwm) == 3 and pwm[2] == tail:
+                out.append(time.perf_counter() - t0)
+                break
+    conn.close()
+    return out
+
+
+def stick_rows(quick: bool) -> list[BenchRow]:
+    """The stick latency during a training job (module docstring)."""
+    import shutil
+
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        (folder / "rec").mkdir()
+        for demo in BUNDLED.glob("demo-*.mcap"):
+            shutil.copy(demo, folder / "rec")
+        proc, port = _serve(folder)
+        try:
+            status, _ = _once(port, "POST", "/api/flight/start",
+                              {"task": STICK_TASK, "input": "api"})
+            if status != 201:
+                raise RuntimeError(f"the stick bench's flight did not start: {status}")
+            idle = _stick_latencies(port, None, 50 if quick else 200)
+            status, job = _once(port, "POST", "/api/training", {})
+            if status != 202:
+                raise RuntimeError(f"the stick bench's training was refused: {job}")
+            done = threading.Event()
+
+            def wait() -> None:
+                while _once(port, "GET", f"/api/jobs/{job['job_id']}")[1]["status"] in (
+                        "queued", "running"):
+                    time.sleep(0.5)
+                done.set()
+
+            watcher = threading.Thread(target=wait)
+            watcher.start()
+            during = _stick_latencies(port, done, 0)
+            watcher.join()
+            trained = _once(port, "GET", f"/api/jobs/{job['job_id']}")[1]
+        finally:
+            proc.send_signal(signal.SIGTERM)
+            proc.wait(30)
+    if trained["status"] != "succeeded":
+        raise RuntimeError(f"the stick bench's training failed: {trained['message']}")
+    p95, idle_p95 = (float(np.percentile(x, 95)) * 1e3 for x in (during, idle))
+    return [BenchRow("http", "PUT /api/flight/sticks → applied p95 during training", p95, "ms",
+                     "no job", idle_p95, goal="≤ 100 ms", met=p95 <= 100.0,
+                     note=f"{len(during)} stick changes while training on "
+                          f"{len(trained['result']['recordings'])} demonstrations, max "
+                          f"{max(during) * 1e3:.1f} ms; ratio = baseline / value")]
+
+
 def rows(quick: bool) -> list[BenchRow]:
+    return upload_rows(quick) + stick_rows(quick)
+
+
+def upload_rows(quick: bool) -> list[BenchRow]:
+    """The status latency during an upload and the upload's throughput (module docstring)."""
     from server.recording.reader import read_recording
 
     with tempfile.TemporaryDirectory() as tmp:
