@@ -14,7 +14,7 @@ import threading
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Query, Request, Response
 from fastapi import Path as FastApiPath
@@ -35,8 +35,9 @@ MAX_UPLOAD_BYTES = 256 * 2**20
 class TagsIn(BaseModel):
     """A recording's tags: ``quality`` good / bad / null (none) and a short note."""
 
-    quality: str | None = Field(default=None, description="'good', 'bad' or null")
-    note: str = Field(default="", description=f"at most {tags.MAX_NOTE} characters")
+    quality: Literal["good", "bad"] | None = Field(default=None, description="good, bad or null")
+    note: str = Field(default="", max_length=tags.MAX_NOTE,
+                      description=f"at most {tags.MAX_NOTE} characters")
 
 
 class TagsOut(BaseModel):

@@ -62,8 +62,9 @@ def test_tags_live_beside_the_recording_and_show_in_the_list(
 
 
 @pytest.mark.parametrize(("rid", "body", "status", "words"), [
-    ("alpha", {"quality": "great"}, 422, "quality must be 'good', 'bad' or null"),
-    ("alpha", {"quality": "good", "note": "x" * 201}, 422, "more than 200"),
+    ("alpha", {"quality": "great"}, 422, "quality"),
+    ("alpha", {"quality": ""}, 422, "quality"),
+    ("alpha", {"quality": "good", "note": "x" * 201}, 422, "at most 200 characters"),
     ("alpha", {"quality": 3}, 422, "quality"),
     ("nobody", {"quality": "good"}, 404, "no recording with id 'nobody'"),
     ("bad id!", {"quality": "good"}, 400, "invalid recording id"),
