@@ -22,6 +22,9 @@ def test_learning_panel_trains_flies_a_mission_and_hands_over(tmp_path: Path,
     served = start_studio(tmp_path)
     try:
         page = chromium.new_page()
+        # no 3D view: software WebGL on a loaded machine starves the page, and a click
+        # waits for the frame's pending navigation (test_browser covers the view)
+        page.route(f"http://127.0.0.1:{served.viser_port}/**", lambda route: route.abort())
         page.goto(served.url)
         page.locator("#learn-section").wait_for()
         page.select_option("#task", "waypoint-psi-45")

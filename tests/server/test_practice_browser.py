@@ -104,7 +104,7 @@ def test_practice_plots_the_curve_live_and_adds_the_practised_learner(
     assert not page.locator("#learn-practice-cancel").is_visible()
 
     option = page.locator(f"#learn-learner option[value='{child}']")
-    assert option.inner_text().endswith(f"← {parent}")
+    assert option.inner_text().endswith(f"practised from {parent}")
     assert text(page, "#learn-info").startswith(f"practised from {parent} on {TASK}: "
                                                 f"{FLIGHTS} flights")
 
@@ -168,7 +168,7 @@ def test_a_failed_practice_job_shows_why(page: Any, served: Served) -> None:
     page.fill("#learn-flights", "0")
     page.click("#learn-practice")
     assert text(page, "#learn-practice-message") == "flights: a whole number from 1 to 200"
-    page.click("summary:has-text('type a task')")
+    page.select_option("#task", "typed")
     page.fill("#task-spec", '{"kind": "waypoint", "x": 999}')
     page.fill("#learn-flights", "2")
     page.click("#learn-practice")
@@ -176,7 +176,7 @@ def test_a_failed_practice_job_shows_why(page: Any, served: Served) -> None:
         "document.querySelector('#learn-practice-message').textContent.startsWith('practice: ')")
     assert len(practice_jobs(served)) == before + 1  # the failed one, no other
     page.fill("#task-spec", "")
-    page.click("summary:has-text('type a task')")
+    page.select_option("#task", TASK)
 
 
 def test_a_flight_that_leaves_the_hangar_says_when(page: Any, served: Served) -> None:

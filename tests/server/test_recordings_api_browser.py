@@ -24,6 +24,9 @@ def test_recordings_panel_lists_replays_deletes_and_uploads(tmp_path: Path, chro
     try:
         assert any("recovered crashed" in line for line in served.output)
         page = chromium.new_page()
+        # no 3D view: software WebGL on a loaded machine starves the page, and a click
+        # waits for the frame's pending navigation (test_browser covers the view)
+        page.route(f"http://127.0.0.1:{served.viser_port}/**", lambda route: route.abort())
         page.goto(served.url)
         rows = page.locator("#rec-section tbody tr")
         rows.nth(2).wait_for()
