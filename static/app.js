@@ -315,9 +315,12 @@ function keyboardCaptured() {
   const a = document.activeElement;
   return document.hasFocus() && !(a && (a.tagName === "IFRAME" || a.matches(TEXT_ENTRY)));
 }
+let captureShown = null;  // the state last drawn: the DOM is touched only when it changes
 function showCapture(choice) {
   const kbd = choice === "keyboard";
   const ok = kbd && keyboardCaptured();
+  if (captureShown === `${kbd} ${ok}`) return;
+  captureShown = `${kbd} ${ok}`;
   $("kb-capture").hidden = !kbd || ok;
   $("kb-state").hidden = !kbd;
   $("kb-state").className = `hint ${ok ? "ok" : "bad"}`;
