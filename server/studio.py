@@ -136,11 +136,17 @@ class Studio:
 
         try:
             task = make_task(task_ref)
-        except (ValueError, KeyError) as exc:
+        except (ValueError, KeyError) as exc:  # the message names the id or the spec's fault
             if isinstance(task_ref, str):
-                raise TaskNotFound(f"unknown task {task_ref!r}: {exc}") from None
-            raise ValueError(f"invalid task spec: {exc}") from None
+                raise TaskNotFound(str(exc)) from None
+            raise ValueError(str(exc)) from None
         source = self.source(input_name)
+        if isinstance(source, SerialRCSource) and not source.link_ok():
+            link = source.link_status()
+            raise InputUnavailable(
+                f"no signal on the serial link {link.port}"
+                f"{f' ({link.error})' if link.error else ''}: check the port and the "
+                "transmitter; nothing was started or recorded")
         if self.loop.mode != "idle":
             raise FlightConflict(f"cannot start a flight while {self.loop.mode}")
         if isinstance(source, (SliderSource, ApiSource)):
