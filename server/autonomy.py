@@ -15,30 +15,31 @@ Started by ``POST /api/flight/start`` with ``"input": "learner"``,
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from server.inputs.learner import LearnerSource, TakeoverSource
+
+if TYPE_CHECKING:
+    from sim import Task
 
 #: how far (µs) a pilot stick must leave neutral to take over (a quarter of a stick's
 #: half travel; RC sticks rest within a few µs of neutral)
 TAKEOVER_US = 50
 
 
-def start_autonomy(studio: Any, task_ref: Any, learner_id: str, takeover_input: str,
+def start_autonomy(studio: Any, task: Task, learner_id: str, takeover_input: str,
                    pilot: str = "") -> str | None:
-    """Start a live flight of ``task_ref`` flown by learner ``learner_id`` with
+    """Start a live flight of ``task`` flown by learner ``learner_id`` with
     ``takeover_input`` watching; returns the learner's recording id.
 
     Raises ``FileNotFoundError`` (no such learner), ``ValueError`` (bad learner
-    id or task), ``server.studio.InputUnavailable`` / ``FlightConflict`` as
+    id), ``server.studio.InputUnavailable`` / ``FlightConflict`` as
     :meth:`server.studio.Studio.start_flight` — in every case before anything changed.
     """
     from server.inputs.base import NEUTRAL_STICKS_US, StickSource
     from server.training import load_learner
-    from sim import make_task
 
     learner = load_learner(studio.settings.learners_dir, learner_id)
-    task = make_task(task_ref)
     pilot_source = studio.source(takeover_input)
     if isinstance(pilot_source, StickSource):
         pilot_source.set_sticks(*NEUTRAL_STICKS_US)  # the learner starts with the sticks idle

@@ -24,7 +24,7 @@ import signal
 import sys
 import threading
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from server.clock import Clock
 from server.flight import FlightConflict, FlightLoop, StopSummary
@@ -36,12 +36,25 @@ from server.inputs.sliders import SliderSource
 from server.logs import LEVELS
 from server.settings import TOKEN_ENV, Settings, default_recordings_dir, prepare_recordings_dir
 
+if TYPE_CHECKING:
+    from server.recording.reader import Recording
+    from server.replay import Replay
+    from sim import Task
+
 #: how long a stop waits for viser's server thread, s
 VISER_STOP_S = 0.5
 
 
-class TaskNotFound(LookupError):
+class NotFound(LookupError):
+    """Something a request names does not exist (HTTP 404)."""
+
+
+class TaskNotFound(NotFound):
     """An unknown catalogue id (HTTP 404)."""
+
+
+class LearnerNotFound(NotFound):
+    """No saved learner has the id (HTTP 404)."""
 
 
 class InputUnavailable(RuntimeError):
@@ -83,6 +96,8 @@ class Studio:
         if settings.serial_port:
             self.serial = self._make_serial(settings.serial_port, settings.baud)
         self._capture: CalibrationCapture | None = None
+        self.replay: Replay | None = None  # the running replay (DESIGN.md §5 /api/replay)
+        self._replay_lock = threading.Lock()  # one replay start/stop at a time
         self.scene = None
         self.updater = None
         if viser_server is not None:
@@ -128,18 +143,24 @@ class Studio:
             return self.serial
         raise InputUnavailable(f"unknown input {name!r}: use sliders, serial or api")
 
-    def start_flight(self, task_ref: str | dict[str, Any], input_name: str,
-                     pilot: str = "") -> str | None:
-        """Start a flight; raises TaskNotFound, ValueError (bad spec), InputUnavailable
-        or FlightConflict — in every case before anything changed."""
-        from sim import make_task
+    def start_flight(self, task_ref: str | dict[str, Any], input_name: str, pilot: str = "",
+                     learner: str | None = None, takeover: str = "sliders") -> str | None:
+        """Start a flight flown by ``input_name``; ``"learner"`` is live autonomy (the
+        learner ``learner`` flies, the pilot's ``takeover`` input takes over,
+        :mod:`server.autonomy`). Raises NotFound (unknown task or learner), ValueError
+        (bad spec, no learner id), InputUnavailable or FlightConflict — in every case
+        before anything changed."""
+        if input_name == "learner":
+            if learner is None:
+                raise ValueError("input learner needs \"learner\": a learner id")
+            from server.autonomy import start_autonomy
 
-        try:
-            task = make_task(task_ref)
-        except (ValueError, KeyError) as exc:
-            if isinstance(task_ref, str):
-                raise TaskNotFound(f"unknown task {task_ref!r}: {exc}") from None
-            raise ValueError(f"invalid task spec: {exc}") from None
+            task = self.task(task_ref)
+            try:
+                return start_autonomy(self, task, learner, takeover, pilot)
+            except FileNotFoundError as exc:
+                raise LearnerNotFound(str(exc)) from None
+        task = self.task(task_ref)
         source = self.source(input_name)
         if self.loop.mode != "idle":
             raise FlightConflict(f"cannot start a flight while {self.loop.mode}")
@@ -148,6 +169,19 @@ class Studio:
 
             source.set_sticks(*NEUTRAL_STICKS_US)  # every flight starts on neutral sticks
         return self.loop.start(task, source, pilot)
+
+    @staticmethod
+    def task(task_ref: str | dict[str, Any]) -> Task:
+        """The task of a catalogue id or spec: TaskNotFound (an unknown id), ValueError
+        (a bad spec)."""
+        from sim import make_task
+
+        try:
+            return make_task(task_ref)
+        except (ValueError, KeyError) as exc:
+            if isinstance(task_ref, str):
+                raise TaskNotFound(f"unknown task {task_ref!r}: {exc}") from None
+            raise ValueError(f"invalid task spec: {exc}") from None
 
     def stop_flight(self) -> StopSummary:
         return self.loop.stop()
@@ -164,6 +198,38 @@ class Studio:
         if link is None and self.serial is not None:
             return self.serial.link_status()
         return link
+
+    # -- replay --------------------------------------------------------
+    def start_replay(self, recordings: list[tuple[str, Recording]]) -> Replay:
+        """Replay ``(id, recording)`` pairs in sync in the 3D view, replacing a running
+        replay; raises FlightConflict (a flight is on) or ReplayError (they cannot be
+        replayed; the studio stays idle)."""
+        from server.replay import Replay, ReplayError
+
+        with self._replay_lock:
+            self._stop_replay()
+            self.loop.begin_replay()
+            try:
+                replay = Replay(recordings, scene=self.scene, clock=self.clock)
+            except ReplayError:
+                self.loop.end_replay()
+                raise
+            self.replay = replay
+            if self.scene is not None:  # headless: time is kept lazily, nothing to draw
+                replay.start()
+            replay.play()
+        return replay
+
+    def stop_replay(self) -> None:
+        """End the running replay (if any); the studio goes back to idle."""
+        with self._replay_lock:
+            self._stop_replay()
+
+    def _stop_replay(self) -> None:
+        replay, self.replay = self.replay, None
+        if replay is not None:
+            replay.close()
+            self.loop.end_replay()
 
     # -- serial link and calibration ------------------------------------
     def configure_serial(self, port: str, baud: int) -> LinkStatus:

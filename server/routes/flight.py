@@ -1,6 +1,6 @@
 """``/api/flight`` — live status, start, sticks, stop; serial link and calibration (DESIGN.md §5).
 
-Routes validate and delegate to :class:`server.studio.Studio`. Bad input
+Routes validate, delegate to :class:`server.studio.Studio` and answer with models. Bad input
 gets a 4xx naming the problem and changes nothing: 404 unknown task,
 409 a call the current state does not allow, 422 a malformed body.
 """
@@ -11,13 +11,13 @@ import math
 from typing import Any, Literal
 
 from fastapi import APIRouter, HTTPException
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, RootModel
 
 from server.deps import StudioDep
 from server.flight import FlightConflict
 from server.routes.errors import errors
 from server.routes.tasks import TaskOut, task_out
-from server.studio import InputUnavailable, TaskNotFound
+from server.studio import InputUnavailable, NotFound
 from sim import rc
 
 router = APIRouter(prefix="/api/flight", tags=["flight"])
@@ -107,6 +107,54 @@ class CaptureIn(BaseModel):
     step: Literal["begin", "centre", "finish", "cancel"]
 
 
+class ChannelOut(BaseModel):
+    """One stick's calibration (DESIGN.md §3)."""
+
+    channel: int = Field(description="RC channel, 1-based")
+    min_us: int
+    centre_us: int
+    max_us: int
+    deadband_us: int
+    reverse: bool
+
+
+Stick = Literal["main", "tilt", "tail"]
+
+
+class CalibrationOut(RootModel[dict[Stick, ChannelOut]]):
+    """The RC calibration of the three sticks ``main``, ``tilt``, ``tail`` (in the order
+    they were given), µs."""
+
+
+class StickProgressOut(BaseModel):
+    """What a capture has seen of one stick so far, µs (``null``: nothing yet)."""
+
+    min_us: int | None
+    max_us: int | None
+    centre_us: int | None
+
+
+class CaptureProgressOut(RootModel[dict[str, StickProgressOut | int]]):
+    """The running capture: per stick (``main``, ``tilt``, ``tail``) its extremes so far,
+    and ``frames``, the RC frames it has read."""
+
+
+class CaptureOut(BaseModel):
+    """One capture step's answer: ``progress`` after begin and centre, the saved
+    ``calibration`` after finish, neither after cancel."""
+
+    step: Literal["begin", "centre", "finish", "cancel"]
+    progress: CaptureProgressOut | None = None
+    calibration: CalibrationOut | None = None
+
+
+class CaptureStatusOut(BaseModel):
+    """``GET /api/flight/calibration/capture``: ``progress`` while a capture runs."""
+
+    capturing: bool
+    progress: CaptureProgressOut | None = None
+
+
 def _fields(obj: Any, names: tuple[str, ...]) -> dict[str, float]:
     return {n: float(getattr(obj, n)) for n in names}
 
@@ -137,21 +185,12 @@ async def flight_status(studio: StudioDep) -> FlightOut:
 
 @router.post("/start", status_code=201, responses=errors(404, 409, 422))
 def start_flight(body: StartIn, studio: StudioDep) -> StartOut:
-    """Start a flight: 201 ``{"recording_id"}``; 404 unknown task, 409 busy or input missing."""
+    """Start a flight: 201 ``{"recording_id"}``; 404 unknown task or learner, 409 busy or
+    input missing, 422 a bad spec (or input learner without a learner id)."""
     try:
-        if body.input == "learner":  # live autonomy with takeover (server/autonomy.py)
-            from server.autonomy import start_autonomy
-
-            if body.learner is None:
-                raise HTTPException(422, "input learner needs \"learner\": a learner id")
-            try:
-                recording_id = start_autonomy(studio, body.task, body.learner, body.takeover,
-                                              body.pilot)
-            except FileNotFoundError as exc:
-                raise HTTPException(404, str(exc)) from None
-        else:
-            recording_id = studio.start_flight(body.task, body.input, body.pilot)
-    except TaskNotFound as exc:
+        recording_id = studio.start_flight(body.task, body.input, body.pilot,
+                                           learner=body.learner, takeover=body.takeover)
+    except NotFound as exc:
         raise HTTPException(404, str(exc)) from None
     except (FlightConflict, InputUnavailable) as exc:
         raise HTTPException(409, str(exc)) from None
@@ -210,39 +249,41 @@ def configure_serial(body: SerialIn, studio: StudioDep) -> LinkOut:
 
 
 @router.get("/calibration")
-def get_calibration(studio: StudioDep) -> dict[str, Any]:
+def get_calibration(studio: StudioDep) -> CalibrationOut:
     """The RC calibration: per stick channel, min/centre/max, deadband (µs), reverse."""
-    return studio.calibration.to_json()
+    return CalibrationOut.model_validate(studio.calibration.to_json())
 
 
 @router.put("/calibration", responses=errors(422))
-def put_calibration(body: dict[str, Any], studio: StudioDep) -> dict[str, Any]:
+def put_calibration(body: dict[str, Any], studio: StudioDep) -> CalibrationOut:
     """Replace (and save) the RC calibration; 422 naming the bad field."""
     try:
-        return studio.set_calibration(body).to_json()
+        return CalibrationOut.model_validate(studio.set_calibration(body).to_json())
     except ValueError as exc:
         raise HTTPException(422, str(exc)) from None
 
 
-@router.post("/calibration/capture", responses=errors(409, 422))
-def capture(body: CaptureIn, studio: StudioDep) -> dict[str, Any]:
+@router.post("/calibration/capture", response_model=CaptureOut,
+             response_model_exclude_unset=True, responses=errors(409, 422))
+def capture(body: CaptureIn, studio: StudioDep) -> CaptureOut:
     """Guided capture: ``begin`` → sweep the sticks → ``centre`` → ``finish`` (saves);
     409 without the serial link, 422 a step out of order."""
     try:
-        return studio.capture_step(body.step)
+        return CaptureOut.model_validate(studio.capture_step(body.step))
     except InputUnavailable as exc:
         raise HTTPException(409, str(exc)) from None
     except ValueError as exc:
         raise HTTPException(422, str(exc)) from None
 
 
-@router.get("/calibration/capture")
-async def capture_progress(studio: StudioDep) -> dict[str, Any]:
+@router.get("/calibration/capture", response_model=CaptureStatusOut,
+            response_model_exclude_unset=True)
+async def capture_progress(studio: StudioDep) -> CaptureStatusOut:
     """The running capture: per stick the min/max seen so far and the centre."""
-    return studio.capture_progress()
+    return CaptureStatusOut.model_validate(studio.capture_progress())
 
 
-@router.get("/view", response_model=ViewOut)
-def view(studio: StudioDep) -> dict[str, Any]:
+@router.get("/view")
+def view(studio: StudioDep) -> ViewOut:
     """Where the dashboard finds the 3D view and what the loop runs at."""
-    return studio.view_info()
+    return ViewOut.model_validate(studio.view_info())

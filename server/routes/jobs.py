@@ -67,16 +67,16 @@ def job_or_404(jobs: JobRunner, job_id: str) -> Job:
         raise HTTPException(404, f"no job with id {job_id!r}") from None
 
 
-@router.get("", response_model=list[JobOut])
-def list_jobs(jobs: JobsDep) -> list[dict[str, Any]]:
+@router.get("")
+def list_jobs(jobs: JobsDep) -> list[JobOut]:
     """Every job the server knows, oldest first."""
-    return [j.as_dict() for j in jobs.jobs()]
+    return [JobOut.model_validate(j.as_dict()) for j in jobs.jobs()]
 
 
-@router.get("/{job_id}", response_model=JobOut, responses=errors(404))
-def get_job(job_id: str, jobs: JobsDep) -> dict[str, Any]:
+@router.get("/{job_id}", responses=errors(404))
+def get_job(job_id: str, jobs: JobsDep) -> JobOut:
     """``status``, ``progress`` 0..1, ``message``, ``result`` of one job."""
-    return job_or_404(jobs, job_id).as_dict()
+    return JobOut.model_validate(job_or_404(jobs, job_id).as_dict())
 
 
 @router.get("/{job_id}/events", responses=errors(404))
@@ -112,11 +112,11 @@ async def job_events(job_id: str, jobs: JobsDep, request: Request) -> StreamingR
     )
 
 
-@router.delete("/{job_id}", response_model=JobOut, responses=errors(404, 409))
-def cancel_job(job_id: str, jobs: JobsDep) -> dict[str, Any]:
+@router.delete("/{job_id}", responses=errors(404, 409))
+def cancel_job(job_id: str, jobs: JobsDep) -> JobOut:
     """Cancel a queued or running job (409 if it has already ended)."""
     job_or_404(jobs, job_id)
     try:
-        return jobs.cancel(job_id).as_dict()
+        return JobOut.model_validate(jobs.cancel(job_id).as_dict())
     except ValueError as exc:
         raise HTTPException(409, str(exc)) from None

@@ -12,7 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 from fastapi import APIRouter, HTTPException
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field
 
 from server.deps import SettingsDep
 from server.jobs import JobRequestError
@@ -25,17 +25,28 @@ from server.training import describe_learner, list_learners
 router = APIRouter(prefix="/api/learners", tags=["learners"])
 
 
+class LearnerOut(BaseModel):
+    """A learner's summary: ``id``, then what ``learner.json`` records of it, in its
+    order (``created_at``, ``recordings``, ``dataset_sizes``, ``transitions``,
+    ``replay_change``, ``train_s``; a practised learner ``parent_id`` and ``practice``),
+    and ``params`` (``learner.airship.AirshipLearnerParams``)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    id: str
+
+
 @router.get("")
-def get_learners(settings: SettingsDep) -> list[dict[str, Any]]:
+def get_learners(settings: SettingsDep) -> list[LearnerOut]:
     """Every trained learner, oldest first."""
-    return list_learners(settings.learners_dir)
+    return [LearnerOut.model_validate(d) for d in list_learners(settings.learners_dir)]
 
 
 @router.get("/{learner_id}", responses=errors(400, 404))
-def get_learner(learner_id: IdPath, settings: SettingsDep) -> dict[str, Any]:
+def get_learner(learner_id: IdPath, settings: SettingsDep) -> LearnerOut:
     """One learner's summary (404 if there is none)."""
     try:
-        return describe_learner(settings.learners_dir, learner_id)
+        return LearnerOut.model_validate(describe_learner(settings.learners_dir, learner_id))
     except ValueError as exc:
         raise HTTPException(400, str(exc)) from None
     except FileNotFoundError:
@@ -53,10 +64,9 @@ class PracticeIn(BaseModel):
                                           description="(shortest, longest) exploration window, s")
 
 
-@router.post("/{learner_id}/practice", status_code=202, response_model=JobIdOut,
-             responses=errors(404, 422))
+@router.post("/{learner_id}/practice", status_code=202, responses=errors(404, 422))
 def start_practice(learner_id: IdPath, body: PracticeIn, settings: SettingsDep,
-                   jobs: JobsDep) -> dict[str, str]:
+                   jobs: JobsDep) -> JobIdOut:
     """Queue a practice job → ``{"job_id"}`` (404: unknown learner or task id; 422: bad
     spec or parameters); its progress ``data.curve`` is the greedy return after each
     flight, its result names the practised learner (a new one, ``parent_id`` this one)."""
@@ -69,4 +79,4 @@ def start_practice(learner_id: IdPath, body: PracticeIn, settings: SettingsDep,
                       {"learners_dir": str(settings.learners_dir), "learner_id": learner_id,
                        "task": body.task, "params": params},
                       params={"learner": learner_id, **body.model_dump()})
-    return {"job_id": job.id}
+    return JobIdOut(job_id=job.id)

@@ -32,8 +32,8 @@ class MissionIn(BaseModel):
                                      description="flight time, s (default: the task's)")
 
 
-@router.post("", status_code=202, response_model=JobIdOut, responses=errors(404, 422))
-def start_mission(body: MissionIn, settings: SettingsDep, jobs: JobsDep) -> dict[str, str]:
+@router.post("", status_code=202, responses=errors(404, 422))
+def start_mission(body: MissionIn, settings: SettingsDep, jobs: JobsDep) -> JobIdOut:
     """Queue a mission job → ``{"job_id"}``; follow it at ``/api/jobs/{job_id}``."""
     try:
         check_request(settings.learners_dir, body.learner, body.task, body.duration_s)
@@ -46,4 +46,4 @@ def start_mission(body: MissionIn, settings: SettingsDep, jobs: JobsDep) -> dict
          "task": body.task, "learn": body.learn, "duration_s": body.duration_s},
         params=body.model_dump(),
     )
-    return {"job_id": job.id}
+    return JobIdOut(job_id=job.id)

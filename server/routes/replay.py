@@ -3,16 +3,15 @@
 ``POST`` starts a replay (the studio's state becomes ``replaying``), ``GET``
 tells where it is, ``PUT`` plays / pauses / scrubs / changes speed,
 ``DELETE`` ends it (state back to ``idle``). The engine is
-:class:`server.replay.Replay`, kept in ``app.state.replay``.
+:class:`server.replay.Replay`, run by the studio (``studio.start_replay``).
 """
 
 from __future__ import annotations
 
-import threading
-from typing import Any
+from typing import Literal
 
 from fastapi import APIRouter, HTTPException, Request, Response
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field
 
 from server.deps import StudioDep
 from server.flight import FlightConflict
@@ -23,7 +22,6 @@ from server.routes.errors import errors
 from server.routes.recordings import FolderDep, IdItem, checked_id
 
 router = APIRouter(prefix="/api/replay", tags=["replay"])
-_lock = threading.Lock()  # one replay start/stop at a time
 
 
 class ReplayIn(BaseModel):
@@ -39,22 +37,37 @@ class ReplayControl(BaseModel):
     speed: float | None = Field(default=None, ge=MIN_SPEED, le=MAX_SPEED, description="× real time")
 
 
+class TrackOut(BaseModel):
+    """One replayed recording."""
+
+    model_config = ConfigDict(populate_by_name=True)
+
+    id: str
+    role: Literal["pilot", "ghost"]
+    duration_s: float
+    return_: float = Field(alias="return", description="the recording's return (Eq. 2.1)")
+    color: str = Field(description="its colour in the 3D view, #rrggbb")
+
+
+class ReplayOut(BaseModel):
+    """The replay status; ``{"state": "idle"}`` when none runs (``POST`` has no ``state``)."""
+
+    state: Literal["idle", "replaying"] | None = None
+    recordings: list[TrackOut] | None = None
+    t_s: float | None = Field(default=None, description="replay time, s")
+    duration_s: float | None = Field(default=None, description="the longest recording, s")
+    speed: float | None = Field(default=None, description="× real time")
+    playing: bool | None = None
+
+
 def _current(request: Request) -> Replay | None:
-    return getattr(request.app.state, "replay", None)
+    studio = getattr(request.app.state, "studio", None)
+    return None if studio is None else studio.replay
 
 
-def _stop(request: Request, studio: Any) -> None:
-    replay = _current(request)
-    if replay is not None:
-        replay.close()
-        request.app.state.replay = None
-        studio.loop.end_replay()
-
-
-@router.post("", status_code=201, responses=errors(400, 404, 409, 422))
-def start_replay(
-    body: ReplayIn, request: Request, studio: StudioDep, folder: FolderDep
-) -> dict[str, Any]:
+@router.post("", status_code=201, response_model=ReplayOut, response_model_exclude_unset=True,
+             responses=errors(400, 404, 409, 422))
+def start_replay(body: ReplayIn, studio: StudioDep, folder: FolderDep) -> ReplayOut:
     """Replay the recordings in sync (a running replay is replaced); 409 while flying."""
     recs = []
     for rid in body.recordings:
@@ -65,33 +78,27 @@ def start_replay(
             recs.append((rid, read_recording(path)))
         except RecordingError as exc:
             raise HTTPException(422, f"recording {rid!r} cannot be replayed: {exc}") from None
-    with _lock:
-        _stop(request, studio)
-        try:
-            studio.loop.begin_replay()
-        except FlightConflict as exc:
-            raise HTTPException(409, str(exc)) from None
-        try:
-            replay = Replay(recs, scene=studio.scene, clock=studio.clock)
-        except ReplayError as exc:
-            studio.loop.end_replay()
-            raise HTTPException(422, str(exc)) from None
-        request.app.state.replay = replay
-        if studio.scene is not None:  # headless: time is kept lazily, nothing to draw
-            replay.start()
-        replay.play()
-    return replay.status()
+    try:
+        replay = studio.start_replay(recs)
+    except FlightConflict as exc:
+        raise HTTPException(409, str(exc)) from None
+    except ReplayError as exc:
+        raise HTTPException(422, str(exc)) from None
+    return ReplayOut.model_validate(replay.status())
 
 
-@router.get("")
-def get_replay(request: Request) -> dict[str, Any]:
+@router.get("", response_model=ReplayOut, response_model_exclude_unset=True)
+def get_replay(request: Request) -> ReplayOut:
     """Where the replay is (``{"state": "idle"}`` when none runs)."""
     replay = _current(request)
-    return {"state": "idle"} if replay is None else {"state": "replaying", **replay.status()}
+    if replay is None:
+        return ReplayOut(state="idle")
+    return ReplayOut.model_validate({"state": "replaying", **replay.status()})
 
 
-@router.put("", responses=errors(409, 422))
-def control_replay(body: ReplayControl, request: Request) -> dict[str, Any]:
+@router.put("", response_model=ReplayOut, response_model_exclude_unset=True,
+            responses=errors(409, 422))
+def control_replay(body: ReplayControl, request: Request) -> ReplayOut:
     """Play / pause (``playing``), scrub (``t_s``), speed; 409 when no replay runs."""
     replay = _current(request)
     if replay is None:
@@ -107,12 +114,11 @@ def control_replay(body: ReplayControl, request: Request) -> dict[str, Any]:
             replay.play()
     except ReplayError as exc:
         raise HTTPException(422, str(exc)) from None
-    return {"state": "replaying", **replay.status()}
+    return ReplayOut.model_validate({"state": "replaying", **replay.status()})
 
 
 @router.delete("", status_code=204)
-def stop_replay(request: Request, studio: StudioDep) -> Response:
+def stop_replay(studio: StudioDep) -> Response:
     """End the replay; the studio goes back to ``idle``."""
-    with _lock:
-        _stop(request, studio)
+    studio.stop_replay()
     return Response(status_code=204)

@@ -31,8 +31,8 @@ class TrainingIn(BaseModel):
         description="learner parameters (learner.airship.AirshipLearnerParams)")
 
 
-@router.post("", status_code=202, response_model=JobIdOut, responses=errors(404, 422))
-def start_training(body: TrainingIn, settings: SettingsDep, jobs: JobsDep) -> dict[str, str]:
+@router.post("", status_code=202, responses=errors(404, 422))
+def start_training(body: TrainingIn, settings: SettingsDep, jobs: JobsDep) -> JobIdOut:
     """Queue a training job → ``{"job_id"}``; follow it at ``/api/jobs/{job_id}``."""
     try:
         request = check_request(settings.recordings_dir, body.recordings, body.params)
@@ -46,4 +46,4 @@ def start_training(body: TrainingIn, settings: SettingsDep, jobs: JobsDep) -> di
          "params": request.params.as_dict()},
         params={"recordings": body.recordings, "params": body.params},
     )
-    return {"job_id": job.id}
+    return JobIdOut(job_id=job.id)

@@ -102,3 +102,28 @@ def test_pilot_takes_over_and_the_rest_is_a_new_pilot_demonstration(tmp_path: Pa
             assert r.status_code == 202, r.text
     finally:
         runner.shutdown()
+
+
+def test_an_unknown_task_is_404_and_a_bad_spec_422_for_the_pilot_and_the_learner(
+        tmp_path: Path) -> None:
+    """The live flight service resolves the task once for both inputs (DESIGN.md §5)."""
+    from learner.airship import AirshipLearnerParams
+    from server.studio import Studio
+    from server.training import check_request, train
+
+    rec = tmp_path / "recordings"
+    rec.mkdir()
+    shutil.copy(BUNDLED / "demo-waypoint-psi-45.mcap", rec)
+    settings = Settings(recordings_dir=rec, calibration_path=tmp_path / "cal.json")
+    request = check_request(rec, ["demo-waypoint-psi-45"], AirshipLearnerParams(
+        replay_sweeps=1).as_dict())
+    learner_id = train(rec, settings.learners_dir, request)["learner_id"]
+    studio = Studio(settings, clock=FakeClock(), record=False)
+    with TestClient(create_app(settings, studio), base_url=LOCAL) as client:
+        for body in ({"input": "sliders"}, {"input": "learner", "learner": learner_id}):
+            r = client.post("/api/flight/start", json={"task": "waypoint-nowhere", **body})
+            assert r.status_code == 404, (body, r.text)
+            assert "waypoint-nowhere" in r.json()["detail"]
+            r = client.post("/api/flight/start", json={"task": {"kind": "warp"}, **body})
+            assert r.status_code == 422, (body, r.text)
+            assert client.get("/api/flight").json()["state"] == "idle"
