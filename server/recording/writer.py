@@ -481,11 +481,11 @@ def _scene(stamp: dict[str, int]) -> dict[str, Any]:
     (cube) in the target frame, the hangar floor outline and a north label in the world frame.
 
     Sizes from ``sim``: the hull ``AirshipParams`` length × diameter (Table 5.1), the
-    box ``BOX_SIZE_M`` (Ch. 5.3.1); the hangar ``server.frames.HANGAR_SIZE_M``, as in the
-    studio's view. Both frames' origins are the nose point, so both shapes are centred
+    box ``BOX_SIZE_M`` (Ch. 5.3.1); the hangar floor the geofence's (``sim.hangar``), as in
+    the studio's view. Both frames' origins are the nose point, so both shapes are centred
     L/2 behind it on their x axis.
     """
-    from server.frames import HANGAR_SIZE_M
+    from sim.hangar import HANGAR_HALF_WIDTH_M
     from sim.params import AirshipParams
     from sim.tasks import BOX_SIZE_M
 
@@ -496,7 +496,7 @@ def _scene(stamp: dict[str, int]) -> dict[str, Any]:
             "color": _rgba(0.85, 0.85, 0.9, 1.0)}  # fmt: skip
     box = {"pose": behind, "size": dict(zip("xyz", map(float, BOX_SIZE_M), strict=True)),
            "color": _rgba(0.2, 0.8, 0.3, 0.35)}  # fmt: skip
-    half = HANGAR_SIZE_M / 2
+    half = HANGAR_HALF_WIDTH_M
     origin = _pose(0.0, 0.0, 0.0, (0.0, 0.0, 0.0, 1.0))
     outline = {
         "type": 1, "pose": origin, "thickness": 0.05, "scale_invariant": False,
