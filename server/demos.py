@@ -51,8 +51,8 @@ def fly_demo(task_id: str, folder: Path, seed: int, index: int = 0) -> dict[str,
 
     An existing recording of the same id is replaced.
     """
-    from server.flight import FlightSession
-    from server.inputs.synthetic import SyntheticSource
+    from server.live.flight import FlightSession
+    from server.live.inputs.synthetic import SyntheticSource
     from server.recording.writer import SessionRecorder
     from sim import AirshipParams, make_task
 

@@ -64,8 +64,8 @@ def fly_mission(learner: Any, task: Any, recordings_dir: Path | None, learner_id
                 progress: Progress | None = None) -> dict[str, Any]:
     """Fly ``learner`` (an AirshipLearner) on ``task`` for ``duration_s`` (default the
     task's); record into ``recordings_dir`` unless it is ``None``. Returns the result."""
-    from server.flight import FlightSession
-    from server.inputs.learner import LearnerSource
+    from server.live.flight import FlightSession
+    from server.live.inputs.learner import LearnerSource
     from server.recording.writer import SessionRecorder
     from sim import AirshipParams
 

@@ -47,7 +47,7 @@ import numpy as np
 
 from learner.airship import AirshipLearner, AirshipLearnerParams, Demonstration
 from learner.case_studies import CaseResult, Figure, LinePanel, Series
-from server.inputs.synthetic import SyntheticSource
+from server.live.inputs.synthetic import SyntheticSource
 from server.missions import HOLD_TOL, fly_mission
 from sim.flight_data import ERROR_COLUMNS as _E
 from sim.flight_data import STATE_COLUMNS as _S
@@ -280,8 +280,8 @@ def takeover_demonstration(learner: AirshipLearner, task: Any, leg: int, seed: i
     task's duration (as in the studio; the station keeping after the last box is
     part of what it shows). Returns what the pilot flew as a demonstration (100 Hz
     states, TaskErrors and commands) and the takeover time, s."""
-    from server.flight import FlightSession
-    from server.inputs.learner import LearnerSource, TakeoverSource
+    from server.live.flight import FlightSession
+    from server.live.inputs.learner import LearnerSource, TakeoverSource
     from sim import AirshipParams
 
     params = AirshipParams()

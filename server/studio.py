@@ -26,19 +26,19 @@ import threading
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from server.clock import Clock
-from server.flight import FlightConflict, FlightLoop, StopSummary
-from server.inputs.api import ApiSource
-from server.inputs.base import InputSource, LinkStatus
-from server.inputs.calibration import Calibration, CalibrationCapture
-from server.inputs.serial_rc import SerialRCSource
-from server.inputs.sliders import SliderSource
+from server.live.clock import Clock
+from server.live.flight import FlightConflict, FlightLoop, StopSummary
+from server.live.inputs.api import ApiSource
+from server.live.inputs.base import InputSource, LinkStatus
+from server.live.inputs.calibration import Calibration, CalibrationCapture
+from server.live.inputs.serial_rc import SerialRCSource
+from server.live.inputs.sliders import SliderSource
 from server.logs import LEVELS
 from server.settings import TOKEN_ENV, Settings, default_recordings_dir, prepare_recordings_dir
 
 if TYPE_CHECKING:
+    from server.live.replay import Replay
     from server.recording.reader import Recording
-    from server.replay import Replay
     from sim import Task
 
 #: how long a stop waits for viser's server thread, s
@@ -101,7 +101,7 @@ class Studio:
         self.scene = None
         self.updater = None
         if viser_server is not None:
-            from server.scene import Scene, SceneUpdater
+            from server.live.scene import Scene, SceneUpdater
 
             self.scene = Scene(viser_server, params)
             self.updater = SceneUpdater(self.scene, self.loop.snapshot, self.link_status,
@@ -153,7 +153,7 @@ class Studio:
         if input_name == "learner":
             if learner is None:
                 raise ValueError("input learner needs \"learner\": a learner id")
-            from server.autonomy import start_autonomy
+            from server.live.autonomy import start_autonomy
 
             task = self.task(task_ref)
             try:
@@ -165,7 +165,7 @@ class Studio:
         if self.loop.mode != "idle":
             raise FlightConflict(f"cannot start a flight while {self.loop.mode}")
         if isinstance(source, (SliderSource, ApiSource)):
-            from server.inputs.base import NEUTRAL_STICKS_US
+            from server.live.inputs.base import NEUTRAL_STICKS_US
 
             source.set_sticks(*NEUTRAL_STICKS_US)  # every flight starts on neutral sticks
         return self.loop.start(task, source, pilot)
@@ -204,7 +204,7 @@ class Studio:
         """Replay ``(id, recording)`` pairs in sync in the 3D view, replacing a running
         replay; raises FlightConflict (a flight is on) or ReplayError (they cannot be
         replayed; the studio stays idle)."""
-        from server.replay import Replay, ReplayError
+        from server.live.replay import Replay, ReplayError
 
         with self._replay_lock:
             self._stop_replay()

@@ -18,10 +18,10 @@ import time
 import numpy as np
 
 from server.benchmarks import BenchRow
-from server.clock import Clock, Pacer
-from server.flight import FlightLoop
-from server.inputs.api import ApiSource
-from server.inputs.serial_rc import SerialRCSource
+from server.live.clock import Clock, Pacer
+from server.live.flight import FlightLoop
+from server.live.inputs.api import ApiSource
+from server.live.inputs.serial_rc import SerialRCSource
 
 AREA = "flight"
 
@@ -66,7 +66,7 @@ def _serial_latency(frames: int) -> tuple[list[float], list[float]]:
     """(write → scene pushed, write → parsed) for ``frames`` RC lines, s."""
     import viser
 
-    from server.scene import Scene, SceneUpdater
+    from server.live.scene import Scene, SceneUpdater
     from sim import make_task
 
     master, slave = os.openpty()

@@ -34,8 +34,8 @@ class _NoOpRecorder:
 
 
 def _session(recorder: Any) -> Any:
-    from server.flight import FlightSession
-    from server.inputs.synthetic import SyntheticSource
+    from server.live.flight import FlightSession
+    from server.live.inputs.synthetic import SyntheticSource
     from sim import make_task
 
     task = make_task("waypoint-x+7.0")

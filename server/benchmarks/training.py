@@ -141,8 +141,8 @@ def _quadratic_latency_ms(learner: object, states: list[np.ndarray]) -> tuple[fl
 
 
 def _pilot_speed(folder: Path) -> float:
-    from server.flight import FlightSession
-    from server.inputs.synthetic import SyntheticSource
+    from server.live.flight import FlightSession
+    from server.live.inputs.synthetic import SyntheticSource
     from server.recording.writer import SessionRecorder
     from sim import AirshipParams, make_task
 

@@ -14,7 +14,7 @@ from fastapi import APIRouter, HTTPException
 from pydantic import BaseModel, Field, RootModel
 
 from server.deps import StudioDep
-from server.flight import FlightConflict
+from server.live.flight import FlightConflict
 from server.routes.errors import errors
 from server.routes.tasks import TaskOut, task_out
 from server.studio import InputUnavailable, NotFound

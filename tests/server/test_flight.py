@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from server.clock import FakeClock, Pacer
-from server.flight import FlightConflict, FlightLoop, FlightSession
-from server.frames import ned_to_scene_pose, ned_to_scene_position
-from server.inputs.api import ApiSource
-from server.inputs.synthetic import SyntheticSource
+from server.live.clock import FakeClock, Pacer
+from server.live.flight import FlightConflict, FlightLoop, FlightSession
+from server.live.frames import ned_to_scene_pose, ned_to_scene_position
+from server.live.inputs.api import ApiSource
+from server.live.inputs.synthetic import SyntheticSource
 from sim import make_task
 
 

@@ -10,7 +10,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from server.app import create_app
-from server.inputs.serial_rc import SerialRCSource, parse_frame
+from server.live.inputs.serial_rc import SerialRCSource, parse_frame
 from server.settings import Settings
 from server.studio import Studio
 from tests.server.conftest import LOCAL

@@ -9,11 +9,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from server.clock import FakeClock
-from server.inputs.api import ApiSource
-from server.inputs.base import check_sticks
-from server.inputs.calibration import Calibration, CalibrationCapture, ChannelCalibration
-from server.inputs.serial_rc import FAILSAFE_S, SerialRCSource, parse_frame
+from server.live.clock import FakeClock
+from server.live.inputs.api import ApiSource
+from server.live.inputs.base import check_sticks
+from server.live.inputs.calibration import Calibration, CalibrationCapture, ChannelCalibration
+from server.live.inputs.serial_rc import FAILSAFE_S, SerialRCSource, parse_frame
 from sim import sticks_to_command
 
 #: the default channel map without deadband: sticks = raw channels

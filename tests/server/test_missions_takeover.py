@@ -11,8 +11,8 @@ import pytest
 from fastapi.testclient import TestClient
 
 from server.app import create_app
-from server.clock import FakeClock
 from server.jobs import JobRunner
+from server.live.clock import FakeClock
 from server.recording import store
 from server.recording.reader import read_recording
 from server.settings import Settings

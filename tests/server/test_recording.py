@@ -285,7 +285,7 @@ class _StuckDisk(_FullDisk):
 
 
 def test_add_never_waits_for_the_disk(tmp_path: Path) -> None:
-    from server.flight import FlightSession
+    from server.live.flight import FlightSession
     from sim.tasks import make_task
     from tests.server.test_recording_util import ConstantSticks
 

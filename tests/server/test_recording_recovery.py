@@ -25,7 +25,7 @@ CHILD = textwrap.dedent(
     import sys, time
     sys.path.insert(0, sys.argv[2])
     from test_recording_util import ConstantSticks, META
-    from server.flight import FlightSession
+    from server.live.flight import FlightSession
     from server.recording.writer import SessionRecorder
     from sim.tasks import make_task
 

@@ -8,8 +8,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from server.flight import FlightSample, FlightSession
-from server.inputs.base import InputSource, PilotInput
+from server.live.flight import FlightSample, FlightSession
+from server.live.inputs.base import InputSource, PilotInput
 from server.recording.writer import SessionRecorder
 from sim.tasks import make_task
 from sim.thrusters import sticks_to_command

@@ -11,10 +11,10 @@ import pytest
 from fastapi.testclient import TestClient
 
 from server.app import create_app
-from server.clock import FakeClock
-from server.frames import ned_to_scene_position
+from server.live.clock import FakeClock
+from server.live.frames import ned_to_scene_position
+from server.live.replay import Replay, ReplayError, Track, plot_data
 from server.recording.reader import read_recording
-from server.replay import Replay, ReplayError, Track, plot_data
 from server.settings import Settings
 from server.studio import Studio
 from tests.server.conftest import LOCAL
@@ -81,7 +81,7 @@ def _free_port() -> int:
 def test_replay_draws_pilot_and_ghost_in_the_scene(folder: Path) -> None:
     import viser
 
-    from server.scene import Scene
+    from server.live.scene import Scene
 
     server = viser.ViserServer(host="127.0.0.1", port=_free_port(), verbose=False)
     try:

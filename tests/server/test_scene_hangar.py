@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 import viser
 
-from server.clock import FakeClock
-from server.flight import FlightLoop
-from server.inputs.api import ApiSource
-from server.scene import Scene, hangar_edges, hud_markdown
+from server.live.clock import FakeClock
+from server.live.flight import FlightLoop
+from server.live.inputs.api import ApiSource
+from server.live.scene import Scene, hangar_edges, hud_markdown
 from sim import make_task
 from sim.hangar import HANGAR_HALF_WIDTH_M, HANGAR_HEIGHT_M
 from tests.server.conftest import free_port

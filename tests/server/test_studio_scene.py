@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 import viser
 
-from server.clock import FakeClock
-from server.flight import FlightLoop
-from server.inputs.api import ApiSource
-from server.scene import Scene, SceneUpdater
+from server.live.clock import FakeClock
+from server.live.flight import FlightLoop
+from server.live.inputs.api import ApiSource
+from server.live.scene import Scene, SceneUpdater
 from sim import AirshipState, TargetPose, make_task
 from tests.server.conftest import free_port
 

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from server.clock import Clock
+from server.live.clock import Clock
 from server.recording.reader import Recording, cumulative_return, state_rewards
 from sim.flight_data import STATE_COLUMNS as _S
 

@@ -26,8 +26,8 @@ from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from typing import Any, Literal, Protocol
 
-from server.clock import Clock, Pacer
-from server.inputs.base import InputSource, LinkStatus, PilotInput
+from server.live.clock import Clock, Pacer
+from server.live.inputs.base import InputSource, LinkStatus, PilotInput
 from server.recording.store import new_id
 
 Mode = Literal["idle", "flying", "replaying"]
@@ -386,7 +386,7 @@ class FlightLoop:
     def warm_up(self) -> None:
         """One throwaway step, so the first real flight does not pay for loading the
         simulator's compiled (numba) code — ~1 s that would stall the first second."""
-        from server.inputs.api import ApiSource
+        from server.live.inputs.api import ApiSource
         from sim import CATALOGUE
 
         FlightSession(next(iter(CATALOGUE.values())), ApiSource(self.params), None,

@@ -17,7 +17,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from server.inputs.base import NEUTRAL_STICKS_US, DeviceFreeSource, InputSource, PilotInput
+from server.live.inputs.base import NEUTRAL_STICKS_US, DeviceFreeSource, InputSource, PilotInput
 
 
 class LearnerSource(DeviceFreeSource):

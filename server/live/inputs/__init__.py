@@ -1,6 +1,6 @@
 """Input sources of the flight loop: one interface (base.InputSource), any pilot
 (DESIGN.md §3; ARCHITECTURE.md "inputs → flight loop")."""
 
-from server.inputs.base import InputSource, LinkStatus, PilotInput
+from server.live.inputs.base import InputSource, LinkStatus, PilotInput
 
 __all__ = ["InputSource", "LinkStatus", "PilotInput"]

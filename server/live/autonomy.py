@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from server.inputs.learner import LearnerSource, TakeoverSource
+from server.live.inputs.learner import LearnerSource, TakeoverSource
 
 if TYPE_CHECKING:
     from sim import Task
@@ -36,7 +36,7 @@ def start_autonomy(studio: Any, task: Task, learner_id: str, takeover_input: str
     id), ``server.studio.InputUnavailable`` / ``FlightConflict`` as
     :meth:`server.studio.Studio.start_flight` — in every case before anything changed.
     """
-    from server.inputs.base import NEUTRAL_STICKS_US, StickSource
+    from server.live.inputs.base import NEUTRAL_STICKS_US, StickSource
     from server.training import load_learner
 
     learner = load_learner(studio.settings.learners_dir, learner_id)

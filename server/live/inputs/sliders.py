@@ -6,7 +6,7 @@ from typing import Any
 
 import viser
 
-from server.inputs.base import StickSource
+from server.live.inputs.base import StickSource
 from sim.rc import NEUTRAL_STICKS_US, STICK_MAX_US, STICK_MIN_US
 
 

@@ -20,9 +20,9 @@ from typing import Any
 
 import serial
 
-from server.clock import Clock
-from server.inputs.base import LinkStatus, PilotInput, StickSource
-from server.inputs.calibration import Calibration, CalibrationCapture
+from server.live.clock import Clock
+from server.live.inputs.base import LinkStatus, PilotInput, StickSource
+from server.live.inputs.calibration import Calibration, CalibrationCapture
 from sim.rc import FRAME_MAX_US, FRAME_MIN_US
 
 #: no valid frame for this long → failsafe, s (DESIGN.md §3)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from server.inputs.base import StickSource
+from server.live.inputs.base import StickSource
 
 
 class ApiSource(StickSource):

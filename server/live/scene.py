@@ -37,11 +37,11 @@ import numpy as np
 import numpy.typing as npt
 import viser
 
-from server import frames
-from server.clock import Clock
-from server.flight import FlightSample, FlightSnapshot
-from server.frames import HANGAR_SIZE_M, ned_to_scene_pose, ned_to_scene_position
-from server.inputs.base import LinkStatus
+from server.live import frames
+from server.live.clock import Clock
+from server.live.flight import FlightSample, FlightSnapshot
+from server.live.frames import HANGAR_SIZE_M, ned_to_scene_pose, ned_to_scene_position
+from server.live.inputs.base import LinkStatus
 
 RGB = tuple[int, int, int]
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from server.inputs.base import PilotInput, StickSource
+from server.live.inputs.base import PilotInput, StickSource
 
 
 class SyntheticSource(StickSource):
