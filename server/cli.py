@@ -16,9 +16,10 @@ import sys
 COMMANDS: dict[str, tuple[str, str]] = {
     "serve": ("server.studio", "run the studio (prints the URL to open)"),
     "demos": ("server.demos", "regenerate the bundled demonstrations with the synthetic pilot"),
-    "train": ("server.training", "train a learner from recordings"),
-    "mission": ("server.missions", "fly a learner on a task into a recording"),
-    "practice": ("server.practice", "a learner practises a task in the simulator (a new learner)"),
+    "train": ("server.learning.training", "train a learner from recordings"),
+    "mission": ("server.learning.missions", "fly a learner on a task into a recording"),
+    "practice": ("server.learning.practice",
+                 "a learner practises a task in the simulator (a new learner)"),
     "reproduce": ("server.reproduce", "re-run the dissertation's case studies"),
     "info": ("server.recording.info", "summarise an MCAP recording"),
     "bench": ("server.benchmarks", "print the performance table"),

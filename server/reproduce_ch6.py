@@ -47,8 +47,8 @@ import numpy as np
 
 from learner.airship import AirshipLearner, AirshipLearnerParams, Demonstration
 from learner.case_studies import CaseResult, Figure, LinePanel, Series
+from server.learning.missions import HOLD_TOL, fly_mission
 from server.live.inputs.synthetic import SyntheticSource
-from server.missions import HOLD_TOL, fly_mission
 from sim.flight_data import ERROR_COLUMNS as _E
 from sim.flight_data import STATE_COLUMNS as _S
 
@@ -74,8 +74,8 @@ HOLD_S = 10.0
 
 
 def _demos(ids: list[str] | None = None) -> list[Demonstration]:
+    from server.learning.training import load_demonstration
     from server.recording import store
-    from server.training import load_demonstration
 
     chosen = ids if ids is not None else [i for i in store.recording_ids(RECORDINGS)
                                           if i.startswith("demo-")]

@@ -371,7 +371,7 @@ def run(args: argparse.Namespace) -> int:
     import viser
 
     from server.app import create_app
-    from server.jobs import JobRunner
+    from server.learning.jobs import JobRunner
     from server.logs import configure as configure_log
 
     try:

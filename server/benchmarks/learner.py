@@ -354,7 +354,7 @@ def regression_shares() -> dict[str, dict[str, Any]]:
     (the dissertation's plain Eq. 3.31): {unit: {"ours": counts, "plain": counts}}."""
     from learner.airship import AirshipLearner, lateral_state, longitudinal_state
     from learner.lwr import count_outcomes
-    from server.missions import fly_mission
+    from server.learning.missions import fly_mission
     from server.reproduce_ch6 import _demos
     from sim import make_task
 

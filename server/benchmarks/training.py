@@ -38,7 +38,7 @@ RECORDINGS = Path(__file__).resolve().parents[2] / "recordings"
 
 
 def _train_s(ids: list[str], folder: Path, params: dict[str, Any]) -> tuple[float, str]:
-    from server.training import check_request, train
+    from server.learning.training import check_request, train
 
     request = check_request(RECORDINGS, ids, params)
     t0 = time.perf_counter()
@@ -47,8 +47,8 @@ def _train_s(ids: list[str], folder: Path, params: dict[str, Any]) -> tuple[floa
 
 
 def rows(quick: bool) -> list[BenchRow]:
+    from server.learning.training import load_learner
     from server.recording import store
-    from server.training import load_learner
 
     ids = [i for i in store.recording_ids(RECORDINGS) if i.startswith("demo-")]
     if quick:
@@ -104,7 +104,7 @@ def _practice_rows(learner: object, flights: int) -> list[BenchRow]:
 def _mission(learner: object, folder: Path) -> tuple[dict[str, Any], list[np.ndarray]]:
     """Fly x = 7 m; also collect the decision states for the baseline."""
     from learner.airship import AirshipLearner, longitudinal_state
-    from server.missions import fly_mission
+    from server.learning.missions import fly_mission
     from sim import make_task
 
     assert isinstance(learner, AirshipLearner)

@@ -36,8 +36,8 @@ def start_autonomy(studio: Any, task: Task, learner_id: str, takeover_input: str
     id), ``server.studio.InputUnavailable`` / ``FlightConflict`` as
     :meth:`server.studio.Studio.start_flight` — in every case before anything changed.
     """
+    from server.learning.training import load_learner
     from server.live.inputs.base import NEUTRAL_STICKS_US, StickSource
-    from server.training import load_learner
 
     learner = load_learner(studio.settings.learners_dir, learner_id)
     pilot_source = studio.source(takeover_input)

@@ -15,12 +15,12 @@ from fastapi import APIRouter, HTTPException
 from pydantic import BaseModel, ConfigDict, Field
 
 from server.deps import SettingsDep
-from server.jobs import JobRequestError
-from server.practice import check_request, practice_job
+from server.learning.jobs import JobRequestError
+from server.learning.practice import check_request, practice_job
+from server.learning.training import describe_learner, list_learners
 from server.routes.errors import errors
 from server.routes.jobs import JobIdOut, JobsDep
 from server.routes.recordings import IdPath
-from server.training import describe_learner, list_learners
 
 router = APIRouter(prefix="/api/learners", tags=["learners"])
 

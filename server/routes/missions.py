@@ -15,8 +15,8 @@ from fastapi import APIRouter, HTTPException
 from pydantic import BaseModel, Field
 
 from server.deps import SettingsDep
-from server.jobs import JobRequestError
-from server.missions import check_request, mission_job
+from server.learning.jobs import JobRequestError
+from server.learning.missions import check_request, mission_job
 from server.routes.errors import errors
 from server.routes.jobs import JobIdOut, JobsDep
 from server.routes.recordings import IdItem

@@ -14,11 +14,11 @@ from fastapi import APIRouter, HTTPException
 from pydantic import BaseModel, Field
 
 from server.deps import SettingsDep
-from server.jobs import JobRequestError
+from server.learning.jobs import JobRequestError
+from server.learning.training import check_request, training_job
 from server.routes.errors import errors
 from server.routes.jobs import JobIdOut, JobsDep
 from server.routes.recordings import IdItem
-from server.training import check_request, training_job
 
 router = APIRouter(prefix="/api/training", tags=["training"])
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from server import reproduce
-from server.missions import fly_mission
+from server.learning.missions import fly_mission
 from server.recording import store
 from server.reproduce_ch6 import RECORDINGS, ch6_demonstrated
 

@@ -128,9 +128,9 @@ def test_compiled_selection_equals_the_reference_on_the_bench_datasets(uniform: 
 
 def test_compiled_selection_equals_the_reference_on_a_trained_airship_unit() -> None:
     from learner.airship import AirshipLearner
+    from server.learning.training import load_demonstration
     from server.recording.store import recording_path
     from server.reproduce_ch6 import RECORDINGS
-    from server.training import load_demonstration
 
     demo = load_demonstration(recording_path(RECORDINGS, "demo-waypoint-xp7_0"))
     trained = AirshipLearner()

@@ -36,7 +36,7 @@ def test_return_to_go_refuses_gamma_one() -> None:
 
 @pytest.fixture(scope="module")
 def learner() -> AirshipLearner:
-    from server.training import load_demonstration
+    from server.learning.training import load_demonstration
 
     demos = [load_demonstration(BUNDLED / f"{rid}.mcap")
              for rid in ("demo-waypoint-xp3_5", "demo-waypoint-xp7_0")]
@@ -52,7 +52,7 @@ SHORT = replace(make_task("waypoint-x+3.5"), duration_s=20.0)
 def test_flight_is_the_studios_mission_flight(learner: AirshipLearner) -> None:
     # the headless practice flight and the studio's mission path (FlightSession +
     # LearnerSource, recorded) fly the same learner to the same return
-    from server.missions import fly_mission
+    from server.learning.missions import fly_mission
 
     mission = fly_mission(learner, SHORT, None, "test", learn=False)
     assert fly(learner, SHORT).return_ == pytest.approx(mission["return"], abs=1e-9)

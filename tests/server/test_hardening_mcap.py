@@ -11,7 +11,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from server.app import create_app
-from server.jobs import JobRunner
+from server.learning.jobs import JobRunner
 from server.recording.reader import RecordingError, read_recording
 from server.recording.recovery import recover_folder
 from server.settings import Settings

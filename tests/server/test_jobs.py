@@ -12,7 +12,7 @@ import pytest
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
 
-from server.jobs import JobContext, JobRunner
+from server.learning.jobs import JobContext, JobRunner
 from server.routes import jobs as jobs_routes
 
 # ---- job functions (module level: the spawned worker imports them by name) ----------------

@@ -15,7 +15,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from server.jobs import JobRunner
+from server.learning.jobs import JobRunner
 from tests.server.test_jobs import pid_alive, wait_for
 
 HERE = Path(__file__).resolve().parent
@@ -27,7 +27,7 @@ SERVER = textwrap.dedent(
     import contextlib, sys
     import uvicorn
     from fastapi import FastAPI
-    from server.jobs import JobRunner
+    from server.learning.jobs import JobRunner
     from server.routes import jobs as jobs_routes
     import test_jobs
 

@@ -11,7 +11,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from server.app import create_app
-from server.jobs import JobRunner
+from server.learning.jobs import JobRunner
 from server.live.clock import FakeClock
 from server.recording import store
 from server.recording.reader import read_recording
@@ -23,8 +23,8 @@ BUNDLED = Path(__file__).resolve().parents[2] / "recordings"
 
 def test_pilot_takes_over_and_the_rest_is_a_new_pilot_demonstration(tmp_path: Path) -> None:
     from learner.airship import AirshipLearnerParams
+    from server.learning.training import check_request, train
     from server.studio import Studio
-    from server.training import check_request, train
 
     rec = tmp_path / "recordings"
     rec.mkdir()
@@ -108,8 +108,8 @@ def test_an_unknown_task_is_404_and_a_bad_spec_422_for_the_pilot_and_the_learner
         tmp_path: Path) -> None:
     """The live flight service resolves the task once for both inputs (DESIGN.md §5)."""
     from learner.airship import AirshipLearnerParams
+    from server.learning.training import check_request, train
     from server.studio import Studio
-    from server.training import check_request, train
 
     rec = tmp_path / "recordings"
     rec.mkdir()

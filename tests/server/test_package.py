@@ -21,7 +21,7 @@ from fastapi.testclient import TestClient
 
 from server import __version__
 from server.app import create_app
-from server.jobs import JobRunner
+from server.learning.jobs import JobRunner
 from server.settings import (
     Settings,
     bundled_recordings_dir,

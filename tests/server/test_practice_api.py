@@ -12,7 +12,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from server.app import create_app
-from server.jobs import JobRunner
+from server.learning.jobs import JobRunner
 from server.settings import Settings
 from tests.server.conftest import LOCAL
 

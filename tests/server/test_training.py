@@ -14,7 +14,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from server.app import create_app
-from server.jobs import JobRunner
+from server.learning.jobs import JobRunner
 from server.settings import Settings
 from tests.server.conftest import LOCAL
 
@@ -124,7 +124,7 @@ def test_bad_mission_requests_get_4xx(api: tuple[TestClient, JobRunner]) -> None
 
 
 def test_cli_train_and_mission(folder: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from server import missions, training
+    from server.learning import missions, training
 
     def parse(module: Any, argv: list[str]) -> argparse.Namespace:
         parser = argparse.ArgumentParser()

@@ -24,7 +24,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from server.jobs import JobRequestError
+from server.learning.jobs import JobRequestError
 
 Progress = Callable[..., None]
 
@@ -34,7 +34,7 @@ def check_request(learners_dir: Path, learner_id: str, task_ref: Any,
     """Validate a practice request; (``sim.Task``, ``PracticeParams``). Raises
     JobRequestError (404: unknown learner or task id; 422: bad spec or parameters)."""
     from learner.airship.practice import PracticeParams
-    from server.missions import check_request as check_mission
+    from server.learning.missions import check_request as check_mission
 
     task = check_mission(learners_dir, learner_id, task_ref)
     kwargs: dict[str, Any] = {k: tuple(v) if k == "window_s" else v for k, v in params.items()}
@@ -49,7 +49,7 @@ def run_practice(learners_dir: Path, learner_id: str, task_ref: Any, params: dic
                  progress: Progress | None = None) -> dict[str, Any]:
     """Check, load, practise and save; returns the result of the module docstring."""
     from learner.airship.practice import PracticeResult, practise
-    from server.training import load_learner, save_learner
+    from server.learning.training import load_learner, save_learner
 
     task, practice_params = check_request(learners_dir, learner_id, task_ref, params)
     learner = load_learner(learners_dir, learner_id)
@@ -97,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.learners_dir is None:
         args.learners_dir = Settings(recordings_dir=args.recordings_dir).learners_dir
-    from server.missions import task_argument
+    from server.learning.missions import task_argument
 
     try:
         task_ref = task_argument(args.task)

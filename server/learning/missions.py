@@ -29,7 +29,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from server.jobs import JobRequestError
+from server.learning.jobs import JobRequestError
 from server.recording import store
 
 Progress = Callable[[float, str], None]
@@ -40,7 +40,7 @@ HOLD_TOL = (0.3, 0.2, math.radians(3.0))
 def check_request(learners_dir: Path, learner_id: str, task_ref: Any,
                   duration_s: float | None = None) -> Any:
     """Validate a mission request; returns the ``sim.Task``. Raises JobRequestError."""
-    from server.training import learner_path
+    from server.learning.training import learner_path
     from sim import make_task
 
     try:
@@ -130,7 +130,7 @@ def run_mission(learners_dir: Path, recordings_dir: Path | None, learner_id: str
                 learn: bool = True, duration_s: float | None = None,
                 progress: Progress | None = None) -> dict[str, Any]:
     """Check the request, load the learner and fly (the function the route and the CLI call)."""
-    from server.training import load_learner
+    from server.learning.training import load_learner
 
     task = check_request(learners_dir, learner_id, task_ref, duration_s)
     learner = load_learner(learners_dir, learner_id)

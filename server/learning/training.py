@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from learner.airship import AirshipLearner, AirshipLearnerParams, Demonstration
-from server.jobs import JobRequestError
+from server.learning.jobs import JobRequestError
 from server.recording import store
 
 Progress = Callable[[float, str], None]
