@@ -307,7 +307,7 @@ def viser_peer_ok(settings: Settings, viser_port: int, host: str | None,
     port (the embedded view) or the studio's port (the dashboard)."""
     from urllib.parse import urlsplit
 
-    from server.deps import host_name
+    from server.api.deps import host_name
 
     if host is not None and not settings.host_allowed(host_name(host)):
         return False
@@ -370,7 +370,7 @@ def run(args: argparse.Namespace) -> int:
     import uvicorn
     import viser
 
-    from server.app import create_app
+    from server.api.app import create_app
     from server.learning.jobs import JobRunner
     from server.logs import configure as configure_log
 

@@ -17,7 +17,7 @@ import viser
 import websockets.exceptions
 import websockets.sync.client
 
-from server.app import create_app
+from server.api.app import create_app
 from server.settings import Settings
 from tests.server.conftest import Served, start_studio
 
@@ -169,7 +169,7 @@ def test_a_422_echoing_a_nan_query_value_serialises() -> None:
     from fastapi import FastAPI
     from fastapi.testclient import TestClient
 
-    from server.app import validation_error
+    from server.api.app import validation_error
 
     app = FastAPI()
     app.add_exception_handler(__import__("fastapi").exceptions.RequestValidationError,

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from server.app import create_app
+from server.api.app import create_app
 from server.learning.jobs import JobRunner
 from server.recording.reader import RecordingError, read_recording
 from server.recording.recovery import recover_folder

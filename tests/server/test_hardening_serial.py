@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from server.app import create_app
+from server.api.app import create_app
 from server.live.inputs.serial_rc import SerialRCSource, parse_frame
 from server.settings import Settings
 from server.studio import Studio

@@ -15,10 +15,10 @@ import pytest
 import uvicorn
 from fastapi.testclient import TestClient
 
-from server.app import create_app
+from server.api.app import create_app
+from server.api.routes.recordings import MAX_UPLOAD_BYTES
 from server.benchmarks.http import big_recording
 from server.recording import store
-from server.routes.recordings import MAX_UPLOAD_BYTES
 from server.settings import Settings
 from server.studio import Studio
 from tests.server.conftest import LOCAL
@@ -111,7 +111,7 @@ def test_declared_oversize_is_refused_before_the_body_is_read(live: int,
 def test_stream_beyond_the_limit_without_length_is_cut_at_the_limit(
         studio: Studio, monkeypatch: pytest.MonkeyPatch) -> None:
     """A chunked body (no Content-Length) is counted as it arrives: 413, temp file gone."""
-    from server.routes import recordings
+    from server.api.routes import recordings
 
     monkeypatch.setattr(recordings, "MAX_UPLOAD_BYTES", 1000)
     with TestClient(create_app(studio.settings, studio), base_url=LOCAL) as client:

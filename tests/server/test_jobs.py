@@ -12,8 +12,8 @@ import pytest
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
 
+from server.api.routes import jobs as jobs_routes
 from server.learning.jobs import JobContext, JobRunner
-from server.routes import jobs as jobs_routes
 
 # ---- job functions (module level: the spawned worker imports them by name) ----------------
 

@@ -28,7 +28,7 @@ SERVER = textwrap.dedent(
     import uvicorn
     from fastapi import FastAPI
     from server.learning.jobs import JobRunner
-    from server.routes import jobs as jobs_routes
+    from server.api.routes import jobs as jobs_routes
     import test_jobs
 
     folder, port, pid_file = sys.argv[1], int(sys.argv[2]), sys.argv[3]

@@ -20,7 +20,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from server import __version__
-from server.app import create_app
+from server.api.app import create_app
 from server.learning.jobs import JobRunner
 from server.settings import (
     Settings,

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from server.app import create_app
+from server.api.app import create_app
 from server.learning.jobs import JobRunner
 from server.settings import Settings
 from tests.server.conftest import LOCAL

@@ -14,7 +14,7 @@ import uvicorn
 from fastapi.testclient import TestClient
 from mcap.writer import Writer
 
-from server.app import create_app
+from server.api.app import create_app
 from server.recording.reader import read_recording
 from server.settings import Settings
 from tests.server.conftest import LOCAL

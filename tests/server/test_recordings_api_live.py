@@ -11,7 +11,7 @@ import numpy as np
 from fastapi.testclient import TestClient
 from mcap.reader import make_reader
 
-from server.app import create_app
+from server.api.app import create_app
 from server.recording import schemas
 from server.settings import Settings
 from server.studio import Studio

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
-from server.app import create_app
+from server.api.app import create_app
 from server.live.clock import FakeClock
 from server.live.frames import ned_to_scene_position
 from server.live.replay import Replay, ReplayError, Track, plot_data

@@ -10,7 +10,7 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from server.app import create_app
+from server.api.app import create_app
 from server.settings import Settings
 from server.studio import Studio
 from tests.server.conftest import LOCAL

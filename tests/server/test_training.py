@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from server.app import create_app
+from server.api.app import create_app
 from server.learning.jobs import JobRunner
 from server.settings import Settings
 from tests.server.conftest import LOCAL

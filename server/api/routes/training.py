@@ -13,12 +13,12 @@ from typing import Any
 from fastapi import APIRouter, HTTPException
 from pydantic import BaseModel, Field
 
-from server.deps import SettingsDep
+from server.api.deps import SettingsDep
+from server.api.routes.errors import errors
+from server.api.routes.jobs import JobIdOut, JobsDep
+from server.api.routes.recordings import IdItem
 from server.learning.jobs import JobRequestError
 from server.learning.training import check_request, training_job
-from server.routes.errors import errors
-from server.routes.jobs import JobIdOut, JobsDep
-from server.routes.recordings import IdItem
 
 router = APIRouter(prefix="/api/training", tags=["training"])
 

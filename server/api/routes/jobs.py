@@ -15,8 +15,8 @@ from fastapi import APIRouter, Depends, HTTPException, Request
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, Field
 
+from server.api.routes.errors import errors
 from server.learning.jobs import Job, JobRunner, JobStatus
-from server.routes.errors import errors
 
 router = APIRouter(prefix="/api/jobs", tags=["jobs"])
 

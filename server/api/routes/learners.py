@@ -14,13 +14,13 @@ from typing import Any
 from fastapi import APIRouter, HTTPException
 from pydantic import BaseModel, ConfigDict, Field
 
-from server.deps import SettingsDep
+from server.api.deps import SettingsDep
+from server.api.routes.errors import errors
+from server.api.routes.jobs import JobIdOut, JobsDep
+from server.api.routes.recordings import IdPath
 from server.learning.jobs import JobRequestError
 from server.learning.practice import check_request, practice_job
 from server.learning.training import describe_learner, list_learners
-from server.routes.errors import errors
-from server.routes.jobs import JobIdOut, JobsDep
-from server.routes.recordings import IdPath
 
 router = APIRouter(prefix="/api/learners", tags=["learners"])
 

@@ -13,10 +13,10 @@ from typing import Any, Literal
 from fastapi import APIRouter, HTTPException
 from pydantic import BaseModel, Field, RootModel
 
-from server.deps import StudioDep
+from server.api.deps import StudioDep
+from server.api.routes.errors import errors
+from server.api.routes.tasks import TaskOut, task_out
 from server.live.flight import FlightConflict
-from server.routes.errors import errors
-from server.routes.tasks import TaskOut, task_out
 from server.studio import InputUnavailable, NotFound
 from sim import rc
 

@@ -25,9 +25,8 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match, Mount, compile_path
 from starlette.types import Scope
 
-from server.deps import UNSAFE_METHODS, RequestGuard, require_token
-from server.logs import RequestLog
-from server.routes import (
+from server.api.deps import UNSAFE_METHODS, RequestGuard, require_token
+from server.api.routes import (
     flight,
     health,
     jobs,
@@ -39,8 +38,9 @@ from server.routes import (
     training,
     view,
 )
-from server.routes.errors import MEANING
-from server.routes.health import package_version
+from server.api.routes.errors import MEANING
+from server.api.routes.health import package_version
+from server.logs import RequestLog
 from server.settings import Settings, static_dir
 
 if TYPE_CHECKING:

@@ -13,13 +13,13 @@ from typing import Literal
 from fastapi import APIRouter, HTTPException, Request, Response
 from pydantic import BaseModel, ConfigDict, Field
 
-from server.deps import StudioDep
+from server.api.deps import StudioDep
+from server.api.routes.errors import errors
+from server.api.routes.recordings import FolderDep, IdItem, checked_id
 from server.live.flight import FlightConflict
 from server.live.replay import MAX_SPEED, MAX_TRACKS, MIN_SPEED, Replay, ReplayError
 from server.recording import store
 from server.recording.reader import RecordingError, read_recording
-from server.routes.errors import errors
-from server.routes.recordings import FolderDep, IdItem, checked_id
 
 router = APIRouter(prefix="/api/replay", tags=["replay"])
 

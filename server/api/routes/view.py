@@ -17,7 +17,7 @@ from fastapi import APIRouter, HTTPException, Request, WebSocket
 from fastapi.responses import FileResponse
 from websockets.asyncio.client import connect as ws_connect
 
-from server.deps import token_ok
+from server.api.deps import token_ok
 
 router = APIRouter(tags=["view"], include_in_schema=False)
 

@@ -22,9 +22,9 @@ from fastapi.responses import FileResponse
 from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 
+from server.api.routes.errors import errors
 from server.recording import store
 from server.recording.reader import RecordingError
-from server.routes.errors import errors
 
 router = APIRouter(prefix="/api/recordings", tags=["recordings"])
 
