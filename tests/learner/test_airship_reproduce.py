@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from server import reproduce
+from server.cli import reproduce
+from server.cli.reproduce_ch6 import RECORDINGS, ch6_demonstrated
 from server.learning.missions import fly_mission
 from server.recording import store
-from server.reproduce_ch6 import RECORDINGS, ch6_demonstrated
 
 
 def test_ch6_cases_are_registered() -> None:
@@ -40,8 +40,8 @@ def test_takeover_demonstration_starts_where_the_leg_begins(tmp_path: Path) -> N
     # Ch. 1.2.6 headless: the learner flies until the second leg begins, then the pilot.
     # Reference: the same learner (trained afresh, deterministic) flown by the mission path
     # (server.missions.fly_mission, recorded); its target track changes at the leg start
+    from server.cli.reproduce_ch6 import _demos, _trained, takeover_demonstration
     from server.recording.reader import read_recording
-    from server.reproduce_ch6 import _demos, _trained, takeover_demonstration
     from sim import make_task
 
     demos = _demos(["demo-waypoint-psi-45", "demo-waypoint-z-6_5"])
@@ -64,7 +64,7 @@ def test_mission_3d_numbers_measure_the_drift_beyond_the_descent_start_error() -
     # then the descent; reference values worked by hand from the arrays below
     from types import SimpleNamespace
 
-    from server.reproduce_ch6 import _mission_3d_numbers
+    from server.cli.reproduce_ch6 import _mission_3d_numbers
 
     t = np.arange(10.0)
     target = np.zeros((10, 4))

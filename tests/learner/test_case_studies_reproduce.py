@@ -7,8 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from server import reproduce
-from server.cli import main
+from server.cli import main, reproduce
 
 
 def test_quick_run_writes_summary_and_figures(tmp_path: Path) -> None:

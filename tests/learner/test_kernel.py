@@ -106,14 +106,14 @@ def assert_same_selection(learner: LWRQ, states: np.ndarray) -> None:
 
 
 def bench_learner(n: int, uniform: bool, seed: int = 2) -> LWRQ:
-    from server.benchmarks.learner import _learner
+    from server.cli.benchmarks.learner import _learner
 
     return _learner(n, seed=seed, uniform=uniform)
 
 
 @pytest.mark.parametrize("uniform", [False, True])
 def test_compiled_selection_equals_the_reference_on_the_bench_datasets(uniform: bool) -> None:
-    from server.benchmarks.learner import _states
+    from server.cli.benchmarks.learner import _states
 
     learner = bench_learner(3000, uniform)
     rng = np.random.default_rng(11)
@@ -128,9 +128,9 @@ def test_compiled_selection_equals_the_reference_on_the_bench_datasets(uniform: 
 
 def test_compiled_selection_equals_the_reference_on_a_trained_airship_unit() -> None:
     from learner.airship import AirshipLearner
+    from server.cli.reproduce_ch6 import RECORDINGS
     from server.learning.training import load_demonstration
     from server.recording.store import recording_path
-    from server.reproduce_ch6 import RECORDINGS
 
     demo = load_demonstration(recording_path(RECORDINGS, "demo-waypoint-xp7_0"))
     trained = AirshipLearner()

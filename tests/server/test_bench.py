@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from server.benchmarks import BenchRow, format_table
 from server.cli import main
+from server.cli.benchmarks import BenchRow, format_table
 
 
 def test_bench_json_is_pure_json_even_when_the_measured_code_prints(

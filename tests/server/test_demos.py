@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from server.cli import main
-from server.demos import DEMO_HOLD_S, demo_id, demo_tasks, fly_demo
+from server.cli.demos import DEMO_HOLD_S, demo_id, demo_tasks, fly_demo
 from server.recording.reader import read_recording
 from server.recording.store import list_recordings
 

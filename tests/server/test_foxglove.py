@@ -13,7 +13,7 @@ import pytest
 from mcap.reader import make_reader
 from scipy.spatial.transform import Rotation
 
-from server.demos import fly_demo
+from server.cli.demos import fly_demo
 from server.recording import schemas
 from server.recording.reader import read_recording
 from server.recording.writer import AIRSHIP_FRAME, FRAME_ID, TARGET_FRAME, WORLD_FRAME

@@ -8,7 +8,7 @@ import socket
 import time
 from pathlib import Path
 
-from server.benchmarks.http import big_recording
+from server.cli.benchmarks.http import big_recording
 from tests.server.conftest import start_studio
 
 #: the studio's stop contract (tests/server/test_browser.py): Ctrl-C / SIGTERM within 3 s

@@ -17,7 +17,7 @@ from fastapi.testclient import TestClient
 
 from server.api.app import create_app
 from server.api.routes.recordings import MAX_UPLOAD_BYTES
-from server.benchmarks.http import big_recording
+from server.cli.benchmarks.http import big_recording
 from server.recording import store
 from server.settings import Settings
 from server.studio import Studio

@@ -29,7 +29,7 @@ import numpy as np
 from learner.airship import AirshipLearner, Demonstration
 from learner.airship.practice import PracticeParams, fly, practise
 from learner.case_studies import CaseResult, Figure, LinePanel, Series
-from server.reproduce_ch6 import UNDEMONSTRATED, _demos, _fly, _hold, _mission_3d_numbers
+from server.cli.reproduce_ch6 import UNDEMONSTRATED, _demos, _fly, _hold, _mission_3d_numbers
 
 #: the tasks practised (the demonstrated waypoints of ch6-demonstrated, and the 3D mission)
 PRACTISED = ("waypoint-x+7.0", "waypoint-z-1.0", "waypoint-psi-45", "mission-3d")
@@ -43,7 +43,7 @@ POOR_FLIGHTS = 4
 def pilot_seed(task_id: str, seed: int) -> int:
     """The seed of the synthetic pilot that demonstrated ``task_id`` (``server.demos``:
     the pilot of task i gets seed + i)."""
-    from server.demos import demo_tasks
+    from server.cli.demos import demo_tasks
 
     return seed + demo_tasks().index(task_id)
 

@@ -34,13 +34,13 @@ from learner.case_studies import (
     ch4_multi_action,
     ch4_single_action,
 )
-from server.reproduce_ch6 import (
+from server.cli.reproduce_ch6 import (
     ch6_demonstrated,
     ch6_mission_3d,
     ch6_selector,
     ch6_undemonstrated,
 )
-from server.reproduce_practice import ch6_practice
+from server.cli.reproduce_practice import ch6_practice
 
 #: case name → its computation; add a case by adding one entry
 CASES: dict[str, Callable[[bool, int], CaseResult]] = {

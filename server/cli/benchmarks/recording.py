@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from server.benchmarks import BenchRow
+from server.cli.benchmarks import BenchRow
 
 FLIGHT_S = 60.0  # s of sim time in the recorded flight
 

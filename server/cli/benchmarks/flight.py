@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from server.benchmarks import BenchRow
+from server.cli.benchmarks import BenchRow
 from server.live.clock import Clock, Pacer
 from server.live.flight import FlightLoop
 from server.live.inputs.api import ApiSource

@@ -353,7 +353,7 @@ PILOT_LABEL = "the synthetic pilot (reference)"
 def _pilot_mission_3d(folder: Path, seed: int) -> tuple[dict[str, Any], Any]:
     """``sim.SyntheticPilot`` flies mission-3d as it flies a demonstration (until 10 s
     after the last box is reached, ``server.demos.fly_demo``); (result, recording)."""
-    from server.demos import fly_demo
+    from server.cli.demos import fly_demo
     from server.recording.reader import read_recording
 
     summary = fly_demo("mission-3d", folder, seed)

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from server.benchmarks import BenchRow
+from server.cli.benchmarks import BenchRow
 
 RECORDINGS = Path(__file__).resolve().parents[2] / "recordings"
 

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from server.benchmarks import BenchRow
+from server.cli.benchmarks import BenchRow
 
 #: the upload's size, bytes
 UPLOAD_BYTES = 50 * 10**6

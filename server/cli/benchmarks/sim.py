@@ -21,7 +21,7 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from server.benchmarks import BenchRow
+from server.cli.benchmarks import BenchRow
 from sim import AirshipParams, Command, make_task, sticks_to_command
 from sim.airship import Airship, derivatives, pack_params, rk4_step
 from sim.pilot import fly

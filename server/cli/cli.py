@@ -15,14 +15,14 @@ import sys
 #: command → (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
     "serve": ("server.studio", "run the studio (prints the URL to open)"),
-    "demos": ("server.demos", "regenerate the bundled demonstrations with the synthetic pilot"),
+    "demos": ("server.cli.demos", "regenerate the bundled demonstrations with the synthetic pilot"),
     "train": ("server.learning.training", "train a learner from recordings"),
     "mission": ("server.learning.missions", "fly a learner on a task into a recording"),
     "practice": ("server.learning.practice",
                  "a learner practises a task in the simulator (a new learner)"),
-    "reproduce": ("server.reproduce", "re-run the dissertation's case studies"),
+    "reproduce": ("server.cli.reproduce", "re-run the dissertation's case studies"),
     "info": ("server.recording.info", "summarise an MCAP recording"),
-    "bench": ("server.benchmarks", "print the performance table"),
+    "bench": ("server.cli.benchmarks", "print the performance table"),
 }
 
 

@@ -52,7 +52,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from server.benchmarks import BenchRow
+from server.cli.benchmarks import BenchRow
 
 SIZES = (1_000, 10_000, 100_000)
 FloatArray = NDArray[np.float64]
@@ -293,7 +293,7 @@ def _floor_row(learner: Any, states: FloatArray, median_s: float) -> BenchRow:
 _COLD = """
 import time
 import numpy as np
-from server.benchmarks.learner import _learner, _states
+from server.cli.benchmarks.learner import _learner, _states
 learner = _learner(10_000)
 s = _states(np.random.default_rng(9), 1)[0]
 t0 = time.perf_counter()
@@ -354,8 +354,8 @@ def regression_shares() -> dict[str, dict[str, Any]]:
     (the dissertation's plain Eq. 3.31): {unit: {"ours": counts, "plain": counts}}."""
     from learner.airship import AirshipLearner, lateral_state, longitudinal_state
     from learner.lwr import count_outcomes
+    from server.cli.reproduce_ch6 import _demos
     from server.learning.missions import fly_mission
-    from server.reproduce_ch6 import _demos
     from sim import make_task
 
     learner = AirshipLearner()

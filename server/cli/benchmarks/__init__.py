@@ -65,7 +65,7 @@ def collect(areas: Iterable[str], quick: bool) -> list[BenchRow]:
     for area in areas:
         print(f"bench: {area} ...", file=sys.stderr, flush=True)
         with contextlib.redirect_stdout(sys.stderr):
-            module = importlib.import_module(f"server.benchmarks.{area}")
+            module = importlib.import_module(f"server.cli.benchmarks.{area}")
             rows.extend(module.rows(quick))
     return rows
 
