@@ -4,7 +4,9 @@ Rules (DESIGN.md §1, docs/ARCHITECTURE.md "Packages and modules"): ``sim``
 imports neither ``learner`` nor ``server``; ``learner`` never imports
 ``server`` and uses ``sim`` only in ``learner.case_studies`` and
 ``learner.airship``; neither ``sim`` nor ``learner`` imports an I/O library
-(MCAP, HTTP, viser, serial, plotting). Cycles are looked for among the
+(MCAP, HTTP, viser, serial, plotting); the rooms of ``server`` import only the
+rooms below them (:data:`SERVER_ROOMS`), and ``server``, ``server.settings`` and
+``server.logs`` import none. Cycles are looked for among the
 imports that run when a module is imported (module level, not inside a
 function, not under ``if TYPE_CHECKING``); the rules hold for every import.
 """
@@ -24,6 +26,11 @@ IO_LIBRARIES = ("mcap", "fastapi", "starlette", "uvicorn", "viser", "serial", "h
                 "matplotlib", "websockets")
 #: the learner modules that may import sim
 LEARNER_USES_SIM = ("learner.case_studies", "learner.airship")
+#: the rooms of server, lowest first: each imports only the rooms before it
+SERVER_ROOMS = ("server.recording", "server.live", "server.learning", "server.api",
+                "server.studio", "server.cli")
+#: the top of server that every room may import, itself importing no room
+SERVER_SHARED = ("server", "server.settings", "server.logs")
 
 
 @dataclass(frozen=True)
@@ -161,7 +168,28 @@ def violations(every: list[Import]) -> list[str]:
                 bad.append(f"{where} (only {', '.join(LEARNER_USES_SIM)} may import sim)")
         if top in IO_LIBRARIES and imp.importer.split(".")[0] in ("sim", "learner"):
             bad.append(f"{where} (no I/O library in sim or learner)")
+        if top == "server":
+            bad.extend(f"{where} ({why})" for why in _room_rule(imp))
     return bad
+
+
+def _room(module: str) -> int | None:
+    """The rank of ``module``'s room in :data:`SERVER_ROOMS` (None: shared, or no room)."""
+    return next((i for i, room in enumerate(SERVER_ROOMS) if _within(module, room)), None)
+
+
+def _room_rule(imp: Import) -> list[str]:
+    """Why ``imp`` (an import of server) breaks the rooms' order, if it does."""
+    targets = [imp.target] + [f"{imp.target}.{n}" for n in imp.names]
+    ranks = {r for r in map(_room, targets) if r is not None}
+    if not ranks:
+        return []
+    if imp.importer in SERVER_SHARED:
+        return [f"{imp.importer} imports no room of server"]
+    own = _room(imp.importer)
+    if own is None:  # outside server (tests are not scanned)
+        return []
+    return [f"{SERVER_ROOMS[own]} imports only the rooms below it" for r in ranks if r > own][:1]
 
 
 @pytest.fixture(scope="module")
@@ -175,6 +203,7 @@ def test_the_project_has_no_import_cycle(project) -> None:
     assert "sim.flight_data" in g["server.recording.reader"]
     assert "learner.lwrq" in g["learner.airship.units"]
     assert "learner.airship.learner" not in g["learner.airship.controller"]  # TYPE_CHECKING
+    assert "server.live.service" in g["server.studio"]
     assert cycles(g) == []
 
 
@@ -196,14 +225,22 @@ def test_the_checks_find_a_cycle_and_a_broken_rule(tmp_path: Path) -> None:
         "learner/__init__.py": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
                                "    import learner.y\n",
         "learner/y.py": "from mcap.writer import Writer\nimport learner\n",
+        "server/__init__.py": "",
+        "server/live/__init__.py": "",
+        "server/live/x.py": "from server.learning import jobs\n",
+        "server/learning/__init__.py": "",
+        "server/learning/jobs.py": "from server.live.x import y\n",
+        "server/settings.py": "def f():\n    from server.api import app\n",
     }
     for rel, text in files.items():
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / rel).write_text(text)
-    g, every = graph(tmp_path, ("pkg", "sim", "learner"))
-    assert cycles(g) == [["pkg.a", "pkg.b"]]
+    g, every = graph(tmp_path, ("pkg", "sim", "learner", "server"))
+    assert cycles(g) == [["pkg.a", "pkg.b"], ["server.learning.jobs", "server.live.x"]]
     assert g["pkg.c"] == set() and g["learner"] == set()
     found = violations(every)
-    assert len(found) == 2
-    assert found[0].startswith("sim.x:2 imports server.app")
+    assert len(found) == 4
+    assert found[0].startswith("sim.x:2 imports server.app (sim imports")
     assert found[1].startswith("learner.y:1 imports mcap.writer")
+    assert found[2].startswith("server.live.x:1 imports server.learning (server.live imports")
+    assert found[3].startswith("server.settings:2 imports server.api (server.settings imports")

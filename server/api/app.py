@@ -1,4 +1,4 @@
-"""create_app(settings, studio) → the FastAPI app: API routers, OpenAPI at /docs and /redoc,
+"""create_app(settings, flight) → the FastAPI app: API routers, OpenAPI at /docs and /redoc,
 dashboard at /.
 
 To add a resource, append its router to :data:`ROUTERS` (token-protected
@@ -44,7 +44,7 @@ from server.logs import RequestLog
 from server.settings import Settings, static_dir
 
 if TYPE_CHECKING:
-    from server.studio import Studio
+    from server.live.service import LiveFlight
 
 #: where Swagger UI's and ReDoc's files are served (from the fastapi-offline package)
 OFFLINE_DOCS = "/static-offline-docs"
@@ -135,8 +135,9 @@ async def validation_error(request: Request, exc: Exception) -> JSONResponse:
     return JSONResponse(status_code=422, content={"detail": _printable(jsonable_encoder(errors))})
 
 
-def create_app(settings: Settings, studio: Studio | None = None, **state: Any) -> FastAPI:
-    """The studio's HTTP app. ``studio`` is ``None`` for an API-only app (tests);
+def create_app(settings: Settings, flight: LiveFlight | None = None, **state: Any) -> FastAPI:
+    """The studio's HTTP app. ``flight`` is the live flight service (``app.state.flight``;
+    ``None`` for an API-only app, tests);
     extra keyword arguments land in ``app.state`` (e.g. ``jobs=JobRunner(...)``)."""
     # FastAPIOffline serves Swagger UI's and ReDoc's files from the package (no CDN) at
     # OFFLINE_DOCS; the two pages are below, passing the token on
@@ -148,7 +149,7 @@ def create_app(settings: Settings, studio: Studio | None = None, **state: Any) -
     app.add_exception_handler(RequestValidationError, validation_error)
     app.add_exception_handler(StarletteHTTPException, http_error)
     app.state.settings = settings
-    app.state.studio = studio
+    app.state.flight = flight
     for key, value in state.items():
         setattr(app.state, key, value)
     for router in PUBLIC_ROUTERS:

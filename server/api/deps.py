@@ -1,4 +1,4 @@
-"""FastAPI dependencies: the studio object, the bearer-token check, and the request guard
+"""FastAPI dependencies: the live flight service, the bearer-token check, and the request guard
 (Host, Origin, content type, finite JSON) in front of the whole app (DESIGN.md §5)."""
 
 from __future__ import annotations
@@ -15,22 +15,23 @@ from fastapi import Depends, HTTPException, Request
 from server.settings import Settings
 
 if TYPE_CHECKING:
-    from server.studio import Studio
+    from server.live.service import LiveFlight
 
 
 def get_settings(request: Request) -> Settings:
     return request.app.state.settings  # type: ignore[no-any-return]
 
 
-def get_studio(request: Request) -> Studio:
-    studio = getattr(request.app.state, "studio", None)
-    if studio is None:
+def get_flight(request: Request) -> LiveFlight:
+    """The live flight service the composition root handed the app (``app.state.flight``)."""
+    flight = getattr(request.app.state, "flight", None)
+    if flight is None:
         raise HTTPException(503, "the flight studio is not running in this server")
-    return studio  # type: ignore[no-any-return]
+    return flight  # type: ignore[no-any-return]
 
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]
-StudioDep = Annotated["Studio", Depends(get_studio)]
+FlightDep = Annotated["LiveFlight", Depends(get_flight)]
 
 
 def token_ok(settings: Settings, authorization: str | None, query_token: str | None) -> bool:
@@ -75,7 +76,7 @@ UNSAFE_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
 #: the body types a page may send cross-site without a CORS preflight
 SIMPLE_CONTENT_TYPES = frozenset({"text/plain", "application/x-www-form-urlencoded",
                                   "multipart/form-data"})
-#: the largest JSON body read, bytes (the largest the API takes, a calibration, is ~1 kB)
+#: the largest JSON body read, bytes (far above the largest the API takes, a calibration)
 MAX_JSON_BYTES = 2**20
 #: the API description, token-protected like the API off localhost
 DOC_PATHS = frozenset({"/openapi.json", "/docs", "/docs/oauth2-redirect", "/redoc"})

@@ -14,7 +14,7 @@ import sys
 
 #: command → (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
-    "serve": ("server.studio", "run the studio (prints the URL to open)"),
+    "serve": ("server.cli.serve", "run the studio (prints the URL to open)"),
     "demos": ("server.cli.demos", "regenerate the bundled demonstrations with the synthetic pilot"),
     "train": ("server.learning.training", "train a learner from recordings"),
     "mission": ("server.learning.missions", "fly a learner on a task into a recording"),

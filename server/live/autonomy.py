@@ -15,11 +15,13 @@ Started by ``POST /api/flight/start`` with ``"input": "learner"``,
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from server.live.inputs.learner import LearnerSource, TakeoverSource
 
 if TYPE_CHECKING:
+    from learner.airship import AirshipLearner
+    from server.live.service import LiveFlight
     from sim import Task
 
 #: how far (µs) a pilot stick must leave neutral to take over (a quarter of a stick's
@@ -27,27 +29,24 @@ if TYPE_CHECKING:
 TAKEOVER_US = 50
 
 
-def start_autonomy(studio: Any, task: Task, learner_id: str, takeover_input: str,
-                   pilot: str = "") -> str | None:
-    """Start a live flight of ``task`` flown by learner ``learner_id`` with
+def start_autonomy(flight: LiveFlight, task: Task, learner: AirshipLearner, learner_id: str,
+                   takeover_input: str, pilot: str = "") -> str | None:
+    """Start a live flight of ``task`` flown by ``learner`` (saved as ``learner_id``) with
     ``takeover_input`` watching; returns the learner's recording id.
 
-    Raises ``FileNotFoundError`` (no such learner), ``ValueError`` (bad learner
-    id), ``server.studio.InputUnavailable`` / ``FlightConflict`` as
-    :meth:`server.studio.Studio.start_flight` — in every case before anything changed.
+    Raises ``InputUnavailable`` / ``FlightConflict`` as
+    :meth:`server.live.service.LiveFlight.start_flight` — before anything changed.
     """
-    from server.learning.training import load_learner
     from server.live.inputs.base import NEUTRAL_STICKS_US, StickSource
 
-    learner = load_learner(studio.settings.learners_dir, learner_id)
-    pilot_source = studio.source(takeover_input)
+    pilot_source = flight.source(takeover_input)
     if isinstance(pilot_source, StickSource):
         pilot_source.set_sticks(*NEUTRAL_STICKS_US)  # the learner starts with the sticks idle
-    loop = studio.loop
+    loop = flight.loop
 
     def took_over(t_s: float) -> None:
         loop.handover(pilot_source.name, pilot or f"{pilot_source.name} pilot")
 
-    source = TakeoverSource(LearnerSource(learner.controller(learn=True), studio.params),
+    source = TakeoverSource(LearnerSource(learner.controller(learn=True), flight.params),
                             pilot_source, TAKEOVER_US, on_takeover=took_over)
     return loop.start(task, source, f"learner {learner_id}", meta={"learner_id": learner_id})

@@ -15,7 +15,7 @@ from server.learning.jobs import JobRunner
 from server.recording.reader import RecordingError, read_recording
 from server.recording.recovery import recover_folder
 from server.settings import Settings
-from server.studio import Studio
+from server.studio import live_flight as Studio
 from tests.server.conftest import LOCAL, start_studio
 from tests.server.crafted_mcap import crafted
 from tests.server.test_recording_util import fly

@@ -20,7 +20,7 @@ from server.api.routes.recordings import MAX_UPLOAD_BYTES
 from server.cli.benchmarks.http import big_recording
 from server.recording import store
 from server.settings import Settings
-from server.studio import Studio
+from server.studio import live_flight as Studio
 from tests.server.conftest import LOCAL
 from tests.server.test_recording_util import fly
 

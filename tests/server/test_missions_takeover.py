@@ -24,7 +24,7 @@ BUNDLED = Path(__file__).resolve().parents[2] / "recordings"
 def test_pilot_takes_over_and_the_rest_is_a_new_pilot_demonstration(tmp_path: Path) -> None:
     from learner.airship import AirshipLearnerParams
     from server.learning.training import check_request, train
-    from server.studio import Studio
+    from server.studio import live_flight as Studio
 
     rec = tmp_path / "recordings"
     rec.mkdir()
@@ -109,7 +109,7 @@ def test_an_unknown_task_is_404_and_a_bad_spec_422_for_the_pilot_and_the_learner
     """The live flight service resolves the task once for both inputs (DESIGN.md §5)."""
     from learner.airship import AirshipLearnerParams
     from server.learning.training import check_request, train
-    from server.studio import Studio
+    from server.studio import live_flight as Studio
 
     rec = tmp_path / "recordings"
     rec.mkdir()

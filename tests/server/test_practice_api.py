@@ -22,7 +22,7 @@ SMALL = ("demo-waypoint-psi-45", "demo-waypoint-z-3_5")
 
 @pytest.fixture(scope="module")
 def api(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[TestClient, JobRunner, str]]:
-    from server.studio import Studio
+    from server.studio import live_flight as Studio
 
     rec = tmp_path_factory.mktemp("practice") / "recordings"
     rec.mkdir()

@@ -14,7 +14,7 @@ from mcap.reader import make_reader
 from server.api.app import create_app
 from server.recording import schemas
 from server.settings import Settings
-from server.studio import Studio
+from server.studio import live_flight as Studio
 from tests.server.conftest import LOCAL
 
 

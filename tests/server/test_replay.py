@@ -16,7 +16,7 @@ from server.live.frames import ned_to_scene_position
 from server.live.replay import Replay, ReplayError, Track, plot_data
 from server.recording.reader import read_recording
 from server.settings import Settings
-from server.studio import Studio
+from server.studio import live_flight as Studio
 from tests.server.conftest import LOCAL
 from tests.server.test_recording_util import fly
 

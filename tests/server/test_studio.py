@@ -12,7 +12,7 @@ from fastapi.testclient import TestClient
 
 from server.api.app import create_app
 from server.settings import Settings
-from server.studio import Studio
+from server.studio import live_flight as Studio
 from tests.server.conftest import LOCAL
 
 TOKEN = "correct-horse-battery"

@@ -34,7 +34,7 @@ def folder(tmp_path: Path) -> Path:
 
 @pytest.fixture
 def api(folder: Path) -> Iterator[tuple[TestClient, JobRunner]]:
-    from server.studio import Studio
+    from server.studio import live_flight as Studio
 
     settings = Settings(recordings_dir=folder, calibration_path=folder / "cal.json")
     runner = JobRunner(settings.jobs_dir)

@@ -1,8 +1,9 @@
 """``/api/flight`` — live status, start, sticks, stop; serial link and calibration (DESIGN.md §5).
 
-Routes validate, delegate to :class:`server.studio.Studio` and answer with models. Bad input
-gets a 4xx naming the problem and changes nothing: 404 unknown task,
-409 a call the current state does not allow, 422 a malformed body.
+Routes validate, delegate to :class:`server.live.service.LiveFlight` and answer
+with models. Bad input gets a 4xx naming the problem and changes nothing: 404
+unknown task or learner, 409 a call the current state does not allow, 422 a
+malformed body.
 """
 
 from __future__ import annotations
@@ -13,11 +14,11 @@ from typing import Any, Literal
 from fastapi import APIRouter, HTTPException
 from pydantic import BaseModel, Field, RootModel
 
-from server.api.deps import StudioDep
+from server.api.deps import FlightDep
 from server.api.routes.errors import errors
 from server.api.routes.tasks import TaskOut, task_out
+from server.live.errors import InputUnavailable, NotFound
 from server.live.flight import FlightConflict
-from server.studio import InputUnavailable, NotFound
 from sim import rc
 
 router = APIRouter(prefix="/api/flight", tags=["flight"])
@@ -162,10 +163,10 @@ def _fields(obj: Any, names: tuple[str, ...]) -> dict[str, float]:
 # The light routes are ``async def``: they run on the event loop, not on a thread
 # pool, so hard polling adds no threads that compete with the physics for the GIL.
 @router.get("")
-async def flight_status(studio: StudioDep) -> FlightOut:
+async def flight_status(flight: FlightDep) -> FlightOut:
     """Live status: state, task, input, recording, sim state, target, error, link."""
-    snap = studio.loop.snapshot()
-    link = studio.link_status()
+    snap = flight.loop.snapshot()
+    link = flight.link_status()
     s = snap.sample
     return FlightOut(
         state=snap.mode,
@@ -179,16 +180,16 @@ async def flight_status(studio: StudioDep) -> FlightOut:
         link=None if link is None else LinkOut(**link.as_dict()),
         recorder_error=snap.recorder_error,
         flight_wall_s=snap.flight_wall_s if math.isfinite(snap.flight_wall_s) else 0.0,
-        skipped_steps=studio.loop.pacer.skipped,
+        skipped_steps=flight.loop.pacer.skipped,
     )
 
 
 @router.post("/start", status_code=201, responses=errors(404, 409, 422))
-def start_flight(body: StartIn, studio: StudioDep) -> StartOut:
+def start_flight(body: StartIn, flight: FlightDep) -> StartOut:
     """Start a flight: 201 ``{"recording_id"}``; 404 unknown task or learner, 409 busy or
     input missing, 422 a bad spec (or input learner without a learner id)."""
     try:
-        recording_id = studio.start_flight(body.task, body.input, body.pilot,
+        recording_id = flight.start_flight(body.task, body.input, body.pilot,
                                            learner=body.learner, takeover=body.takeover)
     except NotFound as exc:
         raise HTTPException(404, str(exc)) from None
@@ -200,9 +201,9 @@ def start_flight(body: StartIn, studio: StudioDep) -> StartOut:
 
 
 @router.put("/sticks")
-async def put_sticks(body: SticksIn, studio: StudioDep) -> SticksOut:
+async def put_sticks(body: SticksIn, flight: FlightDep) -> SticksOut:
     """Stick input of the ``api`` source (programs, the dashboard's gamepad)."""
-    applied = studio.set_sticks(body.pwm.main, body.pwm.tilt, body.pwm.tail)
+    applied = flight.set_sticks(body.pwm.main, body.pwm.tilt, body.pwm.tail)
     return SticksOut(applied=applied)
 
 
@@ -229,47 +230,47 @@ def sticks_range() -> SticksRangeOut:
 
 
 @router.post("/stop", responses=errors(409))
-def stop_flight(studio: StudioDep) -> StopOut:
+def stop_flight(flight: FlightDep) -> StopOut:
     """End the flight and finalise its recording; 409 when not flying."""
     try:
-        summary = studio.stop_flight()
+        summary = flight.stop_flight()
     except FlightConflict as exc:
         raise HTTPException(409, str(exc)) from None
     return StopOut(recording_id=summary.recording_id, duration_s=summary.duration_s)
 
 
 @router.put("/serial", responses=errors(409, 422))
-def configure_serial(body: SerialIn, studio: StudioDep) -> LinkOut:
+def configure_serial(body: SerialIn, flight: FlightDep) -> LinkOut:
     """Choose the Arduino's serial port and baud (409 while the serial input flies)."""
     try:
-        link = studio.configure_serial(body.port, body.baud)
+        link = flight.configure_serial(body.port, body.baud)
     except FlightConflict as exc:
         raise HTTPException(409, str(exc)) from None
     return LinkOut(**link.as_dict())
 
 
 @router.get("/calibration")
-def get_calibration(studio: StudioDep) -> CalibrationOut:
+def get_calibration(flight: FlightDep) -> CalibrationOut:
     """The RC calibration: per stick channel, min/centre/max, deadband (µs), reverse."""
-    return CalibrationOut.model_validate(studio.calibration.to_json())
+    return CalibrationOut.model_validate(flight.calibration.to_json())
 
 
 @router.put("/calibration", responses=errors(422))
-def put_calibration(body: dict[str, Any], studio: StudioDep) -> CalibrationOut:
+def put_calibration(body: dict[str, Any], flight: FlightDep) -> CalibrationOut:
     """Replace (and save) the RC calibration; 422 naming the bad field."""
     try:
-        return CalibrationOut.model_validate(studio.set_calibration(body).to_json())
+        return CalibrationOut.model_validate(flight.set_calibration(body).to_json())
     except ValueError as exc:
         raise HTTPException(422, str(exc)) from None
 
 
 @router.post("/calibration/capture", response_model=CaptureOut,
              response_model_exclude_unset=True, responses=errors(409, 422))
-def capture(body: CaptureIn, studio: StudioDep) -> CaptureOut:
+def capture(body: CaptureIn, flight: FlightDep) -> CaptureOut:
     """Guided capture: ``begin`` → sweep the sticks → ``centre`` → ``finish`` (saves);
     409 without the serial link, 422 a step out of order."""
     try:
-        return CaptureOut.model_validate(studio.capture_step(body.step))
+        return CaptureOut.model_validate(flight.capture_step(body.step))
     except InputUnavailable as exc:
         raise HTTPException(409, str(exc)) from None
     except ValueError as exc:
@@ -278,12 +279,12 @@ def capture(body: CaptureIn, studio: StudioDep) -> CaptureOut:
 
 @router.get("/calibration/capture", response_model=CaptureStatusOut,
             response_model_exclude_unset=True)
-async def capture_progress(studio: StudioDep) -> CaptureStatusOut:
+async def capture_progress(flight: FlightDep) -> CaptureStatusOut:
     """The running capture: per stick the min/max seen so far and the centre."""
-    return CaptureStatusOut.model_validate(studio.capture_progress())
+    return CaptureStatusOut.model_validate(flight.capture_progress())
 
 
 @router.get("/view")
-def view(studio: StudioDep) -> ViewOut:
+def view(flight: FlightDep) -> ViewOut:
     """Where the dashboard finds the 3D view and what the loop runs at."""
-    return ViewOut.model_validate(studio.view_info())
+    return ViewOut.model_validate(flight.view_info())

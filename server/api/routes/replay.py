@@ -3,7 +3,7 @@
 ``POST`` starts a replay (the studio's state becomes ``replaying``), ``GET``
 tells where it is, ``PUT`` plays / pauses / scrubs / changes speed,
 ``DELETE`` ends it (state back to ``idle``). The engine is
-:class:`server.replay.Replay`, run by the studio (``studio.start_replay``).
+:class:`server.replay.Replay`, run by the studio (``flight.start_replay``).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from typing import Literal
 from fastapi import APIRouter, HTTPException, Request, Response
 from pydantic import BaseModel, ConfigDict, Field
 
-from server.api.deps import StudioDep
+from server.api.deps import FlightDep
 from server.api.routes.errors import errors
 from server.api.routes.recordings import FolderDep, IdItem, checked_id
 from server.live.flight import FlightConflict
@@ -61,13 +61,13 @@ class ReplayOut(BaseModel):
 
 
 def _current(request: Request) -> Replay | None:
-    studio = getattr(request.app.state, "studio", None)
-    return None if studio is None else studio.replay
+    flight = getattr(request.app.state, "flight", None)
+    return None if flight is None else flight.replay
 
 
 @router.post("", status_code=201, response_model=ReplayOut, response_model_exclude_unset=True,
              responses=errors(400, 404, 409, 422))
-def start_replay(body: ReplayIn, studio: StudioDep, folder: FolderDep) -> ReplayOut:
+def start_replay(body: ReplayIn, flight: FlightDep, folder: FolderDep) -> ReplayOut:
     """Replay the recordings in sync (a running replay is replaced); 409 while flying."""
     recs = []
     for rid in body.recordings:
@@ -79,7 +79,7 @@ def start_replay(body: ReplayIn, studio: StudioDep, folder: FolderDep) -> Replay
         except RecordingError as exc:
             raise HTTPException(422, f"recording {rid!r} cannot be replayed: {exc}") from None
     try:
-        replay = studio.start_replay(recs)
+        replay = flight.start_replay(recs)
     except FlightConflict as exc:
         raise HTTPException(409, str(exc)) from None
     except ReplayError as exc:
@@ -118,7 +118,7 @@ def control_replay(body: ReplayControl, request: Request) -> ReplayOut:
 
 
 @router.delete("", status_code=204)
-def stop_replay(studio: StudioDep) -> Response:
+def stop_replay(flight: FlightDep) -> Response:
     """End the replay; the studio goes back to ``idle``."""
-    studio.stop_replay()
+    flight.stop_replay()
     return Response(status_code=204)

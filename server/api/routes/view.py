@@ -1,6 +1,6 @@
 """``/viser/``: the 3D view for browsers on other machines, behind the bearer token.
 
-viser always binds 127.0.0.1 (server/studio.py). When the studio listens
+viser always binds 127.0.0.1 (server/studio.py serves it). When the studio listens
 beyond localhost, the dashboard embeds the viser client from here — the
 client's files from the viser package, its websocket relayed to the local
 viser server — and both need the token (``?token=``, since a browser cannot
@@ -28,10 +28,10 @@ MAX_MESSAGE_BYTES = 50 * 1024 * 1024
 
 
 def _viser_port(app: object) -> int:
-    studio = getattr(getattr(app, "state", None), "studio", None)
-    if studio is None or studio.viser is None:
+    flight = getattr(getattr(app, "state", None), "flight", None)
+    if flight is None or flight.viser is None:
         raise HTTPException(503, "this server has no 3D view")
-    return int(studio.viser.get_port())
+    return int(flight.viser.get_port())
 
 
 @router.get("/viser/{path:path}")
