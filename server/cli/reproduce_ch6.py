@@ -53,7 +53,7 @@ from sim.flight_data import ERROR_COLUMNS as _E
 from sim.flight_data import STATE_COLUMNS as _S
 
 #: the bundled demonstrations (DESIGN.md §1)
-RECORDINGS = Path(__file__).resolve().parent.parent / "recordings"
+RECORDINGS = Path(__file__).resolve().parents[2] / "recordings"
 #: the undemonstrated waypoints flown by ``ch6-undemonstrated`` (inside the demonstrated range)
 UNDEMONSTRATED: tuple[dict[str, Any], ...] = (
     {"kind": "waypoint", "z": -2.0}, {"kind": "waypoint", "psi_deg": -30.0},

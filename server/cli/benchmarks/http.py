@@ -34,7 +34,7 @@ from server.cli.benchmarks import BenchRow
 UPLOAD_BYTES = 50 * 10**6
 #: copies of a bundled demonstration's messages in it (the rest: an attachment)
 FLIGHT_COPIES = 10
-BUNDLED = Path(__file__).resolve().parents[2] / "recordings"
+BUNDLED = Path(__file__).resolve().parents[3] / "recordings"
 
 
 def big_recording(path: Path, copies: int = FLIGHT_COPIES, size: int = UPLOAD_BYTES) -> None:

@@ -310,7 +310,7 @@ def _cold_start_row(median_s: float) -> BenchRow:
     import sys
     from pathlib import Path
 
-    root = str(Path(__file__).resolve().parents[2])
+    root = str(Path(__file__).resolve().parents[3])
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
     t0 = time.perf_counter()
     done = subprocess.run(

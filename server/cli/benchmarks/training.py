@@ -1,6 +1,6 @@
 """Bench rows of the training area.
 
-- ``train bundled set``: wall time of :func:`server.training.train` on every
+- ``train bundled set``: wall time of :func:`server.learning.training.train` on every
   bundled pilot demonstration (``recordings/demo-*``; ``--quick``: four of
   them), default parameters (returns-to-go values), reading the recordings
   included. Goal ≤ 5 s. Baseline, same run and data: the same training with
@@ -34,7 +34,7 @@ import numpy as np
 
 from server.cli.benchmarks import BenchRow
 
-RECORDINGS = Path(__file__).resolve().parents[2] / "recordings"
+RECORDINGS = Path(__file__).resolve().parents[3] / "recordings"
 
 
 def _train_s(ids: list[str], folder: Path, params: dict[str, Any]) -> tuple[float, str]:
