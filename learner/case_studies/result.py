@@ -1,6 +1,6 @@
 """What a case study hands back: its numbers, notes and figure data (no plotting here).
 
-The case-study functions are pure computation; ``server/reproduce.py`` turns
+The case-study functions are pure computation; ``server/cli/reproduce.py`` turns
 the figure data into PNG files and the numbers into ``summary.json``.
 """
 

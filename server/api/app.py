@@ -4,7 +4,7 @@ dashboard at /.
 To add a resource, append its router to :data:`ROUTERS` (token-protected
 when the studio listens beyond localhost); only :data:`PUBLIC_ROUTERS` are
 open without the token (DESIGN.md §5). Every request passes
-:class:`server.deps.RequestGuard` first; the OpenAPI document lists what it
+:class:`server.api.deps.RequestGuard` first; the OpenAPI document lists what it
 may answer (:func:`document_guard`).
 """
 

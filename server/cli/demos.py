@@ -3,7 +3,7 @@
 Flies the 24 demonstration tasks of the Ch. 6 catalogue — the 12 speed
 commands of Ch. 6.1.1 and the 12 waypoints of Ch. 6.1.2 (``mission-3d`` is a
 learner mission, not a demonstration) — with ``sim.SyntheticPilot`` through
-:class:`server.flight.FlightSession`, headless and faster than real time,
+:class:`server.live.flight.FlightSession`, headless and faster than real time,
 into ``recordings/demo-<task>.mcap``. A demonstration ends ``DEMO_HOLD_S``
 (10 s) after the box is first reached — the pilot has shown the approach and
 the hold — or at the task's duration; this keeps the bundled set a few MB.

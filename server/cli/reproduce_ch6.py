@@ -2,7 +2,7 @@
 
 Every case trains learners on the bundled pilot demonstrations
 (``recordings/demo-*.mcap``, made by `airship-studio demos`), flies them
-through :func:`server.missions.fly_mission` — the same path as
+through :func:`server.learning.missions.fly_mission` — the same path as
 ``POST /api/missions`` — into temporary MCAP recordings, reads those back
 and reports the numbers and figures of Figs. 6.26-6.36:
 
@@ -41,7 +41,7 @@ import tempfile
 from collections.abc import Callable
 from dataclasses import astuple, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -51,6 +51,9 @@ from server.learning.missions import HOLD_TOL, fly_mission
 from server.live.inputs.synthetic import SyntheticSource
 from sim.flight_data import ERROR_COLUMNS as _E
 from sim.flight_data import STATE_COLUMNS as _S
+
+if TYPE_CHECKING:
+    from sim import AirshipState, TargetPose, Task
 
 #: the bundled demonstrations (DESIGN.md §1)
 RECORDINGS = Path(__file__).resolve().parents[2] / "recordings"
@@ -259,23 +262,23 @@ TAKEOVER_LABEL = "whole set + the pilot's takeover of the descent (Ch. 1.2.6)"
 
 class _WatchingPilot(SyntheticSource):
     """The synthetic pilot watching a learner fly: its link reads as down (so a
-    :class:`server.inputs.learner.TakeoverSource` keeps the learner flying) until
+    :class:`server.live.inputs.learner.TakeoverSource` keeps the learner flying) until
     ``armed()``, then its sticks take over, as a pilot's moved stick does in the studio."""
 
-    def __init__(self, task: Any, armed: Callable[[], bool], seed: int = 0) -> None:
+    def __init__(self, task: Task, armed: Callable[[], bool], seed: int = 0) -> None:
         super().__init__(task, seed=seed)
         self.armed = armed
 
-    def read(self, now_s: float, state: Any, pose: Any) -> Any:
+    def read(self, now_s: float, state: AirshipState, pose: TargetPose) -> Any:
         sample = super().read(now_s, state, pose)
         return sample if self.armed() else replace(sample, link_ok=False)
 
 
-def takeover_demonstration(learner: AirshipLearner, task: Any, leg: int, seed: int = 0
+def takeover_demonstration(learner: AirshipLearner, task: Task, leg: int, seed: int = 0
                            ) -> tuple[Demonstration, float]:
     """Ch. 1.2.6 "reengaging the expert", headless: ``learner`` flies the mission ``task``
     (learning as it flies); the moment leg ``leg`` begins, ``sim.SyntheticPilot(task,
-    seed)`` takes over through :class:`server.inputs.learner.TakeoverSource` (the
+    seed)`` takes over through :class:`server.live.inputs.learner.TakeoverSource` (the
     studio's takeover path) and has the airship for the rest of the flight, the
     task's duration (as in the studio; the station keeping after the last box is
     part of what it shows). Returns what the pilot flew as a demonstration (100 Hz
@@ -352,7 +355,7 @@ PILOT_LABEL = "the synthetic pilot (reference)"
 
 def _pilot_mission_3d(folder: Path, seed: int) -> tuple[dict[str, Any], Any]:
     """``sim.SyntheticPilot`` flies mission-3d as it flies a demonstration (until 10 s
-    after the last box is reached, ``server.demos.fly_demo``); (result, recording)."""
+    after the last box is reached, ``server.cli.demos.fly_demo``); (result, recording)."""
     from server.cli.demos import fly_demo
     from server.recording.reader import read_recording
 

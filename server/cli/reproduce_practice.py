@@ -13,7 +13,7 @@ margin over the pilot, the worst practice flight against the imitation
 return, final errors; for ``mission-3d`` also the altitude change on the
 forward leg and the x drift in the descent (``ch6-mission-3d``'s measures).
 Besides practice: undemonstrated waypoints flown before practice (reached
-and held 10 s within :data:`server.missions.HOLD_TOL`), and the learner
+and held 10 s within :data:`server.learning.missions.HOLD_TOL`), and the learner
 trained on the bundled set plus four poor flights of waypoint-x+7.0 (a late,
 noisy synthetic pilot) against the clean learner on that task.
 """
@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -30,6 +30,9 @@ from learner.airship import AirshipLearner, Demonstration
 from learner.airship.practice import PracticeParams, fly, practise
 from learner.case_studies import CaseResult, Figure, LinePanel, Series
 from server.cli.reproduce_ch6 import UNDEMONSTRATED, _demos, _fly, _hold, _mission_3d_numbers
+
+if TYPE_CHECKING:
+    from sim import Task
 
 #: the tasks practised (the demonstrated waypoints of ch6-demonstrated, and the 3D mission)
 PRACTISED = ("waypoint-x+7.0", "waypoint-z-1.0", "waypoint-psi-45", "mission-3d")
@@ -41,14 +44,14 @@ POOR_FLIGHTS = 4
 
 
 def pilot_seed(task_id: str, seed: int) -> int:
-    """The seed of the synthetic pilot that demonstrated ``task_id`` (``server.demos``:
+    """The seed of the synthetic pilot that demonstrated ``task_id`` (``server.cli.demos``:
     the pilot of task i gets seed + i)."""
     from server.cli.demos import demo_tasks
 
     return seed + demo_tasks().index(task_id)
 
 
-def poor_demonstration(task: Any, seed: int, duration_s: float = 60.0) -> Demonstration:
+def poor_demonstration(task: Task, seed: int, duration_s: float = 60.0) -> Demonstration:
     """``task`` flown for ``duration_s`` by a late, noisy synthetic pilot (reaction
     :data:`POOR_REACTION_S`, stick noise :data:`POOR_NOISE_US`), as a demonstration."""
     from learner.airship.controller import error_row, state_row

@@ -1,7 +1,7 @@
 """`airship-studio mission` and ``POST /api/missions``: a learner flies a task (Ch. 6.3).
 
-Headless and faster than real time: a :class:`server.flight.FlightSession`
-flown by a :class:`server.inputs.learner.LearnerSource` (the learner acts
+Headless and faster than real time: a :class:`server.live.flight.FlightSession`
+flown by a :class:`server.live.inputs.learner.LearnerSource` (the learner acts
 through the same stick path as a pilot), learning as it flies (the mission-
 execution stage, Ch. 6.3), recorded as an MCAP with session ``source``
 ``learner`` and ``learner_id``.
@@ -27,10 +27,13 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from server.learning.jobs import JobRequestError
 from server.recording import store
+
+if TYPE_CHECKING:
+    from sim import Task
 
 Progress = Callable[[float, str], None]
 #: |Δx| m, |Δz| m, |Δψ| rad of "reached and held"
@@ -59,7 +62,7 @@ def check_request(learners_dir: Path, learner_id: str, task_ref: Any,
     return task
 
 
-def fly_mission(learner: Any, task: Any, recordings_dir: Path | None, learner_id: str,
+def fly_mission(learner: Any, task: Task, recordings_dir: Path | None, learner_id: str,
                 learn: bool = True, duration_s: float | None = None,
                 progress: Progress | None = None) -> dict[str, Any]:
     """Fly ``learner`` (an AirshipLearner) on ``task`` for ``duration_s`` (default the
@@ -98,7 +101,7 @@ def fly_mission(learner: Any, task: Any, recordings_dir: Path | None, learner_id
     summary = recorder.finish() if recorder is not None else {}
     if summary.get("error"):
         raise OSError(f"the mission recording failed: {summary['error']}")
-    e = session.last.error if session.last is not None else None
+    final = session.last.error if session.last is not None else None
     decisions = sorted(controller.decision_s)
     result = {
         "recording_id": recording_id,
@@ -107,8 +110,8 @@ def fly_mission(learner: Any, task: Any, recordings_dir: Path | None, learner_id
         "return": float(summary.get("return", session.total_return)),
         "reached": bool(session.run.reached),
         "time_to_reach_s": session.run.time_reached_s,
-        "final_error": {"dx": e.dx, "dy": e.dy, "dz": e.dz,
-                        "dpsi_deg": math.degrees(e.dpsi)} if e is not None else None,
+        "final_error": {"dx": final.dx, "dy": final.dy, "dz": final.dz,
+                        "dpsi_deg": math.degrees(final.dpsi)} if final is not None else None,
         "held_s": held_steps * session.dt,
         "left_hangar_s": session.run.left_hangar_s,
         "message": (f"left the hangar at t = {session.run.left_hangar_s:.1f} s"
@@ -138,8 +141,8 @@ def run_mission(learners_dir: Path, recordings_dir: Path | None, learner_id: str
 
 
 def mission_job(ctx: Any, learners_dir: str, recordings_dir: str, learner_id: str,
-                task: Any, learn: bool = True, duration_s: float | None = None) -> dict[str, Any]:
-    """Job-runner entry (``server.jobs``)."""
+                task: Task, learn: bool = True, duration_s: float | None = None) -> dict[str, Any]:
+    """Job-runner entry (``server.learning.jobs``)."""
     return run_mission(Path(learners_dir), Path(recordings_dir), learner_id, task, learn,
                        duration_s, ctx.progress)
 

@@ -71,7 +71,7 @@ def run_practice(learners_dir: Path, learner_id: str, task_ref: Any, params: dic
 
 def practice_job(ctx: Any, learners_dir: str, learner_id: str, task: Any,
                  params: dict[str, Any]) -> dict[str, Any]:
-    """Job-runner entry (``server.jobs``)."""
+    """Job-runner entry (``server.learning.jobs``)."""
     return run_practice(Path(learners_dir), learner_id, task, params, ctx.progress)
 
 

@@ -191,7 +191,7 @@ def train(recordings_dir: Path, learners_dir: Path, request: TrainingRequest,
 
 def training_job(ctx: Any, recordings_dir: str, learners_dir: str,
                  recording_ids: list[str] | None, params: dict[str, Any]) -> dict[str, Any]:
-    """Job-runner entry (``server.jobs``): result ``{"learner_id", "dataset_sizes"}``."""
+    """Job-runner entry (``server.learning.jobs``): result ``{"learner_id", "dataset_sizes"}``."""
     request = TrainingRequest(None if recording_ids is None else tuple(recording_ids),
                               AirshipLearnerParams.from_dict(params))
     summary = train(Path(recordings_dir), Path(learners_dir), request, ctx.progress)

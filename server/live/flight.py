@@ -6,7 +6,7 @@
 missions run it as fast as the CPU allows.
 
 :class:`FlightLoop` runs a session in real time on its own thread, paced by
-one injectable :class:`~server.clock.Clock`, and publishes an immutable
+one injectable :class:`~server.live.clock.Clock`, and publishes an immutable
 :class:`FlightSnapshot` after every step. Readers (HTTP, the scene) take the
 snapshot without a lock, so nothing the web side does can stall the
 physics; the control calls (start/stop) hold the loop's lock only to swap
@@ -24,11 +24,14 @@ import threading
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
-from typing import Any, Literal, Protocol
+from typing import TYPE_CHECKING, Any, Literal, Protocol
 
 from server.live.clock import Clock, Pacer
 from server.live.inputs.base import InputSource, LinkStatus, PilotInput
 from server.recording.store import new_id
+
+if TYPE_CHECKING:
+    from sim import AirshipParams, AirshipState, Task, TaskError
 
 Mode = Literal["idle", "flying", "replaying"]
 
@@ -63,10 +66,10 @@ class FlightSample:
     """
 
     t: float
-    state: Any
+    state: AirshipState
     pilot: PilotInput
     target: Any
-    error: Any
+    error: TaskError
     reward: float
     legs_to_go: float = 0.0
 
@@ -82,8 +85,8 @@ class FlightSession:
         dt: physics step, s (100 Hz, Ch. 5).
     """
 
-    def __init__(self, task: Any, source: InputSource, recorder: Recorder | None = None,
-                 params: Any = None, dt: float = 0.01) -> None:
+    def __init__(self, task: Task, source: InputSource, recorder: Recorder | None = None,
+                 params: AirshipParams | None = None, dt: float = 0.01) -> None:
         from sim import Airship
 
         self.task = task
@@ -137,7 +140,7 @@ class FlightSnapshot:
     """
 
     mode: Mode
-    task: Any = None
+    task: Task | None = None
     input: str | None = None
     pilot: str | None = None
     recording_id: str | None = None
@@ -168,7 +171,7 @@ class FlightLoop:
     """The real-time flight thread (physics at ``1/dt`` Hz on ``clock``).
 
     Args:
-        clock: the one clock (a :class:`~server.clock.FakeClock` in tests).
+        clock: the one clock (a :class:`~server.live.clock.FakeClock` in tests).
         params: ``sim.AirshipParams`` for every flight.
         dt: physics step, s.
         recorder_factory: starts a recorder for each flight (``None``: no recording).
@@ -177,7 +180,8 @@ class FlightLoop:
             before the loop gives up on the lost time (100: one second).
     """
 
-    def __init__(self, clock: Clock | None = None, params: Any = None, dt: float = 0.01,
+    def __init__(self, clock: Clock | None = None, params: AirshipParams | None = None,
+                 dt: float = 0.01,
                  recorder_factory: RecorderFactory | None = None,
                  idle_period_s: float = 0.01, max_catch_up: int = 100) -> None:
         self.clock = clock or Clock()
@@ -221,7 +225,7 @@ class FlightLoop:
         return None if session is None else session.source.link_status()
 
     # -- control ---------------------------------------------------------
-    def start(self, task: Any, source: InputSource, pilot: str = "",
+    def start(self, task: Task, source: InputSource, pilot: str = "",
               meta: dict[str, Any] | None = None) -> str | None:
         """Start a flight of ``task`` flown by ``source``; returns the recording id.
 

@@ -126,7 +126,7 @@ class Replay:
 
     Args:
         recordings: 1–``MAX_TRACKS`` recordings.
-        scene: the studio's :class:`server.scene.Scene` (``None``: headless).
+        scene: the studio's :class:`server.live.scene.Scene` (``None``: headless).
         clock: the one clock (a ``FakeClock`` in tests).
         rate_hz: display rate of the replay thread.
     """

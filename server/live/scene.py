@@ -7,7 +7,7 @@ faint lines, ``/hangar/walls``: the geofence of :mod:`sim.hangar`, walls at
 thrusters showing their tilt μ, fins, tail thruster), ``/target`` (the
 translucent virtual target box that moves and rotates with the task),
 ``/trail`` (where the airship has been). Poses come in NED and go through
-:func:`server.frames.ned_to_scene_pose` — the one conversion.
+:func:`server.live.frames.ned_to_scene_pose` — the one conversion.
 
 Others add their own airships and boxes (replay of recordings, pilot vs
 learner side by side)::
@@ -31,7 +31,7 @@ import threading
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -42,6 +42,9 @@ from server.live.clock import Clock
 from server.live.flight import FlightSample, FlightSnapshot
 from server.live.frames import HANGAR_SIZE_M, ned_to_scene_pose, ned_to_scene_position
 from server.live.inputs.base import LinkStatus
+
+if TYPE_CHECKING:
+    from sim import AirshipParams, AirshipState, TargetPose
 
 RGB = tuple[int, int, int]
 
@@ -70,7 +73,7 @@ class AirshipShape:
     rho_tail: tuple[float, float, float]
 
     @classmethod
-    def from_params(cls, params: Any) -> AirshipShape:
+    def from_params(cls, params: AirshipParams | None) -> AirshipShape:
         from sim import AirshipParams
 
         p = params if params is not None else AirshipParams()
@@ -156,7 +159,7 @@ class AirshipHandle(_FrameHandle):
         self._tail_pos = (tx, ty, tz)
         self._D = D
 
-    def set_pose(self, state: Any) -> None:
+    def set_pose(self, state: AirshipState) -> None:
         """Place the airship: NED position m, Euler angles rad; ducts at ``state.tilt``."""
         position, wxyz = ned_to_scene_pose(state.x, state.y, state.z,
                                            state.phi, state.theta, state.psi)
@@ -195,7 +198,7 @@ class TargetBoxHandle(_FrameHandle):
         server.scene.add_box(f"{name}/edges", color=color, dimensions=dims, wireframe=True,
                              cast_shadow=False)
 
-    def set_pose(self, pose: Any) -> None:
+    def set_pose(self, pose: TargetPose | AirshipState) -> None:
         """Place the box: NED position m (where the airship's origin should be), heading ψ rad."""
         position, wxyz = ned_to_scene_pose(pose.x, pose.y, pose.z, 0.0, 0.0, pose.psi)
         self._frame.position = position
@@ -205,7 +208,7 @@ class TargetBoxHandle(_FrameHandle):
 class Scene:
     """The studio's viser scene: hangar, the flown airship, its target box and trail."""
 
-    def __init__(self, server: viser.ViserServer, params: Any = None) -> None:
+    def __init__(self, server: viser.ViserServer, params: AirshipParams | None = None) -> None:
         self.server = server
         self.shape = AirshipShape.from_params(params)
         server.gui.configure_theme(control_width="medium", show_share_button=False,
@@ -254,7 +257,7 @@ class Scene:
         self._trail_points.clear()
         self._trail.points = np.zeros((1, 2, 3), dtype=np.float32)
 
-    def add_trail_point(self, state: Any) -> None:
+    def add_trail_point(self, state: AirshipState) -> None:
         """Extend the trail to the airship's origin, the envelope centre (NED m)."""
         p = ned_to_scene_position(state.x, state.y, state.z)
         self._trail_points.append(p)
@@ -265,7 +268,7 @@ class Scene:
     #: re-frame when the airship–target midpoint has drifted this far from the framed one, m
     REFRAME_M = 2.5
 
-    def frame_view(self, state: Any, pose: Any, force: bool = False) -> bool:
+    def frame_view(self, state: AirshipState, pose: TargetPose, force: bool = False) -> bool:
         """Point every client's camera so the airship and the target are both in view.
 
         Unless ``force``, only when the view would change much (mission legs, moving

@@ -39,9 +39,9 @@ from sim.flight_data import STATE_COLUMNS, quaternion_yaw, reward_rate
 
 #: topics a studio recording must have, with their schema (name from schemas.TOPICS)
 REQUIRED_TOPICS = ("/airship/state", "/pilot/input", "/airship/pose", "/target/pose")
-#: the largest uncompressed chunk read, bytes (the studio closes a chunk every 0.5 s: ~100 kB)
+#: the largest uncompressed chunk read, bytes (far above a studio chunk: one every 0.5 s)
 MAX_CHUNK_BYTES = 256 * 2**20
-#: the largest uncompressed / compressed size of a chunk (the studio's JSON: ~11)
+#: the largest uncompressed / compressed size of a chunk (far above the studio's JSON)
 MAX_CHUNK_RATIO = 1000
 
 

@@ -187,7 +187,7 @@ def upload_temp_path(folder: Path, recording_id: str) -> Path:
 def validated_entry(tmp: Path, recording_id: str) -> dict[str, Any]:
     """Read the uploaded file ``tmp`` as a studio recording → its full listing entry
     (``size_bytes`` 0: the caller's file); ``RecordingError`` if it is not one. Runs in
-    the upload validator's process (``server.routes.recordings``)."""
+    the upload validator's process (``server.api.routes.recordings``)."""
     from server.recording.reader import read_recording
 
     return _entry(read_recording(tmp), recording_id, 0, True)

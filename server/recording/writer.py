@@ -51,7 +51,7 @@ INPUT_RATE_HZ = 50.0  # /pilot/input at least this often (the RC frame rate)
 SCENE_RATE_HZ = 1.0  # /scene: static shapes in moving frames, repeated for mid-file starts
 FRAME_ID = "ned"
 #: the Z-up frame Foxglove displays in: x north, y west, z up, origin on the hangar floor
-#: below the NED origin; world = (x, -y, -z) of NED, the viser scene's axes (server/frames.py)
+#: below the NED origin; world = (x, -y, -z) of NED, the viser scene's axes (server/live/frames.py)
 WORLD_FRAME = "world"
 #: the rotation world → ned, π about x, as (x, y, z, w)
 WORLD_TO_NED_Q = (1.0, 0.0, 0.0, 0.0)
@@ -60,7 +60,7 @@ WORLD_TO_NED_Q = (1.0, 0.0, 0.0, 0.0)
 AIRSHIP_FRAME = "airship"
 TARGET_FRAME = "target"
 #: recorded floats keep 4 decimals of their SI unit (0.1 mm, 0.1 mrad, 0.1 mm/s, 0.1 mN): below
-#: motion-capture noise, and the files are ~30 % smaller than with full float precision
+#: motion-capture noise, and the files are smaller than with full float precision (README)
 DECIMALS = 4
 _ROW_FIELDS = schemas.STATE_FIELDS + schemas.ERROR_FIELDS
 _CHUNK_BYTES = 64 * 2**20  # chunks are closed by time, not by size
@@ -198,7 +198,7 @@ def _json(obj: Any) -> bytes:
 class SessionRecorder:
     """Records one flight session; see the module docstring.
 
-    Use :meth:`start`; then :meth:`add` each FlightSample (server/flight.py) and
+    Use :meth:`start`; then :meth:`add` each FlightSample (server/live/flight.py) and
     :meth:`finish` once. ``error`` is ``None`` while recording works.
     """
 
@@ -289,7 +289,8 @@ class SessionRecorder:
     def factory(
         cls, folder: str | os.PathLike[str]
     ) -> Callable[[str, dict[str, Any]], SessionRecorder]:
-        """A ``RecorderFactory`` (server/flight.py): ``(recording_id, session_meta) → recorder``."""
+        """A ``RecorderFactory`` (server/live/flight.py):
+        ``(recording_id, session_meta) → recorder``."""
         return lambda recording_id, session_meta: cls.start(folder, recording_id, session_meta)
 
     # -- the physics thread's side -------------------------------------------------

@@ -1,4 +1,4 @@
-"""The Ch. 6 cases of `airship-studio reproduce` (server/reproduce_ch6.py), small version."""
+"""The Ch. 6 cases of `airship-studio reproduce` (server/cli/reproduce_ch6.py), small version."""
 
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ def test_demonstrated_case_compares_with_the_pilot_over_the_same_span() -> None:
 def test_takeover_demonstration_starts_where_the_leg_begins(tmp_path: Path) -> None:
     # Ch. 1.2.6 headless: the learner flies until the second leg begins, then the pilot.
     # Reference: the same learner (trained afresh, deterministic) flown by the mission path
-    # (server.missions.fly_mission, recorded); its target track changes at the leg start
+    # (server.learning.missions.fly_mission, recorded); its target track changes at the leg start
     from server.cli.reproduce_ch6 import _demos, _trained, takeover_demonstration
     from server.recording.reader import read_recording
     from sim import make_task

@@ -1,4 +1,4 @@
-"""The flight loop, its pacer and the frame conversion (server/clock.py, flight.py, frames.py)."""
+"""The flight loop, its pacer and the frame conversion (server/live: clock, flight, frames)."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from sim import make_task
 
 
 class ListRecorder:
-    """A recorder standing in for SessionRecorder (the seam of server/flight.py)."""
+    """A recorder standing in for SessionRecorder (the seam of server/live/flight.py)."""
 
     def __init__(self) -> None:
         self.samples: list[Any] = []

@@ -1,4 +1,4 @@
-"""Input sources, the serial protocol parser, calibration and the failsafe (server/inputs/)."""
+"""Input sources, the serial protocol parser, calibration and the failsafe (server/live/inputs/)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The viser scene (server/scene.py) on a real in-process viser server: poses through the
+"""The viser scene (server/live/scene.py) on a real in-process viser server: poses through the
 one NED -> scene conversion, the replay seam (extra airships and boxes), the updater."""
 
 from __future__ import annotations

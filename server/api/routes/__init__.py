@@ -1,1 +1,1 @@
-"""One router module per resource (ARCHITECTURE.md); ``server.app`` includes them."""
+"""One router module per resource (ARCHITECTURE.md); ``server.api.app`` includes them."""

@@ -2,7 +2,7 @@
 
 Every error body is ``{"detail": ...}``: a string naming the problem, or for
 a 422 of FastAPI's request validation its list of errors. A route lists its
-own codes with :func:`errors`; ``server.app`` adds those of the request guard
+own codes with :func:`errors`; ``server.api.app`` adds those of the request guard
 and the token to every route.
 """
 

@@ -1,6 +1,6 @@
 """``/api/jobs``: status, server-sent events and cancellation of jobs (DESIGN.md §5).
 
-The work lives in :class:`server.jobs.JobRunner`; the app keeps one in
+The work lives in :class:`server.learning.jobs.JobRunner`; the app keeps one in
 ``app.state.jobs``.
 """
 
@@ -44,7 +44,7 @@ class JobIdOut(BaseModel):
 
 
 class JobOut(BaseModel):
-    """One job (:class:`server.jobs.Job`)."""
+    """One job (:class:`server.learning.jobs.Job`)."""
 
     id: str
     kind: str = Field(description="training, mission or practice")

@@ -4,7 +4,7 @@ A summary: ``id``, ``created_at``, ``recordings`` (what it was trained on),
 ``dataset_sizes`` and ``transitions`` per unit, ``replay_change`` (the
 action-replay convergence curve, ``q-learning`` values only), ``train_s``,
 ``params``, and for a practised learner ``parent_id`` and ``practice``.
-``POST /api/learners/{id}/practice`` starts a practice job (:mod:`server.practice`).
+``POST /api/learners/{id}/practice`` starts a practice job (:mod:`server.learning.practice`).
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """``POST /api/missions``: a learner flies a task headless, as a job (DESIGN.md §5).
 
-Thin: :func:`server.missions.check_request` validates (unknown learner or
+Thin: :func:`server.learning.missions.check_request` validates (unknown learner or
 task id → 404, bad task spec or duration → 422); the flight runs in a worker
-process (:func:`server.missions.mission_job`), faster than real time, recorded
+process (:func:`server.learning.missions.mission_job`), faster than real time, recorded
 into the recordings folder with source ``learner``. Job result:
 ``recording_id``, ``return``, ``reached``, ``time_to_reach_s``, ``final_error``.
 """

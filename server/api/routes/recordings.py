@@ -28,7 +28,7 @@ from server.recording.reader import RecordingError
 
 router = APIRouter(prefix="/api/recordings", tags=["recordings"])
 
-#: the largest upload kept, bytes (a 10 min flight is ~5 MB)
+#: the largest upload kept, bytes (far above a long flight's recording, README)
 MAX_UPLOAD_BYTES = 256 * 2**20
 
 

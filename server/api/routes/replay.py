@@ -3,7 +3,7 @@
 ``POST`` starts a replay (the studio's state becomes ``replaying``), ``GET``
 tells where it is, ``PUT`` plays / pauses / scrubs / changes speed,
 ``DELETE`` ends it (state back to ``idle``). The engine is
-:class:`server.replay.Replay`, run by the studio (``flight.start_replay``).
+:class:`server.live.replay.Replay`, run by the live flight service (``LiveFlight.start_replay``).
 """
 
 from __future__ import annotations

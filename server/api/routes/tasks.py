@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from fastapi import APIRouter
 from pydantic import BaseModel
+
+if TYPE_CHECKING:
+    from sim import Task
 
 router = APIRouter(prefix="/api", tags=["tasks"])
 
@@ -17,7 +20,7 @@ class TaskOut(BaseModel):
     duration_s: float
 
 
-def task_out(task: Any) -> TaskOut:
+def task_out(task: Task) -> TaskOut:
     return TaskOut(id=task.id, spec=dict(task.spec), description=task.description,
                    duration_s=float(task.duration_s))
 

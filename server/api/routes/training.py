@@ -1,8 +1,8 @@
 """``POST /api/training``: train a learner from pilot recordings, as a job (DESIGN.md §5).
 
-Thin: :func:`server.training.check_request` validates the request (unknown
+Thin: :func:`server.learning.training.check_request` validates the request (unknown
 recording → 404, non-pilot recording or absurd parameters → 422) before a job
-is queued; the work runs in a worker process (:func:`server.training.training_job`),
+is queued; the work runs in a worker process (:func:`server.learning.training.training_job`),
 so the flight loop keeps real time. The job result is ``{"learner_id", "dataset_sizes"}``.
 """
 

@@ -2,7 +2,7 @@
 
 Every row is measured in the same run as its baseline, so the ratio is
 meaningful on a noisy machine; no timing is asserted by the test suite.
-Each area module (``server/benchmarks/<area>.py``) exposes
+Each area module (``server/cli/benchmarks/<area>.py``) exposes
 ``rows(quick: bool) -> list[BenchRow]``.
 """
 

@@ -16,9 +16,12 @@ from __future__ import annotations
 import threading
 from abc import ABC, abstractmethod
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sim.rc import FRAME_MAX_US, FRAME_MIN_US, NEUTRAL_STICKS_US
+
+if TYPE_CHECKING:
+    from sim import AirshipParams, AirshipState, TargetPose
 
 
 @dataclass(frozen=True)
@@ -94,7 +97,7 @@ class InputSource(ABC):
         """Whether the source is open."""
 
     @abstractmethod
-    def read(self, now_s: float, state: Any, pose: Any) -> PilotInput:
+    def read(self, now_s: float, state: AirshipState, pose: TargetPose) -> PilotInput:
         """The latest stick values at sim time ``now_s``; never blocks.
 
         Args:
@@ -149,7 +152,7 @@ class StickSource(DeviceFreeSource):
     ``sim.sticks_to_command`` (the one PWM path, DESIGN.md §3).
     """
 
-    def __init__(self, params: Any = None) -> None:
+    def __init__(self, params: AirshipParams | None = None) -> None:
         self._params = params
         self._lock = threading.Lock()
         self._sticks: tuple[int, int, int] = NEUTRAL_STICKS_US
@@ -169,7 +172,7 @@ class StickSource(DeviceFreeSource):
         with self._lock:
             return self._sticks
 
-    def read(self, now_s: float, state: Any, pose: Any) -> PilotInput:
+    def read(self, now_s: float, state: AirshipState, pose: TargetPose) -> PilotInput:
         from sim import sticks_to_command
 
         with self._lock:

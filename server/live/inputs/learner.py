@@ -15,9 +15,12 @@ the pilot has the airship for the rest of the flight (Ch. 1.2.6,
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from server.live.inputs.base import NEUTRAL_STICKS_US, DeviceFreeSource, InputSource, PilotInput
+
+if TYPE_CHECKING:
+    from sim import AirshipParams, AirshipState, TargetPose
 
 
 class LearnerSource(DeviceFreeSource):
@@ -30,12 +33,12 @@ class LearnerSource(DeviceFreeSource):
 
     name = "learner"
 
-    def __init__(self, controller: Any, params: Any = None) -> None:
+    def __init__(self, controller: Any, params: AirshipParams | None = None) -> None:
         self.controller = controller
         self.params = params
         self._decisions = -1
 
-    def read(self, now_s: float, state: Any, pose: Any) -> PilotInput:
+    def read(self, now_s: float, state: AirshipState, pose: TargetPose) -> PilotInput:
         """The learner's sticks for ``state`` against the box ``pose``; ``fresh`` on decisions."""
         from sim import sticks_to_command, task_error
 
@@ -92,7 +95,7 @@ class TakeoverSource(InputSource):
     def link_status(self) -> Any:
         return self.pilot.link_status()
 
-    def read(self, now_s: float, state: Any, pose: Any) -> PilotInput:
+    def read(self, now_s: float, state: AirshipState, pose: TargetPose) -> PilotInput:
         """The pilot's input once any stick moved beyond the threshold, else the learner's."""
         from sim import Command, command_to_sticks
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import re
 import threading
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING
 
 import serial
 
@@ -24,6 +24,9 @@ from server.live.clock import Clock
 from server.live.inputs.base import LinkStatus, PilotInput, StickSource
 from server.live.inputs.calibration import Calibration, CalibrationCapture
 from sim.rc import FRAME_MAX_US, FRAME_MIN_US
+
+if TYPE_CHECKING:
+    from sim import AirshipParams, AirshipState, TargetPose
 
 #: no valid frame for this long → failsafe, s (DESIGN.md §3)
 FAILSAFE_S = 0.5
@@ -65,7 +68,7 @@ class SerialRCSource(StickSource):
     name = "serial"
 
     def __init__(self, port: str, baud: int = 115200, calibration: Calibration | None = None,
-                 clock: Clock | None = None, params: Any = None,
+                 clock: Clock | None = None, params: AirshipParams | None = None,
                  on_frame: Callable[[tuple[int, ...]], None] | None = None) -> None:
         super().__init__(params)
         self.port = port
@@ -182,7 +185,7 @@ class SerialRCSource(StickSource):
         age = self._frame_age()
         return age is not None and age <= FAILSAFE_S
 
-    def read(self, now_s: float, state: Any, pose: Any) -> PilotInput:
+    def read(self, now_s: float, state: AirshipState, pose: TargetPose) -> PilotInput:
         from sim import sticks_to_command
 
         ok = self.link_ok()

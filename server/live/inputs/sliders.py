@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import viser
 
 from server.live.inputs.base import StickSource
 from sim.rc import NEUTRAL_STICKS_US, STICK_MAX_US, STICK_MIN_US
+
+if TYPE_CHECKING:
+    from sim import AirshipParams
 
 
 class SliderSource(StickSource):
@@ -19,7 +22,8 @@ class SliderSource(StickSource):
 
     name = "sliders"
 
-    def __init__(self, server: viser.ViserServer | None = None, params: Any = None) -> None:
+    def __init__(self, server: viser.ViserServer | None = None,
+                 params: AirshipParams | None = None) -> None:
         super().__init__(params)
         self._sliders: list[Any] = []
         if server is not None:

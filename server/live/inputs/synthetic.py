@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 from server.live.inputs.base import PilotInput, StickSource
+
+if TYPE_CHECKING:
+    from sim import AirshipParams, AirshipState, TargetPose, Task
 
 
 class SyntheticSource(StickSource):
@@ -16,7 +19,8 @@ class SyntheticSource(StickSource):
 
     name = "synthetic"
 
-    def __init__(self, task: Any, seed: int = 0, params: Any = None, rate_hz: float = 50.0) -> None:
+    def __init__(self, task: Task, seed: int = 0, params: AirshipParams | None = None,
+                 rate_hz: float = 50.0) -> None:
         from sim import SyntheticPilot
 
         super().__init__(params)
@@ -26,7 +30,7 @@ class SyntheticSource(StickSource):
         self.period_s = 1.0 / rate_hz
         self._next_act_s = 0.0
 
-    def read(self, now_s: float, state: Any, pose: Any) -> PilotInput:
+    def read(self, now_s: float, state: AirshipState, pose: TargetPose) -> PilotInput:
         if now_s + 1e-9 >= self._next_act_s:
             main_us, tilt_us, tail_us = self.pilot.act(state, pose)
             self.set_sticks(int(main_us), int(tilt_us), int(tail_us))
