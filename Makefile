@@ -10,6 +10,7 @@ install:
 
 lint:
 	$(PY) -m ruff check sim learner server tests
+	$(PY) -m ruff format --check sim learner server tests
 	$(PY) -m mypy
 
 test: install lint
