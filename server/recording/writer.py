@@ -51,7 +51,7 @@ INPUT_RATE_HZ = 50.0  # /pilot/input at least this often (the RC frame rate)
 SCENE_RATE_HZ = 1.0  # /scene: static shapes in moving frames, repeated for mid-file starts
 FRAME_ID = "ned"
 #: the Z-up frame Foxglove displays in: x north, y west, z up, origin on the hangar floor
-#: below the NED origin; world = (x, -y, -z) of NED, the viser scene's axes (server/frames.py)
+#: below the NED origin; world = (x, -y, -z) of NED, the viser scene's axes (server/live/frames.py)
 WORLD_FRAME = "world"
 #: the rotation world → ned, π about x, as (x, y, z, w)
 WORLD_TO_NED_Q = (1.0, 0.0, 0.0, 0.0)
@@ -60,7 +60,7 @@ WORLD_TO_NED_Q = (1.0, 0.0, 0.0, 0.0)
 AIRSHIP_FRAME = "airship"
 TARGET_FRAME = "target"
 #: recorded floats keep 4 decimals of their SI unit (0.1 mm, 0.1 mrad, 0.1 mm/s, 0.1 mN): below
-#: motion-capture noise, and the files are ~30 % smaller than with full float precision
+#: motion-capture noise, and the files are smaller than with full float precision (README)
 DECIMALS = 4
 _ROW_FIELDS = schemas.STATE_FIELDS + schemas.ERROR_FIELDS
 _CHUNK_BYTES = 64 * 2**20  # chunks are closed by time, not by size
@@ -198,7 +198,7 @@ def _json(obj: Any) -> bytes:
 class SessionRecorder:
     """Records one flight session; see the module docstring.
 
-    Use :meth:`start`; then :meth:`add` each FlightSample (server/flight.py) and
+    Use :meth:`start`; then :meth:`add` each FlightSample (server/live/flight.py) and
     :meth:`finish` once. ``error`` is ``None`` while recording works.
     """
 
@@ -289,7 +289,8 @@ class SessionRecorder:
     def factory(
         cls, folder: str | os.PathLike[str]
     ) -> Callable[[str, dict[str, Any]], SessionRecorder]:
-        """A ``RecorderFactory`` (server/flight.py): ``(recording_id, session_meta) → recorder``."""
+        """A ``RecorderFactory`` (server/live/flight.py):
+        ``(recording_id, session_meta) → recorder``."""
         return lambda recording_id, session_meta: cls.start(folder, recording_id, session_meta)
 
     # -- the physics thread's side -------------------------------------------------
@@ -481,11 +482,11 @@ def _scene(stamp: dict[str, int]) -> dict[str, Any]:
     (cube) in the target frame, the hangar floor outline and a north label in the world frame.
 
     Sizes from ``sim``: the hull ``AirshipParams`` length × diameter (Table 5.1), the
-    box ``BOX_SIZE_M`` (Ch. 5.3.1); the hangar ``server.frames.HANGAR_SIZE_M``, as in the
-    studio's view. Both frames' origins are the nose point, so both shapes are centred
+    box ``BOX_SIZE_M`` (Ch. 5.3.1); the hangar floor the geofence's (``sim.hangar``), as in
+    the studio's view. Both frames' origins are the nose point, so both shapes are centred
     L/2 behind it on their x axis.
     """
-    from server.frames import HANGAR_SIZE_M
+    from sim.hangar import HANGAR_HALF_WIDTH_M
     from sim.params import AirshipParams
     from sim.tasks import BOX_SIZE_M
 
@@ -496,7 +497,7 @@ def _scene(stamp: dict[str, int]) -> dict[str, Any]:
             "color": _rgba(0.85, 0.85, 0.9, 1.0)}  # fmt: skip
     box = {"pose": behind, "size": dict(zip("xyz", map(float, BOX_SIZE_M), strict=True)),
            "color": _rgba(0.2, 0.8, 0.3, 0.35)}  # fmt: skip
-    half = HANGAR_SIZE_M / 2
+    half = HANGAR_HALF_WIDTH_M
     origin = _pose(0.0, 0.0, 0.0, (0.0, 0.0, 0.0, 1.0))
     outline = {
         "type": 1, "pose": origin, "thickness": 0.05, "scale_invariant": False,

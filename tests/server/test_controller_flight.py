@@ -10,9 +10,9 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from server.app import create_app
-from server.clock import FakeClock
-from server.jobs import JobRunner
+from server.api.app import create_app
+from server.learning.jobs import JobRunner
+from server.live.clock import FakeClock
 from server.recording import store
 from server.recording.reader import read_recording
 from server.settings import Settings
@@ -22,7 +22,7 @@ from tests.server.conftest import LOCAL
 
 
 def test_controller_flies_the_live_task_and_the_pilot_takes_over(tmp_path: Path) -> None:
-    from server.studio import Studio
+    from server.studio import live_flight as Studio
 
     rec = tmp_path / "recordings"
     rec.mkdir()

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from server.controller_tuning import POPSIZE, main, score, tune
+from server.cli.controller_tuning import POPSIZE, main, score, tune
 from sim.controller import Gains, hand_gains
 
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from server.arduino.board import SimBoard, Tx
-from server.inputs.calibration import Calibration
+from server.live.inputs.calibration import Calibration
 from server.recording.reader import Recording, read_recording
 from server.recording.schemas import STATE_FIELDS
 from server.recording.store import recording_path

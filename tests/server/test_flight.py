@@ -1,4 +1,4 @@
-"""The flight loop, its pacer and the frame conversion (server/clock.py, flight.py, frames.py)."""
+"""The flight loop, its pacer and the frame conversion (server/live: clock, flight, frames)."""
 
 from __future__ import annotations
 
@@ -10,16 +10,16 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from server.clock import FakeClock, Pacer
-from server.flight import FlightConflict, FlightLoop, FlightSession
-from server.frames import ned_to_scene_pose, ned_to_scene_position
-from server.inputs.api import ApiSource
-from server.inputs.synthetic import SyntheticSource
+from server.live.clock import FakeClock, Pacer
+from server.live.flight import FlightConflict, FlightLoop, FlightSession
+from server.live.frames import ned_to_scene_pose, ned_to_scene_position
+from server.live.inputs.api import ApiSource
+from server.live.inputs.synthetic import SyntheticSource
 from sim import make_task
 
 
 class ListRecorder:
-    """A recorder standing in for SessionRecorder (the seam of server/flight.py)."""
+    """A recorder standing in for SessionRecorder (the seam of server/live/flight.py)."""
 
     def __init__(self) -> None:
         self.samples: list[Any] = []

@@ -10,12 +10,12 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from server.app import create_app
-from server.jobs import JobRunner
+from server.api.app import create_app
+from server.learning.jobs import JobRunner
 from server.recording.reader import RecordingError, read_recording
 from server.recording.recovery import recover_folder
 from server.settings import Settings
-from server.studio import Studio
+from server.studio import live_flight as Studio
 from tests.server.conftest import LOCAL, start_studio
 from tests.server.crafted_mcap import crafted
 from tests.server.test_recording_util import fly

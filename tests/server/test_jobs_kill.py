@@ -15,7 +15,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from server.jobs import JobRunner
+from server.learning.jobs import JobRunner
 from tests.server.test_jobs import pid_alive, wait_for
 
 HERE = Path(__file__).resolve().parent
@@ -27,8 +27,8 @@ SERVER = textwrap.dedent(
     import contextlib, sys
     import uvicorn
     from fastapi import FastAPI
-    from server.jobs import JobRunner
-    from server.routes import jobs as jobs_routes
+    from server.learning.jobs import JobRunner
+    from server.api.routes import jobs as jobs_routes
     import test_jobs
 
     folder, port, pid_file = sys.argv[1], int(sys.argv[2]), sys.argv[3]

@@ -11,12 +11,13 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from server.app import create_app
-from server.jobs import JobRequestError
-from server.missions import check_request
+from server.api.app import create_app
+from server.learning.jobs import JobRequestError
+from server.learning.missions import check_request
+from server.learning.training import pilot_recording_ids
+from server.live.errors import TaskNotFound
 from server.settings import Settings
-from server.studio import Studio, TaskNotFound
-from server.training import pilot_recording_ids
+from server.studio import live_flight as Studio
 from tests.server.conftest import LOCAL
 from tests.server.test_recording_util import fly
 

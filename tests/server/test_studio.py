@@ -10,9 +10,9 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from server.app import create_app
+from server.api.app import create_app
 from server.settings import Settings
-from server.studio import Studio
+from server.studio import live_flight as Studio
 from tests.server.conftest import LOCAL
 
 TOKEN = "correct-horse-battery"

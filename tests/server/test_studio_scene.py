@@ -1,4 +1,4 @@
-"""The viser scene (server/scene.py) on a real in-process viser server: poses through the
+"""The viser scene (server/live/scene.py) on a real in-process viser server: poses through the
 one NED -> scene conversion, the replay seam (extra airships and boxes), the updater."""
 
 from __future__ import annotations
@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 import viser
 
-from server.clock import FakeClock
-from server.flight import FlightLoop
-from server.inputs.api import ApiSource
-from server.scene import Scene, SceneUpdater
+from server.live.clock import FakeClock
+from server.live.flight import FlightLoop
+from server.live.inputs.api import ApiSource
+from server.live.scene import Scene, SceneUpdater
 from sim import AirshipState, TargetPose, make_task
 from tests.server.conftest import free_port
 

@@ -13,8 +13,8 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from server.app import create_app
-from server.jobs import JobRunner
+from server.api.app import create_app
+from server.learning.jobs import JobRunner
 from server.settings import Settings
 from tests.server.conftest import LOCAL
 
@@ -34,7 +34,7 @@ def folder(tmp_path: Path) -> Path:
 
 @pytest.fixture
 def api(folder: Path) -> Iterator[tuple[TestClient, JobRunner]]:
-    from server.studio import Studio
+    from server.studio import live_flight as Studio
 
     settings = Settings(recordings_dir=folder, calibration_path=folder / "cal.json")
     runner = JobRunner(settings.jobs_dir)
@@ -134,7 +134,7 @@ def test_bad_mission_requests_get_4xx(api: tuple[TestClient, JobRunner]) -> None
 
 
 def test_cli_train_and_mission(folder: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from server import missions, training
+    from server.learning import missions, training
 
     def parse(module: Any, argv: list[str]) -> argparse.Namespace:
         parser = argparse.ArgumentParser()

@@ -1,0 +1,52 @@
+"""Live autonomy with takeover (Ch. 1.2.6 "reengaging the expert").
+
+A trained learner flies the live airship in the studio (real time, through
+the same stick path as a pilot, learning as it flies). The moment the pilot
+moves a stick of the chosen input (sliders, serial RC or ``api``) beyond
+:data:`TAKEOVER_US` from neutral, the pilot has the airship for the rest of
+the flight: the learner's recording (source ``learner``, with its
+``learner_id``) ends there and what the pilot flies from that instant is
+recorded as a new pilot demonstration (``took_over_from`` names the learner's
+recording), ready for ``POST /api/training``.
+
+Started by ``POST /api/flight/start`` with ``"input": "learner"``,
+``"learner": <id>`` and ``"takeover": <input>``.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from server.live.inputs.learner import LearnerSource, TakeoverSource
+
+if TYPE_CHECKING:
+    from learner.airship import AirshipLearner
+    from server.live.service import LiveFlight
+    from sim import Task
+
+#: how far (µs) a pilot stick must leave neutral to take over (a quarter of a stick's
+#: half travel; RC sticks rest within a few µs of neutral)
+TAKEOVER_US = 50
+
+
+def start_autonomy(flight: LiveFlight, task: Task, learner: AirshipLearner, learner_id: str,
+                   takeover_input: str, pilot: str = "") -> str | None:
+    """Start a live flight of ``task`` flown by ``learner`` (saved as ``learner_id``) with
+    ``takeover_input`` watching; returns the learner's recording id.
+
+    Raises ``InputUnavailable`` / ``FlightConflict`` as
+    :meth:`server.live.service.LiveFlight.start_flight` — before anything changed.
+    """
+    from server.live.inputs.base import NEUTRAL_STICKS_US, StickSource
+
+    pilot_source = flight.source(takeover_input)
+    if isinstance(pilot_source, StickSource):
+        pilot_source.set_sticks(*NEUTRAL_STICKS_US)  # the learner starts with the sticks idle
+    loop = flight.loop
+
+    def took_over(t_s: float) -> None:
+        loop.handover(pilot_source.name, pilot or f"{pilot_source.name} pilot")
+
+    source = TakeoverSource(LearnerSource(learner.controller(learn=True), flight.params),
+                            pilot_source, TAKEOVER_US, on_takeover=took_over)
+    return loop.start(task, source, f"learner {learner_id}", meta={"learner_id": learner_id})

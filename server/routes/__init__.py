@@ -1,1 +1,0 @@
-"""One router module per resource (ARCHITECTURE.md); ``server.app`` includes them."""
