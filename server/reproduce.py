@@ -34,6 +34,7 @@ from learner.case_studies import (
     ch4_multi_action,
     ch4_single_action,
 )
+from server.reproduce_baselines import baselines
 from server.reproduce_ch6 import (
     ch6_demonstrated,
     ch6_mission_3d,
@@ -54,6 +55,7 @@ CASES: dict[str, Callable[[bool, int], CaseResult]] = {
     "ch6-mission-3d": ch6_mission_3d,
     "ch6-selector": ch6_selector,
     "ch6-practice": ch6_practice,
+    "baselines": baselines,
 }
 
 
@@ -113,6 +115,10 @@ def draw(figure: Figure, path: Path) -> None:
                 ax.plot(s.x, s.y, s.style, label=s.label, ms=3, lw=1.2)
             if panel.equal_aspect:
                 ax.set_aspect("equal", adjustable="datalim")
+            if panel.log_x:
+                ax.set_xscale("log")
+            if panel.symlog_y:
+                ax.set_yscale("symlog", linthresh=10.0)
             ax.grid(alpha=0.3)
         series = panel.overlay if isinstance(panel, MapPanel) else panel.series
         if any(s.label for s in series):

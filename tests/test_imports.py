@@ -2,11 +2,14 @@
 
 Rules (DESIGN.md §1, docs/ARCHITECTURE.md "Packages and modules"): ``sim``
 imports neither ``learner`` nor ``server``; ``learner`` never imports
-``server`` and uses ``sim`` only in ``learner.case_studies`` and
-``learner.airship``; neither ``sim`` nor ``learner`` imports an I/O library
-(MCAP, HTTP, viser, serial, plotting). Cycles are looked for among the
-imports that run when a module is imported (module level, not inside a
-function, not under ``if TYPE_CHECKING``); the rules hold for every import.
+``server`` and uses ``sim`` only in ``learner.case_studies``,
+``learner.airship``, ``learner.envs`` and ``learner.baselines``; neither ``sim``
+nor ``learner`` imports an I/O library (MCAP, HTTP, viser, serial, plotting);
+the optional extra's libraries (torch, stable-baselines3) are imported only by
+``learner.baselines``, inside functions, so nothing needs them to import.
+Cycles are looked for among the imports that run when a module is imported
+(module level, not inside a function, not under ``if TYPE_CHECKING``); the rules
+hold for every import.
 """
 
 from __future__ import annotations
@@ -23,7 +26,10 @@ PACKAGES = ("sim", "learner", "server")
 IO_LIBRARIES = ("mcap", "fastapi", "starlette", "uvicorn", "viser", "serial", "httpx",
                 "matplotlib", "websockets")
 #: the learner modules that may import sim
-LEARNER_USES_SIM = ("learner.case_studies", "learner.airship")
+LEARNER_USES_SIM = ("learner.case_studies", "learner.airship", "learner.envs",
+                    "learner.baselines")
+#: the optional extra ``baselines``: imported by learner.baselines only, never at import time
+OPTIONAL_LIBRARIES = ("torch", "stable_baselines3")
 
 
 @dataclass(frozen=True)
@@ -161,6 +167,9 @@ def violations(every: list[Import]) -> list[str]:
                 bad.append(f"{where} (only {', '.join(LEARNER_USES_SIM)} may import sim)")
         if top in IO_LIBRARIES and imp.importer.split(".")[0] in ("sim", "learner"):
             bad.append(f"{where} (no I/O library in sim or learner)")
+        if top in OPTIONAL_LIBRARIES and (imp.at_import
+                                          or not _within(imp.importer, "learner.baselines")):
+            bad.append(f"{where} (an optional extra: only inside learner.baselines' functions)")
     return bad
 
 
@@ -185,7 +194,7 @@ def test_the_import_rules_of_the_docs_hold(project) -> None:
 
 def test_the_checks_find_a_cycle_and_a_broken_rule(tmp_path: Path) -> None:
     # a made-up project: a <-> b at module level, c -> a inside a function (no cycle),
-    # sim -> server and learner -> mcap (two broken rules)
+    # sim -> server, learner -> mcap and a module-level torch (three broken rules)
     files = {
         "pkg/__init__.py": "",
         "pkg/a.py": "from pkg import b\n",
@@ -196,6 +205,7 @@ def test_the_checks_find_a_cycle_and_a_broken_rule(tmp_path: Path) -> None:
         "learner/__init__.py": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
                                "    import learner.y\n",
         "learner/y.py": "from mcap.writer import Writer\nimport learner\n",
+        "learner/baselines/__init__.py": "import torch\ndef f():\n    import torch\n",
     }
     for rel, text in files.items():
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
@@ -204,6 +214,6 @@ def test_the_checks_find_a_cycle_and_a_broken_rule(tmp_path: Path) -> None:
     assert cycles(g) == [["pkg.a", "pkg.b"]]
     assert g["pkg.c"] == set() and g["learner"] == set()
     found = violations(every)
-    assert len(found) == 2
-    assert found[0].startswith("sim.x:2 imports server.app")
-    assert found[1].startswith("learner.y:1 imports mcap.writer")
+    assert sorted(f.split(" (")[0] for f in found) == [
+        "learner.baselines:1 imports torch", "learner.y:1 imports mcap.writer",
+        "sim.x:2 imports server.app"]

@@ -83,11 +83,17 @@ class Flight:
                 "left_hangar_s": self.left_hangar_s, "duration_s": self.duration_s}
 
 
-def fly(learner: AirshipLearner, task: Any, exploration: Exploration | None = None,
-        sim_params: Any = None, dt: float = 0.01) -> Flight:
-    """Fly ``task`` (a ``sim.Task``) with ``learner``, greedily (no learning as it flies)
-    or with ``exploration``, through the controller's stick path, until the task's
-    time is up or the airship leaves the hangar. Physics as the studio's (RK4, ``dt``)."""
+#: a stick source: (t s, ``sim.AirshipState``, ``sim.TaskError``) → (main, tilt, tail) µs
+StickSource = Callable[[float, Any, Any], tuple[float, float, float]]
+
+
+def fly_sticks(task: Any, sticks: StickSource, sim_params: Any = None,
+               dt: float = 0.01) -> tuple[float, Any, Any]:
+    """The one headless flight of a ``sim.Task``: from the start pose, ``sticks`` is asked
+    for the pulse widths at every physics step (before it), which fly through
+    ``sim.sticks_to_command``, until the task's time is up or the airship leaves the
+    hangar. Physics as the studio's (RK4, ``dt``). Returns (whole-task return
+    Σ r dt, Eq. 2.1 with ``sim.reward``; the ``TaskRun``; the last ``AirshipState``)."""
     from sim import Airship, AirshipParams, reward, sticks_to_command
 
     p = sim_params if sim_params is not None else AirshipParams()
@@ -95,20 +101,28 @@ def fly(learner: AirshipLearner, task: Any, exploration: Exploration | None = No
     state = ship.reset()
     run = task.start(state)
     run.update(state)
-    controller = learner.controller(learn=False, exploration=exploration, sim_params=p)
     total = 0.0
-    sticks: tuple[int, int, int] | None = None
+    held: tuple[float, float, float] | None = None
     cmd = None
     for _ in range(round(task.duration_s / dt)):
-        now = controller.sticks(state.t, state, run.error(state))
-        if now is not sticks:
-            sticks, cmd = now, sticks_to_command(*now, p)
+        now = sticks(state.t, state, run.error(state))
+        if now is not held:
+            held, cmd = now, sticks_to_command(*now, p)
         assert cmd is not None
         state = ship.step(cmd)
         run.update(state)
         total += reward(run.error(state), state, run.legs_to_go) * dt
         if run.finished:
             break
+    return total, run, state
+
+
+def fly(learner: AirshipLearner, task: Any, exploration: Exploration | None = None,
+        sim_params: Any = None, dt: float = 0.01) -> Flight:
+    """Fly ``task`` (a ``sim.Task``) with ``learner``, greedily (no learning as it flies)
+    or with ``exploration``, through the controller's stick path (:func:`fly_sticks`)."""
+    controller = learner.controller(learn=False, exploration=exploration, sim_params=sim_params)
+    total, run, state = fly_sticks(task, controller.sticks, sim_params, dt)
     err = run.error(state)
     log = controller.finish(state.t, state, err)
     return Flight(total, bool(run.reached), run.time_reached_s,

@@ -39,6 +39,8 @@ class LinePanel:
     ylabel: str
     series: tuple[Series, ...]
     equal_aspect: bool = False
+    log_x: bool = False  # a logarithmic x axis
+    symlog_y: bool = False  # a symmetric-log y axis (linear within ±10): values over decades
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,92 @@
+"""A task flown a block of physics steps at a time, the sticks held: for decision-period
+stepping (the Gymnasium environments of ``learner.envs``).
+
+The same flight as a headless flight that asks for the sticks every step
+(``learner.airship.practice.fly_sticks``): the sticks go through
+``sticks_to_command`` once per block, ``Airship.step`` advances the physics,
+``TaskRun.update`` the box, and the reward rate at each step is ``sim.reward``
+(its return Σ r·dt, Eq. 2.1). The flight ends when the task's time is up or
+the airship leaves the hangar (``TaskRun.finished``); a block stops at that
+step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.airship import Airship
+from sim.flight_data import ERROR_FIELDS, STATE_FIELDS, AirshipState, TaskError
+from sim.params import AirshipParams
+from sim.tasks import Task, TaskRun, reward
+from sim.thrusters import sticks_to_command
+
+
+@dataclass(frozen=True)
+class Block:
+    """The physics steps of one block: after each step the state row (n, 16), the task
+    error row (n, 8), the mission progress term ``legs_to_go`` (n,) (1/s) and the
+    reward rate ``sim.reward`` (n,) (1/s)."""
+
+    states: np.ndarray
+    errors: np.ndarray
+    legs_to_go: np.ndarray
+    rewards: np.ndarray
+
+
+def _error_row(err: TaskError) -> tuple[float, ...]:
+    return tuple(getattr(err, name) for name in ERROR_FIELDS)
+
+
+class FlightStepper:
+    """``task`` from the start pose, advanced by :meth:`advance`.
+
+    ``state`` the latest ``AirshipState``, ``run`` the ``TaskRun``, ``finished``
+    once its time is up or the airship has left the hangar.
+    """
+
+    def __init__(self, task: Task, params: AirshipParams | None = None, dt: float = 0.01) -> None:
+        self.params = params if params is not None else AirshipParams()
+        self.dt = dt
+        self.ship = Airship(self.params, dt=dt)
+        self.state: AirshipState = self.ship.reset()
+        self.run: TaskRun = task.start(self.state)
+        self.run.update(self.state)
+        self.steps_left = round(task.duration_s / dt)
+
+    @property
+    def finished(self) -> bool:
+        return self.steps_left <= 0 or self.run.finished
+
+    @property
+    def state_row(self) -> np.ndarray:
+        """The latest state as its (16,) row."""
+        return np.array([getattr(self.state, name) for name in STATE_FIELDS])
+
+    @property
+    def error_row(self) -> np.ndarray:
+        """The latest task error as its (8,) row."""
+        return np.array(_error_row(self.run.error(self.state)))
+
+    def advance(self, main_us: float, tilt_us: float, tail_us: float, n: int) -> Block:
+        """Hold the sticks (µs) for up to ``n`` physics steps (fewer where the flight ends)."""
+        cmd = sticks_to_command(float(main_us), float(tilt_us), float(tail_us), self.params)
+        states, errors, legs, rates = [], [], [], []
+        ship, run = self.ship, self.run
+        for _ in range(min(n, self.steps_left)):
+            state = ship.step(cmd)
+            run.update(state)
+            err = run.error(state)
+            to_go = run.legs_to_go
+            states.append([getattr(state, name) for name in STATE_FIELDS])
+            errors.append(_error_row(err))
+            legs.append(to_go)
+            rates.append(reward(err, state, to_go))
+            self.steps_left -= 1
+            self.state = state
+            if run.finished:
+                break
+        return Block(np.array(states).reshape(-1, len(STATE_FIELDS)),
+                     np.array(errors).reshape(-1, len(ERROR_FIELDS)), np.array(legs),
+                     np.array(rates))
