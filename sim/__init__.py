@@ -15,6 +15,8 @@ Frames: NED inertial, body x forward / y right / z down; SI units.
   their units, ``STATE_COLUMNS`` / ``ERROR_COLUMNS`` over rows of them, the reward's
   named terms (``REWARD_TERMS``, ``reward_rate``), the Euler/quaternion conversions.
 - ``SyntheticPilot(task, seed).act(state, pose)`` -> sticks; ``fly(task, seed)`` -> ``Flight``.
+- ``sim.flight_step.FlightStepper``: a task flown a block of steps at a time, the sticks held
+  (``Airship.advance``, ``TaskRun.update_rows``): the Gymnasium environments' step.
 - The UGV of Ch. 4.1: ``UGV``, ``UGVParams``, ...
 
 docs/ARCHITECTURE.md ("sim → everyone") gives the seam in full.

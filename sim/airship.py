@@ -71,7 +71,8 @@ def pack_params(params: AirshipParams) -> np.ndarray:
             *params.rho_CM, *params.rho_M, *params.rho_T,
             params.c_u, params.c_v, params.c_w, params.c_p, params.c_q, params.c_r,
             *params.wind, params.tau_M, params.tau_mu, params.mu_rate_max]
-    return np.array(head + list(Minv.ravel()) + list(I_B.ravel()), dtype=np.float64)
+    esc = [params.T_T_stopped_N, params.tau_T_brake, params.tail_stop_s, params.tau_T]
+    return np.array(head + list(Minv.ravel()) + list(I_B.ravel()) + esc, dtype=np.float64)
 
 
 @njit(cache=True)
@@ -81,7 +82,8 @@ def _derivatives(s: np.ndarray, P: np.ndarray, TM_cmd: float, mu_cmd: float,
 
     P layout (``pack_params``): m, W, B, rho_CM(3), rho_M(3), rho_T(3),
     c_u, c_v, c_w, c_p, c_q, c_r, wind(3), tau_M, tau_mu, mu_rate_max,
-    inv(M_RB) (36, row-major), I_B (9, row-major).
+    inv(M_RB) (36, row-major), I_B (9, row-major); then the tail ESC's
+    T_T_stopped_N, tau_T_brake, tail_stop_s, tau_T (``_tail_target``).
     """
     m = P[0]
     W = P[1]
@@ -178,7 +180,50 @@ def derivatives(s: np.ndarray, params_vector: np.ndarray, TM_cmd: float, mu_cmd:
 
 
 # tail ESC modes (Ch. 1.1: on a sign change the motor goes through a full stop)
-_RUN, _BRAKE, _STOPPED = 0, 1, 2
+_RUN, _BRAKE, _STOPPED = 0.0, 1.0, 2.0
+
+
+@njit(cache=True)
+def _tail_target(TT: float, TT_cmd: float, t: float, esc: np.ndarray,
+                 P: np.ndarray) -> tuple[float, float]:
+    """Tail ESC (Ch. 1.1 reversal stop): (thrust target, time constant) of the step that
+    starts at ``t`` (s) with tail thrust ``TT``; ``esc`` = (mode, direction, end of the
+    stop, s), updated in place."""
+    stopped, tau_brake, stop_s, tau_T = P[69], P[70], P[71], P[72]
+    if esc[0] == _BRAKE:
+        if abs(TT) <= stopped:
+            esc[0] = _STOPPED
+            esc[2] = t + stop_s
+        else:
+            return 0.0, tau_brake
+    if esc[0] == _STOPPED:
+        if t < esc[2] - 1e-9:
+            return 0.0, tau_brake
+        esc[0] = _RUN
+        esc[1] = 0.0
+    want = 0.0 if TT_cmd == 0.0 else math.copysign(1.0, TT_cmd)
+    if esc[1] != 0.0 and want != 0.0 and want != esc[1]:
+        esc[0] = _BRAKE
+        return 0.0, tau_brake
+    if want != 0.0:
+        esc[1] = want
+    elif abs(TT) <= stopped:
+        esc[1] = 0.0
+    return TT_cmd, tau_T
+
+
+@njit(cache=True)
+def _advance(s: np.ndarray, P: np.ndarray, dt: float, steps: int, n: int, TM: float,
+             mu: float, TT: float, esc: np.ndarray, out: np.ndarray) -> tuple[float, float]:
+    """``n`` RK4 steps from ``s`` (after ``steps`` steps of ``dt``) with the (saturated)
+    commands held and the tail ESC in between; the states after each into ``out`` (n, 15).
+    Returns the last step's tail (target, time constant)."""
+    target, tau = 0.0, P[72]
+    for i in range(n):
+        target, tau = _tail_target(s[14], TT, (steps + i) * dt, esc, P)
+        s = rk4_step(s, P, dt, TM, mu, target, tau)
+        out[i] = s
+    return target, tau
 
 
 class Airship:
@@ -223,9 +268,9 @@ class Airship:
         self._s = np.array([values[k] for k in _FIELDS_REST] + [0.0, 0.0, 0.0])
         self._t = 0.0
         self._steps = 0
-        self._tail_mode = _RUN
-        self._tail_dir = 0.0
-        self._tail_stop_end = 0.0
+        #: the tail ESC (``_tail_target``): mode, direction (±1, 0), end of the stop (s)
+        self._esc = np.array([_RUN, 0.0, 0.0])
+        self._out = np.empty((1, N_STATE))  # step()'s state, written by the kernel
         #: what the last step held: (T_M, mu, T_T targets, tau of the tail lag); the
         #: commands after saturation and the tail ESC, as given to ``derivatives``
         self.last_inputs = (0.0, 0.0, 0.0, self.params.tau_T)
@@ -242,45 +287,44 @@ class Airship:
         """The 15 integrated states (x … r, thrust_main, tilt, thrust_tail), a copy."""
         return self._s.copy()
 
-    def _tail_target(self, TT_cmd: float) -> tuple[float, float]:
-        """Tail ESC: (thrust target, time constant) for this step; Ch. 1.1 reversal stop."""
-        p = self.params
-        TT = self._s[14]
-        if self._tail_mode == _BRAKE:
-            if abs(TT) <= p.T_T_stopped_N:
-                self._tail_mode = _STOPPED
-                self._tail_stop_end = self._t + p.tail_stop_s
-            else:
-                return 0.0, p.tau_T_brake
-        if self._tail_mode == _STOPPED:
-            if self._t < self._tail_stop_end - 1e-9:
-                return 0.0, p.tau_T_brake
-            self._tail_mode = _RUN
-            self._tail_dir = 0.0
-        want = 0.0 if TT_cmd == 0.0 else math.copysign(1.0, TT_cmd)
-        if self._tail_dir != 0.0 and want != 0.0 and want != self._tail_dir:
-            self._tail_mode = _BRAKE
-            return 0.0, p.tau_T_brake
-        if want != 0.0:
-            self._tail_dir = want
-        elif abs(TT) <= p.T_T_stopped_N:
-            self._tail_dir = 0.0
-        return TT_cmd, p.tau_T
-
-    def step(self, cmd: Command) -> AirshipState:
-        """Advance one step of dt seconds under ``cmd`` and return the new state."""
+    def _held(self, cmd: Command) -> tuple[float, float, float]:
+        """The command saturated to the actuators' ranges."""
         if not isinstance(cmd, Command):
             raise ValueError(f"Airship.step needs a Command, got {type(cmd).__name__}")
         p = self.params
         # float(): the compiled kernel is specialised once, for floats (an int would
         # compile a second version, lazily: numba's compile is slow)
-        TM = float(min(max(cmd.thrust_main, 0.0), p.max_main_thrust_N))
-        mu = float(min(max(cmd.tilt, p.mu_min), p.mu_max))
-        TT = float(min(max(cmd.thrust_tail, self._tail_lo), self._tail_hi))
-        TT_target, tau_TT = self._tail_target(TT)
-        self.last_inputs = (TM, mu, TT_target, tau_TT)
-        self._s = rk4_step(self._s, self._P, self.dt, TM, mu, TT_target, tau_TT)
+        return (float(min(max(cmd.thrust_main, 0.0), p.max_main_thrust_N)),
+                float(min(max(cmd.tilt, p.mu_min), p.mu_max)),
+                float(min(max(cmd.thrust_tail, self._tail_lo), self._tail_hi)))
+
+    def step(self, cmd: Command) -> AirshipState:
+        """Advance one step of dt seconds under ``cmd`` and return the new state."""
+        TM, mu, TT = self._held(cmd)
+        out = self._out
+        target, tau = _advance(self._s, self._P, self.dt, self._steps, 1, TM, mu, TT,
+                               self._esc, out)
+        self.last_inputs = (TM, mu, target, tau)
+        self._s = out[0].copy()
         self._steps += 1
         self._t = self._steps * self.dt
         self._state = AirshipState(self._t, *self._s.tolist())
         return self._state
+
+    def advance(self, cmd: Command, n: int) -> np.ndarray:
+        """Advance ``n`` ≥ 1 steps of dt seconds under ``cmd`` (held), as ``n`` calls of
+        :meth:`step` would; the state after each as AirshipState rows (n, 16) (t first).
+        ``state`` is then the last of them."""
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ValueError(f"Airship.advance needs n >= 1 steps, got {n!r}")
+        TM, mu, TT = self._held(cmd)
+        rows = np.empty((n, N_STATE + 1))
+        target, tau = _advance(self._s, self._P, self.dt, self._steps, n, TM, mu, TT,
+                               self._esc, rows[:, 1:])
+        rows[:, 0] = (self._steps + np.arange(1, n + 1)) * self.dt
+        self.last_inputs = (TM, mu, target, tau)
+        self._s = rows[-1, 1:].copy()
+        self._steps += n
+        self._t = self._steps * self.dt
+        self._state = AirshipState(self._t, *self._s.tolist())
+        return rows

@@ -59,6 +59,13 @@ class AirshipState:
 REACH_TOL = (0.5, 0.5, 0.4, math.radians(10.0))
 
 
+def within_box(dx: Any, dy: Any, dz: Any, dpsi: Any) -> Any:
+    """Inside the box (``REACH_TOL``) for these errors (m, rad): floats give a bool, arrays
+    (the columns of error rows) an array of them."""
+    tx, ty, tz, tpsi = REACH_TOL
+    return (abs(dx) <= tx) & (abs(dy) <= ty) & (abs(dz) <= tz) & (abs(dpsi) <= tpsi)
+
+
 @dataclass(frozen=True)
 class TaskError:
     """Target minus airship in the airship's heading frame (rotated by psi about z);
@@ -74,10 +81,8 @@ class TaskError:
     dr: float = _unit("rad/s, box minus airship yaw rate", default=0.0)
 
     def inside(self) -> bool:
-        """True when the airship is inside the box (``REACH_TOL``)."""
-        tx, ty, tz, tpsi = REACH_TOL
-        return (abs(self.dx) <= tx and abs(self.dy) <= ty and abs(self.dz) <= tz
-                and abs(self.dpsi) <= tpsi)
+        """True when the airship is inside the box (``REACH_TOL``, :func:`within_box`)."""
+        return bool(within_box(self.dx, self.dy, self.dz, self.dpsi))
 
 
 class Columns:
@@ -169,6 +174,26 @@ def reward_rate(state: Any, error: Any, terms: tuple[str, ...] = tuple(REWARD_TE
             part = sq if part is None else part + sq
         total = w * part if total is None else total + w * part
     return -total
+
+
+def _term_plan() -> tuple[np.ndarray, np.ndarray]:
+    """Where each REWARD_TERMS field sits in [state row | error row] (24 columns), and −w."""
+    where = [STATE_COLUMNS.index[name] if at == "state" else len(STATE_COLUMNS)
+             + ERROR_COLUMNS.index[name] for name, (_, at) in REWARD_TERMS.items()]
+    weights = [-REWARD_WEIGHTS[weight] for weight, _ in REWARD_TERMS.values()]
+    return np.array(where), np.array(weights)
+
+
+_TERM_COLUMNS, _TERM_WEIGHTS = _term_plan()
+
+
+def term_rates(states: Any, errors: Any) -> NDArray[np.float64]:
+    """Each term of :data:`REWARD_TERMS` as its own rate (1/s), −w·field², for state rows
+    (n, 16) and error rows (n, 8): (n, len(REWARD_TERMS)), columns in REWARD_TERMS' order.
+    A row's sum is :func:`reward_rate`'s (to rounding: the sums are in another order)."""
+    rows = np.hstack([np.asarray(states, float), np.asarray(errors, float)])
+    picked = rows[:, _TERM_COLUMNS]
+    return np.asarray(_TERM_WEIGHTS * picked * picked)
 
 
 # ---- attitude --------------------------------------------------------------------------------

@@ -2,12 +2,14 @@
 stepping (the Gymnasium environments of ``learner.envs``).
 
 The same flight as a headless flight that asks for the sticks every step
-(``learner.airship.practice.fly_sticks``): the sticks go through
-``sticks_to_command`` once per block, ``Airship.step`` advances the physics,
-``TaskRun.update`` the box, and the reward rate at each step is ``sim.reward``
-(its return Σ r·dt, Eq. 2.1). The flight ends when the task's time is up or
-the airship leaves the hangar (``TaskRun.finished``); a block stops at that
-step.
+(``learner.airship.practice.fly_sticks``, the test's reference): the sticks go
+through ``sticks_to_command`` once per block, ``Airship.advance`` integrates the
+block's steps (the kernel ``Airship.step`` runs), ``TaskRun.update_rows`` moves
+the box through them, and the reward rate at each step is ``sim.reward``'s
+(its terms over the rows, ``term_rates``, less ``legs_to_go``; the return Σ r·dt,
+Eq. 2.1).
+The flight ends when the task's time is up or the airship leaves the hangar
+(``TaskRun.finished``); a block stops at that step.
 """
 
 from __future__ import annotations
@@ -17,9 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.airship import Airship
-from sim.flight_data import ERROR_FIELDS, STATE_FIELDS, AirshipState, TaskError
+from sim.flight_data import ERROR_FIELDS, STATE_FIELDS, AirshipState, TaskError, term_rates
 from sim.params import AirshipParams
-from sim.tasks import Task, TaskRun, reward
+from sim.tasks import Task, TaskRun
 from sim.thrusters import sticks_to_command
 
 
@@ -27,12 +29,18 @@ from sim.thrusters import sticks_to_command
 class Block:
     """The physics steps of one block: after each step the state row (n, 16), the task
     error row (n, 8), the mission progress term ``legs_to_go`` (n,) (1/s) and the
-    reward rate ``sim.reward`` (n,) (1/s)."""
+    reward's terms (n, len(REWARD_TERMS)) (1/s, ``sim.flight_data.term_rates``); the
+    reward rate ``sim.reward`` is ``rewards``."""
 
     states: np.ndarray
     errors: np.ndarray
     legs_to_go: np.ndarray
-    rewards: np.ndarray
+    terms: np.ndarray
+
+    @property
+    def rewards(self) -> np.ndarray:
+        """The reward rate after each step (1/s): the terms' sum less ``legs_to_go``."""
+        return np.asarray(self.terms.sum(axis=1) - self.legs_to_go)
 
 
 def _error_row(err: TaskError) -> tuple[float, ...]:
@@ -70,23 +78,17 @@ class FlightStepper:
         return np.array(_error_row(self.run.error(self.state)))
 
     def advance(self, main_us: float, tilt_us: float, tail_us: float, n: int) -> Block:
-        """Hold the sticks (µs) for up to ``n`` physics steps (fewer where the flight ends)."""
+        """Hold the sticks (µs) for up to ``n`` physics steps (fewer where the flight ends):
+        one compiled call of the physics (``Airship.advance``), the task and the reward
+        over its rows at once (``TaskRun.update_rows``, ``term_rates``)."""
         cmd = sticks_to_command(float(main_us), float(tilt_us), float(tail_us), self.params)
-        states, errors, legs, rates = [], [], [], []
-        ship, run = self.ship, self.run
-        for _ in range(min(n, self.steps_left)):
-            state = ship.step(cmd)
-            run.update(state)
-            err = run.error(state)
-            to_go = run.legs_to_go
-            states.append([getattr(state, name) for name in STATE_FIELDS])
-            errors.append(_error_row(err))
-            legs.append(to_go)
-            rates.append(reward(err, state, to_go))
-            self.steps_left -= 1
-            self.state = state
-            if run.finished:
-                break
-        return Block(np.array(states).reshape(-1, len(STATE_FIELDS)),
-                     np.array(errors).reshape(-1, len(ERROR_FIELDS)), np.array(legs),
-                     np.array(rates))
+        states = self.ship.advance(cmd, min(n, self.steps_left))
+        errors, legs = self.run.update_rows(states)
+        m = errors.shape[0]
+        self.steps_left -= m
+        if m < states.shape[0]:  # the flight ended within the block
+            states = states[:m]
+            self.state = AirshipState(*states[-1].tolist())
+        else:
+            self.state = self.ship.state
+        return Block(states, errors, legs, term_rates(states, errors))

@@ -9,11 +9,14 @@ flight whose centre of volume leaves it ends there (``TaskRun.left_hangar_s``).
 
 from __future__ import annotations
 
+from typing import Any
+
 HANGAR_HALF_WIDTH_M = 55.0  #: m, walls at x, y = ±55
 HANGAR_HEIGHT_M = 55.0  #: m, ceiling at z = -55 (floor at z = 0)
 
 
-def inside_hangar(x: float, y: float, z: float) -> bool:
-    """True while (x, y, z) (NED, m) is inside the hangar's walls, floor and ceiling."""
-    return (abs(x) <= HANGAR_HALF_WIDTH_M and abs(y) <= HANGAR_HALF_WIDTH_M
-            and -HANGAR_HEIGHT_M <= z <= 0.0)
+def inside_hangar(x: Any, y: Any, z: Any) -> Any:
+    """True while (x, y, z) (NED, m) is inside the hangar's walls, floor and ceiling;
+    floats give a bool, arrays an array of them."""
+    return ((abs(x) <= HANGAR_HALF_WIDTH_M) & (abs(y) <= HANGAR_HALF_WIDTH_M)
+            & (-HANGAR_HEIGHT_M <= z) & (z <= 0.0))

@@ -34,7 +34,17 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from sim.flight_data import REWARD_WEIGHTS, AirshipState, TaskError, reward_rate
+import numpy as np
+
+from sim.flight_data import (
+    ERROR_COLUMNS,
+    REWARD_WEIGHTS,
+    STATE_COLUMNS,
+    AirshipState,
+    TaskError,
+    reward_rate,
+    within_box,
+)
 from sim.hangar import inside_hangar
 
 SPEED_ON_S = 5.0  #: s, speed tasks: the box starts moving
@@ -61,24 +71,40 @@ class TargetPose:
     r: float = 0.0
 
 
-def wrap_angle(a: float) -> float:
-    """Angle wrapped to (-pi, pi] (rad)."""
-    w = math.fmod(a + math.pi, 2.0 * math.pi)
-    if w <= 0.0:
-        w += 2.0 * math.pi
-    return w - math.pi
+def wrap_angle(a: Any, xp: Any = math) -> Any:
+    """Angle wrapped to (-pi, pi] (rad); ``xp`` = numpy wraps an array."""
+    w = xp.fmod(a + math.pi, 2.0 * math.pi)
+    return w + 2.0 * math.pi * (w <= 0.0) - math.pi
+
+
+def _error_fields(x: Any, y: Any, z: Any, psi: Any, u: Any, v: Any, w: Any, r: Any,
+                  pose: TargetPose, xp: Any = math) -> tuple[Any, ...]:
+    """The TaskError fields of airship positions, heading and speeds (floats, or arrays
+    with ``xp`` = numpy) relative to the box ``pose`` (heading frame)."""
+    c, s = xp.cos(psi), xp.sin(psi)
+    dn, de, dd = pose.x - x, pose.y - y, pose.z - z
+    # box velocity, inertial, then into the airship's heading frame
+    bn, be = pose.u * math.cos(pose.psi), pose.u * math.sin(pose.psi)
+    return (c * dn + s * de, -s * dn + c * de, dd, wrap_angle(pose.psi - psi, xp),
+            c * bn + s * be - u, -s * bn + c * be - v, pose.w - w, pose.r - r)
 
 
 def task_error(state: AirshipState, pose: TargetPose) -> TaskError:
     """The task error of ``state`` relative to the box ``pose`` (heading frame)."""
-    c, s = math.cos(state.psi), math.sin(state.psi)
-    dn, de, dd = pose.x - state.x, pose.y - state.y, pose.z - state.z
-    # box velocity, inertial, then into the airship's heading frame
-    bn, be = pose.u * math.cos(pose.psi), pose.u * math.sin(pose.psi)
-    return TaskError(dx=c * dn + s * de, dy=-s * dn + c * de, dz=dd,
-                     dpsi=wrap_angle(pose.psi - state.psi),
-                     du=c * bn + s * be - state.u, dv=-s * bn + c * be - state.v,
-                     dw=pose.w - state.w, dr=pose.r - state.r)
+    return TaskError(*_error_fields(state.x, state.y, state.z, state.psi, state.u, state.v,
+                                    state.w, state.r, pose))
+
+
+def task_error_rows(states: np.ndarray, pose: TargetPose) -> np.ndarray:
+    """:func:`task_error` of AirshipState rows (n, 16) against one box ``pose``: TaskError
+    rows (n, 8)."""
+    x, y, z, psi, u, v, w, r = states[:, _ERROR_SOURCES].T
+    return np.column_stack(_error_fields(x, y, z, psi, u, v, w, r, pose, xp=np))
+
+
+#: the state columns task errors are made of: x, y, z, psi, u, v, w, r
+_ERROR_SOURCES = np.array([STATE_COLUMNS.index[name]
+                           for name in ("x", "y", "z", "psi", "u", "v", "w", "r")])
 
 
 def reward(err: TaskError, state: AirshipState, legs_to_go: float = 0.0) -> float:
@@ -243,7 +269,8 @@ class TaskRun:
         else:
             self._poses = []
         self.pose = self.pose_at(state.t)
-        self._last = (state, self.pose, task_error(state, self.pose))
+        self._last: tuple[AirshipState | None, TargetPose, TaskError | None] = (
+            state, self.pose, task_error(state, self.pose))
         self._leg_costs = leg_costs(task.spec)
         self.reached = False
         self.time_reached_s: float | None = None
@@ -289,6 +316,61 @@ class TaskRun:
         self.finished = tau >= self.task.duration_s - 1e-9 or self.left_hangar_s is not None
         return self.pose
 
+    def update_rows(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`update` for each of consecutive AirshipState rows (n, 16) in turn, up to
+        the row where the flight finishes (time up or out of the hangar) if it does:
+        the TaskError rows (m, 8) and :attr:`legs_to_go` (m,) after each, m <= n.
+        Vectorised over the rows of one box (a waypoint, a mission leg); a speed task's
+        moving box goes row by row through :meth:`update`."""
+        tau = states[:, 0] - self.t0
+        col = STATE_COLUMNS.index
+        out = ~inside_hangar(states[:, col["x"]], states[:, col["y"]], states[:, col["z"]])
+        ends = np.flatnonzero(out | (tau >= self.task.duration_s - 1e-9))
+        m = int(ends[0]) + 1 if ends.size else states.shape[0]
+        states, tau = states[:m], tau[:m]
+        if self.task.spec["kind"] == "speed":
+            return self._update_each(states)
+        errors, legs, leg = np.empty((m, 8)), np.empty(m), np.empty(m, dtype=int)
+        last = len(self._poses) - 1
+        e = ERROR_COLUMNS.index
+        start, check = 0, 0  # rows from start use the current box; a leg may end from check
+        while start < m:
+            errors[start:] = task_error_rows(states[start:], self._poses[self.leg])
+            legs[start:], leg[start:] = self.legs_to_go, self.leg
+            if self.task.spec["kind"] != "mission" or self.leg == last:
+                break
+            rows = errors[check:]
+            inside = np.flatnonzero(within_box(rows[:, e["dx"]], rows[:, e["dy"]],
+                                               rows[:, e["dz"]], rows[:, e["dpsi"]]))
+            if not inside.size:
+                break
+            start = check + int(inside[0])  # this row enters the box: the next leg from here
+            self.leg += 1
+            check = start + 1
+        inside = within_box(errors[:, e["dx"]], errors[:, e["dy"]], errors[:, e["dz"]],
+                            errors[:, e["dpsi"]])
+        reached = inside & (leg == last)
+        if reached.any() and self.time_reached_s is None:
+            self.time_reached_s = float(tau[np.argmax(reached)])
+        self.reached = bool(reached[-1])
+        if out[:m].any() and self.left_hangar_s is None:
+            self.left_hangar_s = float(tau[np.argmax(out[:m])])
+        self.finished = bool(tau[-1] >= self.task.duration_s - 1e-9
+                             or self.left_hangar_s is not None)
+        self.pose = self.pose_at(float(states[-1, 0]))
+        self._last = (None, self.pose, None)  # error() computes the last state's afresh
+        return errors, legs
+
+    def _update_each(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        errors, legs = np.empty((states.shape[0], 8)), np.empty(states.shape[0])
+        for i, row in enumerate(states):
+            state = AirshipState(*row.tolist())
+            self.update(state)
+            err = self.error(state)
+            errors[i] = [getattr(err, name) for name in ERROR_COLUMNS.names]
+            legs[i] = self.legs_to_go
+        return errors, legs
+
     @property
     def legs_to_go(self) -> float:
         """The progress term of the reward (1/s): the costs of the legs after the
@@ -298,7 +380,7 @@ class TaskRun:
     def error(self, state: AirshipState) -> TaskError:
         """The task error of ``state`` against the current box (heading frame)."""
         last_state, last_pose, last_err = self._last
-        if state is last_state and self.pose is last_pose:
+        if state is last_state and self.pose is last_pose and last_err is not None:
             return last_err  # computed by update() for this very state
         return task_error(state, self.pose)
 

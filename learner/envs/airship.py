@@ -64,7 +64,7 @@ from gymnasium import spaces
 from learner.airship.features import lateral_state, longitudinal_state
 from learner.airship.params import AirshipLearnerParams
 from sim import AirshipParams, Task, make_task
-from sim.flight_data import REWARD_TERMS, REWARD_WEIGHTS, STATE_COLUMNS
+from sim.flight_data import REWARD_TERMS
 from sim.flight_step import FlightStepper
 from sim.rc import STICK_MAX_US, STICK_MIN_US
 
@@ -143,8 +143,9 @@ class AirshipEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self._stepper = FlightStepper(self.task, self.sim_params, self.dt)
         stepper = self._stepper
         self._trail = [(stepper.state.x, stepper.state.y, stepper.state.z)]
-        return self._observation(), {"task": self.task.id, "spec": copy.deepcopy(self.task.spec),
-                                     "t": 0.0, **self._rows()}
+        obs, rows = self._observation()
+        return obs, {"task": self.task.id, "spec": copy.deepcopy(self.task.spec), "t": 0.0,
+                     **rows}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         stepper = self._stepper
@@ -156,17 +157,19 @@ class AirshipEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         if a.shape != (3,) or not np.all(np.isfinite(a)):
             raise ValueError(f"action must be 3 finite pulse widths (µs), got {action!r}")
         block = stepper.advance(a[0], a[1], a[2], self.steps_per_decision)
-        terms = _term_integrals(block.states, block.errors, block.legs_to_go, self.dt)
-        reward = float(np.sum(block.rewards) * self.dt)
+        integrals = [*(block.terms.sum(axis=0) * self.dt), -block.legs_to_go.sum() * self.dt]
+        terms = dict(zip(TERM_NAMES, map(float, integrals), strict=True))
+        reward = float(sum(integrals))
         run = stepper.run
         terminated = run.left_hangar_s is not None
         truncated = stepper.finished and not terminated
         st = stepper.state
         self._trail.append((st.x, st.y, st.z))
+        obs, rows = self._observation()
         info = {"task": self.task.id, "t": st.t - run.t0, "reward_terms": terms,
                 "reached": bool(run.reached), "leg": run.leg,
-                "left_hangar_s": run.left_hangar_s, **self._rows()}
-        return self._observation(), reward, terminated, truncated, info
+                "left_hangar_s": run.left_hangar_s, **rows}
+        return obs, reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:  # type: ignore[override]
         if self.render_mode != "rgb_array" or self._stepper is None:
@@ -178,34 +181,11 @@ class AirshipEnv(gymnasium.Env[np.ndarray, np.ndarray]):
 
     # ---- helpers ----------------------------------------------------------------------------
 
-    def _observation(self) -> np.ndarray:
+    def _observation(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """The observation and the info's state and error rows, after the latest step."""
         assert self._stepper is not None
-        return observation(self._stepper.state_row, self._stepper.error_row)
-
-    def _rows(self) -> dict[str, np.ndarray]:
-        assert self._stepper is not None
-        return {"state": self._stepper.state_row, "error": self._stepper.error_row}
-
-
-def _term_integrals(states: np.ndarray, errors: np.ndarray, legs_to_go: np.ndarray,
-                    dt: float) -> dict[str, float]:
-    """Each reward term's integral over the rows (−w Σ field² dt; ``legs_to_go`` −Σ c dt)."""
-    out = {}
-    for name, (weight, where) in REWARD_TERMS.items():
-        column = (STATE_COLUMNS(states, name) if where == "state"
-                  else errors[..., _ERROR_INDEX[name]])
-        out[name] = -REWARD_WEIGHTS[weight] * float(np.sum(column * column)) * dt
-    out["legs_to_go"] = -float(np.sum(legs_to_go)) * dt
-    return out
-
-
-def _error_index() -> dict[str, int]:
-    from sim.flight_data import ERROR_COLUMNS
-
-    return dict(ERROR_COLUMNS.index)
-
-
-_ERROR_INDEX = _error_index()
+        state, error = self._stepper.state_row, self._stepper.error_row
+        return observation(state, error), {"state": state, "error": error}
 
 
 class TaskEnv(AirshipEnv):

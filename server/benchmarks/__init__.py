@@ -17,7 +17,7 @@ from collections.abc import Iterable
 from dataclasses import asdict, dataclass
 
 #: the areas, in the order they are printed
-AREAS = ("sim", "learner", "flight", "recording", "training", "http")
+AREAS = ("sim", "gym", "learner", "flight", "recording", "training", "http")
 
 
 @dataclass(frozen=True)
