@@ -227,11 +227,13 @@ def baselines(quick: bool, seed: int) -> CaseResult:
                              f"({curve.wall_s:.0f} s; pilot {pilot:.1f})")
         span = np.array([1.0, max(max(plan.values()), 10_000)])
         series.append(Series.of("pilot", span, np.full(2, pilot), "k-"))
+        values = np.abs(np.concatenate([line.y for line in series]))
+        decades = values.max() > 10.0 * max(values.min(), 1e-9)  # symlog only over decades
         res.numbers[task_id] = numbers
         res.figures.append(Figure(f"returns-{task_id}", f"{task_id}: whole-task return against "
                                   "simulator steps of training (0.2 s each)", (
             LinePanel("whole-task return", "simulator steps (0.2 s)", "whole-task return",
-                      tuple(series), log_x=True, symlog_y=True),)))
+                      tuple(series), log_x=True, symlog_y=bool(decades)),)))
     if not sac_installed():
         res.notes.append("sac, sac-demos: not run (pip install '.[baselines]')")
     res.numbers["seed"] = seed
