@@ -17,7 +17,8 @@ from collections.abc import Iterable
 from dataclasses import asdict, dataclass
 
 #: the areas, in the order they are printed
-AREAS = ("sim", "learner", "flight", "firmware", "recording", "training", "http", "controller")
+AREAS = ("sim", "gym", "learner", "flight", "firmware", "recording", "training", "http",
+         "controller")
 
 
 @dataclass(frozen=True)
