@@ -102,7 +102,12 @@ class AirshipLearner:
         (Sec. 3.1), a pair that visits a stored one overwrites that one's value;
         without, every pair is stored as flown (a practice flight: the pairs are
         the course the learner must fly again, and a visited pair would keep its
-        old action), the oldest entries making room beyond the capacity."""
+        old action) and supersedes the stored pairs at exactly its state (they
+        are removed): at such a state the nearest-state choice would otherwise
+        weigh the new pair against the old ones by value, and an old pair's
+        value, learned on a course flown before, can beat the new one there and
+        lead the learner off the course it must fly again. The oldest entries
+        make room beyond the capacity."""
         if not len(R):
             return
         target = self.units[unit]
@@ -110,7 +115,15 @@ class AirshipLearner:
         if sparsify:
             target.add(s, a, values)
             return
-        pairs = np.concatenate([np.asarray(s, float), np.asarray(a, float)], axis=1)
+        s = np.asarray(s, float) + 0.0  # + 0.0: -0.0 and 0.0 are one state
+        new_states = {row.tobytes() for row in s}
+        stored = target.states + 0.0
+        stale = np.array([row.tobytes() in new_states for row in stored], dtype=bool)
+        if stale.any():
+            kept = make_unit(unit, getattr(self.params, unit), self.limits)
+            kept.lwr.append(target.lwr.features[~stale], target.lwr.labels[~stale])
+            self.units[unit] = target = kept
+        pairs = np.concatenate([s, np.asarray(a, float)], axis=1)
         overflow = len(target) + len(pairs) - target.capacity
         if overflow > 0:
             target.lwr.drop_oldest(overflow)

@@ -25,8 +25,12 @@ greedy flight is already at a local optimum there).
 Why the candidate flies the practice flight's better course: the simulator
 is deterministic, the greedy flight and the practice flight agree up to the
 window, and the ``neighbour`` selector takes the stored action of the nearest
-state, which along the practice flight is the practice flight's own pair, so
-with ``select_radius`` 0 the candidate's greedy flight repeats it.
+state, which along the practice flight is the practice flight's own pair (its
+pairs supersede the stored ones at exactly their states,
+:meth:`AirshipLearner.add_transitions`: where the window opens, the greedy
+flight's own pair sits at the same state with the old action), so the
+candidate's greedy flight repeats it, but where another pair lies within
+``select_radius`` of it and is valued higher.
 
 Returns are whole-task returns (Eq. 2.1, ``sim.reward``), as the studio
 reports them.

@@ -82,3 +82,21 @@ def test_practice_params_are_checked() -> None:
                 {"window_s": (3.0, 1.0)}, {"window_s": (0.0, 1.0)}, {"seed": -1}):
         with pytest.raises(ValueError):
             PracticeParams(**bad)  # type: ignore[arg-type]
+
+
+def test_a_practice_flights_pairs_supersede_the_stored_pairs_at_their_states() -> None:
+    # stored: (dpsi 0.1, r 0) -> T_T 0.05 valued 0, and (0.5, 0) -> 0.02 valued 0.
+    # A practice flight through (0.1, 0) and (0.2, 0) with R = (-1, -1), gamma 0.995:
+    # tail -1 / 0.005 = -200, G1 = -1 + 0.995 (-200) = -200, G0 = -1 + 0.995 G1 = -200.
+    # At (0.1, 0) the old pair (value 0) would win the exact tie by its value; it is
+    # removed, so the learner flies the practice flight's action there again.
+    learner = AirshipLearner()
+    learner.add_transitions("lateral", np.array([[0.1, 0.0], [0.5, 0.0]]),
+                            np.array([[0.05], [0.02]]), np.zeros(2))
+    learner.add_transitions("lateral", np.array([[0.1, -0.0], [0.2, 0.0]]),
+                            np.array([[-0.05], [0.0]]), np.array([-1.0, -1.0]),
+                            sparsify=False)
+    assert len(learner.lateral) == 3
+    action, value = learner.lateral.best_action(np.array([0.1, 0.0]))
+    assert action[0] == -0.05 and value == pytest.approx(-200.0, rel=1e-12)
+    np.testing.assert_array_equal(learner.lateral.best_action(np.array([0.5, 0.0]))[0], [0.02])
