@@ -132,8 +132,11 @@ def _default_longitudinal() -> UnitParams:
 
 
 def _default_lateral() -> UnitParams:
-    # dpsi by 0.5 rad, r by 0.2 rad/s (the fastest demonstrated turn, Fig. 6.12); T_T 0.22 N
-    return UnitParams(state_weights=(1 / 0.5**2, 1 / 0.2**2), action_weights=(1 / 0.22**2,))
+    # dpsi by 0.5 rad, r by 0.2 rad/s (the fastest demonstrated turn, Fig. 6.12); T_T 0.22 N.
+    # select_radius 0.01 (0.005 rad of heading, 0.002 rad/s of yaw rate): the turn's pairs
+    # that close to the nearest one compete by their returns-to-go (README, "measured")
+    return UnitParams(state_weights=(1 / 0.5**2, 1 / 0.2**2), action_weights=(1 / 0.22**2,),
+                      select_radius=0.01)
 
 
 @dataclass(frozen=True)
