@@ -852,3 +852,67 @@ def select(
         best_x = cand[todo[i2]].copy()
         best_q = q_todo[i2]
     return best_x, best_q, DONE
+
+
+# ------------------------------------------------------- the nearest-state decision
+@_jit
+def nearest_state_action(
+    x: NDArray[np.float64],
+    z: NDArray[np.float64],
+    y: NDArray[np.float64],
+    tree: Tree,
+    tree_end: int,
+    head: int,
+    n: int,
+    zs: NDArray[np.float64],
+    select_radius: float,
+    low: NDArray[np.float64],
+    high: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], float]:
+    """The ``neighbour`` selection of :meth:`learner.airship.AirshipUnit.best_action`
+    at one scaled state zs (n_state,), by the state tree of the dataset
+    (raw x, scaled z, labels y, see :func:`knn_index`): d0, the state distance
+    (Eq. 3.1) of the nearest entry; of the entries with d_s <= d0 (1 + 1e-12)
+    + select_radius, the one storing the most (ties: the lowest slot, the
+    oldest); its action clipped to [low, high] and its value."""
+    cols = zs.size
+    i1 = np.empty(1, dtype=np.intp)
+    d1 = np.empty(1)
+    stack = np.empty(tree[1].shape[0] + 1, dtype=np.intp)
+    _knn_index(z, tree, tree_end, head, n, zs, 1, i1, d1, stack)
+    best = i1[0]
+    radius = math.sqrt(_d2(z, best, zs, cols)) * (1 + 1e-12) + select_radius
+    r2 = radius * radius
+    found = -1
+    perm, nodes, lo, hi = tree
+    top = 0
+    if tree_end > head:
+        stack[0] = 0
+        top = 1
+    while top > 0:
+        top -= 1
+        nd = stack[top]
+        if _box_d2(lo[nd], hi[nd], zs) > r2:
+            continue
+        left = nodes[nd, 2]
+        if left >= 0:
+            stack[top] = left
+            stack[top + 1] = nodes[nd, 3]
+            top += 2
+            continue
+        for t in range(nodes[nd, 0], nodes[nd, 1]):
+            row = perm[t]
+            if row >= head and _d2(z, row, zs, cols) <= r2:
+                if found < 0 or y[row] > y[found] or (y[row] == y[found] and row < found):
+                    found = row
+    for row in range(max(tree_end, head), n):
+        if _d2(z, row, zs, cols) <= r2:
+            if found < 0 or y[row] > y[found] or (y[row] == y[found] and row < found):
+                found = row
+    if found < 0:  # rounding: the nearest entry itself
+        found = best
+    n_action = low.size
+    action = np.empty(n_action)
+    for j in range(n_action):
+        action[j] = min(max(x[found, cols + j], low[j]), high[j])
+    return action, y[found]

@@ -335,6 +335,20 @@ class LWR:
             self._z, self._tree_s, self._tree_end, self._head, self._n, zs, float(radius)
         )
 
+    def nearest_state_action(self, s: FloatArray, select_radius: float, low: FloatArray,
+                             high: FloatArray) -> tuple[FloatArray, float]:
+        """Of the alive entries within ``select_radius`` (d_s, Eq. 3.1) beyond the
+        state distance d0 of the entry nearest the raw state s (n_state,) (d0 (1 +
+        1e-12): exact ties), the one storing the most (ties: the oldest): its
+        action clipped to [low, high] and its value, in one compiled call
+        (:func:`learner.kernel.nearest_state_action`). The dataset must not be empty."""
+        zs = s * self._sqrt_m[: self.n_state]
+        a, value = kernel.nearest_state_action(
+            self._x, self._z, self._y, self._tree_s, self._tree_end, self._head, self._n, zs,
+            float(select_radius), low, high,
+        )  # fmt: skip
+        return a, float(value)
+
     def state_pool(self, zs: FloatArray, za_probe: FloatArray) -> tuple[float, IntArray]:
         """The neighbour pool of one scaled state zs (see :class:`StateQ`): its
         radius R, the largest k-th neighbour distance (d_sa) of the scaled probe

@@ -71,18 +71,10 @@ class AirshipUnit(LWRQ):
             raise ValueError(f"state must be {self.state_dim} finite numbers, got {state!r}")
         if len(self) == 0:
             raise ValueError("the dataset is empty: no best action")
-        zs = self.lwr.scale(np.concatenate([s, np.zeros(self.action_dim)]))[: self.state_dim]
-        nearest = self.lwr.state_neighbours(zs[None, :], 1)[0]
-        d0 = float(np.linalg.norm(self.lwr.scaled_at(nearest)[0, : self.state_dim] - zs))
-        slots = np.sort(self.lwr.states_within(zs, d0 * (1 + 1e-12) + self.select_radius))
-        if slots.size == 0:  # rounding: the nearest entry itself
-            slots = nearest
-        values = self.lwr.value_at(slots)
-        best = int(np.argmax(values))
-        action = self.lwr.features_at(slots[best : best + 1])[0, self.state_dim :]
-        action = np.clip(action, self.action_low, self.action_high)
+        action, value = self.lwr.nearest_state_action(s, self.select_radius, self.action_low,
+                                                      self.action_high)
         if self.trust_region <= 0:
-            return action, float(values[best])
+            return action, value
         return self._trust_region_search(s, action)
 
     def _trust_region_search(self, s: FloatArray, a0: FloatArray

@@ -151,3 +151,91 @@ def test_compiled_selection_equals_the_reference_on_a_trained_airship_unit() -> 
     np.testing.assert_allclose(got.value, ref.value, rtol=0, atol=TOL)
     assert np.mean(got.source == REGRESSION) > 0.5
     assert_same_selection(learner, states[:15])
+
+
+def nearest_state_reference(unit: object, s: np.ndarray) -> tuple[np.ndarray, float]:
+    """The ``neighbour`` selection by the dataset's index calls and numpy (the
+    path the compiled :func:`learner.kernel.nearest_state_action` replaces):
+    the sorted slots within d0 (1 + 1e-12) + select_radius, the first highest value."""
+    from learner.airship import AirshipUnit
+
+    assert isinstance(unit, AirshipUnit)
+    lwr = unit.lwr
+    zs = lwr.scale(np.concatenate([s, np.zeros(unit.action_dim)]))[: unit.state_dim]
+    nearest = lwr.state_neighbours(zs[None, :], 1)[0]
+    d0 = float(np.linalg.norm(lwr.scaled_at(nearest)[0, : unit.state_dim] - zs))
+    slots = np.sort(lwr.states_within(zs, d0 * (1 + 1e-12) + unit.select_radius))
+    if slots.size == 0:
+        slots = nearest
+    values = lwr.value_at(slots)
+    best = int(np.argmax(values))
+    action = lwr.features_at(slots[best : best + 1])[0, unit.state_dim :]
+    return np.clip(action, unit.action_low, unit.action_high), float(values[best])
+
+
+@pytest.fixture(scope="module")
+def trained() -> object:
+    from learner.airship import AirshipLearner
+    from server.recording.store import recording_path
+    from server.reproduce_ch6 import RECORDINGS
+    from server.training import load_demonstration
+
+    learner = AirshipLearner()
+    learner.train([load_demonstration(recording_path(RECORDINGS, "demo-waypoint-xp7_0"))])
+    return learner
+
+
+@pytest.mark.parametrize("select_radius", [0.0, 0.05])
+def test_compiled_nearest_state_equals_the_reference_on_a_trained_unit(
+    trained: object, select_radius: float
+) -> None:
+    """Bit for bit, at stored states (exact ties: every entry of a state), near
+    them and far away, with ties in value made on purpose; after drops and
+    with a buffer of unindexed entries too."""
+    from learner.airship import AirshipLearner
+
+    assert isinstance(trained, AirshipLearner)
+    rng = np.random.default_rng(3)
+    for unit in trained.copy().units.values():
+        unit.select_radius = select_radius
+        states = unit.states
+        rows = rng.choice(len(unit), min(40, len(unit)), replace=False)
+        queries = np.concatenate([
+            states[rows],
+            states[rows] + rng.normal(0, 0.02, (rows.size, unit.state_dim)),
+            rng.normal(0, 3, (10, unit.state_dim)),
+        ])
+        dup = unit.lwr.features[rows[:10]].copy()
+        dup[:, unit.state_dim :] += 0.1  # same states, other actions, the same values
+        for stage in ("trained", "ties", "dropped"):
+            if stage == "ties":
+                unit.lwr.append(dup, unit.lwr.labels[rows[:10]])
+            if stage == "dropped":
+                unit.lwr.drop_oldest(len(unit) // 4)
+            for s in queries:
+                a, value = unit.best_action(s)
+                a_ref, value_ref = nearest_state_reference(unit, s)
+                np.testing.assert_array_equal(a, a_ref)
+                assert value == value_ref
+
+
+def test_compiled_nearest_state_flies_the_reference_flight(
+    trained: object, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A practice flight (held exploratory offset) with the compiled decision and
+    with the reference one: the same applied actions and rewards, bit for bit."""
+    from learner.airship import AirshipLearner, AirshipUnit
+    from learner.airship.controller import Exploration
+    from learner.airship.practice import fly
+    from sim import make_task
+
+    assert isinstance(trained, AirshipLearner)
+    task = make_task("waypoint-x+7.0")
+    exploration = Exploration(20.0, 30.0, {"longitudinal": (0.05, -0.02)})
+    ours = fly(trained, task, exploration)
+    monkeypatch.setattr(AirshipUnit, "best_action", nearest_state_reference)
+    ref = fly(trained, task, exploration)
+    assert ours.return_ == ref.return_
+    for name in ("longitudinal", "lateral"):
+        for got, want in zip(ours.log.arrays(name), ref.log.arrays(name), strict=True):
+            np.testing.assert_array_equal(got, want)
