@@ -14,7 +14,8 @@ box, ``None`` if never), ``final_error`` {dx, dy, dz m, dpsi_deg}; and
 (``reached``) and within the hold tolerances :data:`HOLD_TOL` (|Δx| ≤ 0.3 m,
 |Δz| ≤ 0.2 m, |Δψ| ≤ 3°); ``left_hangar_s`` (when the airship left the
 hangar geofence, ``sim.hangar``, which ends the flight; else ``None``) and a
-``message`` saying so.
+``message`` saying so; ``lwr_outcomes``: per unit, the Fig. 3.6 outcomes of the
+LWR Q evaluations made during the mission.
 """
 
 from __future__ import annotations
@@ -67,10 +68,12 @@ def fly_mission(learner: Any, task: Any, recordings_dir: Path | None, learner_id
     from server.flight import FlightSession
     from server.inputs.learner import LearnerSource
     from server.recording.writer import SessionRecorder
+    from server.training import outcome_counts
     from sim import AirshipParams
 
     params = AirshipParams()
     controller = learner.controller(learn)
+    before = outcome_counts(learner)
     recorder = None
     recording_id = None
     if recordings_dir is not None:
@@ -120,6 +123,8 @@ def fly_mission(learner: Any, task: Any, recordings_dir: Path | None, learner_id
         if decisions else None,
         "decisions": controller.decisions,
         "dataset_sizes": learner.dataset_sizes(),
+        "lwr_outcomes": {name: {k: n - before[name][k] for k, n in counts.items()}
+                         for name, counts in outcome_counts(learner).items()},
     }
     if progress is not None:
         progress(1.0, "done")

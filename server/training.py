@@ -4,7 +4,8 @@ recordings (MCAP, DESIGN.md §4) → :class:`learner.airship.Demonstration` →
 transitions at the decision period → the pilot-demonstration stage with
 action replay until the values settle (Ch. 6.1, :meth:`AirshipLearner.train`)
 → a learner folder ``<learners_dir>/<id>/`` with its parameters, the ids of
-its recordings and its dataset sizes (``learner.json``; the summary of
+its recordings, its dataset sizes and the Fig. 3.6 outcomes of its units' Q
+evaluations in training, ``lwr_outcomes`` (``learner.json``; the summary of
 ``GET /api/learners/{id}``).
 
 :func:`check_request` validates a request before any work (unknown or
@@ -184,6 +185,7 @@ def train(recordings_dir: Path, learners_dir: Path, request: TrainingRequest,
                         created_at=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
     learner.train(demos, lambda f, m: report(_READ_SHARE + (1 - _READ_SHARE) * f, m))
     learner.info["train_s"] = time.perf_counter() - t0
+    learner.info["lwr_outcomes"] = outcome_counts(learner)
     learner_id = save_learner(learners_dir, learner, "learner")
     report(1.0, f"saved learner {learner_id}")
     return {"learner_id": learner_id, **describe_learner(learners_dir, learner_id)}
@@ -191,11 +193,18 @@ def train(recordings_dir: Path, learners_dir: Path, request: TrainingRequest,
 
 def training_job(ctx: Any, recordings_dir: str, learners_dir: str,
                  recording_ids: list[str] | None, params: dict[str, Any]) -> dict[str, Any]:
-    """Job-runner entry (``server.jobs``): result ``{"learner_id", "dataset_sizes"}``."""
+    """Job-runner entry (``server.jobs``): result ``{"learner_id", "dataset_sizes",
+    "lwr_outcomes"}``."""
     request = TrainingRequest(None if recording_ids is None else tuple(recording_ids),
                               AirshipLearnerParams.from_dict(params))
     summary = train(Path(recordings_dir), Path(learners_dir), request, ctx.progress)
-    return {"learner_id": summary["learner_id"], "dataset_sizes": summary["dataset_sizes"]}
+    return {k: summary[k] for k in ("learner_id", "dataset_sizes", "lwr_outcomes")}
+
+
+def outcome_counts(learner: AirshipLearner) -> dict[str, dict[str, int]]:
+    """Per unit, the Fig. 3.6 outcomes of its LWR's Q evaluations so far
+    (``LWRQ.outcome_counts``: regression, visited, too_few, outside_hull, singular)."""
+    return {name: unit.outcome_counts() for name, unit in learner.units.items()}
 
 
 # ---- CLI -------------------------------------------------------------------------------------
@@ -239,5 +248,5 @@ def run(args: argparse.Namespace) -> int:
 
         summary = train(args.recordings_dir, args.learners_dir, request, progress)
     print(json.dumps({k: summary[k] for k in ("learner_id", "recordings", "dataset_sizes",
-                                              "transitions", "train_s")}, indent=1))
+                                              "transitions", "lwr_outcomes", "train_s")}, indent=1))
     return 0

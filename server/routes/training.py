@@ -3,7 +3,8 @@
 Thin: :func:`server.training.check_request` validates the request (unknown
 recording → 404, non-pilot recording or absurd parameters → 422) before a job
 is queued; the work runs in a worker process (:func:`server.training.training_job`),
-so the flight loop keeps real time. The job result is ``{"learner_id", "dataset_sizes"}``.
+so the flight loop keeps real time. The job result is ``{"learner_id", "dataset_sizes",
+"lwr_outcomes"}``.
 """
 
 from __future__ import annotations

@@ -13,6 +13,7 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
+from learner.lwr import OUTCOMES
 from server.app import create_app
 from server.jobs import JobRunner
 from server.settings import Settings
@@ -134,15 +135,27 @@ def test_cli_train_and_mission(folder: Path, capsys: pytest.CaptureFixture[str])
     bad = parse(training, ["--recordings-dir", str(folder), "--params", '{"hold_s": -1}'])
     assert training.run(bad) == 2
     assert "hold_s" in capsys.readouterr().err
-    args = parse(training, [SMALL[0], "--recordings-dir", str(folder),
-                            "--params", '{"replay_sweeps": 1}'])
+    # a trust region makes each decision and each mission update ask the LWR: 5^A actions
+    steer = '{"trust_region": 0.1}'
+    args = parse(training, [SMALL[0], "--recordings-dir", str(folder), "--params",
+                            f'{{"replay_sweeps": 1, "longitudinal": {steer}, "lateral": {steer}}}'])
     assert training.run(args) == 0
-    learner_id = json.loads(capsys.readouterr().out)["learner_id"]
+    trained = json.loads(capsys.readouterr().out)
+    learner_id = trained["learner_id"]
     assert (folder / "learners" / learner_id / "learner.json").is_file()
+    # returns-to-go training adds entries and evaluates no Q
+    assert trained["lwr_outcomes"] == {name: dict.fromkeys(OUTCOMES, 0)
+                                       for name in ("longitudinal", "lateral")}
     args = parse(missions, [learner_id, '{"kind": "waypoint", "psi_deg": -30}',
                             "--recordings-dir", str(folder), "--duration", "5"])
     assert missions.run(args) == 0
     result = json.loads(capsys.readouterr().out)
     assert (folder / f"{result['recording_id']}.mcap").is_file()
+    # every decision and every update but the last period's (not closed when the mission ends)
+    searches = 2 * result["decisions"] - 1
+    counts = result["lwr_outcomes"]
+    assert set(counts["longitudinal"]) == set(OUTCOMES)
+    assert sum(counts["longitudinal"].values()) == 25 * searches
+    assert sum(counts["lateral"].values()) == 5 * searches
     assert missions.run(parse(missions, ["nobody", "waypoint-x+7.0", "--recordings-dir",
                                          str(folder)])) == 2
