@@ -916,3 +916,54 @@ def nearest_state_action(
     for j in range(n_action):
         action[j] = min(max(x[found, cols + j], low[j]), high[j])
     return action, y[found]
+
+
+@_jit
+def select_state(
+    x: NDArray[np.float64],
+    z: NDArray[np.float64],
+    y: NDArray[np.float64],
+    tree_sa: Tree,
+    tree_s: Tree,
+    tree_end: int,
+    head: int,
+    n: int,
+    zs: NDArray[np.float64],
+    za_probe: NDArray[np.float64],
+    scale_a: NDArray[np.float64],
+    low: NDArray[np.float64],
+    high: NDArray[np.float64],
+    lattice: NDArray[np.float64],
+    ring: NDArray[np.float64],
+    kk: int,
+    k_full: int,
+    k_select: int,
+    h: float,
+    visited2: float,
+    spread_tol: float,
+    nm_iter: int,
+    probes: int,
+    probe_budget: int,
+    counts: NDArray[np.int64],
+) -> tuple[NDArray[np.float64], float, int]:
+    """:func:`select` at the scaled state zs with its neighbour pool found here
+    (:meth:`learner.lwr.LWR.state_pool`): the radius R, the largest kk-th
+    neighbour distance (d_sa, by the dataset's tree tree_sa) of the scaled
+    probe actions za_probe (m, n_action) at zs, x (1 + 1e-9); the pool, every
+    alive slot with d_s <= R (by the state tree tree_s). One call per selection."""
+    n_state = zs.size
+    n_action = za_probe.shape[1]
+    q = np.empty(n_state + n_action)
+    q[:n_state] = zs
+    out_i = np.empty(kk, dtype=np.intp)
+    out_d2 = np.empty(kk)
+    stack = np.empty(max(tree_sa[1].shape[0], tree_s[1].shape[0]) + 1, dtype=np.intp)
+    far2 = 0.0
+    for r in range(za_probe.shape[0]):
+        q[n_state:] = za_probe[r]
+        _knn_index(z, tree_sa, tree_end, head, n, q, kk, out_i, out_d2, stack)
+        far2 = max(far2, _d2(z, out_i[kk - 1], q, q.size))
+    radius = math.sqrt(far2) * (1 + 1e-9)
+    pool = ball_index(z, tree_s, tree_end, head, n, zs, radius)
+    return select(x, z, y, pool, zs, radius, scale_a, low, high, lattice, ring, kk, k_full,
+                  k_select, h, visited2, spread_tol, nm_iter, probes, probe_budget, counts)

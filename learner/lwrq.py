@@ -306,13 +306,12 @@ class LWRQ:
             lwr = self.lwr
             zs = lwr.scale(np.concatenate([s, np.zeros(self.action_dim)]))[: self.state_dim]
             scale_a = np.sqrt(self.action_weights)
-            radius, pool = lwr.state_pool(zs, self._probes * scale_a)
             counts = np.zeros(len(OUTCOMES), dtype=np.int64)
-            a, value, status = kernel.select(
-                lwr._x, lwr._z, lwr._y, pool, zs, radius, scale_a, self.action_low,
-                self.action_high, self._lattice, self._ring, min(lwr.k, len(lwr)), lwr.k,
-                self.k_select, lwr.h, lwr.visited_distance**2, lwr.spread_tol, NM_ITER, PROBES,
-                PROBE_BUDGET, counts,
+            a, value, status = kernel.select_state(
+                lwr._x, lwr._z, lwr._y, lwr._tree_sa, lwr._tree_s, lwr._tree_end, lwr._head,
+                lwr._n, zs, self._probes * scale_a, scale_a, self.action_low, self.action_high,
+                self._lattice, self._ring, min(lwr.k, len(lwr)), lwr.k, self.k_select, lwr.h,
+                lwr.visited_distance**2, lwr.spread_tol, NM_ITER, PROBES, PROBE_BUDGET, counts,
             )  # fmt: skip
             if status == kernel.DONE:
                 lwr.outcomes += counts

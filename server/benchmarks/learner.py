@@ -17,9 +17,9 @@ k = 20, k_select = 10. Query states are drawn like the data.
   pass over all distances); ratio = baseline / value. At 10^5 the
   selection baseline is timed on a few states only.
 - ``action selection fixed-cost floor`` (at 10^4): what a selection costs
-  however few actions it evaluates: the neighbour pool's two index calls
-  plus one kernel call that builds the pool's tree and evaluates only the
-  seeds (no Nelder-Mead iteration, no plateau probe); baseline the
+  however few actions it evaluates: the one kernel call of a selection
+  finding the neighbour pool, building the pool's tree and evaluating only
+  the seeds (no Nelder-Mead iteration, no plateau probe); baseline the
   selection median.
 - ``action selection cold start``: the first selection in a fresh process
   (import, the kernels loaded from numba's cache or compiled, a 10^4
@@ -254,39 +254,37 @@ def _size_rows(n: int, rng: np.random.Generator, quick: bool) -> list[BenchRow]:
 
 
 def _floor_row(learner: Any, states: FloatArray, median_s: float) -> BenchRow:
-    """The fixed cost in a selection: the neighbour pool's two index calls
-    (:meth:`learner.lwr.LWR.state_pool`) and one kernel call that builds the
-    pool's tree and evaluates the seeds only (no Nelder-Mead iteration, no
-    plateau probe); none of it shrinks with fewer candidate actions."""
+    """The fixed cost in a selection: one kernel call
+    (:func:`learner.kernel.select_state`) that finds the neighbour pool, builds
+    its tree and evaluates the seeds only (no Nelder-Mead iteration, no plateau
+    probe); none of it shrinks with fewer candidate actions."""
     from learner import kernel
     from learner.lwrq import PROBE_BUDGET
 
     lwr = learner.lwr
     scale_a = np.sqrt(learner.action_weights)
-    pool_t, call_t = [], []
+    call_t = []
     for s in states:
         zs = lwr.scale(np.concatenate([s, np.zeros(2)]))[:6]
         t0 = time.perf_counter()
-        radius, pool = lwr.state_pool(zs, learner._probes * scale_a)
-        t1 = time.perf_counter()
-        kernel.select(
-            lwr._x, lwr._z, lwr._y, pool, zs, radius, scale_a, learner.action_low,
+        kernel.select_state(
+            lwr._x, lwr._z, lwr._y, lwr._tree_sa, lwr._tree_s, lwr._tree_end, lwr._head,
+            lwr._n, zs, learner._probes * scale_a, scale_a, learner.action_low,
             learner.action_high, learner._lattice, learner._ring, lwr.k, lwr.k,
             learner.k_select, lwr.h, lwr.visited_distance**2, lwr.spread_tol, 0, 0,
             PROBE_BUDGET, np.zeros(5, dtype=np.int64),
         )  # fmt: skip
-        pool_t.append(t1 - t0)
-        call_t.append(time.perf_counter() - t1)
-    t_pool, t_call = float(np.median(pool_t)), float(np.median(call_t))
+        call_t.append(time.perf_counter() - t0)
+    t_call = float(np.median(call_t))
     return BenchRow(
         area="learner",
         name="action selection fixed-cost floor @ 1e+04",
-        value=(t_pool + t_call) * 1e3,
+        value=t_call * 1e3,
         unit="ms",
         baseline="selection median",
         baseline_value=median_s * 1e3,
-        note=f"neighbour pool {t_pool * 1e3:.3f} ms + seeds-only kernel call "
-        f"{t_call * 1e3:.3f} ms (medians); ratio = selection / floor",
+        note="neighbour pool, its tree and the seeds in one kernel call (median); "
+        "ratio = selection / floor",
     )
 
 
