@@ -10,7 +10,11 @@ against: same Fig. 3.6 outcome codes, values equal to rounding.
 - :func:`select`: one state's whole action selection (Sec. 3.2.2, see
   :meth:`learner.lwrq.LWRQ.best_action`): the neighbour pool's lifted
   KD-tree (:class:`learner.lwr.StateQ`), the seeds, the batched Nelder-Mead
-  search and the plateau probes, in one call.
+  search, the plateau probes and the compass search, in one call;
+  :func:`select_state` finds the neighbour pool first by the dataset's two
+  trees (one call per selection).
+- :func:`nearest_state_action`: the ``neighbour`` unit's decision
+  (:class:`learner.airship.AirshipUnit`) by the dataset's state tree.
 
 Every kernel is compiled once per machine (``cache=True``) and releases the
 GIL (``nogil=True``).
@@ -646,6 +650,37 @@ def _argmax(v: NDArray[np.float64]) -> int:
 
 
 @_jit
+def _compass(
+    best_x: NDArray[np.float64],
+    best_q: float,
+    low: NDArray[np.float64],
+    high: NDArray[np.float64],
+    compass: NDArray[np.float64],
+    rounds: int,
+    args: tuple,  # type: ignore[type-arg]
+) -> tuple[NDArray[np.float64], float, int]:
+    """:func:`learner.selection.compass_search` from (best_x, best_q): (action,
+    value, DONE), or FAR when the pool cannot vouch for an answer."""
+    m, n = compass.shape
+    cand = np.empty((m, n))
+    q = np.empty(m)
+    scale = 1.0
+    for _ in range(rounds):
+        for i in range(m):
+            for j in range(n):
+                cand[i, j] = min(max(best_x[j] + scale * compass[i, j], low[j]), high[j])
+        if not _evaluate(cand, q, *args):
+            return np.zeros(n), 0.0, FAR
+        i = _argmax(q)
+        if q[i] > best_q:
+            best_x = cand[i].copy()
+            best_q = q[i]
+        else:
+            scale *= 0.5
+    return best_x, best_q, DONE
+
+
+@_jit
 def select(
     x: NDArray[np.float64],
     z: NDArray[np.float64],
@@ -667,6 +702,8 @@ def select(
     nm_iter: int,
     probes: int,
     probe_budget: int,
+    compass: NDArray[np.float64],
+    rounds: int,
     counts: NDArray[np.int64],
 ) -> tuple[NDArray[np.float64], float, int]:
     """The Nelder-Mead selection of :meth:`learner.lwrq.LWRQ.best_action` at
@@ -674,7 +711,9 @@ def select(
     y labels with d_s <= radius, see :class:`learner.lwr.StateQ`): the
     k_select nearest states' actions and the lattice seed the batched
     Nelder-Mead search of :func:`learner.selection.nelder_mead`
-    (``nm_iter`` iterations), then the plateau probes. Returns (action,
+    (``nm_iter`` iterations), then the plateau probes, then ``rounds`` of
+    the compass search of :func:`learner.selection.compass_search` by the
+    offsets ``compass`` (m, A). Returns (action,
     value, DONE) or (-, -, FAR) when the pool cannot vouch for an answer
     (fewer than kk or k_select entries, or an answer beyond the radius):
     the caller then uses the reference path. Outcomes are added to counts."""
@@ -801,7 +840,7 @@ def select(
         if b[i] > best_q:
             n_above += 1
     if n_above == 0:
-        return best_x, best_q, DONE
+        return _compass(best_x, best_q, low, high, compass, rounds, args)
     above = np.empty(n_above, dtype=np.intp)
     t = 0
     for i in range(n_pool):
@@ -835,7 +874,7 @@ def select(
         if near_value[r] > best_q:
             n_todo += 1
     if n_todo == 0:
-        return best_x, best_q, DONE
+        return _compass(best_x, best_q, low, high, compass, rounds, args)
     todo = np.empty(n_todo, dtype=np.intp)
     t = 0
     for r in range(cand.shape[0]):
@@ -851,7 +890,7 @@ def select(
     if q_todo[i2] > best_q:
         best_x = cand[todo[i2]].copy()
         best_q = q_todo[i2]
-    return best_x, best_q, DONE
+    return _compass(best_x, best_q, low, high, compass, rounds, args)
 
 
 # ------------------------------------------------------- the nearest-state decision
@@ -944,6 +983,8 @@ def select_state(
     nm_iter: int,
     probes: int,
     probe_budget: int,
+    compass: NDArray[np.float64],
+    rounds: int,
     counts: NDArray[np.int64],
 ) -> tuple[NDArray[np.float64], float, int]:
     """:func:`select` at the scaled state zs with its neighbour pool found here
@@ -966,4 +1007,5 @@ def select_state(
     radius = math.sqrt(far2) * (1 + 1e-9)
     pool = ball_index(z, tree_s, tree_end, head, n, zs, radius)
     return select(x, z, y, pool, zs, radius, scale_a, low, high, lattice, ring, kk, k_full,
-                  k_select, h, visited2, spread_tol, nm_iter, probes, probe_budget, counts)
+                  k_select, h, visited2, spread_tol, nm_iter, probes, probe_budget, compass,
+                  rounds, counts)

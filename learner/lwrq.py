@@ -28,7 +28,14 @@ from scipy.spatial import cKDTree
 from learner import kernel, persistence
 from learner.lwr import LWR, OUTCOMES, VISITED, FloatArray, Prediction, StateQ, check_array
 from learner.lwrq_params import LWRQParams
-from learner.selection import lattice, nelder_mead, quadratic_1d, quadratic_2d, ring_offsets
+from learner.selection import (
+    compass_search,
+    lattice,
+    nelder_mead,
+    quadratic_1d,
+    quadratic_2d,
+    ring_offsets,
+)
 
 SELECTORS = ("nelder-mead", "quadratic")
 #: Nelder-Mead iterations (batched, 4 trial points each) of the direct search
@@ -39,6 +46,10 @@ PROBES = 32
 PROBE_RADII = (0.03, 0.08)
 #: most probe actions evaluated (those whose nearest entries store the most)
 PROBE_BUDGET = 128
+#: first step of the compass search that ends a selection, x (high - low)
+COMPASS_STEP = 0.05
+#: rounds of that compass search (a round that finds nothing better halves the step)
+COMPASS_ROUNDS = 4
 
 
 class LWRQ:
@@ -127,6 +138,7 @@ class LWRQ:
         )
         self._probes = self._lattice[corner] if corner.any() else self._lattice
         self._ring = ring_offsets(self.action_low, self.action_high, PROBE_RADII)
+        self._compass = ring_offsets(self.action_low, self.action_high, (COMPASS_STEP,))[1:]
         self.lwr = LWR(
             np.concatenate([sw, aw]), self.state_dim, h=h, k=k, visited_distance=sparsify_distance
         )
@@ -296,8 +308,10 @@ class LWRQ:
         (:func:`learner.selection.ring_offsets`; a plateau sits next to its entry's
         action, not always on it), all in one batch, evaluated only where a
         plateau could beat the result (the nearest entry stores more; at most
-        ``PROBE_BUDGET`` of them, highest first). Raises ValueError on an empty
-        dataset.
+        ``PROBE_BUDGET`` of them, highest first); last, a compass search
+        (:func:`learner.selection.compass_search`, ``COMPASS_ROUNDS`` rounds
+        from ``COMPASS_STEP``) polishes the result. Raises ValueError on an
+        empty dataset.
         """
         s = check_array("state", state, self.state_dim)[0]
         if len(self.lwr) == 0:
@@ -311,7 +325,8 @@ class LWRQ:
                 lwr._x, lwr._z, lwr._y, lwr._tree_sa, lwr._tree_s, lwr._tree_end, lwr._head,
                 lwr._n, zs, self._probes * scale_a, scale_a, self.action_low, self.action_high,
                 self._lattice, self._ring, min(lwr.k, len(lwr)), lwr.k, self.k_select, lwr.h,
-                lwr.visited_distance**2, lwr.spread_tol, NM_ITER, PROBES, PROBE_BUDGET, counts,
+                lwr.visited_distance**2, lwr.spread_tol, NM_ITER, PROBES, PROBE_BUDGET,
+                self._compass, COMPASS_ROUNDS, counts,
             )  # fmt: skip
             if status == kernel.DONE:
                 lwr.outcomes += counts
@@ -350,7 +365,7 @@ class LWRQ:
             q = q_of(cand, value, PROBE_BUDGET)
             if q.max() > value:
                 a, value = cand[int(np.argmax(q))].copy(), float(q.max())
-        return a, value
+        return compass_search(q_of, a, value, low, high, self._compass, COMPASS_ROUNDS)
 
     def greedy_action(self, state: Any) -> NDArray[np.float64]:
         """The best action (for the stage runners)."""

@@ -140,12 +140,15 @@ def quadratic_2d(
 
 
 def lattice(low: FloatArray, high: FloatArray) -> FloatArray:
-    """Regular points of the action box seeding the direct search: 3 per axis
-    (corners, edge midpoints, centre) for up to 3 actions, else the centre and
-    the 2A axis points halfway to the limits. (m, A)."""
+    """Regular points of the action box seeding the direct search: 7 per axis
+    for one or two actions, 3 per axis (corners, edge midpoints, centre) for
+    three, else the centre and the 2A axis points halfway to the limits.
+    (m, A). A fine lattice finds the basin of Q's best among the local models'
+    patchwork where the neighbours' actions do not."""
     n = low.size
     if n <= 3:
-        axes = [np.linspace(lo, hi, 3) for lo, hi in zip(low, high, strict=True)]
+        per_axis = 7 if n <= 2 else 3
+        axes = [np.linspace(lo, hi, per_axis) for lo, hi in zip(low, high, strict=True)]
         return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, n)
     centre, half = 0.5 * (low + high), 0.25 * (high - low)
     return np.concatenate([centre[None], centre + np.diag(half), centre - np.diag(half)])
@@ -231,3 +234,23 @@ def nelder_mead(
     if -f[i] > best_q:
         return simplex[i].copy(), float(-f[i])
     return best_x, best_q
+
+
+def compass_search(
+    q_of: QOf, a: FloatArray, value: float, low: FloatArray, high: FloatArray,
+    offsets: FloatArray, rounds: int,
+) -> tuple[FloatArray, float]:
+    """Polish an action a of value Q(s0, a) by a compass search: each round
+    evaluates a + offsets (m, A) (clipped to [low, high]) in one batch and moves
+    to the best if it beats the current value (the first best of equals),
+    else halves the offsets; ``rounds`` rounds."""
+    step = np.array(offsets, dtype=np.float64)
+    for _ in range(rounds):
+        cand = np.minimum(np.maximum(a + step, low), high)
+        q = q_of(cand)
+        i = int(np.argmax(q))
+        if q[i] > value:
+            a, value = cand[i].copy(), float(q[i])
+        else:
+            step = 0.5 * step
+    return a, value

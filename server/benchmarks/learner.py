@@ -257,7 +257,7 @@ def _floor_row(learner: Any, states: FloatArray, median_s: float) -> BenchRow:
     """The fixed cost in a selection: one kernel call
     (:func:`learner.kernel.select_state`) that finds the neighbour pool, builds
     its tree and evaluates the seeds only (no Nelder-Mead iteration, no plateau
-    probe); none of it shrinks with fewer candidate actions."""
+    probe, no compass search); none of it shrinks with fewer candidate actions."""
     from learner import kernel
     from learner.lwrq import PROBE_BUDGET
 
@@ -272,7 +272,7 @@ def _floor_row(learner: Any, states: FloatArray, median_s: float) -> BenchRow:
             lwr._n, zs, learner._probes * scale_a, scale_a, learner.action_low,
             learner.action_high, learner._lattice, learner._ring, lwr.k, lwr.k,
             learner.k_select, lwr.h, lwr.visited_distance**2, lwr.spread_tol, 0, 0,
-            PROBE_BUDGET, np.zeros(5, dtype=np.int64),
+            PROBE_BUDGET, learner._compass, 0, np.zeros(5, dtype=np.int64),
         )  # fmt: skip
         call_t.append(time.perf_counter() - t0)
     t_call = float(np.median(call_t))

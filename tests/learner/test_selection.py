@@ -5,6 +5,7 @@ import pytest
 from scipy.spatial import ConvexHull
 
 from learner.selection import (
+    compass_search,
     convex_hull_2d,
     lattice,
     nelder_mead,
@@ -98,7 +99,8 @@ def test_nelder_mead_respects_the_limits() -> None:
 
 def test_lattice() -> None:
     grid = lattice(LOW2, HIGH2)
-    assert grid.shape == (9, 2) and {tuple(p) for p in grid} >= {(-1.0, -1.0), (0.0, 0.0)}
+    assert grid.shape == (49, 2) and {tuple(p) for p in grid} >= {(-1.0, -1.0), (0.0, 0.0)}
+    assert lattice(LOW2[:1], HIGH2[:1]).shape == (7, 1)
     assert lattice(-np.ones(3), np.ones(3)).shape == (27, 3)
     big = lattice(-np.ones(6), np.ones(6))
     assert big.shape == (13, 6) and np.all(np.abs(big) <= 0.5)
@@ -129,3 +131,19 @@ def test_nelder_mead_stops_on_a_plateau() -> None:
     # the starts and the simplex are evaluated, then the flat simplex stops it
     assert calls == [2, 2] and value == 0.5
     np.testing.assert_array_equal(a, starts[0])
+
+
+def test_compass_search_moves_to_better_actions_and_halves_its_step() -> None:
+    """Q = -|a - (0.3, 0)|^2 from a = (0, 0), axis offsets 0.2: round 1 moves to
+    (0.2, 0) (Q -0.01), round 2 finds nothing better (0.4: -0.01 is not more),
+    round 3 with offsets 0.1 moves to (0.3, 0), Q = 0 (hand-worked)."""
+    def q_of(a: np.ndarray) -> np.ndarray:
+        return -np.sum((a - np.array([0.3, 0.0])) ** 2, axis=1)
+
+    offsets = 0.2 * np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+    a, value = compass_search(q_of, np.zeros(2), -0.09, LOW2, HIGH2, offsets, 3)
+    np.testing.assert_allclose(a, [0.3, 0.0], rtol=0, atol=1e-15)
+    assert value == pytest.approx(0.0, abs=1e-15)
+    a, value = compass_search(q_of, np.zeros(2), -0.09, LOW2, HIGH2, offsets, 1)
+    np.testing.assert_allclose(a, [0.2, 0.0], rtol=0, atol=1e-15)
+    assert value == pytest.approx(-0.01, abs=1e-15)
