@@ -10,7 +10,11 @@ against: same Fig. 3.6 outcome codes, values equal to rounding.
 - :func:`select`: one state's whole action selection (Sec. 3.2.2, see
   :meth:`learner.lwrq.LWRQ.best_action`): the neighbour pool's lifted
   KD-tree (:class:`learner.lwr.StateQ`), the seeds, the batched Nelder-Mead
-  search and the plateau probes, in one call.
+  search, the plateau probes and the compass search, in one call;
+  :func:`select_state` finds the neighbour pool first by the dataset's two
+  trees (one call per selection).
+- :func:`nearest_state_action`: the ``neighbour`` unit's decision
+  (:class:`learner.airship.AirshipUnit`) by the dataset's state tree.
 
 Every kernel is compiled once per machine (``cache=True``) and releases the
 GIL (``nogil=True``).
@@ -646,6 +650,37 @@ def _argmax(v: NDArray[np.float64]) -> int:
 
 
 @_jit
+def _compass(
+    best_x: NDArray[np.float64],
+    best_q: float,
+    low: NDArray[np.float64],
+    high: NDArray[np.float64],
+    compass: NDArray[np.float64],
+    rounds: int,
+    args: tuple,  # type: ignore[type-arg]
+) -> tuple[NDArray[np.float64], float, int]:
+    """:func:`learner.selection.compass_search` from (best_x, best_q): (action,
+    value, DONE), or FAR when the pool cannot vouch for an answer."""
+    m, n = compass.shape
+    cand = np.empty((m, n))
+    q = np.empty(m)
+    scale = 1.0
+    for _ in range(rounds):
+        for i in range(m):
+            for j in range(n):
+                cand[i, j] = min(max(best_x[j] + scale * compass[i, j], low[j]), high[j])
+        if not _evaluate(cand, q, *args):
+            return np.zeros(n), 0.0, FAR
+        i = _argmax(q)
+        if q[i] > best_q:
+            best_x = cand[i].copy()
+            best_q = q[i]
+        else:
+            scale *= 0.5
+    return best_x, best_q, DONE
+
+
+@_jit
 def select(
     x: NDArray[np.float64],
     z: NDArray[np.float64],
@@ -667,6 +702,8 @@ def select(
     nm_iter: int,
     probes: int,
     probe_budget: int,
+    compass: NDArray[np.float64],
+    rounds: int,
     counts: NDArray[np.int64],
 ) -> tuple[NDArray[np.float64], float, int]:
     """The Nelder-Mead selection of :meth:`learner.lwrq.LWRQ.best_action` at
@@ -674,7 +711,9 @@ def select(
     y labels with d_s <= radius, see :class:`learner.lwr.StateQ`): the
     k_select nearest states' actions and the lattice seed the batched
     Nelder-Mead search of :func:`learner.selection.nelder_mead`
-    (``nm_iter`` iterations), then the plateau probes. Returns (action,
+    (``nm_iter`` iterations), then the plateau probes, then ``rounds`` of
+    the compass search of :func:`learner.selection.compass_search` by the
+    offsets ``compass`` (m, A). Returns (action,
     value, DONE) or (-, -, FAR) when the pool cannot vouch for an answer
     (fewer than kk or k_select entries, or an answer beyond the radius):
     the caller then uses the reference path. Outcomes are added to counts."""
@@ -801,7 +840,7 @@ def select(
         if b[i] > best_q:
             n_above += 1
     if n_above == 0:
-        return best_x, best_q, DONE
+        return _compass(best_x, best_q, low, high, compass, rounds, args)
     above = np.empty(n_above, dtype=np.intp)
     t = 0
     for i in range(n_pool):
@@ -835,7 +874,7 @@ def select(
         if near_value[r] > best_q:
             n_todo += 1
     if n_todo == 0:
-        return best_x, best_q, DONE
+        return _compass(best_x, best_q, low, high, compass, rounds, args)
     todo = np.empty(n_todo, dtype=np.intp)
     t = 0
     for r in range(cand.shape[0]):
@@ -851,4 +890,122 @@ def select(
     if q_todo[i2] > best_q:
         best_x = cand[todo[i2]].copy()
         best_q = q_todo[i2]
-    return best_x, best_q, DONE
+    return _compass(best_x, best_q, low, high, compass, rounds, args)
+
+
+# ------------------------------------------------------- the nearest-state decision
+@_jit
+def nearest_state_action(
+    x: NDArray[np.float64],
+    z: NDArray[np.float64],
+    y: NDArray[np.float64],
+    tree: Tree,
+    tree_end: int,
+    head: int,
+    n: int,
+    zs: NDArray[np.float64],
+    select_radius: float,
+    low: NDArray[np.float64],
+    high: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], float]:
+    """The ``neighbour`` selection of :meth:`learner.airship.AirshipUnit.best_action`
+    at one scaled state zs (n_state,), by the state tree of the dataset
+    (raw x, scaled z, labels y, see :func:`knn_index`): d0, the state distance
+    (Eq. 3.1) of the nearest entry; of the entries with d_s <= d0 (1 + 1e-12)
+    + select_radius, the one storing the most (ties: the lowest slot, the
+    oldest); its action clipped to [low, high] and its value."""
+    cols = zs.size
+    i1 = np.empty(1, dtype=np.intp)
+    d1 = np.empty(1)
+    stack = np.empty(tree[1].shape[0] + 1, dtype=np.intp)
+    _knn_index(z, tree, tree_end, head, n, zs, 1, i1, d1, stack)
+    best = i1[0]
+    radius = math.sqrt(_d2(z, best, zs, cols)) * (1 + 1e-12) + select_radius
+    r2 = radius * radius
+    found = -1
+    perm, nodes, lo, hi = tree
+    top = 0
+    if tree_end > head:
+        stack[0] = 0
+        top = 1
+    while top > 0:
+        top -= 1
+        nd = stack[top]
+        if _box_d2(lo[nd], hi[nd], zs) > r2:
+            continue
+        left = nodes[nd, 2]
+        if left >= 0:
+            stack[top] = left
+            stack[top + 1] = nodes[nd, 3]
+            top += 2
+            continue
+        for t in range(nodes[nd, 0], nodes[nd, 1]):
+            row = perm[t]
+            if row >= head and _d2(z, row, zs, cols) <= r2:
+                if found < 0 or y[row] > y[found] or (y[row] == y[found] and row < found):
+                    found = row
+    for row in range(max(tree_end, head), n):
+        if _d2(z, row, zs, cols) <= r2:
+            if found < 0 or y[row] > y[found] or (y[row] == y[found] and row < found):
+                found = row
+    if found < 0:  # rounding: the nearest entry itself
+        found = best
+    n_action = low.size
+    action = np.empty(n_action)
+    for j in range(n_action):
+        action[j] = min(max(x[found, cols + j], low[j]), high[j])
+    return action, y[found]
+
+
+@_jit
+def select_state(
+    x: NDArray[np.float64],
+    z: NDArray[np.float64],
+    y: NDArray[np.float64],
+    tree_sa: Tree,
+    tree_s: Tree,
+    tree_end: int,
+    head: int,
+    n: int,
+    zs: NDArray[np.float64],
+    za_probe: NDArray[np.float64],
+    scale_a: NDArray[np.float64],
+    low: NDArray[np.float64],
+    high: NDArray[np.float64],
+    lattice: NDArray[np.float64],
+    ring: NDArray[np.float64],
+    kk: int,
+    k_full: int,
+    k_select: int,
+    h: float,
+    visited2: float,
+    spread_tol: float,
+    nm_iter: int,
+    probes: int,
+    probe_budget: int,
+    compass: NDArray[np.float64],
+    rounds: int,
+    counts: NDArray[np.int64],
+) -> tuple[NDArray[np.float64], float, int]:
+    """:func:`select` at the scaled state zs with its neighbour pool found here
+    (:meth:`learner.lwr.LWR.state_pool`): the radius R, the largest kk-th
+    neighbour distance (d_sa, by the dataset's tree tree_sa) of the scaled
+    probe actions za_probe (m, n_action) at zs, x (1 + 1e-9); the pool, every
+    alive slot with d_s <= R (by the state tree tree_s). One call per selection."""
+    n_state = zs.size
+    n_action = za_probe.shape[1]
+    q = np.empty(n_state + n_action)
+    q[:n_state] = zs
+    out_i = np.empty(kk, dtype=np.intp)
+    out_d2 = np.empty(kk)
+    stack = np.empty(max(tree_sa[1].shape[0], tree_s[1].shape[0]) + 1, dtype=np.intp)
+    far2 = 0.0
+    for r in range(za_probe.shape[0]):
+        q[n_state:] = za_probe[r]
+        _knn_index(z, tree_sa, tree_end, head, n, q, kk, out_i, out_d2, stack)
+        far2 = max(far2, _d2(z, out_i[kk - 1], q, q.size))
+    radius = math.sqrt(far2) * (1 + 1e-9)
+    pool = ball_index(z, tree_s, tree_end, head, n, zs, radius)
+    return select(x, z, y, pool, zs, radius, scale_a, low, high, lattice, ring, kk, k_full,
+                  k_select, h, visited2, spread_tol, nm_iter, probes, probe_budget, compass,
+                  rounds, counts)

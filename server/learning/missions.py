@@ -14,7 +14,8 @@ box, ``None`` if never), ``final_error`` {dx, dy, dz m, dpsi_deg}; and
 (``reached``) and within the hold tolerances :data:`HOLD_TOL` (|Δx| ≤ 0.3 m,
 |Δz| ≤ 0.2 m, |Δψ| ≤ 3°); ``left_hangar_s`` (when the airship left the
 hangar geofence, ``sim.hangar``, which ends the flight; else ``None``) and a
-``message`` saying so.
+``message`` saying so; ``lwr_outcomes``: per unit, the Fig. 3.6 outcomes of the
+LWR Q evaluations made during the mission.
 """
 
 from __future__ import annotations
@@ -67,6 +68,7 @@ def fly_mission(learner: Any, task: Task, recordings_dir: Path | None, learner_i
                 progress: Progress | None = None) -> dict[str, Any]:
     """Fly ``learner`` (an AirshipLearner) on ``task`` for ``duration_s`` (default the
     task's); record into ``recordings_dir`` unless it is ``None``. Returns the result."""
+    from server.learning.training import outcome_counts
     from server.live.flight import FlightSession
     from server.live.inputs.learner import LearnerSource
     from server.recording.writer import SessionRecorder
@@ -74,6 +76,7 @@ def fly_mission(learner: Any, task: Task, recordings_dir: Path | None, learner_i
 
     params = AirshipParams()
     controller = learner.controller(learn)
+    before = outcome_counts(learner)
     recorder = None
     recording_id = None
     if recordings_dir is not None:
@@ -123,6 +126,8 @@ def fly_mission(learner: Any, task: Task, recordings_dir: Path | None, learner_i
         if decisions else None,
         "decisions": controller.decisions,
         "dataset_sizes": learner.dataset_sizes(),
+        "lwr_outcomes": {name: {k: n - before[name][k] for k, n in counts.items()}
+                         for name, counts in outcome_counts(learner).items()},
     }
     if progress is not None:
         progress(1.0, "done")

@@ -4,7 +4,7 @@ Thin: :func:`server.learning.training.check_request` validates the request (unkn
 recording → 404, non-pilot recording or absurd parameters → 422) before a job
 is queued; the work runs in a worker process (:func:`server.learning.training.training_job`),
 so the flight loop keeps real time. The job result is ``{"learner_id", "recordings",
-"dataset_sizes"}``.
+"dataset_sizes", "lwr_outcomes"}``.
 """
 
 from __future__ import annotations
