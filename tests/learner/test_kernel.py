@@ -176,9 +176,9 @@ def nearest_state_reference(unit: object, s: np.ndarray) -> tuple[np.ndarray, fl
 @pytest.fixture(scope="module")
 def trained() -> object:
     from learner.airship import AirshipLearner
+    from server.cli.reproduce_ch6 import RECORDINGS
     from server.learning.training import load_demonstration
     from server.recording.store import recording_path
-    from server.reproduce_ch6 import RECORDINGS
 
     learner = AirshipLearner()
     learner.train([load_demonstration(recording_path(RECORDINGS, "demo-waypoint-xp7_0"))])
