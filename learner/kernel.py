@@ -79,8 +79,9 @@ def _cholesky(g: NDArray[np.float64], p: int, out: NDArray[np.float64]) -> float
 
 
 @_jit
-def _kept_columns(g: NDArray[np.float64], p: int, tol: float, low: NDArray[np.float64],
-                  keep: NDArray[np.bool_]) -> None:
+def _kept_columns(
+    g: NDArray[np.float64], p: int, tol: float, low: NDArray[np.float64], keep: NDArray[np.bool_]
+) -> None:
     """``learner.lwr.kept_columns`` of g[:p, :p] taken intercept (column p - 1)
     first, then columns 0 .. p - 2, into keep (p,); low: scratch (p, p)."""
     keep[:] = True
@@ -293,8 +294,14 @@ def predict_slots(
 
 # ------------------------------------------------------------------- the pool's tree
 @_jit
-def _box(pts: NDArray[np.float64], perm: NDArray[np.intp], start: int, end: int,
-         lo: NDArray[np.float64], hi: NDArray[np.float64]) -> None:
+def _box(
+    pts: NDArray[np.float64],
+    perm: NDArray[np.intp],
+    start: int,
+    end: int,
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+) -> None:
     """Bounding box of the points perm[start:end] into lo, hi."""
     lo[:] = np.inf
     hi[:] = -np.inf
@@ -1006,6 +1013,28 @@ def select_state(
         far2 = max(far2, _d2(z, out_i[kk - 1], q, q.size))
     radius = math.sqrt(far2) * (1 + 1e-9)
     pool = ball_index(z, tree_s, tree_end, head, n, zs, radius)
-    return select(x, z, y, pool, zs, radius, scale_a, low, high, lattice, ring, kk, k_full,
-                  k_select, h, visited2, spread_tol, nm_iter, probes, probe_budget, compass,
-                  rounds, counts)
+    return select(
+        x,
+        z,
+        y,
+        pool,
+        zs,
+        radius,
+        scale_a,
+        low,
+        high,
+        lattice,
+        ring,
+        kk,
+        k_full,
+        k_select,
+        h,
+        visited2,
+        spread_tol,
+        nm_iter,
+        probes,
+        probe_budget,
+        compass,
+        rounds,
+        counts,
+    )

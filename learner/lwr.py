@@ -335,8 +335,9 @@ class LWR:
             self._z, self._tree_s, self._tree_end, self._head, self._n, zs, float(radius)
         )
 
-    def nearest_state_action(self, s: FloatArray, select_radius: float, low: FloatArray,
-                             high: FloatArray) -> tuple[FloatArray, float]:
+    def nearest_state_action(
+        self, s: FloatArray, select_radius: float, low: FloatArray, high: FloatArray
+    ) -> tuple[FloatArray, float]:
         """Of the alive entries within ``select_radius`` (d_s, Eq. 3.1) beyond the
         state distance d0 of the entry nearest the raw state s (n_state,) (d0 (1 +
         1e-12): exact ties), the one storing the most (ties: the oldest): its
@@ -463,9 +464,10 @@ class LWR:
         order = [dim, *range(dim)]  # intercept first
         g1 = g[f:, :p, :p]
         # the weighted sum of squares of the offsets about their weighted mean, all columns
-        total = np.einsum("mjj->m", g1[:, :dim, :dim]) - np.einsum(
-            "mj,mj->m", g1[:, :dim, dim], g1[:, :dim, dim]
-        ) / g1[:, dim, dim]
+        total = (
+            np.einsum("mjj->m", g1[:, :dim, :dim])
+            - np.einsum("mj,mj->m", g1[:, :dim, dim], g1[:, :dim, dim]) / g1[:, dim, dim]
+        )
         tol = self.spread_tol**2 * total + SPREAD_FLOOR**2 * g1[:, dim, dim]
         keep = kept_columns(g1[:, order][:, :, order], np.where(self.spread_tol > 0, tol, 0.0))
         mask = np.ones((f, p + 1))

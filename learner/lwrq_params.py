@@ -38,8 +38,9 @@ def in_range(name: str, value: float, low: float, high: float, ends: str = "[]")
     ok = math.isfinite(value) and (low <= value if ends[0] == "[" else low < value)
     ok = ok and (value <= high if ends[1] == "]" else value < high)
     if not ok:
-        raise ParamError(name, f"{name} = {value!r} is out of range {ends[0]}{low:g}, "
-                               f"{high:g}{ends[1]}")
+        raise ParamError(
+            name, f"{name} = {value!r} is out of range {ends[0]}{low:g}, {high:g}{ends[1]}"
+        )
 
 
 def _vector(name: str, value: Any, size: int, positive: bool = False) -> tuple[float, ...]:
@@ -49,8 +50,9 @@ def _vector(name: str, value: Any, size: int, positive: bool = False) -> tuple[f
     if arr.shape != (size,):
         raise ParamError(name, f"{name} must have {size} components, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)) or (positive and np.any(arr <= 0)):
-        raise ParamError(name, f"{name} must be finite{' and > 0' if positive else ''}, "
-                               f"got {arr.tolist()}")
+        raise ParamError(
+            name, f"{name} must be finite{' and > 0' if positive else ''}, got {arr.tolist()}"
+        )
     return tuple(float(v) for v in arr)
 
 
@@ -81,19 +83,26 @@ class LWRQParams:
 
     def __post_init__(self) -> None:
         if int(self.state_dim) < 1 or int(self.action_dim) < 1:
-            raise ParamError("state_dim", "state_dim and action_dim must be >= 1, got "
-                                          f"{self.state_dim}, {self.action_dim}")
+            raise ParamError(
+                "state_dim",
+                f"state_dim and action_dim must be >= 1, got {self.state_dim}, {self.action_dim}",
+            )
         set_ = object.__setattr__
         set_(self, "state_dim", int(self.state_dim))
         set_(self, "action_dim", int(self.action_dim))
-        for name, size, positive in (("state_weights", self.state_dim, True),
-                                     ("action_weights", self.action_dim, True),
-                                     ("action_low", self.action_dim, False),
-                                     ("action_high", self.action_dim, False)):
+        for name, size, positive in (
+            ("state_weights", self.state_dim, True),
+            ("action_weights", self.action_dim, True),
+            ("action_low", self.action_dim, False),
+            ("action_high", self.action_dim, False),
+        ):
             set_(self, name, _vector(name, getattr(self, name), size, positive))
         if any(hi <= lo for lo, hi in zip(self.action_low, self.action_high, strict=True)):
-            raise ParamError("action_high", f"action_high {list(self.action_high)} must "
-                                            f"exceed action_low {list(self.action_low)}")
+            raise ParamError(
+                "action_high",
+                f"action_high {list(self.action_high)} must "
+                f"exceed action_low {list(self.action_low)}",
+            )
         for name, (low, high, ends) in RANGES.items():
             value = getattr(self, name)
             in_range(name, float(value), low, high, ends)
@@ -103,5 +112,7 @@ class LWRQParams:
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready, the constructor keywords of ``LWRQ`` (vectors as lists)."""
-        return {f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v)
-                for f in fields(self)}
+        return {
+            f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v)
+            for f in fields(self)
+        }

@@ -237,8 +237,13 @@ def nelder_mead(
 
 
 def compass_search(
-    q_of: QOf, a: FloatArray, value: float, low: FloatArray, high: FloatArray,
-    offsets: FloatArray, rounds: int,
+    q_of: QOf,
+    a: FloatArray,
+    value: float,
+    low: FloatArray,
+    high: FloatArray,
+    offsets: FloatArray,
+    rounds: int,
 ) -> tuple[FloatArray, float]:
     """Polish an action a of value Q(s0, a) by a compass search: each round
     evaluates a + offsets (m, A) (clipped to [low, high]) in one batch and moves

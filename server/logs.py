@@ -58,8 +58,9 @@ class RequestLog:
         try:
             await self.app(scope, receive, send_and_note)
         finally:
-            quiet = status < 400 and (scope["method"] in ("GET", "HEAD")
-                                      or scope["path"] in STREAMED)
+            quiet = status < 400 and (
+                scope["method"] in ("GET", "HEAD") or scope["path"] in STREAMED
+            )
             HTTP.log(logging.DEBUG if quiet else logging.INFO, "%s %s %d %.1f ms",
                      scope["method"], scope["path"], status,
                      (time.perf_counter() - start) * 1e3)  # fmt: skip

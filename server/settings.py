@@ -122,8 +122,9 @@ class Settings:
         for name in self.allowed_hosts:
             if name != "*" and (not name or any(c in name for c in "/:@ ")):
                 raise ValueError(f"allowed host {name!r} must be a bare host name or '*'")
-        object.__setattr__(self, "allowed_hosts",
-                           tuple(name.lower() for name in self.allowed_hosts))
+        object.__setattr__(
+            self, "allowed_hosts", tuple(name.lower() for name in self.allowed_hosts)
+        )
 
     def host_allowed(self, name: str) -> bool:
         """Whether a request for ``Host`` name ``name`` (no port) is served."""

@@ -36,12 +36,23 @@ from sim import AirshipParams
 VISER_STOP_S = 0.5
 
 
-def live_flight(settings: Settings, viser_server: Any = None, clock: Clock | None = None,
-                params: AirshipParams | None = None, record: bool = True) -> LiveFlight:
+def live_flight(
+    settings: Settings,
+    viser_server: Any = None,
+    clock: Clock | None = None,
+    params: AirshipParams | None = None,
+    record: bool = True,
+) -> LiveFlight:
     """The studio's live flight, its autonomy flying the learners of
     ``settings.learners_dir`` (arguments: :class:`server.live.service.LiveFlight`)."""
-    return LiveFlight(settings, viser_server=viser_server, clock=clock, params=params,
-                      record=record, load_learner=partial(load_learner, settings.learners_dir))
+    return LiveFlight(
+        settings,
+        viser_server=viser_server,
+        clock=clock,
+        params=params,
+        record=record,
+        load_learner=partial(load_learner, settings.learners_dir),
+    )
 
 
 def serve(settings: Settings, log_level: str = "info", with_demos: bool = False) -> int:
@@ -58,8 +69,11 @@ def serve(settings: Settings, log_level: str = "info", with_demos: bool = False)
 
     configure_log(log_level)
     copied = prepare_recordings_dir(settings.recordings_dir, with_demos=with_demos)
-    print(f"Airship Studio: recordings in {settings.recordings_dir}"
-          + (f" ({len(copied)} bundled demonstrations copied in)" if copied else ""), flush=True)
+    print(
+        f"Airship Studio: recordings in {settings.recordings_dir}"
+        + (f" ({len(copied)} bundled demonstrations copied in)" if copied else ""),
+        flush=True,
+    )
     from server.recording.recovery import recover_folder
 
     for recovered in recover_folder(settings.recordings_dir):  # crash leftovers (DESIGN.md §4)
@@ -72,8 +86,14 @@ def serve(settings: Settings, log_level: str = "info", with_demos: bool = False)
     jobs.start()
     app = create_app(settings, flight, jobs=jobs)
     uvicorn_level = "debug" if log_level == "debug" else "warning"
-    config = uvicorn.Config(app, host=settings.host, port=settings.port, log_level=uvicorn_level,
-                            timeout_graceful_shutdown=1, access_log=False)
+    config = uvicorn.Config(
+        app,
+        host=settings.host,
+        port=settings.port,
+        log_level=uvicorn_level,
+        timeout_graceful_shutdown=1,
+        access_log=False,
+    )
     server = uvicorn.Server(config)
     url = f"http://{settings.host}:{settings.port}/"
     if settings.auth_required:
@@ -101,4 +121,3 @@ def serve(settings: Settings, log_level: str = "info", with_demos: bool = False)
     # whose C-level part (numba/LLVM, viser) takes seconds on a loaded machine and would
     # break "Ctrl-C stops within 3 s".
     os._exit(0)
-

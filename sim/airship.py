@@ -67,17 +67,32 @@ def pack_params(params: AirshipParams) -> np.ndarray:
     """The float vector the compiled kernel reads (layout: see ``_derivatives``)."""
     Minv = np.linalg.inv(params.mass_matrix)
     I_B = params.inertia
-    head = [params.m, params.weight_N, params.buoyancy_N,
-            *params.rho_CM, *params.rho_M, *params.rho_T,
-            params.c_u, params.c_v, params.c_w, params.c_p, params.c_q, params.c_r,
-            *params.wind, params.tau_M, params.tau_mu, params.mu_rate_max]
+    head = [
+        params.m,
+        params.weight_N,
+        params.buoyancy_N,
+        *params.rho_CM,
+        *params.rho_M,
+        *params.rho_T,
+        params.c_u,
+        params.c_v,
+        params.c_w,
+        params.c_p,
+        params.c_q,
+        params.c_r,
+        *params.wind,
+        params.tau_M,
+        params.tau_mu,
+        params.mu_rate_max,
+    ]
     esc = [params.T_T_stopped_N, params.tau_T_brake, params.tail_stop_s, params.tau_T]
     return np.array(head + list(Minv.ravel()) + list(I_B.ravel()) + esc, dtype=np.float64)
 
 
 @njit(cache=True)
-def _derivatives(s: np.ndarray, P: np.ndarray, TM_cmd: float, mu_cmd: float,
-                 TT_cmd: float, tau_TT: float) -> np.ndarray:
+def _derivatives(
+    s: np.ndarray, P: np.ndarray, TM_cmd: float, mu_cmd: float, TT_cmd: float, tau_TT: float
+) -> np.ndarray:
     """ds/dt of the 15-state model; actuator commands held over the step.
 
     P layout (``pack_params``): m, W, B, rho_CM(3), rho_M(3), rho_T(3),
@@ -150,8 +165,14 @@ def _derivatives(s: np.ndarray, P: np.ndarray, TM_cmd: float, mu_cmd: float,
     rhs5 = Mz - (p * Iw_y - q * Iw_x) - m * (xc * wxU_y - yc * wxU_x)
     for i in range(6):
         k = 6 * i
-        d[6 + i] = (Mi[k] * rhs0 + Mi[k + 1] * rhs1 + Mi[k + 2] * rhs2
-                    + Mi[k + 3] * rhs3 + Mi[k + 4] * rhs4 + Mi[k + 5] * rhs5)
+        d[6 + i] = (
+            Mi[k] * rhs0
+            + Mi[k + 1] * rhs1
+            + Mi[k + 2] * rhs2
+            + Mi[k + 3] * rhs3
+            + Mi[k + 4] * rhs4
+            + Mi[k + 5] * rhs5
+        )
 
     # actuators: first-order lags; the tilt servo's rate is limited
     d[12] = (TM_cmd - TM) / tau_M
@@ -162,8 +183,15 @@ def _derivatives(s: np.ndarray, P: np.ndarray, TM_cmd: float, mu_cmd: float,
 
 
 @njit(cache=True)
-def rk4_step(s: np.ndarray, P: np.ndarray, dt: float, TM_cmd: float, mu_cmd: float,
-             TT_cmd: float, tau_TT: float) -> np.ndarray:
+def rk4_step(
+    s: np.ndarray,
+    P: np.ndarray,
+    dt: float,
+    TM_cmd: float,
+    mu_cmd: float,
+    TT_cmd: float,
+    tau_TT: float,
+) -> np.ndarray:
     """One classical RK4 step of ``_derivatives`` with the commands held."""
     k1 = _derivatives(s, P, TM_cmd, mu_cmd, TT_cmd, tau_TT)
     k2 = _derivatives(s + 0.5 * dt * k1, P, TM_cmd, mu_cmd, TT_cmd, tau_TT)
@@ -172,11 +200,18 @@ def rk4_step(s: np.ndarray, P: np.ndarray, dt: float, TM_cmd: float, mu_cmd: flo
     return s + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def derivatives(s: np.ndarray, params_vector: np.ndarray, TM_cmd: float, mu_cmd: float,
-                TT_cmd: float, tau_TT: float) -> np.ndarray:
+def derivatives(
+    s: np.ndarray,
+    params_vector: np.ndarray,
+    TM_cmd: float,
+    mu_cmd: float,
+    TT_cmd: float,
+    tau_TT: float,
+) -> np.ndarray:
     """ds/dt of the 15-state model (the compiled kernel; for other integrators)."""
-    return _derivatives(s, params_vector, float(TM_cmd), float(mu_cmd), float(TT_cmd),
-                        float(tau_TT))
+    return _derivatives(
+        s, params_vector, float(TM_cmd), float(mu_cmd), float(TT_cmd), float(tau_TT)
+    )
 
 
 # tail ESC modes (Ch. 1.1: on a sign change the motor goes through a full stop)
@@ -184,8 +219,9 @@ _RUN, _BRAKE, _STOPPED = 0.0, 1.0, 2.0
 
 
 @njit(cache=True)
-def _tail_target(TT: float, TT_cmd: float, t: float, esc: np.ndarray,
-                 P: np.ndarray) -> tuple[float, float]:
+def _tail_target(
+    TT: float, TT_cmd: float, t: float, esc: np.ndarray, P: np.ndarray
+) -> tuple[float, float]:
     """Tail ESC (Ch. 1.1 reversal stop): (thrust target, time constant) of the step that
     starts at ``t`` (s) with tail thrust ``TT``; ``esc`` = (mode, direction, end of the
     stop, s), updated in place."""
@@ -213,8 +249,18 @@ def _tail_target(TT: float, TT_cmd: float, t: float, esc: np.ndarray,
 
 
 @njit(cache=True)
-def _advance(s: np.ndarray, P: np.ndarray, dt: float, steps: int, n: int, TM: float,
-             mu: float, TT: float, esc: np.ndarray, out: np.ndarray) -> tuple[float, float]:
+def _advance(
+    s: np.ndarray,
+    P: np.ndarray,
+    dt: float,
+    steps: int,
+    n: int,
+    TM: float,
+    mu: float,
+    TT: float,
+    esc: np.ndarray,
+    out: np.ndarray,
+) -> tuple[float, float]:
     """``n`` RK4 steps from ``s`` (after ``steps`` steps of ``dt``) with the (saturated)
     commands held and the tail ESC in between; the states after each into ``out`` (n, 15).
     Returns the last step's tail (target, time constant)."""
@@ -254,12 +300,18 @@ class Airship:
         Keywords x, y, z, phi, theta, psi, u, v, w, p, q, r override the
         start values (SI units); actuators start at zero thrust, mu = 0.
         """
-        values = dict(zip(_FIELDS_REST, (0.0, 0.0, -5.0, 0.0, self.params.theta_e, 0.0,
-                                         0.0, 0.0, 0.0, 0.0, 0.0, 0.0), strict=True))
+        values = dict(
+            zip(
+                _FIELDS_REST,
+                (0.0, 0.0, -5.0, 0.0, self.params.theta_e, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+                strict=True,
+            )
+        )
         for name, value in initial.items():
             if name not in values:
-                raise ValueError(f"Airship.reset: unknown field {name!r}; "
-                                 f"use {', '.join(_FIELDS_REST)}")
+                raise ValueError(
+                    f"Airship.reset: unknown field {name!r}; use {', '.join(_FIELDS_REST)}"
+                )
             if not isinstance(value, int | float) or not math.isfinite(value):
                 raise ValueError(f"Airship.reset: {name} must be a finite number, got {value!r}")
             values[name] = float(value)
@@ -294,16 +346,19 @@ class Airship:
         p = self.params
         # float(): the compiled kernel is specialised once, for floats (an int would
         # compile a second version, lazily: numba's compile is slow)
-        return (float(min(max(cmd.thrust_main, 0.0), p.max_main_thrust_N)),
-                float(min(max(cmd.tilt, p.mu_min), p.mu_max)),
-                float(min(max(cmd.thrust_tail, self._tail_lo), self._tail_hi)))
+        return (
+            float(min(max(cmd.thrust_main, 0.0), p.max_main_thrust_N)),
+            float(min(max(cmd.tilt, p.mu_min), p.mu_max)),
+            float(min(max(cmd.thrust_tail, self._tail_lo), self._tail_hi)),
+        )
 
     def step(self, cmd: Command) -> AirshipState:
         """Advance one step of dt seconds under ``cmd`` and return the new state."""
         TM, mu, TT = self._held(cmd)
         out = self._out
-        target, tau = _advance(self._s, self._P, self.dt, self._steps, 1, TM, mu, TT,
-                               self._esc, out)
+        target, tau = _advance(
+            self._s, self._P, self.dt, self._steps, 1, TM, mu, TT, self._esc, out
+        )
         self.last_inputs = (TM, mu, target, tau)
         self._s = out[0].copy()
         self._steps += 1
@@ -319,8 +374,9 @@ class Airship:
             raise ValueError(f"Airship.advance needs n >= 1 steps, got {n!r}")
         TM, mu, TT = self._held(cmd)
         rows = np.empty((n, N_STATE + 1))
-        target, tau = _advance(self._s, self._P, self.dt, self._steps, n, TM, mu, TT,
-                               self._esc, rows[:, 1:])
+        target, tau = _advance(
+            self._s, self._P, self.dt, self._steps, n, TM, mu, TT, self._esc, rows[:, 1:]
+        )
         rows[:, 0] = (self._steps + np.arange(1, n + 1)) * self.dt
         self.last_inputs = (TM, mu, target, tau)
         self._s = rows[-1, 1:].copy()

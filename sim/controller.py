@@ -120,9 +120,15 @@ def hand_gains(params: AirshipParams | None = None) -> Gains:
     a_x = abs(math.cos(p.mu_max)) * T / p.m
     a_z = T / p.m
     a_psi = abs(p.x_T) * min(abs(lo), hi) / p.I_zz
-    return replace(Gains(), a_x=0.7 * a_x, a_z=0.7 * a_z, a_psi=0.7 * a_psi,
-                   v_x=0.8 * math.sqrt(T / p.c_u), v_z=0.8 * math.sqrt(T / p.c_w),
-                   v_psi=0.8 * abs(p.x_T) * min(abs(lo), hi) / p.c_r)
+    return replace(
+        Gains(),
+        a_x=0.7 * a_x,
+        a_z=0.7 * a_z,
+        a_psi=0.7 * a_psi,
+        v_x=0.8 * math.sqrt(T / p.c_u),
+        v_z=0.8 * math.sqrt(T / p.c_w),
+        v_psi=0.8 * abs(p.x_T) * min(abs(lo), hi) / p.c_r,
+    )
 
 
 def family(task: Task) -> str:
@@ -133,8 +139,12 @@ def family(task: Task) -> str:
     if spec["kind"] == "waypoint":
         axes = [k for k in ("x", "y", "z", "psi_deg") if k in spec]
         if len(axes) == 1:
-            return {"x": "waypoint-x", "y": "waypoint-x", "z": "waypoint-z",
-                    "psi_deg": "waypoint-psi"}[axes[0]]
+            return {
+                "x": "waypoint-x",
+                "y": "waypoint-x",
+                "z": "waypoint-z",
+                "psi_deg": "waypoint-psi",
+            }[axes[0]]
         return "mission"
     return "mission" if spec["kind"] == "mission" else "speed"
 
@@ -269,12 +279,17 @@ class ControllerFlight:
 
     def summary(self) -> dict[str, Any]:
         e = self.final_error
-        return {"task": self.task.id, "family": self.family, "return": self.return_,
-                "tracking_return": self.tracking_return, "reached": self.reached,
-                "time_to_reach_s": self.time_reached_s, "legs_done": self.legs_done,
-                "left_hangar_s": self.left_hangar_s,
-                "final_error": {"dx": e.dx, "dy": e.dy, "dz": e.dz,
-                                "dpsi_deg": math.degrees(e.dpsi)}}
+        return {
+            "task": self.task.id,
+            "family": self.family,
+            "return": self.return_,
+            "tracking_return": self.tracking_return,
+            "reached": self.reached,
+            "time_to_reach_s": self.time_reached_s,
+            "legs_done": self.legs_done,
+            "left_hangar_s": self.left_hangar_s,
+            "final_error": {"dx": e.dx, "dy": e.dy, "dz": e.dz, "dpsi_deg": math.degrees(e.dpsi)},
+        }
 
 
 class StickPolicy(Protocol):
@@ -287,15 +302,23 @@ class StickPolicy(Protocol):
     def sticks(self, t: float, state: AirshipState, error: TaskError) -> Sticks: ...
 
 
-def fly(task: Task, gains: Gains | None = None, params: AirshipParams | None = None,
-        dt: float = 0.01, policy: StickPolicy | None = None) -> ControllerFlight:
+def fly(
+    task: Task,
+    gains: Gains | None = None,
+    params: AirshipParams | None = None,
+    dt: float = 0.01,
+    policy: StickPolicy | None = None,
+) -> ControllerFlight:
     """Fly ``task`` from the start pose with the controller (``gains``, default the
     task family's shipped gains; or any ``policy``) until its time is up or the
     airship leaves the hangar; physics as the studio's (RK4, ``dt``). Deterministic."""
     p = params if params is not None else AirshipParams()
     name = family(task)
-    ctrl = policy if policy is not None else FeedbackController(
-        gains if gains is not None else family_gains(name), p)
+    ctrl = (
+        policy
+        if policy is not None
+        else FeedbackController(gains if gains is not None else family_gains(name), p)
+    )
     ship = Airship(p, dt=dt)
     state = ship.reset()
     run = task.start(state)
@@ -322,5 +345,17 @@ def fly(task: Task, gains: Gains | None = None, params: AirshipParams | None = N
         if run.finished:
             break
     done = run.leg + (run.time_reached_s is not None)
-    return ControllerFlight(task, name, total, tracking, bool(run.reached), run.time_reached_s,
-                            run.error(state), run.left_hangar_s, done, states, stick_t, sticks)
+    return ControllerFlight(
+        task,
+        name,
+        total,
+        tracking,
+        bool(run.reached),
+        run.time_reached_s,
+        run.error(state),
+        run.left_hangar_s,
+        done,
+        states,
+        stick_t,
+        sticks,
+    )

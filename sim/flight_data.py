@@ -138,8 +138,11 @@ def _plan(terms: tuple[str, ...]) -> tuple[tuple[float, tuple[tuple[str, bool], 
         raise ValueError(f"unknown reward term(s) {unknown}; known: {list(REWARD_TERMS)}")
     plan = []
     for weight, w in REWARD_WEIGHTS.items():
-        members = tuple((name, where == "state") for name, (g, where) in REWARD_TERMS.items()
-                        if g == weight and name in terms)
+        members = tuple(
+            (name, where == "state")
+            for name, (g, where) in REWARD_TERMS.items()
+            if g == weight and name in terms
+        )
         if members:
             plan.append((w, members))
     return tuple(plan)
@@ -178,8 +181,12 @@ def reward_rate(state: Any, error: Any, terms: tuple[str, ...] = tuple(REWARD_TE
 
 def _term_plan() -> tuple[np.ndarray, np.ndarray]:
     """Where each REWARD_TERMS field sits in [state row | error row] (24 columns), and −w."""
-    where = [STATE_COLUMNS.index[name] if at == "state" else len(STATE_COLUMNS)
-             + ERROR_COLUMNS.index[name] for name, (_, at) in REWARD_TERMS.items()]
+    where = [
+        STATE_COLUMNS.index[name]
+        if at == "state"
+        else len(STATE_COLUMNS) + ERROR_COLUMNS.index[name]
+        for name, (_, at) in REWARD_TERMS.items()
+    ]
     weights = [-REWARD_WEIGHTS[weight] for weight, _ in REWARD_TERMS.values()]
     return np.array(where), np.array(weights)
 

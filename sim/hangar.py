@@ -18,5 +18,9 @@ HANGAR_HEIGHT_M = 55.0  #: m, ceiling at z = -55 (floor at z = 0)
 def inside_hangar(x: Any, y: Any, z: Any) -> Any:
     """True while (x, y, z) (NED, m) is inside the hangar's walls, floor and ceiling;
     floats give a bool, arrays an array of them."""
-    return ((abs(x) <= HANGAR_HALF_WIDTH_M) & (abs(y) <= HANGAR_HALF_WIDTH_M)
-            & (-HANGAR_HEIGHT_M <= z) & (z <= 0.0))
+    return (
+        (abs(x) <= HANGAR_HALF_WIDTH_M)
+        & (abs(y) <= HANGAR_HALF_WIDTH_M)
+        & (-HANGAR_HEIGHT_M <= z)
+        & (z <= 0.0)
+    )

@@ -72,8 +72,16 @@ class AirshipParams:
     #                      fit; small ducted fans spin up in a few tenths of a second)
     #: steady total thrust of both main thrusters (N) at the PWM points of
     #: ``main_table_us`` (Fig. 5.7 look-up table: dead below ~1100 µs, then convex).
-    main_table_us: tuple[float, ...] = (1000.0, 1100.0, 1250.0, 1400.0, 1550.0, 1700.0,
-                                        1850.0, 2000.0)
+    main_table_us: tuple[float, ...] = (
+        1000.0,
+        1100.0,
+        1250.0,
+        1400.0,
+        1550.0,
+        1700.0,
+        1850.0,
+        2000.0,
+    )
     main_table_N: tuple[float, ...] = (0.0, 0.0, 0.04, 0.12, 0.24, 0.40, 0.58, 0.78)
     #                                    ~2 x 40 gf at full throttle: small indoor ducted fans
 
@@ -91,8 +99,17 @@ class AirshipParams:
     tail_stop_s: float = 0.15  # s: the momentary full stop before the motor reverses (Ch. 1.1)
     #: rudder PWM (µs) → steady tail thrust (N). Rudder right (> 1500 µs) pushes the stern
     #: left (T_T < 0) so the nose yaws right (r > 0); the two sides differ (Fig. 5.9).
-    tail_table_us: tuple[float, ...] = (1000.0, 1150.0, 1300.0, 1440.0, 1500.0, 1560.0,
-                                        1700.0, 1850.0, 2000.0)
+    tail_table_us: tuple[float, ...] = (
+        1000.0,
+        1150.0,
+        1300.0,
+        1440.0,
+        1500.0,
+        1560.0,
+        1700.0,
+        1850.0,
+        2000.0,
+    )
     tail_table_N: tuple[float, ...] = (0.18, 0.13, 0.06, 0.0, 0.0, 0.0, -0.08, -0.16, -0.22)
 
     def __post_init__(self) -> None:
@@ -102,8 +119,20 @@ class AirshipParams:
             for v in values:
                 if not math.isfinite(v):
                     raise ValueError(f"AirshipParams.{f.name} must be finite, got {v!r}")
-        positive = ("m", "g", "I_xx", "I_yy", "I_zz", "tau_M", "tau_mu", "tau_T",
-                    "tau_T_brake", "mu_rate_max", "length_m", "diameter_m")
+        positive = (
+            "m",
+            "g",
+            "I_xx",
+            "I_yy",
+            "I_zz",
+            "tau_M",
+            "tau_mu",
+            "tau_T",
+            "tau_T_brake",
+            "mu_rate_max",
+            "length_m",
+            "diameter_m",
+        )
         for name in positive:
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"AirshipParams.{name} must be > 0, got {getattr(self, name)}")
@@ -117,15 +146,17 @@ class AirshipParams:
         self._check_table("main", self.main_table_us, self.main_table_N)
         self._check_table("tail", self.tail_table_us, self.tail_table_N)
         if min(self.main_table_N) != 0.0 or self.main_table_us[0] != STICK_MIN_US:
-            raise ValueError(f"AirshipParams.main_table: {STICK_MIN_US} µs must give 0 N "
-                             "(throttle low)")
+            raise ValueError(
+                f"AirshipParams.main_table: {STICK_MIN_US} µs must give 0 N (throttle low)"
+            )
         if any(b < a for a, b in zip(self.main_table_N[:-1], self.main_table_N[1:], strict=True)):
             raise ValueError("AirshipParams.main_table_N must be non-decreasing")
         if any(b > a for a, b in zip(self.tail_table_N[:-1], self.tail_table_N[1:], strict=True)):
             raise ValueError("AirshipParams.tail_table_N must be non-increasing")
         if STICK_CENTRE_US not in self.tail_table_us or self.tail_at_centre_N != 0.0:
-            raise ValueError(f"AirshipParams.tail_table: {STICK_CENTRE_US} µs must give 0 N "
-                             "(rudder centred)")
+            raise ValueError(
+                f"AirshipParams.tail_table: {STICK_CENTRE_US} µs must give 0 N (rudder centred)"
+            )
         if np.linalg.eigvalsh(self.inertia).min() <= self.m * self.z_CM**2:
             raise ValueError("AirshipParams: inertia not positive definite about the CM")
 
@@ -136,8 +167,10 @@ class AirshipParams:
         if any(b <= a for a, b in zip(us[:-1], us[1:], strict=True)):
             raise ValueError(f"AirshipParams.{name}_table_us must be strictly increasing")
         if us[0] != STICK_MIN_US or us[-1] != STICK_MAX_US:
-            raise ValueError(f"AirshipParams.{name}_table_us must span the stick range "
-                             f"{STICK_MIN_US}..{STICK_MAX_US} µs")
+            raise ValueError(
+                f"AirshipParams.{name}_table_us must span the stick range "
+                f"{STICK_MIN_US}..{STICK_MAX_US} µs"
+            )
 
     # --- derived quantities ------------------------------------------------
     @property
@@ -188,9 +221,9 @@ class AirshipParams:
     @property
     def inertia(self) -> np.ndarray:
         """I_B about the body origin (kg m^2), aircraft sign convention for I_xz."""
-        return np.array([[self.I_xx, 0.0, -self.I_xz],
-                         [0.0, self.I_yy, 0.0],
-                         [-self.I_xz, 0.0, self.I_zz]])
+        return np.array(
+            [[self.I_xx, 0.0, -self.I_xz], [0.0, self.I_yy, 0.0], [-self.I_xz, 0.0, self.I_zz]]
+        )
 
     @property
     def mass_matrix(self) -> np.ndarray:

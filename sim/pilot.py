@@ -56,8 +56,13 @@ BIG_DZ_M, U_CREEP, X_HOLD_M = 1.0, 0.04, 0.25
 class SyntheticPilot:
     """A seeded scripted pilot; ``act(state, pose)`` at 50 Hz → (main, tilt, tail) µs."""
 
-    def __init__(self, task: Task, seed: int = 0, params: AirshipParams | None = None,
-                 reaction_s: float = 0.6) -> None:
+    def __init__(
+        self,
+        task: Task,
+        seed: int = 0,
+        params: AirshipParams | None = None,
+        reaction_s: float = 0.6,
+    ) -> None:
         if not math.isfinite(reaction_s) or not 0.0 <= reaction_s <= 3.0:
             raise ValueError(f"SyntheticPilot reaction_s must be in [0, 3] s, got {reaction_s}")
         self.task = task
@@ -88,17 +93,20 @@ class SyntheticPilot:
         sticks = command_to_sticks(cmd, self.params)
         noise = [self._rng.gauss(0.0, self.noise_us) for _ in range(3)]
         main = round(sticks[0] + noise[0]) if cmd.thrust_main > 0.0 else STICK_MIN_US
-        return (int(min(max(main, STICK_MIN_US), STICK_MAX_US)),
-                int(min(max(round(sticks[1] + noise[1]), STICK_MIN_US), STICK_MAX_US)),
-                int(min(max(round(sticks[2] + noise[2]), STICK_MIN_US), STICK_MAX_US)))
+        return (
+            int(min(max(main, STICK_MIN_US), STICK_MAX_US)),
+            int(min(max(round(sticks[1] + noise[1]), STICK_MIN_US), STICK_MAX_US)),
+            int(min(max(round(sticks[2] + noise[2]), STICK_MIN_US), STICK_MAX_US)),
+        )
 
     def command(self, seen: AirshipState, err: TaskError) -> Command:
         """The pilot's intended actuator command for the (delayed) view ``seen``."""
         p = self.params
         k = self.gain
         # a moving box is noticed only once it has drifted visibly (Fig. 6.2's late start)
-        if not self._noticed and (abs(err.dx) > 0.25 or abs(err.dz) > 0.2
-                                  or abs(err.dpsi) > math.radians(5.0)):
+        if not self._noticed and (
+            abs(err.dx) > 0.25 or abs(err.dz) > 0.2 or abs(err.dpsi) > math.radians(5.0)
+        ):
             self._noticed = True
         box_u = err.du + seen.u if self._noticed else 0.0
         box_w = err.dw + seen.w if self._noticed else 0.0
@@ -131,10 +139,12 @@ class SyntheticPilot:
         # but with a big height change ahead x comes first while it is surging or off by
         # X_HOLD_M: with the ducts pointing down the airship would drift on for metres
         # (quadratic drag hardly slows a slow surge), as after mission-3d's forward leg
-        hold_x = abs(err.dz) > BIG_DZ_M and (abs(ex) > X_HOLD_M or (
-            abs(seen.u - box_u) > U_CREEP and F_x * (seen.u - box_u) < 0.0))
+        hold_x = abs(err.dz) > BIG_DZ_M and (
+            abs(ex) > X_HOLD_M or (abs(seen.u - box_u) > U_CREEP and F_x * (seen.u - box_u) < 0.0)
+        )
         up_first = not hold_x and abs(err.dz) / 0.4 > abs(ex) / 0.5 * (
-            1.5 if self._end_stop == p.mu_max else 0.67)
+            1.5 if self._end_stop == p.mu_max else 0.67
+        )
         T_M, mu = self._thrust_vector(F_x, -F_down, up_first)
         if abs(mu - seen.tilt) > math.radians(25.0):
             T_M = 0.0  # throttle back while the ducts swing round
@@ -190,8 +200,13 @@ class Flight:
     return_: float
 
 
-def fly(task: Task, seed: int = 0, params: AirshipParams | None = None, dt: float = 0.01,
-        pilot_hz: float = 50.0) -> Flight:
+def fly(
+    task: Task,
+    seed: int = 0,
+    params: AirshipParams | None = None,
+    dt: float = 0.01,
+    pilot_hz: float = 50.0,
+) -> Flight:
     """Fly ``task`` from the start pose with ``SyntheticPilot(task, seed)`` to its end.
 
     The pilot acts at ``pilot_hz`` through ``sticks_to_command``; the return is
@@ -218,5 +233,6 @@ def fly(task: Task, seed: int = 0, params: AirshipParams | None = None, dt: floa
         states.append(state)
         pose = run.update(state)
         total += reward(run.error(state), state, run.legs_to_go) * dt
-    return Flight(task, states, stick_t, sticks, run.reached, run.time_reached_s,
-                  run.error(state), total)
+    return Flight(
+        task, states, stick_t, sticks, run.reached, run.time_reached_s, run.error(state), total
+    )

@@ -77,22 +77,43 @@ def wrap_angle(a: Any, xp: Any = math) -> Any:
     return w + 2.0 * math.pi * (w <= 0.0) - math.pi
 
 
-def _error_fields(x: Any, y: Any, z: Any, psi: Any, u: Any, v: Any, w: Any, r: Any,
-                  pose: TargetPose, xp: Any = math) -> tuple[Any, ...]:
+def _error_fields(
+    x: Any,
+    y: Any,
+    z: Any,
+    psi: Any,
+    u: Any,
+    v: Any,
+    w: Any,
+    r: Any,
+    pose: TargetPose,
+    xp: Any = math,
+) -> tuple[Any, ...]:
     """The TaskError fields of airship positions, heading and speeds (floats, or arrays
     with ``xp`` = numpy) relative to the box ``pose`` (heading frame)."""
     c, s = xp.cos(psi), xp.sin(psi)
     dn, de, dd = pose.x - x, pose.y - y, pose.z - z
     # box velocity, inertial, then into the airship's heading frame
     bn, be = pose.u * math.cos(pose.psi), pose.u * math.sin(pose.psi)
-    return (c * dn + s * de, -s * dn + c * de, dd, wrap_angle(pose.psi - psi, xp),
-            c * bn + s * be - u, -s * bn + c * be - v, pose.w - w, pose.r - r)
+    return (
+        c * dn + s * de,
+        -s * dn + c * de,
+        dd,
+        wrap_angle(pose.psi - psi, xp),
+        c * bn + s * be - u,
+        -s * bn + c * be - v,
+        pose.w - w,
+        pose.r - r,
+    )
 
 
 def task_error(state: AirshipState, pose: TargetPose) -> TaskError:
     """The task error of ``state`` relative to the box ``pose`` (heading frame)."""
-    return TaskError(*_error_fields(state.x, state.y, state.z, state.psi, state.u, state.v,
-                                    state.w, state.r, pose))
+    return TaskError(
+        *_error_fields(
+            state.x, state.y, state.z, state.psi, state.u, state.v, state.w, state.r, pose
+        )
+    )
 
 
 def task_error_rows(states: np.ndarray, pose: TargetPose) -> np.ndarray:
@@ -103,8 +124,9 @@ def task_error_rows(states: np.ndarray, pose: TargetPose) -> np.ndarray:
 
 
 #: the state columns task errors are made of: x, y, z, psi, u, v, w, r
-_ERROR_SOURCES = np.array([STATE_COLUMNS.index[name]
-                           for name in ("x", "y", "z", "psi", "u", "v", "w", "r")])
+_ERROR_SOURCES = np.array(
+    [STATE_COLUMNS.index[name] for name in ("x", "y", "z", "psi", "u", "v", "w", "r")]
+)
 
 
 def reward(err: TaskError, state: AirshipState, legs_to_go: float = 0.0) -> float:
@@ -132,8 +154,8 @@ def leg_costs(spec: dict[str, Any]) -> tuple[float, ...]:
     wp, wh = REWARD_WEIGHTS["position"], REWARD_WEIGHTS["heading"]
     costs = []
     for leg in spec["legs"]:
-        (key, value), = leg.items()
-        costs.append(wh * math.radians(value) ** 2 if key == "turn_deg" else wp * value ** 2)
+        ((key, value),) = leg.items()
+        costs.append(wh * math.radians(value) ** 2 if key == "turn_deg" else wp * value**2)
     return tuple(costs)
 
 
@@ -146,8 +168,9 @@ def _finite(name: str, value: Any) -> float:
 def _check_keys(spec: dict[str, Any], allowed: set[str], where: str) -> None:
     extra = set(spec) - allowed
     if extra:
-        raise ValueError(f"task spec: unknown key(s) {sorted(extra)} in {where}; "
-                         f"allowed: {sorted(allowed)}")
+        raise ValueError(
+            f"task spec: unknown key(s) {sorted(extra)} in {where}; allowed: {sorted(allowed)}"
+        )
 
 
 def normalise_spec(spec: Any) -> dict[str, Any]:
@@ -162,8 +185,10 @@ def normalise_spec(spec: Any) -> dict[str, Any]:
             raise ValueError(f"task spec: speed axis must be 'u', 'w' or 'r', got {axis!r}")
         value = _finite("value", spec.get("value"))
         if value == 0.0 or abs(value) > MAX_SPEED[axis]:
-            raise ValueError(f"task spec: speed value must be non-zero with |value| <= "
-                             f"{MAX_SPEED[axis]} for axis {axis}, got {value}")
+            raise ValueError(
+                f"task spec: speed value must be non-zero with |value| <= "
+                f"{MAX_SPEED[axis]} for axis {axis}, got {value}"
+            )
         return {"kind": "speed", "axis": axis, "value": value}
     if kind == "waypoint":
         _check_keys(spec, {"kind", "x", "y", "z", "psi_deg"}, "a waypoint")
@@ -188,9 +213,11 @@ def normalise_spec(spec: Any) -> dict[str, Any]:
         clean = []
         for i, leg in enumerate(legs):
             if not isinstance(leg, dict) or len(leg) != 1:
-                raise ValueError(f"task spec: mission leg {i} must have exactly one of "
-                                 "turn_deg, forward_m, climb_m")
-            (key, value), = leg.items()
+                raise ValueError(
+                    f"task spec: mission leg {i} must have exactly one of "
+                    "turn_deg, forward_m, climb_m"
+                )
+            ((key, value),) = leg.items()
             if key not in ("turn_deg", "forward_m", "climb_m"):
                 raise ValueError(f"task spec: mission leg {i} has unknown key {key!r}")
             v = _finite(f"legs[{i}].{key}", value)
@@ -221,8 +248,10 @@ def _describe(spec: dict[str, Any]) -> str:
     if kind == "speed":
         unit = "rad/s" if spec["axis"] == "r" else "m/s"
         what = {"u": "forward speed", "w": "vertical (down) speed", "r": "yaw rate"}
-        return (f"hold {what[spec['axis']]} {spec['value']:+.2f} {unit} with the moving box "
-                f"from {SPEED_ON_S:g} s to {SPEED_OFF_S:g} s, then stop in it (Ch. 6.1.1)")
+        return (
+            f"hold {what[spec['axis']]} {spec['value']:+.2f} {unit} with the moving box "
+            f"from {SPEED_ON_S:g} s to {SPEED_OFF_S:g} s, then stop in it (Ch. 6.1.1)"
+        )
     if kind == "waypoint":
         parts = [f"{k} = {spec[k]:g} m" for k in ("x", "y", "z") if k in spec]
         if "psi_deg" in spec:
@@ -257,9 +286,14 @@ class TaskRun:
         self.leg = 0
         spec = task.spec
         if spec["kind"] == "waypoint":
-            self._poses = [TargetPose(
-                spec.get("x", state.x), spec.get("y", state.y), spec.get("z", state.z),
-                math.radians(spec["psi_deg"]) if "psi_deg" in spec else state.psi)]
+            self._poses = [
+                TargetPose(
+                    spec.get("x", state.x),
+                    spec.get("y", state.y),
+                    spec.get("z", state.z),
+                    math.radians(spec["psi_deg"]) if "psi_deg" in spec else state.psi,
+                )
+            ]
         elif spec["kind"] == "mission":
             self._poses = []
             box = self.start_pose
@@ -270,7 +304,10 @@ class TaskRun:
             self._poses = []
         self.pose = self.pose_at(state.t)
         self._last: tuple[AirshipState | None, TargetPose, TaskError | None] = (
-            state, self.pose, task_error(state, self.pose))
+            state,
+            self.pose,
+            task_error(state, self.pose),
+        )
         self._leg_costs = leg_costs(task.spec)
         self.reached = False
         self.time_reached_s: float | None = None
@@ -289,8 +326,13 @@ class TaskRun:
         speed = spec["value"] if moving else 0.0
         s0 = self.start_pose
         if spec["axis"] == "u":
-            return TargetPose(s0.x + moved * math.cos(s0.psi), s0.y + moved * math.sin(s0.psi),
-                              s0.z, s0.psi, u=speed)
+            return TargetPose(
+                s0.x + moved * math.cos(s0.psi),
+                s0.y + moved * math.sin(s0.psi),
+                s0.z,
+                s0.psi,
+                u=speed,
+            )
         if spec["axis"] == "w":
             return TargetPose(s0.x, s0.y, s0.z + moved, s0.psi, w=speed)
         return TargetPose(s0.x, s0.y, s0.z, wrap_angle(s0.psi + moved), r=speed)
@@ -340,23 +382,26 @@ class TaskRun:
             if self.task.spec["kind"] != "mission" or self.leg == last:
                 break
             rows = errors[check:]
-            inside = np.flatnonzero(within_box(rows[:, e["dx"]], rows[:, e["dy"]],
-                                               rows[:, e["dz"]], rows[:, e["dpsi"]]))
+            inside = np.flatnonzero(
+                within_box(rows[:, e["dx"]], rows[:, e["dy"]], rows[:, e["dz"]], rows[:, e["dpsi"]])
+            )
             if not inside.size:
                 break
             start = check + int(inside[0])  # this row enters the box: the next leg from here
             self.leg += 1
             check = start + 1
-        inside = within_box(errors[:, e["dx"]], errors[:, e["dy"]], errors[:, e["dz"]],
-                            errors[:, e["dpsi"]])
+        inside = within_box(
+            errors[:, e["dx"]], errors[:, e["dy"]], errors[:, e["dz"]], errors[:, e["dpsi"]]
+        )
         reached = inside & (leg == last)
         if reached.any() and self.time_reached_s is None:
             self.time_reached_s = float(tau[np.argmax(reached)])
         self.reached = bool(reached[-1])
         if out[:m].any() and self.left_hangar_s is None:
             self.left_hangar_s = float(tau[np.argmax(out[:m])])
-        self.finished = bool(tau[-1] >= self.task.duration_s - 1e-9
-                             or self.left_hangar_s is not None)
+        self.finished = bool(
+            tau[-1] >= self.task.duration_s - 1e-9 or self.left_hangar_s is not None
+        )
         self.pose = self.pose_at(float(states[-1, 0]))
         self._last = (None, self.pose, None)  # error() computes the last state's afresh
         return errors, legs
@@ -375,7 +420,7 @@ class TaskRun:
     def legs_to_go(self) -> float:
         """The progress term of the reward (1/s): the costs of the legs after the
         current one (:func:`leg_costs`); 0 for tasks that are not missions."""
-        return float(sum(self._leg_costs[self.leg + 1:]))
+        return float(sum(self._leg_costs[self.leg + 1 :]))
 
     def error(self, state: AirshipState) -> TaskError:
         """The task error of ``state`` against the current box (heading frame)."""
@@ -386,12 +431,13 @@ class TaskRun:
 
 
 def _apply_leg(box: TargetPose, leg: dict[str, float]) -> TargetPose:
-    (key, value), = leg.items()
+    ((key, value),) = leg.items()
     if key == "turn_deg":
         return TargetPose(box.x, box.y, box.z, wrap_angle(box.psi + math.radians(value)))
     if key == "forward_m":
-        return TargetPose(box.x + value * math.cos(box.psi), box.y + value * math.sin(box.psi),
-                          box.z, box.psi)
+        return TargetPose(
+            box.x + value * math.cos(box.psi), box.y + value * math.sin(box.psi), box.z, box.psi
+        )
     return TargetPose(box.x, box.y, box.z - value, box.psi)
 
 
@@ -420,15 +466,20 @@ def _catalogue_specs() -> list[dict[str, Any]]:
 
 def _make(spec: dict[str, Any], task_id: str | None = None) -> Task:
     clean = normalise_spec(spec)
-    return Task(id=task_id or _spec_id(clean), spec=clean, description=_describe(clean),
-                duration_s=_duration(clean))
+    return Task(
+        id=task_id or _spec_id(clean),
+        spec=clean,
+        description=_describe(clean),
+        duration_s=_duration(clean),
+    )
 
 
 #: the 24 demonstrations of Ch. 6.1 and the 3D mission of Ch. 6.3, by id
 CATALOGUE: dict[str, Task] = {t.id: t for t in (_make(s) for s in _catalogue_specs())}
 CATALOGUE["mission-3d"] = _make(
     {"kind": "mission", "legs": [{"turn_deg": -30.0}, {"forward_m": 7.0}, {"climb_m": -2.0}]},
-    "mission-3d")
+    "mission-3d",
+)
 
 
 def make_task(task: str | dict[str, Any]) -> Task:

@@ -106,22 +106,28 @@ def tail_us_from_thrust(thrust_N: float, params: AirshipParams) -> float:
     return us[i]
 
 
-def sticks_to_command(main_us: float, tilt_us: float, tail_us: float,
-                      params: AirshipParams | None = None) -> Command:
+def sticks_to_command(
+    main_us: float, tilt_us: float, tail_us: float, params: AirshipParams | None = None
+) -> Command:
     """Stick pulse widths (µs) → the commanded ``Command`` (N, rad, N)."""
     p = params if params is not None else AirshipParams()
-    return Command(thrust_main=main_thrust_from_us(main_us, p),
-                   tilt=tilt_from_us(tilt_us, p),
-                   thrust_tail=tail_thrust_from_us(tail_us, p))
+    return Command(
+        thrust_main=main_thrust_from_us(main_us, p),
+        tilt=tilt_from_us(tilt_us, p),
+        thrust_tail=tail_thrust_from_us(tail_us, p),
+    )
 
 
-def command_to_sticks(cmd: Command, params: AirshipParams | None = None
-                      ) -> tuple[float, float, float]:
+def command_to_sticks(
+    cmd: Command, params: AirshipParams | None = None
+) -> tuple[float, float, float]:
     """``Command`` → (main, tilt, tail) pulse widths in µs (the inverse tables).
 
     Values beyond the actuators' ranges map to the end points (saturation).
     """
     p = params if params is not None else AirshipParams()
-    return (main_us_from_thrust(cmd.thrust_main, p),
-            tilt_us_from_tilt(cmd.tilt, p),
-            tail_us_from_thrust(cmd.thrust_tail, p))
+    return (
+        main_us_from_thrust(cmd.thrust_main, p),
+        tilt_us_from_tilt(cmd.tilt, p),
+        tail_us_from_thrust(cmd.thrust_tail, p),
+    )

@@ -25,16 +25,30 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("sim", "learner", "server")
 #: third-party modules that do I/O: never in sim or learner
-IO_LIBRARIES = ("mcap", "fastapi", "starlette", "uvicorn", "viser", "serial", "httpx",
-                "matplotlib", "websockets")
+IO_LIBRARIES = (
+    "mcap",
+    "fastapi",
+    "starlette",
+    "uvicorn",
+    "viser",
+    "serial",
+    "httpx",
+    "matplotlib",
+    "websockets",
+)
 #: the learner modules that may import sim
-LEARNER_USES_SIM = ("learner.case_studies", "learner.airship", "learner.envs",
-                    "learner.baselines")
+LEARNER_USES_SIM = ("learner.case_studies", "learner.airship", "learner.envs", "learner.baselines")
 #: the optional extra ``baselines``: imported by learner.baselines only, never at import time
 OPTIONAL_LIBRARIES = ("torch", "stable_baselines3")
 #: the rooms of server, lowest first: each imports only the rooms before it
-SERVER_ROOMS = ("server.recording", "server.live", "server.learning", "server.api",
-                "server.studio", "server.cli")
+SERVER_ROOMS = (
+    "server.recording",
+    "server.live",
+    "server.learning",
+    "server.api",
+    "server.studio",
+    "server.cli",
+)
 #: the top of server that every room may import, itself importing no room
 SERVER_SHARED = ("server", "server.settings", "server.logs")
 
@@ -62,7 +76,8 @@ def modules(root: Path, packages: tuple[str, ...]) -> dict[str, Path]:
 
 def _is_type_checking(test: ast.expr) -> bool:
     return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
-        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
+    )
 
 
 def imports_of(name: str, path: Path) -> list[Import]:
@@ -81,8 +96,11 @@ def imports_of(name: str, path: Path) -> list[Import]:
                     target = ".".join(base + ([child.module] if child.module else []))
                 else:
                     target = child.module or ""
-                out.append(Import(name, target, tuple(a.name for a in child.names),
-                                  at_import, child.lineno))
+                out.append(
+                    Import(
+                        name, target, tuple(a.name for a in child.names), at_import, child.lineno
+                    )
+                )
             elif isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda):
                 visit(child, False)
             elif isinstance(child, ast.If) and _is_type_checking(child.test):
@@ -174,8 +192,9 @@ def violations(every: list[Import]) -> list[str]:
                 bad.append(f"{where} (only {', '.join(LEARNER_USES_SIM)} may import sim)")
         if top in IO_LIBRARIES and imp.importer.split(".")[0] in ("sim", "learner"):
             bad.append(f"{where} (no I/O library in sim or learner)")
-        if top in OPTIONAL_LIBRARIES and (imp.at_import
-                                          or not _within(imp.importer, "learner.baselines")):
+        if top in OPTIONAL_LIBRARIES and (
+            imp.at_import or not _within(imp.importer, "learner.baselines")
+        ):
             bad.append(f"{where} (an optional extra: only inside learner.baselines' functions)")
         if top == "server":
             bad.extend(f"{where} ({why})" for why in _room_rule(imp))
@@ -232,7 +251,7 @@ def test_the_checks_find_a_cycle_and_a_broken_rule(tmp_path: Path) -> None:
         "sim/__init__.py": "",
         "sim/x.py": "def f():\n    import server.app\n",
         "learner/__init__.py": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
-                               "    import learner.y\n",
+        "    import learner.y\n",
         "learner/y.py": "from mcap.writer import Writer\nimport learner\n",
         "server/__init__.py": "",
         "server/live/__init__.py": "",
@@ -250,9 +269,12 @@ def test_the_checks_find_a_cycle_and_a_broken_rule(tmp_path: Path) -> None:
     assert g["pkg.c"] == set() and g["learner"] == set()
     found = sorted(violations(every))
     assert [f.split(" (")[0] for f in found] == [
-        "learner.baselines:1 imports torch", "learner.y:1 imports mcap.writer",
-        "server.live.x:1 imports server.learning", "server.settings:2 imports server.api",
-        "sim.x:2 imports server.app"]
+        "learner.baselines:1 imports torch",
+        "learner.y:1 imports mcap.writer",
+        "server.live.x:1 imports server.learning",
+        "server.settings:2 imports server.api",
+        "sim.x:2 imports server.app",
+    ]
     assert found[2].startswith("server.live.x:1 imports server.learning (server.live imports")
     assert found[3].startswith("server.settings:2 imports server.api (server.settings imports")
     assert found[4].startswith("sim.x:2 imports server.app (sim imports")

@@ -99,8 +99,13 @@ class AirshipController:
     ``log`` holds every decision's state, applied action and period reward.
     """
 
-    def __init__(self, learner: AirshipLearner, learn: bool = True,
-                 exploration: Exploration | None = None, sim_params: Any = None) -> None:
+    def __init__(
+        self,
+        learner: AirshipLearner,
+        learn: bool = True,
+        exploration: Exploration | None = None,
+        sim_params: Any = None,
+    ) -> None:
         from sim import AirshipParams
 
         self.learner = learner
@@ -139,16 +144,19 @@ class AirshipController:
         if self.exploration is not None and self.exploration.active(t):
             for name, offset in self.exploration.offsets.items():
                 unit = self.learner.units[name]
-                actions[name] = np.clip(actions[name] + np.asarray(offset, float),
-                                        unit.action_low, unit.action_high)
+                actions[name] = np.clip(
+                    actions[name] + np.asarray(offset, float), unit.action_low, unit.action_high
+                )
         (T_M, mu), (T_T,) = actions["longitudinal"], actions["lateral"]
         apply = command_to_sticks(Command(float(T_M), float(mu), float(T_T)), self.sim_params)
         self._apply = (round(apply[0]), round(apply[1]), round(apply[2]))
         rest = command_to_sticks(Command(0.0, float(mu), 0.0), self.sim_params)
         self._rest = (round(rest[0]), round(rest[1]), round(rest[2]))
         applied = sticks_to_command(*self._apply, self.sim_params)
-        flown = {"longitudinal": np.array([applied.thrust_main, applied.tilt]),
-                 "lateral": np.array([applied.thrust_tail])}
+        flown = {
+            "longitudinal": np.array([applied.thrust_main, applied.tilt]),
+            "lateral": np.array([applied.thrust_tail]),
+        }
         for name in UNITS:
             self.log.s[name].append(s_now[name])
             self.log.a[name].append(flown[name])
@@ -164,8 +172,10 @@ class AirshipController:
         st = np.array([r[1] for r in self._rows])
         er = np.array([r[2] for r in self._rows])
         dt = np.diff(times)
-        R = {"longitudinal": float(longitudinal_reward(st, er) @ dt),
-             "lateral": float(lateral_reward(st, er) @ dt)}
+        R = {
+            "longitudinal": float(longitudinal_reward(st, er) @ dt),
+            "lateral": float(lateral_reward(st, er) @ dt),
+        }
         for name in UNITS:
             self.log.R[name].append(R[name])
             if self.learn:

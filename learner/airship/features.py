@@ -64,8 +64,18 @@ def longitudinal_state(state: FloatArray, error: FloatArray) -> FloatArray:
     speed command (Ch. 6.1.1), so both kinds of demonstration mean the same.
     """
     state, error = np.asarray(state, float), np.asarray(error, float)
-    return np.stack([-_E(error, "du"), -_E(error, "dw"), _S(state, "q"), _S(state, "theta"),
-                     _E(error, "dx"), _E(error, "dz"), 1.0 - np.cos(_E(error, "dpsi"))], axis=-1)
+    return np.stack(
+        [
+            -_E(error, "du"),
+            -_E(error, "dw"),
+            _S(state, "q"),
+            _S(state, "theta"),
+            _E(error, "dx"),
+            _E(error, "dz"),
+            1.0 - np.cos(_E(error, "dpsi")),
+        ],
+        axis=-1,
+    )
 
 
 def lateral_state(state: FloatArray, error: FloatArray) -> FloatArray:

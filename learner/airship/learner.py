@@ -40,8 +40,12 @@ class AirshipLearner:
     sizes, replay convergence curves, the automatic parameter choice.
     """
 
-    def __init__(self, params: AirshipLearnerParams | None = None, sim_params: Any = None,
-                 info: dict[str, Any] | None = None) -> None:
+    def __init__(
+        self,
+        params: AirshipLearnerParams | None = None,
+        sim_params: Any = None,
+        info: dict[str, Any] | None = None,
+    ) -> None:
         self.params = params or AirshipLearnerParams()
         self.limits = actuator_limits(sim_params)
         self.units: dict[str, LWRQ] = self._empty_units()
@@ -66,8 +70,9 @@ class AirshipLearner:
         """Each unit's transitions of each demonstration, at the decision period."""
         out: dict[str, list[Transitions]] = {"longitudinal": [], "lateral": []}
         for demo in demos:
-            lon, lat = demonstration_transitions(demo, self.params.decision_period_s,
-                                                 self.params.hold_s)
+            lon, lat = demonstration_transitions(
+                demo, self.params.decision_period_s, self.params.hold_s
+            )
             out["longitudinal"].append(lon)
             out["lateral"].append(lat)
         return out
@@ -83,8 +88,7 @@ class AirshipLearner:
         if self.params.auto:
             self._choose_params(per_unit, progress)
         self.info.setdefault("demonstrations", []).extend(d.name for d in demos)
-        self.info["transitions"] = {n: int(sum(len(t) for t in trs))
-                                    for n, trs in per_unit.items()}
+        self.info["transitions"] = {n: int(sum(len(t) for t in trs)) for n, trs in per_unit.items()}
         if self.params.values == "return-to-go":
             for name, trs in per_unit.items():
                 for tr in trs:
@@ -95,8 +99,9 @@ class AirshipLearner:
         if progress is not None:
             progress(1.0, "trained")
 
-    def add_transitions(self, unit: str, s: FloatArray, a: FloatArray, R: FloatArray,
-                        sparsify: bool = True) -> None:
+    def add_transitions(
+        self, unit: str, s: FloatArray, a: FloatArray, R: FloatArray, sparsify: bool = True
+    ) -> None:
         """One flight's decisions (states, applied actions, period rewards, in time
         order) into ``unit``, each valued by its return-to-go. With ``sparsify``
         (Sec. 3.1), a pair that visits a stored one overwrites that one's value;
@@ -127,7 +132,7 @@ class AirshipLearner:
         overflow = len(target) + len(pairs) - target.capacity
         if overflow > 0:
             target.lwr.drop_oldest(overflow)
-        target.lwr.append(pairs[-target.capacity:], values[-target.capacity:])
+        target.lwr.append(pairs[-target.capacity :], values[-target.capacity :])
 
     def copy(self) -> AirshipLearner:
         """An independent learner with the same parameters, limits, info and data."""
@@ -138,8 +143,9 @@ class AirshipLearner:
             twin.units[name].lwr.append(unit.lwr.features, unit.lwr.labels)
         return twin
 
-    def _replay(self, per_unit: dict[str, list[Transitions]],
-                progress: Progress | None) -> dict[str, list[float]]:
+    def _replay(
+        self, per_unit: dict[str, list[Transitions]], progress: Progress | None
+    ) -> dict[str, list[float]]:
         """Action replay of every demonstration into both units; each unit's curve."""
         curves: dict[str, list[float]] = {}
         # progress: the longitudinal unit costs most (2 actions, 7 states): 85 %
@@ -147,17 +153,20 @@ class AirshipLearner:
         for name, trs in per_unit.items():
             lo, width = share[name]
 
-            def report(f: float, msg: str, lo: float = lo, width: float = width,
-                       name: str = name) -> None:
+            def report(
+                f: float, msg: str, lo: float = lo, width: float = width, name: str = name
+            ) -> None:
                 if progress is not None:
                     progress(lo + width * f, f"{name}: {msg}")
 
-            curves[name] = action_replay(self.units[name], trs, self.params.replay_sweeps,
-                                         self.params.replay_tol, report)
+            curves[name] = action_replay(
+                self.units[name], trs, self.params.replay_sweeps, self.params.replay_tol, report
+            )
         return curves
 
-    def _choose_params(self, per_unit: dict[str, list[Transitions]],
-                       progress: Progress | None) -> None:
+    def _choose_params(
+        self, per_unit: dict[str, list[Transitions]], progress: Progress | None
+    ) -> None:
         """The automatic choice (``params.auto``): each unit's state weights by
         :func:`choose_weights`, then its h by :func:`choose_h` on a one-sweep
         replay; the units are rebuilt empty with the chosen values."""
@@ -171,12 +180,17 @@ class AirshipLearner:
             action_replay(probe, trs, 1, 1.0)
             h, h_scores = choose_h(name, probe, unit_params, self.limits)
             chosen[name] = replace(unit_params, h=h)
-            report[name] = {"weights_cv": w_scores, "h_cv_rmse": h_scores,
-                            "state_weights": list(weights), "h": h}
+            report[name] = {
+                "weights_cv": w_scores,
+                "h_cv_rmse": h_scores,
+                "state_weights": list(weights),
+                "h": h,
+            }
             if progress is not None:
                 progress(0.0, f"{name}: chose h = {h:g}")
-        self.params = replace(self.params, longitudinal=chosen["longitudinal"],
-                              lateral=chosen["lateral"])
+        self.params = replace(
+            self.params, longitudinal=chosen["longitudinal"], lateral=chosen["lateral"]
+        )
         self.units = self._empty_units()
         self.info["auto"] = report
 
@@ -186,8 +200,9 @@ class AirshipLearner:
         a_lat, _ = self.lateral.best_action(lateral_state(state, error))
         return a_lon, a_lat
 
-    def controller(self, learn: bool = True, exploration: Exploration | None = None,
-                   sim_params: Any = None) -> AirshipController:
+    def controller(
+        self, learn: bool = True, exploration: Exploration | None = None, sim_params: Any = None
+    ) -> AirshipController:
         """A controller flying with this learner (learning as it flies if ``learn``;
         with a held exploratory offset if ``exploration``)."""
         return AirshipController(self, learn, exploration, sim_params)
@@ -200,8 +215,13 @@ class AirshipLearner:
         folder.mkdir(parents=True, exist_ok=True)
         for name, unit in self.units.items():
             unit.save(folder / f"{name}.npz")
-        meta = {"format": FORMAT, "version": FORMAT_VERSION,
-                "params": self.params.as_dict(), "limits": self.limits, "info": self.info}
+        meta = {
+            "format": FORMAT,
+            "version": FORMAT_VERSION,
+            "params": self.params.as_dict(),
+            "limits": self.limits,
+            "info": self.info,
+        }
         (folder / "learner.json").write_text(json.dumps(meta, indent=1))
 
     @classmethod
@@ -216,11 +236,15 @@ class AirshipLearner:
             raise ValueError(f"{folder}: not an airship learner (format {meta.get('format')!r})")
         version = meta.get("version")
         if version not in READABLE_VERSIONS:
-            raise ValueError(f"{folder}: learner version {version}, expected one of "
-                             f"{READABLE_VERSIONS}")
+            raise ValueError(
+                f"{folder}: learner version {version}, expected one of {READABLE_VERSIONS}"
+            )
         learner = cls(AirshipLearnerParams.from_dict(meta["params"]), info=meta.get("info"))
         learner.limits = {k: (float(v[0]), float(v[1])) for k, v in meta["limits"].items()}
-        learner.units = {name: load_unit(folder / f"{name}.npz", name,
-                                         getattr(learner.params, name), learner.limits, version)
-                         for name in UNITS}
+        learner.units = {
+            name: load_unit(
+                folder / f"{name}.npz", name, getattr(learner.params, name), learner.limits, version
+            )
+            for name in UNITS
+        }
         return learner

@@ -31,8 +31,11 @@ def actuator_limits(sim_params: Any = None) -> Limits:
     from sim import AirshipParams
 
     p = sim_params or AirshipParams()
-    return {"T_M": (0.0, float(max(p.main_table_N))), "mu": (float(p.mu_min), float(p.mu_max)),
-            "T_T": (float(min(p.tail_table_N)), float(max(p.tail_table_N)))}
+    return {
+        "T_M": (0.0, float(max(p.main_table_N))),
+        "mu": (float(p.mu_min), float(p.mu_max)),
+        "T_T": (float(min(p.tail_table_N)), float(max(p.tail_table_N))),
+    }
 
 
 @dataclass(frozen=True)
@@ -90,13 +93,22 @@ class UnitParams:
     def lwrq(self, name: str, limits: Limits) -> LWRQParams:
         """The LWRQ arguments of unit ``name`` (its sizes from :data:`UNITS`) within ``limits``."""
         states, actions = UNITS[name]
-        return LWRQParams(state_dim=len(states), action_dim=len(actions),
-                          state_weights=self.state_weights, action_weights=self.action_weights,
-                          h=self.h, k=self.k, k_select=self.k_select, alpha=self.alpha,
-                          gamma=self.gamma, action_low=tuple(limits[a][0] for a in actions),
-                          action_high=tuple(limits[a][1] for a in actions),
-                          sparsify_distance=self.sparsify_distance, capacity=self.capacity,
-                          selector=self.selector)
+        return LWRQParams(
+            state_dim=len(states),
+            action_dim=len(actions),
+            state_weights=self.state_weights,
+            action_weights=self.action_weights,
+            h=self.h,
+            k=self.k,
+            k_select=self.k_select,
+            alpha=self.alpha,
+            gamma=self.gamma,
+            action_low=tuple(limits[a][0] for a in actions),
+            action_high=tuple(limits[a][1] for a in actions),
+            sparsify_distance=self.sparsify_distance,
+            capacity=self.capacity,
+            selector=self.selector,
+        )
 
     def neighbour(self) -> NeighbourParams:
         return NeighbourParams(self.select_radius, self.trust_region)
@@ -112,8 +124,9 @@ class UnitParams:
         """ValueError ``<name>.<field> ...`` naming the first field out of its domain."""
         try:
             if self.selector not in UNIT_SELECTORS:
-                raise ParamError("selector", f"selector = {self.selector!r} is not one of "
-                                             f"{UNIT_SELECTORS}")
+                raise ParamError(
+                    "selector", f"selector = {self.selector!r} is not one of {UNIT_SELECTORS}"
+                )
             self.lwrq(name, limits or actuator_limits())
             self.neighbour()
         except ParamError as exc:
@@ -127,16 +140,19 @@ def _default_longitudinal() -> UnitParams:
     # weighs as much as 0.3 m/s and the small pitch motion hardly separates states;
     # the turn state by 0.3 (1 - cos 45 deg: the -45 and -90 deg turns' starts lie 2.4 apart);
     # actions by their ranges (T_M 0.8 N, mu pi rad).
-    return UnitParams(state_weights=(1 / 0.3**2, 1 / 0.3**2, 1.0, 1.0, 1.0, 1.0, 1 / 0.3**2),
-                      action_weights=(1 / 0.8**2, 1 / math.pi**2))
+    return UnitParams(
+        state_weights=(1 / 0.3**2, 1 / 0.3**2, 1.0, 1.0, 1.0, 1.0, 1 / 0.3**2),
+        action_weights=(1 / 0.8**2, 1 / math.pi**2),
+    )
 
 
 def _default_lateral() -> UnitParams:
     # dpsi by 0.5 rad, r by 0.2 rad/s (the fastest demonstrated turn, Fig. 6.12); T_T 0.22 N.
     # select_radius 0.01 (0.005 rad of heading, 0.002 rad/s of yaw rate): the turn's pairs
     # that close to the nearest one compete by their returns-to-go (README, "measured")
-    return UnitParams(state_weights=(1 / 0.5**2, 1 / 0.2**2), action_weights=(1 / 0.22**2,),
-                      select_radius=0.01)
+    return UnitParams(
+        state_weights=(1 / 0.5**2, 1 / 0.2**2), action_weights=(1 / 0.22**2,), select_radius=0.01
+    )
 
 
 @dataclass(frozen=True)
@@ -169,8 +185,9 @@ class AirshipLearnerParams:
 
     def __post_init__(self) -> None:
         if not 0.01 <= self.decision_period_s <= 5.0:
-            raise ValueError(f"decision_period_s = {self.decision_period_s} s is out of "
-                             "range 0.01-5 s")
+            raise ValueError(
+                f"decision_period_s = {self.decision_period_s} s is out of range 0.01-5 s"
+            )
         if not 0 < self.hold_s <= self.decision_period_s + 1e-12:
             raise ValueError(f"hold_s = {self.hold_s} s must be in (0, decision_period_s]")
         if self.values not in VALUE_TARGETS:

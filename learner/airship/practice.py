@@ -82,17 +82,23 @@ class Flight:
         return -np.sum([np.asarray(self.log.R[name]) for name in UNITS], axis=0)
 
     def summary(self) -> dict[str, Any]:
-        return {"return": self.return_, "reached": self.reached,
-                "time_to_reach_s": self.time_reached_s, "final_error": self.final_error,
-                "left_hangar_s": self.left_hangar_s, "duration_s": self.duration_s}
+        return {
+            "return": self.return_,
+            "reached": self.reached,
+            "time_to_reach_s": self.time_reached_s,
+            "final_error": self.final_error,
+            "left_hangar_s": self.left_hangar_s,
+            "duration_s": self.duration_s,
+        }
 
 
 #: a stick source: (t s, ``sim.AirshipState``, ``sim.TaskError``) → (main, tilt, tail) µs
 StickSource = Callable[[float, Any, Any], tuple[float, float, float]]
 
 
-def fly_sticks(task: Any, sticks: StickSource, sim_params: Any = None,
-               dt: float = 0.01) -> tuple[float, Any, Any]:
+def fly_sticks(
+    task: Any, sticks: StickSource, sim_params: Any = None, dt: float = 0.01
+) -> tuple[float, Any, Any]:
     """The one headless flight of a ``sim.Task``: from the start pose, ``sticks`` is asked
     for the pulse widths at every physics step (before it), which fly through
     ``sim.sticks_to_command``, until the task's time is up or the airship leaves the
@@ -121,17 +127,28 @@ def fly_sticks(task: Any, sticks: StickSource, sim_params: Any = None,
     return total, run, state
 
 
-def fly(learner: AirshipLearner, task: Any, exploration: Exploration | None = None,
-        sim_params: Any = None, dt: float = 0.01) -> Flight:
+def fly(
+    learner: AirshipLearner,
+    task: Any,
+    exploration: Exploration | None = None,
+    sim_params: Any = None,
+    dt: float = 0.01,
+) -> Flight:
     """Fly ``task`` (a ``sim.Task``) with ``learner``, greedily (no learning as it flies)
     or with ``exploration``, through the controller's stick path (:func:`fly_sticks`)."""
     controller = learner.controller(learn=False, exploration=exploration, sim_params=sim_params)
     total, run, state = fly_sticks(task, controller.sticks, sim_params, dt)
     err = run.error(state)
     log = controller.finish(state.t, state, err)
-    return Flight(total, bool(run.reached), run.time_reached_s,
-                  {"dx": err.dx, "dy": err.dy, "dz": err.dz, "dpsi_deg": math.degrees(err.dpsi)},
-                  run.left_hangar_s, state.t - run.t0, log)
+    return Flight(
+        total,
+        bool(run.reached),
+        run.time_reached_s,
+        {"dx": err.dx, "dy": err.dy, "dz": err.dz, "dpsi_deg": math.degrees(err.dpsi)},
+        run.left_hangar_s,
+        state.t - run.t0,
+        log,
+    )
 
 
 @dataclass(frozen=True)
@@ -184,8 +201,13 @@ class PracticeResult:
         return asdict(self)
 
 
-def draw_exploration(rng: np.random.Generator, greedy: Flight, learner: AirshipLearner,
-                     params: PracticeParams, duration_s: float) -> Exploration:
+def draw_exploration(
+    rng: np.random.Generator,
+    greedy: Flight,
+    learner: AirshipLearner,
+    params: PracticeParams,
+    duration_s: float,
+) -> Exploration:
     """A window about a decision drawn ∝ its cost in ``greedy``; the unit to explore drawn
     ∝ its share of that decision's cost (one unit at a time: a change is credited to
     it), an offset per action of that unit uniform in ±``offset`` of its range."""
@@ -193,20 +215,24 @@ def draw_exploration(rng: np.random.Generator, greedy: Flight, learner: AirshipL
     cost = np.maximum(greedy.decision_costs(), 0.0)
     k = int(rng.choice(cost.size, p=cost / cost.sum())) if cost.sum() > 0 else 0
     width = float(rng.uniform(*params.window_s))
-    start = min(max(k * period - float(rng.uniform(0.0, width)), 0.0),
-                max(duration_s - width, 0.0))
+    start = min(max(k * period - float(rng.uniform(0.0, width)), 0.0), max(duration_s - width, 0.0))
     unit_cost = np.array([max(-greedy.log.R[name][k], 0.0) for name in UNITS])
-    name = UNITS_ORDER[int(rng.choice(len(UNITS), p=unit_cost / unit_cost.sum()))
-                       if unit_cost.sum() > 0 else 0]
+    name = UNITS_ORDER[
+        int(rng.choice(len(UNITS), p=unit_cost / unit_cost.sum())) if unit_cost.sum() > 0 else 0
+    ]
     unit = learner.units[name]
     span = unit.action_high - unit.action_low
     offset = tuple(float(v) for v in rng.uniform(-1.0, 1.0, span.size) * params.offset * span)
     return Exploration(start, start + width, {name: offset})
 
 
-def practise(learner: AirshipLearner, task: Any, params: PracticeParams | None = None,
-             progress: Progress | None = None,
-             sim_params: Any = None) -> tuple[AirshipLearner, PracticeResult]:
+def practise(
+    learner: AirshipLearner,
+    task: Any,
+    params: PracticeParams | None = None,
+    progress: Progress | None = None,
+    sim_params: Any = None,
+) -> tuple[AirshipLearner, PracticeResult]:
     """Practise ``task`` (module docstring); returns the practised learner (a new one;
     ``learner`` is left as it was) and the :class:`PracticeResult`."""
     params = params or PracticeParams()
@@ -215,8 +241,12 @@ def practise(learner: AirshipLearner, task: Any, params: PracticeParams | None =
     current = learner.copy()
     greedy = fly(current, task, sim_params=sim_params)
     flown_s = greedy.duration_s
-    result = PracticeResult(task=task.id, params=asdict(params),
-                            imitation_return=greedy.return_, imitation=greedy.summary())
+    result = PracticeResult(
+        task=task.id,
+        params=asdict(params),
+        imitation_return=greedy.return_,
+        imitation=greedy.summary(),
+    )
     if progress is not None:
         progress(0.0, f"imitation flight: {greedy.return_:.1f}", result)
     upcoming: Exploration | None = None
@@ -239,9 +269,12 @@ def practise(learner: AirshipLearner, task: Any, params: PracticeParams | None =
         result.accepted.append(kept)
         result.curve.append(greedy.return_)
         if progress is not None:
-            progress((n + 1) / params.flights,
-                     f"flight {n + 1}/{params.flights}: practice {practice.return_:.1f}, "
-                     f"greedy {greedy.return_:.1f}{' (kept)' if kept else ''}", result)
+            progress(
+                (n + 1) / params.flights,
+                f"flight {n + 1}/{params.flights}: practice {practice.return_:.1f}, "
+                f"greedy {greedy.return_:.1f}{' (kept)' if kept else ''}",
+                result,
+            )
     result.final = greedy.summary()
     result.wall_s = time.perf_counter() - wall
     result.realtime_factor = flown_s / max(result.wall_s, 1e-9)

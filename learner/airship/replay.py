@@ -33,8 +33,13 @@ class _Counted:
         return self.unit.random_action(rng)
 
 
-def action_replay(unit: LWRQ, demos: Sequence[Transitions], sweeps: int, tol: float,
-                  progress: Progress | None = None) -> list[float]:
+def action_replay(
+    unit: LWRQ,
+    demos: Sequence[Transitions],
+    sweeps: int,
+    tol: float,
+    progress: Progress | None = None,
+) -> list[float]:
     """Pilot-demonstration stage with action replay (Sec. 3.1, Ch. 6.1, Fig. 4.15),
     by :func:`learner.stages.replay`.
 
@@ -47,8 +52,13 @@ def action_replay(unit: LWRQ, demos: Sequence[Transitions], sweeps: int, tol: fl
     """
     from learner.stages import Transition, replay
 
-    backwards = [[Transition(tr.s[i], tr.a[i], float(tr.R[i]), tr.s_next[i])
-                  for i in range(len(tr) - 1, -1, -1)] for tr in demos]
+    backwards = [
+        [
+            Transition(tr.s[i], tr.a[i], float(tr.R[i]), tr.s_next[i])
+            for i in range(len(tr) - 1, -1, -1)
+        ]
+        for tr in demos
+    ]
     n = sum(len(d) for d in backwards)
     scale = max(max(float(np.max(np.abs(tr.R))) for tr in demos if len(tr)), 1e-9)
     scale /= 1.0 - unit.gamma
@@ -56,7 +66,12 @@ def action_replay(unit: LWRQ, demos: Sequence[Transitions], sweeps: int, tol: fl
     def value_of(ts: Sequence[Transition]) -> FloatArray:
         return unit.predict(np.array([t.s for t in ts]), np.array([t.a for t in ts]))
 
-    report = replay(_Counted(unit, n * sweeps, progress), backwards, value_of,
-                    tol=tol * scale, max_passes=sweeps)
+    report = replay(
+        _Counted(unit, n * sweeps, progress),
+        backwards,
+        value_of,
+        tol=tol * scale,
+        max_passes=sweeps,
+    )
     history = np.vstack([np.zeros((1, report.history.shape[1])), report.history])
     return [float(c) for c in np.max(np.abs(np.diff(history, axis=0)), axis=1) / scale]

@@ -75,18 +75,23 @@ def demonstration_transitions(
         raise ValueError(f"{demo.name}: a demonstration needs state samples and commands")
     edges = np.arange(t[0], t[-1] + 1e-9, decision_period_s)
     if edges.size < 2:
-        raise ValueError(f"{demo.name}: the flight ({t[-1] - t[0]:.2f} s) is shorter than "
-                         f"one decision period ({decision_period_s} s)")
+        raise ValueError(
+            f"{demo.name}: the flight ({t[-1] - t[0]:.2f} s) is shorter than "
+            f"one decision period ({decision_period_s} s)"
+        )
     k = np.clip(np.searchsorted(t, edges - 1e-9), 0, t.size - 1)
     dt = np.diff(t, append=t[-1])
     cum_lon = np.concatenate([[0.0], np.cumsum(longitudinal_reward(state, error) * dt)])
     cum_lat = np.concatenate([[0.0], np.cumsum(lateral_reward(state, error) * dt)])
     lo = np.clip(np.searchsorted(t_cmd, edges[:-1] - 1e-9), 0, t_cmd.size - 1)
-    hi = np.clip(np.maximum(np.searchsorted(t_cmd, edges[:-1] + hold_s - 1e-9), lo + 1),
-                 1, t_cmd.size)
+    hi = np.clip(
+        np.maximum(np.searchsorted(t_cmd, edges[:-1] + hold_s - 1e-9), lo + 1), 1, t_cmd.size
+    )
     cum_cmd = np.concatenate([np.zeros((1, 3)), np.cumsum(cmd, axis=0)])
     a = (cum_cmd[hi] - cum_cmd[lo]) / (hi - lo)[:, None]
     s_lon = longitudinal_state(state[k], error[k])
     s_lat = lateral_state(state[k], error[k])
-    return (Transitions(s_lon[:-1], a[:, :2], cum_lon[k[1:]] - cum_lon[k[:-1]], s_lon[1:]),
-            Transitions(s_lat[:-1], a[:, 2:], cum_lat[k[1:]] - cum_lat[k[:-1]], s_lat[1:]))
+    return (
+        Transitions(s_lon[:-1], a[:, :2], cum_lon[k[1:]] - cum_lon[k[:-1]], s_lon[1:]),
+        Transitions(s_lat[:-1], a[:, 2:], cum_lat[k[1:]] - cum_lat[k[:-1]], s_lat[1:]),
+    )

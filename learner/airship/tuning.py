@@ -28,8 +28,9 @@ ERROR_EMPHASIS = (0.25, 1.0, 4.0)
 COORDINATE_STEPS = (0.25, 4.0)
 
 
-def action_cv_error(trs: Sequence[Transitions], state_weights: FloatArray,
-                    action_weights: FloatArray) -> float:
+def action_cv_error(
+    trs: Sequence[Transitions], state_weights: FloatArray, action_weights: FloatArray
+) -> float:
     """Leave-one-demonstration-out error of the policy the units fly with.
 
     Each demonstration's actions are predicted by the action of the nearest
@@ -54,8 +55,9 @@ def action_cv_error(trs: Sequence[Transitions], state_weights: FloatArray,
     return float(np.mean(np.concatenate(errors)))
 
 
-def choose_weights(name: str, trs: Sequence[Transitions], base: UnitParams
-                   ) -> tuple[tuple[float, ...], dict[str, float]]:
+def choose_weights(
+    name: str, trs: Sequence[Transitions], base: UnitParams
+) -> tuple[tuple[float, ...], dict[str, float]]:
     """State weights of M from the data, by :func:`action_cv_error` (lowest wins).
 
     Candidates: the hand-picked ``base`` weights; 1/σ² of each state feature
@@ -90,8 +92,9 @@ def choose_weights(name: str, trs: Sequence[Transitions], base: UnitParams
     return tuple(float(v) for v in weights), scores
 
 
-def choose_h(name: str, unit: LWRQ, params: UnitParams, limits: Limits,
-             folds: int = 5, seed: int = 0) -> tuple[float, dict[str, float]]:
+def choose_h(
+    name: str, unit: LWRQ, params: UnitParams, limits: Limits, folds: int = 5, seed: int = 0
+) -> tuple[float, dict[str, float]]:
     """h by ``folds``-fold cross-validated prediction error of the action values:
     the entries of a trained ``unit`` (its states, actions, values) are split
     at random (``seed``); each fold's values are predicted by an LWR (Eq.
@@ -112,8 +115,9 @@ def choose_h(name: str, unit: LWRQ, params: UnitParams, limits: Limits,
         sq = 0.0
         for k in range(folds):
             train, test = fold_of != k, fold_of == k
-            probe = make_unit(name, replace(params, h=h, sparsify_distance=0.0,
-                                            capacity=max(n, 100)), limits)
+            probe = make_unit(
+                name, replace(params, h=h, sparsify_distance=0.0, capacity=max(n, 100)), limits
+            )
             probe.add(S[train], A[train], Q[train])
             sq += float(np.sum((probe.predict(S[test], A[test]) - Q[test]) ** 2))
         scores[f"{h:g}"] = math.sqrt(sq / n)

@@ -51,8 +51,16 @@ class AirshipUnit(LWRQ):
 
     selectors = ("neighbour",)
 
-    def __init__(self, state_dim: int, action_dim: int, *, selector: str = "neighbour",
-                 select_radius: float = 0.0, trust_region: float = 0.0, **lwrq: Any) -> None:
+    def __init__(
+        self,
+        state_dim: int,
+        action_dim: int,
+        *,
+        selector: str = "neighbour",
+        select_radius: float = 0.0,
+        trust_region: float = 0.0,
+        **lwrq: Any,
+    ) -> None:
         super().__init__(state_dim, action_dim, selector=selector, **lwrq)
         p = NeighbourParams(select_radius, trust_region)
         #: candidates lie within this state distance (Eq. 3.1) beyond the nearest one
@@ -62,8 +70,11 @@ class AirshipUnit(LWRQ):
 
     def params(self) -> dict[str, Any]:
         """LWRQ's parameters and the two of :class:`NeighbourParams` (the file header)."""
-        return {**super().params(), "select_radius": self.select_radius,
-                "trust_region": self.trust_region}
+        return {
+            **super().params(),
+            "select_radius": self.select_radius,
+            "trust_region": self.trust_region,
+        }
 
     def best_action(self, state: Any) -> tuple[NDArray[np.float64], float]:
         s = np.asarray(state, dtype=np.float64).reshape(-1)
@@ -71,19 +82,22 @@ class AirshipUnit(LWRQ):
             raise ValueError(f"state must be {self.state_dim} finite numbers, got {state!r}")
         if len(self) == 0:
             raise ValueError("the dataset is empty: no best action")
-        action, value = self.lwr.nearest_state_action(s, self.select_radius, self.action_low,
-                                                      self.action_high)
+        action, value = self.lwr.nearest_state_action(
+            s, self.select_radius, self.action_low, self.action_high
+        )
         if self.trust_region <= 0:
             return action, value
         return self._trust_region_search(s, action)
 
-    def _trust_region_search(self, s: FloatArray, a0: FloatArray
-                             ) -> tuple[NDArray[np.float64], float]:
+    def _trust_region_search(
+        self, s: FloatArray, a0: FloatArray
+    ) -> tuple[NDArray[np.float64], float]:
         """argmax of the LWR's Q(s, a) (Eq. 3.31) over the lattice of
         :attr:`trust_region` about ``a0`` (``a0`` itself included), within the limits."""
         span = self.action_high - self.action_low
-        steps = np.stack(np.meshgrid(*[TRUST_STEPS] * self.action_dim, indexing="ij"),
-                         axis=-1).reshape(-1, self.action_dim)
+        steps = np.stack(
+            np.meshgrid(*[TRUST_STEPS] * self.action_dim, indexing="ij"), axis=-1
+        ).reshape(-1, self.action_dim)
         cand = np.clip(a0 + steps * self.trust_region * span, self.action_low, self.action_high)
         q = self.predict(np.repeat(s[None, :], len(cand), axis=0), cand)
         best = int(np.argmax(q))
@@ -114,8 +128,7 @@ def make_unit(name: str, params: UnitParams, limits: Limits) -> LWRQ:
     return unit_class(params.selector)(**params.unit_arguments(name, limits))
 
 
-def load_unit(path: Any, name: str, params: UnitParams, limits: Limits,
-              version: int) -> LWRQ:
+def load_unit(path: Any, name: str, params: UnitParams, limits: Limits, version: int) -> LWRQ:
     """The unit of a learner file written at format ``version``; ValueError when its
     parameters are not those of ``params`` and ``limits``.
 
@@ -130,8 +143,9 @@ def load_unit(path: Any, name: str, params: UnitParams, limits: Limits,
     if legacy:
         expected = {**LWRQ.params(unit), "selector": "quadratic"}
     if stored.params() != expected:
-        raise ValueError(f"{path}: the unit's parameters are not the learner's "
-                         f"({stored.params()} != {expected})")
+        raise ValueError(
+            f"{path}: the unit's parameters are not the learner's ({stored.params()} != {expected})"
+        )
     if not legacy:
         return stored
     unit.lwr.append(stored.lwr.features, stored.lwr.labels)

@@ -35,9 +35,11 @@ class Steps:
         return int(self.obs.shape[0])
 
 
-def demonstration_steps(demos: Sequence[Demonstration],
-                        decision_period_s: float = DECISION_PERIOD_S,
-                        params: AirshipParams | None = None) -> Steps:
+def demonstration_steps(
+    demos: Sequence[Demonstration],
+    decision_period_s: float = DECISION_PERIOD_S,
+    params: AirshipParams | None = None,
+) -> Steps:
     """Every demonstration's decision periods as environment steps (module docstring)."""
     p = params if params is not None else AirshipParams()
     parts: list[tuple[np.ndarray, ...]] = []
@@ -51,7 +53,8 @@ def demonstration_steps(demos: Sequence[Demonstration],
         reward = cum[k[1:]] - cum[k[:-1]]
         cmd = np.hstack([lon.a, lat.a])
         sticks = np.array([command_to_sticks(Command(*map(float, c)), p) for c in cmd])
-        parts.append((np.hstack([lon.s, lat.s]), sticks, reward,
-                      np.hstack([lon.s_next, lat.s_next])))
+        parts.append(
+            (np.hstack([lon.s, lat.s]), sticks, reward, np.hstack([lon.s_next, lat.s_next]))
+        )
     obs, action, reward, next_obs = (np.concatenate(v) for v in zip(*parts, strict=True))
     return Steps(obs, action, reward, next_obs)

@@ -41,8 +41,14 @@ class SACResult:
     wall_s: float = 0.0
 
 
-def train_sac(task: Any, total_steps: int, eval_at: Sequence[int], seed: int = 0,
-              demos: Steps | None = None, progress: Progress | None = None) -> SACResult:
+def train_sac(
+    task: Any,
+    total_steps: int,
+    eval_at: Sequence[int],
+    seed: int = 0,
+    demos: Steps | None = None,
+    progress: Progress | None = None,
+) -> SACResult:
     """Train SAC on ``task`` (id, spec or ``sim.Task``) for ``total_steps`` environment
     steps; after each step count of ``eval_at`` fly one greedy (deterministic) episode
     on a separate environment and record its whole-task return."""
@@ -55,15 +61,19 @@ def train_sac(task: Any, total_steps: int, eval_at: Sequence[int], seed: int = 0
     env = NormalisedSticks(AirshipEnv(task))
     evaluation = AirshipEnv(task)
     buffer = total_steps + (len(demos) if demos is not None else 0)
-    model = SAC("MlpPolicy", env, seed=seed, device="cpu", buffer_size=max(buffer, 1),
-                verbose=0)
+    model = SAC("MlpPolicy", env, seed=seed, device="cpu", buffer_size=max(buffer, 1), verbose=0)
     if demos is not None:
         actions = NormalisedSticks.sticks_to_action(demos.action)
         assert model.replay_buffer is not None
         for i in range(len(demos)):
-            model.replay_buffer.add(demos.obs[i:i + 1], demos.next_obs[i:i + 1],
-                                    actions[i:i + 1], demos.reward[i:i + 1],
-                                    np.zeros(1), [{}])
+            model.replay_buffer.add(
+                demos.obs[i : i + 1],
+                demos.next_obs[i : i + 1],
+                actions[i : i + 1],
+                demos.reward[i : i + 1],
+                np.zeros(1),
+                [{}],
+            )
     result = SACResult()
     marks = sorted(set(int(s) for s in eval_at if 0 < s <= total_steps))
 

@@ -78,10 +78,12 @@ DECISION_PERIOD_S = AirshipLearnerParams().decision_period_s
 #: ψ in degrees, each drawn uniformly and independently on reset: the span of the
 #: demonstrated waypoints of Ch. 6.1.2 (x ±7 m, z −1 … −9 m, ψ ±90°)
 WAYPOINT_RANGE: dict[str, tuple[float, float]] = {
-    "x": (-7.0, 7.0), "z": (-9.0, -1.0), "psi_deg": (-90.0, 90.0)}
+    "x": (-7.0, 7.0),
+    "z": (-9.0, -1.0),
+    "psi_deg": (-90.0, 90.0),
+}
 
-_OBS_HIGH = np.array([10.0, 10.0, 2 * math.pi, math.pi / 2, 160.0, 55.0, 2.0, math.pi,
-                      2 * math.pi])
+_OBS_HIGH = np.array([10.0, 10.0, 2 * math.pi, math.pi / 2, 160.0, 55.0, 2.0, math.pi, 2 * math.pi])
 _OBS_LOW = np.where(np.arange(9) == 6, 0.0, -_OBS_HIGH)
 #: the reward terms of ``info``: REWARD_TERMS' and the mission progress term
 TERM_NAMES = (*REWARD_TERMS, "legs_to_go")
@@ -90,8 +92,9 @@ TERM_NAMES = (*REWARD_TERMS, "legs_to_go")
 def observation(state_row: np.ndarray, error_row: np.ndarray) -> np.ndarray:
     """The (9,) observation (module docstring) from an AirshipState row (16,) and a
     TaskError row (8,): the learner's longitudinal and lateral states."""
-    return np.concatenate([longitudinal_state(state_row, error_row),
-                           lateral_state(state_row, error_row)])
+    return np.concatenate(
+        [longitudinal_state(state_row, error_row), lateral_state(state_row, error_row)]
+    )
 
 
 class AirshipEnv(gymnasium.Env[np.ndarray, np.ndarray]):
@@ -107,13 +110,20 @@ class AirshipEnv(gymnasium.Env[np.ndarray, np.ndarray]):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 5}
 
-    def __init__(self, task: str | dict[str, Any] | Task = "waypoint-x+7.0",
-                 decision_period_s: float = DECISION_PERIOD_S, render_mode: str | None = None,
-                 sim_params: AirshipParams | None = None, dt: float = 0.01) -> None:
+    def __init__(
+        self,
+        task: str | dict[str, Any] | Task = "waypoint-x+7.0",
+        decision_period_s: float = DECISION_PERIOD_S,
+        render_mode: str | None = None,
+        sim_params: AirshipParams | None = None,
+        dt: float = 0.01,
+    ) -> None:
         steps = decision_period_s / dt
         if not math.isfinite(steps) or steps < 1 or abs(steps - round(steps)) > 1e-9:
-            raise ValueError(f"decision_period_s = {decision_period_s!r} must be a positive "
-                             f"multiple of dt = {dt} s")
+            raise ValueError(
+                f"decision_period_s = {decision_period_s!r} must be a positive "
+                f"multiple of dt = {dt} s"
+            )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r}: use None or 'rgb_array'")
         self.task = task if isinstance(task, Task) else make_task(task)
@@ -123,8 +133,9 @@ class AirshipEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self.dt = float(dt)
         self.steps_per_decision = round(steps)
         self.observation_space = spaces.Box(_OBS_LOW, _OBS_HIGH, dtype=np.float64)
-        self.action_space = spaces.Box(float(STICK_MIN_US), float(STICK_MAX_US), shape=(3,),
-                                       dtype=np.float64)
+        self.action_space = spaces.Box(
+            float(STICK_MIN_US), float(STICK_MAX_US), shape=(3,), dtype=np.float64
+        )
         self._stepper: FlightStepper | None = None
         self._trail: list[tuple[float, float, float]] = []
 
@@ -136,16 +147,16 @@ class AirshipEnv(gymnasium.Env[np.ndarray, np.ndarray]):
 
     # ---- Gymnasium API ----------------------------------------------------------------------
 
-    def reset(self, *, seed: int | None = None,
-              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         self.task = self.draw_task(self.np_random)
         self._stepper = FlightStepper(self.task, self.sim_params, self.dt)
         stepper = self._stepper
         self._trail = [(stepper.state.x, stepper.state.y, stepper.state.z)]
         obs, rows = self._observation()
-        return obs, {"task": self.task.id, "spec": copy.deepcopy(self.task.spec), "t": 0.0,
-                     **rows}
+        return obs, {"task": self.task.id, "spec": copy.deepcopy(self.task.spec), "t": 0.0, **rows}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         stepper = self._stepper
@@ -166,9 +177,15 @@ class AirshipEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         st = stepper.state
         self._trail.append((st.x, st.y, st.z))
         obs, rows = self._observation()
-        info = {"task": self.task.id, "t": st.t - run.t0, "reward_terms": terms,
-                "reached": bool(run.reached), "leg": run.leg,
-                "left_hangar_s": run.left_hangar_s, **rows}
+        info = {
+            "task": self.task.id,
+            "t": st.t - run.t0,
+            "reward_terms": terms,
+            "reached": bool(run.reached),
+            "leg": run.leg,
+            "left_hangar_s": run.left_hangar_s,
+            **rows,
+        }
         return obs, reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:  # type: ignore[override]
@@ -205,18 +222,21 @@ class WaypointEnv(AirshipEnv):
     (default :data:`WAYPOINT_RANGE`: x, z in m, ψ in degrees, NED, each uniform and
     independent), from the env's seeded generator (``reset(seed=…)``)."""
 
-    def __init__(self, ranges: dict[str, tuple[float, float]] | None = None,
-                 **kwargs: Any) -> None:
+    def __init__(self, ranges: dict[str, tuple[float, float]] | None = None, **kwargs: Any) -> None:
         self.ranges = dict(WAYPOINT_RANGE if ranges is None else ranges)
         for key, (lo, hi) in self.ranges.items():
             if key not in WAYPOINT_RANGE or not lo <= hi:
-                raise ValueError(f"waypoint range {key}: ({lo}, {hi}); keys "
-                                 f"{list(WAYPOINT_RANGE)} with low <= high")
+                raise ValueError(
+                    f"waypoint range {key}: ({lo}, {hi}); keys "
+                    f"{list(WAYPOINT_RANGE)} with low <= high"
+                )
         super().__init__(task=self._spec(np.random.default_rng(0)), **kwargs)
 
     def _spec(self, rng: np.random.Generator) -> dict[str, Any]:
-        return {"kind": "waypoint",
-                **{k: float(rng.uniform(lo, hi)) for k, (lo, hi) in self.ranges.items()}}
+        return {
+            "kind": "waypoint",
+            **{k: float(rng.uniform(lo, hi)) for k, (lo, hi) in self.ranges.items()},
+        }
 
     def draw_task(self, rng: np.random.Generator) -> Any:
         return make_task(self._spec(rng))

@@ -31,8 +31,14 @@ def _pixels(a: np.ndarray, b: np.ndarray, a0: float, b0: float) -> tuple[np.ndar
     return rows[keep], cols[keep]
 
 
-def _view(up: np.ndarray, right: np.ndarray, box: tuple[np.ndarray, np.ndarray],
-          ship: tuple[np.ndarray, np.ndarray], up0: float, right0: float) -> np.ndarray:
+def _view(
+    up: np.ndarray,
+    right: np.ndarray,
+    box: tuple[np.ndarray, np.ndarray],
+    ship: tuple[np.ndarray, np.ndarray],
+    up0: float,
+    right0: float,
+) -> np.ndarray:
     img = np.full((SIZE_PX, SIZE_PX, 3), 255, dtype=np.uint8)
     step = SIZE_PX / (2.0 * HALF_SPAN_M) * 5.0
     for k in range(int(SIZE_PX / step) + 1):

@@ -141,9 +141,14 @@ def create_app(settings: Settings, flight: LiveFlight | None = None, **state: An
     extra keyword arguments land in ``app.state`` (e.g. ``jobs=JobRunner(...)``)."""
     # FastAPIOffline serves Swagger UI's and ReDoc's files from the package (no CDN) at
     # OFFLINE_DOCS; the two pages are below, passing the token on
-    app = FastAPIOffline(title="Airship Studio", version=package_version(), docs_url=None,
-                         redoc_url=None, static_url=OFFLINE_DOCS,
-                         description="Fly, record, train and replay the MAE Blimp (Daskiran 2016).")
+    app = FastAPIOffline(
+        title="Airship Studio",
+        version=package_version(),
+        docs_url=None,
+        redoc_url=None,
+        static_url=OFFLINE_DOCS,
+        description="Fly, record, train and replay the MAE Blimp (Daskiran 2016).",
+    )
     app.add_middleware(RequestGuard, settings=settings)
     app.add_middleware(RequestLog)  # outermost: the guard's refusals are logged too
     app.add_exception_handler(RequestValidationError, validation_error)
@@ -172,19 +177,26 @@ def create_app(settings: Settings, flight: LiveFlight | None = None, **state: An
     @app.get("/docs", include_in_schema=False)
     def docs(request: Request) -> HTMLResponse:
         """Swagger UI, its files from the studio itself."""
-        return get_swagger_ui_html(openapi_url=openapi_url(request), title=f"{app.title} - API",
-                                   swagger_js_url=f"{OFFLINE_DOCS}/swagger-ui-bundle.js",
-                                   swagger_css_url=f"{OFFLINE_DOCS}/swagger-ui.css",
-                                   swagger_favicon_url=f"{OFFLINE_DOCS}/favicon.png")
+        return get_swagger_ui_html(
+            openapi_url=openapi_url(request),
+            title=f"{app.title} - API",
+            swagger_js_url=f"{OFFLINE_DOCS}/swagger-ui-bundle.js",
+            swagger_css_url=f"{OFFLINE_DOCS}/swagger-ui.css",
+            swagger_favicon_url=f"{OFFLINE_DOCS}/favicon.png",
+        )
 
     @app.get("/redoc", include_in_schema=False)
     def redoc(request: Request) -> HTMLResponse:
         """ReDoc, its files from the studio itself (no web fonts)."""
-        return get_redoc_html(openapi_url=openapi_url(request), title=f"{app.title} - ReDoc",
-                              redoc_js_url=f"{OFFLINE_DOCS}/redoc.standalone.js",
-                              redoc_favicon_url=f"{OFFLINE_DOCS}/favicon.png",
-                              with_google_fonts=False)
+        return get_redoc_html(
+            openapi_url=openapi_url(request),
+            title=f"{app.title} - ReDoc",
+            redoc_js_url=f"{OFFLINE_DOCS}/redoc.standalone.js",
+            redoc_favicon_url=f"{OFFLINE_DOCS}/favicon.png",
+            with_google_fonts=False,
+        )
 
     app.router.routes.append(
-        DashboardMount("/", StaticFiles(directory=static_dir(), html=True), name="dashboard"))
+        DashboardMount("/", StaticFiles(directory=static_dir(), html=True), name="dashboard")
+    )
     return app

@@ -45,21 +45,28 @@ def token_ok(settings: Settings, authorization: str | None, query_token: str | N
     expected = settings.token or ""
     given = None
     if authorization is not None and authorization.startswith("Bearer "):
-        given = authorization[len("Bearer "):]
+        given = authorization[len("Bearer ") :]
     elif query_token is not None:
         given = query_token
-    return bool(expected) and given is not None and secrets.compare_digest(
-        given.encode("utf-8", "surrogatepass"), expected.encode("utf-8", "surrogatepass"))
+    return (
+        bool(expected)
+        and given is not None
+        and secrets.compare_digest(
+            given.encode("utf-8", "surrogatepass"), expected.encode("utf-8", "surrogatepass")
+        )
+    )
 
 
 def require_token(request: Request) -> None:
     """Dependency of every router but health: 401 without the bearer token."""
     settings: Settings = request.app.state.settings
-    if not token_ok(settings, request.headers.get("authorization"),
-                    request.query_params.get("token")):
+    if not token_ok(
+        settings, request.headers.get("authorization"), request.query_params.get("token")
+    ):
         raise HTTPException(
-            401, "this studio listens beyond localhost: send 'Authorization: Bearer <token>' "
-                 "(the token printed by 'airship-studio serve')",
+            401,
+            "this studio listens beyond localhost: send 'Authorization: Bearer <token>' "
+            "(the token printed by 'airship-studio serve')",
             headers={"WWW-Authenticate": "Bearer"},
         )
 
@@ -74,8 +81,9 @@ ASGIApp = Callable[[Scope, Receive, Send], Awaitable[None]]
 #: methods that change state: never from a foreign page
 UNSAFE_METHODS = frozenset({"POST", "PUT", "PATCH", "DELETE"})
 #: the body types a page may send cross-site without a CORS preflight
-SIMPLE_CONTENT_TYPES = frozenset({"text/plain", "application/x-www-form-urlencoded",
-                                  "multipart/form-data"})
+SIMPLE_CONTENT_TYPES = frozenset(
+    {"text/plain", "application/x-www-form-urlencoded", "multipart/form-data"}
+)
 #: the largest JSON body read, bytes (far above the largest the API takes, a calibration)
 MAX_JSON_BYTES = 2**20
 #: the API description, token-protected like the API off localhost
@@ -138,8 +146,9 @@ class RequestGuard:
         if scope["type"] not in ("http", "websocket"):
             await self.app(scope, receive, send)
             return
-        headers = {k.decode("latin-1").lower(): v.decode("latin-1")
-                   for k, v in scope.get("headers", [])}
+        headers = {
+            k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope.get("headers", [])
+        }
         problem = self._check(scope, headers)
         if problem is None and scope["type"] == "http" and _is_json(headers):
             problem, receive = await self._check_json(receive)
@@ -153,8 +162,10 @@ class RequestGuard:
     def _check(self, scope: Scope, headers: dict[str, str]) -> tuple[int, str] | None:
         host = headers.get("host")
         if host is not None and not self.settings.host_allowed(host_name(host)):
-            return 400, (f"this studio does not serve Host {host!r}: open it as "
-                         "http://127.0.0.1:<port>/ (or allow the name: --allowed-host)")
+            return 400, (
+                f"this studio does not serve Host {host!r}: open it as "
+                "http://127.0.0.1:<port>/ (or allow the name: --allowed-host)"
+            )
         method = scope.get("method", "GET")
         if scope["type"] == "websocket" or method in UNSAFE_METHODS:
             origin = headers.get("origin")
@@ -165,10 +176,13 @@ class RequestGuard:
         if method in UNSAFE_METHODS:
             kind = headers.get("content-type", "").split(";", 1)[0].strip().lower()
             if kind in SIMPLE_CONTENT_TYPES:
-                return 415, (f"Content-Type {kind} is not accepted: send application/json "
-                             "(a recording: application/octet-stream)")
+                return 415, (
+                    f"Content-Type {kind} is not accepted: send application/json "
+                    "(a recording: application/octet-stream)"
+                )
         if scope.get("path") in DOC_PATHS and not token_ok(
-                self.settings, headers.get("authorization"), _query_token(scope)):
+            self.settings, headers.get("authorization"), _query_token(scope)
+        ):
             return 401, "the API description needs the token off localhost (/docs?token=...)"
         return None
 
@@ -213,8 +227,11 @@ def _same_origin(origin: str, host: str | None) -> bool:
         parts = urlsplit(origin)
     except ValueError:
         return False
-    return (host is not None and parts.scheme in ("http", "https")
-            and parts.netloc.lower() == host.strip().lower())
+    return (
+        host is not None
+        and parts.scheme in ("http", "https")
+        and parts.netloc.lower() == host.strip().lower()
+    )
 
 
 def _query_token(scope: Scope) -> str | None:

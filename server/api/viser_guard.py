@@ -11,8 +11,9 @@ from server.api.deps import host_name
 from server.settings import Settings
 
 
-def viser_peer_ok(settings: Settings, viser_port: int, host: str | None,
-                  origin: str | None) -> bool:
+def viser_peer_ok(
+    settings: Settings, viser_port: int, host: str | None, origin: str | None
+) -> bool:
     """Whether a websocket to viser's own port comes from the studio's pages: a ``Host``
     the studio serves and, from a browser, an ``Origin`` of such a host on the viser
     port (the embedded view) or the studio's port (the dashboard)."""
@@ -25,9 +26,12 @@ def viser_peer_ok(settings: Settings, viser_port: int, host: str | None,
         port = parts.port
     except ValueError:
         return False
-    return (parts.scheme in ("http", "https") and parts.hostname is not None
-            and settings.host_allowed(parts.hostname)
-            and port in (viser_port, settings.port))
+    return (
+        parts.scheme in ("http", "https")
+        and parts.hostname is not None
+        and settings.host_allowed(parts.hostname)
+        and port in (viser_port, settings.port)
+    )
 
 
 def guard_viser(viser_server: Any, settings: Settings) -> None:
@@ -39,8 +43,9 @@ def guard_viser(viser_server: Any, settings: Settings) -> None:
 
     async def check(conn: Any) -> None:
         ws = infra._live_connections.get(conn.client_id)
-        if ws is not None and not viser_peer_ok(settings, port, ws.request.headers.get("Host"),
-                                                ws.request.headers.get("Origin")):
+        if ws is not None and not viser_peer_ok(
+            settings, port, ws.request.headers.get("Host"), ws.request.headers.get("Origin")
+        ):
             await ws.close(1008, "foreign origin")
 
     infra.on_client_connect(check)

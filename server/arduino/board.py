@@ -24,9 +24,10 @@ def build() -> None:
     """Build (or bring up to date) the firmware and ``simboard``; raises with make's output."""
     done = subprocess.run(["make", "-s", "-C", str(HERE)], capture_output=True, text=True)
     if done.returncode != 0:
-        raise RuntimeError("the firmware build failed (`make install` apt-installs gcc-avr, "
-                           "avr-libc, arduino-core-avr, simavr, libsimavr-dev):\n"
-                           + done.stdout + done.stderr)
+        raise RuntimeError(
+            "the firmware build failed (`make install` apt-installs gcc-avr, "
+            "avr-libc, arduino-core-avr, simavr, libsimavr-dev):\n" + done.stdout + done.stderr
+        )
 
 
 @dataclass(frozen=True)
@@ -48,8 +49,13 @@ class SimBoard:
         period_us: the receiver's frame period, µs.
     """
 
-    def __init__(self, link: Path, widths: tuple[int, int, int, int] = (1500, 1500, 1000, 1500),
-                 gap_us: int = 0, period_us: int = 20000) -> None:
+    def __init__(
+        self,
+        link: Path,
+        widths: tuple[int, int, int, int] = (1500, 1500, 1000, 1500),
+        gap_us: int = 0,
+        period_us: int = 20000,
+    ) -> None:
         build()
         self.link = link
         self.tx: list[Tx] = []
@@ -58,9 +64,23 @@ class SimBoard:
         self._replies: list[str] = []
         self._cond = threading.Condition()
         self.proc = subprocess.Popen(
-            [str(SIMBOARD), "-l", str(link), "-w", ",".join(map(str, widths)),
-             "-g", str(gap_us), "-p", str(period_us), str(FIRMWARE)],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+            [
+                str(SIMBOARD),
+                "-l",
+                str(link),
+                "-w",
+                ",".join(map(str, widths)),
+                "-g",
+                str(gap_us),
+                "-p",
+                str(period_us),
+                str(FIRMWARE),
+            ],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+        )
         assert self.proc.stdout is not None
         first = self.proc.stdout.readline()
         if not first.startswith("pty "):
@@ -122,4 +142,3 @@ class SimBoard:
                 self.proc.kill()
                 self.proc.wait()
         self._reader.join(2)
-

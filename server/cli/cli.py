@@ -18,8 +18,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "demos": ("server.cli.demos", "regenerate the bundled demonstrations with the synthetic pilot"),
     "train": ("server.learning.training", "train a learner from recordings"),
     "mission": ("server.learning.missions", "fly a learner on a task into a recording"),
-    "practice": ("server.learning.practice",
-                 "a learner practises a task in the simulator (a new learner)"),
+    "practice": (
+        "server.learning.practice",
+        "a learner practises a task in the simulator (a new learner)",
+    ),
     "reproduce": ("server.cli.reproduce", "re-run the dissertation's case studies"),
     "info": ("server.recording.info", "summarise an MCAP recording"),
     "bench": ("server.cli.benchmarks", "print the performance table"),

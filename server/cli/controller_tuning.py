@@ -35,19 +35,60 @@ from sim import make_task
 from sim.controller import Gains, fly, hand_gains
 
 #: the catalogue task each family is tuned on (the issue's reference tasks)
-TUNED_ON = {"waypoint-x": "waypoint-x+7.0", "waypoint-z": "waypoint-z-1.0",
-            "waypoint-psi": "waypoint-psi-45", "mission": "mission-3d",
-            "speed": "speed-r+0.10"}
+TUNED_ON = {
+    "waypoint-x": "waypoint-x+7.0",
+    "waypoint-z": "waypoint-z-1.0",
+    "waypoint-psi": "waypoint-psi-45",
+    "mission": "mission-3d",
+    "speed": "speed-r+0.10",
+}
 #: the gains each family's search moves
 SEARCH = {
     "waypoint-x": ("k_x", "a_x", "v_x", "kv_x", "lead_s", "swing_deg", "k_z", "kv_z"),
     "waypoint-z": ("k_z", "a_z", "v_z", "kv_z", "lead_s", "swing_deg", "k_x", "kv_x"),
-    "waypoint-psi": ("k_psi", "a_psi", "v_psi", "kv_psi", "lead_s", "pivot_m", "lateral",
-                     "k_x", "kv_x"),
-    "mission": ("k_x", "a_x", "v_x", "kv_x", "k_z", "a_z", "v_z", "kv_z", "k_psi", "a_psi",
-                "v_psi", "kv_psi", "lead_s", "pivot_m", "lateral", "swing_deg", "z_first"),
-    "speed": ("k_x", "kv_x", "k_psi", "v_psi", "kv_psi", "lead_s", "pivot_m", "lateral",
-              "steer", "side", "side_u"),
+    "waypoint-psi": (
+        "k_psi",
+        "a_psi",
+        "v_psi",
+        "kv_psi",
+        "lead_s",
+        "pivot_m",
+        "lateral",
+        "k_x",
+        "kv_x",
+    ),
+    "mission": (
+        "k_x",
+        "a_x",
+        "v_x",
+        "kv_x",
+        "k_z",
+        "a_z",
+        "v_z",
+        "kv_z",
+        "k_psi",
+        "a_psi",
+        "v_psi",
+        "kv_psi",
+        "lead_s",
+        "pivot_m",
+        "lateral",
+        "swing_deg",
+        "z_first",
+    ),
+    "speed": (
+        "k_x",
+        "kv_x",
+        "k_psi",
+        "v_psi",
+        "kv_psi",
+        "lead_s",
+        "pivot_m",
+        "lateral",
+        "steer",
+        "side",
+        "side_u",
+    ),
 }
 SIGMA0 = 0.3  #: initial step of the search, ln units (±35 % of a gain)
 POPSIZE = 8  #: flights per CMA-ES generation
@@ -57,9 +98,11 @@ GAINS_FILE = Path(__file__).resolve().parents[2] / "sim" / "controller_gains.jso
 
 
 #: the mission family starts from its axes' tuned families: axis gains from each
-AXES = {"waypoint-x": ("k_x", "a_x", "v_x", "kv_x", "lead_s", "swing_deg"),
-        "waypoint-z": ("k_z", "a_z", "v_z", "kv_z"),
-        "waypoint-psi": ("k_psi", "a_psi", "v_psi", "kv_psi", "pivot_m", "lateral")}
+AXES = {
+    "waypoint-x": ("k_x", "a_x", "v_x", "kv_x", "lead_s", "swing_deg"),
+    "waypoint-z": ("k_z", "a_z", "v_z", "kv_z"),
+    "waypoint-psi": ("k_psi", "a_psi", "v_psi", "kv_psi", "pivot_m", "lateral"),
+}
 
 
 def composed_start(table: dict[str, Any]) -> Gains | None:
@@ -99,13 +142,24 @@ class TuneResult:
     wall_s: float
 
     def as_entry(self) -> dict[str, Any]:
-        return {"gains": self.gains.as_dict(), "tuned_on": self.task, "seed": self.seed,
-                "flights": self.flights, "return": self.return_,
-                "start_return": self.start_return, "wall_s": round(self.wall_s, 1)}
+        return {
+            "gains": self.gains.as_dict(),
+            "tuned_on": self.task,
+            "seed": self.seed,
+            "flights": self.flights,
+            "return": self.return_,
+            "start_return": self.start_return,
+            "wall_s": round(self.wall_s, 1),
+        }
 
 
-def tune(family: str, flights: int, seed: int = 0, start: Gains | None = None,
-         progress: Callable[[int, float], None] | None = None) -> TuneResult:
+def tune(
+    family: str,
+    flights: int,
+    seed: int = 0,
+    start: Gains | None = None,
+    progress: Callable[[int, float], None] | None = None,
+) -> TuneResult:
     """CMA-ES over ``SEARCH[family]`` for ``flights`` flights (the first is the start,
     ``start`` or the hand gains); deterministic for a seed."""
     import cma  # the [tune] extra
@@ -125,8 +179,7 @@ def tune(family: str, flights: int, seed: int = 0, start: Gains | None = None,
     best_score, best_return, _ = score(task_id, base)
     start_return, best = best_return, base
     done = 1
-    es = cma.CMAEvolutionStrategy(x0, SIGMA0, {"popsize": POPSIZE, "seed": seed + 1,
-                                               "verbose": -9})
+    es = cma.CMAEvolutionStrategy(x0, SIGMA0, {"popsize": POPSIZE, "seed": seed + 1, "verbose": -9})
     while done + POPSIZE <= flights:
         xs = es.ask()
         costs = []
@@ -140,8 +193,17 @@ def tune(family: str, flights: int, seed: int = 0, start: Gains | None = None,
         done += POPSIZE
         if progress is not None:
             progress(done, best_return)
-    return TuneResult(family, task_id, seed, best, best_score, best_return, start_return, done,
-                      time.perf_counter() - wall)
+    return TuneResult(
+        family,
+        task_id,
+        seed,
+        best,
+        best_score,
+        best_return,
+        start_return,
+        done,
+        time.perf_counter() - wall,
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -150,8 +212,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--family", choices=tuple(SEARCH), action="append")
     parser.add_argument("--out", type=Path, default=GAINS_FILE)
-    parser.add_argument("--warm", action="store_true",
-                        help="start from the family's gains in --out (a further round)")
+    parser.add_argument(
+        "--warm",
+        action="store_true",
+        help="start from the family's gains in --out (a further round)",
+    )
     args = parser.parse_args(argv)
     table = json.loads(args.out.read_text()) if args.out.exists() else {"families": {}}
     for name in args.family or tuple(SEARCH):

@@ -87,8 +87,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     from server.settings import default_recordings_dir
 
     parser.add_argument("--seed", type=int, default=0, help="seed of the synthetic pilots")
-    parser.add_argument("--out", type=Path, default=default_recordings_dir(),
-                        help="output folder (default: as the studio)")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=default_recordings_dir(),
+        help="output folder (default: as the studio)",
+    )
     parser.add_argument("--task", action="append", metavar="ID",
                         help="only these catalogue ids (repeatable)")  # fmt: skip
 

@@ -55,8 +55,12 @@ from sim.controller import FeedbackController, family, family_gains
 #: the tasks (the demonstrated waypoints of ch6-demonstrated and the 3D mission)
 TASKS = ("waypoint-x+7.0", "waypoint-z-1.0", "waypoint-psi-45", "mission-3d")
 #: SAC's training steps per task
-SAC_STEPS = {"waypoint-x+7.0": 10_000, "waypoint-z-1.0": 100_000, "waypoint-psi-45": 10_000,
-             "mission-3d": 10_000}
+SAC_STEPS = {
+    "waypoint-x+7.0": 10_000,
+    "waypoint-z-1.0": 100_000,
+    "waypoint-psi-45": 10_000,
+    "mission-3d": 10_000,
+}
 #: the step counts after which SAC's greedy policy is evaluated
 EVAL_AT = (1_000, 2_000, 5_000, 10_000, 20_000, 50_000, 100_000)
 #: the learner's practice flights per task
@@ -111,8 +115,13 @@ def fixed_policy(make: Callable[[Context, Any], Any]) -> Callable[[Context, str]
         wall = time.perf_counter()
         task = ctx.task(task_id)
         episode = run_episode(AirshipEnv(task), make(ctx, task), seed=ctx.seed)
-        return Curve([0], [episode.return_], time.perf_counter() - wall,
-                     {"reached": episode.reached, "left_hangar": episode.terminated})
+        return Curve(
+            [0],
+            [episode.return_],
+            time.perf_counter() - wall,
+            {"reached": episode.reached, "left_hangar": episode.terminated},
+        )
+
     return baseline
 
 
@@ -121,9 +130,15 @@ def _sac(with_demos: bool) -> Callable[[Context, str], Curve]:
         from learner.baselines.sac import train_sac
 
         budget = 300 if ctx.quick else sac_steps()[task_id]
-        result = train_sac(ctx.task(task_id), budget, EVAL_AT if not ctx.quick else (150, 300),
-                           seed=ctx.seed, demos=ctx.steps if with_demos else None)
+        result = train_sac(
+            ctx.task(task_id),
+            budget,
+            EVAL_AT if not ctx.quick else (150, 300),
+            seed=ctx.seed,
+            demos=ctx.steps if with_demos else None,
+        )
         return Curve(result.steps, result.returns, result.wall_s)
+
     return baseline
 
 
@@ -140,8 +155,12 @@ def _practice(ctx: Context, task_id: str) -> Curve:
     for practice, greedy in zip(result.practice_returns, before, strict=True):
         flown += 2 if practice > greedy else 1
         steps.append(flown * per_flight)
-    return Curve([per_flight, *steps], [result.imitation_return, *result.curve],
-                 time.perf_counter() - wall, {"final": result.final, "flights": flights})
+    return Curve(
+        [per_flight, *steps],
+        [result.imitation_return, *result.curve],
+        time.perf_counter() - wall,
+        {"final": result.final, "flights": flights},
+    )
 
 
 #: policy name → its baseline; add a policy by adding one entry
@@ -151,18 +170,25 @@ BASELINES: dict[str, Callable[[Context, str], Curve]] = {
     "sac-demos": _sac(with_demos=True),
     "learner": fixed_policy(lambda ctx, task: LearnerPolicy(ctx.learner)),
     "learner-practice": _practice,
-    "controller": fixed_policy(lambda ctx, task: StickPathPolicy(
-        lambda: FeedbackController(family_gains(family(task))))),
+    "controller": fixed_policy(
+        lambda ctx, task: StickPathPolicy(lambda: FeedbackController(family_gains(family(task))))
+    ),
 }
 #: how each policy is drawn: matplotlib format
-STYLES = {"bc": "g-s", "sac": "m-o", "sac-demos": "c-o", "learner": "b-^",
-          "learner-practice": "b-.", "controller": "k--"}
+STYLES = {
+    "bc": "g-s",
+    "sac": "m-o",
+    "sac-demos": "c-o",
+    "learner": "b-^",
+    "learner-practice": "b-.",
+    "controller": "k--",
+}
 
 
 def chosen() -> list[str]:
     """The policies to run (Without the extra installed the SAC entries are
-``null``, with a note. ``AIRSHIP_STUDIO_BASELINES``, default all); ValueError naming an
-    unknown one."""
+    ``null``, with a note. ``AIRSHIP_STUDIO_BASELINES``, default all); ValueError naming an
+        unknown one."""
     text = os.environ.get("AIRSHIP_STUDIO_BASELINES", "")
     names = [n.strip() for n in text.split(",") if n.strip()] or list(BASELINES)
     unknown = [n for n in names if n not in BASELINES]
@@ -178,8 +204,10 @@ def sac_steps() -> dict[str, int]:
         if item.strip():
             task_id, _, steps = item.strip().rpartition(":")
             if task_id not in plan or not steps.isdigit():
-                raise ValueError(f"AIRSHIP_STUDIO_SAC_STEPS: {item!r} is not task:steps "
-                                 f"with a task of {list(plan)}")
+                raise ValueError(
+                    f"AIRSHIP_STUDIO_SAC_STEPS: {item!r} is not task:steps "
+                    f"with a task of {list(plan)}"
+                )
             plan[task_id] = int(steps)
     return plan
 
@@ -212,34 +240,59 @@ def baselines(quick: bool, seed: int) -> CaseResult:
         numbers: dict[str, Any] = {"pilot_return": pilot}
         series = []
         for name in names:
-            if name.startswith("sac") and (not sac_installed() or (not quick
-                                                                and plan[task_id] <= 0)):
+            if name.startswith("sac") and (
+                not sac_installed() or (not quick and plan[task_id] <= 0)
+            ):
                 numbers[name] = None
                 continue
             curve = BASELINES[name](ctx, task_id)
-            numbers[name] = {"steps": curve.steps, "returns": curve.returns,
-                             "final_return": curve.returns[-1], "best_return": max(curve.returns),
-                             "wall_s": curve.wall_s, **curve.extra}
+            numbers[name] = {
+                "steps": curve.steps,
+                "returns": curve.returns,
+                "final_return": curve.returns[-1],
+                "best_return": max(curve.returns),
+                "wall_s": curve.wall_s,
+                **curve.extra,
+            }
             x = np.maximum(np.asarray(curve.steps, float), 1.0)
             if len(curve.steps) == 1:  # no training steps: a level line across the plot
                 x = np.array([1.0, max(max(plan.values()), 10_000)])
-                series.append(Series.of(f"{name} (no simulator steps)", x,
-                                        np.full(2, curve.returns[0]), STYLES.get(name, "-")[0]
-                                        + "--"))
+                series.append(
+                    Series.of(
+                        f"{name} (no simulator steps)",
+                        x,
+                        np.full(2, curve.returns[0]),
+                        STYLES.get(name, "-")[0] + "--",
+                    )
+                )
             else:
                 series.append(Series.of(name, x, curve.returns, STYLES.get(name, "-o")))
-            res.notes.append(f"{task_id} {name}: final {curve.returns[-1]:.1f}, best "
-                             f"{max(curve.returns):.1f} after {curve.steps[-1]} steps "
-                             f"({curve.wall_s:.0f} s; pilot {pilot:.1f})")
+            res.notes.append(
+                f"{task_id} {name}: final {curve.returns[-1]:.1f}, best "
+                f"{max(curve.returns):.1f} after {curve.steps[-1]} steps "
+                f"({curve.wall_s:.0f} s; pilot {pilot:.1f})"
+            )
         span = np.array([1.0, max(max(plan.values()), 10_000)])
         series.append(Series.of("pilot", span, np.full(2, pilot), "k-"))
         values = np.abs(np.concatenate([line.y for line in series]))
         decades = values.max() > 10.0 * max(values.min(), 1e-9)  # symlog only over decades
         res.numbers[task_id] = numbers
-        res.figures.append(Figure(f"returns-{task_id}", f"{task_id}: whole-task return against "
-                                  "simulator steps of training (0.2 s each)", (
-            LinePanel("whole-task return", "simulator steps (0.2 s)", "whole-task return",
-                      tuple(series), log_x=True, symlog_y=bool(decades)),)))
+        res.figures.append(
+            Figure(
+                f"returns-{task_id}",
+                f"{task_id}: whole-task return against simulator steps of training (0.2 s each)",
+                (
+                    LinePanel(
+                        "whole-task return",
+                        "simulator steps (0.2 s)",
+                        "whole-task return",
+                        tuple(series),
+                        log_x=True,
+                        symlog_y=bool(decades),
+                    ),
+                ),
+            )
+        )
     if not sac_installed():
         res.notes.append("sac, sac-demos: not run (pip install '.[baselines]')")
     res.numbers["seed"] = seed

@@ -59,9 +59,12 @@ if TYPE_CHECKING:
 RECORDINGS = Path(__file__).resolve().parents[2] / "recordings"
 #: the undemonstrated waypoints flown by ``ch6-undemonstrated`` (inside the demonstrated range)
 UNDEMONSTRATED: tuple[dict[str, Any], ...] = (
-    {"kind": "waypoint", "z": -2.0}, {"kind": "waypoint", "psi_deg": -30.0},
-    {"kind": "waypoint", "x": 5.0}, {"kind": "waypoint", "x": -5.0},
-    {"kind": "waypoint", "z": -7.5}, {"kind": "waypoint", "psi_deg": 60.0},
+    {"kind": "waypoint", "z": -2.0},
+    {"kind": "waypoint", "psi_deg": -30.0},
+    {"kind": "waypoint", "x": 5.0},
+    {"kind": "waypoint", "x": -5.0},
+    {"kind": "waypoint", "z": -7.5},
+    {"kind": "waypoint", "psi_deg": 60.0},
 )
 #: (task, first demonstration, second demonstration) of ``ch6-demonstrated``; the second
 #: ones follow Ch. 6.3 (x: −3.5 m; z: −6.5 m; ψ: the dissertation does not say, −90°)
@@ -80,11 +83,15 @@ def _demos(ids: list[str] | None = None) -> list[Demonstration]:
     from server.learning.training import load_demonstration
     from server.recording import store
 
-    chosen = ids if ids is not None else [i for i in store.recording_ids(RECORDINGS)
-                                          if i.startswith("demo-")]
+    chosen = (
+        ids
+        if ids is not None
+        else [i for i in store.recording_ids(RECORDINGS) if i.startswith("demo-")]
+    )
     if not chosen:
-        raise FileNotFoundError(f"no bundled demonstrations in {RECORDINGS}: run "
-                                "`airship-studio demos`")
+        raise FileNotFoundError(
+            f"no bundled demonstrations in {RECORDINGS}: run `airship-studio demos`"
+        )
     return [load_demonstration(store.recording_path(RECORDINGS, i)) for i in chosen]
 
 
@@ -94,8 +101,13 @@ def _trained(demos: list[Demonstration], **params: Any) -> AirshipLearner:
     return learner
 
 
-def _fly(learner: AirshipLearner, task_ref: Any, folder: Path, label: str,
-         duration_s: float | None = None) -> tuple[dict[str, Any], Any]:
+def _fly(
+    learner: AirshipLearner,
+    task_ref: Any,
+    folder: Path,
+    label: str,
+    duration_s: float | None = None,
+) -> tuple[dict[str, Any], Any]:
     """Fly a mission into ``folder``; (result, the recording read back)."""
     from server.recording.reader import read_recording
     from server.recording.store import recording_path
@@ -110,8 +122,9 @@ def _return_until(rec: Any, t_end: float) -> float:
     from server.recording.reader import flight_return, state_rewards
 
     keep = rec.t <= t_end + 1e-9
-    return flight_return(rec.t[keep], state_rewards(rec.state[keep], rec.error[keep],
-                                                    rec.legs_to_go[keep]))
+    return flight_return(
+        rec.t[keep], state_rewards(rec.state[keep], rec.error[keep], rec.legs_to_go[keep])
+    )
 
 
 def _cumulative_return(rec: Any) -> np.ndarray:
@@ -126,8 +139,9 @@ def _hold(rec: Any) -> dict[str, float]:
     |Δz| ≤ 0.2 m, |Δψ| ≤ 3° (:data:`HOLD_TOL`), s, and the largest |Δx|, |Δz| (m),
     |Δψ| (deg) over the last :data:`HOLD_S` of the flight."""
     e = np.abs(rec.error)
-    inside = ((_E(e, "dx") <= HOLD_TOL[0]) & (_E(e, "dz") <= HOLD_TOL[1])
-              & (_E(e, "dpsi") <= HOLD_TOL[2]))
+    inside = (
+        (_E(e, "dx") <= HOLD_TOL[0]) & (_E(e, "dz") <= HOLD_TOL[1]) & (_E(e, "dpsi") <= HOLD_TOL[2])
+    )
     longest, start = 0.0, None
     for i, ok in enumerate(inside):
         if ok and start is None:
@@ -136,9 +150,12 @@ def _hold(rec: Any) -> dict[str, float]:
             longest = max(longest, float(rec.t[i] - rec.t[start]))
             start = None
     last = rec.t >= rec.t[-1] - HOLD_S
-    return {"longest_hold_s": longest, "max_dx_m": float(e[last, 0].max()),
-            "max_dz_m": float(e[last, 2].max()),
-            "max_dpsi_deg": float(np.degrees(e[last, 3].max()))}
+    return {
+        "longest_hold_s": longest,
+        "max_dx_m": float(e[last, 0].max()),
+        "max_dz_m": float(e[last, 2].max()),
+        "max_dpsi_deg": float(np.degrees(e[last, 3].max())),
+    }
 
 
 def _held(hold: dict[str, float]) -> bool:
@@ -146,8 +163,11 @@ def _held(hold: dict[str, float]) -> bool:
     return hold["longest_hold_s"] >= HOLD_S - 1e-9
 
 
-_AXIS = {"x": ("x", "x (m)", 1.0), "z": ("z", "altitude h = -z (m)", -1.0),
-         "psi": ("psi", "psi (deg)", 180.0 / math.pi)}
+_AXIS = {
+    "x": ("x", "x (m)", 1.0),
+    "z": ("z", "altitude h = -z (m)", -1.0),
+    "psi": ("psi", "psi (deg)", 180.0 / math.pi),
+}
 
 
 def ch6_demonstrated(quick: bool, seed: int) -> CaseResult:
@@ -171,27 +191,39 @@ def ch6_demonstrated(quick: bool, seed: int) -> CaseResult:
                 key = label.replace(" ", "_")
                 row[key] = {
                     "return_in_window": _return_until(rec, t_demo),
-                    "return_full": result["return"], "reached": result["reached"],
+                    "return_full": result["return"],
+                    "reached": result["reached"],
                     "time_to_reach_s": result["time_to_reach_s"],
-                    "final_error": result["final_error"], "hold_last_10s": _hold(rec),
+                    "final_error": result["final_error"],
+                    "hold_last_10s": _hold(rec),
                     "dataset_sizes": result["dataset_sizes"],
                 }
                 row[key]["return_ge_pilot"] = row[key]["return_in_window"] >= pilot_return
                 style = "b-" if label == "one demo" else "r--"
-                series_pos.append(Series.of(f"learner, {label}", rec.t, k * _S(rec.state, col),
-                                            style))
-                series_ret.append(Series.of(f"learner, {label}", rec.t, _cumulative_return(rec),
-                                            style))
+                series_pos.append(
+                    Series.of(f"learner, {label}", rec.t, k * _S(rec.state, col), style)
+                )
+                series_ret.append(
+                    Series.of(f"learner, {label}", rec.t, _cumulative_return(rec), style)
+                )
             res.numbers[task_id] = row
-            res.figures.append(Figure(
-                task_id, f"Mission execution of the demonstrated {task_id} (Figs. 6.26-6.32)",
-                (LinePanel(f"{axis} response", "t (s)", ylabel, tuple(series_pos)),
-                 LinePanel("undiscounted return (Eq. 2.1)", "t (s)", "return",
-                           tuple(series_ret)))))
+            res.figures.append(
+                Figure(
+                    task_id,
+                    f"Mission execution of the demonstrated {task_id} (Figs. 6.26-6.32)",
+                    (
+                        LinePanel(f"{axis} response", "t (s)", ylabel, tuple(series_pos)),
+                        LinePanel(
+                            "undiscounted return (Eq. 2.1)", "t (s)", "return", tuple(series_ret)
+                        ),
+                    ),
+                )
+            )
             res.notes.append(
                 f"{task_id}: pilot return {pilot_return:.1f} over its {t_demo:.0f} s; learner "
                 f"{row['one_demo']['return_in_window']:.1f} (one demo), "
-                f"{row['two_demos']['return_in_window']:.1f} (two demos) over the same span")
+                f"{row['two_demos']['return_in_window']:.1f} (two demos) over the same span"
+            )
     return res
 
 
@@ -213,35 +245,66 @@ def ch6_undemonstrated(quick: bool, seed: int) -> CaseResult:
         folder = Path(tmp)
         for name, params in variants:
             learner = _trained(demos, **params)
-            block: dict[str, Any] = {"train_info": {k: learner.info.get(k) for k in
-                                                    ("dataset_sizes", "transitions", "auto")}}
+            block: dict[str, Any] = {
+                "train_info": {
+                    k: learner.info.get(k) for k in ("dataset_sizes", "transitions", "auto")
+                }
+            }
             panels = []
             for spec in tasks:
                 result, rec = _fly(learner, spec, folder, name)
                 hold = _hold(rec)
                 tid = result["task"]
-                block[tid] = {"reached": result["reached"],
-                              "time_to_reach_s": result["time_to_reach_s"],
-                              "held_s": result["held_s"], "hold_last_10s": hold,
-                              "reached_and_held": _held(hold), "return": result["return"],
-                              "final_error": result["final_error"]}
+                block[tid] = {
+                    "reached": result["reached"],
+                    "time_to_reach_s": result["time_to_reach_s"],
+                    "held_s": result["held_s"],
+                    "hold_last_10s": hold,
+                    "reached_and_held": _held(hold),
+                    "return": result["return"],
+                    "final_error": result["final_error"],
+                }
                 axis = "psi" if "psi_deg" in spec else "x" if "x" in spec else "z"
                 col, ylabel, k = _AXIS[axis]
                 target = k * (math.radians(spec["psi_deg"]) if axis == "psi" else spec[axis])
-                panels.append(LinePanel(tid, "t (s)", ylabel, (
-                    Series.of("learner", rec.t, k * _S(rec.state, col), "b-"),
-                    Series.of("target", rec.t[[0, -1]], [target, target], "k:"))))
+                panels.append(
+                    LinePanel(
+                        tid,
+                        "t (s)",
+                        ylabel,
+                        (
+                            Series.of("learner", rec.t, k * _S(rec.state, col), "b-"),
+                            Series.of("target", rec.t[[0, -1]], [target, target], "k:"),
+                        ),
+                    )
+                )
             block["all_reached_and_held"] = all(
-                v["reached_and_held"] for v in block.values()
-                if isinstance(v, dict) and "reached_and_held" in v)
+                v["reached_and_held"]
+                for v in block.values()
+                if isinstance(v, dict) and "reached_and_held" in v
+            )
             res.numbers[name] = block
-            res.figures.append(Figure(f"{name}", f"Undemonstrated waypoints, {name} parameters "
-                                      "(Figs. 6.30, 6.33)", tuple(panels)))
+            res.figures.append(
+                Figure(
+                    f"{name}",
+                    f"Undemonstrated waypoints, {name} parameters (Figs. 6.30, 6.33)",
+                    tuple(panels),
+                )
+            )
     for name, block in res.numbers.items():
-        missed = [t for t, v in block.items()
-                  if isinstance(v, dict) and "reached_and_held" in v and not v["reached_and_held"]]
-        res.notes.append(f"{name}: " + ("every waypoint reached and held" if not missed
-                                        else f"not held: {', '.join(missed)}"))
+        missed = [
+            t
+            for t, v in block.items()
+            if isinstance(v, dict) and "reached_and_held" in v and not v["reached_and_held"]
+        ]
+        res.notes.append(
+            f"{name}: "
+            + (
+                "every waypoint reached and held"
+                if not missed
+                else f"not held: {', '.join(missed)}"
+            )
+        )
     return res
 
 
@@ -250,9 +313,13 @@ def ch6_undemonstrated(quick: bool, seed: int) -> CaseResult:
 #: half, then neutral) and the Q-based trust-region search about the neighbour action
 #: (:class:`learner.airship.AirshipUnit`, 0.05 of each action's range, both units)
 TIMINGS: tuple[tuple[str, dict[str, Any]], ...] = (
-    ("hold 0.2 of 0.2 s (default)", {}), ("hold 0.1 of 0.2 s", {"hold_s": 0.1}),
-    ("trust region 0.05 (Q search)", {"longitudinal": {"trust_region": 0.05},
-                                      "lateral": {"trust_region": 0.05}}))
+    ("hold 0.2 of 0.2 s (default)", {}),
+    ("hold 0.1 of 0.2 s", {"hold_s": 0.1}),
+    (
+        "trust region 0.05 (Q search)",
+        {"longitudinal": {"trust_region": 0.05}, "lateral": {"trust_region": 0.05}},
+    ),
+)
 
 
 #: the mission leg at whose start the synthetic pilot takes mission-3d over (the descent)
@@ -274,8 +341,9 @@ class _WatchingPilot(SyntheticSource):
         return sample if self.armed() else replace(sample, link_ok=False)
 
 
-def takeover_demonstration(learner: AirshipLearner, task: Task, leg: int, seed: int = 0
-                           ) -> tuple[Demonstration, float]:
+def takeover_demonstration(
+    learner: AirshipLearner, task: Task, leg: int, seed: int = 0
+) -> tuple[Demonstration, float]:
     """Ch. 1.2.6 "reengaging the expert", headless: ``learner`` flies the mission ``task``
     (learning as it flies); the moment leg ``leg`` begins, ``sim.SyntheticPilot(task,
     seed)`` takes over through :class:`server.live.inputs.learner.TakeoverSource` (the
@@ -299,13 +367,21 @@ def takeover_demonstration(learner: AirshipLearner, task: Task, leg: int, seed: 
         if source.pilot_has_it:
             flown.append(sample)
     if source.took_over_s is None or len(flown) < 2:
-        raise RuntimeError(f"{task.id}: the learner never got to leg {leg} for the pilot "
-                           "to take over")
+        raise RuntimeError(
+            f"{task.id}: the learner never got to leg {leg} for the pilot to take over"
+        )
     t = np.array([f.t for f in flown])
-    cmd = np.array([[f.pilot.thrust_main_cmd, f.pilot.tilt_cmd, f.pilot.thrust_tail_cmd]
-                    for f in flown])
-    demo = Demonstration(f"takeover-{task.id}", t, np.array([f.state.as_array() for f in flown]),
-                         np.array([astuple(f.error) for f in flown]), t, cmd)
+    cmd = np.array(
+        [[f.pilot.thrust_main_cmd, f.pilot.tilt_cmd, f.pilot.thrust_tail_cmd] for f in flown]
+    )
+    demo = Demonstration(
+        f"takeover-{task.id}",
+        t,
+        np.array([f.state.as_array() for f in flown]),
+        np.array([astuple(f.error) for f in flown]),
+        t,
+        cmd,
+    )
     return demo, float(source.took_over_s)
 
 
@@ -315,9 +391,12 @@ def _mission_3d_numbers(result: dict[str, Any], rec: Any) -> tuple[dict[str, Any
     target = rec.target[np.clip(np.searchsorted(rec.t_target, rec.t), 0, len(rec.target) - 1)]
     changed = np.flatnonzero(np.any(np.abs(np.diff(target, axis=0)) > 1e-9, axis=1)) + 1
     goal = DISSERTATION_ALTITUDE_LOSS_M / 2
-    numbers: dict[str, Any] = {"completed": result["reached"],
-                               "leg_starts_s": [float(rec.t[i]) for i in changed],
-                               "final_error": result["final_error"], "return": result["return"]}
+    numbers: dict[str, Any] = {
+        "completed": result["reached"],
+        "leg_starts_s": [float(rec.t[i]) for i in changed],
+        "final_error": result["final_error"],
+        "return": result["return"],
+    }
     if len(changed) >= 2:
         fwd = slice(changed[0], changed[1])
         z = _S(rec.state, "z")
@@ -328,23 +407,29 @@ def _mission_3d_numbers(result: dict[str, Any], rec: Any) -> tuple[dict[str, Any
         # the descent: from its leg's start until the final box is first reached (then
         # the airship holds station for the rest of the mission's time)
         t_reached = result["time_to_reach_s"]
-        end = (int(np.searchsorted(rec.t, t_reached - 1e-9)) + 1 if t_reached is not None
-               else len(rec.t))
-        descent = _E(rec.error, "dx")[changed[1]:max(end, changed[1] + 1)]
+        end = (
+            int(np.searchsorted(rec.t, t_reached - 1e-9)) + 1
+            if t_reached is not None
+            else len(rec.t)
+        )
+        descent = _E(rec.error, "dx")[changed[1] : max(end, changed[1] + 1)]
         numbers["x_error_max_descent_m"] = float(np.max(np.abs(descent)))
         # the drift the descent causes: beyond the x error it starts with (the leg begins
         # on entering the forward box, |dx| <= 0.5 m)
-        numbers["x_drift_descent_m"] = max(numbers["x_error_max_descent_m"]
-                                           - abs(float(descent[0])), 0.0)
+        numbers["x_drift_descent_m"] = max(
+            numbers["x_error_max_descent_m"] - abs(float(descent[0])), 0.0
+        )
         # why it drifts: the speed it enters the forward box with and how far it moves in
         # x while descending
         numbers["forward_box_entry_u_mps"] = float(_S(rec.state, "u")[changed[1]])
         numbers["forward_box_entry_dx_m"] = float(descent[0])
         numbers["x_moved_descent_m"] = float(np.max(np.abs(descent - descent[0])))
         # and over the whole last leg, the station keeping after the descent included
-        numbers["x_error_max_last_leg_m"] = float(np.max(np.abs(_E(rec.error, "dx")[changed[1]:])))
-        numbers["goal_met"] = (numbers["altitude_change_forward_leg_m"] <= goal
-                               and numbers["x_drift_descent_m"] <= goal)
+        numbers["x_error_max_last_leg_m"] = float(np.max(np.abs(_E(rec.error, "dx")[changed[1] :])))
+        numbers["goal_met"] = (
+            numbers["altitude_change_forward_leg_m"] <= goal
+            and numbers["x_drift_descent_m"] <= goal
+        )
     else:
         numbers["goal_met"] = False
     return numbers, target
@@ -362,10 +447,17 @@ def _pilot_mission_3d(folder: Path, seed: int) -> tuple[dict[str, Any], Any]:
     summary = fly_demo("mission-3d", folder, seed)
     rec = read_recording(summary["path"])
     e = rec.error[-1]
-    return {"reached": summary["time_reached_s"] is not None,
-            "time_to_reach_s": summary["time_reached_s"], "return": summary["return"],
-            "final_error": {"dx": _E(e, "dx"), "dy": _E(e, "dy"), "dz": _E(e, "dz"),
-                            "dpsi_deg": math.degrees(_E(e, "dpsi"))}}, rec
+    return {
+        "reached": summary["time_reached_s"] is not None,
+        "time_to_reach_s": summary["time_reached_s"],
+        "return": summary["return"],
+        "final_error": {
+            "dx": _E(e, "dx"),
+            "dy": _E(e, "dy"),
+            "dz": _E(e, "dz"),
+            "dpsi_deg": math.degrees(_E(e, "dpsi")),
+        },
+    }, rec
 
 
 def ch6_mission_3d(quick: bool, seed: int) -> CaseResult:
@@ -377,8 +469,10 @@ def ch6_mission_3d(quick: bool, seed: int) -> CaseResult:
     from sim import make_task
 
     res = CaseResult("ch6-mission-3d")
-    res.numbers = {"dissertation_altitude_loss_m": DISSERTATION_ALTITUDE_LOSS_M,
-                   "goal_m": DISSERTATION_ALTITUDE_LOSS_M / 2}
+    res.numbers = {
+        "dissertation_altitude_loss_m": DISSERTATION_ALTITUDE_LOSS_M,
+        "goal_m": DISSERTATION_ALTITUDE_LOSS_M / 2,
+    }
     demos = _demos()
     deg = 180.0 / math.pi
     Flyer = Callable[[Path], tuple[dict[str, Any], Any]]
@@ -391,15 +485,22 @@ def ch6_mission_3d(quick: bool, seed: int) -> CaseResult:
 
     variants: list[tuple[str, Flyer]] = [
         (PILOT_LABEL, lambda tmp: _pilot_mission_3d(tmp, seed)),
-        *[(label, learner_flies(with_params(params)))
-          for label, params in (TIMINGS[:1] if quick else TIMINGS)]]
+        *[
+            (label, learner_flies(with_params(params)))
+            for label, params in (TIMINGS[:1] if quick else TIMINGS)
+        ],
+    ]
     if not quick:
+
         def after_takeover() -> AirshipLearner:
-            demo, took_over_s = takeover_demonstration(_trained(demos), make_task("mission-3d"),
-                                                       TAKEOVER_LEG)
+            demo, took_over_s = takeover_demonstration(
+                _trained(demos), make_task("mission-3d"), TAKEOVER_LEG
+            )
             res.numbers["takeover_demonstration"] = {
-                "took_over_s": took_over_s, "duration_s": float(demo.t[-1] - demo.t[0]),
-                "pilot_x_error_max_m": float(np.max(np.abs(_E(demo.error, "dx"))))}
+                "took_over_s": took_over_s,
+                "duration_s": float(demo.t[-1] - demo.t[0]),
+                "pilot_x_error_max_m": float(np.max(np.abs(_E(demo.error, "dx")))),
+            }
             return _trained([*demos, demo])
 
         variants.append((TAKEOVER_LABEL, learner_flies(after_takeover)))
@@ -408,22 +509,46 @@ def ch6_mission_3d(quick: bool, seed: int) -> CaseResult:
             result, rec = fly(Path(tmp))
         numbers, target = _mission_3d_numbers(result, rec)
         res.numbers[label] = numbers
-        res.figures.append(Figure(f"variant-{i}", f"3D mission, {label}: turn -30 deg, forward "
-                                  "7 m, descend 2 m (Figs. 6.34-6.36)", (
-            LinePanel("orientation", "t (s)", "deg", (
-                Series.of("psi", rec.t, deg * _S(rec.state, "psi"), "b-"),
-                Series.of("theta", rec.t, deg * _S(rec.state, "theta"), "g-"),
-                Series.of("target psi", rec.t, deg * target[:, 3], "k:"))),
-            LinePanel("position", "t (s)", "m", (
-                Series.of("x", rec.t, _S(rec.state, "x"), "b-"),
-                Series.of("y", rec.t, _S(rec.state, "y"), "g-"),
-                Series.of("h = -z", rec.t, -_S(rec.state, "z"), "r-"),
-                Series.of("target x", rec.t, target[:, 0], "b:"),
-                Series.of("target h", rec.t, -target[:, 2], "r:"))),
-            LinePanel("actions", "t (s)", "N, rad", (
-                Series.of("T_M", rec.t_cmd, rec.cmd[:, 0], "b-"),
-                Series.of("mu", rec.t_cmd, rec.cmd[:, 1], "g-"),
-                Series.of("T_T", rec.t_cmd, rec.cmd[:, 2], "r-"))))))
+        res.figures.append(
+            Figure(
+                f"variant-{i}",
+                f"3D mission, {label}: turn -30 deg, forward 7 m, descend 2 m (Figs. 6.34-6.36)",
+                (
+                    LinePanel(
+                        "orientation",
+                        "t (s)",
+                        "deg",
+                        (
+                            Series.of("psi", rec.t, deg * _S(rec.state, "psi"), "b-"),
+                            Series.of("theta", rec.t, deg * _S(rec.state, "theta"), "g-"),
+                            Series.of("target psi", rec.t, deg * target[:, 3], "k:"),
+                        ),
+                    ),
+                    LinePanel(
+                        "position",
+                        "t (s)",
+                        "m",
+                        (
+                            Series.of("x", rec.t, _S(rec.state, "x"), "b-"),
+                            Series.of("y", rec.t, _S(rec.state, "y"), "g-"),
+                            Series.of("h = -z", rec.t, -_S(rec.state, "z"), "r-"),
+                            Series.of("target x", rec.t, target[:, 0], "b:"),
+                            Series.of("target h", rec.t, -target[:, 2], "r:"),
+                        ),
+                    ),
+                    LinePanel(
+                        "actions",
+                        "t (s)",
+                        "N, rad",
+                        (
+                            Series.of("T_M", rec.t_cmd, rec.cmd[:, 0], "b-"),
+                            Series.of("mu", rec.t_cmd, rec.cmd[:, 1], "g-"),
+                            Series.of("T_T", rec.t_cmd, rec.cmd[:, 2], "r-"),
+                        ),
+                    ),
+                ),
+            )
+        )
         if "altitude_change_forward_leg_m" in numbers:
             res.notes.append(
                 f"{label}: completed {numbers['completed']}; altitude change on the forward "
@@ -436,7 +561,8 @@ def ch6_mission_3d(quick: bool, seed: int) -> CaseResult:
                 f"{numbers['x_error_max_descent_m']:.2f} m, moved "
                 f"{numbers['x_moved_descent_m']:.2f} m in x; largest |dx| over the whole "
                 f"last leg {numbers['x_error_max_last_leg_m']:.2f} m); "
-                "dissertation 0.7 m, goal <= 0.35 m")
+                "dissertation 0.7 m, goal <= 0.35 m"
+            )
         else:
             res.notes.append(f"{label}: the mission did not get past the turn")
     return res
@@ -452,21 +578,29 @@ def ch6_selector(quick: bool, seed: int) -> CaseResult:
     cases = DEMONSTRATED[:1] if quick else DEMONSTRATED
     with tempfile.TemporaryDirectory() as tmp:
         for selector in ("neighbour", "quadratic"):
-            learner = _trained(demos, replay_sweeps=2,
-                               longitudinal={"selector": selector},
-                               lateral={"selector": selector})
+            learner = _trained(
+                demos,
+                replay_sweeps=2,
+                longitudinal={"selector": selector},
+                lateral={"selector": selector},
+            )
             block: dict[str, Any] = {}
             for task_id, first, _ in cases:
                 pilot_rec = _read_bundled(first)
                 t_demo = float(pilot_rec.t[-1])
                 result, rec = _fly(learner, task_id, Path(tmp), selector)
-                block[task_id] = {"return_in_window": _return_until(rec, t_demo),
-                                  "pilot_return": _return_until(pilot_rec, t_demo),
-                                  "reached": result["reached"], "hold": _hold(rec)}
+                block[task_id] = {
+                    "return_in_window": _return_until(rec, t_demo),
+                    "pilot_return": _return_until(pilot_rec, t_demo),
+                    "reached": result["reached"],
+                    "hold": _hold(rec),
+                }
             res.numbers[selector] = block
     for task_id, _, _ in cases:
         n, q = res.numbers["neighbour"][task_id], res.numbers["quadratic"][task_id]
-        res.notes.append(f"{task_id}: return {n['return_in_window']:.1f} (neighbour) vs "
-                         f"{q['return_in_window']:.1f} (quadratic), pilot "
-                         f"{n['pilot_return']:.1f}")
+        res.notes.append(
+            f"{task_id}: return {n['return_in_window']:.1f} (neighbour) vs "
+            f"{q['return_in_window']:.1f} (quadratic), pilot "
+            f"{n['pilot_return']:.1f}"
+        )
     return res

@@ -76,49 +76,79 @@ def poor_demonstration(task: Task, seed: int, duration_s: float = 60.0) -> Demon
         t.append(state.t)
         rows.append(state_row(state))
         errors.append(error_row(run.error(state)))
-    return Demonstration(f"poor-{task.id}-{seed}", np.array(t), np.array(rows),
-                         np.array(errors), np.array(t_cmd), np.array(cmds))
+    return Demonstration(
+        f"poor-{task.id}-{seed}",
+        np.array(t),
+        np.array(rows),
+        np.array(errors),
+        np.array(t_cmd),
+        np.array(cmds),
+    )
 
 
-def _practised(learner: AirshipLearner, task_id: str, flights: int, seed: int,
-               res: CaseResult) -> AirshipLearner:
+def _practised(
+    learner: AirshipLearner, task_id: str, flights: int, seed: int, res: CaseResult
+) -> AirshipLearner:
     """Practise one task; its numbers and its learning-curve figure into ``res``."""
     from sim import fly as pilot_fly
     from sim import make_task
 
     task = make_task(task_id)
-    pilot = pilot_fly(task, seed=pilot_seed(task_id, seed) if task_id != "mission-3d"
-                      else seed).return_
+    pilot = pilot_fly(
+        task, seed=pilot_seed(task_id, seed) if task_id != "mission-3d" else seed
+    ).return_
     practised, result = practise(learner, task, PracticeParams(flights=flights, seed=seed))
     final = result.curve[-1]
     worst = min(result.practice_returns)
     res.numbers[task_id] = {
-        "pilot_return": pilot, "imitation_return": result.imitation_return,
+        "pilot_return": pilot,
+        "imitation_return": result.imitation_return,
         "imitation": result.imitation,
-        "curve": result.curve, "practice_returns": result.practice_returns,
-        "accepted": result.accepted, "final_return": final,
+        "curve": result.curve,
+        "practice_returns": result.practice_returns,
+        "accepted": result.accepted,
+        "final_return": final,
         "better_than_pilot_pct": 100.0 * (final - pilot) / abs(pilot),
         "worst_practice_return": worst,
         "worst_practice_over_imitation": worst / result.imitation_return,
         "curve_never_down": bool(np.all(np.diff([result.imitation_return, *result.curve]) >= 0)),
-        "final": result.final, "wall_s": result.wall_s,
-        "realtime_factor": result.realtime_factor}
+        "final": result.final,
+        "wall_s": result.wall_s,
+        "realtime_factor": result.realtime_factor,
+    }
     n = np.arange(1, len(result.curve) + 1)
-    res.figures.append(Figure(f"practice-{task_id}", f"{task_id}: greedy whole-task return "
-                              "after each practice flight", (
-        LinePanel("learning curve", "practice flight", "whole-task return", (
-            Series.of("learner (greedy)", n, result.curve, "b-o"),
-            Series.of("practice flight", n, result.practice_returns, "c."),
-            Series.of("pilot", n, np.full(n.size, pilot), "k--"),
-            Series.of("imitation (before practice)", n,
-                      np.full(n.size, result.imitation_return), "r:"))),)))
+    res.figures.append(
+        Figure(
+            f"practice-{task_id}",
+            f"{task_id}: greedy whole-task return after each practice flight",
+            (
+                LinePanel(
+                    "learning curve",
+                    "practice flight",
+                    "whole-task return",
+                    (
+                        Series.of("learner (greedy)", n, result.curve, "b-o"),
+                        Series.of("practice flight", n, result.practice_returns, "c."),
+                        Series.of("pilot", n, np.full(n.size, pilot), "k--"),
+                        Series.of(
+                            "imitation (before practice)",
+                            n,
+                            np.full(n.size, result.imitation_return),
+                            "r:",
+                        ),
+                    ),
+                ),
+            ),
+        )
+    )
     margin = res.numbers[task_id]["better_than_pilot_pct"]
     res.notes.append(
         f"{task_id}: pilot {pilot:.1f}, imitation {result.imitation_return:.1f}, after "
         f"{flights} practice flights {final:.1f} ({margin:+.1f} % vs the pilot); worst "
         f"practice flight {worst:.1f} "
         f"({worst / result.imitation_return:.2f} x the imitation return); reached "
-        f"{result.final['reached']}")
+        f"{result.final['reached']}"
+    )
     return practised
 
 
@@ -144,24 +174,34 @@ def ch6_practice(quick: bool, seed: int) -> CaseResult:
         for spec in UNDEMONSTRATED:
             result, rec = _fly(learner, spec, Path(tmp), "undemonstrated")
             res.numbers.setdefault("undemonstrated", {})[result["task"]] = {
-                "return": result["return"], "reached": result["reached"],
-                "final_error": result["final_error"], "hold": _hold(rec)}
+                "return": result["return"],
+                "reached": result["reached"],
+                "final_error": result["final_error"],
+                "hold": _hold(rec),
+            }
     task = make_task("waypoint-x+7.0")
     poor = [poor_demonstration(task, 100 + i) for i in range(POOR_FLIGHTS)]
     dirty = AirshipLearner()
     dirty.train([*demos, *poor])
     clean_flight, dirty_flight = fly(learner, task), fly(dirty, task)
     res.numbers["poor_demonstrations"] = {
-        "pilot": {"reaction_s": POOR_REACTION_S, "noise_us": POOR_NOISE_US,
-                  "flights": POOR_FLIGHTS},
-        "clean_return": clean_flight.return_, "with_poor_return": dirty_flight.return_,
-        "within_pct": 100.0 * abs(dirty_flight.return_ - clean_flight.return_)
+        "pilot": {
+            "reaction_s": POOR_REACTION_S,
+            "noise_us": POOR_NOISE_US,
+            "flights": POOR_FLIGHTS,
+        },
+        "clean_return": clean_flight.return_,
+        "with_poor_return": dirty_flight.return_,
+        "within_pct": 100.0
+        * abs(dirty_flight.return_ - clean_flight.return_)
         / abs(clean_flight.return_),
         "with_poor_left_hangar_s": dirty_flight.left_hangar_s,
-        "with_poor_final_error": dirty_flight.final_error}
+        "with_poor_final_error": dirty_flight.final_error,
+    }
     res.notes.append(
         f"poor demonstrations: clean learner {clean_flight.return_:.1f}, with "
         f"{POOR_FLIGHTS} poor flights {dirty_flight.return_:.1f} "
         f"({res.numbers['poor_demonstrations']['within_pct']:.1f} % apart; left the "
-        f"hangar: {dirty_flight.left_hangar_s is not None})")
+        f"hangar: {dirty_flight.left_hangar_s is not None})"
+    )
     return res

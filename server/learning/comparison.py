@@ -76,13 +76,17 @@ def _outcome(rec: Any) -> dict[str, Any]:
     time_to_reach = None
     inside = False
     for i, t in enumerate(rec.t):
-        final = (t >= SPEED_OFF_S if kind == "speed"
-                 else kind != "mission" or rec.legs_to_go[i] == 0.0)
+        final = (
+            t >= SPEED_OFF_S if kind == "speed" else kind != "mission" or rec.legs_to_go[i] == 0.0
+        )
         inside = final and TaskError(*(float(v) for v in rec.error[i])).inside()
         if inside and time_to_reach is None:
             time_to_reach = float(t)
-    return {"return": float(rec.undiscounted_return), "reached": bool(inside),
-            "time_to_reach_s": time_to_reach}
+    return {
+        "return": float(rec.undiscounted_return),
+        "reached": bool(inside),
+        "time_to_reach_s": time_to_reach,
+    }
 
 
 #: a learner's entry: its best mission, else its practice, else the flight before practice
@@ -94,9 +98,13 @@ def _best(entries: list[dict[str, Any]]) -> dict[str, Any] | None:
 
 
 def _flight(flight: dict[str, Any], flown: str) -> dict[str, Any]:
-    return {"return": float(flight["return"]), "reached": bool(flight.get("reached", False)),
-            "time_to_reach_s": flight.get("time_to_reach_s"), "recording_id": None,
-            "flown": flown}
+    return {
+        "return": float(flight["return"]),
+        "reached": bool(flight.get("reached", False)),
+        "time_to_reach_s": flight.get("time_to_reach_s"),
+        "recording_id": None,
+        "flown": flown,
+    }
 
 
 def comparison(recordings_dir: Path, learners_dir: Path) -> list[dict[str, Any]]:
@@ -114,8 +122,7 @@ def comparison(recordings_dir: Path, learners_dir: Path) -> list[dict[str, Any]]
 
     def outcome(rid: str, kind: str) -> dict[str, Any] | None:
         try:
-            return {**recording_outcome(recordings_dir, rid), "recording_id": rid,
-                    "flown": kind}
+            return {**recording_outcome(recordings_dir, rid), "recording_id": rid, "flown": kind}
         except (FileNotFoundError, RecordingError):
             return None
 
@@ -135,16 +142,26 @@ def comparison(recordings_dir: Path, learners_dir: Path) -> list[dict[str, Any]]
                 add(task, parent, _flight(practice["imitation"], "before practice"))
     out = []
     for task in sorted(flown):
-        pilots = [e for e in (outcome(r["id"], "pilot") for r in listing
-                              if r["source"] == "pilot" and task_key(r["task"]) == task) if e]
+        pilots = [
+            e
+            for e in (
+                outcome(r["id"], "pilot")
+                for r in listing
+                if r["source"] == "pilot" and task_key(r["task"]) == task
+            )
+            if e
+        ]
         rows = []
         pilot = _best(pilots)
         if pilot is not None:
             rows.append({"who": "pilot", "learner_id": None, **pilot})
         ranked = []
         for learner_id, entries in flown[task].items():
-            best = next(b for b in (_best([e for e in entries if e["flown"] == kind])
-                                    for kind in _PREFERRED) if b is not None)
+            best = next(
+                b
+                for b in (_best([e for e in entries if e["flown"] == kind]) for kind in _PREFERRED)
+                if b is not None
+            )
             if best is not None:
                 ranked.append({"who": "learner", "learner_id": learner_id, **best})
         rows += sorted(ranked, key=lambda e: -e["return"])

@@ -101,8 +101,9 @@ class JobContext:
         self._conn = conn
         self._last_sent = (-1.0, "", 0.0)
 
-    def progress(self, fraction: float, message: str = "",
-                 data: dict[str, Any] | None = None) -> None:
+    def progress(
+        self, fraction: float, message: str = "", data: dict[str, Any] | None = None
+    ) -> None:
         """Report ``fraction`` (0..1) done, with an optional message and JSON-able data.
 
         Sends are thinned (a change of ≥ 0.5 %, a new message, or 0.2 s
@@ -112,8 +113,7 @@ class JobContext:
         fraction = float(min(max(fraction, 0.0), 1.0))
         last_f, last_m, last_t = self._last_sent
         now = time.monotonic()
-        if (data is None and fraction - last_f < 0.005 and message == last_m
-                and now - last_t < 0.2):
+        if data is None and fraction - last_f < 0.005 and message == last_m and now - last_t < 0.2:
             return
         self._last_sent = (fraction, message, now)
         self._conn.send(("progress", fraction, message, data))
@@ -350,8 +350,13 @@ class JobRunner:
         try:
             process.start()
         except Exception as exc:  # noqa: BLE001 - e.g. an unpicklable job function
-            self._update(slot, True, status="failed", finished_at=time.time(),
-                         message=f"cannot start the worker: {type(exc).__name__}: {exc}")
+            self._update(
+                slot,
+                True,
+                status="failed",
+                finished_at=time.time(),
+                message=f"cannot start the worker: {type(exc).__name__}: {exc}",
+            )
             return
         finally:
             child_conn.close()
@@ -380,14 +385,28 @@ class JobRunner:
                 msg = slot.conn.recv()
                 if msg[0] == "progress":
                     data = msg[3] if msg[3] is not None else slot.job.data
-                    self._update(slot, False, progress=msg[1], message=msg[2] or slot.job.message,
-                                 data=data)
+                    self._update(
+                        slot, False, progress=msg[1], message=msg[2] or slot.job.message, data=data
+                    )
                 elif msg[0] == "result":
-                    self._update(slot, True, status="succeeded", progress=1.0, result=msg[1],
-                                 finished_at=time.time(), message="done")
+                    self._update(
+                        slot,
+                        True,
+                        status="succeeded",
+                        progress=1.0,
+                        result=msg[1],
+                        finished_at=time.time(),
+                        message="done",
+                    )
                 elif msg[0] == "error":
-                    self._update(slot, True, status="failed", finished_at=time.time(),
-                                 message=msg[1], result={"traceback": msg[2]})
+                    self._update(
+                        slot,
+                        True,
+                        status="failed",
+                        finished_at=time.time(),
+                        message=msg[1],
+                        result={"traceback": msg[2]},
+                    )
         except (EOFError, OSError):
             pass
         if slot.job.done:
@@ -395,8 +414,13 @@ class JobRunner:
         elif not slot.process.is_alive():
             code = slot.process.exitcode
             self._stop_process(slot)
-            self._update(slot, True, status="failed", finished_at=time.time(),
-                         message=f"the worker process ended without a result (exit code {code})")
+            self._update(
+                slot,
+                True,
+                status="failed",
+                finished_at=time.time(),
+                message=f"the worker process ended without a result (exit code {code})",
+            )
 
     def _dispatch(self) -> None:
         while True:
@@ -405,15 +429,25 @@ class JobRunner:
                     for slot in self._slots.values():
                         if not slot.job.done:
                             self._stop_process(slot)
-                            self._update(slot, True, status="failed", finished_at=time.time(),
-                                         message="the server stopped while the job ran")
+                            self._update(
+                                slot,
+                                True,
+                                status="failed",
+                                finished_at=time.time(),
+                                message="the server stopped while the job ran",
+                            )
                     return
                 running = [s for s in self._slots.values() if s.process is not None]
                 for slot in self._slots.values():
                     if slot.cancel_requested and not slot.job.done:
                         self._stop_process(slot)
-                        self._update(slot, True, status="cancelled", finished_at=time.time(),
-                                     message="cancelled")
+                        self._update(
+                            slot,
+                            True,
+                            status="cancelled",
+                            finished_at=time.time(),
+                            message="cancelled",
+                        )
                 running = [s for s in running if s.process is not None]
                 for job_id in self._order:
                     if len(running) >= self.max_workers:
@@ -434,4 +468,3 @@ class JobRunner:
                 for slot in running:
                     if slot.process is not None and not slot.job.done:
                         self._drain(slot)
-

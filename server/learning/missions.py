@@ -41,8 +41,9 @@ Progress = Callable[[float, str], None]
 HOLD_TOL = (0.3, 0.2, math.radians(3.0))
 
 
-def check_request(learners_dir: Path, learner_id: str, task_ref: Any,
-                  duration_s: float | None = None) -> Any:
+def check_request(
+    learners_dir: Path, learner_id: str, task_ref: Any, duration_s: float | None = None
+) -> Any:
     """Validate a mission request; returns the ``sim.Task``. Raises JobRequestError."""
     from server.learning.training import learner_path
     from sim import make_task
@@ -63,9 +64,15 @@ def check_request(learners_dir: Path, learner_id: str, task_ref: Any,
     return task
 
 
-def fly_mission(learner: Any, task: Task, recordings_dir: Path | None, learner_id: str,
-                learn: bool = True, duration_s: float | None = None,
-                progress: Progress | None = None) -> dict[str, Any]:
+def fly_mission(
+    learner: Any,
+    task: Task,
+    recordings_dir: Path | None,
+    learner_id: str,
+    learn: bool = True,
+    duration_s: float | None = None,
+    progress: Progress | None = None,
+) -> dict[str, Any]:
     """Fly ``learner`` (an AirshipLearner) on ``task`` for ``duration_s`` (default the
     task's); record into ``recordings_dir`` unless it is ``None``. Returns the result."""
     from server.learning.training import outcome_counts
@@ -81,11 +88,18 @@ def fly_mission(learner: Any, task: Task, recordings_dir: Path | None, learner_i
     recording_id = None
     if recordings_dir is not None:
         recording_id = store.new_id(f"mission-{task.id}")
-        meta = {"task": task.spec, "task_id": task.id, "pilot": f"learner {learner_id}",
-                "source": "learner", "input": "learner", "learner_id": learner_id,
-                "sim_params": asdict(params)}
-        recorder = SessionRecorder.start(recordings_dir, recording_id, meta,
-                                         fsync_interval_s=0.0, wall_clock_chunks=False)
+        meta = {
+            "task": task.spec,
+            "task_id": task.id,
+            "pilot": f"learner {learner_id}",
+            "source": "learner",
+            "input": "learner",
+            "learner_id": learner_id,
+            "sim_params": asdict(params),
+        }
+        recorder = SessionRecorder.start(
+            recordings_dir, recording_id, meta, fsync_interval_s=0.0, wall_clock_chunks=False
+        )
     session = FlightSession(task, LearnerSource(controller, params), recorder, params)
     steps = round((duration_s or task.duration_s) / session.dt)
     held_steps = 0
@@ -93,8 +107,12 @@ def fly_mission(learner: Any, task: Task, recordings_dir: Path | None, learner_i
     for i in range(steps):
         sample = session.step()
         e = sample.error
-        inside = (session.run.reached and abs(e.dx) <= HOLD_TOL[0]
-                  and abs(e.dz) <= HOLD_TOL[1] and abs(e.dpsi) <= HOLD_TOL[2])
+        inside = (
+            session.run.reached
+            and abs(e.dx) <= HOLD_TOL[0]
+            and abs(e.dz) <= HOLD_TOL[1]
+            and abs(e.dpsi) <= HOLD_TOL[2]
+        )
         held_steps = held_steps + 1 if inside else 0
         if progress is not None and i % 500 == 0:
             progress(i / steps, f"t = {sample.t:.0f} s")
@@ -113,30 +131,50 @@ def fly_mission(learner: Any, task: Task, recordings_dir: Path | None, learner_i
         "return": float(summary.get("return", session.total_return)),
         "reached": bool(session.run.reached),
         "time_to_reach_s": session.run.time_reached_s,
-        "final_error": {"dx": final.dx, "dy": final.dy, "dz": final.dz,
-                        "dpsi_deg": math.degrees(final.dpsi)} if final is not None else None,
+        "final_error": {
+            "dx": final.dx,
+            "dy": final.dy,
+            "dz": final.dz,
+            "dpsi_deg": math.degrees(final.dpsi),
+        }
+        if final is not None
+        else None,
         "held_s": held_steps * session.dt,
         "left_hangar_s": session.run.left_hangar_s,
-        "message": (f"left the hangar at t = {session.run.left_hangar_s:.1f} s"
-                    if session.run.left_hangar_s is not None else "flown to the end"),
+        "message": (
+            f"left the hangar at t = {session.run.left_hangar_s:.1f} s"
+            if session.run.left_hangar_s is not None
+            else "flown to the end"
+        ),
         "duration_s": session.steps * session.dt,
         "realtime_factor": session.steps * session.dt / max(wall, 1e-9),
-        "decision_latency_ms": {"median": 1e3 * decisions[len(decisions) // 2],
-                                "p99": 1e3 * decisions[int(0.99 * (len(decisions) - 1))]}
-        if decisions else None,
+        "decision_latency_ms": {
+            "median": 1e3 * decisions[len(decisions) // 2],
+            "p99": 1e3 * decisions[int(0.99 * (len(decisions) - 1))],
+        }
+        if decisions
+        else None,
         "decisions": controller.decisions,
         "dataset_sizes": learner.dataset_sizes(),
-        "lwr_outcomes": {name: {k: n - before[name][k] for k, n in counts.items()}
-                         for name, counts in outcome_counts(learner).items()},
+        "lwr_outcomes": {
+            name: {k: n - before[name][k] for k, n in counts.items()}
+            for name, counts in outcome_counts(learner).items()
+        },
     }
     if progress is not None:
         progress(1.0, "done")
     return result
 
 
-def run_mission(learners_dir: Path, recordings_dir: Path | None, learner_id: str, task_ref: Any,
-                learn: bool = True, duration_s: float | None = None,
-                progress: Progress | None = None) -> dict[str, Any]:
+def run_mission(
+    learners_dir: Path,
+    recordings_dir: Path | None,
+    learner_id: str,
+    task_ref: Any,
+    learn: bool = True,
+    duration_s: float | None = None,
+    progress: Progress | None = None,
+) -> dict[str, Any]:
     """Check the request, load the learner and fly (the function the route and the CLI call)."""
     from server.learning.training import load_learner
 
@@ -145,11 +183,19 @@ def run_mission(learners_dir: Path, recordings_dir: Path | None, learner_id: str
     return fly_mission(learner, task, recordings_dir, learner_id, learn, duration_s, progress)
 
 
-def mission_job(ctx: Any, learners_dir: str, recordings_dir: str, learner_id: str,
-                task: Task, learn: bool = True, duration_s: float | None = None) -> dict[str, Any]:
+def mission_job(
+    ctx: Any,
+    learners_dir: str,
+    recordings_dir: str,
+    learner_id: str,
+    task: Task,
+    learn: bool = True,
+    duration_s: float | None = None,
+) -> dict[str, Any]:
     """Job-runner entry (``server.learning.jobs``)."""
-    return run_mission(Path(learners_dir), Path(recordings_dir), learner_id, task, learn,
-                       duration_s, ctx.progress)
+    return run_mission(
+        Path(learners_dir), Path(recordings_dir), learner_id, task, learn, duration_s, ctx.progress
+    )
 
 
 # ---- CLI -------------------------------------------------------------------------------------
@@ -160,15 +206,30 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("learner", help="learner id (see `airship-studio train`)")
     parser.add_argument("task", help="task id (e.g. waypoint-x+7.0) or a JSON task spec")
-    parser.add_argument("--learners-dir", type=Path, default=None,
-                        help="folder of the saved learners (default <recordings-dir>/learners, "
-                             "as the studio)")
-    parser.add_argument("--recordings-dir", type=Path, default=default_recordings_dir(),
-                        help="where the mission recording goes (default: as the studio)")
-    parser.add_argument("--duration", type=float, default=None, metavar="S",
-                        help="flight time, s (default: the task's episode length)")
-    parser.add_argument("--no-learning", action="store_true",
-                        help="fly greedily without the mission-stage Q-updates")
+    parser.add_argument(
+        "--learners-dir",
+        type=Path,
+        default=None,
+        help="folder of the saved learners (default <recordings-dir>/learners, as the studio)",
+    )
+    parser.add_argument(
+        "--recordings-dir",
+        type=Path,
+        default=default_recordings_dir(),
+        help="where the mission recording goes (default: as the studio)",
+    )
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="flight time, s (default: the task's episode length)",
+    )
+    parser.add_argument(
+        "--no-learning",
+        action="store_true",
+        help="fly greedily without the mission-stage Q-updates",
+    )
 
 
 def task_argument(text: str) -> Any:
@@ -201,11 +262,19 @@ def run(args: argparse.Namespace) -> int:
         print(f"airship-studio mission: {exc}", file=sys.stderr)
         return 2
     with tqdm(total=1.0, bar_format="{l_bar}{bar}| {elapsed} {postfix}") as bar:
+
         def progress(f: float, msg: str) -> None:
             bar.n = round(max(bar.n, f), 4)
             bar.set_postfix_str(msg)
 
-        result = run_mission(args.learners_dir, args.recordings_dir, args.learner, task_ref,
-                             not args.no_learning, args.duration, progress)
+        result = run_mission(
+            args.learners_dir,
+            args.recordings_dir,
+            args.learner,
+            task_ref,
+            not args.no_learning,
+            args.duration,
+            progress,
+        )
     print(json.dumps(result, indent=1))
     return 0

@@ -29,8 +29,9 @@ from server.learning.jobs import JobRequestError
 Progress = Callable[..., None]
 
 
-def check_request(learners_dir: Path, learner_id: str, task_ref: Any,
-                  params: dict[str, Any]) -> tuple[Any, Any]:
+def check_request(
+    learners_dir: Path, learner_id: str, task_ref: Any, params: dict[str, Any]
+) -> tuple[Any, Any]:
     """Validate a practice request; (``sim.Task``, ``PracticeParams``). Raises
     JobRequestError (404: unknown learner or task id; 422: bad spec or parameters)."""
     from learner.airship.practice import PracticeParams
@@ -45,8 +46,13 @@ def check_request(learners_dir: Path, learner_id: str, task_ref: Any,
     return task, practice
 
 
-def run_practice(learners_dir: Path, learner_id: str, task_ref: Any, params: dict[str, Any],
-                 progress: Progress | None = None) -> dict[str, Any]:
+def run_practice(
+    learners_dir: Path,
+    learner_id: str,
+    task_ref: Any,
+    params: dict[str, Any],
+    progress: Progress | None = None,
+) -> dict[str, Any]:
     """Check, load, practise and save; returns the result of the module docstring."""
     from learner.airship.practice import PracticeResult, practise
     from server.learning.training import load_learner, save_learner
@@ -56,21 +62,29 @@ def run_practice(learners_dir: Path, learner_id: str, task_ref: Any, params: dic
 
     def report(fraction: float, message: str, so_far: PracticeResult) -> None:
         if progress is not None:
-            progress(0.99 * fraction, message,
-                     {"imitation_return": so_far.imitation_return, "curve": list(so_far.curve),
-                      "practice_returns": list(so_far.practice_returns)})
+            progress(
+                0.99 * fraction,
+                message,
+                {
+                    "imitation_return": so_far.imitation_return,
+                    "curve": list(so_far.curve),
+                    "practice_returns": list(so_far.practice_returns),
+                },
+            )
 
     practised, result = practise(learner, task, practice_params, report)
-    practised.info.update(parent_id=learner_id,
-                          created_at=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
+    practised.info.update(
+        parent_id=learner_id, created_at=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    )
     new_id = save_learner(learners_dir, practised, "practised")
     if progress is not None:
         progress(1.0, f"saved learner {new_id}", None)
     return {"learner_id": new_id, "parent_id": learner_id, **result.as_dict()}
 
 
-def practice_job(ctx: Any, learners_dir: str, learner_id: str, task: Any,
-                 params: dict[str, Any]) -> dict[str, Any]:
+def practice_job(
+    ctx: Any, learners_dir: str, learner_id: str, task: Any, params: dict[str, Any]
+) -> dict[str, Any]:
     """Job-runner entry (``server.learning.jobs``)."""
     return run_practice(Path(learners_dir), learner_id, task, params, ctx.progress)
 
@@ -83,11 +97,18 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("task", help="task id (e.g. waypoint-x+7.0) or a JSON task spec")
     parser.add_argument("--flights", type=int, default=30, help="practice flights (1-200)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the exploration draws")
-    parser.add_argument("--learners-dir", type=Path, default=None,
-                        help="folder of the saved learners (default <recordings-dir>/learners, "
-                             "as the studio)")
-    parser.add_argument("--recordings-dir", type=Path, default=Path("recordings"),
-                        help="the studio's recordings folder (locates the learners)")
+    parser.add_argument(
+        "--learners-dir",
+        type=Path,
+        default=None,
+        help="folder of the saved learners (default <recordings-dir>/learners, as the studio)",
+    )
+    parser.add_argument(
+        "--recordings-dir",
+        type=Path,
+        default=Path("recordings"),
+        help="the studio's recordings folder (locates the learners)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -110,15 +131,34 @@ def run(args: argparse.Namespace) -> int:
     except JobRequestError as exc:
         print(f"airship-studio practice: {exc}", file=sys.stderr)
         return 2
-    with tqdm(total=args.flights, unit="flight",
-              bar_format="{l_bar}{bar}| {n:.0f}/{total} {elapsed} {postfix}") as bar:
+    with tqdm(
+        total=args.flights,
+        unit="flight",
+        bar_format="{l_bar}{bar}| {n:.0f}/{total} {elapsed} {postfix}",
+    ) as bar:
+
         def progress(f: float, msg: str, data: dict[str, Any] | None) -> None:
             if data is not None:
                 bar.n = min(len(data["curve"]), args.flights)
             bar.set_postfix_str(msg[:70])
 
         result = run_practice(args.learners_dir, args.learner, task_ref, params, progress)
-    print(json.dumps({k: result[k] for k in ("learner_id", "parent_id", "task",
-                                             "imitation_return", "curve", "final", "wall_s",
-                                             "realtime_factor")}, indent=1))
+    print(
+        json.dumps(
+            {
+                k: result[k]
+                for k in (
+                    "learner_id",
+                    "parent_id",
+                    "task",
+                    "imitation_return",
+                    "curve",
+                    "final",
+                    "wall_s",
+                    "realtime_factor",
+                )
+            },
+            indent=1,
+        )
+    )
     return 0

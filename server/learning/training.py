@@ -47,12 +47,16 @@ class TrainingRequest:
 def pilot_recording_ids(recordings_dir: Path) -> list[str]:
     """Ids of every readable recording whose session ``source`` is ``pilot`` and that is
     not tagged ``bad`` (:mod:`server.recording.tags`)."""
-    return [r["id"] for r in store.list_recordings(recordings_dir)
-            if r["source"] == "pilot" and r["tags"]["quality"] != "bad"]
+    return [
+        r["id"]
+        for r in store.list_recordings(recordings_dir)
+        if r["source"] == "pilot" and r["tags"]["quality"] != "bad"
+    ]
 
 
-def check_request(recordings_dir: Path, recording_ids: Sequence[str] | None,
-                  params: dict[str, Any] | None) -> TrainingRequest:
+def check_request(
+    recordings_dir: Path, recording_ids: Sequence[str] | None, params: dict[str, Any] | None
+) -> TrainingRequest:
     """Validate a training request (DESIGN.md §5); nothing is read beyond metadata.
 
     ``recording_ids`` ``None`` means every pilot recording not tagged bad; listed by
@@ -83,11 +87,13 @@ def check_request(recordings_dir: Path, recording_ids: Sequence[str] | None,
         if entry["source"] != "pilot":
             raise JobRequestError(
                 f"recording {rid!r} was flown by the {entry['source']}, not a pilot: "
-                "only pilot demonstrations train a learner")
+                "only pilot demonstrations train a learner"
+            )
         if entry["duration_s"] < 2 * learner_params.decision_period_s:
             raise JobRequestError(
                 f"recording {rid!r} lasts {entry['duration_s']:.2f} s, less than two "
-                f"decision periods ({learner_params.decision_period_s} s)")
+                f"decision periods ({learner_params.decision_period_s} s)"
+            )
     return TrainingRequest(tuple(recording_ids), learner_params)
 
 
@@ -96,8 +102,14 @@ def load_demonstration(path: Path) -> Demonstration:
     from server.recording.reader import read_recording
 
     rec = read_recording(path)
-    return Demonstration(name=path.name.removesuffix(store.SUFFIX), t=rec.t, state=rec.state,
-                         error=rec.error, t_cmd=rec.t_cmd, cmd=rec.cmd)
+    return Demonstration(
+        name=path.name.removesuffix(store.SUFFIX),
+        t=rec.t,
+        state=rec.state,
+        error=rec.error,
+        t_cmd=rec.t_cmd,
+        cmd=rec.cmd,
+    )
 
 
 # ---- the learner store -----------------------------------------------------------------------
@@ -108,8 +120,9 @@ def learner_path(learners_dir: Path, learner_id: str) -> Path:
     try:
         store.validate_id(learner_id)
     except store.InvalidRecordingId:
-        raise ValueError(f"invalid learner id {learner_id!r}: use 1-64 characters "
-                         "from A-Z a-z 0-9 _ -") from None
+        raise ValueError(
+            f"invalid learner id {learner_id!r}: use 1-64 characters from A-Z a-z 0-9 _ -"
+        ) from None
     return Path(learners_dir) / learner_id
 
 
@@ -167,8 +180,12 @@ def save_learner(learners_dir: Path, learner: AirshipLearner, label: str) -> str
 # ---- the work --------------------------------------------------------------------------------
 
 
-def train(recordings_dir: Path, learners_dir: Path, request: TrainingRequest,
-          progress: Progress | None = None) -> dict[str, Any]:
+def train(
+    recordings_dir: Path,
+    learners_dir: Path,
+    request: TrainingRequest,
+    progress: Progress | None = None,
+) -> dict[str, Any]:
     """Train and save a learner; returns its summary (``learner_id`` among it)."""
     report = progress or (lambda f, m: None)
     t0 = time.perf_counter()
@@ -183,8 +200,9 @@ def train(recordings_dir: Path, learners_dir: Path, request: TrainingRequest,
         report(_READ_SHARE * i / len(ids), f"reading {rid}")
         demos.append(load_demonstration(store.recording_path(recordings_dir, rid)))
     learner = AirshipLearner(request.params)
-    learner.info.update(recordings=list(ids),
-                        created_at=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
+    learner.info.update(
+        recordings=list(ids), created_at=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    )
     learner.train(demos, lambda f, m: report(_READ_SHARE + (1 - _READ_SHARE) * f, m))
     learner.info["train_s"] = time.perf_counter() - t0
     learner.info["lwr_outcomes"] = outcome_counts(learner)
@@ -193,12 +211,19 @@ def train(recordings_dir: Path, learners_dir: Path, request: TrainingRequest,
     return {"learner_id": learner_id, **describe_learner(learners_dir, learner_id)}
 
 
-def training_job(ctx: Any, recordings_dir: str, learners_dir: str,
-                 recording_ids: list[str] | None, params: dict[str, Any]) -> dict[str, Any]:
+def training_job(
+    ctx: Any,
+    recordings_dir: str,
+    learners_dir: str,
+    recording_ids: list[str] | None,
+    params: dict[str, Any],
+) -> dict[str, Any]:
     """Job-runner entry (``server.learning.jobs``): result ``{"learner_id", "recordings",
     "dataset_sizes", "lwr_outcomes"}`` (``recordings``: the ids it was trained on)."""
-    request = TrainingRequest(None if recording_ids is None else tuple(recording_ids),
-                              AirshipLearnerParams.from_dict(params))
+    request = TrainingRequest(
+        None if recording_ids is None else tuple(recording_ids),
+        AirshipLearnerParams.from_dict(params),
+    )
     summary = train(Path(recordings_dir), Path(learners_dir), request, ctx.progress)
     return {k: summary[k] for k in ("learner_id", "recordings", "dataset_sizes", "lwr_outcomes")}
 
@@ -215,16 +240,27 @@ def outcome_counts(learner: AirshipLearner) -> dict[str, dict[str, int]]:
 def configure(parser: argparse.ArgumentParser) -> None:
     from server.settings import default_recordings_dir
 
-    parser.add_argument("recordings", nargs="*", metavar="ID",
-                        help="recording ids (default: every pilot recording)")
-    parser.add_argument("--recordings-dir", type=Path, default=default_recordings_dir(),
-                        help="folder of the MCAP recordings (default: as the studio)")
-    parser.add_argument("--learners-dir", type=Path, default=None,
-                        help="folder of the saved learners (default <recordings-dir>/learners, "
-                             "as the studio)")
-    parser.add_argument("--params", default="{}",
-                        help="learner parameters as JSON (see learner.airship."
-                             "AirshipLearnerParams), e.g. '{\"decision_period_s\": 0.3}'")
+    parser.add_argument(
+        "recordings", nargs="*", metavar="ID", help="recording ids (default: every pilot recording)"
+    )
+    parser.add_argument(
+        "--recordings-dir",
+        type=Path,
+        default=default_recordings_dir(),
+        help="folder of the MCAP recordings (default: as the studio)",
+    )
+    parser.add_argument(
+        "--learners-dir",
+        type=Path,
+        default=None,
+        help="folder of the saved learners (default <recordings-dir>/learners, as the studio)",
+    )
+    parser.add_argument(
+        "--params",
+        default="{}",
+        help="learner parameters as JSON (see learner.airship."
+        "AirshipLearnerParams), e.g. '{\"decision_period_s\": 0.3}'",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -244,11 +280,26 @@ def run(args: argparse.Namespace) -> int:
         print(f"airship-studio train: {exc}", file=sys.stderr)
         return 2
     with tqdm(total=1.0, unit="", bar_format="{l_bar}{bar}| {elapsed} {postfix}") as bar:
+
         def progress(f: float, msg: str) -> None:
             bar.n = round(max(bar.n, f), 4)
             bar.set_postfix_str(msg[:60])
 
         summary = train(args.recordings_dir, args.learners_dir, request, progress)
-    print(json.dumps({k: summary[k] for k in ("learner_id", "recordings", "dataset_sizes",
-                                              "transitions", "lwr_outcomes", "train_s")}, indent=1))
+    print(
+        json.dumps(
+            {
+                k: summary[k]
+                for k in (
+                    "learner_id",
+                    "recordings",
+                    "dataset_sizes",
+                    "transitions",
+                    "lwr_outcomes",
+                    "train_s",
+                )
+            },
+            indent=1,
+        )
+    )
     return 0

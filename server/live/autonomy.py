@@ -29,8 +29,14 @@ if TYPE_CHECKING:
 TAKEOVER_US = 50
 
 
-def start_autonomy(flight: LiveFlight, task: Task, learner: AirshipLearner, learner_id: str,
-                   takeover_input: str, pilot: str = "") -> str | None:
+def start_autonomy(
+    flight: LiveFlight,
+    task: Task,
+    learner: AirshipLearner,
+    learner_id: str,
+    takeover_input: str,
+    pilot: str = "",
+) -> str | None:
     """Start a live flight of ``task`` flown by ``learner`` (saved as ``learner_id``) with
     ``takeover_input`` watching; returns the learner's recording id.
 
@@ -47,6 +53,10 @@ def start_autonomy(flight: LiveFlight, task: Task, learner: AirshipLearner, lear
     def took_over(t_s: float) -> None:
         loop.handover(pilot_source.name, pilot or f"{pilot_source.name} pilot")
 
-    source = TakeoverSource(LearnerSource(learner.controller(learn=True), flight.params),
-                            pilot_source, TAKEOVER_US, on_takeover=took_over)
+    source = TakeoverSource(
+        LearnerSource(learner.controller(learn=True), flight.params),
+        pilot_source,
+        TAKEOVER_US,
+        on_takeover=took_over,
+    )
     return loop.start(task, source, f"learner {learner_id}", meta={"learner_id": learner_id})

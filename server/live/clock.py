@@ -62,8 +62,9 @@ class Pacer:
     for the jitter bench.
     """
 
-    def __init__(self, clock: Clock, period_s: float, max_catch_up: int = 10,
-                 history: int = 10_000) -> None:
+    def __init__(
+        self, clock: Clock, period_s: float, max_catch_up: int = 10, history: int = 10_000
+    ) -> None:
         if not period_s > 0:
             raise ValueError(f"period_s must be > 0, got {period_s}")
         if max_catch_up < 1:

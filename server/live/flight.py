@@ -85,8 +85,14 @@ class FlightSession:
         dt: physics step, s (100 Hz, Ch. 5).
     """
 
-    def __init__(self, task: Task, source: InputSource, recorder: Recorder | None = None,
-                 params: AirshipParams | None = None, dt: float = 0.01) -> None:
+    def __init__(
+        self,
+        task: Task,
+        source: InputSource,
+        recorder: Recorder | None = None,
+        params: AirshipParams | None = None,
+        dt: float = 0.01,
+    ) -> None:
         from sim import Airship
 
         self.task = task
@@ -108,7 +114,8 @@ class FlightSession:
 
         pilot = self.source.read(self.state.t, self.state, self.target)
         command = Command(
-            thrust_main=pilot.thrust_main_cmd, tilt=pilot.tilt_cmd,
+            thrust_main=pilot.thrust_main_cmd,
+            tilt=pilot.tilt_cmd,
             thrust_tail=pilot.thrust_tail_cmd,
         )
         self.state = self.airship.step(command)
@@ -119,8 +126,13 @@ class FlightSession:
         self.total_return += r * self.dt
         self.steps += 1
         sample = FlightSample(
-            t=float(self.state.t), state=self.state, pilot=pilot, target=self.target,
-            error=error, reward=r, legs_to_go=legs_to_go,
+            t=float(self.state.t),
+            state=self.state,
+            pilot=pilot,
+            target=self.target,
+            error=error,
+            reward=r,
+            legs_to_go=legs_to_go,
         )
         if self.recorder is not None:
             self.recorder.add(sample)
@@ -180,10 +192,15 @@ class FlightLoop:
             before the loop gives up on the lost time (100: one second).
     """
 
-    def __init__(self, clock: Clock | None = None, params: AirshipParams | None = None,
-                 dt: float = 0.01,
-                 recorder_factory: RecorderFactory | None = None,
-                 idle_period_s: float = 0.01, max_catch_up: int = 100) -> None:
+    def __init__(
+        self,
+        clock: Clock | None = None,
+        params: AirshipParams | None = None,
+        dt: float = 0.01,
+        recorder_factory: RecorderFactory | None = None,
+        idle_period_s: float = 0.01,
+        max_catch_up: int = 100,
+    ) -> None:
         self.clock = clock or Clock()
         self.params = params
         self.dt = dt
@@ -225,8 +242,9 @@ class FlightLoop:
         return None if session is None else session.source.link_status()
 
     # -- control ---------------------------------------------------------
-    def start(self, task: Task, source: InputSource, pilot: str = "",
-              meta: dict[str, Any] | None = None) -> str | None:
+    def start(
+        self, task: Task, source: InputSource, pilot: str = "", meta: dict[str, Any] | None = None
+    ) -> str | None:
         """Start a flight of ``task`` flown by ``source``; returns the recording id.
 
         Raises :class:`FlightConflict` unless idle. The recorder (if any) is
@@ -242,10 +260,14 @@ class FlightLoop:
             recording_id: str | None = None
             recorder: Recorder | None = None
             meta = {
-                "task": dict(task.spec), "task_id": task.id, "pilot": pilot,
+                "task": dict(task.spec),
+                "task_id": task.id,
+                "pilot": pilot,
                 "source": source.name if source.name in ("learner", "controller") else "pilot",
-                "input": source.name, "sim_params": asdict(self._params()),
-                "started_at": datetime.now(UTC).isoformat(), **(meta or {}),
+                "input": source.name,
+                "sim_params": asdict(self._params()),
+                "started_at": datetime.now(UTC).isoformat(),
+                **(meta or {}),
             }
             if self.recorder_factory is not None:
                 recording_id = new_id(task.id)
@@ -283,10 +305,18 @@ class FlightLoop:
         last = self._snapshot
         self._seq += 1
         self._snapshot = FlightSnapshot(
-            mode="idle", task=last.task, input=last.input, pilot=last.pilot,
-            recording_id=self._recording_id, sample=last.sample,
-            flight_wall_s=last.flight_wall_s, reached=last.reached, finished=last.finished,
-            left_hangar_s=last.left_hangar_s, recorder_error=last.recorder_error, seq=self._seq,
+            mode="idle",
+            task=last.task,
+            input=last.input,
+            pilot=last.pilot,
+            recording_id=self._recording_id,
+            sample=last.sample,
+            flight_wall_s=last.flight_wall_s,
+            reached=last.reached,
+            finished=last.finished,
+            left_hangar_s=last.left_hangar_s,
+            recorder_error=last.recorder_error,
+            seq=self._seq,
             flight=self._flights,
         )
         return session, self._recording_id
@@ -296,8 +326,9 @@ class FlightLoop:
         written: dict[str, Any] = {}
         if session.recorder is not None:
             written = session.recorder.finish()
-        summary = StopSummary(recording_id=recording_id, duration_s=session.steps * session.dt,
-                              summary=written)
+        summary = StopSummary(
+            recording_id=recording_id, duration_s=session.steps * session.dt, summary=written
+        )
         self.last_stop = summary
         return summary
 
@@ -312,8 +343,13 @@ class FlightLoop:
             return None
         old = session.recorder
         meta = {k: v for k, v in self._meta.items() if k != "learner_id"}
-        meta.update(source="pilot", input=input_name, pilot=pilot,
-                    started_at=datetime.now(UTC).isoformat(), took_over_from=self._recording_id)
+        meta.update(
+            source="pilot",
+            input=input_name,
+            pilot=pilot,
+            started_at=datetime.now(UTC).isoformat(),
+            took_over_from=self._recording_id,
+        )
         recording_id = new_id(session.task.id)
         session.recorder = self.recorder_factory(recording_id, meta)
         self._meta, self._recording_id = meta, recording_id
@@ -328,8 +364,7 @@ class FlightLoop:
                 raise FlightConflict(f"cannot replay while {self._mode}")
             self._mode = "replaying"
             self._seq += 1
-            self._snapshot = FlightSnapshot(mode="replaying",
-                                            seq=self._seq)
+            self._snapshot = FlightSnapshot(mode="replaying", seq=self._seq)
 
     def end_replay(self) -> None:
         """Leave ``replaying`` (no-op when not replaying)."""
@@ -337,8 +372,7 @@ class FlightLoop:
             if self._mode == "replaying":
                 self._mode = "idle"
                 self._seq += 1
-                self._snapshot = FlightSnapshot(mode="idle",
-                                                seq=self._seq)
+                self._snapshot = FlightSnapshot(mode="idle", seq=self._seq)
 
     # -- the thread ------------------------------------------------------
     def tick(self) -> int:
@@ -369,12 +403,18 @@ class FlightLoop:
         self._seq += 1
         recorder = session.recorder
         self._snapshot = FlightSnapshot(
-            mode=self._mode, task=session.task, input=session.source.name,
-            pilot=self._meta.get("pilot"), recording_id=self._recording_id,
-            sample=session.last, flight_wall_s=now - self._t_start,
-            reached=bool(session.run.reached), finished=bool(session.run.finished),
+            mode=self._mode,
+            task=session.task,
+            input=session.source.name,
+            pilot=self._meta.get("pilot"),
+            recording_id=self._recording_id,
+            sample=session.last,
+            flight_wall_s=now - self._t_start,
+            reached=bool(session.run.reached),
+            finished=bool(session.run.finished),
             left_hangar_s=session.run.left_hangar_s,
-            recorder_error=None if recorder is None else recorder.error, seq=self._seq,
+            recorder_error=None if recorder is None else recorder.error,
+            seq=self._seq,
             flight=self._flights,
         )
 
@@ -393,8 +433,9 @@ class FlightLoop:
         from server.live.inputs.api import ApiSource
         from sim import CATALOGUE
 
-        FlightSession(next(iter(CATALOGUE.values())), ApiSource(self.params), None,
-                      self.params, self.dt).step()
+        FlightSession(
+            next(iter(CATALOGUE.values())), ApiSource(self.params), None, self.params, self.dt
+        ).step()
 
     def start_thread(self) -> None:
         """Warm up, then start the physics thread (idempotent)."""

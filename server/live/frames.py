@@ -46,8 +46,9 @@ def ned_to_scene_pose(
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """NED pose (m, rad; 3-2-1 Euler) → scene (position m, wxyz of the FLU body)."""
     qx, qy, qz, w = euler_to_quaternion(phi, theta, psi)  # body → NED, Eq. (5.13)
-    return ned_to_scene_position(x, y, z), np.array(frd_rotation_to_flu((w, qx, qy, qz)),
-                                                    dtype=np.float64)
+    return ned_to_scene_position(x, y, z), np.array(
+        frd_rotation_to_flu((w, qx, qy, qz)), dtype=np.float64
+    )
 
 
 #: hangar floor size, m: the geofence's (``sim.hangar``; the motion-capture area is

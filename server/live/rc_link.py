@@ -23,8 +23,14 @@ class RCLink:
         clock: the one clock; params: ``sim.AirshipParams`` (default ``AirshipParams()``).
     """
 
-    def __init__(self, calibration_path: Path, port: str | None, baud: int, clock: Clock,
-                 params: AirshipParams | None = None) -> None:
+    def __init__(
+        self,
+        calibration_path: Path,
+        port: str | None,
+        baud: int,
+        clock: Clock,
+        params: AirshipParams | None = None,
+    ) -> None:
         self.calibration_path = calibration_path
         self.clock = clock
         self.params = params

@@ -49,7 +49,6 @@ if TYPE_CHECKING:
 RGB = tuple[int, int, int]
 
 
-
 def hangar_edges() -> npt.NDArray[np.float32]:
     """The hangar geofence's 12 edges in the scene, (12, 2, 3) m: the corners (±W, ±W,
     0 or −H) NED (``sim.hangar``) joined where they differ in one coordinate."""
@@ -57,9 +56,14 @@ def hangar_edges() -> npt.NDArray[np.float32]:
     from sim.hangar import HANGAR_HEIGHT_M as H
 
     corners = list(itertools.product((-W, W), (-W, W), (0.0, -H)))
-    return np.array([[ned_to_scene_position(*a), ned_to_scene_position(*b)]
-                     for a, b in itertools.combinations(corners, 2)
-                     if sum(u != v for u, v in zip(a, b, strict=True)) == 1], dtype=np.float32)
+    return np.array(
+        [
+            [ned_to_scene_position(*a), ned_to_scene_position(*b)]
+            for a, b in itertools.combinations(corners, 2)
+            if sum(u != v for u, v in zip(a, b, strict=True)) == 1
+        ],
+        dtype=np.float32,
+    )
 
 
 @dataclass(frozen=True)
@@ -78,7 +82,8 @@ class AirshipShape:
 
         p = params if params is not None else AirshipParams()
         return cls(
-            length=float(p.length_m), diameter=float(p.diameter_m),
+            length=float(p.length_m),
+            diameter=float(p.diameter_m),
             rho_main=(float(p.x_M), 0.0, float(p.z_M)),
             rho_tail=(float(p.x_T), 0.0, float(p.z_T)),
         )
@@ -112,14 +117,24 @@ class _FrameHandle:
 class AirshipHandle(_FrameHandle):
     """One airship in the scene; :meth:`set_pose` moves it (thread-safe, cheap)."""
 
-    def __init__(self, server: viser.ViserServer, name: str, shape: AirshipShape,
-                 color: RGB, opacity: float | None) -> None:
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        name: str,
+        shape: AirshipShape,
+        color: RGB,
+        opacity: float | None,
+    ) -> None:
         s = server.scene
         self.name = name
         L, D = shape.length, shape.diameter
         self._frame = s.add_frame(name, show_axes=False)
         s.add_icosphere(
-            f"{name}/envelope", radius=1.0, color=color, subdivisions=4, opacity=opacity,
+            f"{name}/envelope",
+            radius=1.0,
+            color=color,
+            subdivisions=4,
+            opacity=opacity,
             scale=(L / 2, D / 2, D / 2),
         )
         fin_color: RGB = (min(color[0] + 60, 255), min(color[1] + 60, 255), min(color[2] + 60, 255))
@@ -131,38 +146,70 @@ class AirshipHandle(_FrameHandle):
             ("fin_left", (fin_x, 0.5 * D, 0.0), (0.16 * L, span, 0.01)),
             ("fin_right", (fin_x, -0.5 * D, 0.0), (0.16 * L, span, 0.01)),
         ):
-            s.add_box(f"{name}/{fin}", color=fin_color, dimensions=dims, position=pos,
-                      opacity=opacity)
+            s.add_box(
+                f"{name}/{fin}", color=fin_color, dimensions=dims, position=pos, opacity=opacity
+            )
         mx, _, mz = frames.frd_to_flu(shape.rho_main)
-        s.add_box(f"{name}/gondola", color=(70, 74, 84), opacity=opacity,
-                  dimensions=(0.14 * L, 0.2 * D, 0.1 * D), position=(mx, 0.0, mz + 0.04 * D))
+        s.add_box(
+            f"{name}/gondola",
+            color=(70, 74, 84),
+            opacity=opacity,
+            dimensions=(0.14 * L, 0.2 * D, 0.1 * D),
+            position=(mx, 0.0, mz + 0.04 * D),
+        )
         duct_r = 0.075 * D
         self._ducts = []
         self._jets = []  # the propwash behind each duct, shown while T_M > 0
         for side, label in ((1.0, "left"), (-1.0, "right")):
-            pivot = s.add_frame(f"{name}/duct_{label}", show_axes=False,
-                                position=(mx, side * (0.1 * D + duct_r), mz))
-            s.add_cylinder(f"{pivot.name}/duct", radius=duct_r, height=2.4 * duct_r,
-                           color=(240, 128, 40), opacity=opacity, wxyz=_ALONG_X)
-            jet = s.add_box(f"{pivot.name}/jet", color=(255, 205, 40),
-                            dimensions=(0.35 * D, 0.03, 0.03), visible=False,
-                            position=(-(0.175 * D + 1.2 * duct_r), 0.0, 0.0), opacity=opacity)
+            pivot = s.add_frame(
+                f"{name}/duct_{label}",
+                show_axes=False,
+                position=(mx, side * (0.1 * D + duct_r), mz),
+            )
+            s.add_cylinder(
+                f"{pivot.name}/duct",
+                radius=duct_r,
+                height=2.4 * duct_r,
+                color=(240, 128, 40),
+                opacity=opacity,
+                wxyz=_ALONG_X,
+            )
+            jet = s.add_box(
+                f"{pivot.name}/jet",
+                color=(255, 205, 40),
+                dimensions=(0.35 * D, 0.03, 0.03),
+                visible=False,
+                position=(-(0.175 * D + 1.2 * duct_r), 0.0, 0.0),
+                opacity=opacity,
+            )
             self._ducts.append(pivot)
             self._jets.append(jet)
         tx, ty, tz = frames.frd_to_flu(shape.rho_tail)
-        s.add_cylinder(f"{name}/tail_thruster", radius=0.06 * D, height=0.1 * D,
-                       color=(240, 128, 40), position=(tx, ty, tz), opacity=opacity,
-                       wxyz=_ALONG_Y)
-        self._tail_arrow = s.add_box(f"{name}/tail_thrust", color=(255, 205, 40),
-                                     dimensions=(0.025, 0.3 * D, 0.025),
-                                     position=(tx, ty, tz), visible=False, opacity=opacity)
+        s.add_cylinder(
+            f"{name}/tail_thruster",
+            radius=0.06 * D,
+            height=0.1 * D,
+            color=(240, 128, 40),
+            position=(tx, ty, tz),
+            opacity=opacity,
+            wxyz=_ALONG_Y,
+        )
+        self._tail_arrow = s.add_box(
+            f"{name}/tail_thrust",
+            color=(255, 205, 40),
+            dimensions=(0.025, 0.3 * D, 0.025),
+            position=(tx, ty, tz),
+            visible=False,
+            opacity=opacity,
+        )
         self._tail_pos = (tx, ty, tz)
         self._D = D
 
     def set_pose(self, state: AirshipState) -> None:
         """Place the airship: NED position m, Euler angles rad; ducts at ``state.tilt``."""
-        position, wxyz = ned_to_scene_pose(state.x, state.y, state.z,
-                                           state.phi, state.theta, state.psi)
+        position, wxyz = ned_to_scene_pose(
+            state.x, state.y, state.z, state.phi, state.theta, state.psi
+        )
         tilt = float(getattr(state, "tilt", 0.0))
         thrust_tail = float(getattr(state, "thrust_tail", 0.0))
         self._frame.position = position
@@ -187,16 +234,17 @@ class AirshipHandle(_FrameHandle):
 class TargetBoxHandle(_FrameHandle):
     """The translucent virtual target box (Ch. 5.3.1), large enough to hold the airship."""
 
-    def __init__(self, server: viser.ViserServer, name: str, color: RGB,
-                 opacity: float) -> None:
+    def __init__(self, server: viser.ViserServer, name: str, color: RGB, opacity: float) -> None:
         from sim.tasks import BOX_SIZE_M  # length, width, height, m (Ch. 5.3.1)
 
         dims = (BOX_SIZE_M[0], BOX_SIZE_M[1], BOX_SIZE_M[2])
         self._frame = server.scene.add_frame(name, show_axes=False)
-        server.scene.add_box(f"{name}/box", color=color, dimensions=dims, opacity=opacity,
-                             cast_shadow=False)
-        server.scene.add_box(f"{name}/edges", color=color, dimensions=dims, wireframe=True,
-                             cast_shadow=False)
+        server.scene.add_box(
+            f"{name}/box", color=color, dimensions=dims, opacity=opacity, cast_shadow=False
+        )
+        server.scene.add_box(
+            f"{name}/edges", color=color, dimensions=dims, wireframe=True, cast_shadow=False
+        )
 
     def set_pose(self, pose: TargetPose | AirshipState) -> None:
         """Place the box: NED position m (where the airship's origin should be), heading ψ rad."""
@@ -211,18 +259,30 @@ class Scene:
     def __init__(self, server: viser.ViserServer, params: AirshipParams | None = None) -> None:
         self.server = server
         self.shape = AirshipShape.from_params(params)
-        server.gui.configure_theme(control_width="medium", show_share_button=False,
-                                   brand_color=(58, 160, 255))
+        server.gui.configure_theme(
+            control_width="medium", show_share_button=False, brand_color=(58, 160, 255)
+        )
         server.gui.main_panel.dock_right()  # beside the view, not over it
         server.scene.set_up_direction("+z")
-        server.scene.add_grid("/hangar", width=HANGAR_SIZE_M, height=HANGAR_SIZE_M,
-                              cell_size=1.0, section_size=5.0, plane="xy",
-                              plane_color=(235, 238, 242), plane_opacity=1.0)
+        server.scene.add_grid(
+            "/hangar",
+            width=HANGAR_SIZE_M,
+            height=HANGAR_SIZE_M,
+            cell_size=1.0,
+            section_size=5.0,
+            plane="xy",
+            plane_color=(235, 238, 242),
+            plane_opacity=1.0,
+        )
         # 15 m north of the start: in view, beyond the catalogue waypoints (|x| ≤ 7 m)
         server.scene.add_label("/hangar/north", "N (+x)", position=(15.0, 0, 0.1))
-        server.scene.add_line_segments("/hangar/walls", points=hangar_edges(),
-                                       colors=(150, 160, 175),
-                                       thickness=1.5, thickness_units="screen")
+        server.scene.add_line_segments(
+            "/hangar/walls",
+            points=hangar_edges(),
+            colors=(150, 160, 175),
+            thickness=1.5,
+            thickness_units="screen",
+        )
         server.initial_camera.position = (-1.0, -11.0, 9.0)
         server.initial_camera.look_at = (3.0, 0.0, 5.0)
         self.airship = self.add_airship("/airship", color=(235, 235, 240), opacity=None)
@@ -233,17 +293,20 @@ class Scene:
         self.airship.set_pose(start)
         self.target.set_pose(start)
         self._trail = server.scene.add_line_segments(
-            "/trail", points=np.zeros((1, 2, 3)), colors=(40, 110, 220), thickness=0.04)
+            "/trail", points=np.zeros((1, 2, 3)), colors=(40, 110, 220), thickness=0.04
+        )
         self._trail_points: deque[np.ndarray] = deque(maxlen=1200)
         self._framed: tuple[np.ndarray, float] | None = None
 
-    def add_airship(self, name: str, color: RGB = (235, 235, 240),
-                    opacity: float | None = None) -> AirshipHandle:
+    def add_airship(
+        self, name: str, color: RGB = (235, 235, 240), opacity: float | None = None
+    ) -> AirshipHandle:
         """Add an airship named ``name`` (scene path; ``/`` prepended if missing)."""
         return AirshipHandle(self.server, _path(name), self.shape, color, opacity)
 
-    def add_target_box(self, name: str, color: RGB = (40, 200, 90),
-                       opacity: float = 0.22) -> TargetBoxHandle:
+    def add_target_box(
+        self, name: str, color: RGB = (40, 200, 90), opacity: float = 0.22
+    ) -> TargetBoxHandle:
         """Add a target box named ``name`` (scene path; ``/`` prepended if missing)."""
         return TargetBoxHandle(self.server, _path(name), color, opacity)
 
@@ -280,9 +343,14 @@ class Scene:
         centre = (a + b) / 2
         spread = max(float(np.linalg.norm(a - b)), 4.0)
         framed = self._framed
-        if not force and framed is not None and (
+        if (
+            not force
+            and framed is not None
+            and (
                 float(np.linalg.norm(centre - framed[0])) < self.REFRAME_M
-                and abs(spread - framed[1]) < self.REFRAME_M):
+                and abs(spread - framed[1]) < self.REFRAME_M
+            )
+        ):
             return False
         self._framed = (centre, spread)
         eye = centre + np.array([-0.35, -1.0, 0.45]) * (spread + 6.0)
@@ -358,9 +426,16 @@ class SceneUpdater:
         plot_every: refresh the plots every this many frames.
     """
 
-    def __init__(self, scene: Scene, snapshot: Callable[[], FlightSnapshot],
-                 link: Callable[[], LinkStatus | None], clock: Clock | None = None,
-                 rate_hz: float = 30.0, plot_every: int = 6, plot_window_s: float = 60.0) -> None:
+    def __init__(
+        self,
+        scene: Scene,
+        snapshot: Callable[[], FlightSnapshot],
+        link: Callable[[], LinkStatus | None],
+        clock: Clock | None = None,
+        rate_hz: float = 30.0,
+        plot_every: int = 6,
+        plot_window_s: float = 60.0,
+    ) -> None:
         self.scene = scene
         self._snapshot = snapshot
         self._link = link
@@ -382,11 +457,16 @@ class SceneUpdater:
         self._plots = {}
         for title, series in PLOTS.items():
             empty = tuple(np.zeros(1) for _ in range(len(series) + 1))
-            lines = tuple(viser.uplot.Series(label=label, stroke=colour, width=2)
-                          for label, colour, _ in series)
+            lines = tuple(
+                viser.uplot.Series(label=label, stroke=colour, width=2)
+                for label, colour, _ in series
+            )
             self._plots[title] = gui.add_uplot(
-                data=empty, series=(viser.uplot.Series(label="t (s)"), *lines),
-                title=title, aspect=1.6, scales={"x": {"time": False}},
+                data=empty,
+                series=(viser.uplot.Series(label="t (s)"), *lines),
+                title=title,
+                aspect=1.6,
+                scales={"x": {"time": False}},
             )
 
     def update(self) -> None:
@@ -455,4 +535,3 @@ class SceneUpdater:
         if self._thread is not None:
             self._thread.join(timeout_s)
             self._thread = None
-

@@ -45,9 +45,15 @@ class LiveFlight:
             ``ValueError`` for a bad id): what live autonomy flies; ``None``, no autonomy.
     """
 
-    def __init__(self, settings: Settings, viser_server: Any = None, clock: Clock | None = None,
-                 params: AirshipParams | None = None, record: bool = True,
-                 load_learner: Callable[[str], AirshipLearner] | None = None) -> None:
+    def __init__(
+        self,
+        settings: Settings,
+        viser_server: Any = None,
+        clock: Clock | None = None,
+        params: AirshipParams | None = None,
+        record: bool = True,
+        load_learner: Callable[[str], AirshipLearner] | None = None,
+    ) -> None:
         self.settings = settings
         self.load_learner = load_learner
         self.clock = clock or Clock()
@@ -62,8 +68,9 @@ class LiveFlight:
         self.viser = viser_server
         self.api_source = ApiSource(params)
         self.sliders = SliderSource(viser_server, params)
-        self.rc = RCLink(settings.calibration_path, settings.serial_port, settings.baud,
-                         self.clock, params)
+        self.rc = RCLink(
+            settings.calibration_path, settings.serial_port, settings.baud, self.clock, params
+        )
         self.replay: Replay | None = None  # the running replay (DESIGN.md §5 /api/replay)
         self._replay_lock = threading.Lock()  # one replay start/stop at a time
         self.scene = None
@@ -72,8 +79,9 @@ class LiveFlight:
             from server.live.scene import Scene, SceneUpdater
 
             self.scene = Scene(viser_server, params)
-            self.updater = SceneUpdater(self.scene, self.loop.snapshot, self.link_status,
-                                        clock=self.clock)
+            self.updater = SceneUpdater(
+                self.scene, self.loop.snapshot, self.link_status, clock=self.clock
+            )
 
     @property
     def serial(self) -> SerialRCSource | None:
@@ -110,13 +118,21 @@ class LiveFlight:
             return self.api_source
         if name == "serial":
             if self.serial is None:
-                raise InputUnavailable("no serial port configured: start with --serial PORT "
-                                       "or choose one (PUT /api/flight/serial)")
+                raise InputUnavailable(
+                    "no serial port configured: start with --serial PORT "
+                    "or choose one (PUT /api/flight/serial)"
+                )
             return self.serial
         raise InputUnavailable(f"unknown input {name!r}: use sliders, serial or api")
 
-    def start_flight(self, task_ref: str | dict[str, Any], input_name: str, pilot: str = "",
-                     learner: str | None = None, takeover: str = "sliders") -> str | None:
+    def start_flight(
+        self,
+        task_ref: str | dict[str, Any],
+        input_name: str,
+        pilot: str = "",
+        learner: str | None = None,
+        takeover: str = "sliders",
+    ) -> str | None:
         """Start a flight flown by ``input_name``; ``"learner"`` is live autonomy (the
         learner ``learner`` flies, the pilot's ``takeover`` input takes over,
         :mod:`server.live.autonomy`), ``"controller"`` the tuned controller as a pilot aid
@@ -125,7 +141,7 @@ class LiveFlight:
         case before anything changed."""
         if input_name == "learner":
             if learner is None:
-                raise ValueError("input learner needs \"learner\": a learner id")
+                raise ValueError('input learner needs "learner": a learner id')
             from server.live.autonomy import start_autonomy
 
             task = self.task(task_ref)
@@ -147,7 +163,8 @@ class LiveFlight:
             raise InputUnavailable(
                 f"no signal on the serial link {link.port}"
                 f"{f' ({link.error})' if link.error else ''}: check the port and the "
-                "transmitter; nothing was started or recorded")
+                "transmitter; nothing was started or recorded"
+            )
         if self.loop.mode != "idle":
             raise FlightConflict(f"cannot start a flight while {self.loop.mode}")
         if isinstance(source, (SliderSource, ApiSource)):

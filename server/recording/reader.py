@@ -141,8 +141,9 @@ def cumulative_return(t: np.ndarray, rewards: np.ndarray) -> np.ndarray:
     return np.concatenate([[0.0], np.cumsum(r_arr[:-1] * np.diff(t_arr))])[: t_arr.size]
 
 
-def state_rewards(state: np.ndarray, error: np.ndarray,
-                  legs_to_go: np.ndarray | None = None) -> np.ndarray:
+def state_rewards(
+    state: np.ndarray, error: np.ndarray, legs_to_go: np.ndarray | None = None
+) -> np.ndarray:
     """``sim.reward`` (the project's one reward rate, 1/s) at every sample: state rows
     (N, 16), error rows (N, 8), a mission's progress term ``legs_to_go`` (N,) (0 when
     None) → (N,)."""
@@ -190,8 +191,10 @@ class _SizedFile:
         if n is None or n < 0:
             n = left
         if n > left:
-            raise RecordingError(f"{self._name}: a record declares {n} bytes where {left} remain "
-                                 "(truncated or crafted)")
+            raise RecordingError(
+                f"{self._name}: a record declares {n} bytes where {left} remain "
+                "(truncated or crafted)"
+            )
         data = self._f.read(n)
         self._pos += len(data)
         return data
@@ -214,8 +217,10 @@ def _inflate(chunk: Chunk, name: str) -> bytes:
     n = chunk.uncompressed_size
     bound = min(MAX_CHUNK_BYTES, MAX_CHUNK_RATIO * max(len(chunk.data), 1))
     if n > bound:
-        raise RecordingError(f"{name}: a chunk declares {n} bytes uncompressed from "
-                             f"{len(chunk.data)} compressed (at most {bound} are read)")
+        raise RecordingError(
+            f"{name}: a chunk declares {n} bytes uncompressed from "
+            f"{len(chunk.data)} compressed (at most {bound} are read)"
+        )
     if chunk.compression == "zstd":
         import zstandard
 
@@ -235,11 +240,15 @@ def _inflate(chunk: Chunk, name: str) -> bytes:
     elif chunk.compression == "":
         data = chunk.data
     else:
-        raise RecordingError(f"{name}: a chunk uses unsupported compression "
-                             f"{chunk.compression!r} (zstd, lz4 or none)")
+        raise RecordingError(
+            f"{name}: a chunk uses unsupported compression "
+            f"{chunk.compression!r} (zstd, lz4 or none)"
+        )
     if len(data) != n:
-        raise RecordingError(f"{name}: a chunk declares {n} bytes uncompressed but holds "
-                             f"{len(data)}{'+' if len(data) > n else ''}")
+        raise RecordingError(
+            f"{name}: a chunk declares {n} bytes uncompressed but holds "
+            f"{len(data)}{'+' if len(data) > n else ''}"
+        )
     return data
 
 
@@ -250,12 +259,15 @@ def iter_records(path: Path) -> Iterator[McapRecord]:
     try:
         with open(path, "rb") as f:
             sized = _SizedFile(f, name)
-            reader = StreamReader(sized, emit_chunks=True, validate_crcs=True,  # type: ignore[arg-type]
-                                  record_size_limit=sized.size)
+            reader = StreamReader(
+                sized,  # type: ignore[arg-type]
+                emit_chunks=True,
+                validate_crcs=True,
+                record_size_limit=sized.size,
+            )
             for record in reader.records:
                 if isinstance(record, Chunk):
-                    plain = dataclasses.replace(record, compression="",
-                                                data=_inflate(record, name))
+                    plain = dataclasses.replace(record, compression="", data=_inflate(record, name))
                     yield from breakup_chunk(plain, validate_crc=True)
                 else:
                     yield record
@@ -324,7 +336,7 @@ def read_recording(path: str | Path) -> Recording:
     n_state = len(schemas.STATE_FIELDS)
     n_error = len(schemas.ERROR_FIELDS)
     rows = np.array(state_rows, dtype=float).reshape(-1, n_state + n_error + 1)
-    state, error = rows[:, :n_state], rows[:, n_state:n_state + n_error]
+    state, error = rows[:, :n_state], rows[:, n_state : n_state + n_error]
     t = STATE_COLUMNS(state, "t").copy()
     try:
         cmd = np.array([[float(m[k]) for k in schemas.COMMAND_FIELDS] for m in inputs], dtype=float)
@@ -424,15 +436,20 @@ def _chunks_match_index(f: _SizedFile, indexes: list[ChunkIndex]) -> bool:
     :func:`_inflate` (a few bytes read per chunk: the listing trusts no index blindly)."""
     head = struct.Struct("<BQQQQII")  # opcode, length, start, end, size, crc, compression
     for index in indexes:
-        if index.uncompressed_size > min(MAX_CHUNK_BYTES,
-                                         MAX_CHUNK_RATIO * max(index.compressed_size, 1)):
+        if index.uncompressed_size > min(
+            MAX_CHUNK_BYTES, MAX_CHUNK_RATIO * max(index.compressed_size, 1)
+        ):
             return False
         f.seek(index.chunk_start_offset)
         opcode, length, _, _, size, _, clen = head.unpack(f.read(head.size))
         f.seek(clen, io.SEEK_CUR)
         (records_length,) = struct.unpack("<Q", f.read(8))
         if (opcode, length + 9, size, records_length) != (
-                Opcode.CHUNK, index.chunk_length, index.uncompressed_size, index.compressed_size):
+            Opcode.CHUNK,
+            index.chunk_length,
+            index.uncompressed_size,
+            index.compressed_size,
+        ):
             return False
     return True
 

@@ -67,9 +67,13 @@ AIRSHIP_STATE: dict[str, Any] = {
     "description": "Airship state at sim time t (Eqs. 5.7-5.17); actuators are the actual "
     "values; dx, dy, dz, dpsi the task error at t",
     "type": "object",
-    "properties": {**{name: _number(STATE_UNITS[name]) for name in STATE_FIELDS + ERROR_FIELDS},
-                   LEGS_TO_GO: _number("1/s, a mission's progress term of the reward: the "
-                                       "costs of the legs after the current one")},
+    "properties": {
+        **{name: _number(STATE_UNITS[name]) for name in STATE_FIELDS + ERROR_FIELDS},
+        LEGS_TO_GO: _number(
+            "1/s, a mission's progress term of the reward: the "
+            "costs of the legs after the current one"
+        ),
+    },
     "required": list(STATE_FIELDS + ERROR_FIELDS),
 }
 

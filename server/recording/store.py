@@ -111,8 +111,9 @@ def _read_entry(path: Path, recording_id: str, size_bytes: int, full: bool) -> d
     if quick is None:
         return _entry(read_recording(path), recording_id, size_bytes, full)
     meta, summary = quick
-    return _fields(meta, recording_id, size_bytes, float(summary["duration_s"]),
-                   float(summary["return"]))
+    return _fields(
+        meta, recording_id, size_bytes, float(summary["duration_s"]), float(summary["return"])
+    )
 
 
 def _entry(rec: Any, recording_id: str, size_bytes: int, full: bool) -> dict[str, Any]:
@@ -123,8 +124,9 @@ def _entry(rec: Any, recording_id: str, size_bytes: int, full: bool) -> dict[str
     return entry
 
 
-def _fields(meta: dict[str, Any], recording_id: str, size_bytes: int, duration_s: float,
-            ret: float) -> dict[str, Any]:
+def _fields(
+    meta: dict[str, Any], recording_id: str, size_bytes: int, duration_s: float, ret: float
+) -> dict[str, Any]:
     return {
         "id": recording_id,
         "task": meta["task"],
@@ -209,8 +211,10 @@ def commit_upload(folder: Path, recording_id: str, tmp: Path, entry: dict[str, A
         os.link(tmp, target)
         st = target.stat()
         with _cache_lock:
-            _listing_cache[target] = ((st.st_size, st.st_mtime_ns, True),
-                                      {**entry, "size_bytes": st.st_size})
+            _listing_cache[target] = (
+                (st.st_size, st.st_mtime_ns, True),
+                {**entry, "size_bytes": st.st_size},
+            )
         return target
     finally:
         tmp.unlink(missing_ok=True)

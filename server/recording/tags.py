@@ -38,8 +38,10 @@ def read_tags(folder: Path, recording_id: str) -> dict[str, Any]:
         return dict(NO_TAGS)
     quality = data.get("quality")
     note = data.get("note")
-    return {"quality": quality if quality in QUALITIES else None,
-            "note": note[:MAX_NOTE] if isinstance(note, str) else ""}
+    return {
+        "quality": quality if quality in QUALITIES else None,
+        "note": note[:MAX_NOTE] if isinstance(note, str) else "",
+    }
 
 
 def check_tags(quality: str | None, note: str) -> dict[str, Any]:
@@ -51,8 +53,7 @@ def check_tags(quality: str | None, note: str) -> dict[str, Any]:
     return {"quality": quality, "note": note.strip()}
 
 
-def write_tags(folder: Path, recording_id: str, quality: str | None,
-               note: str) -> dict[str, Any]:
+def write_tags(folder: Path, recording_id: str, quality: str | None, note: str) -> dict[str, Any]:
     """Tag an existing recording (``FileNotFoundError`` if there is none, ``ValueError``
     for bad tags, both before anything is written); no tags at all removes the file."""
     tags = check_tags(quality, note)

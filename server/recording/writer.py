@@ -108,8 +108,10 @@ def encode_session_meta(session_meta: Mapping[str, Any], start_ns: int) -> dict[
     if missing:
         raise ValueError(f"session_meta lacks {', '.join(missing)}")
     if session_meta["source"] not in ("pilot", "learner", "controller"):
-        raise ValueError("session_meta source must be 'pilot', 'learner' or 'controller', "
-                         f"not {session_meta['source']!r}")
+        raise ValueError(
+            "session_meta source must be 'pilot', 'learner' or 'controller', "
+            f"not {session_meta['source']!r}"
+        )
     started = datetime.fromtimestamp(start_ns / 1e9, tz=UTC).isoformat()
     out = {
         "task": json.dumps(session_meta["task"], sort_keys=True),
@@ -368,8 +370,9 @@ class SessionRecorder:
                 values[schemas.LEGS_TO_GO] = _r(sample.legs_to_go)
         if state_due:
             self._out.write("/airship/state", log_ns, _json(values))
-            self._rows.append([values[k] for k in _ROW_FIELDS]
-                              + [values.get(schemas.LEGS_TO_GO, 0.0)])
+            self._rows.append(
+                [values[k] for k in _ROW_FIELDS] + [values.get(schemas.LEGS_TO_GO, 0.0)]
+            )
         if pose_due:
             q = euler_to_quaternion(values["phi"], values["theta"], values["psi"])
             pose = _pose(values["x"], values["y"], values["z"], q)
@@ -435,16 +438,18 @@ def _open_part(path: Path) -> IO[bytes]:
     return open(path, "xb")
 
 
-def _transform(stamp: dict[str, int], parent: str, child: str,
-               pose: dict[str, Any]) -> dict[str, Any]:
+def _transform(
+    stamp: dict[str, int], parent: str, child: str, pose: dict[str, Any]
+) -> dict[str, Any]:
     """A foxglove.FrameTransform: the child frame's origin and axes in the parent frame,
     p_parent = R p_child + t."""
     return {"timestamp": stamp, "parent_frame_id": parent, "child_frame_id": child,
             "translation": pose["position"], "rotation": pose["orientation"]}  # fmt: skip
 
 
-def _transforms(stamp: dict[str, int], airship: dict[str, Any],
-                target: dict[str, Any]) -> dict[str, Any]:
+def _transforms(
+    stamp: dict[str, int], airship: dict[str, Any], target: dict[str, Any]
+) -> dict[str, Any]:
     """The /tf foxglove.FrameTransforms: world → ned, ned → airship, ned → target.
 
     ``airship`` and ``target`` are their NED poses (as in /airship/pose, /target/pose);

@@ -60,9 +60,13 @@ def test_state_features_are_the_ch6_states_relative_to_the_box() -> None:
     lon, lat = longitudinal_state(state, error), lateral_state(state, error)
     e = {k: error[:, i] for i, k in enumerate(ERROR_FIELDS)}
     s = {k: state[:, i] for i, k in enumerate(STATE_FIELDS)}
-    np.testing.assert_array_equal(lon, np.stack(
-        [-e["du"], -e["dw"], s["q"], s["theta"], e["dx"], e["dz"], 1 - np.cos(e["dpsi"])],
-        axis=1))
+    np.testing.assert_array_equal(
+        lon,
+        np.stack(
+            [-e["du"], -e["dw"], s["q"], s["theta"], e["dx"], e["dz"], 1 - np.cos(e["dpsi"])],
+            axis=1,
+        ),
+    )
     np.testing.assert_array_equal(lat, np.stack([e["dpsi"], -e["dr"]], axis=1))
 
 
@@ -98,34 +102,47 @@ def test_too_short_demonstration_is_refused() -> None:
         demonstration_transitions(demo, 0.5, 0.5)
 
 
-@pytest.mark.parametrize(("params", "match"), [
-    ({"decision_period_s": 0.0}, "decision_period_s"),
-    ({"hold_s": 1.0}, "hold_s"),
-    ({"replay_sweeps": 0}, "replay_sweeps"),
-    ({"longitudinal": {"h": -1.0}}, "longitudinal.h"),
-    ({"lateral": {"state_weights": [1.0]}}, "lateral.state_weights must have 2"),
-    ({"lateral": {"action_weights": [float("nan")]}}, "finite"),
-    ({"longitudinal": {"selector": "magic"}}, "selector"),
-    ({"lateral": {"trust_region": 0.9}}, "lateral.trust_region"),
-    ({"warp": 9}, "unknown learner parameter"),
-    ({"lateral": {"bandwidth": 1}}, "unknown lateral parameter"),
-])
+@pytest.mark.parametrize(
+    ("params", "match"),
+    [
+        ({"decision_period_s": 0.0}, "decision_period_s"),
+        ({"hold_s": 1.0}, "hold_s"),
+        ({"replay_sweeps": 0}, "replay_sweeps"),
+        ({"longitudinal": {"h": -1.0}}, "longitudinal.h"),
+        ({"lateral": {"state_weights": [1.0]}}, "lateral.state_weights must have 2"),
+        ({"lateral": {"action_weights": [float("nan")]}}, "finite"),
+        ({"longitudinal": {"selector": "magic"}}, "selector"),
+        ({"lateral": {"trust_region": 0.9}}, "lateral.trust_region"),
+        ({"warp": 9}, "unknown learner parameter"),
+        ({"lateral": {"bandwidth": 1}}, "unknown lateral parameter"),
+    ],
+)
 def test_absurd_parameters_are_refused_by_name(params: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         AirshipLearnerParams.from_dict(params)
 
 
 def test_params_round_trip_through_a_dict() -> None:
-    p = AirshipLearnerParams.from_dict({"decision_period_s": 0.5, "hold_s": 0.25,
-                                        "lateral": {"h": 0.7}})
+    p = AirshipLearnerParams.from_dict(
+        {"decision_period_s": 0.5, "hold_s": 0.25, "lateral": {"h": 0.7}}
+    )
     assert p.lateral.h == 0.7 and p.hold_s == 0.25
     assert AirshipLearnerParams.from_dict(p.as_dict()) == p
 
 
-@pytest.mark.parametrize(("field", "value"), [
-    ("capacity", 0), ("k", 1), ("k_select", 0), ("alpha", 0.0), ("gamma", 1.0), ("h", 2e3),
-    ("sparsify_distance", 10.0), ("action_weights", (-1.0,)),
-])
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("capacity", 0),
+        ("k", 1),
+        ("k_select", 0),
+        ("alpha", 0.0),
+        ("gamma", 1.0),
+        ("h", 2e3),
+        ("sparsify_distance", 10.0),
+        ("action_weights", (-1.0,)),
+    ],
+)
 def test_a_unit_and_its_lwrq_refuse_the_same_values_in_the_same_words(
     field: str, value: object
 ) -> None:
@@ -221,8 +238,10 @@ def test_weight_choice_finds_the_feature_the_actions_follow() -> None:
     # A's nearest is B (d^2 1.01 < 1.04) and B's is A: errors 1, 1, 0 -> mean 2/3 (x w_a);
     # B is unlike both others, so 1/3 is the least possible, reached when r weighs
     # enough that A and C pick each other (e.g. the spread weights with dpsi x 1/4)
-    demos = [Transitions(np.array([s]), np.array([[a]]), np.zeros(1), np.zeros((1, 2)))
-             for s, a in (([0.0, 0.0], 0.0), ([0.1, 1.0], 1.0), ([1.0, 0.2], 0.0))]
+    demos = [
+        Transitions(np.array([s]), np.array([[a]]), np.zeros(1), np.zeros((1, 2)))
+        for s, a in (([0.0, 0.0], 0.0), ([0.1, 1.0], 1.0), ([1.0, 0.2], 0.0))
+    ]
     base = replace(AirshipLearnerParams().lateral, state_weights=(1.0, 1.0))
     w_a = base.action_weights[0]
     weights, scores = choose_weights("lateral", demos, base)
@@ -255,8 +274,11 @@ def small_demos() -> list[Demonstration]:
             rows.append(st.as_array())
             errs.append([getattr(e, k) for k in ERROR_FIELDS])
         rows_a = np.array(rows)
-        out.append(Demonstration(task_id, rows_a[:, 0], rows_a, np.array(errs),
-                                 np.array(t_cmd), np.array(cmds)))
+        out.append(
+            Demonstration(
+                task_id, rows_a[:, 0], rows_a, np.array(errs), np.array(t_cmd), np.array(cmds)
+            )
+        )
     return out
 
 
@@ -286,12 +308,14 @@ def test_return_to_go_values_are_the_demonstrations_returns() -> None:
     from learner.airship.values import return_to_go
 
     demo = small_demos()[:1]
-    learner = AirshipLearner(AirshipLearnerParams.from_dict(
-        {"lateral": {"sparsify_distance": 0.0}}))
+    learner = AirshipLearner(
+        AirshipLearnerParams.from_dict({"lateral": {"sparsify_distance": 0.0}})
+    )
     learner.train(demo)
     lateral = learner.transitions(demo)["lateral"][0]
-    np.testing.assert_allclose(learner.lateral.values,
-                               return_to_go(lateral.R, learner.lateral.gamma), rtol=1e-12)
+    np.testing.assert_allclose(
+        learner.lateral.values, return_to_go(lateral.R, learner.lateral.gamma), rtol=1e-12
+    )
 
 
 def test_save_and_load_give_the_same_decisions(trained: AirshipLearner, tmp_path: Path) -> None:
@@ -308,8 +332,9 @@ def test_save_and_load_give_the_same_decisions(trained: AirshipLearner, tmp_path
 
 
 def test_trust_region_is_kept_through_save_and_load(tmp_path: Path) -> None:
-    learner = AirshipLearner(AirshipLearnerParams.from_dict(
-        {"longitudinal": {"trust_region": 0.05}}))
+    learner = AirshipLearner(
+        AirshipLearnerParams.from_dict({"longitudinal": {"trust_region": 0.05}})
+    )
     learner.save(tmp_path / "L")
     again = AirshipLearner.load(tmp_path / "L")
     assert isinstance(again.longitudinal, AirshipUnit) and isinstance(again.lateral, AirshipUnit)
@@ -361,16 +386,17 @@ def test_controller_holds_then_goes_neutral_and_learns_only_if_asked(
     values: list[np.ndarray] = []
     for learn in (False, True):
         learner = AirshipLearner(params, info=trained.info)
-        learner.units = {k: make_unit(k, getattr(params, k), learner.limits)
-                         for k in learner.units}
+        learner.units = {k: make_unit(k, getattr(params, k), learner.limits) for k in learner.units}
         for name, unit in learner.units.items():
             src = trained.units[name]
             unit.add(src.states, src.actions, src.values)
         before = len(learner.longitudinal)
         ctl = learner.controller(learn)
         err = TaskError(*map(float, error[0]))
-        out = [ctl.sticks(0.01 * i, AirshipState(*map(float, state[0] + 0.01 * i)), err)
-               for i in range(90)]
+        out = [
+            ctl.sticks(0.01 * i, AirshipState(*map(float, state[0] + 0.01 * i)), err)
+            for i in range(90)
+        ]
         assert ctl.decisions == 3  # t = 0, 0.3, 0.6 s
         (T_M, mu), (T_T,) = learner.decide(state[0], error[0])
         # the decided command as the whole-µs pulse widths of an RC frame (DESIGN.md §3)

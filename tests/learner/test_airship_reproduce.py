@@ -68,8 +68,8 @@ def test_mission_3d_numbers_measure_the_drift_beyond_the_descent_start_error() -
 
     t = np.arange(10.0)
     target = np.zeros((10, 4))
-    target[3:, 3] = -0.5   # the turn box reached at t = 3 s: the forward box appears
-    target[6:, 0] = 7.0    # the forward box reached at t = 6 s: the descent box appears
+    target[3:, 3] = -0.5  # the turn box reached at t = 3 s: the forward box appears
+    target[6:, 0] = 7.0  # the forward box reached at t = 6 s: the descent box appears
     state, error = np.zeros((10, 16)), np.zeros((10, 8))
     state[:, 3] = [-5.0, -5.0, -5.0, -5.0, -5.1, -5.3, -5.2, -4.0, -3.0, -3.0]  # z, m
     state[6, 7] = 0.17  # u at the forward box's entry, m/s

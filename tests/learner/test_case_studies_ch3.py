@@ -111,6 +111,6 @@ def test_discrete_policy_tracks_targets_on_the_continuous_ugv() -> None:
 
     tables, _ = train(DiscreteWorld(), seed=0)
     t, pos, tgt = track_targets(UGVWorld(period_s=0.3, pulse_s=0.1), tables[5000].best_duty)
-    ends = pos[10 :: 10]  # 10 moves per target
+    ends = pos[10::10]  # 10 moves per target
     np.testing.assert_allclose(ends, TRACKING_TARGETS, atol=1e-6)
     assert t[1] == pytest.approx(0.3)

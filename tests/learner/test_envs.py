@@ -31,9 +31,11 @@ def _sticks(seed: int, n: int) -> np.ndarray:
 
 def _replayed(actions: np.ndarray, period_s: float = 0.2):
     """A stick source for ``fly_sticks`` that holds ``actions[k]`` over [k·period, …)."""
+
     def sticks(t: float, state, error) -> tuple[float, float, float]:
         k = min(int(t / period_s + 1e-9), len(actions) - 1)
         return tuple(actions[k])
+
     return sticks
 
 
@@ -140,7 +142,7 @@ def test_info_carries_the_reward_terms_that_add_up_to_the_reward() -> None:
     # mission-3d's first leg is the turn: the later legs' costs, 7² + 2² (1/s), for 0.2 s
     assert terms["legs_to_go"] == pytest.approx(-(49.0 + 4.0) * 0.2, rel=1e-12)
     # the turn of −30° is the heading error: ∫ dψ² dt over the first 0.2 s ≈ (π/6)² 0.2
-    assert terms["dpsi"] == pytest.approx(-(np.pi / 6) ** 2 * 0.2, rel=0.01)
+    assert terms["dpsi"] == pytest.approx(-((np.pi / 6) ** 2) * 0.2, rel=0.01)
     assert info["state"].shape == (16,) and info["error"].shape == (8,)
 
 
@@ -166,8 +168,9 @@ def test_normalised_sticks_span_the_stick_range() -> None:
     np.testing.assert_array_equal(env.action(np.array([-1.0, 0.0, 1.0])), [1000, 1500, 2000])
     np.testing.assert_array_equal(env.action(np.array([-3.0, 0.5, 9.0])), [1000, 1750, 2000])
     sticks = np.array([1234.0, 1500.0, 1999.0])
-    np.testing.assert_allclose(env.action(NormalisedSticks.sticks_to_action(sticks)), sticks,
-                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        env.action(NormalisedSticks.sticks_to_action(sticks)), sticks, rtol=0, atol=1e-12
+    )
 
 
 def test_rgb_array_shows_the_box_and_the_airship() -> None:
@@ -189,8 +192,10 @@ def test_rgb_array_shows_the_box_and_the_airship() -> None:
 def trained() -> tuple[AirshipLearner, list]:
     from server.learning.training import load_demonstration
 
-    demos = [load_demonstration(BUNDLED / f"{rid}.mcap")
-             for rid in ("demo-waypoint-z-1_0", "demo-waypoint-psi-45")]
+    demos = [
+        load_demonstration(BUNDLED / f"{rid}.mcap")
+        for rid in ("demo-waypoint-z-1_0", "demo-waypoint-psi-45")
+    ]
     learner = AirshipLearner()
     learner.train(demos)
     return learner, demos

@@ -143,8 +143,9 @@ def test_compiled_selection_equals_the_reference_on_a_trained_airship_unit() -> 
     rows = rng.choice(len(unit), 30, replace=False)
     states, actions = unit.states[rows], unit.actions[rows]
     span = unit.action_high - unit.action_low
-    shifted = np.clip(actions + rng.uniform(-0.05, 0.05, actions.shape) * span,
-                      unit.action_low, unit.action_high)
+    shifted = np.clip(
+        actions + rng.uniform(-0.05, 0.05, actions.shape) * span, unit.action_low, unit.action_high
+    )
     got = unit.explain(states, shifted)
     ref = unit.lwr.predict_reference(unit.lwr.scale(np.column_stack([states, shifted])))
     np.testing.assert_array_equal(got.source, ref.source)
@@ -200,11 +201,13 @@ def test_compiled_nearest_state_equals_the_reference_on_a_trained_unit(
         unit.select_radius = select_radius
         states = unit.states
         rows = rng.choice(len(unit), min(40, len(unit)), replace=False)
-        queries = np.concatenate([
-            states[rows],
-            states[rows] + rng.normal(0, 0.02, (rows.size, unit.state_dim)),
-            rng.normal(0, 3, (10, unit.state_dim)),
-        ])
+        queries = np.concatenate(
+            [
+                states[rows],
+                states[rows] + rng.normal(0, 0.02, (rows.size, unit.state_dim)),
+                rng.normal(0, 3, (10, unit.state_dim)),
+            ]
+        )
         dup = unit.lwr.features[rows[:10]].copy()
         dup[:, unit.state_dim :] += 0.1  # same states, other actions, the same values
         for stage in ("trained", "ties", "dropped"):

@@ -19,8 +19,9 @@ BUNDLED = Path(__file__).resolve().parents[2] / "recordings"
 def test_return_to_go_hand_worked() -> None:
     # γ = 0.5, R = (-1, -2, -0.5): tail = -0.5 / 0.5 = -1; G2 = -0.5 + 0.5 (-1) = -1;
     # G1 = -2 + 0.5 (-1) = -2.5; G0 = -1 + 0.5 (-2.5) = -2.25
-    np.testing.assert_allclose(return_to_go(np.array([-1.0, -2.0, -0.5]), 0.5),
-                               [-2.25, -2.5, -1.0], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        return_to_go(np.array([-1.0, -2.0, -0.5]), 0.5), [-2.25, -2.5, -1.0], rtol=0, atol=1e-15
+    )
 
 
 def test_return_to_go_of_a_constant_reward_is_the_geometric_series() -> None:
@@ -38,8 +39,10 @@ def test_return_to_go_refuses_gamma_one() -> None:
 def learner() -> AirshipLearner:
     from server.learning.training import load_demonstration
 
-    demos = [load_demonstration(BUNDLED / f"{rid}.mcap")
-             for rid in ("demo-waypoint-xp3_5", "demo-waypoint-xp7_0")]
+    demos = [
+        load_demonstration(BUNDLED / f"{rid}.mcap")
+        for rid in ("demo-waypoint-xp3_5", "demo-waypoint-xp7_0")
+    ]
     trained = AirshipLearner()
     trained.train(demos)
     return trained
@@ -59,7 +62,8 @@ def test_flight_is_the_studios_mission_flight(learner: AirshipLearner) -> None:
 
 
 def test_practice_curve_never_goes_down_and_the_practised_learner_flies_it(
-        learner: AirshipLearner) -> None:
+    learner: AirshipLearner,
+) -> None:
     before = fly(learner, SHORT).return_
     practised, result = practise(learner, SHORT, PracticeParams(flights=6, seed=3, offset=0.3))
     assert result.imitation_return == before
@@ -78,8 +82,15 @@ def test_practice_curve_never_goes_down_and_the_practised_learner_flies_it(
 
 
 def test_practice_params_are_checked() -> None:
-    for bad in ({"flights": 0}, {"flights": 201}, {"offset": 0.0}, {"offset": 0.6},
-                {"window_s": (3.0, 1.0)}, {"window_s": (0.0, 1.0)}, {"seed": -1}):
+    for bad in (
+        {"flights": 0},
+        {"flights": 201},
+        {"offset": 0.0},
+        {"offset": 0.6},
+        {"window_s": (3.0, 1.0)},
+        {"window_s": (0.0, 1.0)},
+        {"seed": -1},
+    ):
         with pytest.raises(ValueError):
             PracticeParams(**bad)  # type: ignore[arg-type]
 
@@ -91,11 +102,16 @@ def test_a_practice_flights_pairs_supersede_the_stored_pairs_at_their_states() -
     # At (0.1, 0) the old pair (value 0) would win the exact tie by its value; it is
     # removed, so the learner flies the practice flight's action there again.
     learner = AirshipLearner()
-    learner.add_transitions("lateral", np.array([[0.1, 0.0], [0.5, 0.0]]),
-                            np.array([[0.05], [0.02]]), np.zeros(2))
-    learner.add_transitions("lateral", np.array([[0.1, -0.0], [0.2, 0.0]]),
-                            np.array([[-0.05], [0.0]]), np.array([-1.0, -1.0]),
-                            sparsify=False)
+    learner.add_transitions(
+        "lateral", np.array([[0.1, 0.0], [0.5, 0.0]]), np.array([[0.05], [0.02]]), np.zeros(2)
+    )
+    learner.add_transitions(
+        "lateral",
+        np.array([[0.1, -0.0], [0.2, 0.0]]),
+        np.array([[-0.05], [0.0]]),
+        np.array([-1.0, -1.0]),
+        sparsify=False,
+    )
     assert len(learner.lateral) == 3
     action, value = learner.lateral.best_action(np.array([0.1, 0.0]))
     assert action[0] == -0.05 and value == pytest.approx(-200.0, rel=1e-12)

@@ -137,6 +137,7 @@ def test_compass_search_moves_to_better_actions_and_halves_its_step() -> None:
     """Q = -|a - (0.3, 0)|^2 from a = (0, 0), axis offsets 0.2: round 1 moves to
     (0.2, 0) (Q -0.01), round 2 finds nothing better (0.4: -0.01 is not more),
     round 3 with offsets 0.1 moves to (0.3, 0), Q = 0 (hand-worked)."""
+
     def q_of(a: np.ndarray) -> np.ndarray:
         return -np.sum((a - np.array([0.3, 0.0])) ** 2, axis=1)
 

@@ -21,9 +21,15 @@ import pytest
 
 #: Debian's Chromium, driven by Playwright without a browser download
 CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run",
-                 "--disable-quic"]
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-quic",
+]
 
 
 #: the base URL of TestClient: a loopback Host, as a browser on this machine sends
@@ -64,14 +70,16 @@ class Served:
     #: reads the rest of the output into ``output``, so the server log never fills the pipe
     drain: threading.Thread | None = None
 
-    def call(self, method: str, path: str, body: Any = None,
-             token: str | None = None) -> tuple[int, Any]:
+    def call(
+        self, method: str, path: str, body: Any = None, token: str | None = None
+    ) -> tuple[int, Any]:
         headers = {"Content-Type": "application/json"}
         if token or self.token:
             headers["Authorization"] = f"Bearer {token or self.token}"
         data = None if body is None else json.dumps(body).encode()
-        req = urllib.request.Request(f"http://127.0.0.1:{self.port}{path}", data=data,
-                                     method=method, headers=headers)
+        req = urllib.request.Request(
+            f"http://127.0.0.1:{self.port}{path}", data=data, method=method, headers=headers
+        )
         try:
             with urllib.request.urlopen(req, timeout=10) as res:
                 return res.status, json.loads(res.read() or b"null")
@@ -90,15 +98,35 @@ class Served:
         return took
 
 
-def start_studio(tmp_path: Path, *extra: str, host: str = "127.0.0.1",
-                 env: dict[str, str] | None = None) -> Served:
+def start_studio(
+    tmp_path: Path, *extra: str, host: str = "127.0.0.1", env: dict[str, str] | None = None
+) -> Served:
     """Start the studio the way a user does and wait for /api/health."""
     port, viser_port = free_port(), free_port()
-    cmd = [sys.executable, "-m", "server.cli", "serve", "--host", host, "--port", str(port),
-           "--viser-port", str(viser_port), "--recordings", str(tmp_path / "recordings"),
-           "--calibration", str(tmp_path / "calibration.json"), *extra]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env={**os.environ, **(env or {})})
+    cmd = [
+        sys.executable,
+        "-m",
+        "server.cli",
+        "serve",
+        "--host",
+        host,
+        "--port",
+        str(port),
+        "--viser-port",
+        str(viser_port),
+        "--recordings",
+        str(tmp_path / "recordings"),
+        "--calibration",
+        str(tmp_path / "calibration.json"),
+        *extra,
+    ]
+    proc = subprocess.Popen(
+        cmd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env={**os.environ, **(env or {})},
+    )
     served = Served(proc, port, viser_port, url="")
     deadline = time.monotonic() + 60
     assert proc.stdout is not None

@@ -24,7 +24,8 @@ PACKAGE = "@foxglove/schemas"
 VERSION = "2.1.0"
 #: the registry's ``dist.integrity`` of that release
 INTEGRITY = (
-    "sha512-Av19oG2AdRG5k/36iR/44bRrQB8fI7B5kad1gamXg9morMzklYlhl9+s578eXCR/V8RIeUo+zoUIf1UUt6gyZQ=="
+    "sha512-Av19oG2AdRG5k/36iR/44bRrQB8fI7B5kad1gamXg9morMzklYlhl9"
+    "+s578eXCR/V8RIeUo+zoUIf1UUt6gyZQ=="
 )
 #: the schemas the studio writes (schemas.TOPICS), by their export name
 NAMES = ("PoseInFrame", "SceneUpdate", "FrameTransforms")

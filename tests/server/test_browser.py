@@ -159,6 +159,7 @@ def test_physics_keeps_real_time_with_browser_and_hard_polling(page: Any, served
     threads = [threading.Thread(target=hammer, daemon=True) for _ in range(4)]
     for t in threads:
         t.start()
+
     def sample() -> tuple[float, dict[str, Any]]:
         """(wall time at the middle of the request, status); the request itself is slow
         under load, so its midpoint bounds when the server read its snapshot."""
@@ -178,8 +179,10 @@ def test_physics_keeps_real_time_with_browser_and_hard_polling(page: Any, served
     ratio = (f1["sim"]["t"] - f0["sim"]["t"]) / (w1 - w0)
     # the same from the server's own clock: when each snapshot was published
     server_ratio = (f1["sim"]["t"] - f0["sim"]["t"]) / (f1["flight_wall_s"] - f0["flight_wall_s"])
-    print(f"sim/wall = {ratio:.4f} (server clock {server_ratio:.4f}) with {calls[0]} polls; "
-          f"skipped steps {f1['skipped_steps']}")
+    print(
+        f"sim/wall = {ratio:.4f} (server clock {server_ratio:.4f}) with {calls[0]} polls; "
+        f"skipped steps {f1['skipped_steps']}"
+    )
     assert calls[0] > 100  # the API was really being hammered
     assert abs(ratio - 1.0) < 0.02, f"sim/wall = {ratio:.4f}"
     assert abs(server_ratio - 1.0) < 0.02, f"sim/wall (server clock) = {server_ratio:.4f}"
@@ -193,8 +196,9 @@ def test_sigterm_stops_within_3_s_with_browser_and_event_stream(page: Any, serve
     code, job = served.call("POST", "/api/training", {"recordings": [listing[0]["id"]]})
     assert code == 202, job
     stream = socket.create_connection(("127.0.0.1", served.port))
-    stream.sendall(f"GET /api/jobs/{job['job_id']}/events HTTP/1.1\r\n"
-                   "Host: 127.0.0.1\r\n\r\n".encode())
+    stream.sendall(
+        f"GET /api/jobs/{job['job_id']}/events HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n".encode()
+    )
     head = stream.recv(4096)
     assert b"200" in head.split(b"\r\n", 1)[0] and b"text/event-stream" in head
     # a slow client that never finishes its request, plus the browser's open websocket

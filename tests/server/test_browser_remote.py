@@ -57,8 +57,9 @@ def test_token_printed_and_required(remote: Served) -> None:
         with pytest.raises(urllib.error.HTTPError) as info:
             urllib.request.urlopen(f"http://127.0.0.1:{remote.port}{path}", timeout=10)
         assert info.value.code == 401
-    with urllib.request.urlopen(f"http://127.0.0.1:{remote.port}/viser/?token={TOKEN}",
-                                timeout=10) as res:
+    with urllib.request.urlopen(
+        f"http://127.0.0.1:{remote.port}/viser/?token={TOKEN}", timeout=10
+    ) as res:
         assert res.status == 200 and b"<html" in res.read(2000).lower()
 
 

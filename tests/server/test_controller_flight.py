@@ -33,29 +33,37 @@ def test_controller_flies_the_live_task_and_the_pilot_takes_over(tmp_path: Path)
     runner = JobRunner(settings.jobs_dir)
     runner.start()
     try:
-        _fly_live(client_of=lambda: TestClient(create_app(settings, studio, jobs=runner),
-                                               base_url=LOCAL),
-                  studio=studio, clock=clock, rec=rec, headless=headless)
+        _fly_live(
+            client_of=lambda: TestClient(create_app(settings, studio, jobs=runner), base_url=LOCAL),
+            studio=studio,
+            clock=clock,
+            rec=rec,
+            headless=headless,
+        )
     finally:
         runner.shutdown()
 
 
 def _fly_live(client_of: Any, studio: Any, clock: FakeClock, rec: Path, headless: Any) -> None:
     with client_of() as client:
-        for body, code in (({"task": "no-such-task", "input": "controller"}, 404),
-                           ({"task": {"kind": "waypoint"}, "input": "controller"}, 422),
-                           ({"task": "waypoint-psi-45", "input": "controller",
-                             "takeover": "learner"}, 422)):
+        for body, code in (
+            ({"task": "no-such-task", "input": "controller"}, 404),
+            ({"task": {"kind": "waypoint"}, "input": "controller"}, 422),
+            ({"task": "waypoint-psi-45", "input": "controller", "takeover": "learner"}, 422),
+        ):
             bad = client.post("/api/flight/start", json=body)
             assert bad.status_code == code, bad.text
             assert client.get("/api/flight").json()["state"] == "idle"
 
-        r = client.post("/api/flight/start", json={"task": "waypoint-psi-45",
-                                                   "input": "controller", "takeover": "api"})
+        r = client.post(
+            "/api/flight/start",
+            json={"task": "waypoint-psi-45", "input": "controller", "takeover": "api"},
+        )
         assert r.status_code == 201, r.text
         ctrl_rec = r.json()["recording_id"]
-        busy = client.post("/api/flight/start", json={"task": "waypoint-psi-45",
-                                                      "input": "controller"})
+        busy = client.post(
+            "/api/flight/start", json={"task": "waypoint-psi-45", "input": "controller"}
+        )
         assert busy.status_code == 409
 
         def tick(seconds: float) -> None:
@@ -74,8 +82,7 @@ def _fly_live(client_of: Any, studio: Any, clock: FakeClock, rec: Path, headless
         assert status["sim"]["psi"] == pytest.approx(same.psi, abs=1e-9)
         assert status["sim"]["y"] == pytest.approx(same.y, abs=1e-9)
         t_takeover = t
-        client.put("/api/flight/sticks", json={"pwm": {"main": 1000, "tilt": 1500,
-                                                       "tail": 1600}})
+        client.put("/api/flight/sticks", json={"pwm": {"main": 1000, "tilt": 1500, "tail": 1600}})
         tick(2.0)
         status = client.get("/api/flight").json()
         assert status["input"] == "api" and status["pilot_input"]["pwm"] == [1000, 1500, 1600]

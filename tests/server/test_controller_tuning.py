@@ -15,8 +15,21 @@ from sim.controller import Gains, hand_gains
 def test_the_same_seed_gives_the_same_search(tmp_path: Path) -> None:
     out = tmp_path / "gains.json"
     out.write_text(json.dumps({"families": {}}))
-    assert main(["--family", "waypoint-z", "--flights", str(1 + POPSIZE), "--seed", "3",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "--family",
+                "waypoint-z",
+                "--flights",
+                str(1 + POPSIZE),
+                "--seed",
+                "3",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     entry = json.loads(out.read_text())["families"]["waypoint-z"]
     again = tune("waypoint-z", 1 + POPSIZE, seed=3)
     assert again.gains == Gains.from_dict(entry["gains"]) and again.return_ == entry["return"]

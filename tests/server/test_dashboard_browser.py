@@ -55,16 +55,18 @@ def row(page: Any, rid: str) -> Any:
 
 
 def shown_ids(page: Any) -> list[str]:
-    return list(page.eval_on_selector_all("#rec-section tbody tr",
-                                          "rs => rs.map(r => r.dataset.id)"))
+    return list(
+        page.eval_on_selector_all("#rec-section tbody tr", "rs => rs.map(r => r.dataset.id)")
+    )
 
 
 def text(page: Any, selector: str) -> str:
     return str(page.locator(selector).inner_text())
 
 
-def test_a_tagged_filtered_ticked_dataset_trains_the_learner(page: Any, served: Served,
-                                                             folder: Path) -> None:
+def test_a_tagged_filtered_ticked_dataset_trains_the_learner(
+    page: Any, served: Served, folder: Path
+) -> None:
     assert sorted(shown_ids(page)) == sorted([TURN, CLIMB, BAD])
     assert all(row(page, r).locator("input.rec-use").is_checked() for r in (TURN, CLIMB, BAD))
     mcap = (folder / f"{BAD}.mcap").read_bytes()
@@ -81,7 +83,8 @@ def test_a_tagged_filtered_ticked_dataset_trains_the_learner(page: Any, served: 
     row(page, TURN).locator("button.rec-note-btn").click()
     page.wait_for_function(
         f"document.querySelector('tr[data-id=\"{TURN}\"] .rec-note')?.textContent"
-        ".includes('steady turn')")
+        ".includes('steady turn')"
+    )
 
     # filters: by task (the catalogue id), by pilot, by source
     page.select_option("#rec-filter-task", "waypoint-psi-45")
@@ -104,7 +107,8 @@ def test_a_tagged_filtered_ticked_dataset_trains_the_learner(page: Any, served: 
     page.click("#learn-train")
     page.wait_for_function(
         "document.querySelector('#learn-message').textContent.startsWith('trained')",
-        timeout=180_000)
+        timeout=180_000,
+    )
     assert text(page, "#learn-message").endswith("on 2 recordings")
     learner_id = page.locator("#learn-learner").input_value()
     status, learner = served.call("GET", f"/api/learners/{learner_id}")
@@ -140,20 +144,26 @@ def test_the_typed_spec_and_the_list_are_one_choice(page: Any, served: Served) -
     assert "not in the box at the end · in the box for 0.0 s" in card
 
     jobs = len(served.call("GET", "/api/jobs")[1])
-    for typed, error in (('{"kind": "waypoint", "x": ', "task spec is not JSON"),
-                         ('{"kind": "warp"}', "task spec: kind must be")):
+    for typed, error in (
+        ('{"kind": "waypoint", "x": ', "task spec is not JSON"),
+        ('{"kind": "warp"}', "task spec: kind must be"),
+    ):
         page.select_option("#task", "typed")
         page.fill("#task-spec", typed)
         page.click("#start")
-        page.wait_for_function(f"document.querySelector('#message').textContent.includes({error!r})")
+        page.wait_for_function(
+            f"document.querySelector('#message').textContent.includes({error!r})"
+        )
         start_error = text(page, "#message")
         page.click("#learn-mission")
         page.wait_for_function(
-            f"document.querySelector('#learn-message').textContent.includes({error!r})")
+            f"document.querySelector('#learn-message').textContent.includes({error!r})"
+        )
         assert text(page, "#learn-message") == f"mission: {start_error}"
         page.click("#learn-fly")
         page.wait_for_function(
-            "document.querySelector('#learn-message').textContent.startsWith('learner flight')")
+            "document.querySelector('#learn-message').textContent.startsWith('learner flight')"
+        )
         assert text(page, "#learn-message") == f"learner flight: {start_error}"
         assert start_error.count("task spec") == 1  # no doubled prefix
     assert len(served.call("GET", "/api/jobs")[1]) == jobs  # no mission was queued
@@ -169,8 +179,10 @@ def test_replay_roles_are_chosen_not_taken_from_the_list(page: Any, served: Serv
     page.click("#rec-replay-btn")
     page.locator("#rec-replay").wait_for(state="visible")
     replay = served.call("GET", "/api/replay")[1]
-    assert [(r["id"], r["role"]) for r in replay["recordings"]] == [(later, "pilot"),
-                                                                   (first, "ghost")]
+    assert [(r["id"], r["role"]) for r in replay["recordings"]] == [
+        (later, "pilot"),
+        (first, "ghost"),
+    ]
     assert "▮▮" in text(page, "#rec-play")  # pause: a glyph the page's fonts have
     page.click("#rec-stop")
     page.locator("#rec-replay").wait_for(state="hidden")
@@ -209,15 +221,18 @@ def test_results_and_errors_read_cleanly(page: Any, served: Served, tmp_path: Pa
     # the calibration's numbers fit their fields (not cut to "150" of 1500)
     page.click("#serial-section summary")
     clipped = page.eval_on_selector_all(
-        "#cal-table input[type=number]", "es => es.filter(e => e.scrollWidth > e.clientWidth)"
-        ".map(e => e.dataset.stick + '.' + e.dataset.field)")
+        "#cal-table input[type=number]",
+        "es => es.filter(e => e.scrollWidth > e.clientWidth)"
+        ".map(e => e.dataset.stick + '.' + e.dataset.field)",
+    )
     assert page.locator("#cal-table input[type=number]").count() == 15 and clipped == []
     page.click("#serial-section summary")
     garbage = tmp_path / "not a flight.mcap"
     garbage.write_bytes(b"\x89MCAP0\r\n" + b"garbage" * 100)
     page.set_input_files("#rec-upload", str(garbage))
     page.wait_for_function(
-        "document.querySelector('#rec-message').textContent.startsWith('upload of')")
+        "document.querySelector('#rec-message').textContent.startsWith('upload of')"
+    )
     said = text(page, "#rec-message")
     assert said.startswith("upload of not a flight.mcap refused: not kept:")
     assert ".upload" not in said and "the upload" in said

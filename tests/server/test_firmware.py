@@ -62,14 +62,16 @@ def rig(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[SimBoard, Se
 
 
 def fly(served: Served) -> None:
-    code, body = served.call("POST", "/api/flight/start",
-                             {"task": "waypoint-x+7.0", "input": "serial", "pilot": "rc"})
+    code, body = served.call(
+        "POST", "/api/flight/start", {"task": "waypoint-x+7.0", "input": "serial", "pilot": "rc"}
+    )
     assert code == 201, body
 
 
 def tx_after(board: SimBoard, wall_s: float, skip: int = 0) -> tuple[float, bytes]:
     """The first line the board sent after ``wall_s`` (after ``skip`` more): its wall
     time and the line."""
+
     def sent() -> list[Tx]:
         return [t for t in board.tx if t.wall_s > wall_s]
 
@@ -80,8 +82,9 @@ def tx_after(board: SimBoard, wall_s: float, skip: int = 0) -> tuple[float, byte
 
 
 @pytest.mark.parametrize("gap_us", [0, 4, 8])
-def test_widths_arrive_as_the_applied_sticks(rig: tuple[SimBoard, Served, Path],
-                                             gap_us: int) -> None:
+def test_widths_arrive_as_the_applied_sticks(
+    rig: tuple[SimBoard, Served, Path], gap_us: int
+) -> None:
     """Every channel at 1000–2000 µs: the line the sketch sends is within TOL_US of the
     pulses, and the studio applies exactly that line. The old sketch (micros() in a long
     interrupt) was 14–18 µs off at an 8 µs gap."""
@@ -100,8 +103,9 @@ def test_widths_arrive_as_the_applied_sticks(rig: tuple[SimBoard, Served, Path],
             status = wait_for(served, lambda s, f=sent: tuple(s["pilot_input"]["pwm"]) == f)
             pi = status["pilot_input"]
             assert pi["link_ok"]
-            assert (pi["thrust_main_cmd"], pi["tilt_cmd"], pi["thrust_tail_cmd"]) == \
-                pytest.approx(applied_command(pi["pwm"]), abs=1e-12)
+            assert (pi["thrust_main_cmd"], pi["tilt_cmd"], pi["thrust_tail_cmd"]) == pytest.approx(
+                applied_command(pi["pwm"]), abs=1e-12
+            )
         assert served.call("GET", "/api/flight")[1]["link"]["malformed"] == malformed
     finally:
         served.call("POST", "/api/flight/stop")
@@ -109,15 +113,17 @@ def test_widths_arrive_as_the_applied_sticks(rig: tuple[SimBoard, Served, Path],
 
 
 #: the sweep: (seconds from its start, throttle ch3, rudder ch4), elevator centred
-SWEEP = [(0.0, 1000, 1500)] + [(0.2 + 0.1 * k, 1200 + 100 * k, 1500 if k < 2 else 1800)
-                               for k in range(8)]
+SWEEP = [(0.0, 1000, 1500)] + [
+    (0.2 + 0.1 * k, 1200 + 100 * k, 1500 if k < 2 else 1800) for k in range(8)
+]
 SWEEP_S = 2.5
 #: a physics step, s: when a frame that arrived is applied
 STEP_S = 0.01
 
 
-def run_sweep(served: Served, recordings: Path, set_sticks: Callable[[int, int], None]
-              ) -> Recording:
+def run_sweep(
+    served: Served, recordings: Path, set_sticks: Callable[[int, int], None]
+) -> Recording:
     """Fly SWEEP; returns the flight's recording."""
     set_sticks(1000, 1500)
     time.sleep(0.1)
@@ -154,8 +160,7 @@ def test_a_stick_sweep_flies_as_through_the_pty_path(rig: tuple[SimBoard, Served
     fake = FakeArduino(tmp / "ttyFAKE")
     try:
         on_board = run_sweep(served, tmp / "recordings", board_sticks)
-        code, _ = served.call("PUT", "/api/flight/serial",
-                              {"port": str(fake.link), "baud": 115200})
+        code, _ = served.call("PUT", "/api/flight/serial", {"port": str(fake.link), "baud": 115200})
         assert code == 200
         wait_for(served, lambda s: s["link"]["ok"] and s["link"]["port"] == str(fake.link))
 
@@ -189,17 +194,24 @@ def test_a_stick_sweep_flies_as_through_the_pty_path(rig: tuple[SimBoard, Served
         late = np.interp(t_board[keep] + shift, t_pty, on_pty.state[:, col])
         value = on_board.state[keep, col]
         assert np.all((early - 1e-6 <= value) & (value <= late + 1e-6)), (
-            STATE_FIELDS[col], shift, np.max(early - value), np.max(value - late))
+            STATE_FIELDS[col],
+            shift,
+            np.max(early - value),
+            np.max(value - late),
+        )
 
 
 def test_receiver_off_silences_the_sketch_then_failsafe_and_recovery(
-        rig: tuple[SimBoard, Served, Path]) -> None:
+    rig: tuple[SimBoard, Served, Path],
+) -> None:
     board, served, _ = rig
     board.set_widths(*STEADY)
     fly(served)
     try:
-        flying = wait_for(served, lambda s: s["pilot_input"]["link_ok"]
-                          and tuple(s["pilot_input"]["pwm"]) == STEADY)
+        flying = wait_for(
+            served,
+            lambda s: s["pilot_input"]["link_ok"] and tuple(s["pilot_input"]["pwm"]) == STEADY,
+        )
         tilt = flying["pilot_input"]["tilt_cmd"]
         n_last = len(board.last)
         assert board.send("off") == "ok"
@@ -224,8 +236,11 @@ def test_receiver_off_silences_the_sketch_then_failsafe_and_recovery(
         on = time.monotonic()
         on_sim = float(board.send("stat").split()[1].split("=")[1])  # sim_s, just before
         assert board.send("on") == "ok"
-        back = wait_for(served, lambda s: s["pilot_input"]["link_ok"]
-                        and tuple(s["pilot_input"]["pwm"]) == STEADY, timeout_s=3.0)
+        back = wait_for(
+            served,
+            lambda s: s["pilot_input"]["link_ok"] and tuple(s["pilot_input"]["pwm"]) == STEADY,
+            timeout_s=3.0,
+        )
         assert back["state"] == "flying" and back["pilot_input"]["thrust_main_cmd"] > 0
         board.wait_for("a line", lambda: board.tx[-1].wall_s > on)
         with board._cond:
@@ -240,7 +255,8 @@ def test_receiver_off_silences_the_sketch_then_failsafe_and_recovery(
 
 
 def test_glitches_are_rejected_by_the_sketch_never_applied(
-        rig: tuple[SimBoard, Served, Path]) -> None:
+    rig: tuple[SimBoard, Served, Path],
+) -> None:
     """A 300 µs and a 3000 µs pulse and a missing pulse (one frame, three frames): the
     sketch keeps the last valid width; a channel missing longer than STALE_S silences
     it (no line, no failsafe that short). The studio applies only STEADY."""

@@ -134,7 +134,7 @@ def test_recorder_gets_every_step_and_is_finished_once() -> None:
         loop.tick()
         clock.advance(0.01)
     summary = loop.stop()
-    (rid, meta, rec), = recorders
+    ((rid, meta, rec),) = recorders
     assert rid == recording_id == summary.recording_id
     assert meta["pilot"] == "ada" and meta["source"] == "pilot" and meta["input"] == "api"
     assert meta["task"] == {"kind": "waypoint", "psi_deg": 45.0}
@@ -187,8 +187,9 @@ def test_throttle_up_flies_forward_headless() -> None:
 C = np.diag([1.0, -1.0, -1.0])  # NED -> Z-up scene: rotation by pi about x
 
 
-@pytest.mark.parametrize("phi,theta,psi", [(0.0, 0.0, math.pi / 2), (0.1, -0.2, 0.7),
-                                           (-0.5, 0.3, -2.8)])
+@pytest.mark.parametrize(
+    "phi,theta,psi", [(0.0, 0.0, math.pi / 2), (0.1, -0.2, 0.7), (-0.5, 0.3, -2.8)]
+)
 def test_scene_rotation_matches_scipy(phi: float, theta: float, psi: float) -> None:
     """Reference: scipy's intrinsic 'ZYX' Euler rotation (3-2-1, Eq. 5.13), conjugated by C."""
     _, wxyz = ned_to_scene_pose(0.0, 0.0, 0.0, phi, theta, psi)

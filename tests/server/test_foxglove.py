@@ -95,8 +95,9 @@ def _tree(tf: dict[str, Any]) -> dict[str, tuple[str, Rotation, np.ndarray]]:
     return out
 
 
-def _to_world(tree: dict[str, tuple[str, Rotation, np.ndarray]], frame: str,
-              p: np.ndarray) -> np.ndarray:
+def _to_world(
+    tree: dict[str, tuple[str, Rotation, np.ndarray]], frame: str, p: np.ndarray
+) -> np.ndarray:
     while frame != WORLD_FRAME:
         parent, rot, t = tree[frame]
         p, frame = rot.apply(p) + t, parent

@@ -29,8 +29,9 @@ def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Served]:
     s.stop()
 
 
-def raw(port: int, head: str, body: bytes = b"",
-        host: str | None = None) -> tuple[int, dict[str, str], Any]:
+def raw(
+    port: int, head: str, body: bytes = b"", host: str | None = None
+) -> tuple[int, dict[str, str], Any]:
     """Send ``head`` (request line and headers, no Host unless ``host``) and ``body`` as
     given; (status, headers, JSON body or text)."""
     lines = [head.rstrip("\r\n")]
@@ -85,30 +86,44 @@ def test_cross_site_text_plain_stop_is_refused_and_the_flight_goes_on(served: Se
     code, _ = served.call("POST", "/api/flight/start", {"task": "waypoint-x+7.0", "input": "api"})
     assert code == 201
     try:
-        status, _, body = raw(served.port, "POST /api/flight/stop HTTP/1.1\r\n"
-                              "Origin: http://attacker.example\r\nContent-Type: text/plain")
+        status, _, body = raw(
+            served.port,
+            "POST /api/flight/stop HTTP/1.1\r\n"
+            "Origin: http://attacker.example\r\nContent-Type: text/plain",
+        )
         assert status == 403 and "attacker.example" in body["detail"]
-        status, _, body = raw(served.port, "POST /api/flight/stop HTTP/1.1\r\n"
-                              "Content-Type: text/plain", b"{}")  # no Origin: still a simple form
+        status, _, body = raw(
+            served.port, "POST /api/flight/stop HTTP/1.1\r\nContent-Type: text/plain", b"{}"
+        )  # no Origin: still a simple form
         assert status == 415 and "application/json" in body["detail"]
-        status, _, _ = raw(served.port, "POST /api/flight/stop HTTP/1.1\r\n"
-                           "Sec-Fetch-Site: cross-site")
+        status, _, _ = raw(
+            served.port, "POST /api/flight/stop HTTP/1.1\r\nSec-Fetch-Site: cross-site"
+        )
         assert status == 403
         assert state(served) == "flying"
-        status, _, _ = raw(served.port, "POST /api/flight/stop HTTP/1.1\r\n"
-                           f"Origin: http://127.0.0.1:{served.port}")  # the dashboard itself
+        status, _, _ = raw(
+            served.port, f"POST /api/flight/stop HTTP/1.1\r\nOrigin: http://127.0.0.1:{served.port}"
+        )  # the dashboard itself
         assert status == 200 and state(served) == "idle"
     finally:
         served.call("POST", "/api/flight/stop")
 
 
-@pytest.mark.parametrize("extra", ["Origin: http://attacker.example\r\nContent-Type: "
-                                   "application/octet-stream", "Content-Type: text/plain",
-                                   "Content-Type: multipart/form-data; boundary=x"])
+@pytest.mark.parametrize(
+    "extra",
+    [
+        "Origin: http://attacker.example\r\nContent-Type: application/octet-stream",
+        "Content-Type: text/plain",
+        "Content-Type: multipart/form-data; boundary=x",
+    ],
+)
 def test_cross_site_upload_is_refused_and_nothing_is_stored(served: Served, extra: str) -> None:
     before = served.call("GET", "/api/recordings")[1]
-    status, _, _ = raw(served.port, f"POST /api/recordings?id=planted HTTP/1.1\r\n{extra}",
-                       b"\x89MCAP0\r\n" + b"x" * 100)
+    status, _, _ = raw(
+        served.port,
+        f"POST /api/recordings?id=planted HTTP/1.1\r\n{extra}",
+        b"\x89MCAP0\r\n" + b"x" * 100,
+    )
     assert status in (403, 415)
     assert served.call("GET", "/api/recordings")[1] == before
     assert served.call("GET", "/api/recordings/planted")[0] == 404
@@ -116,8 +131,9 @@ def test_cross_site_upload_is_refused_and_nothing_is_stored(served: Served, extr
 
 def view_socket(url: str, origin: str) -> Any:
     """A websocket as viser's client opens it (its subprotocol), from page ``origin``."""
-    return websockets.sync.client.connect(url, origin=origin, open_timeout=10,
-                                          subprotocols=[f"viser-v{viser.__version__}"])
+    return websockets.sync.client.connect(
+        url, origin=origin, open_timeout=10, subprotocols=[f"viser-v{viser.__version__}"]
+    )
 
 
 def test_relay_websocket_refuses_a_foreign_origin(served: Served) -> None:
@@ -155,10 +171,12 @@ NAN_CASES = [
 
 
 @pytest.mark.parametrize("method,path,body", NAN_CASES)
-def test_non_finite_json_gets_a_serialisable_422(served: Served, method: str, path: str,
-                                                 body: bytes) -> None:
-    status, headers, detail = raw(served.port, f"{method} {path} HTTP/1.1\r\n"
-                                  "Content-Type: application/json", body)
+def test_non_finite_json_gets_a_serialisable_422(
+    served: Served, method: str, path: str, body: bytes
+) -> None:
+    status, headers, detail = raw(
+        served.port, f"{method} {path} HTTP/1.1\r\nContent-Type: application/json", body
+    )
     assert status == 422 and headers["content-type"] == "application/json"
     assert "non-finite number" in detail["detail"]
     assert state(served) == "idle" and served.call("GET", "/api/jobs")[1] == []
@@ -172,8 +190,9 @@ def test_a_422_echoing_a_nan_query_value_serialises() -> None:
     from server.api.app import validation_error
 
     app = FastAPI()
-    app.add_exception_handler(__import__("fastapi").exceptions.RequestValidationError,
-                              validation_error)
+    app.add_exception_handler(
+        __import__("fastapi").exceptions.RequestValidationError, validation_error
+    )
 
     @app.get("/x")
     def x(v: float, n: int) -> float:
@@ -202,12 +221,15 @@ def remote_app(tmp_path_factory: pytest.TempPathFactory) -> Iterator[int]:
     sock.close()
 
 
-@pytest.mark.parametrize("head", [
-    "GET /api/flight HTTP/1.1\r\nAuthorization: Bearer s3cr\xe9t-token",
-    "GET /api/flight?token=s3cr%C3%A9t HTTP/1.1",
-    "GET /viser/ HTTP/1.1\r\nAuthorization: Bearer \xff\xfe",
-    "GET /viser/?token=%C3%A9%C3%A9%C3%A9%C3%A9%C3%A9 HTTP/1.1",
-])
+@pytest.mark.parametrize(
+    "head",
+    [
+        "GET /api/flight HTTP/1.1\r\nAuthorization: Bearer s3cr\xe9t-token",
+        "GET /api/flight?token=s3cr%C3%A9t HTTP/1.1",
+        "GET /viser/ HTTP/1.1\r\nAuthorization: Bearer \xff\xfe",
+        "GET /viser/?token=%C3%A9%C3%A9%C3%A9%C3%A9%C3%A9 HTTP/1.1",
+    ],
+)
 def test_non_ascii_token_gets_401(remote_app: int, head: str) -> None:
     status, headers, _ = raw(remote_app, head)
     assert status == 401 and headers["www-authenticate"] == "Bearer"
@@ -216,8 +238,8 @@ def test_non_ascii_token_gets_401(remote_app: int, head: str) -> None:
 def test_non_ascii_token_on_the_view_websocket_is_refused(remote_app: int) -> None:
     with pytest.raises(websockets.exceptions.InvalidStatus) as info:
         websockets.sync.client.connect(
-            f"ws://127.0.0.1:{remote_app}/viser/ws?token=%C3%A9%C3%A9%C3%A9%C3%A9",
-            open_timeout=10)
+            f"ws://127.0.0.1:{remote_app}/viser/ws?token=%C3%A9%C3%A9%C3%A9%C3%A9", open_timeout=10
+        )
     assert info.value.response.status_code == 403  # closed before the handshake, no 500
 
 
@@ -252,10 +274,13 @@ def test_openapi_names_every_response_the_upload_and_the_id_rule(served: Served)
     upload = paths["/api/recordings"]["post"]
     assert set(upload["responses"]) >= {"201", "400", "401", "403", "409", "413", "415", "422"}
     assert upload["requestBody"]["content"]["application/octet-stream"]["schema"] == {
-        "type": "string", "format": "binary"}
+        "type": "string",
+        "format": "binary",
+    }
     one = paths["/api/recordings/{recording_id}"]
     assert {p["schema"].get("pattern") for p in one["get"]["parameters"]} == {
-        "^[A-Za-z0-9_-]{1,64}$"}
+        "^[A-Za-z0-9_-]{1,64}$"
+    }
     assert set(one["delete"]["responses"]) >= {"204", "400", "401", "404"}
     assert set(paths["/api/flight/stop"]["post"]["responses"]) >= {"200", "409", "403", "415"}
     error = doc["components"]["schemas"]["ErrorOut"]["properties"]["detail"]
@@ -267,5 +292,6 @@ def test_openapi_names_every_response_the_upload_and_the_id_rule(served: Served)
                 if int(code) >= 400:
                     ref = response["content"]["application/json"]["schema"]["$ref"]
                     assert ref.endswith("/ErrorOut"), (method, path, code)
-    assert paths["/api/jobs/{job_id}"]["get"]["responses"]["200"]["content"][
-        "application/json"]["schema"]["$ref"].endswith("/JobOut")
+    assert paths["/api/jobs/{job_id}"]["get"]["responses"]["200"]["content"]["application/json"][
+        "schema"
+    ]["$ref"].endswith("/JobOut")

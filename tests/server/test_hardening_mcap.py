@@ -44,14 +44,18 @@ def client(tmp_path: Path) -> Iterator[TestClient]:
 CASES = ["records-length-2^40", "uncompressed-size-2^44", "truncated", "garbage"]
 
 
-def test_the_crafted_files_are_valid_but_for_the_crafted_field(valid: bytes,
-                                                               tmp_path: Path) -> None:
+def test_the_crafted_files_are_valid_but_for_the_crafted_field(
+    valid: bytes, tmp_path: Path
+) -> None:
     """The valid file reads; each variant is refused by name of what is wrong."""
     (tmp_path / "ok.mcap").write_bytes(valid)
     assert read_recording(tmp_path / "ok.mcap").duration_s > 1.9
-    reasons = {"records-length-2^40": "declares 1099511627776 bytes",
-               "uncompressed-size-2^44": "declares 17592186044416 bytes uncompressed",
-               "truncated": "remain", "garbage": "not an MCAP file"}
+    reasons = {
+        "records-length-2^40": "declares 1099511627776 bytes",
+        "uncompressed-size-2^44": "declares 17592186044416 bytes uncompressed",
+        "truncated": "remain",
+        "garbage": "not an MCAP file",
+    }
     for name, data in crafted(valid).items():
         (tmp_path / f"{name}.mcap").write_bytes(data)
         with pytest.raises(RecordingError, match=reasons[name]):
@@ -59,10 +63,14 @@ def test_the_crafted_files_are_valid_but_for_the_crafted_field(valid: bytes,
 
 
 @pytest.mark.parametrize("case", CASES)
-def test_crafted_upload_gets_422_and_keeps_nothing(client: TestClient, valid: bytes,
-                                                   case: str, tmp_path: Path) -> None:
-    r = client.post("/api/recordings?id=crafted", content=crafted(valid)[case],
-                    headers={"Content-Type": "application/octet-stream"})
+def test_crafted_upload_gets_422_and_keeps_nothing(
+    client: TestClient, valid: bytes, case: str, tmp_path: Path
+) -> None:
+    r = client.post(
+        "/api/recordings?id=crafted",
+        content=crafted(valid)[case],
+        headers={"Content-Type": "application/octet-stream"},
+    )
     assert r.status_code == 422, r.text
     assert isinstance(r.json()["detail"], str) and "not kept" in r.json()["detail"]
     # the upload's temporary file (.crafted.<hex>.upload) is not named to the sender
@@ -72,7 +80,8 @@ def test_crafted_upload_gets_422_and_keeps_nothing(client: TestClient, valid: by
 
 @pytest.mark.parametrize("case", CASES)
 def test_crafted_file_in_the_folder_is_skipped_and_answered_422(
-        client: TestClient, valid: bytes, case: str, tmp_path: Path) -> None:
+    client: TestClient, valid: bytes, case: str, tmp_path: Path
+) -> None:
     folder = tmp_path / "rec"
     (folder / "good.mcap").write_bytes(valid)
     (folder / "bad.mcap").write_bytes(crafted(valid)[case])
@@ -87,17 +96,20 @@ def test_crafted_file_in_the_folder_is_skipped_and_answered_422(
     assert client.get("/api/jobs").json() == []
 
 
-def test_crafted_parts_are_recovered_up_to_the_damage_or_set_aside(valid: bytes,
-                                                                   tmp_path: Path) -> None:
+def test_crafted_parts_are_recovered_up_to_the_damage_or_set_aside(
+    valid: bytes, tmp_path: Path
+) -> None:
     """recover_folder never raises: what precedes the damage is kept (the session record
     comes before the first chunk), a file without it becomes .mcap.damaged."""
     for name, data in crafted(valid).items():
         (tmp_path / f"{name.replace('^', '')}.mcap.part").write_bytes(data)
     results = {r.recording_id: r for r in recover_folder(tmp_path)}
     assert {k: (r.path is not None, r.note.split(":")[0]) for k, r in results.items()} == {
-        "records-length-240": (True, "cut off"), "uncompressed-size-244": (True, "cut off"),
-        "truncated": (True, "cut off"), "garbage": (False, "no session metadata; kept as "
-                                                            "garbage.mcap.damaged")}
+        "records-length-240": (True, "cut off"),
+        "uncompressed-size-244": (True, "cut off"),
+        "truncated": (True, "cut off"),
+        "garbage": (False, "no session metadata; kept as garbage.mcap.damaged"),
+    }
     assert "declares 1099511627776 bytes" in results["records-length-240"].note
     assert "declares 17592186044416 bytes" in results["uncompressed-size-244"].note
     assert not list(tmp_path.glob("*.part"))
@@ -117,8 +129,13 @@ def test_serve_starts_with_crafted_parts_left_over(valid: bytes, tmp_path: Path)
     finally:
         served.stop()
     out = "".join(served.output)
-    for rid in ("records-length-240", "uncompressed-size-244", "truncated", "garbage",
-                "junk-session"):
+    for rid in (
+        "records-length-240",
+        "uncompressed-size-244",
+        "truncated",
+        "garbage",
+        "junk-session",
+    ):
         assert f"recovered {rid}:" in out
     assert "junk-session.mcap.damaged" in out and not list(folder.glob("*.part"))
 
@@ -132,8 +149,15 @@ def _junk_session() -> bytes:
     buf = io.BytesIO()
     w = Writer(buf)
     w.start()
-    w.add_metadata("airship_studio.session", {"task": "{not json", "pilot": "p",
-                                              "source": "pilot", "started_at": "x",
-                                              "sim_params": "{}"})
+    w.add_metadata(
+        "airship_studio.session",
+        {
+            "task": "{not json",
+            "pilot": "p",
+            "source": "pilot",
+            "started_at": "x",
+            "sim_params": "{}",
+        },
+    )
     w.finish()
     return buf.getvalue()

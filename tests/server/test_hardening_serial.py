@@ -16,11 +16,21 @@ from server.studio import live_flight as Studio
 from tests.server.conftest import LOCAL
 from tests.server.test_serial import FakeArduino
 
-LENIENT = [b"1_500,1500,1000,1500", b"+1500,1500,1000,1500", b"1500,,1500,1000,1500",
-           b"1500, ,1000,1500", b",1500,1500,1000,1500", b"1500,1500,1000,1500,",
-           b"\xd9\xa1500,1500,1000,1500"]  # the last: an Arabic-Indic digit
-FRAMES = [b"1500,1500,1000,1500", b"1500 1500 1000 1500", b"1500, 1500 ,1000,1500\r",
-          b"\t1500,1500,1000,1500 "]
+LENIENT = [
+    b"1_500,1500,1000,1500",
+    b"+1500,1500,1000,1500",
+    b"1500,,1500,1000,1500",
+    b"1500, ,1000,1500",
+    b",1500,1500,1000,1500",
+    b"1500,1500,1000,1500,",
+    b"\xd9\xa1500,1500,1000,1500",
+]  # the last: an Arabic-Indic digit
+FRAMES = [
+    b"1500,1500,1000,1500",
+    b"1500 1500 1000 1500",
+    b"1500, 1500 ,1000,1500\r",
+    b"\t1500,1500,1000,1500 ",
+]
 
 
 @pytest.mark.parametrize("line", LENIENT)

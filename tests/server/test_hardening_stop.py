@@ -24,7 +24,8 @@ def test_sigterm_with_a_half_open_viser_connection_stops_in_time(tmp_path: Path)
     finally:
         stuck.close()
     assert served.proc.returncode == 0 and "Airship Studio: stopped" in "".join(
-        served.output + [served.proc.stdout.read() if served.proc.stdout else ""])
+        served.output + [served.proc.stdout.read() if served.proc.stdout else ""]
+    )
     assert took < STOP_S
 
 
@@ -32,9 +33,12 @@ def test_kill_9_during_an_upload_leaves_nothing_and_the_next_start_works(tmp_pat
     served = start_studio(tmp_path)
     folder = tmp_path / "recordings"
     upload = socket.create_connection(("127.0.0.1", served.port))
-    upload.sendall(b"POST /api/recordings?id=halfway HTTP/1.1\r\nHost: 127.0.0.1\r\n"
-                   b"Content-Type: application/octet-stream\r\nContent-Length: 50000000\r\n\r\n"
-                   + b"\x89MCAP0\r\n" + b"\0" * 4_000_000)
+    upload.sendall(
+        b"POST /api/recordings?id=halfway HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+        b"Content-Type: application/octet-stream\r\nContent-Length: 50000000\r\n\r\n"
+        + b"\x89MCAP0\r\n"
+        + b"\0" * 4_000_000
+    )
     deadline = time.monotonic() + 30
     while not list(folder.glob(".halfway.*.upload")) and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -80,9 +84,12 @@ def test_kill_9_during_validation_leaves_no_orphan(tmp_path: Path) -> None:
     body = body_file.read_bytes()
     folder = tmp_path / "recordings"
     upload = socket.create_connection(("127.0.0.1", served.port))
-    upload.sendall(b"POST /api/recordings?id=long HTTP/1.1\r\nHost: 127.0.0.1\r\n"
-                   b"Content-Type: application/octet-stream\r\n"
-                   + f"Content-Length: {len(body)}\r\n\r\n".encode() + body)
+    upload.sendall(
+        b"POST /api/recordings?id=long HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+        b"Content-Type: application/octet-stream\r\n"
+        + f"Content-Length: {len(body)}\r\n\r\n".encode()
+        + body
+    )
     deadline = time.monotonic() + 60
     children: set[int] = set()
     while time.monotonic() < deadline and not children:

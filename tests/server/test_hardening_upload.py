@@ -46,8 +46,9 @@ def live(studio: Studio) -> Iterator[int]:
     """``create_app`` under a real uvicorn on a loopback port."""
     sock = socket.socket()
     sock.bind(("127.0.0.1", 0))
-    server = uvicorn.Server(uvicorn.Config(create_app(studio.settings, studio),
-                                           log_level="warning"))
+    server = uvicorn.Server(
+        uvicorn.Config(create_app(studio.settings, studio), log_level="warning")
+    )
     thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
     thread.start()
     while not server.started:
@@ -66,8 +67,9 @@ def _post(port: int, path: str, body: bytes, out: list[Any]) -> None:
     conn.close()
 
 
-def test_get_is_answered_while_an_upload_is_being_validated(live: int, studio: Studio,
-                                                           tmp_path: Path) -> None:
+def test_get_is_answered_while_an_upload_is_being_validated(
+    live: int, studio: Studio, tmp_path: Path
+) -> None:
     """A long flight (eight demonstrations in a row: seconds of validation) is uploaded;
     once its body is on disk, GET /api/flight is sent. Were the validation on the event
     loop, that loop would answer the upload first, then the GET."""
@@ -80,7 +82,8 @@ def test_get_is_answered_while_an_upload_is_being_validated(live: int, studio: S
     folder = studio.settings.recordings_dir
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not any(
-            p.stat().st_size == len(body) for p in folder.glob(".long.*.upload")):
+        p.stat().st_size == len(body) for p in folder.glob(".long.*.upload")
+    ):
         time.sleep(0.01)
     conn = http.client.HTTPConnection("127.0.0.1", live, timeout=120)
     conn.request("GET", "/api/flight")
@@ -92,14 +95,15 @@ def test_get_is_answered_while_an_upload_is_being_validated(live: int, studio: S
     assert upload[0][0] == 201
 
 
-def test_declared_oversize_is_refused_before_the_body_is_read(live: int,
-                                                              studio: Studio) -> None:
+def test_declared_oversize_is_refused_before_the_body_is_read(live: int, studio: Studio) -> None:
     """Content-Length beyond the limit → 413 at once: no body sent, no file written."""
     declared = MAX_UPLOAD_BYTES + 1
     with socket.create_connection(("127.0.0.1", live), timeout=30) as s:
-        s.sendall(f"POST /api/recordings?id=huge HTTP/1.1\r\nHost: 127.0.0.1\r\n"
-                  "Content-Type: application/octet-stream\r\n"
-                  f"Content-Length: {declared}\r\n\r\n".encode())
+        s.sendall(
+            f"POST /api/recordings?id=huge HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+            "Content-Type: application/octet-stream\r\n"
+            f"Content-Length: {declared}\r\n\r\n".encode()
+        )
         head = b""  # the server answers without waiting for 256 MiB
         while b"larger than" not in head and (chunk := s.recv(65536)):
             head += chunk
@@ -109,26 +113,34 @@ def test_declared_oversize_is_refused_before_the_body_is_read(live: int,
 
 
 def test_stream_beyond_the_limit_without_length_is_cut_at_the_limit(
-        studio: Studio, monkeypatch: pytest.MonkeyPatch) -> None:
+    studio: Studio, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """A chunked body (no Content-Length) is counted as it arrives: 413, temp file gone."""
     from server.api.routes import recordings
 
     monkeypatch.setattr(recordings, "MAX_UPLOAD_BYTES", 1000)
     with TestClient(create_app(studio.settings, studio), base_url=LOCAL) as client:
-        r = client.post("/api/recordings?id=chunked", content=iter([b"x" * 600] * 3),
-                        headers={"Content-Type": "application/octet-stream"})
+        r = client.post(
+            "/api/recordings?id=chunked",
+            content=iter([b"x" * 600] * 3),
+            headers={"Content-Type": "application/octet-stream"},
+        )
     assert r.status_code == 413
     assert list(studio.settings.recordings_dir.iterdir()) == []
 
 
 def test_upload_with_the_live_flights_id_is_refused(studio: Studio, valid: bytes) -> None:
     with TestClient(create_app(studio.settings, studio), base_url=LOCAL) as client:
-        r = client.post("/api/flight/start", json={"task": "waypoint-x+7.0", "input": "api",
-                                                   "pilot": "ada"})
+        r = client.post(
+            "/api/flight/start", json={"task": "waypoint-x+7.0", "input": "api", "pilot": "ada"}
+        )
         rid = r.json()["recording_id"]
         time.sleep(0.3)  # a few physics steps recorded
-        r = client.post(f"/api/recordings?id={rid}", content=valid,
-                        headers={"Content-Type": "application/octet-stream"})
+        r = client.post(
+            f"/api/recordings?id={rid}",
+            content=valid,
+            headers={"Content-Type": "application/octet-stream"},
+        )
         assert r.status_code == 409 and "being recorded" in r.json()["detail"]
         client.post("/api/flight/stop")
         kept = client.get(f"/api/recordings/{rid}").json()

@@ -17,27 +17,40 @@ from server.live.inputs.serial_rc import FAILSAFE_S, SerialRCSource, parse_frame
 from sim import sticks_to_command
 
 #: the default channel map without deadband: sticks = raw channels
-EXACT = Calibration({k: ChannelCalibration(c, deadband_us=0)
-                     for k, c in (("main", 3), ("tilt", 2), ("tail", 4))})
+EXACT = Calibration(
+    {k: ChannelCalibration(c, deadband_us=0) for k, c in (("main", 3), ("tilt", 2), ("tail", 4))}
+)
 
 # -- DESIGN.md §3 line format -----------------------------------------------------------
 
 
-@pytest.mark.parametrize("line,expected", [
-    (b"1500,1500,1000,1500", (1500, 1500, 1000, 1500)),
-    (b"1500,1500,1000,1500\r", (1500, 1500, 1000, 1500)),       # \r before \n ignored
-    (b"1500 1500\t1000, 1500", (1500, 1500, 1000, 1500)),        # spaces, tabs, commas
-    (b"800,2200,1000,1500,1234,999", (800, 2200, 1000, 1500, 1234, 999)),  # extra channels ok
-])
+@pytest.mark.parametrize(
+    "line,expected",
+    [
+        (b"1500,1500,1000,1500", (1500, 1500, 1000, 1500)),
+        (b"1500,1500,1000,1500\r", (1500, 1500, 1000, 1500)),  # \r before \n ignored
+        (b"1500 1500\t1000, 1500", (1500, 1500, 1000, 1500)),  # spaces, tabs, commas
+        (b"800,2200,1000,1500,1234,999", (800, 2200, 1000, 1500, 1234, 999)),  # extra channels ok
+    ],
+)
 def test_valid_frames(line: bytes, expected: tuple[int, ...]) -> None:
     assert parse_frame(line, required=4) == expected
 
 
-@pytest.mark.parametrize("line", [
-    b"", b"\r", b"hello", b"1500,1500,1000",                    # too few for channel 4
-    b"1500,1500,1000,799", b"1500,1500,1000,2201",               # out of 800-2200 us
-    b"1500,15x0,1000,1500", b"1500,,1000,1500,", b"1500.5,1500,1000,1500",
-])
+@pytest.mark.parametrize(
+    "line",
+    [
+        b"",
+        b"\r",
+        b"hello",
+        b"1500,1500,1000",  # too few for channel 4
+        b"1500,1500,1000,799",
+        b"1500,1500,1000,2201",  # out of 800-2200 us
+        b"1500,15x0,1000,1500",
+        b"1500,,1000,1500,",
+        b"1500.5,1500,1000,1500",
+    ],
+)
 def test_malformed_frames(line: bytes) -> None:
     assert parse_frame(line, required=4) is None
 
@@ -56,22 +69,27 @@ def test_default_map_is_mode_2() -> None:
 
 def test_calibration_piecewise_linear_deadband_reverse() -> None:
     c = ChannelCalibration(channel=1, min_us=1100, centre_us=1520, max_us=1940, deadband_us=20)
-    assert c.apply(1520 + 20, throttle=False) == 1500          # inside the deadband
-    assert c.apply(1940, throttle=False) == 2000               # max -> 2000
-    assert c.apply(1100, throttle=False) == 1000               # min -> 1000
+    assert c.apply(1520 + 20, throttle=False) == 1500  # inside the deadband
+    assert c.apply(1940, throttle=False) == 2000  # max -> 2000
+    assert c.apply(1100, throttle=False) == 1000  # min -> 1000
     # (x - c - db) / (hi - c - db) of the upper half
     assert c.apply(1540 + 200, throttle=False) == 1500 + round(500 * 200 / 400)
-    assert c.apply(2100, throttle=False) == 2000               # beyond max: clipped
+    assert c.apply(2100, throttle=False) == 2000  # beyond max: clipped
     t = ChannelCalibration(channel=3, min_us=1100, centre_us=1500, max_us=1900, deadband_us=20)
-    assert t.apply(1115, throttle=True) == 1000                # low-end deadband: no thrust
+    assert t.apply(1115, throttle=True) == 1000  # low-end deadband: no thrust
     assert t.apply(1500, throttle=True) == 1000 + round(1000 * 380 / 780)
     rev = ChannelCalibration(channel=2, deadband_us=0, reverse=True)
-    assert rev.apply(1800, throttle=False) == 1200             # mirrored about 1500
+    assert rev.apply(1800, throttle=False) == 1200  # mirrored about 1500
 
 
 def test_calibration_json_roundtrip_and_atomic_save(tmp_path: Path) -> None:
-    cal = Calibration({"main": ChannelCalibration(1), "tilt": ChannelCalibration(2, reverse=True),
-                       "tail": ChannelCalibration(3, deadband_us=30)})
+    cal = Calibration(
+        {
+            "main": ChannelCalibration(1),
+            "tilt": ChannelCalibration(2, reverse=True),
+            "tail": ChannelCalibration(3, deadband_us=30),
+        }
+    )
     path = tmp_path / "sub" / "cal.json"
     cal.save(path)
     assert Calibration.load(path) == cal
@@ -79,16 +97,27 @@ def test_calibration_json_roundtrip_and_atomic_save(tmp_path: Path) -> None:
     assert [p.name for p in path.parent.iterdir()] == ["cal.json"]  # no temp file left
 
 
-@pytest.mark.parametrize("data,message", [
-    ([], "JSON object"),
-    ({"main": {"channel": 3}, "tilt": {"channel": 2}}, "exactly the sticks"),
-    ({"main": {"channel": 3}, "tilt": {"channel": 3}, "tail": {"channel": 4}}, "same channel"),
-    ({"main": {"channel": 3, "min_us": 1600}, "tilt": {"channel": 2}, "tail": {"channel": 4}},
-     "min < centre < max"),
-    ({"main": {"channel": 30}, "tilt": {"channel": 2}, "tail": {"channel": 4}}, "channel must"),
-    ({"main": {"channel": 3, "colour": 1}, "tilt": {"channel": 2}, "tail": {"channel": 4}},
-     "colour"),
-])
+@pytest.mark.parametrize(
+    "data,message",
+    [
+        ([], "JSON object"),
+        ({"main": {"channel": 3}, "tilt": {"channel": 2}}, "exactly the sticks"),
+        ({"main": {"channel": 3}, "tilt": {"channel": 3}, "tail": {"channel": 4}}, "same channel"),
+        (
+            {
+                "main": {"channel": 3, "min_us": 1600},
+                "tilt": {"channel": 2},
+                "tail": {"channel": 4},
+            },
+            "min < centre < max",
+        ),
+        ({"main": {"channel": 30}, "tilt": {"channel": 2}, "tail": {"channel": 4}}, "channel must"),
+        (
+            {"main": {"channel": 3, "colour": 1}, "tilt": {"channel": 2}, "tail": {"channel": 4}},
+            "colour",
+        ),
+    ],
+)
 def test_bad_calibration_is_named(data: object, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         Calibration.from_json(data)
@@ -112,8 +141,11 @@ def test_guided_capture() -> None:
         capture.result()
     capture.capture_centre()
     cal = capture.result()
-    assert (cal.channels["tilt"].min_us, cal.channels["tilt"].centre_us,
-            cal.channels["tilt"].max_us) == (1080, 1510, 1960)
+    assert (
+        cal.channels["tilt"].min_us,
+        cal.channels["tilt"].centre_us,
+        cal.channels["tilt"].max_us,
+    ) == (1080, 1510, 1960)
     assert (cal.channels["tail"].min_us, cal.channels["tail"].max_us) == (1020, 1990)
     assert cal.channels["main"].centre_us == (1050 + 1950) // 2  # throttle: mid-travel
     short = CalibrationCapture(Calibration())
@@ -130,8 +162,11 @@ def test_guided_capture() -> None:
 def test_stick_range_checked_without_change() -> None:
     source = ApiSource()
     source.set_sticks(1700, 1500, 1500)
-    for bad, name in [((799, 1500, 1500), "main"), ((1500, 2201, 1500), "tilt"),
-                      ((1500, 1500, 1500.5), "tail")]:
+    for bad, name in [
+        ((799, 1500, 1500), "main"),
+        ((1500, 2201, 1500), "tilt"),
+        ((1500, 1500, 1500.5), "tail"),
+    ]:
         with pytest.raises(ValueError, match=name):
             source.set_sticks(*bad)  # type: ignore[arg-type]
     assert source.sticks() == (1700, 1500, 1500)
@@ -147,7 +182,10 @@ def test_api_source_fresh_once_per_change() -> None:
     assert first.fresh and not second.fresh
     cmd = sticks_to_command(1800, 1600, 1400)  # the one PWM path (sim)
     assert (first.thrust_main_cmd, first.tilt_cmd, first.thrust_tail_cmd) == (
-        cmd.thrust_main, cmd.tilt, cmd.thrust_tail)
+        cmd.thrust_main,
+        cmd.tilt,
+        cmd.thrust_tail,
+    )
     assert first.pwm == (1800, 1600, 1400) and first.source == "api" and first.link_ok
 
 
@@ -162,7 +200,10 @@ def test_serial_failsafe_after_half_a_second_exactly() -> None:
     cmd = sticks_to_command(1900, 1700, 1600)
     assert live.link_ok and live.fresh and live.pwm == (1500, 1700, 1900, 1600)
     assert (live.thrust_main_cmd, live.tilt_cmd, live.thrust_tail_cmd) == (
-        cmd.thrust_main, cmd.tilt, cmd.thrust_tail)
+        cmd.thrust_main,
+        cmd.tilt,
+        cmd.thrust_tail,
+    )
     assert not source.feed_line(b"1500,1700,2300,1600")  # out of range: counted, not applied
     assert not source.feed_line(b"garbage")
     assert source.malformed == 2 and source.frames == 1
@@ -212,8 +253,9 @@ def channels(draw: st.DrawFn) -> ChannelCalibration:
     centre = draw(st.integers(lo + 1, 1999))
     hi = draw(st.integers(centre + 1, 2200))
     deadband = draw(st.integers(0, min(100, centre - lo - 1, hi - centre - 1)))
-    return ChannelCalibration(channel=1, min_us=lo, centre_us=centre, max_us=hi,
-                              deadband_us=deadband)
+    return ChannelCalibration(
+        channel=1, min_us=lo, centre_us=centre, max_us=hi, deadband_us=deadband
+    )
 
 
 def test_a_deadband_as_wide_as_the_stick_travel_is_refused() -> None:
@@ -224,10 +266,12 @@ def test_a_deadband_as_wide_as_the_stick_travel_is_refused() -> None:
 
 @given(channels(), st.integers(800, 2200), st.integers(800, 2200), st.booleans())
 def test_calibrated_sticks_stay_in_range_monotone_and_reverse_mirrors(
-        cal: ChannelCalibration, a: int, b: int, throttle: bool) -> None:
+    cal: ChannelCalibration, a: int, b: int, throttle: bool
+) -> None:
     lo, hi = sorted((a, b))
     out_lo, out_hi = cal.apply(lo, throttle), cal.apply(hi, throttle)
     assert 1000 <= out_lo <= out_hi <= 2000  # in range, and monotone in the raw width
-    mirrored = ChannelCalibration(1, cal.min_us, cal.centre_us, cal.max_us, cal.deadband_us,
-                                  reverse=True)
+    mirrored = ChannelCalibration(
+        1, cal.min_us, cal.centre_us, cal.max_us, cal.deadband_us, reverse=True
+    )
     assert mirrored.apply(lo, throttle) == 3000 - out_lo  # reverse mirrors about 1500 µs

@@ -141,9 +141,18 @@ def test_queued_job_waits_for_the_free_worker_and_can_be_cancelled(
 def test_unfinished_records_become_failed_at_next_start(tmp_path: Path) -> None:
     folder = tmp_path / "jobs"
     folder.mkdir()
-    running = {"id": "training-abc", "kind": "training", "status": "running", "progress": 0.4,
-               "message": "replay 3", "result": None, "params": {}, "created_at": 1.0,
-               "started_at": 2.0, "finished_at": None}
+    running = {
+        "id": "training-abc",
+        "kind": "training",
+        "status": "running",
+        "progress": 0.4,
+        "message": "replay 3",
+        "result": None,
+        "params": {},
+        "created_at": 1.0,
+        "started_at": 2.0,
+        "finished_at": None,
+    }
     (folder / "training-abc.json").write_text(json.dumps(running))
     (folder / "junk.json").write_text("{not json")
     r = JobRunner(folder)
@@ -186,8 +195,9 @@ def client(runner: JobRunner):
         yield c
 
 
-def test_http_job_status_events_and_cancel(client: TestClient, runner: JobRunner,
-                                           tmp_path: Path) -> None:
+def test_http_job_status_events_and_cancel(
+    client: TestClient, runner: JobRunner, tmp_path: Path
+) -> None:
     assert client.get("/api/jobs/nope").status_code == 404
     assert "nope" in client.get("/api/jobs/nope").json()["detail"]
     assert client.delete("/api/jobs/nope").status_code == 404

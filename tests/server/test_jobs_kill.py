@@ -142,14 +142,16 @@ def test_killed_studio_during_training_leaves_no_worker_and_shows_the_job_failed
         status, body = served.call("POST", "/api/training", {"params": {"replay_sweeps": 50}})
         assert status == 202, body
         job_id = body["job_id"]
-        assert wait_for(lambda: served.call("GET", f"/api/jobs/{job_id}")[1]["status"]
-                        == "running", 60)
+        assert wait_for(
+            lambda: served.call("GET", f"/api/jobs/{job_id}")[1]["status"] == "running", 60
+        )
         assert wait_for(lambda: bool(children(served.proc.pid)), 30)
         workers = children(served.proc.pid)
         served.proc.send_signal(sig)
         served.proc.wait(30)
-        assert wait_for(lambda: not any(pid_alive(p) for p in workers), 10), \
+        assert wait_for(lambda: not any(pid_alive(p) for p in workers), 10), (
             "a worker outlived the studio"
+        )
         assert wait_for(lambda: port_is_free(served.port), 10)
     finally:
         if served.proc.poll() is None:

@@ -14,8 +14,9 @@ from tests.server.conftest import start_studio
 BUNDLED = Path(__file__).resolve().parents[2] / "recordings"
 
 
-def test_learning_panel_trains_flies_a_mission_and_hands_over(tmp_path: Path,
-                                                             chromium: Any) -> None:
+def test_learning_panel_trains_flies_a_mission_and_hands_over(
+    tmp_path: Path, chromium: Any
+) -> None:
     folder = tmp_path / "recordings"
     folder.mkdir()
     shutil.copy(BUNDLED / "demo-waypoint-psi-45.mcap", folder)
@@ -31,7 +32,8 @@ def test_learning_panel_trains_flies_a_mission_and_hands_over(tmp_path: Path,
         page.click("#learn-train")
         page.wait_for_function(
             "document.querySelector('#learn-message').textContent.startsWith('trained')",
-            timeout=120_000)
+            timeout=120_000,
+        )
         page.wait_for_function("document.querySelector('#learn-learner').value !== ''")
         learner_id = page.locator("#learn-learner").input_value()
         status, learner = served.call("GET", f"/api/learners/{learner_id}")
@@ -40,7 +42,8 @@ def test_learning_panel_trains_flies_a_mission_and_hands_over(tmp_path: Path,
         page.click("#learn-mission")
         page.wait_for_function(
             "document.querySelector('#learn-message').textContent.startsWith('mission done')",
-            timeout=120_000)
+            timeout=120_000,
+        )
         # the demonstrated turn is reached (the 16 s demonstration tells nothing of the
         # 120 s that follow: where the airship ends is not asserted)
         assert " s" in page.locator("#learn-message").inner_text().split("reached")[1]
@@ -48,12 +51,14 @@ def test_learning_panel_trains_flies_a_mission_and_hands_over(tmp_path: Path,
         page.select_option("#learn-takeover", "api")
         page.click("#learn-fly")
         page.wait_for_function(
-            "document.querySelector('#learn-message').textContent.includes('the learner flies')")
+            "document.querySelector('#learn-message').textContent.includes('the learner flies')"
+        )
         status, flight = served.call("GET", "/api/flight")
         assert flight["state"] == "flying" and flight["input"] == "learner"
         learner_rec = flight["recording_id"]
-        served.call("PUT", "/api/flight/sticks", {"pwm": {"main": 1000, "tilt": 1500,
-                                                          "tail": 1700}})
+        served.call(
+            "PUT", "/api/flight/sticks", {"pwm": {"main": 1000, "tilt": 1500, "tail": 1700}}
+        )
         deadline = time.monotonic() + 10
         while time.monotonic() < deadline and flight["input"] != "api":
             time.sleep(0.1)

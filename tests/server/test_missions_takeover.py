@@ -30,8 +30,9 @@ def test_pilot_takes_over_and_the_rest_is_a_new_pilot_demonstration(tmp_path: Pa
     rec.mkdir()
     shutil.copy(BUNDLED / "demo-waypoint-psi-45.mcap", rec)
     settings = Settings(recordings_dir=rec, calibration_path=tmp_path / "cal.json")
-    request = check_request(rec, ["demo-waypoint-psi-45"], AirshipLearnerParams(
-        replay_sweeps=1).as_dict())
+    request = check_request(
+        rec, ["demo-waypoint-psi-45"], AirshipLearnerParams(replay_sweeps=1).as_dict()
+    )
     learner_id = train(rec, settings.learners_dir, request)["learner_id"]
 
     clock = FakeClock()
@@ -40,16 +41,25 @@ def test_pilot_takes_over_and_the_rest_is_a_new_pilot_demonstration(tmp_path: Pa
     runner.start()
     try:
         with TestClient(create_app(settings, studio, jobs=runner), base_url=LOCAL) as client:
-            bad = client.post("/api/flight/start", json={"task": "waypoint-psi-45",
-                                                         "input": "learner"})
+            bad = client.post(
+                "/api/flight/start", json={"task": "waypoint-psi-45", "input": "learner"}
+            )
             assert bad.status_code == 422 and "learner id" in bad.json()["detail"]
-            bad = client.post("/api/flight/start", json={
-                "task": "waypoint-psi-45", "input": "learner", "learner": "nobody"})
+            bad = client.post(
+                "/api/flight/start",
+                json={"task": "waypoint-psi-45", "input": "learner", "learner": "nobody"},
+            )
             assert bad.status_code == 404
 
-            r = client.post("/api/flight/start", json={
-                "task": "waypoint-psi-45", "input": "learner", "learner": learner_id,
-                "takeover": "api"})
+            r = client.post(
+                "/api/flight/start",
+                json={
+                    "task": "waypoint-psi-45",
+                    "input": "learner",
+                    "learner": learner_id,
+                    "takeover": "api",
+                },
+            )
             assert r.status_code == 201, r.text
             learner_rec = r.json()["recording_id"]
 
@@ -63,14 +73,16 @@ def test_pilot_takes_over_and_the_rest_is_a_new_pilot_demonstration(tmp_path: Pa
             assert status["input"] == "learner" and status["recording_id"] == learner_rec
             assert status["pilot_input"]["source"] == "learner"
             # sticks inside the threshold (30 µs off neutral): the learner keeps flying
-            client.put("/api/flight/sticks", json={"pwm": {"main": 1000, "tilt": 1530,
-                                                           "tail": 1500}})
+            client.put(
+                "/api/flight/sticks", json={"pwm": {"main": 1000, "tilt": 1530, "tail": 1500}}
+            )
             fly(1.0)
             assert client.get("/api/flight").json()["recording_id"] == learner_rec
             t_takeover = client.get("/api/flight").json()["sim"]["t"]
             # the pilot pushes the rudder: from now on the pilot flies
-            client.put("/api/flight/sticks", json={"pwm": {"main": 1000, "tilt": 1500,
-                                                           "tail": 1600}})
+            client.put(
+                "/api/flight/sticks", json={"pwm": {"main": 1000, "tilt": 1500, "tail": 1600}}
+            )
             fly(3.0)
             status = client.get("/api/flight").json()
             assert status["input"] == "api"
@@ -105,7 +117,8 @@ def test_pilot_takes_over_and_the_rest_is_a_new_pilot_demonstration(tmp_path: Pa
 
 
 def test_an_unknown_task_is_404_and_a_bad_spec_422_for_the_pilot_and_the_learner(
-        tmp_path: Path) -> None:
+    tmp_path: Path,
+) -> None:
     """The live flight service resolves the task once for both inputs (DESIGN.md §5)."""
     from learner.airship import AirshipLearnerParams
     from server.learning.training import check_request, train
@@ -115,8 +128,9 @@ def test_an_unknown_task_is_404_and_a_bad_spec_422_for_the_pilot_and_the_learner
     rec.mkdir()
     shutil.copy(BUNDLED / "demo-waypoint-psi-45.mcap", rec)
     settings = Settings(recordings_dir=rec, calibration_path=tmp_path / "cal.json")
-    request = check_request(rec, ["demo-waypoint-psi-45"], AirshipLearnerParams(
-        replay_sweeps=1).as_dict())
+    request = check_request(
+        rec, ["demo-waypoint-psi-45"], AirshipLearnerParams(replay_sweeps=1).as_dict()
+    )
     learner_id = train(rec, settings.learners_dir, request)["learner_id"]
     studio = Studio(settings, clock=FakeClock(), record=False)
     with TestClient(create_app(settings, studio), base_url=LOCAL) as client:

@@ -81,8 +81,10 @@ def test_request_lines_method_path_status_time(
     tmp_path: Path, caplog: pytest.LogCaptureFixture
 ) -> None:
     app = create_app(Settings(recordings_dir=tmp_path))
-    with (caplog.at_level(logging.DEBUG, logger="airship_studio"),
-          TestClient(app, base_url=LOCAL) as client):
+    with (
+        caplog.at_level(logging.DEBUG, logger="airship_studio"),
+        TestClient(app, base_url=LOCAL) as client,
+    ):
         assert client.get("/api/health?token=secret-token").status_code == 200
         assert client.delete("/api/recordings/nope").status_code == 404
     lines = [(r.levelno, r.getMessage()) for r in caplog.records if r.name == "airship_studio.http"]
@@ -157,9 +159,14 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, An
     empty.mkdir()
     home.mkdir()
     env["HOME"] = str(home)
-    where = subprocess.run([str(venv / "bin" / "python"), "-c",
-                            "import server, sim, learner; print(server.__file__)"],
-                           cwd=empty, env=env, check=True, capture_output=True, text=True)
+    where = subprocess.run(
+        [str(venv / "bin" / "python"), "-c", "import server, sim, learner; print(server.__file__)"],
+        cwd=empty,
+        env=env,
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     port, viser_port = free_port(), free_port()
     log = base / "serve.log"
     with open(log, "w") as out:
@@ -255,6 +262,7 @@ def test_installed_docs_render_their_operations_with_the_network_cut_off(install
             assert [b for b in blocked if not b.startswith("image ")] == []
             page.goto(f"{base}/")  # the dashboard (its 3D view is viser's, on another port)
             page.wait_for_function(
-                "document.querySelectorAll('.rec-list tbody tr').length === 24", timeout=30_000)
+                "document.querySelectorAll('.rec-list tbody tr').length === 24", timeout=30_000
+            )
         finally:
             browser.close()

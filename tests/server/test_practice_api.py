@@ -43,7 +43,8 @@ def api(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[TestClient, 
 
 
 def test_bad_practice_requests_are_4xx_and_queue_nothing(
-        api: tuple[TestClient, JobRunner, str]) -> None:
+    api: tuple[TestClient, JobRunner, str],
+) -> None:
     client, _, learner_id = api
     jobs_before = client.get("/api/jobs").json()
     cases = [
@@ -65,10 +66,13 @@ def test_bad_practice_requests_are_4xx_and_queue_nothing(
 
 
 def test_practice_job_reports_the_curve_and_saves_a_child_learner(
-        api: tuple[TestClient, JobRunner, str]) -> None:
+    api: tuple[TestClient, JobRunner, str],
+) -> None:
     client, runner, learner_id = api
-    r = client.post(f"/api/learners/{learner_id}/practice",
-                    json={"task": "waypoint-z-3.5", "flights": 2, "seed": 1})
+    r = client.post(
+        f"/api/learners/{learner_id}/practice",
+        json={"task": "waypoint-z-3.5", "flights": 2, "seed": 1},
+    )
     assert r.status_code == 202
     job_id = r.json()["job_id"]
     runner.wait(job_id, timeout_s=600)
@@ -88,25 +92,40 @@ def test_practice_job_reports_the_curve_and_saves_a_child_learner(
 
 
 def test_practice_job_can_be_cancelled_and_saves_nothing(
-        api: tuple[TestClient, JobRunner, str]) -> None:
+    api: tuple[TestClient, JobRunner, str],
+) -> None:
     client, runner, learner_id = api
     before = [e["id"] for e in client.get("/api/learners").json()]
-    job_id = client.post(f"/api/learners/{learner_id}/practice",
-                         json={"task": "waypoint-z-3.5", "flights": 200}).json()["job_id"]
+    job_id = client.post(
+        f"/api/learners/{learner_id}/practice", json={"task": "waypoint-z-3.5", "flights": 200}
+    ).json()["job_id"]
     assert client.delete(f"/api/jobs/{job_id}").status_code == 200
     runner.wait(job_id, timeout_s=60)
     assert client.get(f"/api/jobs/{job_id}").json()["status"] == "cancelled"
     assert [e["id"] for e in client.get("/api/learners").json()] == before
 
 
-def test_cli_practice(api: tuple[TestClient, JobRunner, str],
-                      capsys: pytest.CaptureFixture[str]) -> None:
+def test_cli_practice(
+    api: tuple[TestClient, JobRunner, str], capsys: pytest.CaptureFixture[str]
+) -> None:
     from server.cli import main
 
     client, _, learner_id = api
     rec = Path(client.app.state.settings.recordings_dir)
-    assert main(["practice", learner_id, "waypoint-z-3.5", "--flights", "1",
-                 "--recordings-dir", str(rec)]) == 0
+    assert (
+        main(
+            [
+                "practice",
+                learner_id,
+                "waypoint-z-3.5",
+                "--flights",
+                "1",
+                "--recordings-dir",
+                str(rec),
+            ]
+        )
+        == 0
+    )
     out = json.loads(capsys.readouterr().out)
     assert out["parent_id"] == learner_id and len(out["curve"]) == 1
     assert main(["practice", "nobody", "waypoint-z-3.5", "--recordings-dir", str(rec)]) == 2

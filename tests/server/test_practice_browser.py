@@ -59,12 +59,14 @@ def text(page: Any, selector: str) -> str:
 
 
 def test_practice_plots_the_curve_live_and_adds_the_practised_learner(
-        page: Any, served: Served) -> None:
+    page: Any, served: Served
+) -> None:
     page.select_option("#task", TASK)
     page.click("#learn-train")
     page.wait_for_function(
         "document.querySelector('#learn-message').textContent.startsWith('trained')",
-        timeout=120_000)
+        timeout=120_000,
+    )
     page.wait_for_function("document.querySelector('#learn-learner').value !== ''")
     parent = page.locator("#learn-learner").input_value()
     assert text(page, "#learn-info") == "trained on 1 recording"
@@ -75,12 +77,15 @@ def test_practice_plots_the_curve_live_and_adds_the_practised_learner(
     # imitation return is only in the result), i.e. the curve is drawn live
     page.wait_for_function(
         "document.querySelectorAll('#learn-curve circle.point').length >= 1"
-        " && !document.querySelector('#learn-curve line.imitation')", timeout=180_000)
+        " && !document.querySelector('#learn-curve line.imitation')",
+        timeout=180_000,
+    )
     assert page.locator("#learn-practice").is_disabled()
     assert page.locator("#learn-practice-cancel").is_visible()
     page.wait_for_function(
         "document.querySelector('#learn-practice-message').textContent.startsWith('practised')",
-        timeout=300_000)
+        timeout=300_000,
+    )
 
     child = page.locator("#learn-learner").input_value()
     assert child != parent
@@ -92,8 +97,10 @@ def test_practice_plots_the_curve_live_and_adds_the_practised_learner(
     # one point per flight, each titled with its greedy return; the curve never goes down,
     # so (SVG y grows downwards) no point lies below the one before it
     titles = page.locator("#learn-curve circle.point title").all_text_contents()
-    assert titles == [f"flight {i + 1}: greedy return {v:.2f}".replace("-", "−")
-                      for i, v in enumerate(result["curve"])]
+    assert titles == [
+        f"flight {i + 1}: greedy return {v:.2f}".replace("-", "−")
+        for i, v in enumerate(result["curve"])
+    ]
     cy = [float(c.get_attribute("cy")) for c in page.locator("#learn-curve circle.point").all()]
     assert all(b <= a + 1e-9 for a, b in zip(cy, cy[1:], strict=False))
     imitation = page.locator("#learn-curve line.imitation")
@@ -105,8 +112,9 @@ def test_practice_plots_the_curve_live_and_adds_the_practised_learner(
 
     option = page.locator(f"#learn-learner option[value='{child}']")
     assert option.inner_text().endswith(f"practised from {parent}")
-    assert text(page, "#learn-info").startswith(f"practised from {parent} on {TASK}: "
-                                                f"{FLIGHTS} flights")
+    assert text(page, "#learn-info").startswith(
+        f"practised from {parent} on {TASK}: {FLIGHTS} flights"
+    )
 
     page.unroute(viser_url(served))
     page.evaluate("document.getElementById('viser').src = document.getElementById('viser').src")
@@ -121,7 +129,8 @@ def test_practice_plots_the_curve_live_and_adds_the_practised_learner(
     page.click("#learn-mission")
     page.wait_for_function(
         "document.querySelector('#learn-message').textContent.startsWith('mission done')",
-        timeout=180_000)
+        timeout=180_000,
+    )
     missions = [j for j in served.call("GET", "/api/jobs")[1] if j["kind"] == "mission"]
     assert missions[-1]["params"]["learner"] == child
 
@@ -132,7 +141,8 @@ def test_practice_plots_the_curve_live_and_adds_the_practised_learner(
     page.click("#learn-practice-cancel")
     page.wait_for_function(
         "document.querySelector('#learn-practice-message').textContent === 'practice cancelled'",
-        timeout=60_000)
+        timeout=60_000,
+    )
     assert practice_jobs(served)[-1]["status"] == "cancelled"
     assert page.locator("#learn-practice").is_enabled()
     assert page.locator("#learn-learner").input_value() == child  # no new learner
@@ -145,20 +155,30 @@ def test_a_failed_practice_job_shows_why(page: Any, served: Served) -> None:
     learners_dir = Path(served.proc.args[served.proc.args.index("--recordings") + 1]) / "learners"
     damaged = learners_dir / "20200101T000000-learner-dead"
     damaged.mkdir(parents=True)
-    (damaged / "learner.json").write_text(json.dumps(
-        {"format": "airship-studio-airship-learner", "version": 3, "params": {},
-         "info": {"created_at": "2020-01-01T00:00:00Z", "recordings": []}}))
+    (damaged / "learner.json").write_text(
+        json.dumps(
+            {
+                "format": "airship-studio-airship-learner",
+                "version": 3,
+                "params": {},
+                "info": {"created_at": "2020-01-01T00:00:00Z", "recordings": []},
+            }
+        )
+    )
     page.reload()
     page.wait_for_function(
         "[...document.querySelectorAll('#learn-learner option')]"
-        ".some((o) => o.value === '20200101T000000-learner-dead')")
+        ".some((o) => o.value === '20200101T000000-learner-dead')"
+    )
     page.select_option("#learn-learner", "20200101T000000-learner-dead")
     page.select_option("#task", TASK)
     page.fill("#learn-flights", "2")
     page.click("#learn-practice")
     page.wait_for_function(
         "document.querySelector('#learn-practice-message').textContent"
-        ".startsWith('practice failed')", timeout=60_000)
+        ".startsWith('practice failed')",
+        timeout=60_000,
+    )
     job = practice_jobs(served)[-1]
     assert job["status"] == "failed" and job["message"]
     assert text(page, "#learn-practice-message") == f"practice failed: {job['message']}"
@@ -173,7 +193,8 @@ def test_a_failed_practice_job_shows_why(page: Any, served: Served) -> None:
     page.fill("#learn-flights", "2")
     page.click("#learn-practice")
     page.wait_for_function(
-        "document.querySelector('#learn-practice-message').textContent.startsWith('practice: ')")
+        "document.querySelector('#learn-practice-message').textContent.startsWith('practice: ')"
+    )
     assert len(practice_jobs(served)) == before + 1  # the failed one, no other
     page.fill("#task-spec", "")
     page.select_option("#task", TASK)
@@ -186,18 +207,21 @@ def test_a_flight_that_leaves_the_hangar_says_when(page: Any, served: Served) ->
     page.check("input[value=api]")
     page.click("#start")
     page.wait_for_function("document.querySelector('#hud-state').textContent === 'FLYING'")
-    assert served.call("PUT", "/api/flight/sticks",
-                       {"pwm": {"main": 2000, "tilt": 1000, "tail": 1500}})[1]["applied"]
+    assert served.call(
+        "PUT", "/api/flight/sticks", {"pwm": {"main": 2000, "tilt": 1000, "tail": 1500}}
+    )[1]["applied"]
     page.wait_for_function(
         "document.querySelector('#message').textContent.startsWith('left the hangar')",
-        timeout=120_000)
+        timeout=120_000,
+    )
     flight = served.call("GET", "/api/flight")[1]
     assert flight["state"] == "idle" and flight["finished"]
     left = flight["left_hangar_s"]
     assert left is not None and flight["sim"]["t"] == pytest.approx(left, abs=1e-9)
     assert flight["sim"]["z"] > 0.0  # through the floor
     message = text(page, "#message")
-    assert re.fullmatch(rf"left the hangar at t = {left:.1f} s: flight ended · saved \S+",
-                        message), message
+    assert re.fullmatch(
+        rf"left the hangar at t = {left:.1f} s: flight ended · saved \S+", message
+    ), message
     assert page.locator("#hud-hangar").is_visible()
     assert text(page, "#hud-hangar") == f"⚠ left the hangar at t = {left:.1f} s"

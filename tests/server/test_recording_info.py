@@ -19,8 +19,14 @@ def test_info_summarises_a_recording(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert '{"kind": "waypoint", "x": 7.0}' in out and "tester" in out
     assert "duration    1.99 s" in out  # first state sample at t = 0.01 s, last at 2.00 s
     assert f"return      {summary['return']:.3f}" in out
-    for topic in ("/airship/state", "/pilot/input", "/airship/pose", "/target/pose", "/scene",
-                  "/tf"):
+    for topic in (
+        "/airship/state",
+        "/pilot/input",
+        "/airship/pose",
+        "/target/pose",
+        "/scene",
+        "/tf",
+    ):
         assert topic in out
     assert main(["info", "--json", summary["path"]]) == 0
     info = json.loads(capsys.readouterr().out)

@@ -42,18 +42,23 @@ def files(folder: Path) -> dict[str, bytes]:
 
 
 def test_tags_live_beside_the_recording_and_show_in_the_list(
-        client: TestClient, folder: Path) -> None:
+    client: TestClient, folder: Path
+) -> None:
     mcap = (folder / "alpha.mcap").read_bytes()
     assert client.get("/api/recordings/alpha").json()["tags"] == {"quality": None, "note": ""}
     r = client.put("/api/recordings/alpha/tags", json={"quality": "bad", "note": " wobbly "})
     assert r.status_code == 200, r.text
     assert r.json()["tags"] == {"quality": "bad", "note": "wobbly"}
     assert (folder / "alpha.mcap").read_bytes() == mcap  # the recording is never rewritten
-    assert json.loads((folder / "alpha.tags.json").read_text()) == {"quality": "bad",
-                                                                    "note": "wobbly"}
+    assert json.loads((folder / "alpha.tags.json").read_text()) == {
+        "quality": "bad",
+        "note": "wobbly",
+    }
     rows = {row["id"]: row["tags"] for row in client.get("/api/recordings").json()}
-    assert rows == {"alpha": {"quality": "bad", "note": "wobbly"},
-                    "beta": {"quality": None, "note": ""}}
+    assert rows == {
+        "alpha": {"quality": "bad", "note": "wobbly"},
+        "beta": {"quality": None, "note": ""},
+    }
     # no tags at all: the sidecar goes
     assert client.put("/api/recordings/alpha/tags", json={}).status_code == 200
     assert not (folder / "alpha.tags.json").exists()
@@ -62,17 +67,20 @@ def test_tags_live_beside_the_recording_and_show_in_the_list(
     assert sorted(p.name for p in folder.iterdir()) == ["alpha.mcap"]
 
 
-@pytest.mark.parametrize(("rid", "body", "status", "words"), [
-    ("alpha", {"quality": "great"}, 422, "quality"),
-    ("alpha", {"quality": ""}, 422, "quality"),
-    ("alpha", {"quality": "good", "note": "x" * 201}, 422, "at most 200 characters"),
-    ("alpha", {"quality": 3}, 422, "quality"),
-    ("nobody", {"quality": "good"}, 404, "no recording with id 'nobody'"),
-    ("bad id!", {"quality": "good"}, 400, "invalid recording id"),
-])
-def test_bad_tags_get_4xx_and_change_nothing(client: TestClient, folder: Path, rid: str,
-                                             body: dict[str, object], status: int,
-                                             words: str) -> None:
+@pytest.mark.parametrize(
+    ("rid", "body", "status", "words"),
+    [
+        ("alpha", {"quality": "great"}, 422, "quality"),
+        ("alpha", {"quality": ""}, 422, "quality"),
+        ("alpha", {"quality": "good", "note": "x" * 201}, 422, "at most 200 characters"),
+        ("alpha", {"quality": 3}, 422, "quality"),
+        ("nobody", {"quality": "good"}, 404, "no recording with id 'nobody'"),
+        ("bad id!", {"quality": "good"}, 400, "invalid recording id"),
+    ],
+)
+def test_bad_tags_get_4xx_and_change_nothing(
+    client: TestClient, folder: Path, rid: str, body: dict[str, object], status: int, words: str
+) -> None:
     client.put("/api/recordings/beta/tags", json={"quality": "good", "note": "kept"})
     before = files(folder)
     r = client.put(f"/api/recordings/{rid}/tags", json=body)
@@ -96,8 +104,9 @@ def test_a_task_error_reads_the_same_live_and_headless(tmp_path: Path) -> None:
     (tmp_path / "learners" / "someone" / "learner.json").write_text("{}")
     studio = Studio(Settings(recordings_dir=tmp_path / "recordings"), record=False)
     for ref, live_error, start, once in (
-            ("waypoint-x+99", TaskNotFound, "unknown task id 'waypoint-x+99'", "unknown task"),
-            ({"kind": "warp"}, ValueError, "task spec: kind must be", "task spec")):
+        ("waypoint-x+99", TaskNotFound, "unknown task id 'waypoint-x+99'", "unknown task"),
+        ({"kind": "warp"}, ValueError, "task spec: kind must be", "task spec"),
+    ):
         with pytest.raises(live_error) as live:
             studio.start_flight(ref, "sliders")
         with pytest.raises(JobRequestError) as headless:

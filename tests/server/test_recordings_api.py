@@ -148,8 +148,9 @@ def live_server(folder: Path) -> Iterator[int]:
 def _raw(port: int, method: str, target: str) -> tuple[int, bytes]:
     """Send the request line exactly as given (no client-side normalisation)."""
     with socket.create_connection(("127.0.0.1", port), timeout=5) as s:
-        s.sendall(f"{method} {target} HTTP/1.1\r\nHost: 127.0.0.1\r\n"
-                  "Connection: close\r\n\r\n".encode())
+        s.sendall(
+            f"{method} {target} HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n".encode()
+        )
         response = b""
         while chunk := s.recv(65536):
             response += chunk

@@ -17,8 +17,9 @@ TASK, DEMO = "waypoint-psi-45", "demo-waypoint-psi-45"
 SLOPPY = ("sloppy-1", "sloppy-2")
 
 
-def test_pick_24_demonstrations_train_practise_compare_and_replay(tmp_path: Path,
-                                                                  chromium: Any) -> None:
+def test_pick_24_demonstrations_train_practise_compare_and_replay(
+    tmp_path: Path, chromium: Any
+) -> None:
     assert len(DEMOS) == 24
     folder = tmp_path / "recordings"
     folder.mkdir()
@@ -41,12 +42,14 @@ def test_pick_24_demonstrations_train_practise_compare_and_replay(tmp_path: Path
         page.select_option("#rec-filter-pilot", "")
         page.wait_for_function(
             "document.querySelector('#learn-train').textContent"
-            " === 'train on the 24 ticked recordings'")
+            " === 'train on the 24 ticked recordings'"
+        )
 
         page.click("#learn-train")
         page.wait_for_function(
             "document.querySelector('#learn-message').textContent.startsWith('trained')",
-            timeout=300_000)
+            timeout=300_000,
+        )
         imitator = page.locator("#learn-learner").input_value()
         assert sorted(served.call("GET", f"/api/learners/{imitator}")[1]["recordings"]) == DEMOS
 
@@ -55,8 +58,9 @@ def test_pick_24_demonstrations_train_practise_compare_and_replay(tmp_path: Path
         page.fill("#learn-flights", "2")
         page.click("#learn-practice")
         page.wait_for_function(
-            "document.querySelector('#learn-practice-message').textContent"
-            ".startsWith('practised')", timeout=600_000)
+            "document.querySelector('#learn-practice-message').textContent.startsWith('practised')",
+            timeout=600_000,
+        )
         practised = page.locator("#learn-learner").input_value()
         assert practised != imitator
 
@@ -64,20 +68,25 @@ def test_pick_24_demonstrations_train_practise_compare_and_replay(tmp_path: Path
         page.click("#learn-mission")
         page.wait_for_function(
             "document.querySelector('#learn-message').textContent.startsWith('mission done')",
-            timeout=300_000)
+            timeout=300_000,
+        )
         mission = page.locator("#learn-message").inner_text().split(",")[1].split(":")[0].strip()
 
         # the table: the task with the pilot first, then both learners (the practised one
         # by its mission now, no longer by its practice flight)
         page.wait_for_function(
             f"document.querySelector('#learn-table tr[data-who=\"{practised}\"] td.who')"
-            "?.textContent.includes('(') === false", timeout=60_000)
-        who = page.eval_on_selector_all(f'#learn-table tr[data-task="{TASK}"]',
-                                        "rs => rs.map(r => r.dataset.who)")
+            "?.textContent.includes('(') === false",
+            timeout=60_000,
+        )
+        who = page.eval_on_selector_all(
+            f'#learn-table tr[data-task="{TASK}"]', "rs => rs.map(r => r.dataset.who)"
+        )
         assert who[0] == "pilot" and sorted(who[1:]) == sorted([imitator, practised])
         status, table = served.call("GET", "/api/learners/comparison")
-        rows = {r["learner_id"] or "pilot": r for t in table if t["task"] == TASK
-                for r in t["rows"]}
+        rows = {
+            r["learner_id"] or "pilot": r for t in table if t["task"] == TASK for r in t["rows"]
+        }
         assert rows["pilot"]["recording_id"] == DEMO
         assert rows[practised]["recording_id"] == mission
         assert rows[imitator]["flown"] == "before practice"
@@ -88,8 +97,10 @@ def test_pick_24_demonstrations_train_practise_compare_and_replay(tmp_path: Path
         page.locator("#learn-table .learn-replay-best").first.click()
         page.locator("#rec-replay").wait_for(state="visible")
         replay = served.call("GET", "/api/replay")[1]
-        assert [(r["id"], r["role"]) for r in replay["recordings"]] == [(DEMO, "pilot"),
-                                                                       (mission, "ghost")]
+        assert [(r["id"], r["role"]) for r in replay["recordings"]] == [
+            (DEMO, "pilot"),
+            (mission, "ghost"),
+        ]
         page.close()
     finally:
         served.stop()

@@ -21,10 +21,16 @@ EXAMPLES = 30
 #: calibration's min < centre < max, a finished sweep, learner parameters, a file's
 #: content): a schema-valid request may be refused with a 422 naming the rule, so for
 #: them positive_data_acceptance ("valid data → 2xx/404/409") also admits 422
-RULES_BEYOND_SCHEMA = {"POST /api/flight/start", "PUT /api/flight/calibration",
-                       "POST /api/flight/calibration/capture", "POST /api/training",
-                       "POST /api/missions", "POST /api/recordings", "PUT /api/replay",
-                       "POST /api/replay"}
+RULES_BEYOND_SCHEMA = {
+    "POST /api/flight/start",
+    "PUT /api/flight/calibration",
+    "POST /api/flight/calibration/capture",
+    "POST /api/training",
+    "POST /api/missions",
+    "POST /api/recordings",
+    "PUT /api/replay",
+    "POST /api/replay",
+}
 
 #: requests sent, per operation (the run's size, checked at the end)
 SENT: dict[str, int] = {}
@@ -52,8 +58,13 @@ schema = schemathesis.pytest.from_fixture("api_schema")
 
 
 @schema.parametrize()
-@settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,
-          suppress_health_check=list(HealthCheck))
+@settings(
+    max_examples=EXAMPLES,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=list(HealthCheck),
+)
 def test_api(case: schemathesis.Case) -> None:
     label = f"{case.operation.method.upper()} {case.operation.path}"
     SENT[label] = SENT.get(label, 0) + 1
@@ -66,7 +77,9 @@ def test_api(case: schemathesis.Case) -> None:
 
 def test_the_run_covered_every_operation(api_schema: schemathesis.BaseSchema) -> None:
     """Runs after test_api: every operation was sent requests, a few hundred in all."""
-    operations = {f"{op.method.upper()} {op.path}" for op in
-                  (result.ok() for result in api_schema.get_all_operations())}
+    operations = {
+        f"{op.method.upper()} {op.path}"
+        for op in (result.ok() for result in api_schema.get_all_operations())
+    }
     assert set(SENT) == operations, (operations - set(SENT), set(SENT) - operations)
     assert sum(SENT.values()) >= 10 * len(operations)

@@ -94,8 +94,11 @@ def test_rc_link_flies_counts_garbage_fails_safe_and_recovers(tmp_path: Path) ->
     try:
         idle = wait_for(served, lambda s: s["link"] and s["link"]["ok"])
         assert idle["state"] == "idle" and idle["link"]["port"] == str(tmp_path / "ttyARDUINO")
-        code, body = served.call("POST", "/api/flight/start",
-                                 {"task": "waypoint-x+7.0", "input": "serial", "pilot": "rc"})
+        code, body = served.call(
+            "POST",
+            "/api/flight/start",
+            {"task": "waypoint-x+7.0", "input": "serial", "pilot": "rc"},
+        )
         assert code == 201, body
 
         # throttle up (ch3 1900 us): the airship moves forward (NED +x)
@@ -106,8 +109,15 @@ def test_rc_link_flies_counts_garbage_fails_safe_and_recovers(tmp_path: Path) ->
 
         # garbage, partial lines and out-of-range values: counted, never applied
         before = served.call("GET", "/api/flight")[1]["link"]
-        bad = [b"garbage\n", b"1500,1500\n", b"1500,1500,2500,1500\n", b"1500,1500,700,1500\r\n",
-               b"\x00\xff\xfe\n", b"15\n", b"1500;1500;1900;1500\n"]
+        bad = [
+            b"garbage\n",
+            b"1500,1500\n",
+            b"1500,1500,2500,1500\n",
+            b"1500,1500,700,1500\r\n",
+            b"\x00\xff\xfe\n",
+            b"15\n",
+            b"1500;1500;1900;1500\n",
+        ]
         arduino.sending.clear()
         time.sleep(0.05)
         for line in bad:
@@ -142,8 +152,9 @@ def test_rc_link_flies_counts_garbage_fails_safe_and_recovers(tmp_path: Path) ->
         arduino.plug_in()
         # the link status (serial thread) and the applied input (the next physics step) are
         # read a moment apart: wait for both rather than assume their order
-        back = wait_for(served, lambda s: s["link"]["ok"] and s["pilot_input"]["link_ok"],
-                        timeout_s=5.0)
+        back = wait_for(
+            served, lambda s: s["link"]["ok"] and s["pilot_input"]["link_ok"], timeout_s=5.0
+        )
         assert back["state"] == "flying" and back["pilot_input"]["thrust_main_cmd"] > 0
         code, stop = served.call("POST", "/api/flight/stop")
         assert code == 200 and stop["duration_s"] > 1.0
@@ -165,8 +176,9 @@ def test_guided_calibration_over_the_link_is_saved_and_applied(tmp_path: Path) -
             time.sleep(0.15)
         progress = served.call("GET", "/api/flight/calibration/capture")[1]
         assert progress["capturing"] and progress["progress"]["tilt"]["min_us"] == 1100
-        assert served.call("POST", "/api/flight/calibration/capture",
-                           {"step": "finish"})[0] == 422  # centre not captured yet
+        assert (
+            served.call("POST", "/api/flight/calibration/capture", {"step": "finish"})[0] == 422
+        )  # centre not captured yet
         arduino.line = b"1500,1520,1050,1490\n"  # sticks centred, throttle low
         time.sleep(0.15)
         assert served.call("POST", "/api/flight/calibration/capture", {"step": "centre"})[0] == 200

@@ -19,8 +19,12 @@ TOKEN = "correct-horse-battery"
 
 
 def make_client(tmp_path: Path, host: str = "127.0.0.1") -> tuple[TestClient, Studio]:
-    settings = Settings(host=host, token=TOKEN, recordings_dir=tmp_path / "rec",
-                        calibration_path=tmp_path / "cal.json")
+    settings = Settings(
+        host=host,
+        token=TOKEN,
+        recordings_dir=tmp_path / "rec",
+        calibration_path=tmp_path / "cal.json",
+    )
     studio = Studio(settings)
     studio.open()
     return TestClient(create_app(settings, studio), base_url=LOCAL), studio
@@ -50,19 +54,26 @@ def test_health_and_tasks(client: TestClient) -> None:
     assert client.get("/").status_code == 200 and "Airship Studio" in client.get("/").text
     assert client.get("/docs").status_code == 200
     paths = client.get("/openapi.json").json()["paths"]
-    assert {"/api/health", "/api/tasks", "/api/flight", "/api/flight/start",
-            "/api/flight/sticks", "/api/flight/stop"} <= set(paths)
+    assert {
+        "/api/health",
+        "/api/tasks",
+        "/api/flight",
+        "/api/flight/start",
+        "/api/flight/sticks",
+        "/api/flight/stop",
+    } <= set(paths)
 
 
 def test_fly_with_api_sticks_then_stop(client: TestClient, tmp_path: Path) -> None:
     assert flight(client)["state"] == "idle"
-    res = client.post("/api/flight/start", json={"task": "waypoint-x+7.0", "input": "api",
-                                                 "pilot": "ada"})
+    res = client.post(
+        "/api/flight/start", json={"task": "waypoint-x+7.0", "input": "api", "pilot": "ada"}
+    )
     assert res.status_code == 201
     recording_id = res.json()["recording_id"]
-    assert client.put("/api/flight/sticks",
-                      json={"pwm": {"main": 1900, "tilt": 1500, "tail": 1500}}).json() == {
-        "applied": True}
+    assert client.put(
+        "/api/flight/sticks", json={"pwm": {"main": 1900, "tilt": 1500, "tail": 1500}}
+    ).json() == {"applied": True}
     time.sleep(1.0)
     status = flight(client)
     assert status["state"] == "flying" and status["input"] == "api"
@@ -70,8 +81,24 @@ def test_fly_with_api_sticks_then_stop(client: TestClient, tmp_path: Path) -> No
     assert status["pilot_input"]["pwm"] == [1900, 1500, 1500]
     assert status["sim"]["u"] > 0.0 and status["target"]["x"] == 7.0
     assert status["recorder_error"] is None
-    assert set(status["sim"]) == {"t", "x", "y", "z", "phi", "theta", "psi", "u", "v", "w",
-                                  "p", "q", "r", "thrust_main", "tilt", "thrust_tail"}
+    assert set(status["sim"]) == {
+        "t",
+        "x",
+        "y",
+        "z",
+        "phi",
+        "theta",
+        "psi",
+        "u",
+        "v",
+        "w",
+        "p",
+        "q",
+        "r",
+        "thrust_main",
+        "tilt",
+        "thrust_tail",
+    }
     stop = client.post("/api/flight/stop").json()
     assert stop["recording_id"] == recording_id and stop["duration_s"] > 0.5
     from server.recording.reader import read_recording
@@ -85,40 +112,67 @@ def test_fly_with_api_sticks_then_stop(client: TestClient, tmp_path: Path) -> No
 
 
 def test_start_with_a_typed_spec(client: TestClient) -> None:
-    res = client.post("/api/flight/start",
-                      json={"task": {"kind": "waypoint", "x": 3.0, "psi_deg": 20}})
+    res = client.post(
+        "/api/flight/start", json={"task": {"kind": "waypoint", "x": 3.0, "psi_deg": 20}}
+    )
     assert res.status_code == 201
     assert flight(client)["input"] == "sliders"  # the default input
     client.post("/api/flight/stop")
 
 
-@pytest.mark.parametrize("method,path,body,code,words", [
-    ("post", "/api/flight/start", {"task": "waypoint-x+99"}, 404, "unknown task"),
-    ("post", "/api/flight/start", {"task": {"kind": "warp"}}, 422, "task spec: kind"),
-    ("post", "/api/flight/start", {"task": "waypoint-x+7.0", "input": "joystick"}, 422, "input"),
-    ("post", "/api/flight/start", {"input": "api"}, 422, "task"),
-    ("post", "/api/flight/start", {"task": "waypoint-x+7.0", "input": "serial"}, 409,
-     "no serial port configured"),
-    ("post", "/api/flight/stop", None, 409, "no flight to stop"),
-    ("put", "/api/flight/sticks", {"pwm": {"main": 2500, "tilt": 1500, "tail": 1500}}, 422,
-     "main"),
-    ("put", "/api/flight/sticks", {"pwm": {"main": 1500, "tilt": 1500}}, 422, "tail"),
-    ("put", "/api/flight/sticks", {"main": 1500}, 422, "pwm"),
-    ("put", "/api/flight/calibration", {"main": {"channel": 3}}, 422, "exactly the sticks"),
-    ("post", "/api/flight/calibration/capture", {"step": "begin"}, 409, "no serial port"),
-    ("post", "/api/flight/calibration/capture", {"step": "jump"}, 422, "step"),
-])
+@pytest.mark.parametrize(
+    "method,path,body,code,words",
+    [
+        ("post", "/api/flight/start", {"task": "waypoint-x+99"}, 404, "unknown task"),
+        ("post", "/api/flight/start", {"task": {"kind": "warp"}}, 422, "task spec: kind"),
+        (
+            "post",
+            "/api/flight/start",
+            {"task": "waypoint-x+7.0", "input": "joystick"},
+            422,
+            "input",
+        ),
+        ("post", "/api/flight/start", {"input": "api"}, 422, "task"),
+        (
+            "post",
+            "/api/flight/start",
+            {"task": "waypoint-x+7.0", "input": "serial"},
+            409,
+            "no serial port configured",
+        ),
+        ("post", "/api/flight/stop", None, 409, "no flight to stop"),
+        (
+            "put",
+            "/api/flight/sticks",
+            {"pwm": {"main": 2500, "tilt": 1500, "tail": 1500}},
+            422,
+            "main",
+        ),
+        ("put", "/api/flight/sticks", {"pwm": {"main": 1500, "tilt": 1500}}, 422, "tail"),
+        ("put", "/api/flight/sticks", {"main": 1500}, 422, "pwm"),
+        ("put", "/api/flight/calibration", {"main": {"channel": 3}}, 422, "exactly the sticks"),
+        ("post", "/api/flight/calibration/capture", {"step": "begin"}, 409, "no serial port"),
+        ("post", "/api/flight/calibration/capture", {"step": "jump"}, 422, "step"),
+    ],
+)
 def test_bad_input_is_4xx_naming_the_problem_and_changes_nothing(
-        client: TestClient, method: str, path: str, body: Any, code: int, words: str) -> None:
+    client: TestClient, method: str, path: str, body: Any, code: int, words: str
+) -> None:
     before = flight(client)
     calibration = client.get("/api/flight/calibration").json()
-    res = getattr(client, method)(path, json=body) if body is not None else getattr(
-        client, method)(path)
+    res = (
+        getattr(client, method)(path, json=body)
+        if body is not None
+        else getattr(client, method)(path)
+    )
     assert res.status_code == code, res.text
     assert words in res.text
     after = flight(client)
     assert (after["state"], after["task"], after["recording_id"]) == (
-        before["state"], before["task"], before["recording_id"])
+        before["state"],
+        before["task"],
+        before["recording_id"],
+    )
     assert client.get("/api/flight/calibration").json() == calibration
 
 
@@ -128,9 +182,9 @@ def test_conflicts_while_flying(client: TestClient) -> None:
     assert res.status_code == 409 and "flying" in res.text
     assert flight(client)["task"]["id"] == "waypoint-z-1.0"
     # sticks for the api input while sliders fly: stored, not applied
-    assert client.put("/api/flight/sticks",
-                      json={"pwm": {"main": 1500, "tilt": 1500, "tail": 1500}}).json() == {
-        "applied": False}
+    assert client.put(
+        "/api/flight/sticks", json={"pwm": {"main": 1500, "tilt": 1500, "tail": 1500}}
+    ).json() == {"applied": False}
     client.post("/api/flight/stop")
 
 
@@ -148,8 +202,12 @@ def test_token_required_off_localhost(tmp_path: Path) -> None:
     try:
         with c:
             assert c.get("/api/health").status_code == 200  # always open
-            for method, path in [("get", "/api/tasks"), ("get", "/api/flight"),
-                                 ("post", "/api/flight/stop"), ("get", "/api/flight/view")]:
+            for method, path in [
+                ("get", "/api/tasks"),
+                ("get", "/api/flight"),
+                ("post", "/api/flight/stop"),
+                ("get", "/api/flight/view"),
+            ]:
                 res = getattr(c, method)(path)
                 assert res.status_code == 401 and "Bearer" in res.text
                 wrong = getattr(c, method)(path, headers={"Authorization": "Bearer nope-nope"})
@@ -158,8 +216,10 @@ def test_token_required_off_localhost(tmp_path: Path) -> None:
             assert ok.status_code == 200
             res = c.post("/api/flight/start", json={"task": "waypoint-x+7.0"})
             assert res.status_code == 401
-            assert c.get("/api/flight", headers={"Authorization": f"Bearer {TOKEN}"}).json()[
-                "state"] == "idle"
+            assert (
+                c.get("/api/flight", headers={"Authorization": f"Bearer {TOKEN}"}).json()["state"]
+                == "idle"
+            )
     finally:
         studio.close()
 
@@ -187,23 +247,31 @@ def test_settings_validate() -> None:
 def test_stick_range_is_the_rc_constants_and_bounds_the_api_sticks(client: TestClient) -> None:
     # reference: DESIGN.md §3 (sticks 1000-2000 µs, neutral 1000/1500/1500, frames 800-2200 µs)
     r = client.get("/api/flight/sticks/range").json()
-    assert r == {"stick_min_us": 1000, "stick_centre_us": 1500, "stick_max_us": 2000,
-                 "neutral_us": {"main": 1000, "tilt": 1500, "tail": 1500},
-                 "frame_min_us": 800, "frame_max_us": 2200}
+    assert r == {
+        "stick_min_us": 1000,
+        "stick_centre_us": 1500,
+        "stick_max_us": 2000,
+        "neutral_us": {"main": 1000, "tilt": 1500, "tail": 1500},
+        "frame_min_us": 800,
+        "frame_max_us": 2200,
+    }
     for main in (r["frame_min_us"] - 1, r["frame_max_us"] + 1):
-        res = client.put("/api/flight/sticks", json={"pwm": {"main": main, "tilt": 1500,
-                                                             "tail": 1500}})
+        res = client.put(
+            "/api/flight/sticks", json={"pwm": {"main": main, "tilt": 1500, "tail": 1500}}
+        )
         assert res.status_code == 422
     for main in (r["frame_min_us"], r["frame_max_us"]):
-        res = client.put("/api/flight/sticks", json={"pwm": {"main": main, "tilt": 1500,
-                                                             "tail": 1500}})
+        res = client.put(
+            "/api/flight/sticks", json={"pwm": {"main": main, "tilt": 1500, "tail": 1500}}
+        )
         assert res.status_code == 200
 
 
 def test_a_serial_flight_without_signal_starts_nothing(client: TestClient, tmp_path: Path) -> None:
     """A dead port: Start says so (409), flies and records nothing."""
-    res = client.put("/api/flight/serial", json={"port": str(tmp_path / "no-such-tty"),
-                                                 "baud": 115200})
+    res = client.put(
+        "/api/flight/serial", json={"port": str(tmp_path / "no-such-tty"), "baud": 115200}
+    )
     assert res.status_code == 200, res.text
     res = client.post("/api/flight/start", json={"task": "waypoint-x+7.0", "input": "serial"})
     assert res.status_code == 409 and "no signal on the serial link" in res.json()["detail"]

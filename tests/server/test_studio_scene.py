@@ -26,8 +26,24 @@ def server() -> Iterator[viser.ViserServer]:
 
 
 def state(**kw: float) -> AirshipState:
-    base = dict(t=0.0, x=0.0, y=0.0, z=-5.0, phi=0.0, theta=0.0, psi=0.0, u=0.0, v=0.0, w=0.0,
-                p=0.0, q=0.0, r=0.0, thrust_main=0.0, tilt=0.0, thrust_tail=0.0)
+    base = dict(
+        t=0.0,
+        x=0.0,
+        y=0.0,
+        z=-5.0,
+        phi=0.0,
+        theta=0.0,
+        psi=0.0,
+        u=0.0,
+        v=0.0,
+        w=0.0,
+        p=0.0,
+        q=0.0,
+        r=0.0,
+        thrust_main=0.0,
+        tilt=0.0,
+        thrust_tail=0.0,
+    )
     base.update(kw)
     return AirshipState(**base)
 
@@ -35,26 +51,29 @@ def state(**kw: float) -> AirshipState:
 def test_extra_airship_and_box_for_replays(server: viser.ViserServer) -> None:
     scene = Scene(server)
     ship = scene.add_airship("replay/pilot", color=(80, 160, 255), opacity=0.6)
-    ship.set_pose(state(x=2.0, y=1.0, z=-3.0, psi=math.pi / 2, tilt=math.radians(30),
-                        thrust_main=0.3))
+    ship.set_pose(
+        state(x=2.0, y=1.0, z=-3.0, psi=math.pi / 2, tilt=math.radians(30), thrust_main=0.3)
+    )
     frame = server.scene._handle_from_node_name["/replay/pilot"]
     np.testing.assert_allclose(frame.position, [2.0, -1.0, 3.0])  # NED -> Z-up: (x, -y, -z)
-    np.testing.assert_allclose(frame.wxyz, [math.cos(math.pi / 4), 0, 0, -math.sin(math.pi / 4)],
-                               atol=1e-12)  # psi = +90 deg (east) is -90 deg about scene z
+    np.testing.assert_allclose(
+        frame.wxyz, [math.cos(math.pi / 4), 0, 0, -math.sin(math.pi / 4)], atol=1e-12
+    )  # psi = +90 deg (east) is -90 deg about scene z
     duct = server.scene._handle_from_node_name["/replay/pilot/duct_left"]
-    np.testing.assert_allclose(duct.wxyz, [math.cos(-math.pi / 12), 0, math.sin(-math.pi / 12),
-                                           0], atol=1e-12)  # mu = 30 deg: -mu about FLU y
+    np.testing.assert_allclose(
+        duct.wxyz, [math.cos(-math.pi / 12), 0, math.sin(-math.pi / 12), 0], atol=1e-12
+    )  # mu = 30 deg: -mu about FLU y
     box = scene.add_target_box("replay/pilot_box")
     box.set_pose(TargetPose(7.0, 0.0, -5.0, 0.0))
-    np.testing.assert_allclose(server.scene._handle_from_node_name["/replay/pilot_box"].position,
-                               [7.0, 0.0, 5.0])
+    np.testing.assert_allclose(
+        server.scene._handle_from_node_name["/replay/pilot_box"].position, [7.0, 0.0, 5.0]
+    )
     ship.remove()
     box.remove()
     assert "/replay/pilot" not in server.scene._handle_from_node_name
 
 
-def test_updater_follows_the_loop_and_hides_live_nodes_in_replay(
-        server: viser.ViserServer) -> None:
+def test_updater_follows_the_loop_and_hides_live_nodes_in_replay(server: viser.ViserServer) -> None:
     clock = FakeClock()
     loop = FlightLoop(clock=clock)
     scene = Scene(server)
@@ -71,8 +90,9 @@ def test_updater_follows_the_loop_and_hides_live_nodes_in_replay(
     updater.update()
     sample = loop.snapshot().sample
     assert updater.pushed is sample and sample is not None and sample.state.x > 0.1
-    np.testing.assert_allclose(scene.airship._frame.position,
-                               [sample.state.x, -sample.state.y, -sample.state.z])
+    np.testing.assert_allclose(
+        scene.airship._frame.position, [sample.state.x, -sample.state.y, -sample.state.z]
+    )
     # display frames every 30 ms, a trail point once >= 0.1 s passed: every 4th frame
     # (0.12 s) over 3 s of flight -> 25 points
     assert len(scene._trail_points) == 25

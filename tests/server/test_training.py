@@ -57,8 +57,9 @@ def finished(client: TestClient, runner: JobRunner, job_id: str) -> dict[str, An
 
 def test_train_mission_replay_end_to_end(api: tuple[TestClient, JobRunner]) -> None:
     client, runner = api
-    r = client.post("/api/training", json={"recordings": list(SMALL),
-                                            "params": {"replay_sweeps": 2}})
+    r = client.post(
+        "/api/training", json={"recordings": list(SMALL), "params": {"replay_sweeps": 2}}
+    )
     assert r.status_code == 202
     result = finished(client, runner, r.json()["job_id"])
     learner_id = result["learner_id"]
@@ -69,8 +70,9 @@ def test_train_mission_replay_end_to_end(api: tuple[TestClient, JobRunner]) -> N
     assert summary["params"]["replay_sweeps"] == 2
     assert [x["id"] for x in client.get("/api/learners").json()] == [learner_id]
 
-    r = client.post("/api/missions", json={"learner": learner_id, "task": "waypoint-psi-45",
-                                           "duration_s": 20})
+    r = client.post(
+        "/api/missions", json={"learner": learner_id, "task": "waypoint-psi-45", "duration_s": 20}
+    )
     assert r.status_code == 202
     mission = finished(client, runner, r.json()["job_id"])
     assert set(mission["final_error"]) == {"dx", "dy", "dz", "dpsi_deg"}
@@ -104,17 +106,20 @@ def test_train_mission_replay_end_to_end(api: tuple[TestClient, JobRunner]) -> N
     assert client.get(f"/api/learners/{learner_id}").json()["recordings"] == list(SMALL)
 
 
-@pytest.mark.parametrize(("body", "status", "match"), [
-    ({"recordings": ["no-such-recording"]}, 404, "unknown recording 'no-such-recording'"),
-    ({"recordings": ["../etc/passwd"]}, 422, "invalid recording id"),
-    ({"recordings": []}, 422, "recordings is empty"),
-    ({"recordings": [SMALL[0], SMALL[0]]}, 422, "twice"),
-    ({"params": {"decision_period_s": -1}}, 422, "decision_period_s"),
-    ({"params": {"hold_s": 9, "decision_period_s": 0.3}}, 422, "hold_s"),
-    ({"params": {"longitudinal": {"k": 10**6}}}, 422, "longitudinal.k"),
-    ({"params": {"learning_rate": 0.5}}, 422, "unknown learner parameter"),
-    ({"params": {"lateral": "fast"}}, 422, "lateral must be an object"),
-])
+@pytest.mark.parametrize(
+    ("body", "status", "match"),
+    [
+        ({"recordings": ["no-such-recording"]}, 404, "unknown recording 'no-such-recording'"),
+        ({"recordings": ["../etc/passwd"]}, 422, "invalid recording id"),
+        ({"recordings": []}, 422, "recordings is empty"),
+        ({"recordings": [SMALL[0], SMALL[0]]}, 422, "twice"),
+        ({"params": {"decision_period_s": -1}}, 422, "decision_period_s"),
+        ({"params": {"hold_s": 9, "decision_period_s": 0.3}}, 422, "hold_s"),
+        ({"params": {"longitudinal": {"k": 10**6}}}, 422, "longitudinal.k"),
+        ({"params": {"learning_rate": 0.5}}, 422, "unknown learner parameter"),
+        ({"params": {"lateral": "fast"}}, 422, "lateral must be an object"),
+    ],
+)
 def test_bad_training_requests_get_4xx_and_start_nothing(
     api: tuple[TestClient, JobRunner], body: dict[str, Any], status: int, match: str
 ) -> None:
@@ -147,17 +152,35 @@ def test_cli_train_and_mission(folder: Path, capsys: pytest.CaptureFixture[str])
     assert "hold_s" in capsys.readouterr().err
     # a trust region makes each decision and each mission update ask the LWR: 5^A actions
     steer = '{"trust_region": 0.1}'
-    args = parse(training, [SMALL[0], "--recordings-dir", str(folder), "--params",
-                            f'{{"replay_sweeps": 1, "longitudinal": {steer}, "lateral": {steer}}}'])
+    args = parse(
+        training,
+        [
+            SMALL[0],
+            "--recordings-dir",
+            str(folder),
+            "--params",
+            f'{{"replay_sweeps": 1, "longitudinal": {steer}, "lateral": {steer}}}',
+        ],
+    )
     assert training.run(args) == 0
     trained = json.loads(capsys.readouterr().out)
     learner_id = trained["learner_id"]
     assert (folder / "learners" / learner_id / "learner.json").is_file()
     # returns-to-go training adds entries and evaluates no Q
-    assert trained["lwr_outcomes"] == {name: dict.fromkeys(OUTCOMES, 0)
-                                       for name in ("longitudinal", "lateral")}
-    args = parse(missions, [learner_id, '{"kind": "waypoint", "psi_deg": -30}',
-                            "--recordings-dir", str(folder), "--duration", "5"])
+    assert trained["lwr_outcomes"] == {
+        name: dict.fromkeys(OUTCOMES, 0) for name in ("longitudinal", "lateral")
+    }
+    args = parse(
+        missions,
+        [
+            learner_id,
+            '{"kind": "waypoint", "psi_deg": -30}',
+            "--recordings-dir",
+            str(folder),
+            "--duration",
+            "5",
+        ],
+    )
     assert missions.run(args) == 0
     result = json.loads(capsys.readouterr().out)
     assert (folder / f"{result['recording_id']}.mcap").is_file()
@@ -167,5 +190,7 @@ def test_cli_train_and_mission(folder: Path, capsys: pytest.CaptureFixture[str])
     assert set(counts["longitudinal"]) == set(OUTCOMES)
     assert sum(counts["longitudinal"].values()) == 25 * searches
     assert sum(counts["lateral"].values()) == 5 * searches
-    assert missions.run(parse(missions, ["nobody", "waypoint-x+7.0", "--recordings-dir",
-                                         str(folder)])) == 2
+    assert (
+        missions.run(parse(missions, ["nobody", "waypoint-x+7.0", "--recordings-dir", str(folder)]))
+        == 2
+    )

@@ -85,7 +85,7 @@ def test_free_pitch_is_damped_oscillation_settling_at_theta_e() -> None:
     # decay of the envelope over ~10 periods: exp(-sigma t), 3 % tolerance
     n = round(10 * 2 * math.pi / omega_d / 0.01)
     peak0 = np.max(np.abs(dth[:200]))
-    peak10 = np.max(np.abs(dth[n - 200:n + 200]))
+    peak10 = np.max(np.abs(dth[n - 200 : n + 200]))
     assert peak10 / peak0 == pytest.approx(math.exp(-sigma * n * 0.01), rel=0.03)
     assert abs(dth[-1]) < math.radians(0.01)
 
@@ -117,9 +117,16 @@ def energy(s, p: AirshipParams) -> float:
 
 
 @settings(max_examples=25, deadline=None)
-@given(u=st.floats(-0.5, 0.5), v=st.floats(-0.3, 0.3), w=st.floats(-0.3, 0.3),
-       p=st.floats(-0.3, 0.3), q=st.floats(-0.2, 0.2), r=st.floats(-0.3, 0.3),
-       phi=st.floats(-0.3, 0.3), theta=st.floats(-0.3, 0.3))
+@given(
+    u=st.floats(-0.5, 0.5),
+    v=st.floats(-0.3, 0.3),
+    w=st.floats(-0.3, 0.3),
+    p=st.floats(-0.3, 0.3),
+    q=st.floats(-0.2, 0.2),
+    r=st.floats(-0.3, 0.3),
+    phi=st.floats(-0.3, 0.3),
+    theta=st.floats(-0.3, 0.3),
+)
 def test_no_thrust_no_wind_energy_never_rises(u, v, w, p, q, r, phi, theta) -> None:
     # property: without thrust and wind only drag does work, and it dissipates
     states = fly_constant(Command(), 20.0, u=u, v=v, w=w, p=p, q=q, r=r, phi=phi, theta=theta)
@@ -142,9 +149,13 @@ def _square_wave_commands(n: int) -> list[Command]:
     cmds = []
     for i in range(n):
         k = i // 2
-        cmds.append(Command(thrust_main=0.3 + 0.2 * math.sin(0.05 * k),
-                            tilt=0.6 * math.sin(0.013 * k),
-                            thrust_tail=0.05 + 0.04 * math.sin(0.03 * k)))
+        cmds.append(
+            Command(
+                thrust_main=0.3 + 0.2 * math.sin(0.05 * k),
+                tilt=0.6 * math.sin(0.013 * k),
+                thrust_tail=0.05 + 0.04 * math.sin(0.03 * k),
+            )
+        )
     return cmds
 
 
@@ -170,9 +181,14 @@ def test_rk4_default_step_agrees_with_finer_step_and_scipy() -> None:
     s = Airship().state_vector
     for j in range(0, len(cmds), 2):
         c = cmds[j]
-        sol = solve_ivp(lambda _t, y, c=c: derivatives(y, Pv, c.thrust_main, c.tilt,
-                                                      c.thrust_tail, P.tau_T),
-                        (0.0, 0.02), s, method="DOP853", rtol=1e-11, atol=1e-13)
+        sol = solve_ivp(
+            lambda _t, y, c=c: derivatives(y, Pv, c.thrust_main, c.tilt, c.thrust_tail, P.tau_T),
+            (0.0, 0.02),
+            s,
+            method="DOP853",
+            rtol=1e-11,
+            atol=1e-13,
+        )
         s = sol.y[:, -1]
     assert np.max(np.abs(a - s)) < 1e-6
 

@@ -35,8 +35,7 @@ def test_every_catalogue_task_ends_inside_the_box(task_id: str) -> None:
 
 #: the issue's table (whole-task returns, seed 0): the tuned controller there, the synthetic
 #: pilot here measured on the same simulator; (task, issue's tuned return)
-ISSUE_TABLE = (("waypoint-x+7.0", -359.6), ("waypoint-z-1.0", -111.1),
-               ("waypoint-psi-45", -3.5))
+ISSUE_TABLE = (("waypoint-x+7.0", -359.6), ("waypoint-z-1.0", -111.1), ("waypoint-psi-45", -3.5))
 
 
 @pytest.mark.parametrize(("task_id", "issue_return"), ISSUE_TABLE)
@@ -51,11 +50,17 @@ def test_the_tuned_returns_of_the_issue_table(task_id: str, issue_return: float)
 TABLE_REL = {"waypoint-x+7.0": 0.02, "waypoint-z-1.0": 0.02, "waypoint-psi-45": 0.05}
 
 
-@pytest.mark.parametrize("spec", [
-    {"kind": "waypoint", "x": 5.0}, {"kind": "waypoint", "x": -5.0},
-    {"kind": "waypoint", "z": -2.0}, {"kind": "waypoint", "z": -7.5},
-    {"kind": "waypoint", "psi_deg": -30.0}, {"kind": "waypoint", "psi_deg": 60.0},
-])
+@pytest.mark.parametrize(
+    "spec",
+    [
+        {"kind": "waypoint", "x": 5.0},
+        {"kind": "waypoint", "x": -5.0},
+        {"kind": "waypoint", "z": -2.0},
+        {"kind": "waypoint", "z": -7.5},
+        {"kind": "waypoint", "psi_deg": -30.0},
+        {"kind": "waypoint", "psi_deg": 60.0},
+    ],
+)
 def test_the_family_gains_generalise_to_undemonstrated_waypoints(spec: dict) -> None:
     task = make_task(spec)
     assert task.id not in CATALOGUE
@@ -83,8 +88,9 @@ def test_mission_completes_and_never_finishing_no_longer_pays() -> None:
 
         def command(self, state: AirshipState, err: TaskError):  # type: ignore[no-untyped-def]
             short = err.dpsi - math.copysign(math.radians(15.0), err.dpsi)
-            return super().command(state, TaskError(err.dx, err.dy, err.dz, short, err.du,
-                                                    err.dv, err.dw, err.dr))
+            return super().command(
+                state, TaskError(err.dx, err.dy, err.dz, short, err.du, err.dv, err.dw, err.dr)
+            )
 
     gamed = fly(task, policy=StopsShort(family_gains("mission")))
     assert gamed.legs_done == 0 and not gamed.reached

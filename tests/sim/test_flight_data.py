@@ -20,8 +20,24 @@ from sim.flight_data import (
 
 def test_fields_are_the_documented_row_layouts_with_a_unit_each() -> None:
     # reference: DESIGN.md §4 / ARCHITECTURE.md ("AirshipState fields, in this order")
-    assert STATE_FIELDS == ("t", "x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q",
-                            "r", "thrust_main", "tilt", "thrust_tail")
+    assert STATE_FIELDS == (
+        "t",
+        "x",
+        "y",
+        "z",
+        "phi",
+        "theta",
+        "psi",
+        "u",
+        "v",
+        "w",
+        "p",
+        "q",
+        "r",
+        "thrust_main",
+        "tilt",
+        "thrust_tail",
+    )
     assert ERROR_FIELDS == ("dx", "dy", "dz", "dpsi", "du", "dv", "dw", "dr")
     assert set(UNITS) == set(STATE_FIELDS + ERROR_FIELDS) and all(UNITS.values())
     assert len(STATE_COLUMNS) == 16 and len(ERROR_COLUMNS) == 8
@@ -30,8 +46,9 @@ def test_fields_are_the_documented_row_layouts_with_a_unit_each() -> None:
 def test_columns_name_the_rows_of_the_dataclasses() -> None:
     rows = np.random.default_rng(0).normal(size=(5, 16))
     for name in STATE_FIELDS:
-        np.testing.assert_array_equal(STATE_COLUMNS(rows, name),
-                                      [getattr(AirshipState(*r), name) for r in rows])
+        np.testing.assert_array_equal(
+            STATE_COLUMNS(rows, name), [getattr(AirshipState(*r), name) for r in rows]
+        )
     err = np.random.default_rng(1).normal(size=(3, 2, 8))  # any leading shape
     assert ERROR_COLUMNS(err, "dpsi").shape == (3, 2)
     np.testing.assert_array_equal(ERROR_COLUMNS(err, "dpsi"), err[..., 3])

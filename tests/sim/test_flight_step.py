@@ -50,7 +50,7 @@ def test_update_rows_is_update_row_by_row() -> None:
         legs.append(one.legs_to_go)
     got_errors, got_legs = [], []
     for start in range(1, rows.shape[0], 20):
-        e, g = block.update_rows(rows[start:start + 20])
+        e, g = block.update_rows(rows[start : start + 20])
         got_errors.append(e)
         got_legs.append(g)
         reached.append(block.reached)
@@ -91,15 +91,16 @@ def test_term_rates_add_up_to_the_reward() -> None:
     rates = term_rates(states, errors)
     np.testing.assert_allclose(rates.sum(axis=1), reward_rate(states, errors), rtol=1e-13)
     # dx alone: −1·dx² (weight 1 per m² s, REWARD_WEIGHTS)
-    np.testing.assert_array_equal(rates[:, 0], -errors[:, 0] ** 2)
+    np.testing.assert_array_equal(rates[:, 0], -(errors[:, 0] ** 2))
 
 
 def test_box_and_hangar_tests_take_arrays() -> None:
     dx = np.array([0.5, 0.51, 0.0])
     np.testing.assert_array_equal(within_box(dx, 0.0, 0.0, 0.0), [True, False, True])
     assert within_box(0.5, 0.5, 0.4, 0.1) is True
-    np.testing.assert_array_equal(inside_hangar(np.array([0.0, 55.1]), 0.0, np.array([-1.0, -1.0])),
-                                  [True, False])
+    np.testing.assert_array_equal(
+        inside_hangar(np.array([0.0, 55.1]), 0.0, np.array([-1.0, -1.0])), [True, False]
+    )
     assert inside_hangar(0.0, 0.0, 0.1) is False
 
 
@@ -116,5 +117,6 @@ def test_the_stepper_returns_the_flights_reward() -> None:
             state = ship.step(cmd)
             run.update(state)
             assert block.rewards[k] == pytest.approx(
-                reward(run.error(state), state, run.legs_to_go), rel=1e-12)
+                reward(run.error(state), state, run.legs_to_go), rel=1e-12
+            )
     assert stepper.finished and stepper.state == ship.state

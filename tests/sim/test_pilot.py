@@ -38,8 +38,9 @@ def test_forward_speed_demo_has_lag_overshoot_and_steady_error() -> None:
     # Fig. 6.2 (u = 0.1 m/s): the pilot starts "a few seconds" late, overshoots, and
     # holds the speed with some error
     flight = fly(make_task("speed-u+0.10"), seed=0)
-    first_thrust = next(t for t, (main, _, _) in zip(flight.stick_t, flight.sticks, strict=True)
-                        if main > 1000)
+    first_thrust = next(
+        t for t, (main, _, _) in zip(flight.stick_t, flight.sticks, strict=True) if main > 1000
+    )
     assert 1.0 < first_thrust - SPEED_ON_S < 5.0
     t, u = _series(flight, "u")
     moving = (t > SPEED_ON_S) & (t < SPEED_OFF_S)

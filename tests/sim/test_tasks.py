@@ -25,8 +25,23 @@ from sim.tasks import SPEED_OFF_S, SPEED_ON_S
 
 
 def state_at(t: float = 0.0, **kw: float) -> AirshipState:
-    base = dict(x=0.0, y=0.0, z=-5.0, phi=0.0, theta=0.0, psi=0.0, u=0.0, v=0.0, w=0.0,
-                p=0.0, q=0.0, r=0.0, thrust_main=0.0, tilt=0.0, thrust_tail=0.0)
+    base = dict(
+        x=0.0,
+        y=0.0,
+        z=-5.0,
+        phi=0.0,
+        theta=0.0,
+        psi=0.0,
+        u=0.0,
+        v=0.0,
+        w=0.0,
+        p=0.0,
+        q=0.0,
+        r=0.0,
+        thrust_main=0.0,
+        tilt=0.0,
+        thrust_tail=0.0,
+    )
     base.update(kw)
     return AirshipState(t=t, **base)
 
@@ -37,13 +52,26 @@ def test_catalogue_has_the_24_demonstrations_and_the_mission() -> None:
     speeds = [k for k in CATALOGUE if k.startswith("speed-")]
     waypoints = [k for k in CATALOGUE if k.startswith("waypoint-")]
     assert len(speeds) == 12 and len(waypoints) == 12
-    for known in ("speed-u+0.10", "speed-u-0.15", "speed-w+0.10", "speed-r-0.15",
-                  "waypoint-x+7.0", "waypoint-x-3.5", "waypoint-z-1.0", "waypoint-z-9.0",
-                  "waypoint-psi+45", "waypoint-psi-90", "mission-3d"):
+    for known in (
+        "speed-u+0.10",
+        "speed-u-0.15",
+        "speed-w+0.10",
+        "speed-r-0.15",
+        "waypoint-x+7.0",
+        "waypoint-x-3.5",
+        "waypoint-z-1.0",
+        "waypoint-z-9.0",
+        "waypoint-psi+45",
+        "waypoint-psi-90",
+        "mission-3d",
+    ):
         assert known in CATALOGUE
     assert CATALOGUE["waypoint-z-6.5"].spec == {"kind": "waypoint", "z": -6.5}
     assert CATALOGUE["mission-3d"].spec["legs"] == [
-        {"turn_deg": -30.0}, {"forward_m": 7.0}, {"climb_m": -2.0}]
+        {"turn_deg": -30.0},
+        {"forward_m": 7.0},
+        {"climb_m": -2.0},
+    ]
 
 
 def test_make_task_by_id_and_by_spec() -> None:
@@ -54,19 +82,22 @@ def test_make_task_by_id_and_by_spec() -> None:
     assert custom.duration_s > 0 and "x = 2 m" in custom.description
 
 
-@pytest.mark.parametrize("spec, words", [
-    ("no-such-task", "unknown task id"),
-    ({"kind": "dance"}, "kind must be"),
-    ({"kind": "speed", "axis": "v", "value": 0.1}, "speed axis"),
-    ({"kind": "speed", "axis": "u", "value": math.nan}, "value must be a finite"),
-    ({"kind": "speed", "axis": "u", "value": 3.0}, "speed value"),
-    ({"kind": "waypoint"}, "at least one of"),
-    ({"kind": "waypoint", "x": "far"}, "x must be a finite"),
-    ({"kind": "waypoint", "x": 1.0, "colour": 1}, "unknown key"),
-    ({"kind": "mission", "legs": []}, "non-empty list"),
-    ({"kind": "mission", "legs": [{"jump_m": 1}]}, "unknown key 'jump_m'"),
-    ([1, 2], "JSON object"),
-])
+@pytest.mark.parametrize(
+    "spec, words",
+    [
+        ("no-such-task", "unknown task id"),
+        ({"kind": "dance"}, "kind must be"),
+        ({"kind": "speed", "axis": "v", "value": 0.1}, "speed axis"),
+        ({"kind": "speed", "axis": "u", "value": math.nan}, "value must be a finite"),
+        ({"kind": "speed", "axis": "u", "value": 3.0}, "speed value"),
+        ({"kind": "waypoint"}, "at least one of"),
+        ({"kind": "waypoint", "x": "far"}, "x must be a finite"),
+        ({"kind": "waypoint", "x": 1.0, "colour": 1}, "unknown key"),
+        ({"kind": "mission", "legs": []}, "non-empty list"),
+        ({"kind": "mission", "legs": [{"jump_m": 1}]}, "unknown key 'jump_m'"),
+        ([1, 2], "JSON object"),
+    ],
+)
 def test_bad_specs_raise_naming_the_problem(spec: object, words: str) -> None:
     with pytest.raises(ValueError, match=words):
         make_task(spec)  # type: ignore[arg-type]

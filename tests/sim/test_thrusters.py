@@ -40,11 +40,13 @@ def test_main_table_interpolates_linearly() -> None:
     # halfway between two table points (np.interp as the reference)
     us = 0.5 * (P.main_table_us[3] + P.main_table_us[4])
     assert main_thrust_from_us(us, P) == pytest.approx(
-        0.5 * (P.main_table_N[3] + P.main_table_N[4]), abs=1e-15)
+        0.5 * (P.main_table_N[3] + P.main_table_N[4]), abs=1e-15
+    )
 
 
-@given(T=st.floats(0.0, 0.78), mu=st.floats(-math.pi / 2, 3 * math.pi / 4),
-       TT=st.floats(-0.22, 0.18))
+@given(
+    T=st.floats(0.0, 0.78), mu=st.floats(-math.pi / 2, 3 * math.pi / 4), TT=st.floats(-0.22, 0.18)
+)
 def test_command_to_sticks_inverts_sticks_to_command(T: float, mu: float, TT: float) -> None:
     cmd = Command(T, mu, TT)
     back = sticks_to_command(*command_to_sticks(cmd, P), P)

@@ -17,7 +17,8 @@ class ErrorOut(BaseModel):
     """An error: what is wrong, in words (a validation 422: the list of errors)."""
 
     detail: str | list[dict[str, Any]] = Field(
-        description="the problem, named; request validation: FastAPI's list of errors")
+        description="the problem, named; request validation: FastAPI's list of errors"
+    )
 
 
 #: what each error code means in this API

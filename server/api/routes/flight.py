@@ -63,7 +63,8 @@ class StartIn(BaseModel):
     learner: str | None = Field(default=None, description="input learner: the learner id")
     takeover: Literal["sliders", "serial", "api"] = Field(
         default="sliders",
-        description="input learner or controller: the pilot's input that takes over")
+        description="input learner or controller: the pilot's input that takes over",
+    )
 
 
 class StartOut(BaseModel):
@@ -90,8 +91,12 @@ class StopOut(BaseModel):
 
 
 class SerialIn(BaseModel):
-    port: str = Field(min_length=1, max_length=256, pattern=r"^[^\x00-\x1f\x7f]+$",
-                      description="serial device path (no control characters)")
+    port: str = Field(
+        min_length=1,
+        max_length=256,
+        pattern=r"^[^\x00-\x1f\x7f]+$",
+        description="serial device path (no control characters)",
+    )
     baud: int = Field(default=115200, gt=0, le=4_000_000)
 
 
@@ -172,12 +177,16 @@ async def flight_status(flight: FlightDep) -> FlightOut:
     return FlightOut(
         state=snap.mode,
         task=None if snap.task is None else task_out(snap.task),
-        input=snap.input, pilot=snap.pilot, recording_id=snap.recording_id,
+        input=snap.input,
+        pilot=snap.pilot,
+        recording_id=snap.recording_id,
         sim=None if s is None else {k: float(v) for k, v in s.state.as_dict().items()},
         pilot_input=None if s is None else s.pilot.as_dict(),
         target=None if s is None else _fields(s.target, ("x", "y", "z", "psi")),
         error=None if s is None else _fields(s.error, ("dx", "dy", "dz", "dpsi")),
-        reached=snap.reached, finished=snap.finished, left_hangar_s=snap.left_hangar_s,
+        reached=snap.reached,
+        finished=snap.finished,
+        left_hangar_s=snap.left_hangar_s,
         link=None if link is None else LinkOut(**link.as_dict()),
         recorder_error=snap.recorder_error,
         flight_wall_s=snap.flight_wall_s if math.isfinite(snap.flight_wall_s) else 0.0,
@@ -190,8 +199,9 @@ def start_flight(body: StartIn, flight: FlightDep) -> StartOut:
     """Start a flight: 201 ``{"recording_id"}``; 404 unknown task or learner, 409 busy or
     input missing, 422 a bad spec (or input learner without a learner id)."""
     try:
-        recording_id = flight.start_flight(body.task, body.input, body.pilot,
-                                           learner=body.learner, takeover=body.takeover)
+        recording_id = flight.start_flight(
+            body.task, body.input, body.pilot, learner=body.learner, takeover=body.takeover
+        )
     except NotFound as exc:
         raise HTTPException(404, str(exc)) from None
     except (FlightConflict, InputUnavailable) as exc:
@@ -224,10 +234,13 @@ def sticks_range() -> SticksRangeOut:
     """The stick range, the neutral sticks and the valid frame range (the dashboard's
     gamepad and keyboard sticks are built on them)."""
     return SticksRangeOut(
-        stick_min_us=rc.STICK_MIN_US, stick_centre_us=rc.STICK_CENTRE_US,
+        stick_min_us=rc.STICK_MIN_US,
+        stick_centre_us=rc.STICK_CENTRE_US,
         stick_max_us=rc.STICK_MAX_US,
         neutral_us=dict(zip(("main", "tilt", "tail"), rc.NEUTRAL_STICKS_US, strict=True)),
-        frame_min_us=rc.FRAME_MIN_US, frame_max_us=rc.FRAME_MAX_US)
+        frame_min_us=rc.FRAME_MIN_US,
+        frame_max_us=rc.FRAME_MAX_US,
+    )
 
 
 @router.post("/stop", responses=errors(409))
@@ -265,8 +278,12 @@ def put_calibration(body: dict[str, Any], flight: FlightDep) -> CalibrationOut:
         raise HTTPException(422, str(exc)) from None
 
 
-@router.post("/calibration/capture", response_model=CaptureOut,
-             response_model_exclude_unset=True, responses=errors(409, 422))
+@router.post(
+    "/calibration/capture",
+    response_model=CaptureOut,
+    response_model_exclude_unset=True,
+    responses=errors(409, 422),
+)
 def capture(body: CaptureIn, flight: FlightDep) -> CaptureOut:
     """Guided capture: ``begin`` → sweep the sticks → ``centre`` → ``finish`` (saves);
     409 without the serial link, 422 a step out of order."""
@@ -278,8 +295,9 @@ def capture(body: CaptureIn, flight: FlightDep) -> CaptureOut:
         raise HTTPException(422, str(exc)) from None
 
 
-@router.get("/calibration/capture", response_model=CaptureStatusOut,
-            response_model_exclude_unset=True)
+@router.get(
+    "/calibration/capture", response_model=CaptureStatusOut, response_model_exclude_unset=True
+)
 async def capture_progress(flight: FlightDep) -> CaptureStatusOut:
     """The running capture: per stick the min/max seen so far and the centre."""
     return CaptureStatusOut.model_validate(flight.capture_progress())

@@ -52,7 +52,8 @@ class JobOut(BaseModel):
     progress: float = Field(ge=0.0, le=1.0)
     message: str
     data: dict[str, Any] | None = Field(
-        default=None, description="the latest structured progress (a practice job's curve)")
+        default=None, description="the latest structured progress (a practice job's curve)"
+    )
     result: dict[str, Any] | None
     params: dict[str, Any]
     created_at: float = Field(description="epoch s")

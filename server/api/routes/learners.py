@@ -81,16 +81,21 @@ class PracticeIn(BaseModel):
     task: str | dict[str, Any] = Field(description="task id or spec (DESIGN.md §5)")
     flights: int = Field(default=30, ge=1, le=200, description="practice flights, 1-200")
     seed: int = Field(default=0, ge=0, lt=2**32, description="seed of the exploration draws")
-    offset: float = Field(default=0.15, gt=0.0, le=0.5,
-                          description="largest exploratory offset, fraction of each action's "
-                                      "range, (0, 0.5]")
-    window_s: tuple[float, float] = Field(default=(2.0, 12.0),
-                                          description="(shortest, longest) exploration window, s")
+    offset: float = Field(
+        default=0.15,
+        gt=0.0,
+        le=0.5,
+        description="largest exploratory offset, fraction of each action's range, (0, 0.5]",
+    )
+    window_s: tuple[float, float] = Field(
+        default=(2.0, 12.0), description="(shortest, longest) exploration window, s"
+    )
 
 
 @router.post("/{learner_id}/practice", status_code=202, responses=errors(404, 422))
-def start_practice(learner_id: IdPath, body: PracticeIn, settings: SettingsDep,
-                   jobs: JobsDep) -> JobIdOut:
+def start_practice(
+    learner_id: IdPath, body: PracticeIn, settings: SettingsDep, jobs: JobsDep
+) -> JobIdOut:
     """Queue a practice job → ``{"job_id"}`` (404: unknown learner or task id; 422: bad
     spec or parameters); its progress ``data.curve`` is the greedy return after each
     flight, its result names the practised learner (a new one, ``parent_id`` this one)."""
@@ -99,8 +104,15 @@ def start_practice(learner_id: IdPath, body: PracticeIn, settings: SettingsDep,
         check_request(settings.learners_dir, learner_id, body.task, params)
     except JobRequestError as exc:
         raise HTTPException(exc.status, str(exc)) from None
-    job = jobs.submit("practice", practice_job,
-                      {"learners_dir": str(settings.learners_dir), "learner_id": learner_id,
-                       "task": body.task, "params": params},
-                      params={"learner": learner_id, **body.model_dump()})
+    job = jobs.submit(
+        "practice",
+        practice_job,
+        {
+            "learners_dir": str(settings.learners_dir),
+            "learner_id": learner_id,
+            "task": body.task,
+            "params": params,
+        },
+        params={"learner": learner_id, **body.model_dump()},
+    )
     return JobIdOut(job_id=job.id)

@@ -28,8 +28,9 @@ class MissionIn(BaseModel):
     learner: IdItem = Field(description="learner id (GET /api/learners)")
     task: str | dict[str, Any] = Field(description="task id or spec (DESIGN.md §5)")
     learn: bool = Field(default=True, description="keep learning during the mission (Ch. 6.3)")
-    duration_s: float | None = Field(default=None, ge=1.0, le=3600.0,
-                                     description="flight time, s (default: the task's)")
+    duration_s: float | None = Field(
+        default=None, ge=1.0, le=3600.0, description="flight time, s (default: the task's)"
+    )
 
 
 @router.post("", status_code=202, responses=errors(404, 422))
@@ -40,10 +41,16 @@ def start_mission(body: MissionIn, settings: SettingsDep, jobs: JobsDep) -> JobI
     except JobRequestError as exc:
         raise HTTPException(exc.status, str(exc)) from None
     job = jobs.submit(
-        "mission", mission_job,
-        {"learners_dir": str(settings.learners_dir),
-         "recordings_dir": str(settings.recordings_dir), "learner_id": body.learner,
-         "task": body.task, "learn": body.learn, "duration_s": body.duration_s},
+        "mission",
+        mission_job,
+        {
+            "learners_dir": str(settings.learners_dir),
+            "recordings_dir": str(settings.recordings_dir),
+            "learner_id": body.learner,
+            "task": body.task,
+            "learn": body.learn,
+            "duration_s": body.duration_s,
+        },
         params=body.model_dump(),
     )
     return JobIdOut(job_id=job.id)

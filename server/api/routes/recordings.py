@@ -36,8 +36,9 @@ class TagsIn(BaseModel):
     """A recording's tags: ``quality`` good / bad / null (none) and a short note."""
 
     quality: Literal["good", "bad"] | None = Field(default=None, description="good, bad or null")
-    note: str = Field(default="", max_length=tags.MAX_NOTE,
-                      description=f"at most {tags.MAX_NOTE} characters")
+    note: str = Field(
+        default="", max_length=tags.MAX_NOTE, description=f"at most {tags.MAX_NOTE} characters"
+    )
 
 
 class TagsOut(BaseModel):
@@ -60,7 +61,8 @@ class RecordingOut(BaseModel):
     learner_id: str | None = None
     tags: TagsOut = Field(description="quality and note (a sidecar file, never the MCAP)")
     channels: dict[str, dict[str, Any]] | None = Field(
-        default=None, description="topic → schema, count, rate_hz")
+        default=None, description="topic → schema, count, rate_hz"
+    )
 
 
 def get_recordings_dir(request: Request) -> Path:
@@ -108,8 +110,7 @@ def get_recording(recording_id: IdPath, folder: FolderDep) -> dict[str, Any]:
     return _describe(folder, recording_id)
 
 
-@router.get("/{recording_id}/mcap", responses=errors(400, 404),
-            response_class=FileResponse)
+@router.get("/{recording_id}/mcap", responses=errors(400, 404), response_class=FileResponse)
 def download_recording(recording_id: IdPath, folder: FolderDep) -> FileResponse:
     """The ``.mcap`` file itself, streamed."""
     path = store.recording_path(folder, checked_id(recording_id))
@@ -122,10 +123,20 @@ def download_recording(recording_id: IdPath, folder: FolderDep) -> FileResponse:
 _WRITE_BYTES = 2**20
 
 
-@router.post("", status_code=201, response_model=RecordingOut,
-             responses=errors(400, 409, 413, 422, 503),
-             openapi_extra={"requestBody": {"required": True, "content": {
-                 "application/octet-stream": {"schema": {"type": "string", "format": "binary"}}}}})
+@router.post(
+    "",
+    status_code=201,
+    response_model=RecordingOut,
+    responses=errors(400, 409, 413, 422, 503),
+    openapi_extra={
+        "requestBody": {
+            "required": True,
+            "content": {
+                "application/octet-stream": {"schema": {"type": "string", "format": "binary"}}
+            },
+        }
+    },
+)
 async def upload_recording(
     request: Request,
     folder: FolderDep,
@@ -141,8 +152,9 @@ async def upload_recording(
     """
     declared = request.headers.get("content-length", "")
     if declared.isdigit() and int(declared) > MAX_UPLOAD_BYTES:
-        raise HTTPException(413, f"upload of {declared} bytes is larger than "
-                                 f"{MAX_UPLOAD_BYTES} bytes")
+        raise HTTPException(
+            413, f"upload of {declared} bytes is larger than {MAX_UPLOAD_BYTES} bytes"
+        )
     rid = checked_id(recording_id) if recording_id is not None else store.new_id("upload")
     try:
         store.check_free(folder, rid)
@@ -177,8 +189,11 @@ async def validate(tmp: Path, recording_id: str) -> dict[str, Any]:
     with _validator_lock:
         if _validator is None:
             _validator = ProcessPoolExecutor(
-                max_workers=1, mp_context=multiprocessing.get_context("spawn"),
-                initializer=store.exit_with_parent, initargs=(os.getpid(),))
+                max_workers=1,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=store.exit_with_parent,
+                initargs=(os.getpid(),),
+            )
         pool = _validator
     try:
         return await asyncio.wrap_future(pool.submit(store.validated_entry, tmp, recording_id))
@@ -210,8 +225,7 @@ async def _receive(request: Request, tmp: Path) -> int:
     return size
 
 
-@router.put("/{recording_id}/tags", response_model=RecordingOut,
-            responses=errors(400, 404, 422))
+@router.put("/{recording_id}/tags", response_model=RecordingOut, responses=errors(400, 404, 422))
 def tag_recording(recording_id: IdPath, body: TagsIn, folder: FolderDep) -> dict[str, Any]:
     """Tag one recording (good / bad / a note) → its listing entry; the tags are kept in
     ``<id>.tags.json`` beside it. A bad quality or an overlong note → 422, unchanged."""

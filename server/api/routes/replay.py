@@ -65,8 +65,13 @@ def _current(request: Request) -> Replay | None:
     return None if flight is None else flight.replay
 
 
-@router.post("", status_code=201, response_model=ReplayOut, response_model_exclude_unset=True,
-             responses=errors(400, 404, 409, 422))
+@router.post(
+    "",
+    status_code=201,
+    response_model=ReplayOut,
+    response_model_exclude_unset=True,
+    responses=errors(400, 404, 409, 422),
+)
 def start_replay(body: ReplayIn, flight: FlightDep, folder: FolderDep) -> ReplayOut:
     """Replay the recordings in sync (a running replay is replaced); 409 while flying."""
     recs = []
@@ -96,8 +101,9 @@ def get_replay(request: Request) -> ReplayOut:
     return ReplayOut.model_validate({"state": "replaying", **replay.status()})
 
 
-@router.put("", response_model=ReplayOut, response_model_exclude_unset=True,
-            responses=errors(409, 422))
+@router.put(
+    "", response_model=ReplayOut, response_model_exclude_unset=True, responses=errors(409, 422)
+)
 def control_replay(body: ReplayControl, request: Request) -> ReplayOut:
     """Play / pause (``playing``), scrub (``t_s``), speed; 409 when no replay runs."""
     replay = _current(request)

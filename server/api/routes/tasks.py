@@ -21,8 +21,12 @@ class TaskOut(BaseModel):
 
 
 def task_out(task: Task) -> TaskOut:
-    return TaskOut(id=task.id, spec=dict(task.spec), description=task.description,
-                   duration_s=float(task.duration_s))
+    return TaskOut(
+        id=task.id,
+        spec=dict(task.spec),
+        description=task.description,
+        duration_s=float(task.duration_s),
+    )
 
 
 @router.get("/tasks")

@@ -27,10 +27,12 @@ router = APIRouter(prefix="/api/training", tags=["training"])
 class TrainingIn(BaseModel):
     recordings: list[IdItem] | None = Field(
         default=None,
-        description="pilot recording ids (omitted: every pilot recording not tagged bad)")
+        description="pilot recording ids (omitted: every pilot recording not tagged bad)",
+    )
     params: dict[str, Any] = Field(
         default_factory=dict,
-        description="learner parameters (learner.airship.AirshipLearnerParams)")
+        description="learner parameters (learner.airship.AirshipLearnerParams)",
+    )
 
 
 @router.post("", status_code=202, responses=errors(404, 422))
@@ -41,11 +43,14 @@ def start_training(body: TrainingIn, settings: SettingsDep, jobs: JobsDep) -> Jo
     except JobRequestError as exc:
         raise HTTPException(exc.status, str(exc)) from None
     job = jobs.submit(
-        "training", training_job,
-        {"recordings_dir": str(settings.recordings_dir),
-         "learners_dir": str(settings.learners_dir),
-         "recording_ids": None if request.recording_ids is None else list(request.recording_ids),
-         "params": request.params.as_dict()},
+        "training",
+        training_job,
+        {
+            "recordings_dir": str(settings.recordings_dir),
+            "learners_dir": str(settings.learners_dir),
+            "recording_ids": None if request.recording_ids is None else list(request.recording_ids),
+            "params": request.params.as_dict(),
+        },
         params={"recordings": body.recordings, "params": body.params},
     )
     return JobIdOut(job_id=job.id)

@@ -37,14 +37,23 @@ def _viser_port(app: object) -> int:
 @router.get("/viser/{path:path}")
 def viser_client(path: str, request: Request) -> FileResponse:
     """The viser client files (token required off localhost)."""
-    if not token_ok(request.app.state.settings, request.headers.get("authorization"),
-                    request.query_params.get("token")):
-        raise HTTPException(401, "the 3D view needs ?token=<token> off localhost",
-                            headers={"WWW-Authenticate": "Bearer"})
+    if not token_ok(
+        request.app.state.settings,
+        request.headers.get("authorization"),
+        request.query_params.get("token"),
+    ):
+        raise HTTPException(
+            401,
+            "the 3D view needs ?token=<token> off localhost",
+            headers={"WWW-Authenticate": "Bearer"},
+        )
     _viser_port(request.app)
     target = (CLIENT_DIR / (path or "index.html")).resolve()
-    if CLIENT_DIR not in target.parents and target != CLIENT_DIR / "index.html" or \
-            not target.is_file():
+    if (
+        CLIENT_DIR not in target.parents
+        and target != CLIENT_DIR / "index.html"
+        or not target.is_file()
+    ):
         raise HTTPException(404, f"no such file of the 3D view: {path!r}")
     return FileResponse(target)
 
@@ -52,8 +61,11 @@ def viser_client(path: str, request: Request) -> FileResponse:
 @router.websocket("/viser/ws")
 async def viser_socket(websocket: WebSocket) -> None:
     """Relay the browser's websocket to the local viser server, both ways."""
-    if not token_ok(websocket.app.state.settings, websocket.headers.get("authorization"),
-                    websocket.query_params.get("token")):
+    if not token_ok(
+        websocket.app.state.settings,
+        websocket.headers.get("authorization"),
+        websocket.query_params.get("token"),
+    ):
         await websocket.close(code=1008, reason="token required")
         return
     try:
@@ -61,11 +73,16 @@ async def viser_socket(websocket: WebSocket) -> None:
     except HTTPException:
         await websocket.close(code=1011, reason="no 3D view")
         return
-    offered = [p.strip() for p in websocket.headers.get("sec-websocket-protocol", "").split(",")
-               if p.strip()]
+    offered = [
+        p.strip()
+        for p in websocket.headers.get("sec-websocket-protocol", "").split(",")
+        if p.strip()
+    ]
     async with ws_connect(
-        f"ws://127.0.0.1:{port}/", subprotocols=offered or None,  # type: ignore[arg-type]
-        max_size=MAX_MESSAGE_BYTES, compression=None,
+        f"ws://127.0.0.1:{port}/",
+        subprotocols=offered or None,  # type: ignore[arg-type]
+        max_size=MAX_MESSAGE_BYTES,
+        compression=None,
     ) as upstream:
         await websocket.accept(subprotocol=upstream.subprotocol)
 

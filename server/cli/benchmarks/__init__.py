@@ -17,8 +17,17 @@ from collections.abc import Iterable
 from dataclasses import asdict, dataclass
 
 #: the areas, in the order they are printed
-AREAS = ("sim", "gym", "learner", "flight", "firmware", "recording", "training", "http",
-         "controller")
+AREAS = (
+    "sim",
+    "gym",
+    "learner",
+    "flight",
+    "firmware",
+    "recording",
+    "training",
+    "http",
+    "controller",
+)
 
 
 @dataclass(frozen=True)
@@ -45,8 +54,11 @@ class BenchRow:
         """How many times better than the baseline; ``None`` without one (or at 0)."""
         if self.baseline_value is None:
             return None
-        num, den = ((self.value, self.baseline_value) if self.higher_is_better
-                    else (self.baseline_value, self.value))
+        num, den = (
+            (self.value, self.baseline_value)
+            if self.higher_is_better
+            else (self.baseline_value, self.value)
+        )
         return num / den if den > 0 else None
 
 

@@ -32,11 +32,28 @@ def rows(quick: bool) -> list[BenchRow]:
     pilot_fly(task, seed=0)
     pilot_s = (time.perf_counter() - t0) * flights
     result = tune(FAMILY, flights, seed=0)
-    note = (f"{flights} flights of {task.id}; return {result.start_return:.2f} (hand gains) "
-            f"-> {result.return_:.2f}")
+    note = (
+        f"{flights} flights of {task.id}; return {result.start_return:.2f} (hand gains) "
+        f"-> {result.return_:.2f}"
+    )
     return [
-        BenchRow("controller", f"controller tuning {FAMILY}", result.wall_s, "s",
-                 f"{flights} pilot flights", pilot_s, note=note),
-        BenchRow("controller", "controller tuning rate", result.flights / result.wall_s,
-                 "flights/s", "pilot", flights / pilot_s, note=note, higher_is_better=True),
+        BenchRow(
+            "controller",
+            f"controller tuning {FAMILY}",
+            result.wall_s,
+            "s",
+            f"{flights} pilot flights",
+            pilot_s,
+            note=note,
+        ),
+        BenchRow(
+            "controller",
+            "controller tuning rate",
+            result.flights / result.wall_s,
+            "flights/s",
+            "pilot",
+            flights / pilot_s,
+            note=note,
+            higher_is_better=True,
+        ),
     ]

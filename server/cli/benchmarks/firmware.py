@@ -86,8 +86,12 @@ def _board(trials: int, rate_s: float) -> tuple[list[float], float, float]:
         link = Path(tmp) / "ttyBOARD"
         board = SimBoard(link, period_us=RECEIVER_PERIOD_US)
         try:
-            latencies, rate = _fly(str(link), trials, rate_s,
-                                   lambda k, width: board.set_widths(1500, 1500, width, 1500))
+            latencies, rate = _fly(
+                str(link),
+                trials,
+                rate_s,
+                lambda k, width: board.set_widths(1500, 1500, width, 1500),
+            )
             stat = dict(kv.split("=") for kv in board.send("stat").split()[1:])
             return latencies, rate, float(stat["sim_s"]) / float(stat["wall_s"])
         finally:
@@ -132,16 +136,32 @@ def rows(quick: bool) -> list[BenchRow]:
     trials, rate_s = (20, 1.0) if quick else (100, 4.0)
     board, board_rate, realtime = _board(trials, rate_s)
     pty, pty_rate = _pty(trials, rate_s)
-    out = [BenchRow(
-        area=AREA, name="simulated board line rate", value=board_rate, unit="Hz",
-        baseline="pty writer", baseline_value=pty_rate, higher_is_better=True,
-        goal="50 Hz (DESIGN.md §3)", met=abs(board_rate - 50.0) < 2.5,
-        note=f"valid frames a second parsed by the serial source over {rate_s:g} s; the "
-             f"board ran at {realtime:.3f}x real time; ratio = value/baseline")]
+    out = [
+        BenchRow(
+            area=AREA,
+            name="simulated board line rate",
+            value=board_rate,
+            unit="Hz",
+            baseline="pty writer",
+            baseline_value=pty_rate,
+            higher_is_better=True,
+            goal="50 Hz (DESIGN.md §3)",
+            met=abs(board_rate - 50.0) < 2.5,
+            note=f"valid frames a second parsed by the serial source over {rate_s:g} s; the "
+            f"board ran at {realtime:.3f}x real time; ratio = value/baseline",
+        )
+    ]
     for q in (50, 95):
-        out.append(BenchRow(
-            area=AREA, name=f"pulse edge -> applied stick p{q}", value=_ms(board, q),
-            unit="ms", baseline="pty line -> applied", baseline_value=_ms(pty, q),
-            note=f"{len(board)}/{trials} widths; 22 ms receiver frames, 20 ms print, "
-                 "115200 baud, 100 Hz physics; ratio = baseline/value"))
+        out.append(
+            BenchRow(
+                area=AREA,
+                name=f"pulse edge -> applied stick p{q}",
+                value=_ms(board, q),
+                unit="ms",
+                baseline="pty line -> applied",
+                baseline_value=_ms(pty, q),
+                note=f"{len(board)}/{trials} widths; 22 ms receiver frames, 20 ms print, "
+                "115200 baud, 100 Hz physics; ratio = baseline/value",
+            )
+        )
     return out

@@ -122,18 +122,34 @@ def rows(quick: bool) -> list[BenchRow]:
     out = []
     for q, goal_ms in ((50, 1.0), (99, 5.0)):
         value, base = _ms(loop, q), _ms(bare, q)
-        out.append(BenchRow(
-            area=AREA, name=f"physics loop jitter p{q}", value=value, unit="ms",
-            baseline="bare sleep loop", baseline_value=base,
-            goal=f"< {goal_ms:g} ms", met=value < goal_ms,
-            note=f"100 Hz tick lateness, {len(loop)} ticks; ratio = baseline/value"))
+        out.append(
+            BenchRow(
+                area=AREA,
+                name=f"physics loop jitter p{q}",
+                value=value,
+                unit="ms",
+                baseline="bare sleep loop",
+                baseline_value=base,
+                goal=f"< {goal_ms:g} ms",
+                met=value < goal_ms,
+                note=f"100 Hz tick lateness, {len(loop)} ticks; ratio = baseline/value",
+            )
+        )
     to_scene, to_parse = _serial_latency(40 if quick else 150)
     for q, goal_ms in ((50, 40.0), (99, 60.0)):
         value, base = _ms(to_scene, q), _ms(to_parse, q)
-        out.append(BenchRow(
-            area=AREA, name=f"serial frame -> scene p{q}", value=value, unit="ms",
-            baseline="frame -> parsed", baseline_value=base,
-            goal=f"< {goal_ms:g} ms", met=value < goal_ms,
-            note=f"{len(to_scene)} frames; 30 Hz display + 100 Hz physics; ratio = "
-                 "baseline/value"))
+        out.append(
+            BenchRow(
+                area=AREA,
+                name=f"serial frame -> scene p{q}",
+                value=value,
+                unit="ms",
+                baseline="frame -> parsed",
+                baseline_value=base,
+                goal=f"< {goal_ms:g} ms",
+                met=value < goal_ms,
+                note=f"{len(to_scene)} frames; 30 Hz display + 100 Hz physics; ratio = "
+                "baseline/value",
+            )
+        )
     return out

@@ -78,13 +78,28 @@ def rows(quick: bool) -> list[BenchRow]:
     flight_rate = _flight_rate(actions)
     what = f"{TASK}, {n} steps of 0.2 s (one episode), seeded random sticks, best of {repeats}"
     return [
-        BenchRow("gym", "env steps/s at 0.2 s (AirshipEnv.step)", env_rate, "steps/s",
-                 baseline="bare Airship.step x20", baseline_value=bare_rate,
-                 higher_is_better=True, goal=f">= {GOAL_STEPS_PER_S:g} steps/s",
-                 met=env_rate >= GOAL_STEPS_PER_S,
-                 note=f"{what}; the bare simulator: physics only, no task or reward"),
-        BenchRow("gym", "env step vs the step-by-step flight (fly_sticks)", env_rate,
-                 "steps/s", baseline="fly_sticks", baseline_value=flight_rate,
-                 higher_is_better=True, goal="> fly_sticks", met=env_rate > flight_rate,
-                 note=f"{what}; fly_sticks: task and reward at every 0.01 s step"),
+        BenchRow(
+            "gym",
+            "env steps/s at 0.2 s (AirshipEnv.step)",
+            env_rate,
+            "steps/s",
+            baseline="bare Airship.step x20",
+            baseline_value=bare_rate,
+            higher_is_better=True,
+            goal=f">= {GOAL_STEPS_PER_S:g} steps/s",
+            met=env_rate >= GOAL_STEPS_PER_S,
+            note=f"{what}; the bare simulator: physics only, no task or reward",
+        ),
+        BenchRow(
+            "gym",
+            "env step vs the step-by-step flight (fly_sticks)",
+            env_rate,
+            "steps/s",
+            baseline="fly_sticks",
+            baseline_value=flight_rate,
+            higher_is_better=True,
+            goal="> fly_sticks",
+            met=env_rate > flight_rate,
+            note=f"{what}; fly_sticks: task and reward at every 0.01 s step",
+        ),
     ]

@@ -71,8 +71,9 @@ def big_recording(path: Path, copies: int = FLIGHT_COPIES, size: int = UPLOAD_BY
                 out.write(topic, log_time + k * span, data)
                 if topic == "/airship/state":
                     rows.append(state_row(data))
-        out.writer.add_attachment(0, 0, "padding", "application/octet-stream",
-                                  os.urandom(max(0, size - f.tell() - 4096)))
+        out.writer.add_attachment(
+            0, 0, "padding", "application/octet-stream", os.urandom(max(0, size - f.tell() - 4096))
+        )
         out.finish(summary_metadata(rows))
 
 
@@ -95,8 +96,12 @@ def _gets(port: int, until: threading.Event | None, n: int) -> list[float]:
 def _upload(port: int, body: bytes, done: threading.Event, result: dict[str, Any]) -> None:
     conn = http.client.HTTPConnection("127.0.0.1", port, timeout=600)
     t0 = time.perf_counter()
-    conn.request("POST", "/api/recordings?id=bench-upload", body=body,
-                 headers={"Content-Type": "application/octet-stream"})
+    conn.request(
+        "POST",
+        "/api/recordings?id=bench-upload",
+        body=body,
+        headers={"Content-Type": "application/octet-stream"},
+    )
     res = conn.getresponse()
     result["body"] = json.loads(res.read())
     result["status"], result["s"] = res.status, time.perf_counter() - t0
@@ -114,10 +119,23 @@ def _serve(folder: Path) -> tuple[subprocess.Popen[bytes], int]:
     """``airship-studio serve`` on free loopback ports, answering /api/health."""
     port = _free_port()
     proc = subprocess.Popen(
-        [sys.executable, "-m", "server.cli", "serve", "--port", str(port), "--viser-port",
-         str(_free_port()), "--recordings", str(folder / "rec"), "--calibration",
-         str(folder / "calibration.json")],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        [
+            sys.executable,
+            "-m",
+            "server.cli",
+            "serve",
+            "--port",
+            str(port),
+            "--viser-port",
+            str(_free_port()),
+            "--recordings",
+            str(folder / "rec"),
+            "--calibration",
+            str(folder / "calibration.json"),
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None:
         try:
@@ -131,10 +149,15 @@ def _serve(folder: Path) -> tuple[subprocess.Popen[bytes], int]:
     raise RuntimeError("airship-studio serve did not start for the bench")
 
 
-def _call(conn: http.client.HTTPConnection, method: str, path: str,
-          body: Any = None) -> tuple[int, Any]:
-    conn.request(method, path, body=None if body is None else json.dumps(body),
-                 headers={"Content-Type": "application/json"})
+def _call(
+    conn: http.client.HTTPConnection, method: str, path: str, body: Any = None
+) -> tuple[int, Any]:
+    conn.request(
+        method,
+        path,
+        body=None if body is None else json.dumps(body),
+        headers={"Content-Type": "application/json"},
+    )
     res = conn.getresponse()
     return res.status, json.loads(res.read() or b"null")
 
@@ -162,8 +185,9 @@ def _stick_latencies(port: int, until: threading.Event | None, n: int) -> list[f
         tail = 1400 + 10 * (k % 20)
         k += 1
         t0 = time.perf_counter()
-        status, _ = _call(conn, "PUT", "/api/flight/sticks",
-                          {"pwm": {"main": 1300, "tilt": 1500, "tail": tail}})
+        status, _ = _call(
+            conn, "PUT", "/api/flight/sticks", {"pwm": {"main": 1300, "tilt": 1500, "tail": tail}}
+        )
         if status != 200:
             raise RuntimeError(f"PUT /api/flight/sticks → {status}")
         while True:
@@ -190,8 +214,9 @@ def stick_rows(quick: bool) -> list[BenchRow]:
             shutil.copy(demo, folder / "rec")
         proc, port = _serve(folder)
         try:
-            status, _ = _once(port, "POST", "/api/flight/start",
-                              {"task": STICK_TASK, "input": "api"})
+            status, _ = _once(
+                port, "POST", "/api/flight/start", {"task": STICK_TASK, "input": "api"}
+            )
             if status != 201:
                 raise RuntimeError(f"the stick bench's flight did not start: {status}")
             idle = _stick_latencies(port, None, 50 if quick else 200)
@@ -202,7 +227,9 @@ def stick_rows(quick: bool) -> list[BenchRow]:
 
             def wait() -> None:
                 while _once(port, "GET", f"/api/jobs/{job['job_id']}")[1]["status"] in (
-                        "queued", "running"):
+                    "queued",
+                    "running",
+                ):
                     time.sleep(0.5)
                 done.set()
 
@@ -217,11 +244,21 @@ def stick_rows(quick: bool) -> list[BenchRow]:
     if trained["status"] != "succeeded":
         raise RuntimeError(f"the stick bench's training failed: {trained['message']}")
     p95, idle_p95 = (float(np.percentile(x, 95)) * 1e3 for x in (during, idle))
-    return [BenchRow("http", "PUT /api/flight/sticks → applied p95 during training", p95, "ms",
-                     "no job", idle_p95, goal="≤ 100 ms", met=p95 <= 100.0,
-                     note=f"{len(during)} stick changes while training on "
-                          f"{len(trained['result']['recordings'])} demonstrations, max "
-                          f"{max(during) * 1e3:.1f} ms; ratio = baseline / value")]
+    return [
+        BenchRow(
+            "http",
+            "PUT /api/flight/sticks → applied p95 during training",
+            p95,
+            "ms",
+            "no job",
+            idle_p95,
+            goal="≤ 100 ms",
+            met=p95 <= 100.0,
+            note=f"{len(during)} stick changes while training on "
+            f"{len(trained['result']['recordings'])} demonstrations, max "
+            f"{max(during) * 1e3:.1f} ms; ratio = baseline / value",
+        )
+    ]
 
 
 def rows(quick: bool) -> list[BenchRow]:
@@ -257,12 +294,27 @@ def upload_rows(quick: bool) -> list[BenchRow]:
     p99, idle_p99 = (float(np.percentile(x, 99)) * 1e3 for x in (during, idle))
     mb = len(body) / 1e6
     return [
-        BenchRow("http", "GET /api/flight p99 during a 50 MB upload", p99, "ms",
-                 "no upload", idle_p99, goal="≤ 100 ms", met=p99 <= 100.0,
-                 note=f"{len(during)} GETs during the upload, max "
-                      f"{max(during) * 1e3:.1f} ms; ratio = baseline / value"),
-        BenchRow("http", "upload 50 MB (stream, write, validate)", mb / result["s"], "MB/s",
-                 "read_recording alone", mb / validate_s, higher_is_better=True,
-                 note=f"{result['s']:.2f} s for {FLIGHT_COPIES} copies of a demonstration "
-                      "padded by an attachment; ratio = value / baseline"),
+        BenchRow(
+            "http",
+            "GET /api/flight p99 during a 50 MB upload",
+            p99,
+            "ms",
+            "no upload",
+            idle_p99,
+            goal="≤ 100 ms",
+            met=p99 <= 100.0,
+            note=f"{len(during)} GETs during the upload, max "
+            f"{max(during) * 1e3:.1f} ms; ratio = baseline / value",
+        ),
+        BenchRow(
+            "http",
+            "upload 50 MB (stream, write, validate)",
+            mb / result["s"],
+            "MB/s",
+            "read_recording alone",
+            mb / validate_s,
+            higher_is_better=True,
+            note=f"{result['s']:.2f} s for {FLIGHT_COPIES} copies of a demonstration "
+            "padded by an attachment; ratio = value / baseline",
+        ),
     ]

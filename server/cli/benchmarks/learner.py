@@ -378,8 +378,9 @@ def regression_shares() -> dict[str, dict[str, Any]]:
         for j in range(unit.action_dim):
             for sign in (-1.0, 1.0):
                 shifted = a.copy()
-                shifted[:, j] = np.clip(a[:, j] + sign * 0.05 * span[j], unit.action_low[j],
-                                        unit.action_high[j])
+                shifted[:, j] = np.clip(
+                    a[:, j] + sign * 0.05 * span[j], unit.action_low[j], unit.action_high[j]
+                )
                 moved = shifted[:, j] != a[:, j]  # a query clipped back onto a is none
                 qs.append(s[moved])
                 qa.append(shifted[moved])

@@ -82,8 +82,9 @@ def _reference(inputs: list[Held], sub: int = 20) -> np.ndarray:
     return out
 
 
-def _rhs(_t: float, y: np.ndarray, Pv: np.ndarray, TM: float, mu: float, TT: float,
-         tau: float) -> np.ndarray:
+def _rhs(
+    _t: float, y: np.ndarray, Pv: np.ndarray, TM: float, mu: float, TT: float, tau: float
+) -> np.ndarray:
     return derivatives(y, Pv, TM, mu, TT, tau)
 
 
@@ -101,9 +102,17 @@ def _solve_ivp_flight(inputs: list[Held], rtol: float) -> tuple[float, np.ndarra
             j += 1
         TM, mu, TT, tau = inputs[i]
         t_eval = 0.01 * np.arange(1, j - i + 2)
-        sol = solve_ivp(_rhs, (0.0, t_eval[-1]), s, method="RK45", t_eval=t_eval,
-                        rtol=rtol, atol=rtol * 1e-3, args=(Pv, TM, mu, TT, tau))
-        out[i:j + 1] = sol.y.T
+        sol = solve_ivp(
+            _rhs,
+            (0.0, t_eval[-1]),
+            s,
+            method="RK45",
+            t_eval=t_eval,
+            rtol=rtol,
+            atol=rtol * 1e-3,
+            args=(Pv, TM, mu, TT, tau),
+        )
+        out[i : j + 1] = sol.y.T
         s = sol.y[:, -1]
         i = j + 1
     return time.perf_counter() - start, out
@@ -116,18 +125,24 @@ def _position_error(a: np.ndarray, ref: np.ndarray) -> float:
 def _import_time(cache_dir: str | None = None) -> float:
     """Seconds for `import sim` + the first step in a new process (own numba cache dir
     if given: an empty one measures the cold compile)."""
-    code = ("import time; t = time.perf_counter(); import sim; "
-            "s = sim.Airship(); s.step(sim.Command()); print(time.perf_counter() - t)")
+    code = (
+        "import time; t = time.perf_counter(); import sim; "
+        "s = sim.Airship(); s.step(sim.Command()); print(time.perf_counter() - t)"
+    )
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir) if cache_dir else None
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True, env=env).stdout
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env
+    ).stdout
     return float(out)
 
 
 def _numpy_import_time() -> float:
     code = "import time; t = time.perf_counter(); import numpy; print(time.perf_counter() - t)"
-    return float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                                check=True).stdout)
+    return float(
+        subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, check=True
+        ).stdout
+    )
 
 
 def rows(quick: bool) -> list[BenchRow]:
@@ -163,26 +178,52 @@ def rows(quick: bool) -> list[BenchRow]:
     import_s, numpy_s = _import_time(), _numpy_import_time()
     flight = f"{task_id}, {flight_s:g} s, sticks at 50 Hz"
     out = [
-        BenchRow("sim", "airship RK4 100 Hz, real-time factor", rtf, "x real time",
-                 baseline=f"solve_ivp RK45 rtol={chosen:g}", baseline_value=ivp_rtf,
-                 higher_is_better=True, goal=f">= {RTF_GOAL:g}x and > solve_ivp",
-                 met=rtf >= RTF_GOAL and rtf > ivp_rtf,
-                 note=f"{flight}; ratio = RTF / solve_ivp RTF; max position error vs "
-                      f"RK4 dt/20: RK4 {rk4_err:.1e} m, solve_ivp {ivp_err:.1e} m"),
-        BenchRow("sim", "pilot flight loop (pilot + task + reward + physics)",
-                 full_s / loop_wall, "x real time",
-                 baseline="physics alone", baseline_value=rtf, higher_is_better=True,
-                 note=f"fly({task_id!r}), {full_s:g} s; ratio = loop RTF / physics RTF"),
-        BenchRow("sim", "import sim + first step (cached numba kernel)", import_s, "s",
-                 baseline="import numpy", baseline_value=numpy_s,
-                 note="new process; ratio = numpy import / sim import"),
+        BenchRow(
+            "sim",
+            "airship RK4 100 Hz, real-time factor",
+            rtf,
+            "x real time",
+            baseline=f"solve_ivp RK45 rtol={chosen:g}",
+            baseline_value=ivp_rtf,
+            higher_is_better=True,
+            goal=f">= {RTF_GOAL:g}x and > solve_ivp",
+            met=rtf >= RTF_GOAL and rtf > ivp_rtf,
+            note=f"{flight}; ratio = RTF / solve_ivp RTF; max position error vs "
+            f"RK4 dt/20: RK4 {rk4_err:.1e} m, solve_ivp {ivp_err:.1e} m",
+        ),
+        BenchRow(
+            "sim",
+            "pilot flight loop (pilot + task + reward + physics)",
+            full_s / loop_wall,
+            "x real time",
+            baseline="physics alone",
+            baseline_value=rtf,
+            higher_is_better=True,
+            note=f"fly({task_id!r}), {full_s:g} s; ratio = loop RTF / physics RTF",
+        ),
+        BenchRow(
+            "sim",
+            "import sim + first step (cached numba kernel)",
+            import_s,
+            "s",
+            baseline="import numpy",
+            baseline_value=numpy_s,
+            note="new process; ratio = numpy import / sim import",
+        ),
     ]
     if not quick:
         with tempfile.TemporaryDirectory() as empty:
             cold_s = _import_time(empty)
-        out.append(BenchRow(
-            "sim", "import sim + first step, cold numba compile", cold_s, "s",
-            baseline="cached kernel", baseline_value=import_s,
-            note="empty NUMBA_CACHE_DIR: once per machine, then cached in sim/__pycache__; "
-                 "ratio = cached / cold"))
+        out.append(
+            BenchRow(
+                "sim",
+                "import sim + first step, cold numba compile",
+                cold_s,
+                "s",
+                baseline="cached kernel",
+                baseline_value=import_s,
+                note="empty NUMBA_CACHE_DIR: once per machine, then cached in sim/__pycache__; "
+                "ratio = cached / cold",
+            )
+        )
     return out

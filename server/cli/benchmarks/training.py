@@ -59,24 +59,65 @@ def rows(quick: bool) -> list[BenchRow]:
         value, learner_id = _train_s(ids, folder, {})
         replay: dict[str, Any] = {"values": "q-learning", **({"replay_sweeps": 2} if quick else {})}
         baseline, _ = _train_s(ids, folder, replay)
-        out.append(BenchRow("training", f"train bundled set ({len(ids)} demos)", value, "s",
-                            "q-learning replay", baseline, "<= 5 s",
-                            value <= 5.0, "ratio = baseline / value"))
+        out.append(
+            BenchRow(
+                "training",
+                f"train bundled set ({len(ids)} demos)",
+                value,
+                "s",
+                "q-learning replay",
+                baseline,
+                "<= 5 s",
+                value <= 5.0,
+                "ratio = baseline / value",
+            )
+        )
         learner = load_learner(folder, learner_id)
         result, states = _mission(learner, folder)
         lat = result["decision_latency_ms"]
         quad_ms = _quadratic_latency_ms(learner, states)
-        out.append(BenchRow("training", "decision latency median", lat["median"], "ms",
-                            "quadratic best_action", quad_ms[0],
-                            "<= 10 ms", lat["median"] <= 10.0, "ratio = baseline / value"))
-        out.append(BenchRow("training", "decision latency p99", lat["p99"], "ms",
-                            "quadratic best_action", quad_ms[1],
-                            "<= 10 ms", lat["p99"] <= 10.0, "ratio = baseline / value"))
+        out.append(
+            BenchRow(
+                "training",
+                "decision latency median",
+                lat["median"],
+                "ms",
+                "quadratic best_action",
+                quad_ms[0],
+                "<= 10 ms",
+                lat["median"] <= 10.0,
+                "ratio = baseline / value",
+            )
+        )
+        out.append(
+            BenchRow(
+                "training",
+                "decision latency p99",
+                lat["p99"],
+                "ms",
+                "quadratic best_action",
+                quad_ms[1],
+                "<= 10 ms",
+                lat["p99"] <= 10.0,
+                "ratio = baseline / value",
+            )
+        )
         pilot_rt = _pilot_speed(folder)
         rt = result["realtime_factor"]
-        out.append(BenchRow("training", "mission speed (x+7 m, recorded)", rt, "x real time",
-                            "synthetic pilot", pilot_rt, ">= 300x", rt >= 300.0,
-                            "ratio = value / baseline", higher_is_better=True))
+        out.append(
+            BenchRow(
+                "training",
+                "mission speed (x+7 m, recorded)",
+                rt,
+                "x real time",
+                "synthetic pilot",
+                pilot_rt,
+                ">= 300x",
+                rt >= 300.0,
+                "ratio = value / baseline",
+                higher_is_better=True,
+            )
+        )
         out.extend(_practice_rows(learner, 2 if quick else 30))
     return out
 
@@ -92,13 +133,31 @@ def _practice_rows(learner: object, flights: int) -> list[BenchRow]:
         fly(task, seed=seed)
     pilot_s = time.perf_counter() - t0
     pilot_rt = flights * task.duration_s / pilot_s
-    return [BenchRow("training", f"practice, {flights} flights (x+7 m)", result.wall_s, "s",
-                     f"{flights} pilot flights", pilot_s, "<= 120 s" if flights == 30 else "",
-                     result.wall_s <= 120.0 if flights == 30 else None,
-                     "ratio = baseline / value"),
-            BenchRow("training", "practice loop speed", result.realtime_factor, "x real time",
-                     "synthetic pilot (sim.fly)", pilot_rt, "", None,
-                     "ratio = value / baseline", higher_is_better=True)]
+    return [
+        BenchRow(
+            "training",
+            f"practice, {flights} flights (x+7 m)",
+            result.wall_s,
+            "s",
+            f"{flights} pilot flights",
+            pilot_s,
+            "<= 120 s" if flights == 30 else "",
+            result.wall_s <= 120.0 if flights == 30 else None,
+            "ratio = baseline / value",
+        ),
+        BenchRow(
+            "training",
+            "practice loop speed",
+            result.realtime_factor,
+            "x real time",
+            "synthetic pilot (sim.fly)",
+            pilot_rt,
+            "",
+            None,
+            "ratio = value / baseline",
+            higher_is_better=True,
+        ),
+    ]
 
 
 def _mission(learner: object, folder: Path) -> tuple[dict[str, Any], list[np.ndarray]]:
@@ -128,8 +187,9 @@ def _quadratic_latency_ms(learner: object, states: list[np.ndarray]) -> tuple[fl
 
     assert isinstance(learner, AirshipLearner)
     src = learner.longitudinal
-    unit = make_unit("longitudinal", replace(learner.params.longitudinal, selector="quadratic"),
-                     learner.limits)
+    unit = make_unit(
+        "longitudinal", replace(learner.params.longitudinal, selector="quadratic"), learner.limits
+    )
     unit.add(src.states, src.actions, src.values)
     times = []
     for s in states[::3]:
@@ -147,9 +207,13 @@ def _pilot_speed(folder: Path) -> float:
     from sim import AirshipParams, make_task
 
     task, params = make_task("waypoint-x+7.0"), AirshipParams()
-    recorder = SessionRecorder.start(folder, "bench-pilot", {
-        "task": task.spec, "pilot": "synthetic", "source": "pilot"},
-        fsync_interval_s=0.0, wall_clock_chunks=False)
+    recorder = SessionRecorder.start(
+        folder,
+        "bench-pilot",
+        {"task": task.spec, "pilot": "synthetic", "source": "pilot"},
+        fsync_interval_s=0.0,
+        wall_clock_chunks=False,
+    )
     session = FlightSession(task, SyntheticSource(task, seed=0, params=params), recorder, params)
     steps = round(task.duration_s / session.dt)
     t0 = time.perf_counter()

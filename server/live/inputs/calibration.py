@@ -45,8 +45,9 @@ class ChannelCalibration:
                 f"max={self.max_us}"
             )
         if not 0 <= self.deadband_us <= 100:
-            raise ValueError(f"channel {self.channel}: deadband_us must be 0-100, "
-                             f"got {self.deadband_us}")
+            raise ValueError(
+                f"channel {self.channel}: deadband_us must be 0-100, got {self.deadband_us}"
+            )
         half_range = min(self.centre_us - self.min_us, self.max_us - self.centre_us)
         if self.deadband_us >= half_range:
             raise ValueError(
@@ -77,8 +78,11 @@ class ChannelCalibration:
 
 
 def _default_channels() -> dict[str, ChannelCalibration]:
-    return {"main": ChannelCalibration(3), "tilt": ChannelCalibration(2),
-            "tail": ChannelCalibration(4)}
+    return {
+        "main": ChannelCalibration(3),
+        "tilt": ChannelCalibration(2),
+        "tail": ChannelCalibration(4),
+    }
 
 
 @dataclass(frozen=True)
@@ -89,8 +93,9 @@ class Calibration:
 
     def __post_init__(self) -> None:
         if set(self.channels) != set(STICKS):
-            raise ValueError(f"calibration needs exactly the sticks {STICKS}, "
-                             f"got {sorted(self.channels)}")
+            raise ValueError(
+                f"calibration needs exactly the sticks {STICKS}, got {sorted(self.channels)}"
+            )
         used = [c.channel for c in self.channels.values()]
         if len(set(used)) != len(used):
             raise ValueError(f"two sticks mapped to the same channel: {used}")
@@ -186,9 +191,11 @@ class CalibrationCapture:
 
     def progress(self) -> dict[str, Any]:
         return {
-            stick: {"min_us": self._lo.get(c.channel), "max_us": self._hi.get(c.channel),
-                    "centre_us": None if self._centre is None
-                    else self._centre[c.channel - 1]}
+            stick: {
+                "min_us": self._lo.get(c.channel),
+                "max_us": self._hi.get(c.channel),
+                "centre_us": None if self._centre is None else self._centre[c.channel - 1],
+            }
             for stick, c in self.base.channels.items()
         } | {"frames": self.frames}
 
@@ -200,14 +207,18 @@ class CalibrationCapture:
             ch = cal.channel
             lo, hi = self._lo.get(ch), self._hi.get(ch)
             if lo is None or hi is None or hi - lo < self.MIN_SPAN_US:
-                raise ValueError(f"stick {stick!r} (channel {ch}) swept only "
-                                 f"{0 if lo is None or hi is None else hi - lo} µs; "
-                                 f"move it to both ends (≥ {self.MIN_SPAN_US} µs)")
+                raise ValueError(
+                    f"stick {stick!r} (channel {ch}) swept only "
+                    f"{0 if lo is None or hi is None else hi - lo} µs; "
+                    f"move it to both ends (≥ {self.MIN_SPAN_US} µs)"
+                )
             centre = self._centre[ch - 1]
             if stick == "main":  # the throttle rests low: its centre is the mid-travel
                 centre = (lo + hi) // 2
             if not lo < centre < hi:
-                raise ValueError(f"stick {stick!r} (channel {ch}): centre {centre} µs is "
-                                 f"not between min {lo} and max {hi}")
+                raise ValueError(
+                    f"stick {stick!r} (channel {ch}): centre {centre} µs is "
+                    f"not between min {lo} and max {hi}"
+                )
             channels[stick] = replace(cal, min_us=lo, centre_us=centre, max_us=hi)
         return Calibration(channels)

@@ -41,8 +41,9 @@ class ControllerTakeover(TakeoverSource):
     name = "controller"
 
 
-def start_controller(flight: LiveFlight, task: Task, takeover_input: str,
-                     pilot: str = "") -> str | None:
+def start_controller(
+    flight: LiveFlight, task: Task, takeover_input: str, pilot: str = ""
+) -> str | None:
     """Start a live flight of ``task`` flown by the controller with ``takeover_input``
     watching; returns the controller's recording id.
 
@@ -60,6 +61,7 @@ def start_controller(flight: LiveFlight, task: Task, takeover_input: str,
     def took_over(t_s: float) -> None:
         loop.handover(pilot_source.name, pilot or f"{pilot_source.name} pilot")
 
-    source = ControllerTakeover(ControllerSource(task, flight.params), pilot_source, TAKEOVER_US,
-                                on_takeover=took_over)
+    source = ControllerTakeover(
+        ControllerSource(task, flight.params), pilot_source, TAKEOVER_US, on_takeover=took_over
+    )
     return loop.start(task, source, "controller")

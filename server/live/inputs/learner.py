@@ -47,10 +47,16 @@ class LearnerSource(DeviceFreeSource):
         cmd = sticks_to_command(main_us, tilt_us, tail_us, self.params)
         fresh = self.controller.decisions != self._decisions
         self._decisions = self.controller.decisions
-        return PilotInput(t=now_s, source=self.name, pwm=sticks,
-                          thrust_main_cmd=float(cmd.thrust_main), tilt_cmd=float(cmd.tilt),
-                          thrust_tail_cmd=float(cmd.thrust_tail), link_ok=self._connected,
-                          fresh=fresh)
+        return PilotInput(
+            t=now_s,
+            source=self.name,
+            pwm=sticks,
+            thrust_main_cmd=float(cmd.thrust_main),
+            tilt_cmd=float(cmd.tilt),
+            thrust_tail_cmd=float(cmd.thrust_tail),
+            link_ok=self._connected,
+            fresh=fresh,
+        )
 
 
 class TakeoverSource(InputSource):
@@ -67,8 +73,13 @@ class TakeoverSource(InputSource):
 
     name = "learner"
 
-    def __init__(self, learner: LearnerSource, pilot: InputSource, threshold_us: int = 50,
-                 on_takeover: Callable[[float], None] | None = None) -> None:
+    def __init__(
+        self,
+        learner: LearnerSource,
+        pilot: InputSource,
+        threshold_us: int = 50,
+        on_takeover: Callable[[float], None] | None = None,
+    ) -> None:
         if not 1 <= threshold_us <= 500:
             raise ValueError(f"threshold_us must be 1-500 µs, got {threshold_us}")
         self.learner = learner
@@ -102,8 +113,12 @@ class TakeoverSource(InputSource):
         pilot_input = self.pilot.read(now_s, state, pose)
         if not self.pilot_has_it and pilot_input.link_ok:
             # the pilot's sticks as (main, tilt, tail) µs, whatever the source's channel order
-            sticks = command_to_sticks(Command(pilot_input.thrust_main_cmd, pilot_input.tilt_cmd,
-                                               pilot_input.thrust_tail_cmd), self.learner.params)
+            sticks = command_to_sticks(
+                Command(
+                    pilot_input.thrust_main_cmd, pilot_input.tilt_cmd, pilot_input.thrust_tail_cmd
+                ),
+                self.learner.params,
+            )
             moved = max(abs(v - n) for v, n in zip(sticks, NEUTRAL_STICKS_US, strict=True))
             if moved > self.threshold_us:
                 self.took_over_s = now_s

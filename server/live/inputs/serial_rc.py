@@ -67,9 +67,15 @@ class SerialRCSource(StickSource):
 
     name = "serial"
 
-    def __init__(self, port: str, baud: int = 115200, calibration: Calibration | None = None,
-                 clock: Clock | None = None, params: AirshipParams | None = None,
-                 on_frame: Callable[[tuple[int, ...]], None] | None = None) -> None:
+    def __init__(
+        self,
+        port: str,
+        baud: int = 115200,
+        calibration: Calibration | None = None,
+        clock: Clock | None = None,
+        params: AirshipParams | None = None,
+        on_frame: Callable[[tuple[int, ...]], None] | None = None,
+    ) -> None:
         super().__init__(params)
         self.port = port
         self.baud = baud
@@ -91,8 +97,7 @@ class SerialRCSource(StickSource):
         if self._thread is not None:
             return
         self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name=f"serial-{self.port}",
-                                        daemon=True)
+        self._thread = threading.Thread(target=self._run, name=f"serial-{self.port}", daemon=True)
         self._thread.start()
 
     def disconnect(self) -> None:
@@ -200,11 +205,23 @@ class SerialRCSource(StickSource):
             held = self._held_tilt_cmd
             main, tail = 0.0, 0.0
             tilt = float(cmd.tilt) if held is None else held
-        return PilotInput(t=now_s, source=self.name, pwm=raw, thrust_main_cmd=main,
-                          tilt_cmd=tilt, thrust_tail_cmd=tail, link_ok=ok,
-                          fresh=fresh and ok)
+        return PilotInput(
+            t=now_s,
+            source=self.name,
+            pwm=raw,
+            thrust_main_cmd=main,
+            tilt_cmd=tilt,
+            thrust_tail_cmd=tail,
+            link_ok=ok,
+            fresh=fresh and ok,
+        )
 
     def link_status(self) -> LinkStatus:
-        return LinkStatus(ok=self.link_ok(), port=self.port, frames=self.frames,
-                          malformed=self.malformed, last_frame_age_s=self._frame_age(),
-                          error=self.last_error)
+        return LinkStatus(
+            ok=self.link_ok(),
+            port=self.port,
+            frames=self.frames,
+            malformed=self.malformed,
+            last_frame_age_s=self._frame_age(),
+            error=self.last_error,
+        )

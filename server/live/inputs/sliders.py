@@ -22,8 +22,9 @@ class SliderSource(StickSource):
 
     name = "sliders"
 
-    def __init__(self, server: viser.ViserServer | None = None,
-                 params: AirshipParams | None = None) -> None:
+    def __init__(
+        self, server: viser.ViserServer | None = None, params: AirshipParams | None = None
+    ) -> None:
         super().__init__(params)
         self._sliders: list[Any] = []
         if server is not None:
@@ -33,10 +34,14 @@ class SliderSource(StickSource):
         """Add the sliders to the viser GUI panel."""
         with server.gui.add_folder("Sticks (µs)"):
             server.gui.add_markdown("fly with these when the dashboard's input is *sliders*")
-            for label, value in zip(("main (throttle)", "tilt (elevator)", "tail (rudder)"),
-                                    NEUTRAL_STICKS_US, strict=True):
-                slider = server.gui.add_slider(label, min=STICK_MIN_US, max=STICK_MAX_US, step=10,
-                                               initial_value=value)
+            for label, value in zip(
+                ("main (throttle)", "tilt (elevator)", "tail (rudder)"),
+                NEUTRAL_STICKS_US,
+                strict=True,
+            ):
+                slider = server.gui.add_slider(
+                    label, min=STICK_MIN_US, max=STICK_MAX_US, step=10, initial_value=value
+                )
                 slider.on_update(lambda _event: self._from_gui())
                 self._sliders.append(slider)
             centre = server.gui.add_button("neutral sticks")

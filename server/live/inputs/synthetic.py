@@ -19,8 +19,9 @@ class SyntheticSource(StickSource):
 
     name = "synthetic"
 
-    def __init__(self, task: Task, seed: int = 0, params: AirshipParams | None = None,
-                 rate_hz: float = 50.0) -> None:
+    def __init__(
+        self, task: Task, seed: int = 0, params: AirshipParams | None = None, rate_hz: float = 50.0
+    ) -> None:
         from sim import SyntheticPilot
 
         super().__init__(params)
