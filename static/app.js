@@ -330,6 +330,20 @@ $("kb-capture").addEventListener("click", () => {
   $("kb-capture").blur();
   window.focus();
 });
+// One stick PUT in flight at a time, the newest sticks sent when it returns: requests
+// fired at the frame rate could be answered out of order (an older value applied last)
+// and queue up behind a slow server.
+let stickPut = null;  // the PUT in flight
+let stickNext = null; // the newest sticks not yet sent
+function sendSticks(sticks) {
+  stickNext = sticks;
+  if (stickPut) return;
+  const pwm = stickNext;
+  stickNext = null;
+  stickPut = api("PUT", "/api/flight/sticks", { pwm })
+    .catch((e) => say(e.message))
+    .finally(() => { stickPut = null; if (stickNext) sendSticks(stickNext); });
+}
 function gamepadTick() {
   const choice = inputChoice();
   showCapture(choice);
@@ -341,7 +355,7 @@ function gamepadTick() {
       const now = performance.now();
       if (key !== lastSent || now - lastSentAt > 200) {
         lastSent = key; lastSentAt = now;
-        api("PUT", "/api/flight/sticks", { pwm: sticks }).catch((e) => say(e.message));
+        sendSticks(sticks);
       }
     }
   } else kb.t = performance.now();
