@@ -115,6 +115,17 @@ def test_gamepad_flies_through_the_api_input(chromium: Any, served: Served) -> N
         pg.close()
 
 
+#: in the page: when it saw W go down and up (performance.now(), ms); wHeldMs() between them
+W_HELD_MS = """() => {
+  const at = {};
+  addEventListener("keydown", (e) => {
+    if (e.key === "w" && at.down === undefined) at.down = performance.now();
+  });
+  addEventListener("keyup", (e) => { if (e.key === "w") at.up = performance.now(); });
+  window.wHeldMs = () => at.up - at.down;
+}"""
+
+
 def applied(served: Served, ok: Callable[[list[int]], bool], within_s: float = 5.0) -> list[int]:
     """The sticks the studio applies (``pilot_input.pwm``) once ``ok`` holds for them; the
     page's PUTs take their time on a loaded machine (latency is a bench row, not a test)."""
@@ -139,6 +150,7 @@ def test_keyboard_flies_through_the_api_input(chromium: Any, served: Served) -> 
         pg.click("#start")
         pg.wait_for_function("document.querySelector('#hud-state').textContent === 'FLYING'")
         pg.click("#panel h1")  # focus this page (not the 3D view's iframe, not a text field)
+        pg.evaluate(W_HELD_MS)
         pg.keyboard.down("w")
         pg.keyboard.down("ArrowLeft")
         time.sleep(1.0)
@@ -150,7 +162,11 @@ def test_keyboard_flies_through_the_api_input(chromium: Any, served: Served) -> 
         pg.keyboard.up("ArrowLeft")
         released = applied(served, lambda pwm: pwm[2] == 1500)
         assert served.call("GET", "/api/flight")[1]["input"] == "api"
-        assert 1300 <= held[0] <= 1800 and held[2] == 1000  # ~1 s of W; rudder full left
+        # W moves the throttle at 500 µs/s for as long as the page saw it held (a loaded
+        # machine delays the key events; the page integrates per frame: ± a frame or two)
+        expected = 1000 + 500 * pg.evaluate("window.wHeldMs()") / 1000
+        assert held[0] > 1000 and abs(held[0] - expected) <= 100, (held, expected)
+        assert held[2] == 1000  # rudder full left while ← is held
         assert released[0] == held[0]  # the throttle stays where W left it
         assert released[1] == 1500
     finally:
