@@ -11,7 +11,7 @@ repos:
         types_or: [python, pyi]
       - id: ruff-format
         name: ruff format --check
-        entry: python3 -m ruff format --check sim learner server tests
+        entry: python3 -m ruff format --check .
         language: system
         pass_filenames: false
         types_or: [python, pyi]

@@ -22,7 +22,7 @@ firmware:
 
 lint:
 	$(PY) -m ruff check sim learner server tests
-	$(PY) -m ruff format --check sim learner server tests
+	$(PY) -m ruff format --check .
 	$(PY) -m mypy
 
 test: install lint

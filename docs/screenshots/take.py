@@ -23,14 +23,24 @@ from sim import AirshipState, SyntheticPilot, TargetPose, make_task
 
 OUT = Path(__file__).resolve().parent
 PORT, VISER_PORT = 8791, 8792
-ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic"]
+ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-quic",
+]
 
 
 def call(method: str, path: str, body: object = None) -> dict:
-    req = urllib.request.Request(f"http://127.0.0.1:{PORT}{path}", method=method,
-                                 data=None if body is None else json.dumps(body).encode(),
-                                 headers={"Content-Type": "application/json"})
+    req = urllib.request.Request(
+        f"http://127.0.0.1:{PORT}{path}",
+        method=method,
+        data=None if body is None else json.dumps(body).encode(),
+        headers={"Content-Type": "application/json"},
+    )
     with urllib.request.urlopen(req, timeout=10) as res:
         return json.loads(res.read())
 
@@ -45,8 +55,11 @@ def fly(seconds: float, pilot: SyntheticPilot) -> None:
         state = AirshipState(**f["sim"])
         pose = TargetPose(**f["target"])
         main, tilt, tail = pilot.act(state, pose)
-        call("PUT", "/api/flight/sticks", {"pwm": {"main": int(main), "tilt": int(tilt),
-                                                    "tail": int(tail)}})
+        call(
+            "PUT",
+            "/api/flight/sticks",
+            {"pwm": {"main": int(main), "tilt": int(tilt), "tail": int(tail)}},
+        )
         time.sleep(0.02)
 
 
@@ -63,9 +76,23 @@ def main() -> int:
     task_id = sys.argv[1] if len(sys.argv) > 1 else "waypoint-x+7.0"
     with tempfile.TemporaryDirectory() as tmp:
         server = subprocess.Popen(
-            [sys.executable, "-m", "server.cli", "serve", "--port", str(PORT), "--viser-port",
-             str(VISER_PORT), "--recordings", tmp, "--calibration", f"{tmp}/cal.json"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            [
+                sys.executable,
+                "-m",
+                "server.cli",
+                "serve",
+                "--port",
+                str(PORT),
+                "--viser-port",
+                str(VISER_PORT),
+                "--recordings",
+                tmp,
+                "--calibration",
+                f"{tmp}/cal.json",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         try:
             time.sleep(6)
             with sync_playwright() as pw:
