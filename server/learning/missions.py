@@ -243,23 +243,32 @@ def task_argument(text: str) -> Any:
         raise ValueError(f"task is not valid JSON: {exc}") from None
 
 
-def run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
+def cli_task(args: argparse.Namespace, command: str, check: Callable[[Any], object]) -> Any:
+    """The task of a learner command's arguments, ``check``-ed (it raises JobRequestError),
+    with ``args.learners_dir`` defaulted beside the recordings; ``None`` once it printed why
+    the request cannot run."""
     from server.settings import Settings
 
     if args.learners_dir is None:
         args.learners_dir = Settings(recordings_dir=args.recordings_dir).learners_dir
-
     try:
         task_ref = task_argument(args.task)
-    except ValueError as exc:
-        print(f"airship-studio mission: {exc}", file=sys.stderr)
-        return 2
-    try:
-        check_request(args.learners_dir, args.learner, task_ref, args.duration)
-    except JobRequestError as exc:
-        print(f"airship-studio mission: {exc}", file=sys.stderr)
+        check(task_ref)
+    except (ValueError, JobRequestError) as exc:
+        print(f"airship-studio {command}: {exc}", file=sys.stderr)
+        return None
+    return task_ref
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    task_ref = cli_task(
+        args,
+        "mission",
+        lambda task: check_request(args.learners_dir, args.learner, task, args.duration),
+    )
+    if task_ref is None:
         return 2
     with tqdm(total=1.0, bar_format="{l_bar}{bar}| {elapsed} {postfix}") as bar:
 

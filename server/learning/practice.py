@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -114,22 +113,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from server.settings import Settings
+    from server.learning.missions import cli_task
 
-    if args.learners_dir is None:
-        args.learners_dir = Settings(recordings_dir=args.recordings_dir).learners_dir
-    from server.learning.missions import task_argument
-
-    try:
-        task_ref = task_argument(args.task)
-    except ValueError as exc:
-        print(f"airship-studio practice: {exc}", file=sys.stderr)
-        return 2
     params = {"flights": args.flights, "seed": args.seed}
-    try:
-        check_request(args.learners_dir, args.learner, task_ref, params)
-    except JobRequestError as exc:
-        print(f"airship-studio practice: {exc}", file=sys.stderr)
+    task_ref = cli_task(
+        args,
+        "practice",
+        lambda task: check_request(args.learners_dir, args.learner, task, params),
+    )
+    if task_ref is None:
         return 2
     with tqdm(
         total=args.flights,
