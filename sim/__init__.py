@@ -19,7 +19,8 @@ Frames: NED inertial, body x forward / y right / z down; SI units.
   ``sim.controller.fly(task)`` -> ``ControllerFlight`` (whole-task return, states, sticks)
   with the task family's gains (``controller_gains.json``).
 - ``sim.flight_step.FlightStepper``: a task flown a block of steps at a time, the sticks held
-  (``Airship.advance``, ``TaskRun.update_rows``): the Gymnasium environments' step.
+  (``Airship.advance``, ``TaskRun.update_rows``, both compiled): the Gymnasium environments'
+  step.
 - The UGV of Ch. 4.1: ``UGV``, ``UGVParams``, ...
 
 docs/ARCHITECTURE.md ("sim → everyone") gives the seam in full.

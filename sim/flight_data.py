@@ -191,7 +191,8 @@ def _term_plan() -> tuple[np.ndarray, np.ndarray]:
     return np.array(where), np.array(weights)
 
 
-_TERM_COLUMNS, _TERM_WEIGHTS = _term_plan()
+#: each REWARD_TERMS field's column of [state row | error row] (24), and its −w
+TERM_COLUMNS, TERM_WEIGHTS = _term_plan()
 
 
 def term_rates(states: Any, errors: Any) -> NDArray[np.float64]:
@@ -199,8 +200,8 @@ def term_rates(states: Any, errors: Any) -> NDArray[np.float64]:
     (n, 16) and error rows (n, 8): (n, len(REWARD_TERMS)), columns in REWARD_TERMS' order.
     A row's sum is :func:`reward_rate`'s (to rounding: the sums are in another order)."""
     rows = np.hstack([np.asarray(states, float), np.asarray(errors, float)])
-    picked = rows[:, _TERM_COLUMNS]
-    return np.asarray(_TERM_WEIGHTS * picked * picked)
+    picked = rows[:, TERM_COLUMNS]
+    return np.asarray(TERM_WEIGHTS * picked * picked)
 
 
 # ---- attitude --------------------------------------------------------------------------------

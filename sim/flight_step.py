@@ -4,10 +4,10 @@ stepping (the Gymnasium environments of ``learner.envs``).
 The same flight as a headless flight that asks for the sticks every step
 (``learner.airship.practice.fly_sticks``, the test's reference): the sticks go
 through ``sticks_to_command`` once per block, ``Airship.advance`` integrates the
-block's steps (the kernel ``Airship.step`` runs), ``TaskRun.update_rows`` moves
-the box through them, and the reward rate at each step is ``sim.reward``'s
-(its terms over the rows, ``term_rates``, less ``legs_to_go``; the return Σ r·dt,
-Eq. 2.1).
+block's steps (the kernel ``Airship.step`` runs), and ``TaskRun.update_rows``
+(compiled as well) moves the box through them and gives the reward rate at each
+step, ``sim.reward``'s (its terms over the rows, ``term_rates``, less
+``legs_to_go``; the return Σ r·dt, Eq. 2.1).
 The flight ends when the task's time is up or the airship leaves the hangar
 (``TaskRun.finished``); a block stops at that step.
 """
@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.airship import Airship
-from sim.flight_data import ERROR_FIELDS, STATE_FIELDS, AirshipState, TaskError, term_rates
+from sim.flight_data import ERROR_FIELDS, STATE_FIELDS, AirshipState, TaskError
 from sim.params import AirshipParams
 from sim.tasks import Task, TaskRun
 from sim.thrusters import sticks_to_command
@@ -79,11 +79,11 @@ class FlightStepper:
 
     def advance(self, main_us: float, tilt_us: float, tail_us: float, n: int) -> Block:
         """Hold the sticks (µs) for up to ``n`` physics steps (fewer where the flight ends):
-        one compiled call of the physics (``Airship.advance``), the task and the reward
-        over its rows at once (``TaskRun.update_rows``, ``term_rates``)."""
+        one compiled call of the physics (``Airship.advance``) and one of the task and
+        the reward over its rows (``TaskRun.update_rows``)."""
         cmd = sticks_to_command(float(main_us), float(tilt_us), float(tail_us), self.params)
         states = self.ship.advance(cmd, min(n, self.steps_left))
-        errors, legs = self.run.update_rows(states)
+        errors, legs, terms = self.run.update_rows(states)
         m = errors.shape[0]
         self.steps_left -= m
         if m < states.shape[0]:  # the flight ended within the block
@@ -91,4 +91,4 @@ class FlightStepper:
             self.state = AirshipState(*states[-1].tolist())
         else:
             self.state = self.ship.state
-        return Block(states, errors, legs, term_rates(states, errors))
+        return Block(states, errors, legs, terms)

@@ -36,16 +36,21 @@ from typing import Any
 
 import numpy as np
 
+from sim import tasks_kernel
 from sim.flight_data import (
     ERROR_COLUMNS,
+    REACH_TOL,
     REWARD_WEIGHTS,
     STATE_COLUMNS,
+    TERM_COLUMNS,
+    TERM_WEIGHTS,
     AirshipState,
     TaskError,
     reward_rate,
+    term_rates,
     within_box,
 )
-from sim.hangar import inside_hangar
+from sim.hangar import HANGAR_HALF_WIDTH_M, HANGAR_HEIGHT_M, inside_hangar
 
 SPEED_ON_S = 5.0  #: s, speed tasks: the box starts moving
 SPEED_OFF_S = 30.0  #: s, speed tasks: the box stops (the second, opposite step)
@@ -309,6 +314,7 @@ class TaskRun:
             task_error(state, self.pose),
         )
         self._leg_costs = leg_costs(task.spec)
+        self._kernel_task = self._kernel_arguments()
         self.reached = False
         self.time_reached_s: float | None = None
         #: task time (s) at which the airship left the hangar (``sim.hangar``), or None
@@ -358,12 +364,66 @@ class TaskRun:
         self.finished = tau >= self.task.duration_s - 1e-9 or self.left_hangar_s is not None
         return self.pose
 
-    def update_rows(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _kernel_arguments(self) -> tuple[Any, ...]:
+        """The task as :func:`sim.tasks_kernel.update_block` reads it (its docstring)."""
+        spec = self.task.spec
+        kind = {
+            "waypoint": tasks_kernel.KIND_WAYPOINT,
+            "mission": tasks_kernel.KIND_MISSION,
+            "speed": tasks_kernel.KIND_SPEED,
+        }[spec["kind"]]
+        s0 = self.start_pose
+        legs = max(len(self._poses), 1)
+        return (
+            float(self.t0),
+            float(self.task.duration_s),
+            kind,
+            tasks_kernel.AXES.get(spec.get("axis", "u"), 0),
+            float(spec.get("value", 0.0)),
+            np.array([SPEED_ON_S, SPEED_OFF_S]),
+            np.array([s0.x, s0.y, s0.z, s0.psi], dtype=float),
+            np.array([[p.x, p.y, p.z, p.psi] for p in self._poses], dtype=float).reshape(-1, 4),
+            np.array([float(sum(self._leg_costs[j + 1 :])) for j in range(legs)]),
+            np.array(REACH_TOL),
+            np.array([HANGAR_HALF_WIDTH_M, HANGAR_HEIGHT_M]),
+        )
+
+    def update_rows(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`update` for each of consecutive AirshipState rows (n, 16) in turn, up to
         the row where the flight finishes (time up or out of the hangar) if it does:
-        the TaskError rows (m, 8) and :attr:`legs_to_go` (m,) after each, m <= n.
-        Vectorised over the rows of one box (a waypoint, a mission leg); a speed task's
-        moving box goes row by row through :meth:`update`."""
+        the TaskError rows (m, 8), :attr:`legs_to_go` (m,) and the reward's terms (m, k)
+        (``sim.flight_data.term_rates``) after each, m <= n. One compiled call
+        (:func:`sim.tasks_kernel.update_block`); :meth:`update_rows_numpy` is its
+        reference."""
+        n = states.shape[0]
+        errors, legs = np.empty((n, 8)), np.empty(n)
+        terms = np.empty((n, len(TERM_WEIGHTS)))
+        t0, duration, kind, axis, value, on_off, start, poses, to_go, tol, hall = self._kernel_task
+        m, self.leg, first_reached, reached, first_out = tasks_kernel.update_block(
+            states, t0, duration, kind, axis, value, on_off, start, poses, self.leg, to_go,
+            tol, hall, TERM_COLUMNS, TERM_WEIGHTS, errors, legs, terms,
+        )  # fmt: skip
+        if first_reached >= 0 and self.time_reached_s is None:
+            self.time_reached_s = float(states[first_reached, 0] - t0)
+        self.reached = bool(reached)
+        if first_out >= 0 and self.left_hangar_s is None:
+            self.left_hangar_s = float(states[first_out, 0] - t0)
+        tau = float(states[m - 1, 0] - t0)
+        self.finished = bool(tau >= duration - 1e-9 or self.left_hangar_s is not None)
+        self.pose = self.pose_at(float(states[m - 1, 0]))
+        self._last = (None, self.pose, None)  # error() computes the last state's afresh
+        if m < n:
+            return errors[:m], legs[:m], terms[:m]
+        return errors, legs, terms
+
+    def update_rows_numpy(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`update_rows` in numpy, its reference: vectorised over the rows of one
+        box (a waypoint, a mission leg); a speed task's moving box goes row by row
+        through :meth:`update`."""
+        errors, legs = self._update_rows_numpy(states)
+        return errors, legs, term_rates(states[: errors.shape[0]], errors)
+
+    def _update_rows_numpy(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         tau = states[:, 0] - self.t0
         col = STATE_COLUMNS.index
         out = ~inside_hangar(states[:, col["x"]], states[:, col["y"]], states[:, col["z"]])

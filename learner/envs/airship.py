@@ -64,7 +64,7 @@ from gymnasium import spaces
 from learner.airship.features import lateral_state, longitudinal_state
 from learner.airship.params import AirshipLearnerParams
 from sim import AirshipParams, Task, make_task
-from sim.flight_data import REWARD_TERMS
+from sim.flight_data import ERROR_FIELDS, REWARD_TERMS, STATE_FIELDS
 from sim.flight_step import FlightStepper
 from sim.rc import STICK_MAX_US, STICK_MIN_US
 
@@ -95,6 +95,25 @@ def observation(state_row: np.ndarray, error_row: np.ndarray) -> np.ndarray:
     return np.concatenate(
         [longitudinal_state(state_row, error_row), lateral_state(state_row, error_row)]
     )
+
+
+def _picks() -> tuple[np.ndarray, np.ndarray]:
+    """Where each observation component sits in [state row | error row] (24,), and its
+    sign: −du, −dw, q, θ, dx, dz, (dψ: 1 − cos of it after the pick), dψ, −dr."""
+    e = {name: len(STATE_FIELDS) + ERROR_FIELDS.index(name) for name in ERROR_FIELDS}
+    s = {name: STATE_FIELDS.index(name) for name in STATE_FIELDS}
+    where = [e["du"], e["dw"], s["q"], s["theta"], e["dx"], e["dz"], e["dpsi"], e["dpsi"], e["dr"]]
+    return np.array(where), np.array([-1.0, -1.0, 1, 1, 1, 1, 1, 1, -1.0])
+
+
+_PICK, _SIGN = _picks()
+
+
+def _fast_observation(state_row: np.ndarray, error_row: np.ndarray) -> np.ndarray:
+    """:func:`observation` in three numpy calls (the env's step; tested equal to it)."""
+    obs = np.concatenate((state_row, error_row))[_PICK] * _SIGN
+    obs[6] = 1.0 - np.cos(obs[6])
+    return obs
 
 
 class AirshipEnv(gymnasium.Env[np.ndarray, np.ndarray]):
@@ -165,28 +184,33 @@ class AirshipEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         if stepper.finished:
             raise RuntimeError("the episode has ended: call reset()")
         a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != (3,) or not np.all(np.isfinite(a)):
+        if a.shape != (3,):
             raise ValueError(f"action must be 3 finite pulse widths (µs), got {action!r}")
-        block = stepper.advance(a[0], a[1], a[2], self.steps_per_decision)
-        integrals = [*(block.terms.sum(axis=0) * self.dt), -block.legs_to_go.sum() * self.dt]
-        terms = dict(zip(TERM_NAMES, map(float, integrals), strict=True))
+        main, tilt, tail = a.tolist()
+        if not (math.isfinite(main) and math.isfinite(tilt) and math.isfinite(tail)):
+            raise ValueError(f"action must be 3 finite pulse widths (µs), got {action!r}")
+        block = stepper.advance(main, tilt, tail, self.steps_per_decision)
+        integrals = (block.terms.sum(axis=0) * self.dt).tolist()
+        integrals.append(float(-block.legs_to_go.sum() * self.dt))
+        terms = dict(zip(TERM_NAMES, integrals, strict=True))
         reward = float(sum(integrals))
         run = stepper.run
         terminated = run.left_hangar_s is not None
         truncated = stepper.finished and not terminated
-        st = stepper.state
-        self._trail.append((st.x, st.y, st.z))
-        obs, rows = self._observation()
+        state, error = block.states[-1].copy(), block.errors[-1].copy()
+        x, y, z = state[1:4].tolist()  # AirshipState's t, x, y, z
+        self._trail.append((x, y, z))
         info = {
             "task": self.task.id,
-            "t": st.t - run.t0,
+            "t": stepper.state.t - run.t0,
             "reward_terms": terms,
-            "reached": bool(run.reached),
+            "reached": run.reached,
             "leg": run.leg,
             "left_hangar_s": run.left_hangar_s,
-            **rows,
+            "state": state,
+            "error": error,
         }
-        return obs, reward, terminated, truncated, info
+        return _fast_observation(state, error), reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:  # type: ignore[override]
         if self.render_mode != "rgb_array" or self._stepper is None:

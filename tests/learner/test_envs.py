@@ -15,7 +15,7 @@ import learner.envs
 from learner.airship import AirshipLearner
 from learner.airship.practice import fly, fly_sticks
 from learner.baselines import BehaviourCloning, LearnerPolicy, demonstration_steps, run_episode
-from learner.envs import AirshipEnv, NormalisedSticks, WaypointEnv
+from learner.envs import AirshipEnv, NormalisedSticks, WaypointEnv, observation
 from sim import make_task
 from sim.flight_data import REWARD_TERMS
 
@@ -92,13 +92,15 @@ def test_waypoints_are_drawn_from_the_documented_range() -> None:
 
 def test_an_episode_return_is_the_flight_path_return() -> None:
     # one seeded stick sequence through the env and through fly_sticks (the headless
-    # flight of practice and missions, which asks for sticks every 0.01 s step)
+    # flight of practice and missions, which asks for sticks every 0.01 s step); each
+    # observation is the learner's states of the step's last rows (learner.envs.observation)
     actions = _sticks(0, 100)
     env = AirshipEnv(SHORT_Z)
     env.reset(seed=0)
     total, n = 0.0, 0
     while True:
-        _, reward, terminated, truncated, _ = env.step(actions[n])
+        obs, reward, terminated, truncated, info = env.step(actions[n])
+        np.testing.assert_array_equal(obs, observation(info["state"], info["error"]))
         total += reward
         n += 1
         if terminated or truncated:

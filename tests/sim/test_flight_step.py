@@ -3,13 +3,14 @@ the step-by-step path they stand in for (Airship.step, TaskRun.update, sim.rewar
 
 from __future__ import annotations
 
+import functools
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from sim import Airship, AirshipState, make_task, reward, sticks_to_command
-from sim.flight_data import ERROR_FIELDS, reward_rate, term_rates, within_box
+from sim.flight_data import ERROR_FIELDS, REWARD_TERMS, reward_rate, term_rates, within_box
 from sim.flight_step import FlightStepper
 from sim.hangar import inside_hangar
 
@@ -50,7 +51,7 @@ def test_update_rows_is_update_row_by_row() -> None:
         legs.append(one.legs_to_go)
     got_errors, got_legs = [], []
     for start in range(1, rows.shape[0], 20):
-        e, g = block.update_rows(rows[start : start + 20])
+        e, g, _ = block.update_rows(rows[start : start + 20])
         got_errors.append(e)
         got_legs.append(g)
         reached.append(block.reached)
@@ -67,22 +68,79 @@ def test_update_rows_stops_at_the_row_that_leaves_the_hangar() -> None:
     run = task.start(ship.state)
     run.update(ship.state)
     rows = ship.advance(sticks_to_command(2000, 1000, 1500), 3000)  # dive into the floor
-    errors, legs = run.update_rows(rows)
+    errors, legs, terms = run.update_rows(rows)
     first_out = int(np.argmax(rows[:, 3] > 0.0))
     assert errors.shape == (first_out + 1, 8) and legs.shape == (first_out + 1,)
+    assert terms.shape == (first_out + 1, len(REWARD_TERMS))
     assert run.finished and run.left_hangar_s == pytest.approx(rows[first_out, 0], abs=1e-12)
 
 
-def test_a_speed_task_goes_row_by_row() -> None:
-    task = make_task("speed-u+0.10")
+@pytest.mark.parametrize("task_id", ["speed-u+0.10", "speed-w-0.15", "speed-r+0.15"])
+def test_a_speed_tasks_moving_box_is_update_row_by_row(task_id: str) -> None:
+    task = make_task(task_id)
     ship = Airship()
     one, block = task.start(ship.state), task.start(ship.state)
-    rows = ship.advance(sticks_to_command(1700, 1500, 1500), 1000)
-    errors, _ = block.update_rows(rows)
+    rows = ship.advance(sticks_to_command(1700, 1600, 1800), 4000)  # past SPEED_OFF_S
+    errors, legs, _ = block.update_rows(rows)
     for row, got in zip(rows, errors, strict=True):
         state = AirshipState(*row.tolist())
         one.update(state)
-        np.testing.assert_array_equal(got, [getattr(one.error(state), f) for f in ERROR_FIELDS])
+        want = [getattr(one.error(state), f) for f in ERROR_FIELDS]
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(legs, 0.0)
+    assert (block.reached, block.time_reached_s) == (one.reached, one.time_reached_s)
+
+
+@functools.cache
+def _flown_rows(task_id: str) -> tuple[np.ndarray, AirshipState]:
+    """The synthetic pilot's flight of ``task_id`` (seed 1) as state rows, and its first
+    state."""
+    from sim import fly
+
+    flight = fly(make_task(task_id), seed=1)
+    return np.array([s.as_array() for s in flight.states]), flight.states[0]
+
+
+@pytest.mark.parametrize(
+    ("task_id", "block_rows"),
+    [
+        ("waypoint-x+7.0", 20),
+        ("waypoint-psi-45", 7),
+        ("mission-3d", 20),
+        ("mission-3d", 7),
+        ("speed-u-0.15", 20),
+        ("speed-r+0.10", 13),
+    ],
+)
+def test_the_compiled_update_is_the_numpy_reference(task_id: str, block_rows: int) -> None:
+    # the kernel (update_rows) against its numpy form (update_rows_numpy), block by block,
+    # over the pilot's whole flight: legs advance inside blocks, the box is reached
+    rows, first = _flown_rows(task_id)
+    task = make_task(task_id)
+    compiled, numpy_form = task.start(first), task.start(first)
+    compiled.update(first)
+    numpy_form.update(first)
+    for start in range(1, rows.shape[0], block_rows):
+        block = rows[start : start + block_rows]
+        got, want = compiled.update_rows(block), numpy_form.update_rows_numpy(block)
+        for g, w in zip(got, want, strict=True):
+            np.testing.assert_allclose(g, w, rtol=0, atol=1e-9)
+        for name in ("leg", "reached", "time_reached_s", "left_hangar_s", "finished", "pose"):
+            assert getattr(compiled, name) == getattr(numpy_form, name), name
+    assert compiled.time_reached_s is not None  # the pilot gets there
+
+
+def test_the_compiled_update_leaves_the_hangar_as_the_reference() -> None:
+    task = make_task("mission-3d")
+    ship = Airship()
+    compiled, numpy_form = task.start(ship.state), task.start(ship.state)
+    rows = ship.advance(sticks_to_command(2000, 1000, 2000), 3000)  # dive into the floor
+    got, want = compiled.update_rows(rows), numpy_form.update_rows_numpy(rows)
+    assert got[0].shape == want[0].shape and got[0].shape[0] < rows.shape[0]
+    for g, w in zip(got, want, strict=True):
+        np.testing.assert_allclose(g, w, rtol=0, atol=1e-9)
+    assert compiled.left_hangar_s == numpy_form.left_hangar_s is not None
+    assert compiled.finished and numpy_form.finished
 
 
 def test_term_rates_add_up_to_the_reward() -> None:
