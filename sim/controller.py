@@ -33,11 +33,12 @@ from functools import lru_cache
 from importlib import resources
 from typing import Any, Protocol
 
-from sim.airship import Airship, Command
-from sim.flight_data import AirshipState, TaskError, reward_rate
+from sim.airship import Command
+from sim.flight_data import AirshipState, TaskError
+from sim.flight_step import FlightStepper
 from sim.params import AirshipParams
-from sim.tasks import Task, reward
-from sim.thrusters import command_to_sticks, sticks_to_command
+from sim.tasks import Task
+from sim.thrusters import command_to_sticks
 
 #: s, the controller decides every 0.2 s, the learner's decision period
 DECISION_S = 0.2
@@ -311,7 +312,12 @@ def fly(
 ) -> ControllerFlight:
     """Fly ``task`` from the start pose with the controller (``gains``, default the
     task family's shipped gains; or any ``policy``) until its time is up or the
-    airship leaves the hangar; physics as the studio's (RK4, ``dt``). Deterministic."""
+    airship leaves the hangar; physics as the studio's (RK4, ``dt``). Deterministic.
+
+    A :class:`FeedbackController` (which holds its sticks between decisions) is
+    flown a decision period at a time (``sim.flight_step.FlightStepper``: one
+    compiled call of the physics and one of the task and reward per block);
+    any other policy is asked for its sticks at every physics step."""
     p = params if params is not None else AirshipParams()
     name = family(task)
     ctrl = (
@@ -319,31 +325,22 @@ def fly(
         if policy is not None
         else FeedbackController(gains if gains is not None else family_gains(name), p)
     )
-    ship = Airship(p, dt=dt)
-    state = ship.reset()
-    run = task.start(state)
-    run.update(state)
+    block = round(DECISION_S / dt) if isinstance(ctrl, FeedbackController) else 1
+    stepper = FlightStepper(task, p, dt)
+    state, run = stepper.state, stepper.run
     states, stick_t, sticks = [state], [], []
     total = tracking = 0.0
-    cmd = Command()
-    last: Sticks | None = None
-    for _ in range(round(task.duration_s / dt)):
+    while not stepper.finished:
         decisions = ctrl.decisions
         us = ctrl.sticks(state.t, state, run.error(state))
         if ctrl.decisions != decisions:
             stick_t.append(state.t)
             sticks.append(us)
-        if us != last:
-            last, cmd = us, sticks_to_command(*us, p)
-        state = ship.step(cmd)
-        states.append(state)
-        run.update(state)
-        err = run.error(state)
-        rate = reward(err, state, run.legs_to_go)
-        total += rate * dt
-        tracking += float(reward_rate(state, err)) * dt
-        if run.finished:
-            break
+        rows = stepper.advance(*us, block)
+        total += float(rows.rewards.sum()) * dt
+        tracking += float(rows.terms.sum()) * dt
+        states.extend(AirshipState(*row) for row in rows.states.tolist())
+        state = stepper.state
     done = run.leg + (run.time_reached_s is not None)
     return ControllerFlight(
         task,

@@ -140,3 +140,30 @@ def test_target_speed_is_the_smallest_of_the_three_laws() -> None:
     assert target_speed(-2.0, 0.0, k, a, 0.5, 0.0) == pytest.approx(-math.sqrt(0.2))  # braking
     assert target_speed(50.0, 0.0, k, a, 0.4, 0.0) == pytest.approx(0.4)  # cap
     assert target_speed(0.1, 0.25, k, a, cap, 0.4) == pytest.approx(0.0)  # led to zero
+
+
+def test_the_block_flight_is_the_step_by_step_flight() -> None:
+    # fly() takes a FeedbackController a decision period at a time (FlightStepper); any
+    # other policy is asked at every 0.01 s step, as the studio does: the same flight
+    task = CATALOGUE["mission-3d"]
+
+    class EveryStep:
+        """The shipped controller behind a policy that is not a FeedbackController."""
+
+        def __init__(self) -> None:
+            self.inner = FeedbackController(family_gains("mission"))
+
+        @property
+        def decisions(self) -> int:
+            return self.inner.decisions
+
+        def sticks(self, t: float, state: AirshipState, error: TaskError):  # type: ignore[no-untyped-def]
+            return self.inner.sticks(t, state, error)
+
+    blocks, steps = fly(task), fly(task, policy=EveryStep())
+    assert blocks.states == steps.states and blocks.sticks == steps.sticks
+    assert blocks.stick_t == steps.stick_t and blocks.legs_done == steps.legs_done == 3
+    assert blocks.return_ == pytest.approx(steps.return_, rel=0, abs=1e-9)
+    assert blocks.tracking_return == pytest.approx(steps.tracking_return, rel=0, abs=1e-9)
+    assert blocks.time_reached_s == steps.time_reached_s
+
