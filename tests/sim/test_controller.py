@@ -166,4 +166,3 @@ def test_the_block_flight_is_the_step_by_step_flight() -> None:
     assert blocks.return_ == pytest.approx(steps.return_, rel=0, abs=1e-9)
     assert blocks.tracking_return == pytest.approx(steps.tracking_return, rel=0, abs=1e-9)
     assert blocks.time_reached_s == steps.time_reached_s
-
