@@ -85,6 +85,12 @@ class AirshipLearner:
         if not demos:
             raise ValueError("training needs at least one demonstration")
         per_unit = self.transitions(demos)
+        left_out = self.outvalued(demos, per_unit)
+        if left_out:
+            self.info["left_out"] = [report for _, report in left_out]
+            keep = sorted(set(range(len(demos))) - {i for i, _ in left_out})
+            demos = [demos[i] for i in keep]
+            per_unit = {n: [trs[i] for i in keep] for n, trs in per_unit.items()}
         if self.params.auto:
             self._choose_params(per_unit, progress)
         self.info.setdefault("demonstrations", []).extend(d.name for d in demos)
@@ -98,6 +104,43 @@ class AirshipLearner:
         self.info["dataset_sizes"] = self.dataset_sizes()
         if progress is not None:
             progress(1.0, "trained")
+
+    def outvalued(
+        self, demos: Sequence[Demonstration], per_unit: dict[str, list[Transitions]]
+    ) -> list[tuple[int, dict[str, Any]]]:
+        """The demonstrations their values leave out, as (index, report).
+
+        A demonstration's start value is V_0 = Σ_units G_0, its units' returns-to-go
+        (:func:`learner.airship.values.return_to_go`) at its first decision: what
+        the flight earned from its start state on. Demonstrations of one task
+        (``Demonstration.task``) that start at one state (the units' states equal
+        to 1e-3) are flown from the same place to the same box, so their V_0
+        compare the pilots: one with V_0 < V_best − ``demo_tolerance`` · |V_best|
+        is left out (a late or noisy pilot's actions would be the nearest stored
+        ones along much of the course, however their values compare). Flights
+        with no task, or the only one of their task and start, are kept.
+        """
+        groups: dict[tuple[str, bytes], list[tuple[int, float]]] = {}
+        for i, demo in enumerate(demos):
+            trs = [per_unit[name][i] for name in UNITS]
+            if demo.task is None or not all(len(tr) for tr in trs):
+                continue
+            start = np.round(np.concatenate([tr.s[0] for tr in trs]), 3) + 0.0
+            v0 = sum(
+                float(return_to_go(tr.R, self.units[name].gamma)[0])
+                for name, tr in zip(UNITS, trs, strict=True)
+            )
+            groups.setdefault((demo.task, start.tobytes()), []).append((i, v0))
+        out: list[tuple[int, dict[str, Any]]] = []
+        for (task, _), members in groups.items():
+            best = max(v for _, v in members)
+            floor = best - self.params.demo_tolerance * abs(best)
+            out.extend(
+                (i, {"name": demos[i].name, "task": task, "start_value": v, "best_value": best})
+                for i, v in members
+                if v < floor
+            )
+        return sorted(out, key=lambda item: item[0])
 
     def add_transitions(
         self, unit: str, s: FloatArray, a: FloatArray, R: FloatArray, sparsify: bool = True

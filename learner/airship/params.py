@@ -171,6 +171,12 @@ class AirshipLearnerParams:
             below this fraction of the value range ("until the values settle").
         auto: choose h and feature weights from the data
             (:func:`learner.airship.tuning.choose_weights`, ``choose_h``).
+        demo_tolerance: demonstrations of one task from one start state are
+            weighed by their start values V_0 (:meth:`AirshipLearner.train`): one
+            whose V_0 is below the best one's by more than this fraction of the
+            best |V_0| is left out of training. In (0, 100]; the default 0.03 is
+            about twice the spread of the synthetic pilot's own flights over
+            seeds (README, "measured").
         longitudinal, lateral: the two units' :class:`UnitParams`.
     """
 
@@ -180,6 +186,7 @@ class AirshipLearnerParams:
     replay_sweeps: int = 20
     replay_tol: float = 0.01
     auto: bool = False
+    demo_tolerance: float = 0.03
     longitudinal: UnitParams = field(default_factory=_default_longitudinal)
     lateral: UnitParams = field(default_factory=_default_lateral)
 
@@ -196,6 +203,8 @@ class AirshipLearnerParams:
             raise ValueError(f"replay_sweeps = {self.replay_sweeps} is out of range 1-1000")
         if not 0 < self.replay_tol < 1:
             raise ValueError(f"replay_tol = {self.replay_tol} is out of range (0, 1)")
+        if not 0 < self.demo_tolerance <= 100:
+            raise ValueError(f"demo_tolerance = {self.demo_tolerance} is out of range (0, 100]")
         for name in UNITS:
             getattr(self, name).check(name)
 

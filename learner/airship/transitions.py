@@ -33,6 +33,9 @@ class Demonstration:
         t: (N,) state sample times, s; ``state`` (N, 16) AirshipState rows;
             ``error`` (N, 8) TaskError rows (heading frame).
         t_cmd: (M,) command times, s; ``cmd`` (M, 3) = (T_M N, μ rad, T_T N) commanded.
+        task: the task id the flight flew (the recording's ``task_id``), or None:
+            demonstrations of one task from one start state are compared by their
+            values (:meth:`learner.airship.AirshipLearner.train`).
     """
 
     name: str
@@ -41,6 +44,7 @@ class Demonstration:
     error: FloatArray
     t_cmd: FloatArray
     cmd: FloatArray
+    task: str | None = None
 
 
 @dataclass(frozen=True)

@@ -83,6 +83,7 @@ def poor_demonstration(task: Task, seed: int, duration_s: float = 60.0) -> Demon
         np.array(errors),
         np.array(t_cmd),
         np.array(cmds),
+        task.id,
     )
 
 
@@ -196,6 +197,7 @@ def ch6_practice(quick: bool, seed: int) -> CaseResult:
         * abs(dirty_flight.return_ - clean_flight.return_)
         / abs(clean_flight.return_),
         "with_poor_left_hangar_s": dirty_flight.left_hangar_s,
+        "with_poor_left_out": dirty.info.get("left_out", []),
         "with_poor_final_error": dirty_flight.final_error,
     }
     res.notes.append(

@@ -109,6 +109,7 @@ def load_demonstration(path: Path) -> Demonstration:
         error=rec.error,
         t_cmd=rec.t_cmd,
         cmd=rec.cmd,
+        task=rec.meta.get("task_id"),
     )
 
 

@@ -96,6 +96,37 @@ def test_transitions_integrate_rewards_and_average_the_apply_window() -> None:
     np.testing.assert_array_equal(lon.s_next[:-1], lon.s[1:])
 
 
+def test_a_demonstration_its_start_value_outvalues_is_left_out() -> None:
+    # closed forms (rewards of constant_demo, gamma 0.995, decisions every 0.2 s): a constant
+    # period reward R has G_k = R / (1 - gamma) (the tail included). The good flight: R_lon
+    # = -4 * 0.2, R_lat = -0.25 * 0.2 -> V_0 = -0.85 / 0.005 = -170. The late one: same start
+    # state, dx = 3 m after the first period (R_lon = -9 * 0.2) -> V_0 = -0.8 + 0.995 *
+    # (-1.8 / 0.005) - 10 = -369.0
+    good = replace(constant_demo(), name="good", task="waypoint-x+7.0")
+    error = good.error.copy()
+    error[good.t > 0.205, 0] = 3.0
+    late = replace(good, name="late", error=error)
+    elsewhere = replace(late, name="elsewhere", error=np.where(error == 2.0, 2.5, error))
+    untold = replace(late, name="untold", task=None)
+    learner = AirshipLearner(AirshipLearnerParams(demo_tolerance=0.03))
+    learner.train([good, late, elsewhere, untold])
+    assert learner.info["left_out"] == [
+        {
+            "name": "late",
+            "task": "waypoint-x+7.0",
+            "start_value": pytest.approx(-369.0, rel=1e-9),
+            "best_value": pytest.approx(-170.0, rel=1e-9),
+        }
+    ]
+    assert learner.info["demonstrations"] == ["good", "elsewhere", "untold"]
+    assert learner.info["transitions"]["longitudinal"] == 3 * 14
+    # within the tolerance (-170 - 2 * 170 = -510 < -369): every flight is kept
+    tolerant = AirshipLearner(AirshipLearnerParams(demo_tolerance=2.0))
+    tolerant.train([good, late])
+    assert "left_out" not in tolerant.info
+    assert tolerant.info["demonstrations"] == ["good", "late"]
+
+
 def test_too_short_demonstration_is_refused() -> None:
     demo = constant_demo(duration_s=0.2)
     with pytest.raises(ValueError, match="shorter than one decision period"):
@@ -108,6 +139,7 @@ def test_too_short_demonstration_is_refused() -> None:
         ({"decision_period_s": 0.0}, "decision_period_s"),
         ({"hold_s": 1.0}, "hold_s"),
         ({"replay_sweeps": 0}, "replay_sweeps"),
+        ({"demo_tolerance": 0.0}, "demo_tolerance"),
         ({"longitudinal": {"h": -1.0}}, "longitudinal.h"),
         ({"lateral": {"state_weights": [1.0]}}, "lateral.state_weights must have 2"),
         ({"lateral": {"action_weights": [float("nan")]}}, "finite"),

@@ -48,6 +48,13 @@ def learner() -> AirshipLearner:
     return trained
 
 
+def test_a_recordings_task_id_is_its_demonstrations_task() -> None:
+    # the bundled demonstration of waypoint-x+7.0 (server.cli.demos writes its task_id)
+    from server.learning.training import load_demonstration
+
+    assert load_demonstration(BUNDLED / "demo-waypoint-xp7_0.mcap").task == "waypoint-x+7.0"
+
+
 #: a 20 s waypoint flight keeps the practice tests short
 SHORT = replace(make_task("waypoint-x+3.5"), duration_s=20.0)
 
