@@ -14,7 +14,7 @@ install:
 	  if [ "$$(id -u)" = 0 ]; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing; \
 	  else echo "Debian's $$missing are needed for the firmware tests: sudo apt-get install $$missing"; exit 1; fi; fi
 	$(MAKE) firmware
-	$(PY) -m pip install -q -e '.[test]'
+	$(PY) -m pip install -q -e '.[test,sweep]'
 
 # the RC reader sketch for the ATmega328P and the simulated board that runs it
 firmware:

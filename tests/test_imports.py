@@ -7,6 +7,7 @@ imports neither ``learner`` nor ``server``; ``learner`` never imports
 nor ``learner`` imports an I/O library (MCAP, HTTP, viser, serial, plotting);
 the optional extra's libraries (torch, stable-baselines3) are imported only by
 ``learner.baselines``, inside functions, so nothing needs them to import; the
+sweep extra's (ray, optuna) only by ``server.learning.sweeps``, inside functions; the
 rooms of ``server`` import only the rooms below them (:data:`SERVER_ROOMS`), and
 ``server``, ``server.settings`` and ``server.logs`` import none. Cycles are
 looked for among the imports that run when a module is imported (module level,
@@ -40,6 +41,8 @@ IO_LIBRARIES = (
 LEARNER_USES_SIM = ("learner.case_studies", "learner.airship", "learner.envs", "learner.baselines")
 #: the optional extra ``baselines``: imported by learner.baselines only, never at import time
 OPTIONAL_LIBRARIES = ("torch", "stable_baselines3")
+#: the optional extra ``sweep``: imported by server.learning.sweeps only, never at import time
+SWEEP_LIBRARIES = ("ray", "optuna")
 #: the rooms of server, lowest first: each imports only the rooms before it
 SERVER_ROOMS = (
     "server.recording",
@@ -196,6 +199,10 @@ def violations(every: list[Import]) -> list[str]:
             imp.at_import or not _within(imp.importer, "learner.baselines")
         ):
             bad.append(f"{where} (an optional extra: only inside learner.baselines' functions)")
+        if top in SWEEP_LIBRARIES and (
+            imp.at_import or not _within(imp.importer, "server.learning.sweeps")
+        ):
+            bad.append(f"{where} (the sweep extra: only inside server.learning.sweeps' functions)")
         if top == "server":
             bad.extend(f"{where} ({why})" for why in _room_rule(imp))
     return bad
@@ -242,7 +249,7 @@ def test_the_import_rules_of_the_docs_hold(project) -> None:
 
 def test_the_checks_find_a_cycle_and_a_broken_rule(tmp_path: Path) -> None:
     # a made-up project: a <-> b at module level, c -> a inside a function (no cycle),
-    # sim -> server, learner -> mcap and a module-level torch (three broken rules)
+    # sim -> server, learner -> mcap, a module-level torch and ray in learner (broken rules)
     files = {
         "pkg/__init__.py": "",
         "pkg/a.py": "from pkg import b\n",
@@ -260,6 +267,7 @@ def test_the_checks_find_a_cycle_and_a_broken_rule(tmp_path: Path) -> None:
         "server/learning/jobs.py": "from server.live.x import y\n",
         "server/settings.py": "def f():\n    from server.api import app\n",
         "learner/baselines/__init__.py": "import torch\ndef f():\n    import torch\n",
+        "learner/z.py": "def f():\n    import ray\n",
     }
     for rel, text in files.items():
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
@@ -271,10 +279,12 @@ def test_the_checks_find_a_cycle_and_a_broken_rule(tmp_path: Path) -> None:
     assert [f.split(" (")[0] for f in found] == [
         "learner.baselines:1 imports torch",
         "learner.y:1 imports mcap.writer",
+        "learner.z:2 imports ray",
         "server.live.x:1 imports server.learning",
         "server.settings:2 imports server.api",
         "sim.x:2 imports server.app",
     ]
-    assert found[2].startswith("server.live.x:1 imports server.learning (server.live imports")
-    assert found[3].startswith("server.settings:2 imports server.api (server.settings imports")
-    assert found[4].startswith("sim.x:2 imports server.app (sim imports")
+    assert found[2].startswith("learner.z:2 imports ray (the sweep extra")
+    assert found[3].startswith("server.live.x:1 imports server.learning (server.live imports")
+    assert found[4].startswith("server.settings:2 imports server.api (server.settings imports")
+    assert found[5].startswith("sim.x:2 imports server.app (sim imports")

@@ -3,7 +3,8 @@
 The dissertation picked them "from trial and error" (Sec. 3.3.2); with
 ``AirshipLearnerParams.auto`` each unit's state weights are chosen by
 leave-one-demonstration-out error of the flown policy (:func:`choose_weights`)
-and its h by cross-validated value prediction (:func:`choose_h`).
+and its h by cross-validated value prediction (:func:`choose_h`). Both search
+with :mod:`learner.search`, the spaces and search loop the studio's sweeps use.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from learner.airship.params import Limits, UnitParams
 from learner.airship.transitions import Transitions
 from learner.airship.units import make_unit
 from learner.lwrq import LWRQ
+from learner.search import Space, Values, best, evaluate
 
 #: bandwidths tried by :func:`choose_h`, in units of the weighted distance (Eq. 3.32)
 H_GRID = (0.03, 0.1, 0.3, 1.0, 3.0)
@@ -64,7 +66,8 @@ def choose_weights(
     over the demonstrations (their spread), the position-error features (Δx,
     Δz or Δψ) scaled by each of :data:`ERROR_EMPHASIS`; then one coordinate
     pass from the best of those: each feature's weight times each of
-    :data:`COORDINATE_STEPS` in turn, kept when it lowers the error. Returns
+    :data:`COORDINATE_STEPS` (from the same start), the first that lowers the
+    error kept. Returns
     the weights and each candidate's error (coordinate steps named
     ``"<start>, <feature> x<factor>"``).
     """
@@ -78,18 +81,34 @@ def choose_weights(
         w = spread.copy()
         w[errors_at] *= f
         candidates[f"spread, errors x{f:g}"] = w
-    scores = {k: action_cv_error(trs, w, aw) for k, w in candidates.items()}
-    best = min(scores, key=lambda k: scores[k])
-    weights, score, label = candidates[best], scores[best], best
+    first = evaluate(
+        Space({"candidate": Values(tuple(candidates))}).grid(),
+        lambda c: action_cv_error(trs, candidates[c["candidate"]], aw),
+    )
+    scores = {t.config["candidate"]: t.score for t in first}
+    label = best(first).config["candidate"]
+    weights, score = candidates[label], scores[label]
     for i, feature in enumerate(features):
-        for f in COORDINATE_STEPS:
-            w = weights.copy()
-            w[i] *= f
-            key = f"{label}, {feature} x{f:g}"
-            scores[key] = action_cv_error(trs, w, aw)
-            if scores[key] < score:
-                weights, score, label = w, scores[key], key
+
+        def stepped(c: dict[str, float], w0: FloatArray = weights, i: int = i) -> float:
+            return action_cv_error(trs, _times(w0, i, c["factor"]), aw)
+
+        steps = evaluate(Space({"factor": Values(COORDINATE_STEPS)}).grid(), stepped)
+        start = label
+        for t in steps:
+            scores[f"{start}, {feature} x{t.config['factor']:g}"] = t.score
+        step = next((t for t in steps if t.score < score), None)
+        if step is not None:
+            weights = _times(weights, i, step.config["factor"])
+            score, label = step.score, f"{start}, {feature} x{step.config['factor']:g}"
     return tuple(float(v) for v in weights), scores
+
+
+def _times(weights: FloatArray, i: int, factor: float) -> FloatArray:
+    """``weights`` with entry ``i`` times ``factor`` (a copy)."""
+    w = np.array(weights, float)
+    w[i] *= factor
+    return w
 
 
 def choose_h(
@@ -110,16 +129,20 @@ def choose_h(
         return params.h, {}
     fold_of = rng.permutation(n) % folds
     S, A, Q = unit.states, unit.actions, unit.values
-    scores: dict[str, float] = {}
-    for h in H_GRID:
+
+    def rms_error(config: dict[str, float]) -> float:
         sq = 0.0
         for k in range(folds):
             train, test = fold_of != k, fold_of == k
             probe = make_unit(
-                name, replace(params, h=h, sparsify_distance=0.0, capacity=max(n, 100)), limits
+                name,
+                replace(params, h=config["h"], sparsify_distance=0.0, capacity=max(n, 100)),
+                limits,
             )
             probe.add(S[train], A[train], Q[train])
             sq += float(np.sum((probe.predict(S[test], A[test]) - Q[test]) ** 2))
-        scores[f"{h:g}"] = math.sqrt(sq / n)
-    best = min(scores, key=lambda k: scores[k])
-    return float(best), scores
+        return math.sqrt(sq / n)
+
+    trials = evaluate(Space({"h": Values(H_GRID)}).grid(), rms_error)
+    scores = {f"{t.config['h']:g}": t.score for t in trials}
+    return float(best(trials).config["h"]), scores

@@ -34,6 +34,7 @@ from server.api.routes import (
     missions,
     recordings,
     replay,
+    sweeps,
     tasks,
     training,
     view,
@@ -60,6 +61,7 @@ ROUTERS: list[APIRouter] = [
     missions.router,
     recordings.router,
     replay.router,
+    sweeps.router,
 ]
 
 

@@ -22,6 +22,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "server.learning.practice",
         "a learner practises a task in the simulator (a new learner)",
     ),
+    "sweep": (
+        "server.learning.sweeps",
+        "search learner parameters x seeds x tasks on Ray (a preset of the best)",
+    ),
     "reproduce": ("server.cli.reproduce", "re-run the dissertation's case studies"),
     "info": ("server.recording.info", "summarise an MCAP recording"),
     "bench": ("server.cli.benchmarks", "print the performance table"),

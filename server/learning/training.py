@@ -55,16 +55,31 @@ def pilot_recording_ids(recordings_dir: Path) -> list[str]:
 
 
 def check_request(
-    recordings_dir: Path, recording_ids: Sequence[str] | None, params: dict[str, Any] | None
+    recordings_dir: Path,
+    recording_ids: Sequence[str] | None,
+    params: dict[str, Any] | None,
+    preset: str | None = None,
 ) -> TrainingRequest:
     """Validate a training request (DESIGN.md §5); nothing is read beyond metadata.
 
     ``recording_ids`` ``None`` means every pilot recording not tagged bad; listed by
-    :func:`train` (reading every file's metadata is slow for a request).
-    Raises :class:`JobRequestError` naming the problem.
+    :func:`train` (reading every file's metadata is slow for a request). ``preset``:
+    a sweep's saved parameters (``server.learning.sweeps.load_preset``) that ``params``
+    override (a unit's fields one by one). Raises :class:`JobRequestError` naming the problem.
     """
+    from server.learning.sweeps import load_preset
     from server.recording.reader import RecordingError
 
+    if preset is not None:
+        try:
+            base = load_preset(recordings_dir, preset)
+        except FileNotFoundError as exc:
+            raise JobRequestError(str(exc), 404) from None
+        given = dict(params or {})
+        params = {**base, **given}
+        for unit in ("longitudinal", "lateral"):
+            if isinstance(base.get(unit), dict) and isinstance(given.get(unit), dict):
+                params[unit] = {**base[unit], **given[unit]}
     try:
         learner_params = AirshipLearnerParams.from_dict(params)
     except (ValueError, TypeError) as exc:
@@ -256,6 +271,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="folder of the saved learners (default <recordings-dir>/learners, as the studio)",
     )
     parser.add_argument(
+        "--preset",
+        default=None,
+        help="start from a learner preset that a sweep saved (`airship-studio sweep`)",
+    )
+    parser.add_argument(
         "--params",
         default="{}",
         help="learner parameters as JSON (see learner.airship."
@@ -275,7 +295,7 @@ def run(args: argparse.Namespace) -> int:
         params = json.loads(args.params)
         if not isinstance(params, dict):
             raise ValueError("--params must be a JSON object")
-        request = check_request(args.recordings_dir, args.recordings or None, params)
+        request = check_request(args.recordings_dir, args.recordings or None, params, args.preset)
     except (ValueError, JobRequestError) as exc:
         print(f"airship-studio train: {exc}", file=sys.stderr)
         return 2

@@ -33,13 +33,18 @@ class TrainingIn(BaseModel):
         default_factory=dict,
         description="learner parameters (learner.airship.AirshipLearnerParams)",
     )
+    preset: IdItem | None = Field(
+        default=None,
+        description="a learner preset saved by a sweep (GET /api/sweeps/presets); "
+        "params override its fields",
+    )
 
 
 @router.post("", status_code=202, responses=errors(404, 422))
 def start_training(body: TrainingIn, settings: SettingsDep, jobs: JobsDep) -> JobIdOut:
     """Queue a training job → ``{"job_id"}``; follow it at ``/api/jobs/{job_id}``."""
     try:
-        request = check_request(settings.recordings_dir, body.recordings, body.params)
+        request = check_request(settings.recordings_dir, body.recordings, body.params, body.preset)
     except JobRequestError as exc:
         raise HTTPException(exc.status, str(exc)) from None
     job = jobs.submit(
@@ -51,6 +56,6 @@ def start_training(body: TrainingIn, settings: SettingsDep, jobs: JobsDep) -> Jo
             "recording_ids": None if request.recording_ids is None else list(request.recording_ids),
             "params": request.params.as_dict(),
         },
-        params={"recordings": body.recordings, "params": body.params},
+        params={"recordings": body.recordings, "params": body.params, "preset": body.preset},
     )
     return JobIdOut(job_id=job.id)
