@@ -540,28 +540,24 @@ def run_sweep(
     demos = read_demonstrations(recordings_dir, spec.recordings)
     setup = {"tasks": list(spec.tasks), "seeds": list(spec.seeds), "practice": spec.practice}
     total = spec.trials
-    rows: list[dict[str, Any]] = []
+    log = _TrialLog(tuple(spec.space.dims), total, report)
 
-    class Progress(tune.Callback):
+    class Progress(tune.Callback):  # type: ignore[misc]
+        """Tune's trial events to the log; pickled with the tuner's state without it."""
+
+        def __init__(self, log: _TrialLog) -> None:
+            self.log: _TrialLog | None = log
+
+        def __getstate__(self) -> dict[str, Any]:
+            return {"log": None}
+
         def on_trial_complete(self, iteration: int, trials: Any, trial: Any, **info: Any) -> None:
-            result = trial.last_result or {}
-            rows.append({"trial": len(rows) + 1, **trial.config, **_metrics(result)})
-            scored = [r for r in rows if isinstance(r.get(METRIC), float)]
-            top = max(scored, key=lambda r: r[METRIC]) if scored else None
-            best = None
-            if top is not None:
-                config = {k: top[k] for k in spec.space.dims}
-                best = {"return": top[METRIC], "reached": top["reached"], "config": config}
-            msg = f"{len(rows)}/{total} trials" + (f", best {top[METRIC]:.2f}" if top else "")
-            report(
-                0.05 + 0.9 * len(rows) / total,
-                msg,
-                {"done": len(rows), "total": total, "best": best},
-            )
+            if self.log is not None:
+                self.log.add(trial.config, _metrics(trial.last_result or {}))
 
         def on_trial_error(self, iteration: int, trials: Any, trial: Any, **info: Any) -> None:
-            rows.append({"trial": len(rows) + 1, **trial.config, "error": "failed"})
-            report(0.05 + 0.9 * len(rows) / total, f"{len(rows)}/{total} trials", None)
+            if self.log is not None:
+                self.log.add(trial.config, {"error": "failed"})
 
     with ray_runtime(address) as where:
         report(0.05, f"running {total} trials on Ray ({where})", None)
@@ -593,11 +589,12 @@ def run_sweep(
                 name=f"sweep-{spec.name}",
                 storage_path=str(out / "ray"),
                 verbose=0,
-                callbacks=[Progress()],
+                callbacks=[Progress(log)],
             ),
         )
         tuner.fit()
         defaults = _metrics(ray.get(default_ref)) if default_ref is not None else None
+    rows = log.rows
     _write_csv(out / "results.csv", rows)
     scored = [r for r in rows if isinstance(r.get(METRIC), float)]
     if not scored:
@@ -631,6 +628,27 @@ def run_sweep(
         "runtime": where,
         "wall_s": time.perf_counter() - t0,
     }
+
+
+class _TrialLog:
+    """Every finished trial's row, in the order they finished, reported as they come."""
+
+    def __init__(self, dims: tuple[str, ...], total: int, report: Progress) -> None:
+        self.dims, self.total, self.report = dims, total, report
+        self.rows: list[dict[str, Any]] = []
+
+    def add(self, config: dict[str, Any], metrics: dict[str, Any]) -> None:
+        self.rows.append({"trial": len(self.rows) + 1, **config, **metrics})
+        scored = [r for r in self.rows if isinstance(r.get(METRIC), float)]
+        top = max(scored, key=lambda r: r[METRIC]) if scored else None
+        best = None
+        if top is not None:
+            config = {k: top[k] for k in self.dims}
+            best = {"return": top[METRIC], "reached": top["reached"], "config": config}
+        done = len(self.rows)
+        msg = f"{done}/{self.total} trials" + (f", best {top[METRIC]:.2f}" if top else "")
+        data = {"done": done, "total": self.total, "best": best}
+        self.report(0.05 + 0.9 * done / self.total, msg, data)
 
 
 def _metrics(result: dict[str, Any]) -> dict[str, Any]:
