@@ -524,8 +524,9 @@ def run_sweep(
     parameters, ``return``, ``reached``, each task's return), ``defaults`` (the
     default parameters' metrics, or None), ``improvement`` (best − defaults
     return), ``trials``, ``failed``, ``csv``, ``figure``, ``runtime`` (``local`` or
-    the address) and ``wall_s``. ``progress(fraction, message, data)`` after each
-    trial, ``data`` = {``done``, ``total``, ``best``}."""
+    the address), ``startup_s`` (starting or joining Ray) and ``wall_s``.
+    ``progress(fraction, message, data)`` after each trial, ``data`` = {``done``,
+    ``total``, ``best``}."""
     os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")  # no experiment table on stdout
     os.environ.setdefault("TUNE_DISABLE_AUTO_CALLBACK_LOGGERS", "1")  # results.csv is ours
     import ray
@@ -559,7 +560,9 @@ def run_sweep(
             if self.log is not None:
                 self.log.add(trial.config, {"error": "failed"})
 
+    t_ray = time.perf_counter()
     with ray_runtime(address) as where:
+        startup_s = time.perf_counter() - t_ray
         report(0.05, f"running {total} trials on Ray ({where})", None)
         trainable = tune.with_parameters(_tune_trial, demos=demos, setup=setup)
         default_ref = (
@@ -626,6 +629,7 @@ def run_sweep(
         "csv": str(out / "results.csv"),
         "figure": str(out / "results.png"),
         "runtime": where,
+        "startup_s": startup_s,
         "wall_s": time.perf_counter() - t0,
     }
 

@@ -27,6 +27,7 @@ AREAS = (
     "training",
     "http",
     "controller",
+    "sweep",
 )
 
 

@@ -1,0 +1,110 @@
+"""Bench rows of the sweep area (``server.learning.sweeps``; needs the ``[sweep]`` extra).
+
+- ``16-trial sweep``: wall time of :func:`server.learning.sweeps.run_sweep`, a 4 × 4 grid
+  over ``lateral.select_radius`` × ``longitudinal.state_weights.dx`` (the defaults, 0.01
+  and 1, among its points), each trial trained on the twelve bundled waypoint
+  demonstrations and flying three waypoint tasks, on the embedded Ray (started and stopped
+  within the measured time, which includes reading the recordings). Baseline, same run:
+  the same 16 configurations through :func:`run_trial` one after another in this process
+  (the recordings read included); ratio = baseline / value. Goal ≥ 1.7× on 2 cores. The
+  note gives Ray's start-up time and the machine's load average (``os.getloadavg``) over
+  the last minute, measured before the run.
+- ``sweep best vs defaults``: the sweep's best mean whole-task return minus the default
+  parameters' (flown in process), and on which tasks; goal > 0.
+  ``--quick``: a 2-point grid, one task, four demonstrations.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from server.cli.benchmarks import BenchRow
+
+RECORDINGS = Path(__file__).resolve().parents[3] / "recordings"
+TASKS = ["waypoint-x+7.0", "waypoint-z-3.5", "waypoint-psi+45"]
+SPACE = {
+    "lateral.select_radius": {"values": [0.0, 0.01, 0.03, 0.1]},
+    "longitudinal.state_weights.dx": {"values": [0.25, 1.0, 4.0, 16.0]},
+}
+
+
+def spec(quick: bool) -> dict[str, Any]:
+    from server.recording import store
+
+    ids = [i for i in store.recording_ids(RECORDINGS) if i.startswith("demo-waypoint")]
+    if quick:
+        return {
+            "name": "bench-quick",
+            "tasks": TASKS[2:],
+            "recordings": ids[:4],
+            "compare_defaults": False,
+            "space": {"lateral.select_radius": {"values": [0.0, 0.03]}},
+        }
+    return {
+        "name": "bench",
+        "tasks": TASKS,
+        "recordings": ids,
+        "compare_defaults": False,
+        "space": SPACE,
+    }
+
+
+def rows(quick: bool) -> list[BenchRow]:
+    from learner.search import Space, dimension
+    from server.learning.sweeps import parse_spec, read_demonstrations, run_sweep, run_trial
+
+    os.environ.pop("RAY_ADDRESS", None)
+    load = os.getloadavg()[0]
+    raw = spec(quick)
+    checked = parse_spec(raw, RECORDINGS)
+    configs = Space({k: dimension(v) for k, v in raw["space"].items()}).grid()
+    with tempfile.TemporaryDirectory() as tmp:
+        for rid in checked.recordings or ():  # the preset lands beside copies, not the checkout
+            shutil.copy(RECORDINGS / f"{rid}.mcap", Path(tmp) / f"{rid}.mcap")
+        t0 = time.perf_counter()
+        demos = read_demonstrations(RECORDINGS, checked.recordings)
+        in_process = [run_trial(c, demos, checked.tasks)["return"] for c in configs]
+        sequential_s = time.perf_counter() - t0
+        defaults = run_trial({}, demos, checked.tasks)
+        t0 = time.perf_counter()
+        result = run_sweep(checked, Path(tmp), Path(tmp) / "out")
+        sweep_s = time.perf_counter() - t0
+    ratio = sequential_s / sweep_s
+    best = result["best"]
+    same = abs(max(in_process) - best["return"]) < 1e-9
+    per_task = ", ".join(
+        f"{t} {best[f'return:{t}'] - defaults[f'return:{t}']:+.2f}" for t in checked.tasks
+    )
+    gain = best["return"] - defaults["return"]
+    return [
+        BenchRow(
+            "sweep",
+            f"{len(configs)}-trial sweep (embedded Ray)",
+            sweep_s,
+            "s",
+            "same trials in one process",
+            sequential_s,
+            ">= 1.7x" if not quick else "",
+            ratio >= 1.7 if not quick else None,
+            f"ratio = baseline / value; Ray start {result['startup_s']:.1f} s; "
+            f"load avg {load:.2f} before; best as in process: {'yes' if same else 'NO'}",
+        ),
+        BenchRow(
+            "sweep",
+            "sweep best vs defaults (mean return)",
+            gain,
+            "return",
+            "",
+            None,
+            "> 0",
+            gain > 0,
+            f"best {best['return']:.2f} at {best['config']} vs defaults "
+            f"{defaults['return']:.2f}; per task: {per_task}",
+            higher_is_better=True,
+        ),
+    ]
