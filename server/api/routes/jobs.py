@@ -47,7 +47,7 @@ class JobOut(BaseModel):
     """One job (:class:`server.learning.jobs.Job`)."""
 
     id: str
-    kind: str = Field(description="training, mission or practice")
+    kind: str = Field(description="training, mission, practice or sweep")
     status: JobStatus
     progress: float = Field(ge=0.0, le=1.0)
     message: str
