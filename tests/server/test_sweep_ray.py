@@ -187,3 +187,38 @@ def test_a_killed_studio_leaves_no_ray_process_and_the_sweep_failed(rec: Path, s
         assert job.status == "failed" and "server stopped" in job.message
     finally:
         runner.shutdown()
+
+
+@pytest.mark.parametrize("search", ["random", "optuna"])
+def test_random_and_optuna_sweeps_as_jobs_report_the_best_so_far(rec: Path, search: str) -> None:
+    body = {
+        "name": f"drawn-{search}",
+        "search": search,
+        "samples": 3,
+        "seed": 1,
+        "tasks": TASKS,
+        "compare_defaults": False,
+        "space": {"lateral.select_radius": {"uniform": [0.0, 0.1]}},
+    }
+    runner = JobRunner(rec / ".jobs")
+    runner.start()
+    try:
+        job = runner.wait(
+            runner.submit("sweep", sweep_job, {"recordings_dir": str(rec), "spec": body}).id, 600
+        )
+    finally:
+        runner.shutdown()
+    assert job.status == "succeeded", job.message
+    assert job.result is not None and job.data is not None
+    assert job.result["trials"] == 3 and job.result["failed"] == 0
+    demos = read_demonstrations(rec, None)
+    lines = Path(job.result["csv"]).read_text().splitlines()[1:]
+    drawn = [float(line.split(",")[1]) for line in lines]
+    assert all(0.0 <= r <= 0.1 for r in drawn) and len(set(drawn)) == 3
+    # reference: each drawn point flown in this process
+    here = [run_trial({"lateral.select_radius": r}, demos, TASKS)["return"] for r in drawn]
+    for line, ref in zip(lines, here, strict=True):
+        assert float(line.split(",")[2]) == pytest.approx(ref, abs=1e-9)
+    assert job.data["done"] == job.data["total"] == 3
+    assert job.data["best"]["return"] == pytest.approx(max(here), abs=1e-9)
+    assert job.result["best"]["return"] == job.data["best"]["return"]

@@ -3,8 +3,8 @@
 - ``16-trial sweep``: wall time of :func:`server.learning.sweeps.run_sweep`, a 4 × 4 grid
   over ``lateral.select_radius`` × ``longitudinal.state_weights.dx`` (the defaults, 0.01
   and 1, among its points), each trial trained on the twelve bundled waypoint
-  demonstrations and flying three waypoint tasks, on the embedded Ray (started and stopped
-  within the measured time, which includes reading the recordings). Baseline, same run:
+  demonstrations and flying three waypoints none of them flies, on the embedded Ray
+  (started and stopped within the measured time, which includes reading the recordings). Baseline, same run:
   the same 16 configurations through :func:`run_trial` one after another in this process
   (the recordings read included); ratio = baseline / value. Goal ≥ 1.7× on 2 cores. The
   note gives Ray's start-up time and the machine's load average (``os.getloadavg``) over
@@ -26,7 +26,13 @@ from typing import Any
 from server.cli.benchmarks import BenchRow
 
 RECORDINGS = Path(__file__).resolve().parents[3] / "recordings"
-TASKS = ["waypoint-x+7.0", "waypoint-z-3.5", "waypoint-psi+45"]
+#: waypoints none of the demonstrations flies (x = 5 m, z 2 m up, psi = 60 deg): where the
+#: state weights decide which demonstrated decision the learner takes
+TASKS = [
+    {"kind": "waypoint", "x": 5.0},
+    {"kind": "waypoint", "z": -7.0},
+    {"kind": "waypoint", "psi_deg": 60.0},
+]
 SPACE = {
     "lateral.select_radius": {"values": [0.0, 0.01, 0.03, 0.1]},
     "longitudinal.state_weights.dx": {"values": [0.25, 1.0, 4.0, 16.0]},
@@ -78,7 +84,7 @@ def rows(quick: bool) -> list[BenchRow]:
     best = result["best"]
     same = abs(max(in_process) - best["return"]) < 1e-9
     per_task = ", ".join(
-        f"{t} {best[f'return:{t}'] - defaults[f'return:{t}']:+.2f}" for t in checked.tasks
+        f"{k.split(':', 1)[1]} {best[k] - defaults[k]:+.2f}" for k in defaults if ":" in k
     )
     gain = best["return"] - defaults["return"]
     return [
