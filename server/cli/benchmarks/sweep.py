@@ -1,14 +1,15 @@
 """Bench rows of the sweep area (``server.learning.sweeps``; needs the ``[sweep]`` extra).
 
-- ``16-trial sweep``: wall time of :func:`server.learning.sweeps.run_sweep`, a 4 × 4 grid
-  over ``lateral.select_radius`` × ``longitudinal.state_weights.dx`` (the defaults, 0.01
-  and 1, among its points), each trial trained on the twelve bundled waypoint
-  demonstrations and flying three waypoints none of them flies, on the embedded Ray
-  (started and stopped within the measured time, which includes reading the recordings). Baseline, same run:
-  the same 16 configurations through :func:`run_trial` one after another in this process
-  (the recordings read included); ratio = baseline / value. Goal ≥ 1.7× on 2 cores. The
-  note gives Ray's start-up time and the machine's load average (``os.getloadavg``) over
-  the last minute, measured before the run.
+- ``16-trial sweep``: wall time of :func:`server.learning.sweeps.run_sweep`, a 4 × 4
+  grid over ``lateral.select_radius`` × ``longitudinal.state_weights.dx`` (the
+  defaults, 0.01 and 1, among its points), each trial trained on the twelve bundled
+  waypoint demonstrations and flying three waypoints none of them flies, on the
+  embedded Ray (started and stopped within the measured time, which includes reading
+  the recordings). Baseline, same run: the same 16 configurations through
+  :func:`run_trial` one after another in this process (the recordings read included);
+  ratio = baseline / value. Goal ≥ 1.7× on 2 cores. The note gives Ray's start-up
+  time and the machine's load average (``os.getloadavg``) over the last minute,
+  measured before the run.
 - ``sweep best vs defaults``: the sweep's best mean whole-task return minus the default
   parameters' (flown in process), and on which tasks; goal > 0.
   ``--quick``: a 2-point grid, one task, four demonstrations.
