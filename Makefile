@@ -25,5 +25,6 @@ lint:
 	$(PY) -m ruff format --check .
 	$(PY) -m mypy
 
+#: two workers (pytest-xdist, the test extra); tests/conftest.py says how tests are grouped
 test: install lint
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2 --dist loadgroup
