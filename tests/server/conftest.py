@@ -128,7 +128,9 @@ def start_studio(
         env={**os.environ, **(env or {})},
     )
     served = Served(proc, port, viser_port, url="")
-    deadline = time.monotonic() + 60
+    # a wait for the setup, not a claim about start-up time: on two cores shared with other
+    # work (or the other xdist worker) the imports and the first compiled step took > 60 s
+    deadline = time.monotonic() + 180
     assert proc.stdout is not None
     while time.monotonic() < deadline:
         line = proc.stdout.readline()
