@@ -8,8 +8,8 @@ against: same Fig. 3.6 outcome codes, values equal to rounding.
   kept for their spread (:class:`learner.lwr.LWR`) and the Fig. 3.6
   fallbacks, for a batch of queries whose neighbours are given.
 - :func:`select`: one state's whole action selection (Sec. 3.2.2, see
-  :meth:`learner.lwrq.LWRQ.best_action`): the neighbour pool's lifted
-  KD-tree (:class:`learner.lwr.StateQ`), the seeds, the batched Nelder-Mead
+  :meth:`learner.lwrq.LWRQ.best_action`): the neighbour pool
+  (:class:`learner.lwr.StateQ`) sorted by state distance, the seeds, the batched Nelder-Mead
   search, the plateau probes and the compass search, in one call;
   :func:`select_state` finds the neighbour pool first by the dataset's two
   trees (one call per selection).
@@ -45,7 +45,7 @@ HULL_SLACK = 1e-9
 _jit = numba.njit(cache=True, nogil=True)
 #: the fit's sums may be reordered (vectorised): results change by rounding only
 _jit_fast = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract", "nsz"})
-#: points per leaf of the pool's KD-tree
+#: points per leaf of the dataset's KD-trees
 LEAF = 8
 #: Nelder-Mead trial coefficients: reflection, expansion, outside and inside contraction
 NM_COEF = (1.0, 2.0, 0.5, -0.5)
@@ -292,7 +292,54 @@ def predict_slots(
     return value, code, d2
 
 
-# ------------------------------------------------------------------- the pool's tree
+@_jit
+def predict_index(
+    z: NDArray[np.float64],
+    y: NDArray[np.float64],
+    tree: Tree,
+    tree_end: int,
+    head: int,
+    n: int,
+    zq: NDArray[np.float64],
+    k: int,
+    k_full: int,
+    h: float,
+    visited2: float,
+    spread_tol: float,
+    counts: NDArray[np.int64],
+) -> NDArray[np.float64]:
+    """:func:`predict_slots` with the neighbours found here: each scaled query
+    zq (m, dim) gets its k nearest alive slots by the dataset's index (as
+    :func:`knn_index`), then Fig. 3.6; the values (m,), the outcomes added to
+    counts. One call per batch of predictions."""
+    m, dim = zq.shape
+    p = dim + 1
+    work = np.empty((4 * p + 2, p))
+    kt = np.empty((p + 1, k))
+    idx = np.empty(k, dtype=np.intp)
+    dk = np.empty(k)
+    stack = np.empty(tree[1].shape[0] + 1, dtype=np.intp)
+    diff = np.empty((k, dim))
+    d2 = np.empty(k)
+    b = np.empty(k)
+    value = np.empty(m)
+    for q in range(m):
+        _knn_index(z, tree, tree_end, head, n, zq[q], k, idx, dk, stack)
+        for i in range(k):
+            s = 0.0
+            for j in range(dim):
+                d = z[idx[i], j] - zq[q, j]
+                diff[i, j] = d
+                s += d * d
+            d2[i] = s
+            b[i] = y[idx[i]]
+        v, c = _fit_one(diff, d2, b, k, k_full, h, visited2, spread_tol, work, kt)
+        value[q] = v
+        counts[c] += 1
+    return value
+
+
+# ---------------------------------------------------------------- the KD-tree
 @_jit
 def _box(
     pts: NDArray[np.float64],
@@ -385,57 +432,42 @@ def _box_d2(lo: NDArray[np.float64], hi: NDArray[np.float64], q: NDArray[np.floa
 
 
 @_jit
-def knn(
-    pts: NDArray[np.float64],
-    perm: NDArray[np.intp],
-    nodes: NDArray[np.intp],
-    lo: NDArray[np.float64],
-    hi: NDArray[np.float64],
-    q: NDArray[np.float64],
+def _pool_knn(
+    sa: NDArray[np.float64],
+    sds: NDArray[np.float64],
+    spos: NDArray[np.intp],
+    qa: NDArray[np.float64],
     k: int,
     out_i: NDArray[np.intp],
     out_d2: NDArray[np.float64],
-    stack: NDArray[np.intp],
 ) -> None:
-    """The k nearest rows of pts to q (exact), nearest first, into out_i, out_d2
-    (ties: the lower row first). ``stack``: scratch of len(nodes)."""
+    """The k nearest pool entries to (s0, qa) in d_sa (exact), nearest first,
+    into out_i (pool positions) and out_d2 (ties: the lower position first).
+    The pool is sorted by its state distances: sds (P,) = d_s^2 ascending,
+    sa (P, A) the scaled actions, spos (P,) the positions; since d_sa^2 =
+    d_s^2 + |za - qa|^2 >= d_s^2, the scan stops at the first entry whose
+    d_s^2 exceeds the k-th distance found."""
     for t in range(k):
         out_d2[t] = np.inf
         out_i[t] = -1
-    stack[0] = 0
-    top = 1
-    dim = q.size
-    while top > 0:
-        top -= 1
-        nd = stack[top]
-        if _box_d2(lo[nd], hi[nd], q) > out_d2[k - 1]:
-            continue
-        left = nodes[nd, 2]
-        if left < 0:
-            for t in range(nodes[nd, 0], nodes[nd, 1]):
-                row = perm[t]
-                s = 0.0
-                for j in range(dim):
-                    d = pts[row, j] - q[j]
-                    s += d * d
-                if s < out_d2[k - 1] or (s == out_d2[k - 1] and row < out_i[k - 1]):
-                    u = k - 1
-                    while u > 0 and (
-                        out_d2[u - 1] > s or (out_d2[u - 1] == s and out_i[u - 1] > row)
-                    ):
-                        out_d2[u] = out_d2[u - 1]
-                        out_i[u] = out_i[u - 1]
-                        u -= 1
-                    out_d2[u] = s
-                    out_i[u] = row
-            continue
-        right = nodes[nd, 3]
-        dl = _box_d2(lo[left], hi[left], q)
-        dr = _box_d2(lo[right], hi[right], q)
-        first, second = (left, right) if dl <= dr else (right, left)
-        stack[top] = second  # the farther child is searched last
-        stack[top + 1] = first
-        top += 2
+    n_action = qa.size
+    for i in range(sds.size):
+        worst = out_d2[k - 1]
+        s = sds[i]
+        if s > worst:
+            break
+        for j in range(n_action):
+            d = sa[i, j] - qa[j]
+            s += d * d
+        row = spos[i]
+        if s < worst or (s == worst and row < out_i[k - 1]):
+            u = k - 1
+            while u > 0 and (out_d2[u - 1] > s or (out_d2[u - 1] == s and out_i[u - 1] > row)):
+                out_d2[u] = out_d2[u - 1]
+                out_i[u] = out_i[u - 1]
+                u -= 1
+            out_d2[u] = s
+            out_i[u] = row
 
 
 # ---------------------------------------------------------------- the dataset's index
@@ -595,8 +627,7 @@ def _evaluate(
     out: NDArray[np.float64],
     dz: NDArray[np.float64],
     b: NDArray[np.float64],
-    lifted: NDArray[np.float64],
-    tree: Tree,
+    pool: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]],
     scale_a: NDArray[np.float64],
     radius: float,
     kk: int,
@@ -605,29 +636,22 @@ def _evaluate(
     visited2: float,
     spread_tol: float,
     counts: NDArray[np.int64],
+    scratch: tuple,  # type: ignore[type-arg]
 ) -> bool:
     """Q(s0, a) of raw actions a (m, A) into out (m,), as :class:`learner.lwr.StateQ`
-    does from its pool; False (and out undefined) if some answer's k-th distance
-    exceeds the pool radius (the pool cannot vouch for it)."""
-    perm, nodes, lo, hi = tree
+    does from its pool (sorted, see :func:`_pool_knn`); False (and out undefined)
+    if some answer's k-th distance exceeds the pool radius (the pool cannot
+    vouch for it). ``scratch``: the work arrays of :func:`_scratch`."""
+    sa, sds, spos = pool
+    work, kt, q, loc, dl, diff, d2, bb = scratch
     n_action = a.shape[1]
     dim = dz.shape[1]
     n_state = dim - n_action
-    p = dim + 1
-    work = np.empty((4 * p + 2, p))
-    kt = np.empty((p + 1, kk))
-    q = np.zeros(n_action + 1)
-    loc = np.empty(kk, dtype=np.intp)
-    dl = np.empty(kk)
-    stack = np.empty(nodes.shape[0], dtype=np.intp)
-    diff = np.empty((kk, dim))
-    d2 = np.empty(kk)
-    bb = np.empty(kk)
     limit = radius * radius * (1 - 1e-9)
     for r in range(a.shape[0]):
         for j in range(n_action):
             q[j] = a[r, j] * scale_a[j]
-        knn(lifted, perm, nodes, lo, hi, q, kk, loc, dl, stack)
+        _pool_knn(sa, sds, spos, q, kk, loc, dl)
         far2 = 0.0
         for i in range(kk):
             row = loc[i]
@@ -645,6 +669,22 @@ def _evaluate(
         out[r] = v
         counts[c] += 1
     return True
+
+
+@_jit
+def _scratch(kk: int, dim: int, n_action: int) -> tuple:  # type: ignore[type-arg]
+    """The work arrays of :func:`_evaluate`, made once per selection."""
+    p = dim + 1
+    return (
+        np.empty((4 * p + 2, p)),
+        np.empty((p + 1, kk)),
+        np.zeros(n_action),
+        np.empty(kk, dtype=np.intp),
+        np.empty(kk),
+        np.empty((kk, dim)),
+        np.empty(kk),
+        np.empty(kk),
+    )
 
 
 @_jit
@@ -734,7 +774,6 @@ def select(
     dz = np.empty((n_pool, dim))
     b = np.empty(n_pool)
     d2_s = np.empty(n_pool)
-    lifted = np.empty((n_pool, n_action + 1))
     for i in range(n_pool):
         s = 0.0
         for j in range(dim):
@@ -742,33 +781,21 @@ def select(
             if j < n_state:
                 v -= zs[j]
                 s += v * v
-            else:
-                lifted[i, j - n_state] = v
             dz[i, j] = v
         d2_s[i] = s
-        lifted[i, n_action] = math.sqrt(s)
         b[i] = y[pool[i]]
-    tree = build_tree(lifted)
-    # the k_select nearest states (d_s), nearest first: their actions start the search
-    near = np.full(k_select, -1, dtype=np.intp)
-    near_d = np.full(k_select, np.inf)
-    for i in range(n_pool):
-        s = d2_s[i]
-        if s < near_d[k_select - 1]:
-            u = k_select - 1
-            while u > 0 and near_d[u - 1] > s:
-                near_d[u] = near_d[u - 1]
-                near[u] = near[u - 1]
-                u -= 1
-            near_d[u] = s
-            near[u] = i
+    spos = np.argsort(d2_s, kind="mergesort")  # the pool by state distance, ties in order
+    sorted_pool = (np.ascontiguousarray(dz[spos, n_state:]), d2_s[spos], spos)
+    near = spos[:k_select]  # the k_select nearest states (d_s): their actions start the search
     n_seed = k_select + lattice.shape[0]
     seeds = np.empty((n_seed, n_action))
     for i in range(k_select):
         for j in range(n_action):
             seeds[i, j] = min(max(x[pool[near[i]], n_state + j], low[j]), high[j])
     seeds[k_select:] = lattice
-    args = (dz, b, lifted, tree, scale_a, radius, kk, k_full, h, visited2, spread_tol, counts)
+    scratch = _scratch(kk, dim, n_action)
+    args = (dz, b, sorted_pool, scale_a, radius, kk, k_full, h, visited2, spread_tol, counts,
+            scratch)  # fmt: skip
     q_seed = np.empty(n_seed)
     if not _evaluate(seeds, q_seed, *args):
         return fail
@@ -863,16 +890,14 @@ def select(
             for j in range(n):
                 v = x[pool[above[c]], n_state + j] + ring[r, j]
                 cand[c * n_ring + r, j] = min(max(v, low[j]), high[j])
-    perm, nodes, lo, hi = tree
-    stack = np.empty(nodes.shape[0], dtype=np.intp)
-    q = np.zeros(n + 1)
+    q = np.zeros(n)
     i1 = np.empty(1, dtype=np.intp)
     d1 = np.empty(1)
     near_value = np.empty(cand.shape[0])
     for r in range(cand.shape[0]):
         for j in range(n):
             q[j] = cand[r, j] * scale_a[j]
-        knn(lifted, perm, nodes, lo, hi, q, 1, i1, d1, stack)
+        _pool_knn(sorted_pool[0], sorted_pool[1], sorted_pool[2], q, 1, i1, d1)
         if math.sqrt(d1[0]) > radius:
             return fail
         near_value[r] = b[i1[0]]

@@ -381,6 +381,18 @@ class LWR:
         self.outcomes += np.bincount(source, minlength=len(OUTCOMES))
         return Prediction(value, source, idx, np.exp(-d2 / self.h**2))
 
+    def predict_values(self, zq: FloatArray) -> FloatArray:
+        """The values of :meth:`predict_detailed` for scaled queries zq (m, dim),
+        neighbour search and fit in one compiled call
+        (:func:`learner.kernel.predict_index`); counted in :attr:`outcomes`."""
+        if len(self) == 0:
+            raise ValueError("the dataset is empty: no action-value to predict")
+        return kernel.predict_index(
+            self._z, self._y, self._tree_sa, self._tree_end, self._head, self._n, zq,
+            min(self.k, len(self)), self.k, self.h, self.visited_distance**2, self.spread_tol,
+            self.outcomes,
+        )  # fmt: skip
+
     def predict_reference(self, zq: FloatArray, idx: IntArray | None = None) -> Prediction:
         """:meth:`predict_detailed` in numpy (:meth:`_fit`): the reference of
         the compiled kernel (not counted in :attr:`outcomes`)."""

@@ -258,7 +258,7 @@ class LWRQ:
         x = self._pairs(states, actions)
         if len(self.lwr) == 0:
             raise ValueError("the dataset is empty: no action-value to predict")
-        return self.lwr.predict_detailed(self.lwr.scale(x)).value
+        return self.lwr.predict_values(self.lwr.scale(x))
 
     def explain(self, states: Any, actions: Any) -> Prediction:
         """The Fig. 3.6 outcome per row (value, which branch, neighbours, weights)."""

@@ -73,6 +73,11 @@ def test_compiled_predict_equals_the_reference_on_random_data(seed: int, n: int,
     np.testing.assert_array_equal(got.source, ref.source)
     np.testing.assert_allclose(got.value, ref.value, rtol=TOL, atol=TOL)
     np.testing.assert_allclose(got.w, ref.w, rtol=1e-12, atol=0)
+    # the one-call path (search and fit compiled together) gives the same values and counts
+    lwr.reset_outcomes()
+    values = lwr.predict_values(zq)
+    np.testing.assert_allclose(values, ref.value, rtol=TOL, atol=TOL)
+    np.testing.assert_array_equal(lwr.outcomes, np.bincount(ref.source, minlength=5))
 
 
 def test_index_equals_the_sort_with_a_buffer_and_dropped_entries() -> None:
