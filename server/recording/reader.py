@@ -7,32 +7,39 @@ studio's (DESIGN.md §4), otherwise :class:`RecordingError` names the problem.
 
 from __future__ import annotations
 
-import dataclasses
 import io
 import json
 import math
 import os
 import struct
+import zlib
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import (
+    Attachment,
+    AttachmentIndex,
     Channel,
     Chunk,
     ChunkIndex,
+    DataEnd,
     Footer,
     Header,
     McapRecord,
     Message,
+    MessageIndex,
     Metadata,
+    MetadataIndex,
     Schema,
+    Statistics,
+    SummaryOffset,
 )
-from mcap.stream_reader import StreamReader, breakup_chunk
 
 from server.recording import schemas
 from sim.flight_data import STATE_COLUMNS, quaternion_yaw, reward_rate
@@ -252,25 +259,162 @@ def _inflate(chunk: Chunk, name: str) -> bytes:
     return data
 
 
+_RECORD_HEAD = struct.Struct("<BQ")  # opcode, content length
+_MESSAGE_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+
+
+_CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size and CRC, compression length
+
+
+def _chunk(content: bytes, name: str) -> Chunk:
+    """A chunk record from its content; a field declaring more bytes than the record
+    holds → :class:`RecordingError`."""
+    if len(content) < _CHUNK_HEAD.size:
+        raise RecordingError(f"{name}: a chunk record is too short (damaged)")
+    start, end, size, crc, n_name = _CHUNK_HEAD.unpack_from(content)
+    pos = _CHUNK_HEAD.size + n_name
+    if pos + 8 > len(content):
+        raise RecordingError(f"{name}: a chunk record is too short (damaged)")
+    compression = content[_CHUNK_HEAD.size : pos].decode()
+    (n_data,) = struct.unpack_from("<Q", content, pos)
+    pos += 8
+    if n_data > len(content) - pos:
+        raise RecordingError(
+            f"{name}: a record declares {n_data} bytes where {len(content) - pos} remain "
+            "(truncated or crafted)"
+        )
+    return Chunk(
+        compression=compression,
+        data=content[pos : pos + n_data],
+        message_end_time=end,
+        message_start_time=start,
+        uncompressed_crc=crc,
+        uncompressed_size=size,
+    )
+
+
+#: a message as :func:`_records` yields it: (channel id, sequence, log time, publish
+#: time, buffer, start, stop), its payload buffer[start:stop], sliced only when wanted
+RawMessage = tuple[int, int, int, int, bytes, int, int]
+
+
+def _raw_message(buf: bytes, pos: int, length: int, name: str) -> RawMessage:
+    """The message record of content buf[pos : pos + length]: its header in one struct call."""
+    if length < _MESSAGE_HEAD.size:
+        raise RecordingError(f"{name}: a message record is too short (damaged)")
+    channel_id, sequence, log_time, publish_time = _MESSAGE_HEAD.unpack_from(buf, pos)
+    return channel_id, sequence, log_time, publish_time, buf, pos + _MESSAGE_HEAD.size, pos + length
+
+
+def _chunk_records(chunk: Chunk, data: bytes, name: str) -> Iterator[McapRecord | RawMessage]:
+    """The records of a chunk's uncompressed ``data``, its CRC checked (what
+    mcap's ``breakup_chunk`` yields: messages, channels, schemas; other opcodes
+    skipped; messages as :data:`RawMessage`); a record that
+    runs past the chunk's end → :class:`RecordingError`."""
+    if chunk.uncompressed_crc != 0 and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise RecordingError(f"{name}: a chunk fails its CRC check (damaged)")
+    pos, end = 0, len(data)
+    while pos < end:
+        if end - pos < _RECORD_HEAD.size:
+            raise RecordingError(f"{name}: a chunk ends inside a record header (damaged)")
+        opcode, length = _RECORD_HEAD.unpack_from(data, pos)
+        pos += _RECORD_HEAD.size
+        if length > end - pos:
+            raise RecordingError(f"{name}: a record runs past the end of its chunk (damaged)")
+        if opcode == Opcode.MESSAGE:
+            yield _raw_message(data, pos, length, name)
+        elif opcode in (Opcode.CHANNEL, Opcode.SCHEMA):
+            stream = ReadDataStream(io.BytesIO(data[pos : pos + length]))
+            yield Channel.read(stream) if opcode == Opcode.CHANNEL else Schema.read(stream)
+        pos += length
+
+
+#: the records of the data and summary sections by opcode (chunks and message indexes aside)
+_RECORD_CLASSES: dict[int, Any] = {
+    Opcode.ATTACHMENT: Attachment,
+    Opcode.ATTACHMENT_INDEX: AttachmentIndex,
+    Opcode.CHANNEL: Channel,
+    Opcode.CHUNK_INDEX: ChunkIndex,
+    Opcode.DATA_END: DataEnd,
+    Opcode.FOOTER: Footer,
+    Opcode.HEADER: Header,
+    Opcode.METADATA: Metadata,
+    Opcode.METADATA_INDEX: MetadataIndex,
+    Opcode.SCHEMA: Schema,
+    Opcode.STATISTICS: Statistics,
+    Opcode.SUMMARY_OFFSET: SummaryOffset,
+}
+_MAGIC = b"\x89MCAP0\r\n"
+
+
 def iter_records(path: Path) -> Iterator[McapRecord]:
-    """Every record of the file in order, CRCs checked, chunks opened; damage →
-    :class:`RecordingError`. No record or chunk may declare more than the file holds."""
+    """Every record of the file in order (what mcap's ``StreamReader`` yields, chunks
+    opened), the chunk and data-section CRCs checked; damage → :class:`RecordingError`.
+    No record or chunk may declare more than the file holds."""
+    for record in _records(path):
+        if isinstance(record, tuple):
+            channel_id, sequence, log_time, publish_time, buf, start, stop = record
+            yield Message(channel_id=channel_id, log_time=log_time, data=buf[start:stop],
+                          publish_time=publish_time, sequence=sequence)  # fmt: skip
+        else:
+            yield record
+
+
+def _records(path: Path) -> Iterator[McapRecord | RawMessage]:
+    """:func:`iter_records` with messages as :data:`RawMessage`: the file read into
+    memory once, its records sliced out of it (message headers by one struct call
+    each, the other records by mcap's parsers)."""
     name = Path(path).name
     try:
         with open(path, "rb") as f:
-            sized = _SizedFile(f, name)
-            reader = StreamReader(
-                sized,  # type: ignore[arg-type]
-                emit_chunks=True,
-                validate_crcs=True,
-                record_size_limit=sized.size,
-            )
-            for record in reader.records:
-                if isinstance(record, Chunk):
-                    plain = dataclasses.replace(record, compression="", data=_inflate(record, name))
-                    yield from breakup_chunk(plain, validate_crc=True)
-                else:
-                    yield record
+            buf = f.read()
+        if buf[: len(_MAGIC)] != _MAGIC:
+            raise RecordingError(f"{name} is damaged or not an MCAP file (no MCAP magic)")
+        pos, end = len(_MAGIC), len(buf)
+        while True:
+            if end - pos < _RECORD_HEAD.size:
+                raise RecordingError(f"{name} ends before its footer (truncated)")
+            start = pos
+            opcode, length = _RECORD_HEAD.unpack_from(buf, pos)
+            pos += _RECORD_HEAD.size
+            if length > end:
+                raise RecordingError(
+                    f"{name} is damaged or not an MCAP file (a record declares {length} "
+                    f"bytes, the file holds {end})"
+                )
+            if length > end - pos:
+                raise RecordingError(
+                    f"{name}: a record declares {length} bytes where {end - pos} remain "
+                    "(truncated or crafted)"
+                )
+            content = buf[pos : pos + length]
+            pos += length
+            if opcode == Opcode.CHUNK:
+                chunk = _chunk(content, name)
+                yield from _chunk_records(chunk, _inflate(chunk, name), name)
+                continue
+            if opcode == Opcode.MESSAGE_INDEX:
+                channel_id, size = struct.unpack_from("<HI", content)
+                entries = list(struct.iter_unpack("<QQ", content[6 : 6 + size]))
+                yield MessageIndex(channel_id, entries)
+                continue
+            if opcode == Opcode.MESSAGE:
+                yield _raw_message(content, 0, length, name)
+                continue
+            cls = _RECORD_CLASSES.get(opcode)
+            if cls is None:
+                continue  # an unknown record: skipped, as the MCAP spec asks
+            record = cls.read(ReadDataStream(io.BytesIO(content)))
+            if isinstance(record, DataEnd) and record.data_section_crc not in (
+                0,
+                zlib.crc32(buf[:start]),
+            ):
+                raise RecordingError(f"{name}: the data section fails its CRC check (damaged)")
+            yield record
+            if isinstance(record, Footer):
+                if buf[pos : pos + len(_MAGIC)] != _MAGIC:
+                    raise RecordingError(f"{name} has no magic after its footer (damaged)")
+                return
     except (OSError, RecordingError):
         raise
     except (McapError, struct.error, ValueError, EOFError, KeyError, UnicodeDecodeError) as exc:
@@ -290,26 +434,29 @@ def read_recording(path: str | Path) -> Recording:
     schema_by_id: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     counts: dict[int, list[int]] = {}
-    state_rows: list[list[float]] = []
+    state_data: list[bytes] = []
     summary: dict[str, str] | None = None
-    inputs: list[dict[str, Any]] = []
-    targets: list[tuple[int, dict[str, Any]]] = []
+    input_data: list[bytes] = []
+    target_data: list[bytes] = []
+    target_ns: list[int] = []
     complete = False
-    for record in iter_records(path):
-        if isinstance(record, Message):
-            channel = channels.get(record.channel_id)
+    for record in _records(path):
+        if isinstance(record, tuple):
+            channel_id, _, log_time, _, buf, start, stop = record
+            channel = channels.get(channel_id)
             if channel is None:
-                raise RecordingError(f"message on unknown channel {record.channel_id}")
-            stats = counts.setdefault(record.channel_id, [0, record.log_time, record.log_time])
+                raise RecordingError(f"message on unknown channel {channel_id}")
+            stats = counts.setdefault(channel_id, [0, log_time, log_time])
             stats[0] += 1
-            stats[2] = record.log_time
+            stats[2] = log_time
             topic = channel.topic
             if topic == "/airship/state":
-                state_rows.append(state_row(record.data))
+                state_data.append(buf[start:stop])
             elif topic == "/pilot/input":
-                inputs.append(_json(record.data, topic))
+                input_data.append(buf[start:stop])
             elif topic == "/target/pose":
-                targets.append((record.log_time, _json(record.data, topic)))
+                target_data.append(buf[start:stop])
+                target_ns.append(log_time)
         elif isinstance(record, Channel):
             if record.topic in schemas.TOPICS:
                 _check_channel(record, schema_by_id.get(record.schema_id))
@@ -324,7 +471,7 @@ def read_recording(path: str | Path) -> Recording:
             library = record.library
         elif isinstance(record, Footer):
             complete = True
-    if not complete:  # pragma: no cover - StreamReader raises before this
+    if not complete:  # pragma: no cover - iter_records raises before this
         raise RecordingError(f"{path.name} ends before its footer (truncated)")
     if session is None:
         raise RecordingError(
@@ -333,6 +480,9 @@ def read_recording(path: str | Path) -> Recording:
         )
     meta = decode_session_meta(session)
     _check_channels(channels)
+    state_rows = [_state_values(m) for m in _json_many(state_data, "/airship/state")]
+    inputs = _json_many(input_data, "/pilot/input")
+    targets = list(zip(target_ns, _json_many(target_data, "/target/pose"), strict=True))
     n_state = len(schemas.STATE_FIELDS)
     n_error = len(schemas.ERROR_FIELDS)
     rows = np.array(state_rows, dtype=float).reshape(-1, n_state + n_error + 1)
@@ -381,7 +531,11 @@ _STATE_AND_ERROR = schemas.STATE_FIELDS + schemas.ERROR_FIELDS
 def state_row(data: bytes) -> list[float]:
     """One /airship/state message → its STATE_FIELDS, ERROR_FIELDS and ``legs_to_go``
     values (0 when the message has none)."""
-    msg = _json(data, "/airship/state")
+    return _state_values(_json(data, "/airship/state"))
+
+
+def _state_values(msg: dict[str, Any]) -> list[float]:
+    """:func:`state_row` of a decoded /airship/state message."""
     try:
         return [float(msg[k]) for k in _STATE_AND_ERROR] + [float(msg.get(schemas.LEGS_TO_GO, 0))]
     except (KeyError, TypeError, ValueError) as exc:
@@ -452,6 +606,23 @@ def _chunks_match_index(f: _SizedFile, indexes: list[ChunkIndex]) -> bool:
         ):
             return False
     return True
+
+
+def _json_many(data: list[bytes], topic: str) -> list[dict[str, Any]]:
+    """The messages ``data`` of one topic decoded as :func:`_json` does, in one
+    ``json.loads`` of them joined into an array; unless that gives one JSON
+    object per message, each is decoded on its own (and the first bad one named)."""
+    try:
+        msgs = json.loads(b"[" + b",".join(data) + b"]")
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        msgs = None
+    if (
+        not isinstance(msgs, list)
+        or len(msgs) != len(data)
+        or not all(isinstance(m, dict) for m in msgs)
+    ):
+        msgs = [_json(d, topic) for d in data]
+    return msgs
 
 
 def _json(data: bytes, topic: str) -> dict[str, Any]:
