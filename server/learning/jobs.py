@@ -15,6 +15,12 @@ Records are persisted as ``<folder>/<job_id>.json`` (written atomically) on
 every status change and at most once a second for progress, so a server that
 is killed mid-job shows that job as ``failed`` at the next start.
 
+Workers yield the CPU to the flight loop: each runs at a lower priority
+(``os.nice(WORKER_NICE)``) and with one thread for numpy's BLAS, OpenMP and
+numba (:data:`WORKER_THREAD_ENV`, set in the environment a worker is spawned
+with), so a training job cannot take both cores of a small machine from the
+studio's loop and its HTTP handlers.
+
 Workers die with the server: the worker asks the kernel for ``SIGKILL`` when
 its parent dies (``prctl(PR_SET_PDEATHSIG)``, Linux) and, as a second line, a
 watchdog thread polls ``os.getppid()`` and exits when the parent is gone. The
@@ -42,7 +48,7 @@ import threading
 import time
 import traceback
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -57,6 +63,19 @@ _POLL_S = 0.05
 #: seconds between two parent-alive checks in the worker
 _WATCHDOG_S = 0.25
 _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+#: niceness a worker adds to its own (the studio's loop keeps the default priority)
+WORKER_NICE = 10
+#: the thread counts a worker is spawned with: one thread for each numeric library
+WORKER_THREAD_ENV = {
+    name: "1"
+    for name in (
+        "OMP_NUM_THREADS",
+        "OPENBLAS_NUM_THREADS",
+        "MKL_NUM_THREADS",
+        "NUMEXPR_NUM_THREADS",
+        "NUMBA_NUM_THREADS",
+    )
+}
 #: one line per job event: queued, started, every 10 % of progress, finished/failed/cancelled
 LOG = logging.getLogger("airship_studio.jobs")
 
@@ -137,6 +156,22 @@ def _die_with_parent(parent_pid: int) -> None:
     threading.Thread(target=watchdog, name="job-watchdog", daemon=True).start()
 
 
+@contextlib.contextmanager
+def _spawn_env(env: dict[str, str]) -> Iterator[None]:
+    """``env`` in this process's environment while a worker is spawned (a spawned
+    process inherits it; the numeric libraries read it when they load), then as before."""
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def _worker_main(
     conn: multiprocessing.connection.Connection,
     parent_pid: int,
@@ -145,6 +180,8 @@ def _worker_main(
 ) -> None:
     """Entry point of a worker process."""
     _die_with_parent(parent_pid)
+    with contextlib.suppress(OSError):
+        os.nice(WORKER_NICE)
     try:
         result = fn(JobContext(conn), **kwargs)
         conn.send(("result", json.loads(json.dumps(result if result is not None else {}))))
@@ -348,7 +385,8 @@ class JobRunner:
             daemon=True,
         )
         try:
-            process.start()
+            with _spawn_env(WORKER_THREAD_ENV):
+                process.start()
         except Exception as exc:  # noqa: BLE001 - e.g. an unpicklable job function
             self._update(
                 slot,

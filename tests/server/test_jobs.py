@@ -50,6 +50,19 @@ def sleepy_job(
     return {}
 
 
+def yielding_job(ctx: JobContext) -> dict[str, Any]:
+    """The worker's niceness, its numeric libraries' thread counts and its environment's."""
+    import numba
+
+    from server.learning.jobs import WORKER_THREAD_ENV
+
+    return {
+        "nice": os.nice(0),
+        "numba_threads": numba.get_num_threads(),
+        "env": {k: os.environ.get(k) for k in WORKER_THREAD_ENV},
+    }
+
+
 def pid_alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -97,6 +110,21 @@ def test_progress_never_goes_backwards_and_result_arrives(runner: JobRunner) -> 
     assert all(b >= a for a, b in zip(seen, seen[1:], strict=False)), seen
     assert final.progress == 1.0
     assert max(seen[:-1]) <= 0.9 + 1e-12  # never more than the worker reported before the end
+
+
+def test_a_worker_yields_the_cpu_to_the_flight_loop(runner: JobRunner) -> None:
+    """Lower priority (nice + WORKER_NICE over the server's) and one numeric thread, and the
+    server's own environment is left as it was."""
+    from server.learning.jobs import WORKER_NICE, WORKER_THREAD_ENV
+
+    before = {k: os.environ.get(k) for k in WORKER_THREAD_ENV}
+    job = runner.wait(runner.submit("demo", yielding_job).id, timeout_s=60)
+    assert job.status == "succeeded", job.message
+    assert job.result is not None
+    assert job.result["nice"] == min(os.nice(0) + WORKER_NICE, 19)
+    assert job.result["numba_threads"] == 1
+    assert job.result["env"] == dict.fromkeys(WORKER_THREAD_ENV, "1")
+    assert {k: os.environ.get(k) for k in WORKER_THREAD_ENV} == before
 
 
 def test_failing_job_reports_why(runner: JobRunner) -> None:
