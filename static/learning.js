@@ -3,7 +3,8 @@
 // with their ids; window.airshipDataset of recordings.js), follow the job
 // over server-sent events (GET /api/jobs/{id}/events), fly a headless mission
 // (POST /api/missions) and let the learner fly the live airship with takeover
-// (POST /api/flight/start, input "learner": a pilot stick beyond 50 µs takes over).
+// (POST /api/flight/start, input "learner": a pilot stick beyond 50 µs takes over); the
+// tuned controller flies the live airship the same way (input "controller").
 // Practice (POST /api/learners/{id}/practice): the learner practises the task in the
 // simulator; the job's progress data.curve (the greedy whole-task return after each
 // flight) is plotted as it comes in, with the imitation return (the greedy return before
@@ -38,6 +39,8 @@
   });
   const missionBtn = el("button", { textContent: "mission (headless)", id: "learn-mission" });
   const flyBtn = el("button", { textContent: "▶ learner flies", id: "learn-fly", className: "go" });
+  const ctrlBtn = el("button", { textContent: "▶ controller flies", id: "learn-controller", className: "go",
+    title: "the tuned feedback controller flies the task live: watch good flying, take over with a stick" });
   const info = el("p", { className: "hint", id: "learn-info" });
   const flights = el("input", { id: "learn-flights", type: "number", min: 1, max: 200, value: 30,
     title: "practice flights (1-200)" });
@@ -53,6 +56,7 @@
   const tableBody = el("tbody");
   const table = el("table", { id: "learn-table" }, el("thead", {}, el("tr", {},
     el("th", { textContent: "who" }), el("th", { textContent: "return", title: "whole-task return (Eq. 2.1)" }),
+    el("th", { textContent: "gap", title: "return as a fraction of the pilot → controller gap: 0 = the pilot, 1 = the tuned controller" }),
     el("th", { textContent: "at end", title: "in the final box at the end of the flight" }),
     el("th", { textContent: "reached", title: "first time in the final box" }))), tableBody);
   const tableMsg = el("p", { className: "hint", id: "learn-table-message", role: "status" });
@@ -61,7 +65,7 @@
     el("div", { className: "row-buttons" }, trainBtn),
     el("label", { className: "row" }, "learner ", learners),
     info,
-    el("div", { className: "row-buttons" }, missionBtn, flyBtn),
+    el("div", { className: "row-buttons" }, missionBtn, flyBtn, ctrlBtn),
     el("label", { className: "row" }, "take over with ", takeover),
     progress, msg,
     el("h3", { textContent: "Practice" }),
@@ -186,6 +190,13 @@
       say(`the learner flies (${r.recording_id}); move a ${takeover.value} stick to take over`);
     } catch (e) { say(`learner flight: ${e.message}`); }
   };
+  ctrlBtn.onclick = async () => {
+    try {
+      const r = await api("POST", "/api/flight/start", { task: chosenTask(), input: "controller",
+        takeover: takeover.value, pilot: $("pilot").value });
+      say(`the controller flies (${r.recording_id}); move a ${takeover.value} stick to take over`);
+    } catch (e) { say(`controller flight: ${e.message}`); }
+  };
 
   // -- the learning curve -----------------------------------------------------------
   // Round tick values 1, 2 or 5 × 10^k apart covering [lo, hi], and their decimals.
@@ -289,8 +300,9 @@
 
   // -- the learners × tasks table --------------------------------------------------
   const shortId = (id) => id.replace(/^\d{8}T\d{6}-/, "");
-  const whoText = (row) => (row.who === "pilot" ? "pilot"
+  const whoText = (row) => (row.who === "pilot" ? "pilot" : row.who === "controller" ? "controller (reference)"
     : `${shortId(row.learner_id)}${row.flown === "mission" ? "" : ` (${row.flown})`}`);
+  const gapText = (g) => (g === null || g === undefined ? "—" : num(g, 2));
   async function refreshTable() {
     let tasks;
     try { tasks = await api("GET", "/api/learners/comparison"); } catch (e) { tableMsg.textContent = `table: ${e.message}`; return; }
@@ -299,7 +311,7 @@
     for (const t of tasks) {
       const pilot = t.rows.find((r) => r.who === "pilot");
       const best = t.rows.find((r) => r.who === "learner" && r.recording_id);
-      const head = el("td", { colSpan: 4, className: "learn-task" }, t.task);
+      const head = el("td", { colSpan: 5, className: "learn-task" }, t.task);
       if (pilot && best) {
         const replay = el("button", { textContent: "▶ replay best beside the pilot", className: "learn-replay-best" });
         replay.onclick = async () => {
@@ -311,14 +323,19 @@
         head.append(" ", replay);
       }
       tableBody.append(el("tr", { className: "learn-task-row" }, head));
-      t.rows.forEach((r) => {
-        const tr = el("tr", { className: r.who === "pilot" ? "is-pilot" : "" },
-          el("td", { className: "who", textContent: whoText(r), title: r.learner_id || r.recording_id || "" }),
+      // the pilot, the controller (the reference: the gap's 1), then the learners best first
+      const rows = t.controller ? [...t.rows.filter((r) => r.who === "pilot"), t.controller,
+        ...t.rows.filter((r) => r.who !== "pilot")] : t.rows;
+      rows.forEach((r) => {
+        const tr = el("tr", { className: r.who === "learner" ? "" : `is-${r.who}` },
+          el("td", { className: "who", textContent: whoText(r),
+            title: r.who === "controller" ? "the tuned feedback controller flying the same task" : r.learner_id || r.recording_id || "" }),
           el("td", { className: "num", textContent: num(r.return, 1) }),
+          el("td", { className: "num gap", textContent: gapText(r.gap_fraction) }),
           el("td", { textContent: r.reached ? "in box" : "out" }),
           el("td", { className: "num", textContent: r.time_to_reach_s === null ? "never" : `${r.time_to_reach_s.toFixed(1)} s` }));
         tr.dataset.task = t.task;
-        tr.dataset.who = r.learner_id || "pilot";
+        tr.dataset.who = r.learner_id || r.who;
         tableBody.append(tr);
       });
     }

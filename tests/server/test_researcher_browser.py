@@ -72,8 +72,8 @@ def test_pick_24_demonstrations_train_practise_compare_and_replay(
         )
         mission = page.locator("#learn-message").inner_text().split(",")[1].split(":")[0].strip()
 
-        # the table: the task with the pilot first, then both learners (the practised one
-        # by its mission now, no longer by its practice flight)
+        # the table: the task with the pilot first, the controller (the reference), then both
+        # learners (the practised one by its mission now, no longer by its practice flight)
         page.wait_for_function(
             f"document.querySelector('#learn-table tr[data-who=\"{practised}\"] td.who')"
             "?.textContent.includes('(') === false",
@@ -82,7 +82,9 @@ def test_pick_24_demonstrations_train_practise_compare_and_replay(
         who = page.eval_on_selector_all(
             f'#learn-table tr[data-task="{TASK}"]', "rs => rs.map(r => r.dataset.who)"
         )
-        assert who[0] == "pilot" and sorted(who[1:]) == sorted([imitator, practised])
+        assert who[:2] == ["pilot", "controller"] and sorted(who[2:]) == sorted(
+            [imitator, practised]
+        )
         status, table = served.call("GET", "/api/learners/comparison")
         rows = {
             r["learner_id"] or "pilot": r for t in table if t["task"] == TASK for r in t["rows"]

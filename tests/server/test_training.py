@@ -89,6 +89,19 @@ def test_train_mission_replay_end_to_end(api: tuple[TestClient, JobRunner]) -> N
     assert flown["return"] == pytest.approx(mission["return"], rel=1e-9)
     assert flown["reached"] == mission["reached"]
     assert flown["time_to_reach_s"] == pytest.approx(mission["time_to_reach_s"], abs=0.011)
+    # the reference: the tuned controller's flight of the same task (sim.controller)
+    from sim import CATALOGUE
+    from sim.controller import fly
+
+    reference = table[0]["controller"]
+    assert reference["flown"] == "controller" and reference["recording_id"] is None
+    assert reference["return"] == pytest.approx(
+        fly(CATALOGUE["waypoint-psi-45"]).return_, abs=0.005
+    )
+    assert pilot["gap_fraction"] == 0.0 and reference["gap_fraction"] == 1.0
+    assert flown["gap_fraction"] == pytest.approx(
+        (flown["return"] - pilot["return"]) / (reference["return"] - pilot["return"]), abs=1e-6
+    )
     assert rec["return"] == pytest.approx(mission["return"], rel=1e-9)
     assert rec["duration_s"] == pytest.approx(20.0, abs=0.05)
 

@@ -43,17 +43,23 @@ def get_learners(settings: SettingsDep) -> list[LearnerOut]:
 
 
 class ComparisonEntry(BaseModel):
-    who: str = Field(description="pilot or learner")
+    who: str = Field(description="pilot, learner or controller")
     learner_id: str | None
     return_: float = Field(alias="return", description="undiscounted return (Eq. 2.1)")
     reached: bool = Field(description="in the task's final box at the end")
     time_to_reach_s: float | None = Field(description="first time in the final box, s")
     recording_id: str | None = Field(description="null: a practice flight (not recorded)")
-    flown: str = Field(description="pilot, mission, practice or before practice")
+    flown: str = Field(description="pilot, mission, practice, before practice or controller")
+    gap_fraction: float | None = Field(
+        description="(R − R_pilot) / (R_controller − R_pilot): 0 the pilot, 1 the controller"
+    )
 
 
 class ComparisonTask(BaseModel):
     task: str
+    controller: ComparisonEntry | None = Field(
+        description="the tuned controller's flight of the task: the reference"
+    )
     rows: list[ComparisonEntry]
 
 
