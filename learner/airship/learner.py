@@ -90,9 +90,14 @@ class AirshipLearner:
         self.info.setdefault("demonstrations", []).extend(d.name for d in demos)
         self.info["transitions"] = {n: int(sum(len(t) for t in trs)) for n, trs in per_unit.items()}
         if self.params.values == "return-to-go":
+            # progress: in proportion to the transitions added (the work of adding them)
+            total, done = max(sum(self.info["transitions"].values()), 1), 0
             for name, trs in per_unit.items():
                 for tr in trs:
                     self.add_transitions(name, tr.s, tr.a, tr.R)
+                    done += len(tr)
+                    if progress is not None:
+                        progress(done / total, f"{name}: {done} of {total} transitions")
         else:
             self.info["replay_change"] = self._replay(per_unit, progress)
         self.info["dataset_sizes"] = self.dataset_sizes()

@@ -26,6 +26,7 @@ from starlette.routing import Match, Mount, compile_path
 from starlette.types import Scope
 
 from server.api.deps import UNSAFE_METHODS, RequestGuard, require_token
+from server.api.rounded import RoundedJSONResponse
 from server.api.routes import (
     flight,
     health,
@@ -148,6 +149,7 @@ def create_app(settings: Settings, flight: LiveFlight | None = None, **state: An
         redoc_url=None,
         static_url=OFFLINE_DOCS,
         description="Fly, record, train and replay the MAE Blimp (Daskiran 2016).",
+        default_response_class=RoundedJSONResponse,
     )
     app.add_middleware(RequestGuard, settings=settings)
     app.add_middleware(RequestLog)  # outermost: the guard's refusals are logged too

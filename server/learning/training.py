@@ -31,8 +31,10 @@ from server.learning.jobs import JobRequestError
 from server.recording import store
 
 Progress = Callable[[float, str], None]
-#: share of the progress bar spent reading recordings
-_READ_SHARE = 0.1
+#: share of the progress bar spent reading recordings (reading a recording costs about
+#: three times as much as learning from it), the rest learning; within each, the
+#: progress is in proportion to the work: bytes read, transitions learned
+_READ_SHARE = 0.75
 
 
 @dataclass(frozen=True)
@@ -196,9 +198,13 @@ def train(
         if not ids:
             raise ValueError(f"no pilot recordings in {recordings_dir}")
     demos = []
-    for i, rid in enumerate(ids):
-        report(_READ_SHARE * i / len(ids), f"reading {rid}")
-        demos.append(load_demonstration(store.recording_path(recordings_dir, rid)))
+    paths = [store.recording_path(recordings_dir, rid) for rid in ids]
+    sizes = [max(p.stat().st_size, 1) for p in paths]
+    read = 0
+    for rid, path, size in zip(ids, paths, sizes, strict=True):
+        report(_READ_SHARE * read / sum(sizes), f"reading {rid}")
+        demos.append(load_demonstration(path))
+        read += size
     learner = AirshipLearner(request.params)
     learner.info.update(
         recordings=list(ids), created_at=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())

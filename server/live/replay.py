@@ -11,7 +11,9 @@ viser GUI ("Replay" folder) and from ``PUT /api/replay``.
 Plots (viser uPlot, as in Figs. 6.26–6.36): x, altitude h = −z, heading ψ,
 the actions T_M, μ, T_T, and the cumulative return R(τ) = Σ r·dt (Eq. 2.1,
 ``sim.reward`` through :func:`server.recording.reader.state_rewards`), one
-series per recording. Without a scene (headless studio) the engine still
+series per recording, each y axis fixed from its data (:mod:`server.live.plots`),
+and a time cursor at τ on every plot (the replay time the 3D view and both
+play / scrub controls show). Without a scene (headless studio) the engine still
 keeps time, so the API behaves the same.
 """
 
@@ -26,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from server.live.clock import Clock
+from server.live.plots import axes, y_range, y_scales
 from server.recording.reader import Recording, cumulative_return, state_rewards
 from sim.flight_data import STATE_COLUMNS as _S
 
@@ -110,6 +113,37 @@ PLOTS: dict[str, Callable[[Track], np.ndarray]] = {
 }
 
 
+#: the least y span of each replay plot, in its unit (:mod:`server.live.plots`)
+MIN_SPAN: dict[str, float] = {
+    "x (m, NED north)": 1.0,
+    "altitude h = −z (m)": 1.0,
+    "heading ψ (°)": 10.0,
+    "main thrust T_M (N)": 0.1,
+    "thrust tilt μ (°)": 20.0,
+    "tail thrust T_T (N)": 0.05,
+    "cumulative return R (Eq. 2.1)": 1.0,
+}
+#: the time cursor on every replay plot: its colour, and the least wall time between
+#: two of its updates while playing, s (each update resends the plots' data)
+CURSOR_COLOR = "#e5484d"
+CURSOR_PERIOD_S = 0.3
+
+
+def with_cursor(
+    data: tuple[np.ndarray, ...], tau: float, lo: float, hi: float
+) -> tuple[np.ndarray, ...]:
+    """A plot's uPlot ``data`` (τ grid, then a column per track) with the time cursor at
+    ``tau``: two grid points at τ (the tracks' values there, interpolated) and a last
+    column that is NaN but for ``lo`` and ``hi`` at them, a vertical line across the plot."""
+    grid = data[0]
+    k = int(np.searchsorted(grid, tau))
+    x = np.insert(grid, k, [tau, tau])
+    cols = [np.insert(c, k, np.interp([tau, tau], grid, c)) for c in data[1:]]
+    cursor = np.full(len(x), np.nan)
+    cursor[k : k + 2] = (lo, hi)
+    return (x, *cols, cursor)
+
+
 def plot_data(tracks: list[Track], duration_s: float) -> dict[str, tuple[np.ndarray, ...]]:
     """Every plot's uPlot data: a common τ grid (``PLOT_DT_S``), then one column per
     track (NaN past a track's end)."""
@@ -153,6 +187,9 @@ class Replay:
         self._play_button: Any = None
         self._speed_dropdown: Any = None
         self._rendered: tuple[float, bool] | None = None  # (τ, playing) last drawn
+        #: title → (uPlot handle, data without the cursor, y range)
+        self._plots: dict[str, tuple[Any, tuple[np.ndarray, ...], tuple[float, float]]] = {}
+        self._cursor: tuple[float, float] | None = None  # (τ, wall time) of the cursor drawn
         if scene is not None:
             self._build_scene()
         self.render()
@@ -246,6 +283,21 @@ class Replay:
             self._slider.value = round(tau, 2)
         if self._play_button is not None:
             self._play_button.label = "Pause" if playing else "Play"
+        self._draw_cursor(tau, playing)
+
+    def _draw_cursor(self, tau: float, playing: bool) -> None:
+        """Move the time cursor of every plot to ``tau`` (while playing, at most every
+        ``CURSOR_PERIOD_S``; paused or scrubbed, at once)."""
+        now = self.clock.now()
+        drawn = self._cursor
+        if drawn is not None and (
+            drawn[0] == tau or (playing and now - drawn[1] < CURSOR_PERIOD_S)
+        ):
+            return
+        self._cursor = (tau, now)
+        with self.scene.server.atomic():
+            for handle, data, (lo, hi) in self._plots.values():
+                handle.data = with_cursor(data, tau, lo, hi)
 
     def _build_scene(self) -> None:
         scene = self.scene
@@ -296,10 +348,21 @@ class Replay:
         series = [viser.uplot.Series(label="τ (s)")]
         for tr in self.tracks:
             series.append(viser.uplot.Series(label=tr.recording_id, stroke=tr.hex_color, width=2))
+        series.append(viser.uplot.Series(label="now", stroke=CURSOR_COLOR, width=1.5))
         with plots:
             for title, data in plot_data(self.tracks, self.duration_s).items():
-                gui.add_uplot(data=data, series=tuple(series), title=title, aspect=2.0,
-                              scales={"x": {"time": False}})  # fmt: skip
+                lo, hi = y_range(data[1:], MIN_SPAN[title])
+                handle = gui.add_uplot(
+                    data=with_cursor(data, 0.0, lo, hi),
+                    series=tuple(series),
+                    title=title,
+                    aspect=2.0,
+                    scales=y_scales(lo, hi),
+                    axes=axes(),  # type: ignore[arg-type]
+                    cursor={"sync": {"key": "replay"}},  # hovering one plot points all
+                )
+                self._plots[title] = (handle, data, (lo, hi))
+        self._cursor = (0.0, self.clock.now())
 
     # -- thread ---------------------------------------------------------------
     def start(self) -> None:
@@ -334,3 +397,4 @@ class Replay:
             handle.remove()
         self._gui.clear()
         self._slider = self._play_button = self._speed_dropdown = None
+        self._plots.clear()

@@ -37,7 +37,7 @@ import numpy as np
 import numpy.typing as npt
 import viser
 
-from server.live import frames
+from server.live import frames, plots
 from server.live.clock import Clock
 from server.live.flight import FlightSample, FlightSnapshot
 from server.live.frames import HANGAR_SIZE_M, ned_to_scene_pose, ned_to_scene_position
@@ -385,6 +385,17 @@ PLOTS: dict[str, list[tuple[str, str, Callable[[FlightSample], float]]]] = {
 }
 
 
+#: the least y span of each live plot, in its unit (server.live.plots): a hovering
+#: airship's noise is drawn flat, not as steep lines
+MIN_SPAN: dict[str, float] = {
+    "speeds u, w (m/s)": 0.2,
+    "yaw rate r (°/s)": 5.0,
+    "errors Δx, Δz (m)": 1.0,
+    "heading error Δψ (°)": 10.0,
+    "thrusts T_M, T_T (N)": 0.1,
+    "thrust tilt μ (°)": 20.0,
+}
+
 #: every plotted quantity, in PLOTS order
 _SERIES = [f for series in PLOTS.values() for _, _, f in series]
 
@@ -466,8 +477,10 @@ class SceneUpdater:
                 series=(viser.uplot.Series(label="t (s)"), *lines),
                 title=title,
                 aspect=1.6,
-                scales={"x": {"time": False}},
+                scales=plots.y_scales(*plots.y_range([], MIN_SPAN[title])),
+                axes=plots.axes(),  # type: ignore[arg-type]
             )
+        self._ranges: dict[str, tuple[float, float]] = {}
 
     def update(self) -> None:
         """One display frame (the thread body; callable from tests)."""
@@ -507,7 +520,12 @@ class SceneUpdater:
         column = 1
         for title, series in PLOTS.items():
             cols = tuple(rows[:, column + i] for i in range(len(series)))
-            self._plots[title].data = (rows[:, 0], *cols)
+            plot = self._plots[title]
+            span = plots.y_range(cols, MIN_SPAN[title])
+            if self._ranges.get(title) != span:  # a new range only when the data leave it
+                self._ranges[title] = span
+                plot.scales = plots.y_scales(*span)
+            plot.data = (rows[:, 0], *cols)
             column += len(series)
 
     def _run(self) -> None:

@@ -1,7 +1,9 @@
 """The dashboard's reference and pilot aids in Chromium against `airship-studio serve`: the
 learners table measures each learner on the pilot → controller gap, with the tuned
 controller's row as the reference; the controller flies the live airship until a stick
-takes over."""
+takes over; the live and replay plots keep a least span and room for their labels; one
+play / scrub / speed control with the 3D view's and a time cursor on its plots; training
+progress in proportion to the work."""
 
 from __future__ import annotations
 
@@ -18,6 +20,8 @@ from tests.server.conftest import Served, start_studio
 
 BUNDLED = Path(__file__).resolve().parents[2] / "recordings"
 DEMO, TASK = "demo-waypoint-psi-45", "waypoint-psi-45"
+#: three more short demonstrations (about the size of DEMO): a training on four
+OTHERS = ("demo-waypoint-psip45", "demo-waypoint-z-3_5", "demo-waypoint-z-6_5")
 #: a learner whose practice on TASK ended with this greedy return (written as training
 #: writes a practised learner's record: ``info.practice[].final``)
 LEARNER, LEARNER_RETURN = "20260101T000000-learner-crafted", -4.4
@@ -27,7 +31,8 @@ LEARNER, LEARNER_RETURN = "20260101T000000-learner-crafted", -4.4
 def folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
     recordings = tmp_path_factory.mktemp("studio") / "recordings"
     recordings.mkdir()
-    shutil.copy(BUNDLED / f"{DEMO}.mcap", recordings)
+    for rid in (DEMO, *OTHERS):
+        shutil.copy(BUNDLED / f"{rid}.mcap", recordings)
     learner = recordings / "learners" / LEARNER
     learner.mkdir(parents=True)
     final = {"return": LEARNER_RETURN, "reached": True, "time_to_reach_s": 9.0}
@@ -115,3 +120,89 @@ def test_the_controller_flies_live_and_a_stick_takes_over(page: Any, served: Ser
         flight = served.call("GET", "/api/flight")[1]
     assert flight["input"] == "api" and flight["recording_id"] != controller_rec
     assert served.call("POST", "/api/flight/stop")[0] == 200
+
+
+@pytest.fixture(scope="module")
+def view(chromium: Any, served: Served) -> Iterator[tuple[Any, Any]]:
+    """A dashboard page with its 3D view, and the view's frame (a small window: less for
+    software WebGL to draw)."""
+    pg = chromium.new_page(viewport={"width": 1000, "height": 700})
+    pg.goto(served.url)
+    pg.frame_locator("#viser").locator("canvas").first.wait_for(timeout=60_000)
+    frame = next(f for f in pg.frames if f"127.0.0.1:{served.viser_port}" in f.url)
+    yield pg, frame
+    pg.close()
+
+
+#: in the view's frame: every uPlot chart's title, y range, y labels and the room they get
+CHARTS = """() => Object.values(window.__viserTestpoints?.uplots || {}).map(({chart}) => {
+  const y = chart.axes[1], ctx = document.createElement("canvas").getContext("2d");
+  ctx.font = y.font[0];
+  const labels = y._values || [];
+  return {title: chart.root.querySelector(".u-title")?.textContent, min: chart.scales.y.min,
+    max: chart.scales.y.max, labels, room: y._size - y.ticks.size - y.gap,
+    widest: Math.max(0, ...labels.map((l) => ctx.measureText(l).width)),
+    data: chart.data.map((c) => Array.from(c))};
+})"""
+
+
+def charts(frame: Any) -> dict[str, dict[str, Any]]:
+    return {c["title"]: c for c in frame.evaluate(CHARTS)}
+
+
+def test_live_plots_keep_a_least_span_and_room_for_their_labels(
+    view: tuple[Any, Any], served: Served
+) -> None:
+    """A hovering airship (sticks neutral): its u, w, r are noise about 0, drawn flat on a
+    range at least the plot's least span wide, never uPlot's 0-100 of a flat series."""
+    from server.live.scene import MIN_SPAN
+
+    page, frame = view
+    # started through the API: the page's own buttons are tested without the 3D view
+    # (software WebGL on a loaded machine starves the page's frames, so clicks wait)
+    assert served.call("POST", "/api/flight/start", {"task": TASK, "input": "sliders"})[0] == 201
+    deadline = time.monotonic() + 120  # a loaded machine draws the view slowly
+    while time.monotonic() < deadline:
+        live = {t: c for t, c in charts(frame).items() if t in MIN_SPAN}
+        if len(live) == len(MIN_SPAN) and all(len(c["data"][0]) > 5 for c in live.values()):
+            break
+        time.sleep(0.5)
+    assert sorted(live) == sorted(MIN_SPAN)
+    for title, c in live.items():
+        values = [v for col in c["data"][1:] for v in col if v is not None]
+        assert c["max"] - c["min"] >= MIN_SPAN[title] - 1e-9, (title, c["min"], c["max"])
+        assert c["min"] <= min(values) and max(values) <= c["max"], title  # the data in view
+        assert c["labels"] and c["widest"] <= c["room"], (title, c["labels"], c["room"])
+    speeds = live["speeds u, w (m/s)"]
+    assert max(abs(v) for col in speeds["data"][1:] for v in col) < 0.02  # hovering: noise
+    assert speeds["max"] - speeds["min"] <= 0.5  # not a 0-100 axis
+    served.call("POST", "/api/flight/stop")  # 409 if the task's 120 s have run out
+
+
+#: in the page: every value the training's progress bar shows, in order
+WATCH_PROGRESS = """() => {
+  window.progressSeen = [];
+  const bar = document.querySelector("#learn-progress");
+  setInterval(() => {
+    const v = bar.hidden ? null : bar.value;
+    if (v !== null && v !== window.progressSeen.at(-1)) window.progressSeen.push(v);
+  }, 20);
+}"""
+
+
+def test_training_progress_moves_in_proportion_to_the_work(page: Any, served: Served) -> None:
+    """Four recordings of about one size: reading each and then learning from them fill
+    the bar in steps of about a fifth; before, reading took a tenth of the bar and the
+    learning none (0.075 → 1.0 at the end)."""
+    page.evaluate(WATCH_PROGRESS)
+    page.wait_for_function("document.querySelector('#learn-train').textContent.includes('4')")
+    page.click("#learn-train")
+    page.wait_for_function(
+        "document.querySelector('#learn-message').textContent.startsWith('trained')",
+        timeout=240_000,
+    )
+    seen = [0.0, *page.evaluate("window.progressSeen"), 1.0]
+    steps = [b - a for a, b in zip(seen, seen[1:], strict=False)]
+    assert all(s >= 0 for s in steps), seen
+    assert max(steps) <= 0.3, seen  # no jump: a recording read is ≈ 0.19 of the bar
+    assert len(seen) >= 6, seen

@@ -58,8 +58,9 @@ def test_list_gives_task_pilot_duration_size_and_return(client: TestClient, fold
         rec = read_recording(folder / f"{rid}.mcap")
         assert row["task"] == rec.task and row["pilot"] == "tester" and row["source"] == "pilot"
         assert row["size_bytes"] == (folder / f"{rid}.mcap").stat().st_size
-        assert row["return"] == rec.undiscounted_return < 0.0  # reward rates are ≤ 0
-        assert row["duration_s"] == pytest.approx(rec.duration_s)
+        # the API rounds returns to 0.01 and times to 0.01 s (DESIGN.md §5)
+        assert row["return"] == round(rec.undiscounted_return, 2) < 0.0  # reward rates are ≤ 0
+        assert row["duration_s"] == round(rec.duration_s, 2)
         assert row["started_at"] and row["recovered"] is False
     assert rows["beta"]["task"] == {"kind": "waypoint", "z": -1.0}
     assert rows["beta"]["duration_s"] == pytest.approx(1.49)

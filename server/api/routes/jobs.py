@@ -7,7 +7,6 @@ The work lives in :class:`server.learning.jobs.JobRunner`; the app keeps one in
 from __future__ import annotations
 
 import asyncio
-import json
 from collections.abc import AsyncIterator
 from typing import Annotated, Any
 
@@ -15,6 +14,7 @@ from fastapi import APIRouter, Depends, HTTPException, Request
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, Field
 
+from server.api import rounded
 from server.api.routes.errors import errors
 from server.learning.jobs import Job, JobRunner, JobStatus
 
@@ -95,7 +95,7 @@ async def job_events(job_id: str, jobs: JobsDep, request: Request) -> StreamingR
             if version != seen:
                 seen = version
                 quiet_s = 0.0
-                yield f"event: job\ndata: {json.dumps(job.as_dict())}\n\n"
+                yield f"event: job\ndata: {rounded.dumps(job.as_dict())}\n\n"
                 if job.done:
                     return
             elif quiet_s >= _KEEPALIVE_S:
