@@ -288,6 +288,12 @@ class FlightLoop:
         self._wake.set()
         return recording_id
 
+    @property
+    def source(self) -> InputSource | None:
+        """The input the flight in progress reads (``None`` while idle)."""
+        session = self._session
+        return None if session is None else session.source
+
     def stop(self) -> StopSummary:
         """End the flight and finalise its recording; :class:`FlightConflict` unless flying."""
         with self._lock:

@@ -297,6 +297,11 @@ class Scene:
         )
         self._trail_points: deque[np.ndarray] = deque(maxlen=1200)
         self._framed: tuple[np.ndarray, float] | None = None
+        #: the chase camera: behind and above the flown airship, looking at it
+        self.chase = server.gui.add_checkbox(
+            "chase camera", initial_value=False, hint="follow the airship from behind"
+        )
+        self.chase.on_update(lambda _event: self._unchase())
 
     def add_airship(
         self, name: str, color: RGB = (235, 235, 240), opacity: float | None = None
@@ -327,6 +332,28 @@ class Scene:
         if len(self._trail_points) >= 2:
             pts = np.asarray(self._trail_points)
             self._trail.points = np.stack([pts[:-1], pts[1:]], axis=1).astype(np.float32)
+
+    #: the chase camera's eye: this far behind the airship and this far above it, m
+    CHASE_BACK_M, CHASE_UP_M = 5.0, 1.8
+
+    def chase_view(self, state: AirshipState) -> None:
+        """Point every client's camera at the airship from behind and above it."""
+        c, s = math.cos(state.psi), math.sin(state.psi)
+        eye = ned_to_scene_position(
+            state.x - self.CHASE_BACK_M * c,
+            state.y - self.CHASE_BACK_M * s,
+            state.z - self.CHASE_UP_M,
+        )
+        at = ned_to_scene_position(state.x, state.y, state.z)
+        for client in self.server.get_clients().values():
+            with client.atomic():
+                client.camera.position = eye
+                client.camera.look_at = at
+
+    def _unchase(self) -> None:
+        """The chase camera turned off: frame the airship and the target again."""
+        if not self.chase.value:
+            self._framed = None
 
     #: re-frame when the airship–target midpoint has drifted this far from the framed one, m
     REFRAME_M = 2.5
@@ -434,7 +461,9 @@ class SceneUpdater:
         snapshot: returns the latest :class:`FlightSnapshot` (lock-free).
         link: returns the flying source's link status (or ``None``).
         rate_hz: display rate (≥ 30 Hz).
-        plot_every: refresh the plots every this many frames.
+        plot_every: refresh the plots (and ``sticks_panel``) every this many frames.
+        sticks_panel: called with the snapshot at each plot refresh (the Sticks panel
+            follows the input that flies: ``LiveFlight.show_sticks``).
     """
 
     def __init__(
@@ -446,6 +475,7 @@ class SceneUpdater:
         rate_hz: float = 30.0,
         plot_every: int = 6,
         plot_window_s: float = 60.0,
+        sticks_panel: Callable[[FlightSnapshot], None] | None = None,
     ) -> None:
         self.scene = scene
         self._snapshot = snapshot
@@ -453,6 +483,7 @@ class SceneUpdater:
         self.clock = clock or Clock()
         self.period_s = 1.0 / rate_hz
         self.plot_every = plot_every
+        self._sticks_panel = sticks_panel
         self._running = threading.Event()
         self._thread: threading.Thread | None = None
         self._last_seq = -1
@@ -497,7 +528,10 @@ class SceneUpdater:
                 scene.frame_view(sample.state, sample.target, force=True)
             self._last_seq = snap.seq
             if snap.mode == "flying":
-                scene.frame_view(sample.state, sample.target)
+                if scene.chase.value:
+                    scene.chase_view(sample.state)
+                else:
+                    scene.frame_view(sample.state, sample.target)
             with scene.server.atomic():
                 scene.airship.set_pose(sample.state)
                 scene.target.set_pose(sample.target)
@@ -512,6 +546,8 @@ class SceneUpdater:
         if self._frames % self.plot_every == 0:
             self._hud.content = hud_markdown(snap, self._link())
             self._update_plots()
+            if self._sticks_panel is not None:
+                self._sticks_panel(snap)
 
     def _update_plots(self) -> None:
         if len(self._history) < 2:

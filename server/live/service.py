@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 from server.live.clock import Clock
 from server.live.errors import InputUnavailable, LearnerNotFound, TaskNotFound
-from server.live.flight import FlightConflict, FlightLoop, StopSummary
+from server.live.flight import FlightConflict, FlightLoop, FlightSnapshot, StopSummary
 from server.live.inputs.api import ApiSource
 from server.live.inputs.base import InputSource, LinkStatus
 from server.live.inputs.calibration import Calibration
@@ -80,8 +80,23 @@ class LiveFlight:
 
             self.scene = Scene(viser_server, params)
             self.updater = SceneUpdater(
-                self.scene, self.loop.snapshot, self.link_status, clock=self.clock
+                self.scene,
+                self.loop.snapshot,
+                self.link_status,
+                clock=self.clock,
+                sticks_panel=self.show_sticks,
             )
+
+    def show_sticks(self, snap: FlightSnapshot) -> None:
+        """The Sticks panel: while an input other than the sliders flies (and the sliders
+        do not watch to take over), the sticks it applies, locked; else the sliders' own."""
+        from server.live.inputs.learner import TakeoverSource
+
+        source = self.loop.source
+        watching = isinstance(source, TakeoverSource) and source.pilot is self.sliders
+        other = snap.mode == "flying" and snap.input != "sliders" and not watching
+        sample = snap.sample
+        self.sliders.show(snap.input if other else None, sample.pilot.pwm if sample else None)
 
     @property
     def serial(self) -> SerialRCSource | None:

@@ -206,3 +206,119 @@ def test_training_progress_moves_in_proportion_to_the_work(page: Any, served: Se
     assert all(s >= 0 for s in steps), seen
     assert max(steps) <= 0.3, seen  # no jump: a recording read is ≈ 0.19 of the bar
     assert len(seen) >= 6, seen
+
+
+def stick_sliders(frame: Any) -> list[dict[str, Any]]:
+    """The Sticks panel's three sliders of the 3D view: value and whether locked."""
+    return list(
+        frame.evaluate(
+            """() => [...document.querySelectorAll('[role=slider]')].slice(-3).map((s) => ({
+              value: Number(s.getAttribute('aria-valuenow')),
+              locked: s.closest('[data-disabled]') !== null
+                || s.getAttribute('aria-disabled') === 'true'}))"""
+        )
+    )
+
+
+def wait_until(check: Any, within_s: float = 120.0) -> Any:
+    """``check()`` once it is truthy (a loaded machine draws the view slowly), else its
+    last value."""
+    deadline = time.monotonic() + within_s
+    while True:
+        got = check()
+        if got or time.monotonic() > deadline:
+            return got
+        time.sleep(0.3)
+
+
+def test_the_sticks_panel_shows_the_sticks_that_fly(view: tuple[Any, Any], served: Served) -> None:
+    """While the api input flies, the 3D view's Sticks panel shows its sticks, locked (it
+    showed the sliders' neutral sticks, stale); after the flight, the sliders' own."""
+    _, frame = view
+    assert served.call("POST", "/api/flight/start", {"task": TASK, "input": "api"})[0] == 201
+    pwm = {"main": 1200, "tilt": 1600, "tail": 1400}
+    assert served.call("PUT", "/api/flight/sticks", {"pwm": pwm})[0] == 200
+    shown = wait_until(
+        lambda: (
+            [s["value"] for s in stick_sliders(frame)] == [1200, 1600, 1400]
+            and stick_sliders(frame)
+        )
+    )
+    assert [s["value"] for s in shown] == [1200, 1600, 1400], shown
+    assert all(s["locked"] for s in shown), shown
+    assert served.call("POST", "/api/flight/stop")[0] == 200
+    free = wait_until(lambda: not any(s["locked"] for s in stick_sliders(frame)))
+    assert free and [s["value"] for s in stick_sliders(frame)] == [1000, 1500, 1500]
+
+
+def test_a_chase_camera_follows_the_airship(view: tuple[Any, Any], served: Served) -> None:
+    """Ticked in the 3D view, the camera sits 5 m behind and 1.8 m above the airship
+    (5.3 m from it); unticked, the framing of the airship and its target (≥ 11.5 m)."""
+    _, frame = view
+    distance = "() => window.__viserMutable.cameraControl.distance"
+    assert served.call("POST", "/api/flight/start", {"task": TASK, "input": "api"})[0] == 201
+    assert wait_until(lambda: frame.evaluate(distance) > 10.0)
+    frame.get_by_text("chase camera").click(force=True)
+    assert wait_until(lambda: abs(frame.evaluate(distance) - 5.31) < 0.3), frame.evaluate(distance)
+    frame.get_by_text("chase camera").click(force=True)
+    assert wait_until(lambda: frame.evaluate(distance) > 10.0), frame.evaluate(distance)
+    assert served.call("POST", "/api/flight/stop")[0] == 200
+
+
+def test_one_play_scrub_speed_control_and_a_time_cursor(
+    view: tuple[Any, Any], served: Served
+) -> None:
+    """The dashboard's and the 3D view's replay controls are one: play, pause, scrub and
+    speed set in either show in both; every replay plot draws its time cursor at τ."""
+    from server.live.replay import MIN_SPAN
+
+    page, frame = view
+    page.locator(f'#rec-section tr[data-id="{DEMO}"] select.rec-role').select_option("pilot")
+    page.locator(f'#rec-section tr[data-id="{OTHERS[1]}"] select.rec-role').select_option("ghost")
+    page.click("#rec-replay-btn")
+    page.locator("#rec-replay").wait_for(state="visible", timeout=60_000)
+    play = frame.get_by_role("button", name="Pause")  # the replay starts playing
+    wait_until(lambda: play.count() == 1)
+    play.click(force=True)  # pause in the 3D view: the dashboard's button says play
+    page.wait_for_function(
+        "document.querySelector('#rec-play').textContent === '▶'", timeout=60_000
+    )
+    page.click("#rec-play")  # play from the dashboard: the 3D view's says pause
+    assert wait_until(lambda: frame.get_by_role("button", name="Pause").count() == 1)
+    page.click("#rec-play")
+    assert wait_until(lambda: frame.get_by_role("button", name="Play").count() == 1)
+    # scrub in the dashboard: the 3D view's slider and every plot's cursor follow
+    page.locator("#rec-scrub").fill("5")  # a range input: set as a drag leaves it
+    assert wait_until(lambda: served.call("GET", "/api/replay")[1]["t_s"] == 5.0)
+    t_slider = "() => Number(document.querySelector('[role=slider]').getAttribute('aria-valuenow'))"
+    assert wait_until(lambda: frame.evaluate(t_slider) == 5.0), frame.evaluate(t_slider)
+
+    def cursors() -> dict[str, Any]:
+        # the replay's plots: τ, the two recordings, the cursor (a live plot has a title too)
+        plots = {
+            c["title"]: c
+            for c in frame.evaluate(CHARTS)
+            if c["title"] in MIN_SPAN and len(c["data"]) == 4
+        }
+        out = {}
+        for title, c in plots.items():
+            x, cursor = c["data"][0], c["data"][-1]
+            at = [x[i] for i, v in enumerate(cursor) if v is not None]
+            out[title] = (at, [v for v in cursor if v is not None], c["min"], c["max"])
+        return (
+            out
+            if len(out) == len(MIN_SPAN) and all(v[0] == [5.0, 5.0] for v in out.values())
+            else {}
+        )
+
+    drawn = wait_until(cursors)
+    assert sorted(drawn) == sorted(MIN_SPAN), drawn
+    for title, (_, ends, lo, hi) in drawn.items():
+        assert ends == [lo, hi], title  # a vertical line across the plot
+        assert hi - lo >= MIN_SPAN[title] - 1e-9, title
+    # speed chosen in the 3D view shows in the dashboard
+    frame.get_by_label("speed ×").click(force=True)
+    frame.get_by_role("option", name="4", exact=True).click(force=True)
+    page.wait_for_function("document.querySelector('#rec-speed').value === '4'", timeout=60_000)
+    assert served.call("GET", "/api/replay")[1]["speed"] == 4.0
+    assert served.call("DELETE", "/api/replay")[0] == 204
