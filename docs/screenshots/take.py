@@ -45,6 +45,19 @@ def call(method: str, path: str, body: object = None) -> dict:
         return json.loads(res.read())
 
 
+def started(within_s: float) -> None:
+    """Wait for the studio's /api/health (a loaded machine starts it slowly)."""
+    deadline = time.monotonic() + within_s
+    while True:
+        try:
+            call("GET", "/api/health")
+            return
+        except OSError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.5)
+
+
 def fly(seconds: float, pilot: SyntheticPilot) -> None:
     end = time.monotonic() + seconds
     while time.monotonic() < end:
@@ -94,12 +107,12 @@ def main() -> int:
             stderr=subprocess.DEVNULL,
         )
         try:
-            time.sleep(6)
+            started(120.0)
             with sync_playwright() as pw:
                 browser = pw.chromium.launch(executable_path="/usr/bin/chromium", args=ARGS)
                 page = browser.new_page(viewport={"width": 1440, "height": 860})
                 page.goto(f"http://127.0.0.1:{PORT}/")
-                page.frame_locator("#viser").locator("canvas").first.wait_for(timeout=30_000)
+                page.frame_locator("#viser").locator("canvas").first.wait_for(timeout=120_000)
                 time.sleep(2)
                 # dismiss viser's "software WebGL" notice (headless Chromium has no GPU)
                 page.frames[1].evaluate("""() => {

@@ -20,7 +20,9 @@ learner side by side)::
 
 :class:`SceneUpdater` is the ≥ 30 Hz display thread: it reads the flight
 loop's snapshot (never a lock held by the physics) and moves the nodes,
-the HUD readout and the live plots of Figs. 6.2–6.25.
+the HUD readout and the live plots of Figs. 6.2–6.25 (y ranges by
+:mod:`server.live.plots`). The camera frames the airship and its target, or,
+with the "chase camera" box ticked, follows the airship from behind.
 """
 
 from __future__ import annotations

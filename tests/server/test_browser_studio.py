@@ -266,27 +266,42 @@ def test_a_chase_camera_follows_the_airship(view: tuple[Any, Any], served: Serve
 
 
 def test_one_play_scrub_speed_control_and_a_time_cursor(
-    view: tuple[Any, Any], served: Served
+    page: Any, view: tuple[Any, Any], served: Served
 ) -> None:
     """The dashboard's and the 3D view's replay controls are one: play, pause, scrub and
-    speed set in either show in both; every replay plot draws its time cursor at τ."""
+    speed set in either show in both; every replay plot draws its time cursor at τ. (The
+    dashboard without its 3D view is clicked, the 3D view of the other page is watched and
+    clicked: software WebGL on a loaded machine starves the page it runs in.)"""
     from server.live.replay import MIN_SPAN
 
-    page, frame = view
+    _, frame = view
+    page.locator(f'#rec-section tr[data-id="{OTHERS[1]}"]').wait_for(timeout=120_000)
     page.locator(f'#rec-section tr[data-id="{DEMO}"] select.rec-role').select_option("pilot")
     page.locator(f'#rec-section tr[data-id="{OTHERS[1]}"] select.rec-role').select_option("ghost")
     page.click("#rec-replay-btn")
     page.locator("#rec-replay").wait_for(state="visible", timeout=60_000)
-    play = frame.get_by_role("button", name="Pause")  # the replay starts playing
-    wait_until(lambda: play.count() == 1)
-    play.click(force=True)  # pause in the 3D view: the dashboard's button says play
-    page.wait_for_function(
-        "document.querySelector('#rec-play').textContent === '▶'", timeout=60_000
-    )
-    page.click("#rec-play")  # play from the dashboard: the 3D view's says pause
-    assert wait_until(lambda: frame.get_by_role("button", name="Pause").count() == 1)
+    label = {True: ("Pause", "▮▮"), False: ("Play", "▶")}  # (3D view's, dashboard's)
+
+    def shows(playing: bool) -> bool:
+        view_label, dash_label = label[playing]
+        return bool(
+            frame.get_by_role("button", name=view_label, exact=True).count() == 1
+            and page.locator("#rec-play").text_content() == dash_label
+        )
+
+    page.locator("#rec-scrub").fill("2")  # away from the end, where play starts over
+    playing = bool(served.call("GET", "/api/replay")[1]["playing"])
+    assert wait_until(lambda: shows(playing))
+    # play / pause in the 3D view: the dashboard's button follows
+    # (a click event: a starved frame never settles for Playwright's actionability checks)
+    frame.get_by_role("button", name=label[playing][0], exact=True).dispatch_event("click")
+    assert wait_until(lambda: shows(not playing))
+    # and from the dashboard: the 3D view's follows
     page.click("#rec-play")
-    assert wait_until(lambda: frame.get_by_role("button", name="Play").count() == 1)
+    assert wait_until(lambda: shows(playing))
+    if playing:  # paused for the cursor
+        page.click("#rec-play")
+        assert wait_until(lambda: shows(False))
     # scrub in the dashboard: the 3D view's slider and every plot's cursor follow
     page.locator("#rec-scrub").fill("5")  # a range input: set as a drag leaves it
     assert wait_until(lambda: served.call("GET", "/api/replay")[1]["t_s"] == 5.0)
