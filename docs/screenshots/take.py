@@ -122,14 +122,22 @@ def main() -> int:
                     }
                   }
                 }""")
-                page.select_option("#task", task_id)
-                page.fill("#pilot", "synthetic pilot (seed 0)")
-                page.check("input[value=api]")
-                page.click("#start")
+                # the form set and the flight started without Playwright's actionability
+                # waits: software WebGL on a loaded machine starves the page's frames
+                page.evaluate(
+                    """(task) => {
+                      document.querySelector("#task").value = task;
+                      document.querySelector("#task").dispatchEvent(new Event("change"));
+                      document.querySelector("#pilot").value = "synthetic pilot (seed 0)";
+                      document.querySelector("input[value=api]").click();
+                      document.querySelector("#start").click();
+                    }""",
+                    task_id,
+                )
                 fly(14.0, SyntheticPilot(make_task(task_id), seed=0))
-                page.screenshot(path=str(OUT / "dashboard-flying.png"))
+                page.screenshot(path=str(OUT / "dashboard-flying.png"), timeout=180_000)
                 fly(26.0, SyntheticPilot(make_task(task_id), seed=0))
-                page.screenshot(path=str(OUT / "dashboard-arriving.png"))
+                page.screenshot(path=str(OUT / "dashboard-arriving.png"), timeout=180_000)
                 browser.close()
             for name in ("dashboard-flying.png", "dashboard-arriving.png"):
                 shrink(OUT / name)
