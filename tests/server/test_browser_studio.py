@@ -8,6 +8,7 @@ progress in proportion to the work."""
 from __future__ import annotations
 
 import json
+import math
 import shutil
 import time
 from collections.abc import Iterator
@@ -169,7 +170,7 @@ def test_live_plots_keep_a_least_span_and_room_for_their_labels(
         time.sleep(0.5)
     assert sorted(live) == sorted(MIN_SPAN)
     for title, c in live.items():
-        values = [v for col in c["data"][1:] for v in col if v is not None]
+        values = [v for col in c["data"][1:] for v in col if math.isfinite(v)]
         assert c["max"] - c["min"] >= MIN_SPAN[title] - 1e-9, (title, c["min"], c["max"])
         assert c["min"] <= min(values) and max(values) <= c["max"], title  # the data in view
         assert c["labels"] and c["widest"] <= c["room"], (title, c["labels"], c["room"])
@@ -289,19 +290,21 @@ def test_one_play_scrub_speed_control_and_a_time_cursor(
             and page.locator("#rec-play").text_content() == dash_label
         )
 
-    page.locator("#rec-scrub").fill("2")  # away from the end, where play starts over
-    playing = bool(served.call("GET", "/api/replay")[1]["playing"])
-    assert wait_until(lambda: shows(playing))
-    # play / pause in the 3D view: the dashboard's button follows
-    # (a click event: a starved frame never settles for Playwright's actionability checks)
-    frame.get_by_role("button", name=label[playing][0], exact=True).dispatch_event("click")
-    assert wait_until(lambda: shows(not playing))
-    # and from the dashboard: the 3D view's follows
-    page.click("#rec-play")
-    assert wait_until(lambda: shows(playing))
-    if playing:  # paused for the cursor
+    # from the dashboard: a quarter speed (the replay plays long enough to be watched),
+    # paused, near the start
+    page.select_option("#rec-speed", "0.25")
+    assert wait_until(lambda: served.call("GET", "/api/replay")[1]["speed"] == 0.25)
+    if served.call("GET", "/api/replay")[1]["playing"]:
         page.click("#rec-play")
-        assert wait_until(lambda: shows(False))
+    page.locator("#rec-scrub").fill("2")
+    assert wait_until(lambda: shows(False))
+    # play in the 3D view: the dashboard's button follows
+    # (a click event: a starved frame never settles for Playwright's actionability checks)
+    frame.get_by_role("button", name="Play", exact=True).dispatch_event("click")
+    assert wait_until(lambda: shows(True))
+    # pause from the dashboard: the 3D view's button follows
+    page.click("#rec-play")
+    assert wait_until(lambda: shows(False))
     # scrub in the dashboard: the 3D view's slider and every plot's cursor follow
     page.locator("#rec-scrub").fill("5")  # a range input: set as a drag leaves it
     assert wait_until(lambda: served.call("GET", "/api/replay")[1]["t_s"] == 5.0)
@@ -318,8 +321,8 @@ def test_one_play_scrub_speed_control_and_a_time_cursor(
         out = {}
         for title, c in plots.items():
             x, cursor = c["data"][0], c["data"][-1]
-            at = [x[i] for i, v in enumerate(cursor) if v is not None]
-            out[title] = (at, [v for v in cursor if v is not None], c["min"], c["max"])
+            at = [x[i] for i, v in enumerate(cursor) if math.isfinite(v)]  # NaN elsewhere
+            out[title] = (at, [v for v in cursor if math.isfinite(v)], c["min"], c["max"])
         return (
             out
             if len(out) == len(MIN_SPAN) and all(v[0] == [5.0, 5.0] for v in out.values())
