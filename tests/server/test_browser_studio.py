@@ -196,7 +196,11 @@ def test_training_progress_moves_in_proportion_to_the_work(page: Any, served: Se
     the bar in steps of about a fifth; before, reading took a tenth of the bar and the
     learning none (0.075 → 1.0 at the end)."""
     page.evaluate(WATCH_PROGRESS)
-    page.wait_for_function("document.querySelector('#learn-train').textContent.includes('4')")
+    # exactly the four (the flights of the tests before recorded more)
+    page.click("#rec-untick-shown")
+    for rid in (DEMO, *OTHERS):
+        page.locator(f'#rec-section tr[data-id="{rid}"] input.rec-use').check()
+    page.wait_for_function("document.querySelector('#learn-train').textContent.includes(' 4 ')")
     page.click("#learn-train")
     page.wait_for_function(
         "document.querySelector('#learn-message').textContent.startsWith('trained')",
@@ -205,7 +209,9 @@ def test_training_progress_moves_in_proportion_to_the_work(page: Any, served: Se
     seen = [0.0, *page.evaluate("window.progressSeen"), 1.0]
     steps = [b - a for a, b in zip(seen, seen[1:], strict=False)]
     assert all(s >= 0 for s in steps), seen
-    assert max(steps) <= 0.3, seen  # no jump: a recording read is ≈ 0.19 of the bar
+    # no jump: a recording read is ≈ 0.19 of the bar, the learning 0.25 (the events may
+    # merge the last read with the learning on a fast machine); it was 0.925
+    assert max(steps) <= 0.5, seen
     assert len(seen) >= 6, seen
 
 
