@@ -5,6 +5,9 @@ A program pilot (``sim.SyntheticPilot``, seed 0) flies ``waypoint-x+7.0`` throug
 while headless Chromium shows the dashboard. Run from the repository root:
 
     python docs/screenshots/take.py
+
+``dashboard-practice.png`` comes from the practice browser test instead:
+``AIRSHIP_STUDIO_SCREENSHOTS=1 python -m pytest tests/server/test_practice_browser.py``.
 """
 
 from __future__ import annotations

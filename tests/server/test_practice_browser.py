@@ -7,6 +7,7 @@ a live flight that leaves the hangar says when."""
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 import time
@@ -19,7 +20,9 @@ import pytest
 from tests.server.conftest import Served, start_studio
 
 ROOT = Path(__file__).resolve().parents[2]
-SCREENSHOT = ROOT / "docs" / "screenshots" / "dashboard-practice.png"
+#: where the practice screenshot goes: the README's docs/screenshots only when asked
+#: (``AIRSHIP_STUDIO_SCREENSHOTS=1``), so a test run never rewrites the checkout
+SCREENSHOTS = os.environ.get("AIRSHIP_STUDIO_SCREENSHOTS") == "1"
 TASK = "waypoint-psi-45"
 FLIGHTS = 3
 
@@ -59,7 +62,7 @@ def text(page: Any, selector: str) -> str:
 
 
 def test_practice_plots_the_curve_live_and_adds_the_practised_learner(
-    page: Any, served: Served
+    page: Any, served: Served, tmp_path: Path
 ) -> None:
     page.select_option("#task", TASK)
     page.click("#learn-train")
@@ -121,7 +124,9 @@ def test_practice_plots_the_curve_live_and_adds_the_practised_learner(
     page.frame_locator("#viser").locator("canvas").first.wait_for(timeout=60_000)
     page.locator("#learn-section").evaluate("(e) => e.scrollIntoView()")
     time.sleep(3.0)  # the 3D view has drawn the hangar and the airship
-    page.screenshot(path=str(SCREENSHOT), timeout=180_000)  # software WebGL: slow frames
+    shot = (ROOT / "docs" / "screenshots" if SCREENSHOTS else tmp_path) / "dashboard-practice.png"
+    page.screenshot(path=str(shot), timeout=180_000)  # software WebGL: slow frames
+    assert shot.stat().st_size > 10_000  # a drawn page, not an empty frame
     page.route(viser_url(served), lambda route: route.abort())
     page.evaluate("document.getElementById('viser').src = 'about:blank'")
 
