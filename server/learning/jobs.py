@@ -460,32 +460,23 @@ class JobRunner:
                 message=f"the worker process ended without a result (exit code {code})",
             )
 
+    def _end(self, slot: _Slot, status: JobStatus, message: str) -> None:
+        """Stop a job's worker (if any) and record how the job ended."""
+        self._stop_process(slot)
+        self._update(slot, True, status=status, finished_at=time.time(), message=message)
+
     def _dispatch(self) -> None:
         while True:
             with self._lock:
                 if self._stopping:
                     for slot in self._slots.values():
                         if not slot.job.done:
-                            self._stop_process(slot)
-                            self._update(
-                                slot,
-                                True,
-                                status="failed",
-                                finished_at=time.time(),
-                                message="the server stopped while the job ran",
-                            )
+                            self._end(slot, "failed", "the server stopped while the job ran")
                     return
                 running = [s for s in self._slots.values() if s.process is not None]
                 for slot in self._slots.values():
                     if slot.cancel_requested and not slot.job.done:
-                        self._stop_process(slot)
-                        self._update(
-                            slot,
-                            True,
-                            status="cancelled",
-                            finished_at=time.time(),
-                            message="cancelled",
-                        )
+                        self._end(slot, "cancelled", "cancelled")
                 running = [s for s in running if s.process is not None]
                 for job_id in self._order:
                     if len(running) >= self.max_workers:
