@@ -191,7 +191,7 @@ async function poll() {
     // the task's countdown: its duration less the flight time so far
     const flying = f.state === "flying" && f.task && f.sim;
     $("hud-left").hidden = !flying;
-    if (flying) $("hud-left").textContent = `⏱ ${Math.max(0, f.task.duration_s - f.sim.t).toFixed(0)} s left`;
+    if (flying) $("hud-left").textContent = `${Math.max(0, f.task.duration_s - f.sim.t).toFixed(0)} s left`;
     const left = f.left_hangar_s !== null && f.left_hangar_s !== undefined;
     $("hud-hangar").hidden = !left;
     if (left) $("hud-hangar").textContent = `⚠ left the hangar at t = ${f.left_hangar_s.toFixed(1)} s`;

@@ -195,7 +195,7 @@ def test_the_keyboard_says_when_a_click_took_its_keys(page: Any, served: Served)
     page.click("#panel h1")
     assert page.locator("#kb-capture").is_hidden()
     page.wait_for_function("document.querySelector('#hud-task').textContent.endsWith('· keyboard')")
-    left = float(text(page, "#hud-left").removeprefix("⏱ ").removesuffix(" s left"))
+    left = float(text(page, "#hud-left").removesuffix(" s left"))
     status = served.call("GET", "/api/flight")[1]
     # the countdown: the task's duration less the flight time (read a moment apart)
     assert abs(status["task"]["duration_s"] - left - status["sim"]["t"]) < 3
