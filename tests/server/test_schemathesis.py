@@ -27,6 +27,7 @@ RULES_BEYOND_SCHEMA = {
     "POST /api/flight/calibration/capture",
     "POST /api/training",
     "POST /api/missions",
+    "POST /api/sweeps",
     "POST /api/recordings",
     "PUT /api/replay",
     "POST /api/replay",

@@ -10,6 +10,9 @@
   ratio = baseline / value. Goal ≥ 1.7× on 2 cores. The note gives Ray's start-up
   time and the machine's load average (``os.getloadavg``) over the last minute,
   measured before the run.
+- ``16-trial sweep with practice``: the same grid, each trial also practising each
+  task once before its greedy flight (a sweep as it is run to choose practice
+  settings: longer trials, so Ray's fixed start-up weighs less); same baseline and goal.
 - ``sweep best vs defaults``: the sweep's best mean whole-task return minus the default
   parameters' (flown in process), and on which tasks; goal > 0.
   ``--quick``: a 2-point grid, one task, four demonstrations.
@@ -61,46 +64,65 @@ def spec(quick: bool) -> dict[str, Any]:
     }
 
 
-def rows(quick: bool) -> list[BenchRow]:
+def timed_sweep(raw: dict[str, Any], label: str, quick: bool) -> tuple[BenchRow, dict[str, Any]]:
+    """The sweep of ``raw`` on the embedded Ray against its trials one by one in process."""
     from learner.search import Space, dimension
     from server.learning.sweeps import parse_spec, read_demonstrations, run_sweep, run_trial
 
-    os.environ.pop("RAY_ADDRESS", None)
     load = os.getloadavg()[0]
-    raw = spec(quick)
     checked = parse_spec(raw, RECORDINGS)
     configs = Space({k: dimension(v) for k, v in raw["space"].items()}).grid()
+    practice = raw.get("practice")
     with tempfile.TemporaryDirectory() as tmp:
         for rid in checked.recordings or ():  # the preset lands beside copies, not the checkout
             shutil.copy(RECORDINGS / f"{rid}.mcap", Path(tmp) / f"{rid}.mcap")
         t0 = time.perf_counter()
         demos = read_demonstrations(RECORDINGS, checked.recordings)
-        in_process = [run_trial(c, demos, checked.tasks)["return"] for c in configs]
+        in_process = [
+            run_trial(c, demos, checked.tasks, practice=practice)["return"] for c in configs
+        ]
         sequential_s = time.perf_counter() - t0
-        defaults = run_trial({}, demos, checked.tasks)
         t0 = time.perf_counter()
         result = run_sweep(checked, Path(tmp), Path(tmp) / "out")
         sweep_s = time.perf_counter() - t0
     ratio = sequential_s / sweep_s
+    same = abs(max(in_process) - result["best"]["return"]) < 1e-9
+    row = BenchRow(
+        "sweep",
+        f"{len(configs)}-trial sweep{label} (embedded Ray)",
+        sweep_s,
+        "s",
+        "same trials in one process",
+        sequential_s,
+        ">= 1.7x" if not quick else "",
+        ratio >= 1.7 if not quick else None,
+        f"ratio = baseline / value; Ray start {result['startup_s']:.1f} s; "
+        f"load avg {load:.2f} before; best as in process: {'yes' if same else 'NO'}",
+    )
+    return row, result
+
+
+def rows(quick: bool) -> list[BenchRow]:
+    from server.learning.sweeps import parse_spec, read_demonstrations, run_trial
+
+    os.environ.pop("RAY_ADDRESS", None)
+    raw = spec(quick)
+    timed, result = timed_sweep(raw, "", quick)
+    practised = (
+        []
+        if quick
+        else [timed_sweep({**raw, "practice": {"flights": 1}}, " with practice", quick)[0]]
+    )
+    checked = parse_spec(raw, RECORDINGS)
+    defaults = run_trial({}, read_demonstrations(RECORDINGS, checked.recordings), checked.tasks)
     best = result["best"]
-    same = abs(max(in_process) - best["return"]) < 1e-9
     per_task = ", ".join(
         f"{k.split(':', 1)[1]} {best[k] - defaults[k]:+.2f}" for k in defaults if ":" in k
     )
     gain = best["return"] - defaults["return"]
     return [
-        BenchRow(
-            "sweep",
-            f"{len(configs)}-trial sweep (embedded Ray)",
-            sweep_s,
-            "s",
-            "same trials in one process",
-            sequential_s,
-            ">= 1.7x" if not quick else "",
-            ratio >= 1.7 if not quick else None,
-            f"ratio = baseline / value; Ray start {result['startup_s']:.1f} s; "
-            f"load avg {load:.2f} before; best as in process: {'yes' if same else 'NO'}",
-        ),
+        timed,
+        *practised,
         BenchRow(
             "sweep",
             "sweep best vs defaults (mean return)",
