@@ -196,11 +196,20 @@ def test_training_progress_moves_in_proportion_to_the_work(page: Any, served: Se
     the bar in steps of about a fifth; before, reading took a tenth of the bar and the
     learning none (0.075 → 1.0 at the end)."""
     page.evaluate(WATCH_PROGRESS)
-    # exactly the four (the flights of the tests before recorded more)
-    page.click("#rec-untick-shown")
-    for rid in (DEMO, *OTHERS):
-        page.locator(f'#rec-section tr[data-id="{rid}"] input.rec-use').check()
-    page.wait_for_function("document.querySelector('#learn-train').textContent.includes(' 4 ')")
+    # exactly the four (the flights of the tests before recorded more, and the last one's
+    # recording can reach the list after an untick, ticked as every new one is): the list
+    # read again from the server before each try
+    four = "document.querySelector('#learn-train').textContent.includes(' 4 ')"
+    deadline = time.monotonic() + 60
+    while True:
+        page.evaluate("window.airshipRecordings.refresh()")
+        page.click("#rec-untick-shown")
+        for rid in (DEMO, *OTHERS):
+            page.locator(f'#rec-section tr[data-id="{rid}"] input.rec-use').check()
+        if page.evaluate(four) or time.monotonic() > deadline:
+            break
+        time.sleep(1.0)
+    page.wait_for_function(four)
     page.click("#learn-train")
     page.wait_for_function(
         "document.querySelector('#learn-message').textContent.startsWith('trained')",
@@ -212,7 +221,9 @@ def test_training_progress_moves_in_proportion_to_the_work(page: Any, served: Se
     # no jump: a recording read is ≈ 0.19 of the bar, the learning 0.25 (the events may
     # merge the last read with the learning on a fast machine); it was 0.925
     assert max(steps) <= 0.5, seen
-    assert len(seen) >= 6, seen
+    # at least two values between 0 and 1 (a quiet machine reads the four recordings
+    # faster than the job's events reach the page, so the reads can come as one)
+    assert len([v for v in seen if 0 < v < 1]) >= 2, seen
 
 
 def stick_sliders(frame: Any) -> list[dict[str, Any]]:
