@@ -156,16 +156,27 @@ def test_live_plots_keep_a_least_span_and_room_for_their_labels(
 ) -> None:
     """A hovering airship (sticks neutral): its u, w, r are noise about 0, drawn flat on a
     range at least the plot's least span wide, never uPlot's 0-100 of a flat series."""
-    from server.live.scene import MIN_SPAN
-
-    page, frame = view
+    _, frame = view
     # started through the API: the page's own buttons are tested without the 3D view
     # (software WebGL on a loaded machine starves the page's frames, so clicks wait)
     assert served.call("POST", "/api/flight/start", {"task": TASK, "input": "sliders"})[0] == 201
+    try:
+        check_live_plots(frame)
+    finally:  # the next tests start flights of their own
+        served.call("POST", "/api/flight/stop")  # 409 if the task's 120 s have run out
+
+
+def check_live_plots(frame: Any) -> None:
+    from server.live.scene import MIN_SPAN
+
     deadline = time.monotonic() + 120  # a loaded machine draws the view slowly
     while time.monotonic() < deadline:
         live = {t: c for t, c in charts(frame).items() if t in MIN_SPAN}
-        if len(live) == len(MIN_SPAN) and all(len(c["data"][0]) > 5 for c in live.values()):
+        if (
+            len(live) == len(MIN_SPAN)
+            and all(len(c["data"][0]) > 5 for c in live.values())
+            and all(c["labels"] for c in live.values())  # the axes drawn
+        ):
             break
         time.sleep(0.5)
     assert sorted(live) == sorted(MIN_SPAN)
@@ -177,7 +188,6 @@ def test_live_plots_keep_a_least_span_and_room_for_their_labels(
     speeds = live["speeds u, w (m/s)"]
     assert max(abs(v) for col in speeds["data"][1:] for v in col) < 0.02  # hovering: noise
     assert speeds["max"] - speeds["min"] <= 0.5  # not a 0-100 axis
-    served.call("POST", "/api/flight/stop")  # 409 if the task's 120 s have run out
 
 
 #: in the page: every value the training's progress bar shows, in order
