@@ -48,6 +48,33 @@ class PilotInput:
     link_ok: bool
     fresh: bool
 
+    @classmethod
+    def from_sticks(
+        cls,
+        t: float,
+        source: str,
+        sticks: tuple[int, int, int],
+        params: Any,
+        *,
+        link_ok: bool,
+        fresh: bool,
+    ) -> PilotInput:
+        """The sample of ``sticks`` (µs) with their commands by ``sim.sticks_to_command``
+        (``params``: ``sim.AirshipParams`` or None for the defaults)."""
+        from sim import sticks_to_command
+
+        cmd = sticks_to_command(*sticks, params)
+        return cls(
+            t=t,
+            source=source,
+            pwm=sticks,
+            thrust_main_cmd=float(cmd.thrust_main),
+            tilt_cmd=float(cmd.tilt),
+            thrust_tail_cmd=float(cmd.thrust_tail),
+            link_ok=link_ok,
+            fresh=fresh,
+        )
+
     def as_dict(self) -> dict[str, Any]:
         """The ``/pilot/input`` message fields (``pwm`` as a list)."""
         d = asdict(self)
@@ -173,21 +200,11 @@ class StickSource(DeviceFreeSource):
             return self._sticks
 
     def read(self, now_s: float, state: AirshipState, pose: TargetPose) -> PilotInput:
-        from sim import sticks_to_command
-
         with self._lock:
             sticks, fresh = self._sticks, self._fresh
             self._fresh = False
-        cmd = sticks_to_command(*sticks, self._params)
-        return PilotInput(
-            t=now_s,
-            source=self.name,
-            pwm=sticks,
-            thrust_main_cmd=float(cmd.thrust_main),
-            tilt_cmd=float(cmd.tilt),
-            thrust_tail_cmd=float(cmd.thrust_tail),
-            link_ok=self._connected,
-            fresh=fresh,
+        return PilotInput.from_sticks(
+            now_s, self.name, sticks, self._params, link_ok=self._connected, fresh=fresh
         )
 
     def link_status(self) -> LinkStatus:

@@ -40,20 +40,16 @@ class LearnerSource(DeviceFreeSource):
 
     def read(self, now_s: float, state: AirshipState, pose: TargetPose) -> PilotInput:
         """The learner's sticks for ``state`` against the box ``pose``; ``fresh`` on decisions."""
-        from sim import sticks_to_command, task_error
+        from sim import task_error
 
         main_us, tilt_us, tail_us = self.controller.sticks(now_s, state, task_error(state, pose))
-        sticks = (main_us, tilt_us, tail_us)
-        cmd = sticks_to_command(main_us, tilt_us, tail_us, self.params)
         fresh = self.controller.decisions != self._decisions
         self._decisions = self.controller.decisions
-        return PilotInput(
-            t=now_s,
-            source=self.name,
-            pwm=sticks,
-            thrust_main_cmd=float(cmd.thrust_main),
-            tilt_cmd=float(cmd.tilt),
-            thrust_tail_cmd=float(cmd.thrust_tail),
+        return PilotInput.from_sticks(
+            now_s,
+            self.name,
+            (main_us, tilt_us, tail_us),
+            self.params,
             link_ok=self._connected,
             fresh=fresh,
         )
