@@ -43,20 +43,35 @@ def start_autonomy(
     Raises ``InputUnavailable`` / ``FlightConflict`` as
     :meth:`server.live.service.LiveFlight.start_flight` — before anything changed.
     """
+    first = LearnerSource(learner.controller(learn=True), flight.params)
+    meta = {"learner_id": learner_id}
+    return start_with_takeover(
+        flight, task, first, takeover_input, pilot, f"learner {learner_id}", meta
+    )
+
+
+def start_with_takeover(
+    flight: LiveFlight,
+    task: Task,
+    first: LearnerSource,
+    takeover_input: str,
+    pilot: str,
+    label: str,
+    meta: dict[str, str] | None = None,
+) -> str | None:
+    """Start a live flight of ``task`` flown by ``first`` until a stick of ``takeover_input``
+    leaves neutral by more than :data:`TAKEOVER_US`; from then on the pilot (named ``pilot``,
+    or after the input) flies, recorded anew. Returns the first recording's id
+    (``label``, ``meta``: its session's pilot and metadata)."""
     from server.live.inputs.base import NEUTRAL_STICKS_US, StickSource
 
     pilot_source = flight.source(takeover_input)
     if isinstance(pilot_source, StickSource):
-        pilot_source.set_sticks(*NEUTRAL_STICKS_US)  # the learner starts with the sticks idle
+        pilot_source.set_sticks(*NEUTRAL_STICKS_US)  # the first flier starts with the sticks idle
     loop = flight.loop
 
     def took_over(t_s: float) -> None:
         loop.handover(pilot_source.name, pilot or f"{pilot_source.name} pilot")
 
-    source = TakeoverSource(
-        LearnerSource(learner.controller(learn=True), flight.params),
-        pilot_source,
-        TAKEOVER_US,
-        on_takeover=took_over,
-    )
-    return loop.start(task, source, f"learner {learner_id}", meta={"learner_id": learner_id})
+    source = TakeoverSource(first, pilot_source, TAKEOVER_US, on_takeover=took_over)
+    return loop.start(task, source, label, meta=meta)

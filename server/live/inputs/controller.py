@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from server.live.inputs.learner import LearnerSource, TakeoverSource
+from server.live.inputs.learner import LearnerSource
 
 if TYPE_CHECKING:
     from server.live.service import LiveFlight
@@ -35,12 +35,6 @@ class ControllerSource(LearnerSource):
         super().__init__(FeedbackController(family_gains(family(task)), params), params)
 
 
-class ControllerTakeover(TakeoverSource):
-    """:class:`TakeoverSource` with the controller flying first."""
-
-    name = "controller"
-
-
 def start_controller(
     flight: LiveFlight, task: Task, takeover_input: str, pilot: str = ""
 ) -> str | None:
@@ -50,18 +44,7 @@ def start_controller(
     Raises ``InputUnavailable`` / ``FlightConflict`` as
     :meth:`server.live.service.LiveFlight.start_flight`, before anything changed.
     """
-    from server.live.autonomy import TAKEOVER_US
-    from server.live.inputs.base import NEUTRAL_STICKS_US, StickSource
+    from server.live.autonomy import start_with_takeover
 
-    pilot_source = flight.source(takeover_input)
-    if isinstance(pilot_source, StickSource):
-        pilot_source.set_sticks(*NEUTRAL_STICKS_US)  # the controller starts with the sticks idle
-    loop = flight.loop
-
-    def took_over(t_s: float) -> None:
-        loop.handover(pilot_source.name, pilot or f"{pilot_source.name} pilot")
-
-    source = ControllerTakeover(
-        ControllerSource(task, flight.params), pilot_source, TAKEOVER_US, on_takeover=took_over
-    )
-    return loop.start(task, source, "controller")
+    first = ControllerSource(task, flight.params)
+    return start_with_takeover(flight, task, first, takeover_input, pilot, "controller")

@@ -58,16 +58,16 @@ class LearnerSource(DeviceFreeSource):
 class TakeoverSource(InputSource):
     """The learner flies until the pilot moves a stick; then the pilot flies.
 
+    Named after the source flying first until the takeover, then after the pilot's.
+
     Args:
-        learner: the :class:`LearnerSource` that flies first.
+        learner: the :class:`LearnerSource` that flies first (or a controller source).
         pilot: the pilot's source (sliders, serial, api).
         threshold_us: how far (µs) a stick must leave neutral (DESIGN.md §3:
             throttle 1000, elevator and rudder 1500) for the pilot to take over.
         on_takeover: called once, with the sim time, when the pilot takes over
             (the studio starts a new pilot recording there).
     """
-
-    name = "learner"
 
     def __init__(
         self,
@@ -78,6 +78,7 @@ class TakeoverSource(InputSource):
     ) -> None:
         if not 1 <= threshold_us <= 500:
             raise ValueError(f"threshold_us must be 1-500 µs, got {threshold_us}")
+        self.name = learner.name
         self.learner = learner
         self.pilot = pilot
         self.threshold_us = threshold_us
