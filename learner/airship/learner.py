@@ -17,7 +17,13 @@ from typing import Any
 import numpy as np
 
 from learner.airship.controller import AirshipController, Exploration
-from learner.airship.features import UNITS, FloatArray, lateral_state, longitudinal_state
+from learner.airship.features import (
+    LONGITUDINAL_STATES,
+    UNITS,
+    FloatArray,
+    lateral_state,
+    longitudinal_state,
+)
 from learner.airship.params import AirshipLearnerParams, UnitParams, actuator_limits
 from learner.airship.replay import Progress, action_replay
 from learner.airship.transitions import Demonstration, Transitions, demonstration_transitions
@@ -31,6 +37,8 @@ FORMAT = "airship-studio-airship-learner"
 FORMAT_VERSION = 3
 #: the versions :meth:`AirshipLearner.load` reads
 READABLE_VERSIONS = (2, 3)
+#: the longitudinal state's heave, w and Δz (:meth:`AirshipLearner.longitudinal_query`)
+_HEAVE = (LONGITUDINAL_STATES.index("w"), LONGITUDINAL_STATES.index("dz"))
 
 
 class AirshipLearner:
@@ -243,10 +251,51 @@ class AirshipLearner:
         self.info["auto"] = report
 
     def decide(self, state: FloatArray, error: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Best actions (Sec. 3.2) of both units: ((T_M, μ), (T_T,)), within the limits."""
-        a_lon, _ = self.longitudinal.best_action(longitudinal_state(state, error))
+        """Best actions (Sec. 3.2) of both units: ((T_M, μ), (T_T,)), within the limits;
+        the longitudinal unit's at :meth:`longitudinal_query`."""
+        s_lon = self.longitudinal_query(longitudinal_state(state, error))
+        a_lon, _ = self.longitudinal.best_action(s_lon)
         a_lat, _ = self.lateral.best_action(lateral_state(state, error))
         return a_lon, a_lat
+
+    def _scaled_state(self, unit: str, s: FloatArray) -> FloatArray:
+        """A state of ``unit`` in the scaled coordinates of d_s (Eq. 3.1)."""
+        lwr = self.units[unit].lwr
+        return np.asarray(s, float) * np.sqrt(lwr.feature_weights[: lwr.n_state])
+
+    def state_distance(self, unit: str, s: FloatArray) -> float:
+        """d_s (Eq. 3.1) from the state s of ``unit`` to the nearest stored state."""
+        lwr = self.units[unit].lwr
+        zs = self._scaled_state(unit, s)
+        slot = lwr.state_neighbours(zs[None, :], 1)[0]
+        return float(np.linalg.norm(lwr.scaled_at(slot)[0, : lwr.n_state] - zs))
+
+    def longitudinal_query(self, s: FloatArray) -> FloatArray:
+        """The longitudinal state the unit is asked for its action ("surge first").
+
+        s itself, unless s lies farther than ``axis_distance`` (d_s, Eq. 3.1)
+        from every stored state while a surge manoeuvre is under way: then the
+        surge state s_x, s with the heave w and Δz set to rest, if s_x lies
+        farther than ``axis_distance`` from rest (there is surge left to finish)
+        and nearer a stored state than s. The bundled waypoint demonstrations each
+        move along one axis from rest, so a state with surge and a height change
+        pending is in none of them; entering mission-3d's descent at 0.17 m/s,
+        the nearest stored states are the height demonstrations' starts, at
+        rest: their descent, ducts down, lets the surge coast on for metres
+        (README, "measured"). s_x finds the forward demonstration's braking, and
+        the descent follows once the surge has stopped: the pilot's "x before
+        height" (``sim.pilot``), from the data."""
+        far = self.params.axis_distance
+        if far <= 0 or len(self.longitudinal) == 0:
+            return s
+        d_full = self.state_distance("longitudinal", s)
+        if d_full <= far:
+            return s
+        surge = np.array(s, dtype=np.float64)
+        surge[list(_HEAVE)] = 0.0
+        if float(np.linalg.norm(self._scaled_state("longitudinal", surge))) <= far:
+            return s
+        return surge if self.state_distance("longitudinal", surge) < d_full else s
 
     def controller(
         self, learn: bool = True, exploration: Exploration | None = None, sim_params: Any = None
@@ -274,7 +323,8 @@ class AirshipLearner:
 
     @classmethod
     def load(cls, folder: str | Path) -> AirshipLearner:
-        """Read a learner written by :meth:`save`; ValueError naming what is wrong."""
+        """Read a learner written by :meth:`save`; ValueError naming what is wrong. A
+        file without ``axis_distance`` (written before it) gets 0, its old decisions."""
         folder = Path(folder)
         try:
             meta = json.loads((folder / "learner.json").read_text())
@@ -287,7 +337,9 @@ class AirshipLearner:
             raise ValueError(
                 f"{folder}: learner version {version}, expected one of {READABLE_VERSIONS}"
             )
-        learner = cls(AirshipLearnerParams.from_dict(meta["params"]), info=meta.get("info"))
+        # a file written before ``axis_distance`` existed flies as it did: never surge first
+        params = {"axis_distance": 0.0, **meta["params"]}
+        learner = cls(AirshipLearnerParams.from_dict(params), info=meta.get("info"))
         learner.limits = {k: (float(v[0]), float(v[1])) for k, v in meta["limits"].items()}
         learner.units = {
             name: load_unit(

@@ -177,6 +177,12 @@ class AirshipLearnerParams:
             best |V_0| is left out of training. In (0, 100]; the default 0.03 is
             about twice the spread of the synthetic pilot's own flights over
             seeds (README, "measured").
+        axis_distance: a longitudinal state farther than this (d_s, Eq. 3.1) from
+            every stored state, with a surge under way, is flown surge first
+            (:meth:`learner.airship.AirshipLearner.longitudinal_query`); in
+            [0, 100], 0: never. The default 0.5 lies above the farthest state
+            of the three demonstrated waypoints' flights (0.38) and below
+            mission-3d's descent start (1.05; README, "measured").
         longitudinal, lateral: the two units' :class:`UnitParams`.
     """
 
@@ -187,6 +193,7 @@ class AirshipLearnerParams:
     replay_tol: float = 0.01
     auto: bool = False
     demo_tolerance: float = 0.03
+    axis_distance: float = 0.5
     longitudinal: UnitParams = field(default_factory=_default_longitudinal)
     lateral: UnitParams = field(default_factory=_default_lateral)
 
@@ -205,6 +212,8 @@ class AirshipLearnerParams:
             raise ValueError(f"replay_tol = {self.replay_tol} is out of range (0, 1)")
         if not 0 < self.demo_tolerance <= 100:
             raise ValueError(f"demo_tolerance = {self.demo_tolerance} is out of range (0, 100]")
+        if not 0 <= self.axis_distance <= 100:
+            raise ValueError(f"axis_distance = {self.axis_distance} is out of range [0, 100]")
         for name in UNITS:
             getattr(self, name).check(name)
 

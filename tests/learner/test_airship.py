@@ -140,6 +140,7 @@ def test_too_short_demonstration_is_refused() -> None:
         ({"hold_s": 1.0}, "hold_s"),
         ({"replay_sweeps": 0}, "replay_sweeps"),
         ({"demo_tolerance": 0.0}, "demo_tolerance"),
+        ({"axis_distance": -0.1}, "axis_distance"),
         ({"longitudinal": {"h": -1.0}}, "longitudinal.h"),
         ({"lateral": {"state_weights": [1.0]}}, "lateral.state_weights must have 2"),
         ({"lateral": {"action_weights": [float("nan")]}}, "finite"),
@@ -217,6 +218,61 @@ def test_neighbour_selection_takes_the_nearest_state_and_breaks_ties_by_value() 
     unit.select_radius = 10.0
     action, value = unit.best_action(np.array([0.31, 0.0]))
     assert action[0] == pytest.approx(0.0) and value == pytest.approx(5.0)
+
+
+def surge_and_descent_learner(**params: float) -> AirshipLearner:
+    """Three longitudinal pairs: a surge braking at (u 0.15 m/s, Δx 0.5 m), a descent from
+    rest (Δz 2 m), rest; one lateral pair."""
+    learner = AirshipLearner(AirshipLearnerParams(**params))
+    s = np.zeros((3, 7))
+    s[0, [0, 4]] = 0.15, 0.5
+    s[1, 5] = 2.0
+    a = np.array([[0.2, 2.0], [0.43, -1.5], [0.0, 0.0]])
+    learner.add_transitions("longitudinal", s, a, np.array([-1.0, -1.0, 0.0]), sparsify=False)
+    learner.add_transitions("lateral", np.zeros((1, 2)), np.zeros((1, 1)), np.zeros(1))
+    return learner
+
+
+def test_a_surge_far_from_every_stored_state_is_finished_before_the_height() -> None:
+    # hand-worked d_s (Eq. 3.1, u scaled by 1/0.3, Δx and Δz by 1 m): the state surging at
+    # u 0.15 with Δx 0.5 and Δz 2 lies sqrt(0.5² + 0.5²) = 0.707 from the descent from rest
+    # and 2.0 from the braking pair; its surge state (w, Δz at rest) lies 0.707 from rest
+    # (surge left to finish) and 0 from the braking pair: asked there, the unit brakes
+    learner = surge_and_descent_learner()
+    assert learner.params.axis_distance == 0.5
+    s = np.array([0.15, 0.0, 0.0, 0.0, 0.5, 2.0, 0.0])
+    assert learner.state_distance("longitudinal", s) == pytest.approx(math.sqrt(0.5), abs=1e-12)
+    surge = learner.longitudinal_query(s)
+    np.testing.assert_array_equal(surge, [0.15, 0.0, 0.0, 0.0, 0.5, 0.0, 0.0])
+    state, error = np.zeros(len(STATE_FIELDS)), np.zeros(len(ERROR_FIELDS))
+    error[[ERROR_FIELDS.index("du"), ERROR_FIELDS.index("dx"), ERROR_FIELDS.index("dz")]] = (
+        -0.15,
+        0.5,
+        2.0,
+    )
+    np.testing.assert_array_equal(longitudinal_state(state, error), s)
+    np.testing.assert_allclose(learner.decide(state, error)[0], [0.2, 2.0])
+    # never with axis_distance 0, nor when the state lies within it of a stored one
+    # (Δx 0.3 instead of 0.5: 0.583 from the descent, with axis_distance 0.6)
+    never = surge_and_descent_learner(axis_distance=0.0)
+    np.testing.assert_array_equal(never.longitudinal_query(s), s)
+    near = s.copy()
+    near[4] = 0.3
+    wide = surge_and_descent_learner(axis_distance=0.6)
+    assert learner.state_distance("longitudinal", near) == pytest.approx(math.sqrt(0.34))
+    np.testing.assert_array_equal(wide.longitudinal_query(near), near)
+    np.testing.assert_array_equal(learner.longitudinal_query(near), [0.15, 0, 0, 0, 0.3, 0, 0])
+
+
+def test_a_height_change_from_rest_far_from_the_data_is_not_cut_to_nothing() -> None:
+    # at rest with Δz 3 m, 1.0 from the descent from rest: far, but its surge state is rest
+    # itself (no surge to finish), so the state is asked as it is and the unit descends
+    learner = surge_and_descent_learner()
+    s = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 3.0, 0.0])
+    assert learner.state_distance("longitudinal", s) == pytest.approx(1.0)
+    np.testing.assert_array_equal(learner.longitudinal_query(s), s)
+    action, _ = learner.longitudinal.best_action(learner.longitudinal_query(s))
+    np.testing.assert_allclose(action, [0.43, -1.5])
 
 
 def test_trust_region_search_climbs_a_linear_q_within_its_lattice() -> None:
