@@ -344,9 +344,9 @@ def _growth(quick: bool) -> float:
     return float(np.median(pairs[:, 1]) / np.median(pairs[:, 0]))
 
 
-def regression_shares() -> dict[str, dict[str, Any]]:
-    """Per unit of the default airship learner trained on the bundled
-    demonstrations: the Fig. 3.6 outcomes of Q at the flown action +-5 % of
+def regression_shares(learner: Any = None) -> dict[str, dict[str, Any]]:
+    """Per unit of ``learner`` (default: the default airship learner trained on the
+    bundled demonstrations): the Fig. 3.6 outcomes of Q at the flown action +-5 % of
     each action's range (within the limits) at the decision states of a
     waypoint-x+7.0 mission, with the default spread tolerance and with none
     (the dissertation's plain Eq. 3.31): {unit: {"ours": counts, "plain": counts}}."""
@@ -356,8 +356,9 @@ def regression_shares() -> dict[str, dict[str, Any]]:
     from server.learning.missions import fly_mission
     from sim import make_task
 
-    learner = AirshipLearner()
-    learner.train(_demos())
+    if learner is None:
+        learner = AirshipLearner()
+        learner.train(_demos())
     flown: dict[str, list[tuple[FloatArray, FloatArray]]] = {"longitudinal": [], "lateral": []}
     decide = learner.decide
 
