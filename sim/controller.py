@@ -17,11 +17,12 @@ lags), then drag feed-forward and a speed loop give the force
     N_z = c_r r_d + k_r (r_d − r)        (Eqs. 5.7-5.8)
 
 (F_x, −F_down) becomes the main thrust T_M and the tilt μ within the tilt
-range (beyond the end stops one axis is served, ``DuctPlan``), with the
+range (beyond the end stops one axis is served), with the
 throttle cut while the ducts swing more than ``swing_deg`` from where they
 are; the yaw moment becomes the tail thrust T_T = N_z / x_T (Eq. 5.17). The
 gains are per task family (:func:`family`), in ``sim/controller_gains.json``
-(the tuning script: ``server/controller_tuning.py``).
+(the tuning script: ``server/cli/controller_tuning.py``). The law is compiled
+(``sim.controller_kernel``), and so is a whole flight of it (:func:`fly`).
 """
 
 from __future__ import annotations
@@ -29,12 +30,15 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import asdict, dataclass, fields, replace
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from importlib import resources
 from typing import Any, Protocol
 
+import numpy as np
+
 from sim.airship import Command
-from sim.flight_data import AirshipState, TaskError
+from sim.controller_kernel import GAIN_NAMES, fly_kernel, law
+from sim.flight_data import TERM_COLUMNS, TERM_WEIGHTS, AirshipState, TaskError
 from sim.flight_step import FlightStepper
 from sim.params import AirshipParams
 from sim.tasks import Task
@@ -107,6 +111,10 @@ class Gains:
     def as_dict(self) -> dict[str, float]:
         return asdict(self)
 
+    def vector(self) -> np.ndarray:
+        """The gains in ``sim.controller_kernel.GAIN_NAMES`` order, as the kernel reads them."""
+        return np.array([getattr(self, name) for name in GAIN_NAMES], dtype=np.float64)
+
 
 def hand_gains(params: AirshipParams | None = None) -> Gains:
     """Gains from the physics alone, the tuning's start.
@@ -166,15 +174,15 @@ def family_gains(name: str) -> Gains:
     return hand_gains() if entry is None else Gains.from_dict(entry["gains"])
 
 
-def _sat(x: float, limit: float) -> float:
-    return max(-limit, min(limit, x))
-
-
-def target_speed(e: float, v: float, k: float, a: float, cap: float, lead_s: float) -> float:
-    """sign(e) min(k |e|, √(2 a |e|), cap) of the error led by the speed v, e − v lead_s."""
-    e_led = e - v * lead_s
-    mag = min(k * abs(e_led), math.sqrt(2.0 * a * abs(e_led)), cap)
-    return math.copysign(mag, e_led)
+def airship_vector(params: AirshipParams) -> np.ndarray:
+    """The airship as ``sim.controller_kernel`` reads it: c_u, c_w, c_r, x_T, μ_min, μ_max,
+    T_max and the tail thrust range (lo, hi)."""
+    lo, hi = params.tail_thrust_range_N
+    return np.array(
+        [params.c_u, params.c_w, params.c_r, params.x_T, params.mu_min, params.mu_max,
+         params.max_main_thrust_N, lo, hi],
+        dtype=np.float64,
+    )  # fmt: skip
 
 
 class FeedbackController:
@@ -192,7 +200,8 @@ class FeedbackController:
         self._t_decision: float | None = None
         self._sticks: Sticks = (1000, 1500, 1500)
         self._last_mu = 0.0
-        self._end_stop = 0.0
+        self._g = gains.vector()
+        self._C = airship_vector(self.params)
 
     def sticks(self, t: float, state: AirshipState, error: TaskError) -> Sticks:
         """The pulse widths (µs) at sim time ``t`` (s); a new decision every period."""
@@ -205,53 +214,13 @@ class FeedbackController:
         return self._sticks
 
     def command(self, state: AirshipState, err: TaskError) -> Command:
-        """The actuator command for ``state`` against the box (the module docstring)."""
-        g, p = self.gains, self.params
-        box_u, box_w, box_r = err.du + state.u, err.dw + state.w, err.dr + state.r
-        ex = err.dx + g.pivot_m * (math.cos(err.dpsi) - 1.0)
-        ey = err.dy + g.pivot_m * math.sin(err.dpsi)
-        # the lateral error in the box's frame can be flown only while the heading is off
-        # the box's: moving s forward changes it by s sin(dpsi), so ask for -lateral by sin(dpsi)
-        by = -math.sin(err.dpsi) * ex + math.cos(err.dpsi) * ey
-        ex -= g.lateral * by * math.sin(err.dpsi)
-        dpsi = err.dpsi
-        if box_u == 0.0 and box_w == 0.0 and box_r == 0.0:
-            # a still box off to the side: the nose (the stern, backing up) steered towards
-            # it on a long way there, and a heading held off by side by (the lateral term
-            # then flies it off) once aligned
-            if abs(err.dpsi) < math.radians(20.0) and abs(ex) > 0.6:
-                dpsi += _sat(g.steer * math.atan(ey / ex), math.radians(15.0))
-            if abs(err.dpsi) < math.radians(20.0):
-                dpsi += _sat(g.side * by, math.radians(15.0))
-                ex += g.side_u * abs(by)
-        u_d = box_u + target_speed(ex, state.u - box_u, g.k_x, g.a_x, g.v_x, g.lead_s)
-        w_d = box_w + target_speed(err.dz, state.w - box_w, g.k_z, g.a_z, g.v_z, g.lead_s)
-        r_d = box_r + target_speed(dpsi, state.r - box_r, g.k_psi, g.a_psi, g.v_psi, g.lead_s)
-        F_x = p.c_u * abs(u_d) * u_d + g.kv_x * (u_d - state.u)
-        F_down = p.c_w * abs(w_d) * w_d + g.kv_z * (w_d - state.w)
-        N_z = p.c_r * r_d + g.kv_psi * (r_d - state.r)
-        up_first = abs(err.dz) / 0.4 * g.z_first > abs(ex) / 0.5
-        T_M, mu = self._thrust_vector(F_x, -F_down, up_first)
-        if abs(mu - state.tilt) > math.radians(g.swing_deg):
-            T_M = 0.0  # throttle cut while the ducts swing round
-        T_T = N_z / p.x_T
-        if abs(T_T) < g.min_tail_N:
-            T_T = 0.0
+        """The actuator command for ``state`` against the box (the module docstring;
+        ``sim.controller_kernel.law``)."""
+        e = np.array([err.dx, err.dy, err.dz, err.dpsi, err.du, err.dv, err.dw, err.dr])
+        T_M, mu, T_T, self._last_mu = law(
+            self._g, self._C, state.u, state.w, state.r, state.tilt, e, self._last_mu
+        )
         return Command(thrust_main=T_M, tilt=mu, thrust_tail=T_T)
-
-    def _thrust_vector(self, F_x: float, F_up: float, up_first: bool) -> tuple[float, float]:
-        """(T_M N, μ rad) giving the body force (F_x forward, F_up up) within the tilt
-        range; beyond the end stops the vertical axis if ``up_first``, else the forward."""
-        p = self.params
-        T = math.hypot(F_x, F_up)
-        if T < self.gains.min_thrust_N:
-            return 0.0, self._last_mu
-        mu = math.atan2(F_up, F_x)
-        if mu > p.mu_max or mu < p.mu_min:
-            mu = p.mu_min if up_first else p.mu_max
-            T = abs(F_up) / abs(math.sin(mu)) if up_first else abs(F_x) / abs(math.cos(mu))
-        self._last_mu = mu
-        return min(T, p.max_main_thrust_N), mu
 
 
 @dataclass(frozen=True)
@@ -260,8 +229,9 @@ class ControllerFlight:
 
     ``return_`` the whole-task return Σ r dt (Eq. 2.1, ``sim.reward``, with a
     mission's progress term); ``tracking_return`` the same without the progress
-    term (the reward's error terms alone). ``states[i]`` the state after step i
-    (``states[0]`` the start), ``sticks[j]`` the sticks of decision j at
+    term (the reward's error terms alone). ``rows`` the state after each step as
+    AirshipState rows (steps + 1, 16) (row 0 the start), ``states`` the same as
+    ``AirshipState`` (made on first use); ``sticks[j]`` the sticks of decision j at
     ``stick_t[j]``; ``legs_done`` the mission legs whose box was entered.
     """
 
@@ -274,9 +244,14 @@ class ControllerFlight:
     final_error: TaskError
     left_hangar_s: float | None
     legs_done: int
-    states: list[AirshipState]
+    rows: np.ndarray
     stick_t: list[float]
     sticks: list[Sticks]
+
+    @cached_property
+    def states(self) -> list[AirshipState]:
+        """The state after each step (``states[0]`` the start)."""
+        return [AirshipState(*row) for row in self.rows.tolist()]
 
     def summary(self) -> dict[str, Any]:
         e = self.final_error
@@ -314,34 +289,31 @@ def fly(
     task family's shipped gains; or any ``policy``) until its time is up or the
     airship leaves the hangar; physics as the studio's (RK4, ``dt``). Deterministic.
 
-    A :class:`FeedbackController` (which holds its sticks between decisions) is
-    flown a decision period at a time (``sim.flight_step.FlightStepper``: one
-    compiled call of the physics and one of the task and reward per block);
-    any other policy is asked for its sticks at every physics step."""
+    The controller's flight is one compiled call (``sim.controller_kernel.fly_kernel``:
+    law, sticks, physics, task and reward); any other ``policy`` flies through
+    ``sim.flight_step.FlightStepper``, asked for its sticks at every physics step (a
+    ``FeedbackController``, which holds them, every decision period). The two give the same
+    flight for the same controller (the test)."""
     p = params if params is not None else AirshipParams()
     name = family(task)
-    ctrl = (
-        policy
-        if policy is not None
-        else FeedbackController(gains if gains is not None else family_gains(name), p)
-    )
-    block = round(DECISION_S / dt) if isinstance(ctrl, FeedbackController) else 1
+    if policy is None:
+        return _fly_compiled(task, gains if gains is not None else family_gains(name), p, dt)
+    hold = round(DECISION_S / dt) if isinstance(policy, FeedbackController) else 1
     stepper = FlightStepper(task, p, dt)
     state, run = stepper.state, stepper.run
-    states, stick_t, sticks = [state], [], []
+    rows, stick_t, sticks = [stepper.state_row[None, :]], [], []
     total = tracking = 0.0
     while not stepper.finished:
-        decisions = ctrl.decisions
-        us = ctrl.sticks(state.t, state, run.error(state))
-        if ctrl.decisions != decisions:
+        decisions = policy.decisions
+        us = policy.sticks(state.t, state, run.error(state))
+        if policy.decisions != decisions:
             stick_t.append(state.t)
             sticks.append(us)
-        rows = stepper.advance(*us, block)
-        total += float(rows.rewards.sum()) * dt
-        tracking += float(rows.terms.sum()) * dt
-        states.extend(AirshipState(*row) for row in rows.states.tolist())
+        block = stepper.advance(*us, hold)
+        total += float(block.rewards.sum()) * dt
+        tracking += float(block.terms.sum()) * dt
+        rows.append(block.states)
         state = stepper.state
-    done = run.leg + (run.time_reached_s is not None)
     return ControllerFlight(
         task,
         name,
@@ -351,8 +323,42 @@ def fly(
         run.time_reached_s,
         run.error(state),
         run.left_hangar_s,
-        done,
-        states,
+        run.leg + (run.time_reached_s is not None),
+        np.concatenate(rows),
         stick_t,
         sticks,
+    )
+
+
+def _fly_compiled(task: Task, gains: Gains, p: AirshipParams, dt: float) -> ControllerFlight:
+    """:func:`fly` of the :class:`FeedbackController` with ``gains``, one compiled call."""
+    stepper = FlightStepper(task, p, dt)  # the start, the task's arguments and its length
+    run, n = stepper.run, stepper.steps_left
+    block = round(DECISION_S / dt)
+    rows, errors, legs = np.empty((n + 1, 16)), np.empty((n, 8)), np.empty(n)
+    terms = np.empty((n, len(TERM_WEIGHTS)))
+    sticks = np.empty((-(-n // block), 3))
+    steps, decisions, leg, first_reached, reached, first_out = fly_kernel(
+        gains.vector(), airship_vector(p),
+        np.array(p.main_table_us, dtype=np.float64), np.array(p.main_table_N, dtype=np.float64),
+        np.array(p.tail_table_us, dtype=np.float64), np.array(p.tail_table_N, dtype=np.float64),
+        stepper.ship._P, dt, block, stepper.ship.state_vector, stepper.error_row, n,
+        (*run._kernel_task[:8], run.leg, *run._kernel_task[8:]), TERM_COLUMNS, TERM_WEIGHTS,
+        rows, errors, legs, terms, sticks,
+    )  # fmt: skip
+    rows, terms = rows[: steps + 1], terms[:steps]
+    t0 = run.t0
+    return ControllerFlight(
+        task,
+        family(task),
+        float((terms.sum(axis=1) - legs[:steps]).sum()) * dt,
+        float(terms.sum()) * dt,
+        bool(reached),
+        None if first_reached < 0 else float(rows[first_reached + 1, 0] - t0),
+        TaskError(*errors[steps - 1].tolist()),
+        None if first_out < 0 else float(rows[first_out + 1, 0] - t0),
+        leg + (first_reached >= 0),
+        rows,
+        [float(t) for t in rows[:steps:block, 0]][:decisions],
+        [(int(a), int(b), int(c)) for a, b, c in sticks[:decisions].tolist()],
     )

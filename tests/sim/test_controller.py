@@ -4,7 +4,9 @@ synthetic pilot, generalises with its family's gains, and no longer games missio
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from sim import CATALOGUE, AirshipState, TaskError, make_task
@@ -18,8 +20,8 @@ from sim.controller import (
     fly,
     gains_table,
     hand_gains,
-    target_speed,
 )
+from sim.controller_kernel import GAIN_NAMES, target_speed
 from sim.pilot import fly as pilot_fly
 from sim.rc import STICK_MAX_US, STICK_MIN_US
 from sim.tasks import leg_costs
@@ -131,6 +133,10 @@ def test_families_and_the_shipped_gains() -> None:
         Gains.from_dict({"k_q": 1.0})
     with pytest.raises(ValueError, match="k_x"):
         Gains(k_x=-1.0)
+    # the compiled law reads the gains by position: every field once, each in its place
+    g = Gains(**{name: float(i) for i, name in enumerate(GAIN_NAMES)})
+    assert sorted(GAIN_NAMES) == sorted(g.as_dict())
+    assert g.vector().tolist() == [float(i) for i in range(len(GAIN_NAMES))]
 
 
 def test_target_speed_is_the_smallest_of_the_three_laws() -> None:
@@ -142,16 +148,31 @@ def test_target_speed_is_the_smallest_of_the_three_laws() -> None:
     assert target_speed(0.1, 0.25, k, a, cap, 0.4) == pytest.approx(0.0)  # led to zero
 
 
-def test_the_block_flight_is_the_step_by_step_flight() -> None:
-    # fly() takes a FeedbackController a decision period at a time (FlightStepper); any
-    # other policy is asked at every 0.01 s step, as the studio does: the same flight
-    task = CATALOGUE["mission-3d"]
+#: a z gain set that flies through the floor: the flight ends mid-block, out of the hangar
+FLOOR = {"v_z": 2.0, "k_z": 5.0, "a_z": 2.0, "lead_s": 0.0, "kv_z": 0.5}
+
+
+@pytest.mark.parametrize(
+    ("task", "gains"),
+    [
+        ("mission-3d", {}),
+        ("speed-r+0.10", {}),
+        ({"kind": "waypoint", "z": -0.3}, FLOOR),
+    ],
+)
+def test_the_compiled_flight_is_the_step_by_step_flight(task: str | dict, gains: dict) -> None:
+    # fly() flies the controller in one compiled call (sim.controller_kernel.fly_kernel);
+    # any other policy is asked at every 0.01 s step, as the studio does, through the
+    # Python stick path (FeedbackController.sticks, command_to_sticks, FlightStepper):
+    # the same flight, state for state
+    t = make_task(task)
+    g = replace(family_gains(family(t)), **gains)
 
     class EveryStep:
-        """The shipped controller behind a policy that is not a FeedbackController."""
+        """The controller behind a policy that is not a FeedbackController."""
 
         def __init__(self) -> None:
-            self.inner = FeedbackController(family_gains("mission"))
+            self.inner = FeedbackController(g)
 
         @property
         def decisions(self) -> int:
@@ -160,9 +181,14 @@ def test_the_block_flight_is_the_step_by_step_flight() -> None:
         def sticks(self, t: float, state: AirshipState, error: TaskError):  # type: ignore[no-untyped-def]
             return self.inner.sticks(t, state, error)
 
-    blocks, steps = fly(task), fly(task, policy=EveryStep())
-    assert blocks.states == steps.states and blocks.sticks == steps.sticks
-    assert blocks.stick_t == steps.stick_t and blocks.legs_done == steps.legs_done == 3
-    assert blocks.return_ == pytest.approx(steps.return_, rel=0, abs=1e-9)
-    assert blocks.tracking_return == pytest.approx(steps.tracking_return, rel=0, abs=1e-9)
-    assert blocks.time_reached_s == steps.time_reached_s
+    compiled, steps = fly(t, g), fly(t, policy=EveryStep())
+    assert np.array_equal(compiled.rows, steps.rows) and compiled.states == steps.states
+    assert compiled.sticks == steps.sticks and compiled.stick_t == steps.stick_t
+    assert compiled.legs_done == steps.legs_done and compiled.reached == steps.reached
+    assert compiled.return_ == pytest.approx(steps.return_, rel=1e-12)
+    assert compiled.tracking_return == pytest.approx(steps.tracking_return, rel=1e-12)
+    assert compiled.time_reached_s == steps.time_reached_s
+    assert compiled.left_hangar_s == steps.left_hangar_s
+    assert compiled.final_error == steps.final_error
+    if gains is FLOOR:  # ended out of the hangar, between two decisions
+        assert compiled.left_hangar_s is not None and (compiled.rows.shape[0] - 1) % 20 != 0

@@ -1,0 +1,279 @@
+"""The feedback controller's law and a whole controller flight, compiled (numba).
+
+``law`` is the one implementation of the controller's decision (``sim.controller``'s
+module docstring has the equations): ``FeedbackController.command`` calls it for
+one decision, and ``fly_kernel`` calls it every ``block`` physics steps of a whole
+flight, with the stick path of ``sim.thrusters`` (``command_to_sticks``, whole µs,
+``sticks_to_command``, the actuators' saturation of ``Airship._held``), the
+physics (``sim.airship._advance``) and the task and reward
+(``sim.tasks_kernel.update_block``) in the same compiled loop: one call per
+flight where the Python loop made a dozen per decision. The same flight as
+``sim.controller.fly`` flying the controller through ``FlightStepper`` (the test).
+
+Gains travel as a vector in the order of ``GAIN_NAMES`` (``G_*`` their indices);
+the airship as ``C`` = (c_u, c_w, c_r, x_T, mu_min, mu_max, T_max, tail_lo,
+tail_hi) and the stick tables (µs, N) of ``AirshipParams``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from sim.airship import _advance
+from sim.rc import STICK_CENTRE_US, STICK_MAX_US, STICK_MIN_US
+from sim.tasks_kernel import update_block
+
+#: the gains vector's order (``sim.controller.Gains.vector``), and each gain's index
+GAIN_NAMES = (
+    "k_x", "a_x", "v_x", "kv_x", "k_z", "a_z", "v_z", "kv_z", "k_psi", "a_psi", "v_psi",
+    "kv_psi", "lead_s", "pivot_m", "swing_deg", "z_first", "steer", "lateral", "side",
+    "side_u", "min_thrust_N", "min_tail_N",
+)  # fmt: skip
+G_K_X, G_A_X, G_V_X, G_KV_X = 0, 1, 2, 3
+G_K_Z, G_A_Z, G_V_Z, G_KV_Z = 4, 5, 6, 7
+G_K_PSI, G_A_PSI, G_V_PSI, G_KV_PSI = 8, 9, 10, 11
+G_LEAD, G_PIVOT, G_SWING, G_Z_FIRST = 12, 13, 14, 15
+G_STEER, G_LATERAL, G_SIDE, G_SIDE_U = 16, 17, 18, 19
+G_MIN_T, G_MIN_TAIL = 20, 21
+
+_DEG = math.pi / 180.0  # as math.radians
+_DEG15 = math.radians(15.0)
+_DEG20 = math.radians(20.0)
+_LO, _MID, _HI = float(STICK_MIN_US), float(STICK_CENTRE_US), float(STICK_MAX_US)
+
+
+@njit(cache=True)
+def _sat(x: float, limit: float) -> float:
+    return max(-limit, min(limit, x))
+
+
+@njit(cache=True)
+def target_speed(e: float, v: float, k: float, a: float, cap: float, lead_s: float) -> float:
+    """sign(e) min(k |e|, √(2 a |e|), cap) of the error led by the speed v, e − v lead_s."""
+    e_led = e - v * lead_s
+    mag = min(k * abs(e_led), math.sqrt(2.0 * a * abs(e_led)), cap)
+    return math.copysign(mag, e_led)
+
+
+@njit(cache=True)
+def law(
+    g: np.ndarray,
+    C: np.ndarray,
+    u: float,
+    w: float,
+    r: float,
+    tilt: float,
+    err: np.ndarray,
+    last_mu: float,
+) -> tuple[float, float, float, float]:
+    """One decision: (T_M N, μ rad, T_T N, the μ to hold when the thrust is too small)
+    for body speeds u, w (m/s), r (rad/s), actual tilt (rad) and the task error ``err``
+    (the 8 ``TaskError`` fields), ``last_mu`` the previous decision's."""
+    dx, dy, dz, dpsi = err[0], err[1], err[2], err[3]
+    box_u, box_w, box_r = err[4] + u, err[6] + w, err[7] + r
+    ex = dx + g[G_PIVOT] * (math.cos(dpsi) - 1.0)
+    ey = dy + g[G_PIVOT] * math.sin(dpsi)
+    # the lateral error in the box's frame can be flown only while the heading is off
+    # the box's: moving s forward changes it by s sin(dpsi), so ask for -lateral by sin(dpsi)
+    by = -math.sin(dpsi) * ex + math.cos(dpsi) * ey
+    ex -= g[G_LATERAL] * by * math.sin(dpsi)
+    psi_e = dpsi
+    if box_u == 0.0 and box_w == 0.0 and box_r == 0.0:
+        # a still box off to the side: the nose (the stern, backing up) steered towards
+        # it on a long way there, and a heading held off by side by (the lateral term
+        # then flies it off) once aligned
+        if abs(dpsi) < _DEG20 and abs(ex) > 0.6:
+            psi_e += _sat(g[G_STEER] * math.atan(ey / ex), _DEG15)
+        if abs(dpsi) < _DEG20:
+            psi_e += _sat(g[G_SIDE] * by, _DEG15)
+            ex += g[G_SIDE_U] * abs(by)
+    lead = g[G_LEAD]
+    u_d = box_u + target_speed(ex, u - box_u, g[G_K_X], g[G_A_X], g[G_V_X], lead)
+    w_d = box_w + target_speed(dz, w - box_w, g[G_K_Z], g[G_A_Z], g[G_V_Z], lead)
+    r_d = box_r + target_speed(psi_e, r - box_r, g[G_K_PSI], g[G_A_PSI], g[G_V_PSI], lead)
+    c_u, c_w, c_r, x_T, mu_min, mu_max, T_max = C[0], C[1], C[2], C[3], C[4], C[5], C[6]
+    F_x = c_u * abs(u_d) * u_d + g[G_KV_X] * (u_d - u)
+    F_up = -(c_w * abs(w_d) * w_d + g[G_KV_Z] * (w_d - w))
+    N_z = c_r * r_d + g[G_KV_PSI] * (r_d - r)
+    # (T_M, mu) giving (F_x, F_up) within the tilt range; beyond the end stops the
+    # vertical axis if the vertical error outweighs the forward one, else the forward
+    up_first = abs(dz) / 0.4 * g[G_Z_FIRST] > abs(ex) / 0.5
+    T = math.hypot(F_x, F_up)
+    if T < g[G_MIN_T]:
+        T_M, mu = 0.0, last_mu
+    else:
+        mu = math.atan2(F_up, F_x)
+        if mu > mu_max or mu < mu_min:
+            mu = mu_min if up_first else mu_max
+            T = abs(F_up) / abs(math.sin(mu)) if up_first else abs(F_x) / abs(math.cos(mu))
+        last_mu = mu
+        T_M = min(T, T_max)
+    if abs(mu - tilt) > g[G_SWING] * _DEG:
+        T_M = 0.0  # throttle cut while the ducts swing round
+    T_T = N_z / x_T
+    if abs(T_T) < g[G_MIN_TAIL]:
+        T_T = 0.0
+    return T_M, mu, T_T, last_mu
+
+
+@njit(cache=True)
+def _interp(x: float, xs: np.ndarray, ys: np.ndarray) -> float:
+    """``sim.thrusters._interp``: linear in a table, i = bisect_right(xs, x) within [1, n−1]."""
+    i = 0
+    while i < xs.shape[0] and xs[i] <= x:
+        i += 1
+    i = min(max(i, 1), xs.shape[0] - 1)
+    return ys[i - 1] + (x - xs[i - 1]) / (xs[i] - xs[i - 1]) * (ys[i] - ys[i - 1])
+
+
+@njit(cache=True)
+def to_sticks(
+    T_M: float,
+    mu: float,
+    T_T: float,
+    C: np.ndarray,
+    main_us: np.ndarray,
+    main_N: np.ndarray,
+    tail_us: np.ndarray,
+    tail_N: np.ndarray,
+) -> tuple[float, float, float]:
+    """``sim.thrusters.command_to_sticks`` rounded to whole µs (half to even, as ``round``)."""
+    mu_min, mu_max, T_max, lo, hi = C[4], C[5], C[6], C[7], C[8]
+    T = min(max(T_M, 0.0), T_max)
+    main = _HI
+    if T <= 0.0:
+        main = _LO
+    else:
+        for i in range(1, main_us.shape[0]):
+            if main_N[i] >= T and main_N[i] > main_N[i - 1]:
+                frac = (T - main_N[i - 1]) / (main_N[i] - main_N[i - 1])
+                main = main_us[i - 1] + frac * (main_us[i] - main_us[i - 1])
+                break
+    m = min(max(mu, mu_min), mu_max)
+    if m >= 0.0:
+        tilt = _MID + m / mu_max * (_HI - _MID)
+    else:
+        tilt = _MID - m / mu_min * (_MID - _LO)
+    T = min(max(T_T, lo), hi)
+    tail = _MID
+    if T != 0.0:
+        centre = 0
+        while tail_us[centre] != _MID:
+            centre += 1
+        step = -1 if T > 0.0 else 1
+        i = centre
+        tail = tail_us[i]
+        while 0 <= i + step < tail_us.shape[0]:
+            j = i + step
+            a, b = tail_N[i], tail_N[j]
+            if (b - T) * (a - T) <= 0.0 and a != b:
+                tail = tail_us[i] + (T - a) / (b - a) * (tail_us[j] - tail_us[i])
+                break
+            i = j
+            tail = tail_us[i]
+    return np.rint(main), np.rint(tilt), np.rint(tail)
+
+
+@njit(cache=True)
+def held_command(
+    main: float,
+    tilt: float,
+    tail: float,
+    C: np.ndarray,
+    main_us: np.ndarray,
+    main_N: np.ndarray,
+    tail_us: np.ndarray,
+    tail_N: np.ndarray,
+) -> tuple[float, float, float]:
+    """``sticks_to_command`` of sticks (µs) saturated as ``Airship._held``: (T_M, μ, T_T)."""
+    mu_min, mu_max, T_max, lo, hi = C[4], C[5], C[6], C[7], C[8]
+    x = min(max(main, _LO), _HI)
+    T_M = _interp(x, main_us, main_N)
+    x = min(max(tilt, _LO), _HI)
+    if x >= _MID:
+        mu = (x - _MID) / (_HI - _MID) * mu_max
+    else:
+        mu = (_MID - x) / (_MID - _LO) * mu_min
+    x = min(max(tail, _LO), _HI)
+    T_T = _interp(x, tail_us, tail_N)
+    return (
+        min(max(T_M, 0.0), T_max),
+        min(max(mu, mu_min), mu_max),
+        min(max(T_T, lo), hi),
+    )
+
+
+@njit(cache=True)
+def fly_kernel(
+    g: np.ndarray,
+    C: np.ndarray,
+    main_us: np.ndarray,
+    main_N: np.ndarray,
+    tail_us: np.ndarray,
+    tail_N: np.ndarray,
+    P: np.ndarray,
+    dt: float,
+    block: int,
+    s0: np.ndarray,
+    err0: np.ndarray,
+    steps_left: int,
+    task_args: tuple[Any, ...],
+    term_columns: np.ndarray,
+    term_weights: np.ndarray,
+    states: np.ndarray,
+    errors: np.ndarray,
+    legs: np.ndarray,
+    terms: np.ndarray,
+    sticks: np.ndarray,
+) -> tuple[int, int, int, int, int, int]:
+    """A whole flight from the 15-state ``s0`` (t = 0, after no steps) and its task error
+    ``err0``: a decision every ``block`` steps of ``dt`` (``law``, its sticks held) for
+    up to ``steps_left`` steps or until the task ends it (``update_block``).
+
+    ``task_args``: ``update_block``'s task arguments (t0, duration, kind, axis, value,
+    speed on/off, start, poses, leg 0, legs_to_go, reach_tol, hangar). Writes the state
+    rows (steps + 1, 16) into ``states`` (row 0 the start), each step's ``errors``,
+    ``legs`` (legs_to_go) and reward ``terms``, each decision's ``sticks`` (µs).
+    Returns (steps, decisions, leg, first step inside the final box or −1, whether the
+    last is, first step out of the hangar or −1).
+    """
+    t0, duration, kind, axis, value, on_off, start, poses, leg, to_go, tol, hall = task_args
+    s = s0.copy()
+    esc = np.array([0.0, 0.0, 0.0])  # the tail ESC, as Airship.reset
+    states[0, 0] = 0.0
+    states[0, 1:] = s
+    err = err0.copy()
+    last_mu = 0.0
+    steps, decisions = 0, 0
+    first_reached, reached, first_out = -1, 0, -1
+    finished = False
+    while steps_left > 0 and not finished:
+        T_M, mu, T_T, last_mu = law(g, C, s[6], s[8], s[11], s[13], err, last_mu)
+        main, tilt, tail = to_sticks(T_M, mu, T_T, C, main_us, main_N, tail_us, tail_N)
+        sticks[decisions, 0], sticks[decisions, 1], sticks[decisions, 2] = main, tilt, tail
+        decisions += 1
+        TM, MU, TT = held_command(main, tilt, tail, C, main_us, main_N, tail_us, tail_N)
+        n = min(block, steps_left)
+        rows = states[steps + 1 : steps + 1 + n]
+        _advance(s, P, dt, steps, n, TM, MU, TT, esc, rows[:, 1:])
+        for i in range(n):
+            rows[i, 0] = (steps + 1 + i) * dt
+        m, leg, fr, reached, fo = update_block(
+            rows, t0, duration, kind, axis, value, on_off, start, poses, leg, to_go, tol,
+            hall, term_columns, term_weights, errors[steps : steps + n], legs[steps : steps + n],
+            terms[steps : steps + n],
+        )  # fmt: skip
+        if fr >= 0 and first_reached < 0:
+            first_reached = steps + fr
+        if fo >= 0 and first_out < 0:
+            first_out = steps + fo
+        finished = rows[m - 1, 0] - t0 >= duration - 1e-9 or first_out >= 0
+        s = rows[m - 1, 1:].copy()
+        err = errors[steps + m - 1].copy()
+        steps += m
+        steps_left -= m
+    return steps, decisions, leg, first_reached, reached, first_out
