@@ -37,11 +37,11 @@ from typing import Any, Protocol
 import numpy as np
 
 from sim.airship import Command
-from sim.controller_kernel import GAIN_NAMES, fly_kernel, law
+from sim.controller_kernel import GAIN_NAMES, fly_kernel, law, next_step
 from sim.flight_data import TERM_COLUMNS, TERM_WEIGHTS, AirshipState, TaskError
 from sim.flight_step import FlightStepper
 from sim.params import AirshipParams
-from sim.tasks import Task
+from sim.tasks import TargetPose, Task, _apply_leg, wrap_angle
 from sim.thrusters import command_to_sticks
 
 #: s, the controller decides every 0.2 s, the learner's decision period
@@ -93,6 +93,7 @@ class Gains:
     side_u: float = 0.0
     min_thrust_N: float = 0.01
     min_tail_N: float = 0.004
+    ahead: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -193,7 +194,9 @@ class FeedbackController:
     pulse widths, whole µs; ``decisions`` counts the decisions so far.
     """
 
-    def __init__(self, gains: Gains, params: AirshipParams | None = None) -> None:
+    def __init__(
+        self, gains: Gains, params: AirshipParams | None = None, task: Task | None = None
+    ) -> None:
         self.gains = gains
         self.params = params if params is not None else AirshipParams()
         self.decisions = 0
@@ -202,6 +205,14 @@ class FeedbackController:
         self._last_mu = 0.0
         self._g = gains.vector()
         self._C = airship_vector(self.params)
+        #: a mission's legs, for the way to its next box (``ahead``); its boxes (legs, 4)
+        #: from the first decision's, and the leg flown
+        self._legs = (
+            task.spec["legs"] if task is not None and task.spec["kind"] == "mission" else None
+        )
+        self._poses: np.ndarray | None = None
+        self._leg = 0
+        self._step = np.zeros(4)
 
     def sticks(self, t: float, state: AirshipState, error: TaskError) -> Sticks:
         """The pulse widths (µs) at sim time ``t`` (s); a new decision every period."""
@@ -217,10 +228,44 @@ class FeedbackController:
         """The actuator command for ``state`` against the box (the module docstring;
         ``sim.controller_kernel.law``)."""
         e = np.array([err.dx, err.dy, err.dz, err.dpsi, err.du, err.dv, err.dw, err.dr])
+        self._next_step(state, err)
         T_M, mu, T_T, self._last_mu = law(
-            self._g, self._C, state.u, state.w, state.r, state.tilt, e, self._last_mu
+            self._g, self._C, state.u, state.w, state.r, state.tilt, e, self._step, self._last_mu
         )
         return Command(thrust_main=T_M, tilt=mu, thrust_tail=T_T)
+
+    def _next_step(self, state: AirshipState, err: TaskError) -> None:
+        """``_step``: a mission's next box less the current one (``next_step``), the
+        current box the first of the legs from the one flown whose pose is the box
+        that ``err`` is taken to (within 1 µm, 1 µrad); 0 for any other task. The
+        boxes: the first decision's box is the first leg's, each later one the
+        previous one moved by its leg (as ``TaskRun``)."""
+        if self._legs is None:
+            return
+        c, s = math.cos(state.psi), math.sin(state.psi)
+        here = np.array(
+            [
+                state.x + c * err.dx - s * err.dy,
+                state.y + s * err.dx + c * err.dy,
+                state.z + err.dz,
+                wrap_angle(state.psi + err.dpsi),
+            ]
+        )
+        if self._poses is None:
+            box = TargetPose(*here.tolist())
+            boxes = [here.tolist()]
+            for leg in self._legs[1:]:
+                box = _apply_leg(box, leg)
+                boxes.append([box.x, box.y, box.z, box.psi])
+            self._poses = np.array(boxes, dtype=np.float64)
+        for k in range(self._leg, self._poses.shape[0]):
+            d = np.abs(self._poses[k] - here)
+            d[3] = abs(wrap_angle(float(self._poses[k, 3] - here[3])))
+            if float(d.max()) < 1e-6:
+                self._leg = k
+                next_step(state.psi, self._poses, k, self._step)
+                return
+        self._step[:] = 0.0  # not one of the mission's boxes: no way ahead
 
 
 @dataclass(frozen=True)

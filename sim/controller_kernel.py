@@ -24,25 +24,28 @@ import numpy as np
 from numba import njit
 
 from sim.airship import _advance
+from sim.flight_data import REACH_TOL
 from sim.rc import STICK_CENTRE_US, STICK_MAX_US, STICK_MIN_US
-from sim.tasks_kernel import update_block
+from sim.tasks_kernel import KIND_MISSION, _wrap, update_block
 
 #: the gains vector's order (``sim.controller.Gains.vector``), and each gain's index
 GAIN_NAMES = (
     "k_x", "a_x", "v_x", "kv_x", "k_z", "a_z", "v_z", "kv_z", "k_psi", "a_psi", "v_psi",
     "kv_psi", "lead_s", "pivot_m", "swing_deg", "z_first", "steer", "lateral", "side",
-    "side_u", "min_thrust_N", "min_tail_N",
+    "side_u", "min_thrust_N", "min_tail_N", "ahead",
 )  # fmt: skip
 G_K_X, G_A_X, G_V_X, G_KV_X = 0, 1, 2, 3
 G_K_Z, G_A_Z, G_V_Z, G_KV_Z = 4, 5, 6, 7
 G_K_PSI, G_A_PSI, G_V_PSI, G_KV_PSI = 8, 9, 10, 11
 G_LEAD, G_PIVOT, G_SWING, G_Z_FIRST = 12, 13, 14, 15
 G_STEER, G_LATERAL, G_SIDE, G_SIDE_U = 16, 17, 18, 19
-G_MIN_T, G_MIN_TAIL = 20, 21
+G_MIN_T, G_MIN_TAIL, G_AHEAD = 20, 21, 22
 
 _DEG = math.pi / 180.0  # as math.radians
 _DEG15 = math.radians(15.0)
 _DEG20 = math.radians(20.0)
+#: the aim point's furthest offset from the box (m, m, m, rad), 0.8 of ``REACH_TOL``
+_AIM_X, _AIM_Y, _AIM_Z, _AIM_PSI = (0.8 * tol for tol in REACH_TOL)
 _LO, _MID, _HI = float(STICK_MIN_US), float(STICK_CENTRE_US), float(STICK_MAX_US)
 
 
@@ -68,12 +71,21 @@ def law(
     r: float,
     tilt: float,
     err: np.ndarray,
+    step: np.ndarray,
     last_mu: float,
 ) -> tuple[float, float, float, float]:
     """One decision: (T_M N, μ rad, T_T N, the μ to hold when the thrust is too small)
-    for body speeds u, w (m/s), r (rad/s), actual tilt (rad) and the task error ``err``
-    (the 8 ``TaskError`` fields), ``last_mu`` the previous decision's."""
-    dx, dy, dz, dpsi = err[0], err[1], err[2], err[3]
+    for body speeds u, w (m/s), r (rad/s), actual tilt (rad), the task error ``err``
+    (the 8 ``TaskError`` fields) and ``step``, a mission's next box less the current
+    one (dx, dy, dz, dψ, heading frame; 0 for the last box and every other task),
+    ``last_mu`` the previous decision's. The errors are taken to a point ``ahead`` of
+    the way to the next box, within 0.8 of the box's tolerances (so the box is still
+    entered)."""
+    a = g[G_AHEAD]
+    dx = err[0] + _sat(a * step[0], _AIM_X)
+    dy = err[1] + _sat(a * step[1], _AIM_Y)
+    dz = err[2] + _sat(a * step[2], _AIM_Z)
+    dpsi = err[3] + _sat(a * step[3], _AIM_PSI)
     box_u, box_w, box_r = err[4] + u, err[6] + w, err[7] + r
     ex = dx + g[G_PIVOT] * (math.cos(dpsi) - 1.0)
     ey = dy + g[G_PIVOT] * math.sin(dpsi)
@@ -118,6 +130,22 @@ def law(
     if abs(T_T) < g[G_MIN_TAIL]:
         T_T = 0.0
     return T_M, mu, T_T, last_mu
+
+
+@njit(cache=True)
+def next_step(psi: float, poses: np.ndarray, leg: int, out: np.ndarray) -> None:
+    """Into ``out`` (4,): box ``leg + 1`` of ``poses`` (legs, 4: north, east, down, ψ)
+    less box ``leg``, in the heading frame of ψ (rad) (dx, dy, dz m, dψ rad wrapped);
+    zeros for the last box."""
+    if leg + 1 >= poses.shape[0]:
+        out[:] = 0.0
+        return
+    dn, de = poses[leg + 1, 0] - poses[leg, 0], poses[leg + 1, 1] - poses[leg, 1]
+    c, s = math.cos(psi), math.sin(psi)
+    out[0] = c * dn + s * de
+    out[1] = -s * dn + c * de
+    out[2] = poses[leg + 1, 2] - poses[leg, 2]
+    out[3] = _wrap(poses[leg + 1, 3] - poses[leg, 3])
 
 
 @njit(cache=True)
@@ -247,12 +275,15 @@ def fly_kernel(
     states[0, 0] = 0.0
     states[0, 1:] = s
     err = err0.copy()
+    step = np.zeros(4)
     last_mu = 0.0
     steps, decisions = 0, 0
     first_reached, reached, first_out = -1, 0, -1
     finished = False
     while steps_left > 0 and not finished:
-        T_M, mu, T_T, last_mu = law(g, C, s[6], s[8], s[11], s[13], err, last_mu)
+        if kind == KIND_MISSION:
+            next_step(s[5], poses, leg, step)
+        T_M, mu, T_T, last_mu = law(g, C, s[6], s[8], s[11], s[13], err, step, last_mu)
         main, tilt, tail = to_sticks(T_M, mu, T_T, C, main_us, main_N, tail_us, tail_N)
         sticks[decisions, 0], sticks[decisions, 1], sticks[decisions, 2] = main, tilt, tail
         decisions += 1

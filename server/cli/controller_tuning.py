@@ -56,6 +56,12 @@ SEARCH = {
         "lateral",
         "k_x",
         "kv_x",
+        "a_x",
+        "v_x",
+        "side",
+        "side_u",
+        "min_tail_N",
+        "min_thrust_N",
     ),
     "mission": (
         "k_x",
@@ -75,6 +81,7 @@ SEARCH = {
         "lateral",
         "swing_deg",
         "z_first",
+        "ahead",
     ),
     "speed": (
         "k_x",
@@ -159,15 +166,19 @@ def tune(
     seed: int = 0,
     start: Gains | None = None,
     progress: Callable[[int, float], None] | None = None,
+    popsize: int = POPSIZE,
 ) -> TuneResult:
     """CMA-ES over ``SEARCH[family]`` for ``flights`` flights (the first is the start,
-    ``start`` or the hand gains); deterministic for a seed."""
+    ``start`` or the hand gains), ``popsize`` flights a generation; deterministic for a
+    seed."""
     import cma  # the [tune] extra
 
     if family not in SEARCH:
         raise ValueError(f"family {family!r} is not tuned; tuned: {', '.join(SEARCH)}")
-    if flights < 1 + POPSIZE:
-        raise ValueError(f"flights must be >= {1 + POPSIZE} (the start and one generation)")
+    if popsize < 2:
+        raise ValueError(f"popsize must be >= 2, got {popsize}")
+    if flights < 1 + popsize:
+        raise ValueError(f"flights must be >= {1 + popsize} (the start and one generation)")
     wall = time.perf_counter()
     task_id, names = TUNED_ON[family], SEARCH[family]
     base = start if start is not None else hand_gains()
@@ -179,8 +190,8 @@ def tune(
     best_score, best_return, _ = score(task_id, base)
     start_return, best = best_return, base
     done = 1
-    es = cma.CMAEvolutionStrategy(x0, SIGMA0, {"popsize": POPSIZE, "seed": seed + 1, "verbose": -9})
-    while done + POPSIZE <= flights:
+    es = cma.CMAEvolutionStrategy(x0, SIGMA0, {"popsize": popsize, "seed": seed + 1, "verbose": -9})
+    while done + popsize <= flights:
         xs = es.ask()
         costs = []
         for x in xs:
@@ -190,7 +201,7 @@ def tune(
             if s > best_score:
                 best_score, best_return, best = s, ret, g
         es.tell(xs, costs)
-        done += POPSIZE
+        done += popsize
         if progress is not None:
             progress(done, best_return)
     return TuneResult(
@@ -210,6 +221,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--flights", type=int, default=64, help="flights per family")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--popsize", type=int, default=POPSIZE, help="flights a generation")
     parser.add_argument("--family", choices=tuple(SEARCH), action="append")
     parser.add_argument("--out", type=Path, default=GAINS_FILE)
     parser.add_argument(
@@ -228,7 +240,9 @@ def main(argv: list[str] | None = None) -> int:
         start = None if before is None else Gains.from_dict(before["gains"])
         if start is None and name == "mission":
             start = composed_start(table["families"])
-        result = tune(name, args.flights, args.seed, start=start, progress=progress)
+        result = tune(
+            name, args.flights, args.seed, start=start, progress=progress, popsize=args.popsize
+        )
         entry = result.as_entry()
         if before is not None:  # the rounds so far, each (seed, flights, wall s)
             rounds = before.get("rounds", [[before["seed"], before["flights"], before["wall_s"]]])

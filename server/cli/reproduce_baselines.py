@@ -171,7 +171,9 @@ BASELINES: dict[str, Callable[[Context, str], Curve]] = {
     "learner": fixed_policy(lambda ctx, task: LearnerPolicy(ctx.learner)),
     "learner-practice": _practice,
     "controller": fixed_policy(
-        lambda ctx, task: StickPathPolicy(lambda: FeedbackController(family_gains(family(task))))
+        lambda ctx, task: StickPathPolicy(
+            lambda: FeedbackController(family_gains(family(task)), task=task)
+        )
     ),
 }
 #: how each policy is drawn: matplotlib format

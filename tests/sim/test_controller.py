@@ -156,6 +156,7 @@ FLOOR = {"v_z": 2.0, "k_z": 5.0, "a_z": 2.0, "lead_s": 0.0, "kv_z": 0.5}
     ("task", "gains"),
     [
         ("mission-3d", {}),
+        ("mission-3d", {"ahead": 0.08}),
         ("speed-r+0.10", {}),
         ({"kind": "waypoint", "z": -0.3}, FLOOR),
     ],
@@ -172,7 +173,7 @@ def test_the_compiled_flight_is_the_step_by_step_flight(task: str | dict, gains:
         """The controller behind a policy that is not a FeedbackController."""
 
         def __init__(self) -> None:
-            self.inner = FeedbackController(g)
+            self.inner = FeedbackController(g, task=t)
 
         @property
         def decisions(self) -> int:

@@ -32,7 +32,7 @@ class ControllerSource(LearnerSource):
     def __init__(self, task: Any, params: Any = None) -> None:
         from sim.controller import FeedbackController, family, family_gains
 
-        super().__init__(FeedbackController(family_gains(family(task)), params), params)
+        super().__init__(FeedbackController(family_gains(family(task)), params, task), params)
 
 
 class ControllerTakeover(TakeoverSource):
