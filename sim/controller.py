@@ -94,6 +94,7 @@ class Gains:
     min_thrust_N: float = 0.01
     min_tail_N: float = 0.004
     ahead: float = 0.0
+    carry: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -32,14 +32,14 @@ from sim.tasks_kernel import KIND_MISSION, _wrap, update_block
 GAIN_NAMES = (
     "k_x", "a_x", "v_x", "kv_x", "k_z", "a_z", "v_z", "kv_z", "k_psi", "a_psi", "v_psi",
     "kv_psi", "lead_s", "pivot_m", "swing_deg", "z_first", "steer", "lateral", "side",
-    "side_u", "min_thrust_N", "min_tail_N", "ahead",
+    "side_u", "min_thrust_N", "min_tail_N", "ahead", "carry",
 )  # fmt: skip
 G_K_X, G_A_X, G_V_X, G_KV_X = 0, 1, 2, 3
 G_K_Z, G_A_Z, G_V_Z, G_KV_Z = 4, 5, 6, 7
 G_K_PSI, G_A_PSI, G_V_PSI, G_KV_PSI = 8, 9, 10, 11
 G_LEAD, G_PIVOT, G_SWING, G_Z_FIRST = 12, 13, 14, 15
 G_STEER, G_LATERAL, G_SIDE, G_SIDE_U = 16, 17, 18, 19
-G_MIN_T, G_MIN_TAIL, G_AHEAD = 20, 21, 22
+G_MIN_T, G_MIN_TAIL, G_AHEAD, G_CARRY = 20, 21, 22, 23
 
 _DEG = math.pi / 180.0  # as math.radians
 _DEG15 = math.radians(15.0)
@@ -107,6 +107,16 @@ def law(
     u_d = box_u + target_speed(ex, u - box_u, g[G_K_X], g[G_A_X], g[G_V_X], lead)
     w_d = box_w + target_speed(dz, w - box_w, g[G_K_Z], g[G_A_Z], g[G_V_Z], lead)
     r_d = box_r + target_speed(psi_e, r - box_r, g[G_K_PSI], g[G_A_PSI], g[G_V_PSI], lead)
+    b = g[G_CARRY]
+    if b > 0.0:
+        # through a mission's box at a speed towards the next one: carry × the way
+        # there (1/s), at most the target speed from 0.8 of the box's tolerance, so
+        # the speed loop's equilibrium lies inside the box
+        u_d += _sat(b * step[0], target_speed(_AIM_X, 0.0, g[G_K_X], g[G_A_X], g[G_V_X], 0.0))
+        w_d += _sat(b * step[2], target_speed(_AIM_Z, 0.0, g[G_K_Z], g[G_A_Z], g[G_V_Z], 0.0))
+        r_d += _sat(
+            b * step[3], target_speed(_AIM_PSI, 0.0, g[G_K_PSI], g[G_A_PSI], g[G_V_PSI], 0.0)
+        )
     c_u, c_w, c_r, x_T, mu_min, mu_max, T_max = C[0], C[1], C[2], C[3], C[4], C[5], C[6]
     F_x = c_u * abs(u_d) * u_d + g[G_KV_X] * (u_d - u)
     F_up = -(c_w * abs(w_d) * w_d + g[G_KV_Z] * (w_d - w))

@@ -31,8 +31,9 @@ from typing import Any
 
 import numpy as np
 
-from sim import make_task
+from sim import CATALOGUE, make_task
 from sim.controller import Gains, fly, hand_gains
+from sim.controller import family as controller_family
 
 #: the catalogue task each family is tuned on (the issue's reference tasks)
 TUNED_ON = {
@@ -82,6 +83,7 @@ SEARCH = {
         "swing_deg",
         "z_first",
         "ahead",
+        "carry",
     ),
     "speed": (
         "k_x",
@@ -123,20 +125,30 @@ def composed_start(table: dict[str, Any]) -> Gains | None:
     return Gains.from_dict(values)
 
 
-def score(task_id: str, gains: Gains) -> tuple[float, float, int]:
+def score(task_id: str, gains: Gains, checks: tuple[str, ...] = ()) -> tuple[float, float, int]:
     """(score, whole-task return, legs done) of one flight: the return less
-    ``INCOMPLETE_PENALTY`` per leg not done (a waypoint has one leg: its box at the end)."""
+    ``INCOMPLETE_PENALTY`` per leg not done (a waypoint has one leg: its box at the end),
+    and less it again for each of the ``checks`` tasks not ending in its box."""
     task = make_task(task_id)
     flight = fly(task, gains)
     legs = len(task.spec["legs"]) if task.spec["kind"] == "mission" else 1
     done = legs if flight.reached else min(flight.legs_done, legs - 1)
-    return flight.return_ - INCOMPLETE_PENALTY * (legs - done), flight.return_, done
+    missed = sum(not fly(make_task(c), gains).reached for c in checks)
+    return flight.return_ - INCOMPLETE_PENALTY * (legs - done + missed), flight.return_, done
+
+
+def family_checks(family: str) -> tuple[str, ...]:
+    """The catalogue tasks of ``family`` other than the one it is tuned on."""
+    return tuple(
+        tid for tid, task in CATALOGUE.items() if controller_family(task) == family
+        and tid != TUNED_ON[family]
+    )  # fmt: skip
 
 
 @dataclass
 class TuneResult:
     """One family's search: the best gains, their score and return, the start's,
-    the flights flown and the wall time (s)."""
+    the flights flown (each gain set's flight and its ``checks``') and the wall time (s)."""
 
     family: str
     task: str
@@ -147,9 +159,10 @@ class TuneResult:
     start_return: float
     flights: int
     wall_s: float
+    checks: tuple[str, ...] = ()
 
     def as_entry(self) -> dict[str, Any]:
-        return {
+        entry = {
             "gains": self.gains.as_dict(),
             "tuned_on": self.task,
             "seed": self.seed,
@@ -158,6 +171,9 @@ class TuneResult:
             "start_return": self.start_return,
             "wall_s": round(self.wall_s, 1),
         }
+        if self.checks:
+            entry["checks"] = list(self.checks)
+        return entry
 
 
 def tune(
@@ -167,10 +183,11 @@ def tune(
     start: Gains | None = None,
     progress: Callable[[int, float], None] | None = None,
     popsize: int = POPSIZE,
+    checks: tuple[str, ...] = (),
 ) -> TuneResult:
     """CMA-ES over ``SEARCH[family]`` for ``flights`` flights (the first is the start,
-    ``start`` or the hand gains), ``popsize`` flights a generation; deterministic for a
-    seed."""
+    ``start`` or the hand gains), ``popsize`` flights a generation, each gain set also
+    flying the ``checks`` tasks (:func:`score`); deterministic for a seed."""
     import cma  # the [tune] extra
 
     if family not in SEARCH:
@@ -187,7 +204,7 @@ def tune(
     def gains_of(x: np.ndarray) -> Gains:
         return replace(base, **{n: float(math.exp(v)) for n, v in zip(names, x, strict=True)})
 
-    best_score, best_return, _ = score(task_id, base)
+    best_score, best_return, _ = score(task_id, base, checks)
     start_return, best = best_return, base
     done = 1
     es = cma.CMAEvolutionStrategy(x0, SIGMA0, {"popsize": popsize, "seed": seed + 1, "verbose": -9})
@@ -196,7 +213,7 @@ def tune(
         costs = []
         for x in xs:
             g = gains_of(np.asarray(x))
-            s, ret, _ = score(task_id, g)
+            s, ret, _ = score(task_id, g, checks)
             costs.append(-s)
             if s > best_score:
                 best_score, best_return, best = s, ret, g
@@ -212,8 +229,9 @@ def tune(
         best_score,
         best_return,
         start_return,
-        done,
+        done * (1 + len(checks)),
         time.perf_counter() - wall,
+        checks,
     )
 
 
@@ -222,6 +240,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--flights", type=int, default=64, help="flights per family")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--popsize", type=int, default=POPSIZE, help="flights a generation")
+    parser.add_argument(
+        "--checks",
+        action="store_true",
+        help="each gain set must also end in the box of the family's other catalogue tasks",
+    )
     parser.add_argument("--family", choices=tuple(SEARCH), action="append")
     parser.add_argument("--out", type=Path, default=GAINS_FILE)
     parser.add_argument(
@@ -240,9 +263,8 @@ def main(argv: list[str] | None = None) -> int:
         start = None if before is None else Gains.from_dict(before["gains"])
         if start is None and name == "mission":
             start = composed_start(table["families"])
-        result = tune(
-            name, args.flights, args.seed, start=start, progress=progress, popsize=args.popsize
-        )
+        checks = family_checks(name) if args.checks else ()
+        result = tune(name, args.flights, args.seed, start, progress, args.popsize, checks)
         entry = result.as_entry()
         if before is not None:  # the rounds so far, each (seed, flights, wall s)
             rounds = before.get("rounds", [[before["seed"], before["flights"], before["wall_s"]]])

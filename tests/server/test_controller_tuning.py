@@ -1,14 +1,15 @@
-"""The controller's tuning script (server/controller_tuning.py): seeded, reproducible, and
+"""The controller's tuning script (server/cli/controller_tuning.py): seeded, reproducible, and
 it keeps the best flight it saw."""
 
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
-from server.cli.controller_tuning import POPSIZE, main, score, tune
+from server.cli.controller_tuning import POPSIZE, family_checks, main, score, tune
 from sim.controller import Gains, hand_gains
 
 
@@ -45,3 +46,15 @@ def test_bad_requests_are_refused() -> None:
         tune("waypoint-q", 20)
     with pytest.raises(ValueError, match="flights must be"):
         tune("waypoint-z", POPSIZE)
+
+
+def test_the_checks_cost_a_leg_each_for_a_box_not_reached() -> None:
+    # the family's other catalogue tasks, each required to end in its box
+    psi = ("waypoint-psi+45", "waypoint-psi+90", "waypoint-psi-90")
+    assert family_checks("waypoint-psi") == psi
+    assert family_checks("mission") == ()
+    no_yaw = replace(hand_gains(), v_psi=0.0)  # asks for no yaw rate: never turns
+    plain, ret, legs = score("waypoint-z-1.0", no_yaw)
+    checked, ret_checked, _ = score("waypoint-z-1.0", no_yaw, ("waypoint-psi+90",))
+    assert legs == 1 and ret_checked == ret
+    assert checked == pytest.approx(plain - 1000.0)
