@@ -44,7 +44,8 @@ G_MIN_T, G_MIN_TAIL, G_AHEAD, G_CARRY = 20, 21, 22, 23
 _DEG = math.pi / 180.0  # as math.radians
 _DEG15 = math.radians(15.0)
 _DEG20 = math.radians(20.0)
-#: the aim point's furthest offset from the box (m, m, m, rad), 0.8 of ``REACH_TOL``
+#: the box's tolerances (m, m, m, rad), and the aim point's furthest offset, 0.8 of them
+_TOL_X, _TOL_Y, _TOL_Z, _TOL_PSI = REACH_TOL
 _AIM_X, _AIM_Y, _AIM_Z, _AIM_PSI = (0.8 * tol for tol in REACH_TOL)
 _LO, _MID, _HI = float(STICK_MIN_US), float(STICK_CENTRE_US), float(STICK_MAX_US)
 
@@ -79,9 +80,18 @@ def law(
     (the 8 ``TaskError`` fields) and ``step``, a mission's next box less the current
     one (dx, dy, dz, dψ, heading frame; 0 for the last box and every other task),
     ``last_mu`` the previous decision's. The errors are taken to a point ``ahead`` of
-    the way to the next box, within 0.8 of the box's tolerances (so the box is still
-    entered)."""
-    a = g[G_AHEAD]
+    the way to the next box (within 0.8 of the box's tolerances) and the target speeds
+    carry on towards it (``carry``), while an axis the next box does not move is
+    still outside the box: once it is in, every axis flies into the box."""
+    # only while the box is still to be entered on an axis the next box does not
+    # move (that axis decides the entry): then every axis flies into the box
+    deciding = (
+        (step[0] == 0.0 and abs(err[0]) > _TOL_X)
+        or (step[1] == 0.0 and abs(err[1]) > _TOL_Y)
+        or (step[2] == 0.0 and abs(err[2]) > _TOL_Z)
+        or (step[3] == 0.0 and abs(err[3]) > _TOL_PSI)
+    )
+    a = g[G_AHEAD] if deciding else 0.0
     dx = err[0] + _sat(a * step[0], _AIM_X)
     dy = err[1] + _sat(a * step[1], _AIM_Y)
     dz = err[2] + _sat(a * step[2], _AIM_Z)
@@ -107,7 +117,7 @@ def law(
     u_d = box_u + target_speed(ex, u - box_u, g[G_K_X], g[G_A_X], g[G_V_X], lead)
     w_d = box_w + target_speed(dz, w - box_w, g[G_K_Z], g[G_A_Z], g[G_V_Z], lead)
     r_d = box_r + target_speed(psi_e, r - box_r, g[G_K_PSI], g[G_A_PSI], g[G_V_PSI], lead)
-    b = g[G_CARRY]
+    b = g[G_CARRY] if deciding else 0.0
     if b > 0.0:
         # through a mission's box at a speed towards the next one: carry × the way
         # there (1/s), at most the target speed from 0.8 of the box's tolerance, so

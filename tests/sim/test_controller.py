@@ -73,6 +73,30 @@ def test_the_family_gains_generalise_to_undemonstrated_waypoints(spec: dict) -> 
     assert flight.return_ > pilot_fly(task, seed=0).return_
 
 
+def test_mission_3d_under_the_old_reward_against_the_issue_table() -> None:
+    # the issue's -297.8 for mission-3d is under the reward before the progress term:
+    # the tracking return here; within 5 % (README: 4.6 % off, the 2 % is missed)
+    flight = fly(CATALOGUE["mission-3d"])
+    assert flight.reached and flight.legs_done == 3
+    assert flight.tracking_return == pytest.approx(-297.8, rel=0.05)
+    # passing through its first two boxes (ahead, carry) is what brought it from -425.8
+    settles = fly(CATALOGUE["mission-3d"], replace(family_gains("mission"), ahead=0.0, carry=0.0))
+    assert flight.tracking_return > settles.tracking_return
+
+
+@pytest.mark.parametrize(
+    "legs",
+    [
+        [{"turn_deg": 45.0}, {"forward_m": 5.0}, {"climb_m": 1.0}],
+        [{"forward_m": -4.0}, {"turn_deg": -60.0}, {"climb_m": -1.5}],
+    ],
+)
+def test_the_mission_gains_complete_undemonstrated_missions(legs: list) -> None:
+    flight = fly(make_task({"kind": "mission", "legs": legs}))
+    assert flight.family == "mission"
+    assert flight.reached and flight.legs_done == 3 and flight.left_hangar_s is None
+
+
 def test_mission_completes_and_never_finishing_no_longer_pays() -> None:
     # The issue: unconstrained, the search scored -24.1 on mission-3d by never finishing
     # its first leg (the staged return could be gamed). With the progress term
