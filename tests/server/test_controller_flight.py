@@ -102,3 +102,15 @@ def _fly_live(client_of: Any, studio: Any, clock: FakeClock, rec: Path, headless
         # the controller's recording is not a pilot demonstration: training refuses it
         r = client.post("/api/training", json={"recordings": [ctrl_rec]})
         assert r.status_code == 422 and "not a pilot" in r.json()["detail"]
+
+
+def test_the_baselines_controller_line_is_the_controller_flight() -> None:
+    # reproduce --cases baselines flies the controller through the Gymnasium env (its
+    # stick path every 0.2 s): with the task given, it flies mission-3d through its boxes
+    # (ahead, carry) as sim.controller.fly does, to the same return
+    from server.cli.reproduce_baselines import BASELINES, Context
+
+    curve = BASELINES["controller"](Context([], seed=0, quick=False), "mission-3d")
+    flight = fly(make_task("mission-3d"))
+    assert flight.reached and curve.extra["reached"]
+    assert curve.returns[0] == pytest.approx(flight.return_, rel=1e-9)
