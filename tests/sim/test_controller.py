@@ -44,12 +44,8 @@ ISSUE_TABLE = (("waypoint-x+7.0", -359.6), ("waypoint-z-1.0", -111.1), ("waypoin
 def test_the_tuned_returns_of_the_issue_table(task_id: str, issue_return: float) -> None:
     flight = fly(make_task(task_id))
     assert flight.reached
-    assert flight.return_ == pytest.approx(issue_return, rel=TABLE_REL[task_id])
+    assert flight.return_ == pytest.approx(issue_return, rel=0.02)  # the issue's 2 %
     assert flight.return_ > pilot_fly(make_task(task_id), seed=0).return_
-
-
-#: how close each return comes to the issue's (README "The tuned controller")
-TABLE_REL = {"waypoint-x+7.0": 0.02, "waypoint-z-1.0": 0.02, "waypoint-psi-45": 0.05}
 
 
 @pytest.mark.parametrize(
