@@ -44,7 +44,7 @@ from sim.controller_kernel import GAIN_NAMES, fly_kernel, law, next_step
 from sim.flight_data import TERM_COLUMNS, TERM_WEIGHTS, AirshipState, TaskError
 from sim.flight_step import FlightStepper
 from sim.params import AirshipParams
-from sim.tasks import TargetPose, Task, _apply_leg, wrap_angle
+from sim.tasks import TargetPose, Task, apply_leg, wrap_angle
 from sim.thrusters import command_to_sticks
 
 #: s, the controller decides every 0.2 s, the learner's decision period
@@ -264,7 +264,7 @@ class FeedbackController:
             box = TargetPose(*here.tolist())
             boxes = [here.tolist()]
             for leg in self._legs[1:]:
-                box = _apply_leg(box, leg)
+                box = apply_leg(box, leg)
                 boxes.append([box.x, box.y, box.z, box.psi])
             self._poses = np.array(boxes, dtype=np.float64)
         for k in range(self._leg, self._poses.shape[0]):

@@ -303,7 +303,7 @@ class TaskRun:
             self._poses = []
             box = self.start_pose
             for leg in spec["legs"]:
-                box = _apply_leg(box, leg)
+                box = apply_leg(box, leg)
                 self._poses.append(box)
         else:
             self._poses = []
@@ -490,7 +490,9 @@ class TaskRun:
         return task_error(state, self.pose)
 
 
-def _apply_leg(box: TargetPose, leg: dict[str, float]) -> TargetPose:
+def apply_leg(box: TargetPose, leg: dict[str, float]) -> TargetPose:
+    """The box after one mission leg ``{"turn_deg" | "forward_m" | "climb_m": value}``
+    from ``box`` (forward along its heading ψ; climb is −z, NED)."""
     ((key, value),) = leg.items()
     if key == "turn_deg":
         return TargetPose(box.x, box.y, box.z, wrap_angle(box.psi + math.radians(value)))
