@@ -9,8 +9,9 @@ against: same Fig. 3.6 outcome codes, values equal to rounding.
   fallbacks, for a batch of queries whose neighbours are given.
 - :func:`select`: one state's whole action selection (Sec. 3.2.2, see
   :meth:`learner.lwrq.LWRQ.best_action`): the neighbour pool
-  (:class:`learner.lwr.StateQ`) sorted by state distance, the seeds, the batched Nelder-Mead
-  search, the plateau probes and the compass search, in one call;
+  (:class:`learner.lwr.StateQ`) bucketed on a grid of the action box, the
+  seeds, the batched Nelder-Mead search, the plateau probes and the compass
+  search, in one call;
   :func:`select_state` finds the neighbour pool first by the dataset's two
   trees (one call per selection).
 - :func:`nearest_state_action`: the ``neighbour`` unit's decision
@@ -53,6 +54,8 @@ NM_COEF = (1.0, 2.0, 0.5, -0.5)
 Tree = tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]
 #: :func:`select` status: done, or the pool cannot vouch for an answer (use the reference)
 DONE, FAR = 0, 1
+#: mean entries per cell of the neighbour pool's grid (:func:`_pool_grid`)
+POOL_CELL = 4
 
 
 # ---------------------------------------------------------------------------- the fit
@@ -431,43 +434,148 @@ def _box_d2(lo: NDArray[np.float64], hi: NDArray[np.float64], q: NDArray[np.floa
     return s
 
 
+#: a neighbour pool of :func:`_pool_grid`: (sa, sds, spos, lo, w, g, start)
+Pool = tuple[
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.intp],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    int,
+    NDArray[np.intp],
+]
+
+
+@_jit
+def _pool_grid(sa: NDArray[np.float64], sds: NDArray[np.float64], spos: NDArray[np.intp]) -> Pool:
+    """The neighbour pool bucketed for :func:`_pool_knn`: a regular grid of g^A
+    cells over the bounding box of the pool's scaled actions sa (P, A) (g^A
+    about P / POOL_CELL, one cell for A > 3), the entries by cell, each
+    cell's in the given order (sds (P,) = d_s^2 ascending; spos their pool
+    positions): (sa, sds, spos, lo (A,), cell widths w (A,), g, cell starts
+    (g^A + 1,)), cell c holding [start[c], start[c + 1]), c = sum_j c_j g^j."""
+    n_pool, n_action = sa.shape
+    g = 1
+    if n_action <= 3:
+        g = max(1, int((n_pool / POOL_CELL) ** (1.0 / n_action)))
+    lo = np.empty(n_action)
+    w = np.empty(n_action)
+    for j in range(n_action):
+        a_lo, a_hi = np.inf, -np.inf
+        for i in range(n_pool):
+            a_lo = min(a_lo, sa[i, j])
+            a_hi = max(a_hi, sa[i, j])
+        lo[j] = a_lo if n_pool > 0 else 0.0
+        w[j] = (a_hi - a_lo) / g if n_pool > 0 and a_hi > a_lo else 1.0
+    n_cell = g**n_action
+    cell = np.empty(n_pool, dtype=np.intp)
+    start = np.zeros(n_cell + 1, dtype=np.intp)
+    for i in range(n_pool):
+        c = 0
+        stride = 1
+        for j in range(n_action):
+            cj = min(max(int((sa[i, j] - lo[j]) / w[j]), 0), g - 1)
+            c += cj * stride
+            stride *= g
+        cell[i] = c
+        start[c + 1] += 1
+    for c in range(n_cell):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(n_pool, dtype=np.intp)
+    for i in range(n_pool):  # a stable counting sort: each cell keeps the sds order
+        order[fill[cell[i]]] = i
+        fill[cell[i]] += 1
+    return (np.ascontiguousarray(sa[order]), sds[order], spos[order], lo, w, g, start)
+
+
+@_jit
+def _axis_gap(qa: float, lo: float, hi: float, eps: float) -> float:
+    """Distance of qa to [lo, hi] less eps (>= 0): a lower bound despite rounding."""
+    if qa < lo:
+        return max(lo - qa - eps, 0.0)
+    if qa > hi:
+        return max(qa - hi - eps, 0.0)
+    return 0.0
+
+
 @_jit
 def _pool_knn(
-    sa: NDArray[np.float64],
-    sds: NDArray[np.float64],
-    spos: NDArray[np.intp],
+    pool: Pool,
     qa: NDArray[np.float64],
     k: int,
     out_i: NDArray[np.intp],
     out_d2: NDArray[np.float64],
+    ci: NDArray[np.intp],
 ) -> None:
     """The k nearest pool entries to (s0, qa) in d_sa (exact), nearest first,
     into out_i (pool positions) and out_d2 (ties: the lower position first).
-    The pool is sorted by its state distances: sds (P,) = d_s^2 ascending,
-    sa (P, A) the scaled actions, spos (P,) the positions; since d_sa^2 =
-    d_s^2 + |za - qa|^2 >= d_s^2, the scan stops at the first entry whose
-    d_s^2 exceeds the k-th distance found."""
+    Since d_sa^2 = d_s^2 + |za - qa|^2, a cell of :func:`_pool_grid` at box
+    distance g_c from qa holds nothing nearer than g_c^2 + its first d_s^2:
+    the cells are visited ring by ring (Chebyshev distance from qa's cell),
+    a cell's scan stops at the first entry whose d_s^2 + g_c^2 exceeds the
+    k-th distance found, and the rings stop when their gap does. ci (A,): scratch."""
+    sa, sds, spos, lo, w, g, start = pool
     for t in range(k):
         out_d2[t] = np.inf
         out_i[t] = -1
     n_action = qa.size
-    for i in range(sds.size):
-        worst = out_d2[k - 1]
-        s = sds[i]
-        if s > worst:
-            break
-        for j in range(n_action):
-            d = sa[i, j] - qa[j]
-            s += d * d
-        row = spos[i]
-        if s < worst or (s == worst and row < out_i[k - 1]):
-            u = k - 1
-            while u > 0 and (out_d2[u - 1] > s or (out_d2[u - 1] == s and out_i[u - 1] > row)):
-                out_d2[u] = out_d2[u - 1]
-                out_i[u] = out_i[u - 1]
-                u -= 1
-            out_d2[u] = s
-            out_i[u] = row
+    for j in range(n_action):
+        ci[j] = min(max(int(math.floor((qa[j] - lo[j]) / w[j])), 0), g - 1)
+    n_block = 1
+    for r in range(g):
+        if r > 0:  # every cell of ring r lies beyond the block of rings < r along some axis
+            gap = np.inf
+            for j in range(n_action):
+                eps = 1e-9 * w[j]
+                if ci[j] - r >= 0:
+                    gap = min(gap, max(qa[j] - (lo[j] + (ci[j] - r + 1) * w[j]) - eps, 0.0))
+                if ci[j] + r <= g - 1:
+                    gap = min(gap, max(lo[j] + (ci[j] + r) * w[j] - qa[j] - eps, 0.0))
+            if gap == np.inf or gap * gap > out_d2[k - 1]:
+                return
+        side = 2 * r + 1
+        n_block = side**n_action
+        for b in range(n_block):
+            rem = b
+            flat = 0
+            stride = 1
+            ring = 0
+            inside = True
+            box = 0.0
+            for j in range(n_action):
+                off = rem % side - r
+                rem //= side
+                cj = ci[j] + off
+                if cj < 0 or cj >= g:
+                    inside = False
+                    break
+                ring = max(ring, abs(off))
+                flat += cj * stride
+                stride *= g
+                e = _axis_gap(qa[j], lo[j] + cj * w[j], lo[j] + (cj + 1) * w[j], 1e-9 * w[j])
+                box += e * e
+            if not inside or ring != r:
+                continue
+            for t in range(start[flat], start[flat + 1]):
+                worst = out_d2[k - 1]
+                s = sds[t]
+                if s + box > worst:
+                    break
+                for j in range(n_action):
+                    d = sa[t, j] - qa[j]
+                    s += d * d
+                row = spos[t]
+                if s < worst or (s == worst and row < out_i[k - 1]):
+                    u = k - 1
+                    while u > 0 and (
+                        out_d2[u - 1] > s or (out_d2[u - 1] == s and out_i[u - 1] > row)
+                    ):
+                        out_d2[u] = out_d2[u - 1]
+                        out_i[u] = out_i[u - 1]
+                        u -= 1
+                    out_d2[u] = s
+                    out_i[u] = row
 
 
 # ---------------------------------------------------------------- the dataset's index
@@ -627,7 +735,7 @@ def _evaluate(
     out: NDArray[np.float64],
     dz: NDArray[np.float64],
     b: NDArray[np.float64],
-    pool: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.intp]],
+    pool: Pool,
     scale_a: NDArray[np.float64],
     radius: float,
     kk: int,
@@ -639,11 +747,10 @@ def _evaluate(
     scratch: tuple,  # type: ignore[type-arg]
 ) -> bool:
     """Q(s0, a) of raw actions a (m, A) into out (m,), as :class:`learner.lwr.StateQ`
-    does from its pool (sorted, see :func:`_pool_knn`); False (and out undefined)
+    does from its pool (bucketed, see :func:`_pool_knn`); False (and out undefined)
     if some answer's k-th distance exceeds the pool radius (the pool cannot
     vouch for it). ``scratch``: the work arrays of :func:`_scratch`."""
-    sa, sds, spos = pool
-    work, kt, q, loc, dl, diff, d2, bb = scratch
+    work, kt, q, loc, dl, diff, d2, bb, ci = scratch
     n_action = a.shape[1]
     dim = dz.shape[1]
     n_state = dim - n_action
@@ -651,7 +758,7 @@ def _evaluate(
     for r in range(a.shape[0]):
         for j in range(n_action):
             q[j] = a[r, j] * scale_a[j]
-        _pool_knn(sa, sds, spos, q, kk, loc, dl)
+        _pool_knn(pool, q, kk, loc, dl, ci)
         far2 = 0.0
         for i in range(kk):
             row = loc[i]
@@ -684,6 +791,7 @@ def _scratch(kk: int, dim: int, n_action: int) -> tuple:  # type: ignore[type-ar
         np.empty((kk, dim)),
         np.empty(kk),
         np.empty(kk),
+        np.empty(n_action, dtype=np.intp),
     )
 
 
@@ -785,7 +893,7 @@ def select(
         d2_s[i] = s
         b[i] = y[pool[i]]
     spos = np.argsort(d2_s, kind="mergesort")  # the pool by state distance, ties in order
-    sorted_pool = (np.ascontiguousarray(dz[spos, n_state:]), d2_s[spos], spos)
+    sorted_pool = _pool_grid(np.ascontiguousarray(dz[spos, n_state:]), d2_s[spos], spos)
     near = spos[:k_select]  # the k_select nearest states (d_s): their actions start the search
     n_seed = k_select + lattice.shape[0]
     seeds = np.empty((n_seed, n_action))
@@ -897,7 +1005,7 @@ def select(
     for r in range(cand.shape[0]):
         for j in range(n):
             q[j] = cand[r, j] * scale_a[j]
-        _pool_knn(sorted_pool[0], sorted_pool[1], sorted_pool[2], q, 1, i1, d1)
+        _pool_knn(sorted_pool, q, 1, i1, d1, scratch[8])
         if math.sqrt(d1[0]) > radius:
             return fail
         near_value[r] = b[i1[0]]

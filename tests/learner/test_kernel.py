@@ -92,6 +92,40 @@ def test_index_equals_the_sort_with_a_buffer_and_dropped_entries() -> None:
     np.testing.assert_array_equal(lwr.neighbours(zq) - lwr.slots[0], neighbours_by_sort(z, zq, 9))
 
 
+@pytest.mark.parametrize("n_action", [1, 2, 3, 4])
+@pytest.mark.parametrize("size", [1, 30, 700])
+def test_pool_search_equals_a_full_sort(n_action: int, size: int) -> None:
+    """The bucketed neighbour pool (:func:`learner.kernel._pool_grid`,
+    :func:`learner.kernel._pool_knn`) against every d_sa^2 = d_s^2 + |za - qa|^2
+    sorted by (distance, position): the same positions and distances, bit for
+    bit, for queries inside, on and far outside the pool's action box, with
+    duplicated entries (exact ties) and a constant action column."""
+    rng = np.random.default_rng(size + n_action)
+    sa = rng.uniform(-1, 1, (size, n_action))
+    sa[: size // 5] = sa[size // 5 : 2 * (size // 5)]  # duplicates: ties broken by position
+    if n_action > 1:
+        sa[:, -1] = 0.25  # a constant column: one cell wide
+    sds = np.sort(rng.uniform(0, 0.5, size))
+    sds[: size // 5] = sds[size // 5 : 2 * (size // 5)]
+    order = np.argsort(sds, kind="mergesort")
+    spos = rng.permutation(size)[order]  # pool positions, in d_s order
+    sa, sds = sa[order], sds[order]
+    pool = kernel._pool_grid(np.ascontiguousarray(sa), sds, spos)
+    queries = np.concatenate(
+        [rng.uniform(-1.2, 1.2, (40, n_action)), sa[:5], rng.uniform(-9, 9, (5, n_action))]
+    )
+    for k in sorted({1, min(20, size), size}):
+        out_i, out_d2 = np.empty(k, dtype=np.intp), np.empty(k)
+        for qa in queries:
+            kernel._pool_knn(pool, qa, k, out_i, out_d2, np.empty(n_action, dtype=np.intp))
+            d2 = sds.copy()
+            for j in range(n_action):  # the kernel's order of sums
+                d2 += (sa[:, j] - qa[j]) ** 2
+            want = np.lexsort((spos, d2))[:k]
+            np.testing.assert_array_equal(out_i, spos[want])
+            np.testing.assert_array_equal(out_d2, d2[want])
+
+
 def assert_same_selection(learner: LWRQ, states: np.ndarray) -> None:
     """Compiled and numpy selections: the compiled value is the reference Q at
     its action (to TOL); the same action and value in most states; where
