@@ -50,8 +50,14 @@ _jit_fast = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract", 
 LEAF = 8
 #: Nelder-Mead trial coefficients: reflection, expansion, outside and inside contraction
 NM_COEF = (1.0, 2.0, 0.5, -0.5)
-#: a KD-tree of :func:`build_tree`: (perm, nodes, lo, hi)
-Tree = tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64], NDArray[np.float64]]
+#: a KD-tree of :func:`build_tree`: (perm, nodes, lo, hi, points in tree order)
+Tree = tuple[
+    NDArray[np.intp],
+    NDArray[np.intp],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+]
 #: :func:`select` status: done, or the pool cannot vouch for an answer (use the reference)
 DONE, FAR = 0, 1
 #: mean entries per cell of the neighbour pool's grid (:func:`_pool_grid`)
@@ -367,7 +373,8 @@ def build_tree(pts: NDArray[np.float64]) -> Tree:
     """A KD-tree of the rows of pts (P, D), split at the midpoint of the widest
     side of a node's bounding box (scipy's cKDTree splits so by default):
     (perm, nodes (n, 4) = start, end, left child, right child (-1 at a
-    leaf), bounding boxes lo (n, D), hi (n, D)); a node holds the points
+    leaf), bounding boxes lo (n, D), hi (n, D), the points in tree order
+    pts[perm] (a leaf's points contiguous)); a node holds the points
     perm[start:end]; node 0 is the root."""
     n_pts, dim = pts.shape
     cap = 4 * (n_pts // LEAF + 1)
@@ -418,7 +425,7 @@ def build_tree(pts: NDArray[np.float64]) -> Tree:
             _box(pts, perm, c0, c1, lo[child], hi[child])
             nodes[nd, 2 + half] = child
             stack.append(child)
-    return perm, nodes[:count].copy(), lo[:count].copy(), hi[:count].copy()
+    return perm, nodes[:count].copy(), lo[:count].copy(), hi[:count].copy(), pts[perm]
 
 
 @_jit
@@ -595,7 +602,7 @@ def _knn_index(
     """The k nearest alive slots (head <= slot < n) of the dataset z to q in
     its first q.size columns, nearest first: the tree over the slots below
     tree_end, then the buffer [max(tree_end, head), n) by brute force."""
-    perm, nodes, lo, hi = tree
+    perm, nodes, lo, hi, tpts = tree
     cols = q.size
     for t in range(k):
         out_d2[t] = np.inf
@@ -623,26 +630,17 @@ def _knn_index(
         for t in range(nodes[nd, 0], nodes[nd, 1]):
             row = perm[t]
             if row >= head:
-                _insert(z, row, q, cols, k, out_i, out_d2)
+                _insert(_d2(tpts, t, q, cols), row, k, out_i, out_d2)
     for row in range(max(tree_end, head), n):
-        _insert(z, row, q, cols, k, out_i, out_d2)
+        _insert(_d2(z, row, q, cols), row, k, out_i, out_d2)
 
 
 @_jit
 def _insert(
-    z: NDArray[np.float64],
-    row: int,
-    q: NDArray[np.float64],
-    cols: int,
-    k: int,
-    out_i: NDArray[np.intp],
-    out_d2: NDArray[np.float64],
+    s: float, row: int, k: int, out_i: NDArray[np.intp], out_d2: NDArray[np.float64]
 ) -> None:
-    """Put row among the k best (ascending distance, ties: lower row first)."""
-    s = 0.0
-    for j in range(cols):
-        d = z[row, j] - q[j]
-        s += d * d
+    """Put row at squared distance s among the k best (ascending distance, ties:
+    lower row first)."""
     if s < out_d2[k - 1] or (s == out_d2[k - 1] and row < out_i[k - 1]):
         u = k - 1
         while u > 0 and (out_d2[u - 1] > s or (out_d2[u - 1] == s and out_i[u - 1] > row)):
@@ -686,7 +684,7 @@ def ball_index(
 ) -> NDArray[np.intp]:
     """The alive slots within ``radius`` of q in the first q.size columns of z,
     in no particular order."""
-    perm, nodes, lo, hi = tree
+    perm, nodes, lo, hi, tpts = tree
     cols = q.size
     r2 = radius * radius
     out = np.empty(n - head, dtype=np.intp)
@@ -709,7 +707,7 @@ def ball_index(
             continue
         for t in range(nodes[nd, 0], nodes[nd, 1]):
             row = perm[t]
-            if row >= head and _d2(z, row, q, cols) <= r2:
+            if row >= head and _d2(tpts, t, q, cols) <= r2:
                 out[count] = row
                 count += 1
     for row in range(max(tree_end, head), n):
@@ -1063,7 +1061,7 @@ def nearest_state_action(
     radius = math.sqrt(_d2(z, best, zs, cols)) * (1 + 1e-12) + select_radius
     r2 = radius * radius
     found = -1
-    perm, nodes, lo, hi = tree
+    perm, nodes, lo, hi, tpts = tree
     top = 0
     if tree_end > head:
         stack[0] = 0
@@ -1081,7 +1079,7 @@ def nearest_state_action(
             continue
         for t in range(nodes[nd, 0], nodes[nd, 1]):
             row = perm[t]
-            if row >= head and _d2(z, row, zs, cols) <= r2:
+            if row >= head and _d2(tpts, t, zs, cols) <= r2:
                 if found < 0 or y[row] > y[found] or (y[row] == y[found] and row < found):
                     found = row
     for row in range(max(tree_end, head), n):
