@@ -39,13 +39,13 @@ from learner.selection import (
 
 SELECTORS = ("nelder-mead", "quadratic")
 #: Nelder-Mead iterations (batched, 4 trial points each) of the direct search
-NM_ITER = 8
+NM_ITER = 4
 #: most nearest-neighbour plateaus probed after the Nelder-Mead search
 PROBES = 32
 #: radii of the probe rings about a plateau entry's action, x (high - low)
 PROBE_RADII = (0.03, 0.08)
 #: most probe actions evaluated (those whose nearest entries store the most)
-PROBE_BUDGET = 128
+PROBE_BUDGET = 64
 #: first step of the compass search that ends a selection, x (high - low)
 COMPASS_STEP = 0.05
 #: rounds of that compass search (a round that finds nothing better halves the step)
