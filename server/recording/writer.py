@@ -193,8 +193,12 @@ def _in_frame(stamp: dict[str, int], pose: dict[str, Any]) -> dict[str, Any]:
     return {"timestamp": stamp, "frame_id": FRAME_ID, "pose": pose}
 
 
+#: the compact JSON encoder of every message, made once (json.dumps builds one per call)
+_ENCODER = json.JSONEncoder(separators=(",", ":"))
+
+
 def _json(obj: Any) -> bytes:
-    return json.dumps(obj, separators=(",", ":")).encode()
+    return _ENCODER.encode(obj).encode()
 
 
 class SessionRecorder:
