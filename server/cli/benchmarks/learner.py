@@ -18,7 +18,7 @@ k = 20, k_select = 10. Query states are drawn like the data.
   selection baseline is timed on a few states only.
 - ``action selection fixed-cost floor`` (at 10^4): what a selection costs
   however few actions it evaluates: the one kernel call of a selection
-  finding the neighbour pool, building the pool's tree and evaluating only
+  finding the neighbour pool, bucketing the pool on its action grid and evaluating only
   the seeds (no Nelder-Mead iteration, no plateau probe); baseline the
   selection median.
 - ``action selection cold start``: the first selection in a fresh process
@@ -256,7 +256,7 @@ def _size_rows(n: int, rng: np.random.Generator, quick: bool) -> list[BenchRow]:
 def _floor_row(learner: Any, states: FloatArray, median_s: float) -> BenchRow:
     """The fixed cost in a selection: one kernel call
     (:func:`learner.kernel.select_state`) that finds the neighbour pool, builds
-    its tree and evaluates the seeds only (no Nelder-Mead iteration, no plateau
+    its action grid and evaluates the seeds only (no Nelder-Mead iteration, no plateau
     probe, no compass search); none of it shrinks with fewer candidate actions."""
     from learner import kernel
     from learner.lwrq import PROBE_BUDGET
@@ -283,7 +283,7 @@ def _floor_row(learner: Any, states: FloatArray, median_s: float) -> BenchRow:
         unit="ms",
         baseline="selection median",
         baseline_value=median_s * 1e3,
-        note="neighbour pool, its tree and the seeds in one kernel call (median); "
+        note="neighbour pool, its action grid and the seeds in one kernel call (median); "
         "ratio = selection / floor",
     )
 
