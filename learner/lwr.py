@@ -64,7 +64,7 @@ def check_array(name: str, value: object, width: int) -> FloatArray:
         arr = arr[None, :]
     if arr.ndim != 2 or arr.shape[1] != width:
         raise ValueError(f"{name} must have shape (m, {width}), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ValueError(f"{name} contains NaN or inf")
     return arr
 
