@@ -5,7 +5,8 @@ imported only when :func:`train_sac` runs; the studio and the test suite never
 need it. SAC acts in :class:`learner.envs.NormalisedSticks`' [−1, 1]³ with
 stable-baselines3's default hyper-parameters (two 256-unit layers, learning
 rate 3e-4, batch 256, γ 0.99 per step, automatic entropy, 100 random steps
-first), one gradient step per environment step, on one CPU thread.
+first), one gradient step per environment step, on one CPU thread; the actor's and
+critics' Adam is torch's fused implementation (the same update in one kernel per step).
 
 With ``demos`` the replay buffer starts with the demonstrations' steps
 (:func:`learner.baselines.demos.demonstration_steps`; their actions normalised,
@@ -61,7 +62,15 @@ def train_sac(
     env = NormalisedSticks(AirshipEnv(task))
     evaluation = AirshipEnv(task)
     buffer = total_steps + (len(demos) if demos is not None else 0)
-    model = SAC("MlpPolicy", env, seed=seed, device="cpu", buffer_size=max(buffer, 1), verbose=0)
+    model = SAC(
+        "MlpPolicy",
+        env,
+        seed=seed,
+        device="cpu",
+        buffer_size=max(buffer, 1),
+        policy_kwargs={"optimizer_kwargs": {"fused": True}},
+        verbose=0,
+    )
     if demos is not None:
         actions = NormalisedSticks.sticks_to_action(demos.action)
         assert model.replay_buffer is not None
