@@ -31,6 +31,7 @@ for a machine that cannot afford all of it.
 from __future__ import annotations
 
 import os
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -130,12 +131,24 @@ def _sac(with_demos: bool) -> Callable[[Context, str], Curve]:
         from learner.baselines.sac import train_sac
 
         budget = 300 if ctx.quick else sac_steps()[task_id]
+        name = "sac-demos" if with_demos else "sac"
+        wall = time.perf_counter()
+
+        def progress(steps: int, return_: float) -> None:  # a long run's progress, on stderr
+            print(
+                f"{task_id} {name}: greedy return {return_:.1f} after {steps} steps "
+                f"({time.perf_counter() - wall:.0f} s)",
+                file=sys.stderr,
+                flush=True,
+            )
+
         result = train_sac(
             ctx.task(task_id),
             budget,
             EVAL_AT if not ctx.quick else (150, 300),
             seed=ctx.seed,
             demos=ctx.steps if with_demos else None,
+            progress=progress,
         )
         return Curve(result.steps, result.returns, result.wall_s)
 
@@ -226,6 +239,46 @@ def _pilot_return(task: Any, task_id: str, seed: int) -> float:
     return fly(task, seed=pilot_seed(task_id, seed) if task_id != "mission-3d" else seed).return_
 
 
+def task_figure(task_id: str, numbers: dict[str, Any], span: float) -> Figure:
+    """The figure of one task from its ``summary.json`` rows (``numbers``: the pilot's
+    return and a row or ``null`` per policy): each policy's return against its steps
+    (a policy without training steps a level line over ``[1, span]`` steps), the pilot's
+    return a line; log x, symlog y only when the returns span decades."""
+    series = []
+    for name in (n for n in BASELINES if numbers.get(n)):
+        row = numbers[name]
+        if len(row["steps"]) == 1:  # no training steps: a level line across the plot
+            series.append(
+                Series.of(
+                    f"{name} (no simulator steps)",
+                    [1.0, span],
+                    np.full(2, row["returns"][0]),
+                    STYLES.get(name, "-")[0] + "--",
+                )
+            )
+        else:
+            x = np.maximum(np.asarray(row["steps"], float), 1.0)
+            series.append(Series.of(name, x, row["returns"], STYLES.get(name, "-o")))
+    pilot = numbers["pilot_return"]
+    series.append(Series.of("pilot", [1.0, span], np.full(2, pilot), "k-"))
+    values = np.abs(np.concatenate([line.y for line in series]))
+    decades = values.max() > 10.0 * max(values.min(), 1e-9)  # symlog only over decades
+    return Figure(
+        f"returns-{task_id}",
+        f"{task_id}: whole-task return against simulator steps of training (0.2 s each)",
+        (
+            LinePanel(
+                "whole-task return",
+                "simulator steps (0.2 s)",
+                "whole-task return",
+                tuple(series),
+                log_x=True,
+                symlog_y=bool(decades),
+            ),
+        ),
+    )
+
+
 def baselines(quick: bool, seed: int) -> CaseResult:
     """The case of the module docstring (``quick``: 20 s of one task, short runs)."""
     from server.cli.reproduce_ch6 import _demos
@@ -238,7 +291,6 @@ def baselines(quick: bool, seed: int) -> CaseResult:
         task = ctx.task(task_id)
         pilot = _pilot_return(task, task_id, seed)
         numbers: dict[str, Any] = {"pilot_return": pilot}
-        series = []
         for name in names:
             if name.startswith("sac") and (
                 not sac_installed() or (not quick and plan[task_id] <= 0)
@@ -254,48 +306,58 @@ def baselines(quick: bool, seed: int) -> CaseResult:
                 "wall_s": curve.wall_s,
                 **curve.extra,
             }
-            x = np.maximum(np.asarray(curve.steps, float), 1.0)
-            if len(curve.steps) == 1:  # no training steps: a level line across the plot
-                x = np.array([1.0, max(max(plan.values()), 10_000)])
-                series.append(
-                    Series.of(
-                        f"{name} (no simulator steps)",
-                        x,
-                        np.full(2, curve.returns[0]),
-                        STYLES.get(name, "-")[0] + "--",
-                    )
-                )
-            else:
-                series.append(Series.of(name, x, curve.returns, STYLES.get(name, "-o")))
             res.notes.append(
                 f"{task_id} {name}: final {curve.returns[-1]:.1f}, best "
                 f"{max(curve.returns):.1f} after {curve.steps[-1]} steps "
                 f"({curve.wall_s:.0f} s; pilot {pilot:.1f})"
             )
-        span = np.array([1.0, max(max(plan.values()), 10_000)])
-        series.append(Series.of("pilot", span, np.full(2, pilot), "k-"))
-        values = np.abs(np.concatenate([line.y for line in series]))
-        decades = values.max() > 10.0 * max(values.min(), 1e-9)  # symlog only over decades
         res.numbers[task_id] = numbers
-        res.figures.append(
-            Figure(
-                f"returns-{task_id}",
-                f"{task_id}: whole-task return against simulator steps of training (0.2 s each)",
-                (
-                    LinePanel(
-                        "whole-task return",
-                        "simulator steps (0.2 s)",
-                        "whole-task return",
-                        tuple(series),
-                        log_x=True,
-                        symlog_y=bool(decades),
-                    ),
-                ),
-            )
-        )
+        res.figures.append(task_figure(task_id, numbers, max(max(plan.values()), 10_000)))
     if not sac_installed():
         res.notes.append("sac, sac-demos: not run (pip install '.[baselines]')")
     res.numbers["seed"] = seed
     res.numbers["sac_steps"] = plan
     res.numbers["practice_flights"] = 2 if quick else PRACTICE_FLIGHTS
     return res
+
+
+def merged_rows(summaries: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Per task, the rows of several runs' ``summary.json`` (each the whole file): a
+    policy's row from the last summary where it is not ``null``; ValueError if the
+    summaries disagree on a task's pilot return (different seeds or trees)."""
+    tasks: dict[str, dict[str, Any]] = {}
+    for summary in summaries:
+        numbers = summary["cases"]["baselines"]["numbers"]
+        for task_id in (t for t in TASKS if t in numbers):
+            rows = tasks.setdefault(task_id, {"pilot_return": numbers[task_id]["pilot_return"]})
+            if abs(rows["pilot_return"] - numbers[task_id]["pilot_return"]) > 1e-6:
+                raise ValueError(f"{task_id}: the summaries' pilot returns differ")
+            rows.update({n: r for n, r in numbers[task_id].items() if n in BASELINES and r})
+    return tasks
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m server.cli.reproduce_baselines --out DIR SUMMARY.json ...``: one figure
+    per task, ``baselines-<task>.png``, from the rows of several runs (:func:`merged_rows`;
+    e.g. each SAC run's and one run of the other policies)."""
+    import argparse
+    import json
+    from pathlib import Path
+
+    from server.cli.reproduce import draw
+
+    parser = argparse.ArgumentParser(description=main.__doc__)
+    parser.add_argument("summaries", nargs="+", type=Path, help="summary.json files, in order")
+    parser.add_argument("--out", type=Path, required=True, help="folder of the figures")
+    args = parser.parse_args(argv)
+    tasks = merged_rows([json.loads(p.read_text()) for p in args.summaries])
+    steps = [s for rows in tasks.values() for r in rows.values() if isinstance(r, dict)
+             for s in r["steps"]]
+    span = float(max([10_000, *steps]))
+    args.out.mkdir(parents=True, exist_ok=True)
+    for task_id, rows in tasks.items():
+        draw(task_figure(task_id, rows, span), args.out / f"baselines-{task_id}.png")
+
+
+if __name__ == "__main__":
+    main()
