@@ -23,7 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "a learner practises a task in the simulator (a new learner)",
     ),
     "sweep": (
-        "server.learning.sweeps",
+        "server.learning.sweeps.cli",
         "search learner parameters x seeds x tasks on Ray (a preset of the best)",
     ),
     "reproduce": ("server.cli.reproduce", "re-run the dissertation's case studies"),

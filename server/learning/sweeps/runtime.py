@@ -1,0 +1,75 @@
+"""Where a sweep runs: an embedded Ray started for it, or an existing cluster (DESIGN.md §8).
+
+The embedded runtime (:func:`ray_runtime` without an address): ``num_cpus`` the
+machine's cores, a :data:`OBJECT_STORE_BYTES` object store, no dashboard, in a
+fresh temporary folder; :mod:`server.learning.ray_reaper` ends every Ray process
+if the sweep's process dies. With ``address`` / ``RAY_ADDRESS`` the sweep's
+driver joins that cluster and leaves it running.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import uuid
+from collections.abc import Iterator
+from typing import Any
+
+#: the embedded runtime's object store, bytes (trials pass only the demonstrations)
+OBJECT_STORE_BYTES = 200 * 1024**2
+
+
+@contextlib.contextmanager
+def ray_runtime(address: str | None = None) -> Iterator[str]:
+    """Ray for one sweep; yields where it runs (``local`` or the cluster's address).
+
+    ``address`` (else ``RAY_ADDRESS``): connect to that cluster. Neither: start an
+    embedded runtime in a fresh temporary folder, with :mod:`server.learning.ray_reaper`
+    watching this process, and stop it after (its processes killed whatever happens)."""
+    import ray
+
+    address = address or os.environ.get("RAY_ADDRESS") or None
+    if address:
+        ray.init(address=address, log_to_driver=False, logging_level="error")
+        try:
+            yield address
+        finally:
+            ray.shutdown()
+        return
+    temp_dir = f"/tmp/ray-as-{uuid.uuid4().hex[:8]}"
+    reaper = subprocess.Popen(
+        [sys.executable, "-m", "server.learning.ray_reaper", str(os.getpid()), temp_dir],
+        stdin=subprocess.PIPE,
+        start_new_session=True,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)},
+    )
+    try:
+        ray.init(
+            num_cpus=os.cpu_count() or 1,
+            object_store_memory=OBJECT_STORE_BYTES,
+            include_dashboard=False,
+            log_to_driver=False,
+            logging_level="error",
+            _temp_dir=temp_dir,
+        )
+        yield "local"
+    finally:
+        with contextlib.suppress(Exception):
+            ray.shutdown()
+        assert reaper.stdin is not None
+        reaper.stdin.close()
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            reaper.wait(10.0)
+
+
+def exit_on_sigterm() -> None:
+    """SIGTERM (a cancelled job, a stopping server) ends this process at once; the reaper
+    then ends the embedded runtime."""
+
+    def die(signum: int, frame: Any) -> None:
+        os._exit(128 + signum)
+
+    signal.signal(signal.SIGTERM, die)
