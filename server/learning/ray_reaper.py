@@ -4,12 +4,14 @@ A sweep that starts Ray itself (``server.learning.sweeps``) also starts this
 module as a process of its own session (``python -m server.learning.ray_reaper
 PID TEMP_DIR``), with a pipe on its stdin. Every :data:`POLL_S` the reaper
 notes the processes descended from PID (the GCS, the raylet, its agents and
-workers). When the pipe closes — the sweep ended, or its process died, even by
-SIGKILL — it kills (SIGKILL) every noted process still alive and every process
-whose command line names TEMP_DIR (the runtime's own folder, passed to every
-Ray process), then exits. Ray's own fate-sharing ends the GCS and the raylet
-with their parent but leaves agents and workers running for a while; this
-does not wait for them. Linux only (``/proc``).
+workers), reading the parent of each process once, when it first sees it
+(:class:`ProcessTable`: a look lists ``/proc`` and reads the ``stat`` of new
+processes only, not of every process on a busy machine). When the pipe
+closes — the sweep ended, or its process died, even by SIGKILL — it kills (SIGKILL)
+every noted process still alive and every process whose command line names TEMP_DIR
+(the runtime's own folder, passed to every Ray process), then exits. Ray's own
+fate-sharing ends the GCS and the raylet with their parent but leaves agents and
+workers running for a while; this does not wait for them. Linux only (``/proc``).
 """
 
 from __future__ import annotations
@@ -56,6 +58,40 @@ def descendants(root: int) -> dict[int, int]:
     return out
 
 
+class ProcessTable:
+    """(parent pid, start time) of every live process, each read when first seen.
+
+    A process's parent and start time do not change while it lives (an orphan's new
+    parent is not recorded: it stays below the process that started it); a pid that
+    vanished from ``/proc`` is forgotten, so a reused pid is read anew."""
+
+    def __init__(self) -> None:
+        self.known: dict[int, tuple[int, int]] = {}
+
+    def refresh(self) -> None:
+        live = {int(e) for e in os.listdir("/proc") if e.isdigit()}
+        for pid in self.known.keys() - live:
+            del self.known[pid]
+        for pid in live - self.known.keys():
+            st = _stat(pid)
+            if st is not None:
+                self.known[pid] = st
+
+    def descendants(self, root: int) -> dict[int, int]:
+        """Every known process below ``root``: pid → start time (ticks since boot)."""
+        children: dict[int, list[int]] = {}
+        for pid, (parent, _) in self.known.items():
+            children.setdefault(parent, []).append(pid)
+        out: dict[int, int] = {}
+        todo = [root]
+        while todo:
+            for child in children.get(todo.pop(), []):
+                if child not in out:
+                    out[child] = self.known[child][1]
+                    todo.append(child)
+        return out
+
+
 def naming(text: str) -> list[int]:
     """Live processes (not this one) whose command line contains ``text``."""
     found = []
@@ -95,9 +131,12 @@ def main(argv: list[str]) -> int:
 
     threading.Thread(target=wait_for_eof, daemon=True).start()
     noted: dict[int, int] = {}
+    table = ProcessTable()
     while not closed.wait(POLL_S):
-        noted.update(descendants(root))
-    noted.update(descendants(root))
+        table.refresh()
+        noted.update(table.descendants(root))
+    table.refresh()
+    noted.update(table.descendants(root))
     deadline = time.monotonic() + 5.0
     while reap(noted, temp_dir) and time.monotonic() < deadline:
         time.sleep(0.1)

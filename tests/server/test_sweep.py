@@ -3,8 +3,12 @@ maps onto the learner's parameters, and a preset is what /api/training starts fr
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import shutil
+import signal
+import subprocess
 from pathlib import Path
 from typing import Any
 
@@ -15,10 +19,12 @@ from learner.airship import AirshipLearnerParams
 from server.api.app import create_app
 from server.cli import main
 from server.learning.jobs import JobRequestError, JobRunner
+from server.learning.ray_reaper import ProcessTable, descendants
 from server.learning.sweeps import learner_params, parse_spec
 from server.learning.training import check_request
 from server.settings import Settings
 from tests.server.conftest import LOCAL
+from tests.server.test_jobs import wait_for
 
 BUNDLED = Path(__file__).resolve().parents[2] / "recordings"
 SMALL = ("demo-speed-up0_10", "demo-speed-up0_15")
@@ -136,3 +142,30 @@ def test_training_starts_from_a_preset_that_params_override(rec: Path) -> None:
     with pytest.raises(JobRequestError) as info:
         check_request(rec, list(SMALL), {}, preset="other")
     assert info.value.status == 404 and "no learner preset 'other'" in str(info.value)
+
+
+def test_the_reapers_process_table_keeps_orphans_below_the_process_that_started_them() -> None:
+    # reference: the full scan of /proc (descendants) while the tree is whole; once the
+    # shell dies its two children are init's, and only the table still holds them
+    shell = subprocess.Popen(["sh", "-c", "sleep 60 & sleep 60 & wait"])
+    try:
+        assert wait_for(lambda: len(descendants(shell.pid)) == 2, 20)
+        table = ProcessTable()
+        table.refresh()
+        children = descendants(shell.pid)
+        assert table.descendants(shell.pid) == children
+        shell.kill()
+        shell.wait(10)
+        assert wait_for(lambda: not descendants(shell.pid), 10)
+        table.refresh()
+        assert table.descendants(shell.pid) == children
+    finally:
+        if shell.poll() is None:
+            shell.kill()
+        for pid in descendants(shell.pid) | children:
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+    # a pid gone from /proc (dead and reaped by init) is forgotten
+    assert wait_for(lambda: not any(os.path.exists(f"/proc/{p}") for p in children), 20)
+    table.refresh()
+    assert table.descendants(shell.pid) == {}
