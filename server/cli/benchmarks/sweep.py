@@ -6,10 +6,13 @@
   waypoint demonstrations and flying three waypoints none of them flies, on the
   embedded Ray (started and stopped within the measured time, which includes reading
   the recordings). Baseline, same run: the same 16 configurations through
-  :func:`run_trial` one after another in this process (the recordings read included);
+  :func:`run_trial` one after another in this process (the recordings read included),
+  the first 8 before the sweep and the last 8 after it, so that both arms run under the
+  load of the same minutes on a machine shared with other jobs;
   ratio = baseline / value. Goal ≥ 1.7× on 2 cores. The note gives Ray's start-up
-  time and the machine's load average (``os.getloadavg``) over the last minute,
-  measured before the run.
+  time, the baseline's CPU seconds (about its wall time when it had a core to itself)
+  and the machine's load average (``os.getloadavg``, last minute) before, between the
+  arms' halves and after.
 - ``16-trial sweep with practice``: the same grid, each trial also practising each
   task once before its greedy flight (a sweep as it is run to choose practice
   settings: longer trials, so Ray's fixed start-up weighs less); same baseline and goal.
@@ -21,6 +24,7 @@
 from __future__ import annotations
 
 import os
+import resource
 import shutil
 import tempfile
 import time
@@ -64,27 +68,45 @@ def spec(quick: bool) -> dict[str, Any]:
     }
 
 
+def _cpu_s() -> float:
+    """CPU seconds of this process so far (user + system)."""
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
 def timed_sweep(raw: dict[str, Any], label: str, quick: bool) -> tuple[BenchRow, dict[str, Any]]:
-    """The sweep of ``raw`` on the embedded Ray against its trials one by one in process."""
+    """The sweep of ``raw`` on the embedded Ray against its trials one by one in process,
+    half of them before the sweep and half after (both arms under the machine's load of
+    the same minutes)."""
     from learner.search import Space, dimension
     from server.learning.sweeps import parse_spec, read_demonstrations, run_sweep, run_trial
 
-    load = os.getloadavg()[0]
+    loads = [os.getloadavg()[0]]
     checked = parse_spec(raw, RECORDINGS)
     configs = Space({k: dimension(v) for k, v in raw["space"].items()}).grid()
     practice = raw.get("practice")
+    half = len(configs) // 2
     with tempfile.TemporaryDirectory() as tmp:
         for rid in checked.recordings or ():  # the preset lands beside copies, not the checkout
             shutil.copy(RECORDINGS / f"{rid}.mcap", Path(tmp) / f"{rid}.mcap")
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), _cpu_s()
         demos = read_demonstrations(RECORDINGS, checked.recordings)
         in_process = [
-            run_trial(c, demos, checked.tasks, practice=practice)["return"] for c in configs
+            run_trial(c, demos, checked.tasks, practice=practice)["return"] for c in configs[:half]
         ]
-        sequential_s = time.perf_counter() - t0
+        sequential_s, sequential_cpu = time.perf_counter() - t0, _cpu_s() - c0
+        loads.append(os.getloadavg()[0])
         t0 = time.perf_counter()
         result = run_sweep(checked, Path(tmp), Path(tmp) / "out")
         sweep_s = time.perf_counter() - t0
+        loads.append(os.getloadavg()[0])
+        t0, c0 = time.perf_counter(), _cpu_s()
+        in_process += [
+            run_trial(c, demos, checked.tasks, practice=practice)["return"] for c in configs[half:]
+        ]
+        sequential_s += time.perf_counter() - t0
+        sequential_cpu += _cpu_s() - c0
+        loads.append(os.getloadavg()[0])
     ratio = sequential_s / sweep_s
     same = abs(max(in_process) - result["best"]["return"]) < 1e-9
     row = BenchRow(
@@ -96,8 +118,10 @@ def timed_sweep(raw: dict[str, Any], label: str, quick: bool) -> tuple[BenchRow,
         sequential_s,
         ">= 1.7x" if not quick else "",
         ratio >= 1.7 if not quick else None,
-        f"ratio = baseline / value; Ray start {result['startup_s']:.1f} s; "
-        f"load avg {load:.2f} before; best as in process: {'yes' if same else 'NO'}",
+        f"ratio = baseline / value; Ray start {result['startup_s']:.1f} s; in process "
+        f"{sequential_cpu:.1f} CPU-s; load avg {' / '.join(f'{x:.2f}' for x in loads)} "
+        f"(before, between the arms' halves, after); best as in process: "
+        f"{'yes' if same else 'NO'}",
     )
     return row, result
 
