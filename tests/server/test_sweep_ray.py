@@ -21,6 +21,7 @@ from server.cli import main
 from server.learning.jobs import JobRunner
 from server.learning.ray_reaper import descendants, naming
 from server.learning.sweeps import read_demonstrations, run_trial, sweep_job
+from server.learning.sweeps.runtime import WORKER_NICENESS, ray_runtime
 from tests.server.conftest import free_port, start_studio
 from tests.server.test_jobs import pid_alive, wait_for
 
@@ -106,6 +107,23 @@ def test_embedded_sweep_scores_as_the_trials_in_process_and_leaves_nothing(
         == result["best"]["config"]["lateral.select_radius"]
     )
     assert preset["return"] == result["best"]["return"]
+
+
+def _niceness() -> int:
+    return os.nice(0)
+
+
+def test_the_embedded_runtimes_workers_run_at_the_sweeps_own_niceness(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # reference: this process's niceness (os.nice(0)); Ray's default adds 15 to it
+    import ray
+
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    with ray_runtime(None) as where:
+        assert where == "local"
+        worker = ray.get(ray.remote(num_cpus=1)(_niceness).remote())
+    assert WORKER_NICENESS == 0 and worker == os.nice(0)
 
 
 def test_sweep_on_a_ray_head_started_apart(rec: Path, capsys: pytest.CaptureFixture[str]) -> None:

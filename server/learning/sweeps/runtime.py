@@ -1,10 +1,11 @@
 """Where a sweep runs: an embedded Ray started for it, or an existing cluster (DESIGN.md §8).
 
 The embedded runtime (:func:`ray_runtime` without an address): ``num_cpus`` the
-machine's cores, a :data:`OBJECT_STORE_BYTES` object store, no dashboard, in a
-fresh temporary folder; :mod:`server.learning.ray_reaper` ends every Ray process
-if the sweep's process dies. With ``address`` / ``RAY_ADDRESS`` the sweep's
-driver joins that cluster and leaves it running.
+machine's cores, a :data:`OBJECT_STORE_BYTES` object store, no dashboard, workers at
+the sweep's own niceness (:data:`WORKER_NICENESS`), in a fresh temporary folder;
+:mod:`server.learning.ray_reaper` ends every Ray process if the sweep's process dies.
+With ``address`` / ``RAY_ADDRESS`` the sweep's driver joins that cluster and leaves it
+running.
 """
 
 from __future__ import annotations
@@ -20,6 +21,10 @@ from typing import Any
 
 #: the embedded runtime's object store, bytes (trials pass only the demonstrations)
 OBJECT_STORE_BYTES = 200 * 1024**2
+#: the embedded runtime's workers' niceness above the sweep's process: 0, the trials run
+#: as the same trials in process would (Ray's default, 15, has them yield the cores to
+#: every other job on a shared machine)
+WORKER_NICENESS = 0
 
 
 @contextlib.contextmanager
@@ -54,6 +59,7 @@ def ray_runtime(address: str | None = None) -> Iterator[str]:
             log_to_driver=False,
             logging_level="error",
             _temp_dir=temp_dir,
+            _system_config={"worker_niceness": WORKER_NICENESS},
         )
         yield "local"
     finally:
