@@ -353,8 +353,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", type=Path, required=True, help="folder of the figures")
     args = parser.parse_args(argv)
     tasks = merged_rows([json.loads(p.read_text()) for p in args.summaries])
-    steps = [s for rows in tasks.values() for r in rows.values() if isinstance(r, dict)
-             for s in r["steps"]]
+    steps = [
+        s
+        for rows in tasks.values()
+        for r in rows.values()
+        if isinstance(r, dict)
+        for s in r["steps"]
+    ]
     span = float(max([10_000, *steps]))
     args.out.mkdir(parents=True, exist_ok=True)
     for task_id, rows in tasks.items():

@@ -205,5 +205,3 @@ def sweep_job(
     exit_on_sigterm()
     checked = parse_spec(spec, Path(recordings_dir))
     return run_sweep(checked, Path(recordings_dir), address=address, progress=ctx.progress)
-
-
