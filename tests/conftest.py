@@ -8,6 +8,12 @@ worker (the hook below gives them the module's ``xdist_group``), so the fixture 
 once, as in a plain ``pytest`` run. A plain ``pytest`` (no ``-n``) runs everything in one
 process, as before.
 
+The workers take the work in the order of the collection, which the hook sorts longest
+first (xdist's own order, by the number of tests in a group, is switched off): the two
+Chromium groups, then the modules with a shared setup, then the single tests of the modules
+in ``SLOW_FIRST``, then the rest, so that a long test never starts last while the other
+worker has nothing left to do.
+
 A new slow test:
 
 - an expensive setup that several tests read (a trained learner, a flown mission, a served
@@ -16,10 +22,14 @@ A new slow test:
   fixture holds (a learner it trains further, a studio it starts flying) must put it back
   or build its own, since other tests read it after;
 - the browser is ``tests/server/conftest.py``'s ``chromium`` (module scope, one launch per
-  module; every test that uses it runs on one worker, the ``chromium`` group); open pages
-  with ``chromium.new_page()`` and close them. It is not a session fixture on purpose:
-  while Playwright's sync API is open it marks its asyncio loop as running in the main
-  thread, which would break any later test that runs a loop there;
+  module). Every module with a test that uses it runs, whole, in one of two groups: the
+  modules whose pages draw viser's 3D view (software WebGL, the heavy part of a page) in
+  ``chromium``, those in ``PANELS_ONLY`` (their pages route the 3D view away) in
+  ``chromium-panels``; so at most one page draws the 3D view at a time, as in a plain run
+  (those pages measure against the wall clock). A new browser module goes to ``chromium``
+  unless its pages never load the 3D view. ``chromium`` is not a session fixture on
+  purpose: while Playwright's sync API is open it marks its asyncio loop as running in the
+  main thread, which would break any later test that runs a loop there;
 - a studio is ``start_studio(tmp_path_factory.mktemp(...))`` in a module fixture: free
   ports and its own recordings folder, so two workers never share a port or a folder;
 - files only under ``tmp_path`` / ``tmp_path_factory`` (each worker has its own), never in
@@ -43,16 +53,71 @@ def _shares_a_module_fixture(item: pytest.Item) -> bool:
     return False
 
 
+#: browser modules whose pages never load viser's 3D view (they route it away): the
+#: ``chromium-panels`` group, beside ``chromium``'s pages that draw it
+PANELS_ONLY = frozenset(
+    {
+        "tests/server/test_dashboard_browser.py",
+        "tests/server/test_missions_browser.py",
+        "tests/server/test_recordings_api_browser.py",
+        "tests/server/test_researcher_browser.py",
+    }
+)
+#: modules of single tests that each take a minute or more of CPU: started first
+SLOW_FIRST = (
+    "tests/server/test_training.py",
+    "tests/server/test_serial.py",
+    "tests/server/test_controller_tuning.py",
+    "tests/server/test_hardening_stop.py",
+    "tests/server/test_jobs_kill.py",
+    "tests/server/test_sweep_ray.py",
+    "tests/learner/test_airship_reproduce.py",
+    "tests/learner/test_case_studies_ch4.py",
+    "tests/sim/test_airship.py",
+    "tests/sim/test_controller.py",
+    "tests/sim/test_pilot.py",
+)
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """The workers take the groups in the collection's order (see the module doc), not
+    xdist's order by the number of tests in a group."""
+    if hasattr(config.option, "loadscopereorder"):
+        config.option.loadscopereorder = False
+
+
+def _rank(module: str, group: str | None) -> tuple[int, int]:
+    if group is not None and group.startswith("chromium"):
+        return 0, 0
+    if group is not None:
+        return 1, 0
+    if module in SLOW_FIRST:
+        return 2, SLOW_FIRST.index(module)
+    return 3, 0
+
+
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     """Keep the tests of a module with a shared (module- or class-scoped) fixture on one
-    xdist worker: the group is the module's path. Every test that drives Chromium goes to
-    one group, ``chromium``: one browser and its studio at a time on two cores, as in a
-    plain run (their pages measure against the wall clock). A test's own ``xdist_group``
-    wins."""
+    xdist worker: the group is the module's path. Every module with a test that drives
+    Chromium goes, whole, to one of two groups, ``chromium`` or ``chromium-panels`` (see
+    the module doc). A test's own ``xdist_group`` wins. Then the longest work first:
+    the order, stable within a module, in which the workers take it."""
+    browser_modules = {
+        item.nodeid.split("::", 1)[0] for item in items if "chromium" in item.fixturenames
+    }
     for item in items:
         if item.get_closest_marker("xdist_group") is not None:
             continue
-        if "chromium" in item.fixturenames:
-            item.add_marker(pytest.mark.xdist_group("chromium"))
+        module = item.nodeid.split("::", 1)[0]
+        if module in browser_modules:
+            name = "chromium-panels" if module in PANELS_ONLY else "chromium"
+            item.add_marker(pytest.mark.xdist_group(name))
         elif _shares_a_module_fixture(item):
-            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::", 1)[0]))
+            item.add_marker(pytest.mark.xdist_group(module))
+
+    def key(item: pytest.Item) -> tuple[int, int]:
+        mark = item.get_closest_marker("xdist_group")
+        group = None if mark is None else str(mark.args[0] if mark.args else mark.kwargs["name"])
+        return _rank(item.nodeid.split("::", 1)[0], group)
+
+    items.sort(key=key)
