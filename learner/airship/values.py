@@ -16,13 +16,16 @@ horizon 1 / (1 - γ) decisions is chosen to cover a manoeuvre (``gamma`` of
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import lfilter
 
 from learner.airship.features import FloatArray
 
 
 def return_to_go(R: FloatArray, gamma: float) -> FloatArray:
     """G_k of the module docstring for per-decision rewards R (K,); (K,)."""
+    # imported here: scipy.signal brings scipy.stats, a second and more of CPU that every
+    # process importing the learner (the studio, each job worker) would pay unused
+    from scipy.signal import lfilter
+
     R = np.asarray(R, dtype=np.float64).reshape(-1)
     if R.size == 0:
         return R.copy()
