@@ -166,3 +166,19 @@ def chromium() -> Iterator[Any]:
         browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
         yield browser
         browser.close()
+
+
+def dashboard_page(chromium: Any, served: Served, ready: str) -> Any:
+    """A 1280 x 900 page of ``served``'s dashboard, once ``ready`` (a selector) is on it,
+    without viser's 3D view: its requests are aborted, since software WebGL on a loaded
+    machine starves the page's animation frames, which Playwright's clicks wait for."""
+    pg = chromium.new_page(viewport={"width": 1280, "height": 900})
+    pg.route(viser_url(served), lambda route: route.abort())
+    pg.goto(served.url)
+    pg.locator(ready).wait_for()
+    return pg
+
+
+def viser_url(served: Served) -> str:
+    """What a page asks of ``served``'s 3D view (viser's own port)."""
+    return f"http://127.0.0.1:{served.viser_port}/**"

@@ -17,7 +17,7 @@ from typing import Any
 
 import pytest
 
-from tests.server.conftest import Served, start_studio
+from tests.server.conftest import Served, dashboard_page, start_studio
 
 BUNDLED = Path(__file__).resolve().parents[2] / "recordings"
 DEMO, TASK = "demo-waypoint-psi-45", "waypoint-psi-45"
@@ -51,11 +51,7 @@ def served(folder: Path) -> Iterator[Served]:
 
 @pytest.fixture(scope="module")
 def page(chromium: Any, served: Served) -> Iterator[Any]:
-    pg = chromium.new_page(viewport={"width": 1280, "height": 900})
-    # no 3D view: software WebGL on a loaded machine starves the page's frames
-    pg.route(f"http://127.0.0.1:{served.viser_port}/**", lambda route: route.abort())
-    pg.goto(served.url)
-    pg.locator("#learn-section").wait_for()
+    pg = dashboard_page(chromium, served, "#learn-section")
     yield pg
     pg.close()
 

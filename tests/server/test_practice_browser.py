@@ -17,7 +17,7 @@ from typing import Any
 
 import pytest
 
-from tests.server.conftest import Served, start_studio
+from tests.server.conftest import Served, dashboard_page, start_studio, viser_url
 
 ROOT = Path(__file__).resolve().parents[2]
 #: where the practice screenshot goes: the README's docs/screenshots only when asked
@@ -37,22 +37,13 @@ def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Served]:
     s.stop()
 
 
-def viser_url(served: Served) -> str:
-    return f"http://127.0.0.1:{served.viser_port}/**"
-
-
 def practice_jobs(served: Served) -> list[dict[str, Any]]:
     return [j for j in served.call("GET", "/api/jobs")[1] if j["kind"] == "practice"]
 
 
 @pytest.fixture(scope="module")
 def page(chromium: Any, served: Served) -> Iterator[Any]:
-    pg = chromium.new_page(viewport={"width": 1280, "height": 900})
-    # the 3D view stays away until the screenshot: software WebGL on a loaded machine
-    # starves the page's animation frames, which Playwright's clicks wait for
-    pg.route(viser_url(served), lambda route: route.abort())
-    pg.goto(served.url)
-    pg.locator("#learn-section").wait_for()
+    pg = dashboard_page(chromium, served, "#learn-section")  # no 3D view until the screenshot
     yield pg
     pg.close()
 
