@@ -63,7 +63,8 @@ PANELS_ONLY = frozenset(
         "tests/server/test_researcher_browser.py",
     }
 )
-#: modules of single tests that each take a minute or more of CPU: started first
+#: modules whose single (ungrouped) tests are among the suite's longest (``--durations``),
+#: longest first: started before the other single tests
 SLOW_FIRST = (
     "tests/server/test_training.py",
     "tests/server/test_serial.py",
