@@ -279,7 +279,7 @@ class AirshipLearner:
         farther than ``axis_distance`` from rest (there is surge left to finish)
         and nearer a stored state than s. The bundled waypoint demonstrations each
         move along one axis from rest, so a state with surge and a height change
-        pending is in none of them; entering mission-3d's descent at 0.17 m/s,
+        pending is in none of them; entering mission-3d's descent still moving,
         the nearest stored states are the height demonstrations' starts, at
         rest: their descent, ducts down, lets the surge coast on for metres
         (README, "measured"). s_x finds the forward demonstration's braking, and

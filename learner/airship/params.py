@@ -181,8 +181,8 @@ class AirshipLearnerParams:
             every stored state, with a surge under way, is flown surge first
             (:meth:`learner.airship.AirshipLearner.longitudinal_query`); in
             [0, 100], 0: never. The default 0.5 lies above the farthest state
-            of the three demonstrated waypoints' flights (0.38) and below
-            mission-3d's descent start (1.05; README, "measured").
+            of the three demonstrated waypoints' flights and below
+            mission-3d's descent start (README, "measured").
         longitudinal, lateral: the two units' :class:`UnitParams`.
     """
 
