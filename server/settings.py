@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import ipaddress
 import os
 import secrets
@@ -47,6 +48,26 @@ def default_recordings_dir() -> Path:
     data folder :func:`user_recordings_dir`."""
     here = Path("recordings")
     return here if here.is_dir() else user_recordings_dir()
+
+
+def add_folder_arguments(
+    parser: argparse.ArgumentParser, recordings_help: str, learners: bool = True
+) -> None:
+    """A command's ``--recordings-dir`` (default :func:`default_recordings_dir`, as the
+    studio) and, with ``learners``, ``--learners-dir`` (default ``<recordings-dir>/learners``)."""
+    parser.add_argument(
+        "--recordings-dir",
+        type=Path,
+        default=default_recordings_dir(),
+        help=f"{recordings_help} (default: as the studio)",
+    )
+    if learners:
+        parser.add_argument(
+            "--learners-dir",
+            type=Path,
+            default=None,
+            help="folder of the saved learners (default <recordings-dir>/learners, as the studio)",
+        )
 
 
 def prepare_recordings_dir(folder: Path, with_demos: bool) -> list[str]:

@@ -202,22 +202,11 @@ def mission_job(
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    from server.settings import default_recordings_dir
+    from server.settings import add_folder_arguments
 
     parser.add_argument("learner", help="learner id (see `airship-studio train`)")
     parser.add_argument("task", help="task id (e.g. waypoint-x+7.0) or a JSON task spec")
-    parser.add_argument(
-        "--learners-dir",
-        type=Path,
-        default=None,
-        help="folder of the saved learners (default <recordings-dir>/learners, as the studio)",
-    )
-    parser.add_argument(
-        "--recordings-dir",
-        type=Path,
-        default=default_recordings_dir(),
-        help="where the mission recording goes (default: as the studio)",
-    )
+    add_folder_arguments(parser, "where the mission recording goes")
     parser.add_argument(
         "--duration",
         type=float,

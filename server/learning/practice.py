@@ -92,22 +92,13 @@ def practice_job(
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    from server.settings import add_folder_arguments
+
     parser.add_argument("learner", help="learner id (see `airship-studio train`)")
     parser.add_argument("task", help="task id (e.g. waypoint-x+7.0) or a JSON task spec")
     parser.add_argument("--flights", type=int, default=30, help="practice flights (1-200)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the exploration draws")
-    parser.add_argument(
-        "--learners-dir",
-        type=Path,
-        default=None,
-        help="folder of the saved learners (default <recordings-dir>/learners, as the studio)",
-    )
-    parser.add_argument(
-        "--recordings-dir",
-        type=Path,
-        default=Path("recordings"),
-        help="the studio's recordings folder (locates the learners)",
-    )
+    add_folder_arguments(parser, "the studio's recordings folder (locates the learners)")
 
 
 def run(args: argparse.Namespace) -> int:

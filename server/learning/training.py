@@ -260,23 +260,12 @@ def outcome_counts(learner: AirshipLearner) -> dict[str, dict[str, int]]:
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    from server.settings import default_recordings_dir
+    from server.settings import add_folder_arguments
 
     parser.add_argument(
         "recordings", nargs="*", metavar="ID", help="recording ids (default: every pilot recording)"
     )
-    parser.add_argument(
-        "--recordings-dir",
-        type=Path,
-        default=default_recordings_dir(),
-        help="folder of the MCAP recordings (default: as the studio)",
-    )
-    parser.add_argument(
-        "--learners-dir",
-        type=Path,
-        default=None,
-        help="folder of the saved learners (default <recordings-dir>/learners, as the studio)",
-    )
+    add_folder_arguments(parser, "folder of the MCAP recordings")
     parser.add_argument(
         "--preset",
         default=None,

@@ -61,6 +61,23 @@ def test_recordings_go_to_dot_recordings_if_there_else_the_user_data_folder(
     assert default_recordings_dir() == Path("recordings")
 
 
+@pytest.mark.parametrize("argv", [
+    ["train"], ["mission", "L", "waypoint-x+7.0"], ["practice", "L", "waypoint-x+7.0"],
+    ["sweep", "spec.toml"],
+])  # fmt: skip
+def test_every_folder_taking_command_defaults_to_the_studios_folder(
+    argv: list[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Run from any folder (no ./recordings), each command finds what the studio saved."""
+    from server.cli.cli import build_parser
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path / "data"))
+    args = build_parser(argv).parse_args(argv)
+    assert args.recordings_dir == tmp_path / "data" / "airship-studio" / "recordings"
+    assert getattr(args, "learners_dir", None) is None  # then <recordings-dir>/learners
+
+
 def test_a_fresh_default_folder_gets_the_demos_once(tmp_path: Path) -> None:
     folder = tmp_path / "a" / "recordings"
     copied = prepare_recordings_dir(folder, with_demos=True)

@@ -15,7 +15,7 @@ from server.learning.sweeps.sweep import run_sweep
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    from server.settings import default_recordings_dir
+    from server.settings import add_folder_arguments
 
     parser.add_argument("spec", type=Path, help="the sweep spec, SPEC.toml or SPEC.json")
     parser.add_argument(
@@ -24,11 +24,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="a running Ray cluster (e.g. 127.0.0.1:6379; default RAY_ADDRESS, "
         "else an embedded Ray for this sweep)",
     )
-    parser.add_argument(
-        "--recordings-dir",
-        type=Path,
-        default=default_recordings_dir(),
-        help="the pilot recordings, and where sweeps/ and presets/ go (default: as the studio)",
+    add_folder_arguments(
+        parser, "the pilot recordings, and where sweeps/ and presets/ go", learners=False
     )
     parser.add_argument(
         "--out", type=Path, default=None, help="results folder (default <recordings>/sweeps/…)"
