@@ -21,7 +21,7 @@ from server.cli import main
 from server.learning.jobs import JobRunner
 from server.learning.ray_reaper import descendants, naming
 from server.learning.sweeps import read_demonstrations, run_trial, sweep_job
-from server.learning.sweeps.runtime import WORKER_NICENESS, ray_runtime
+from server.learning.sweeps.runtime import TEMP_PREFIX, WORKER_NICENESS, ray_runtime
 from tests.server.conftest import free_port, start_studio
 from tests.server.test_jobs import pid_alive, wait_for
 
@@ -86,7 +86,8 @@ def test_embedded_sweep_scores_as_the_trials_in_process_and_leaves_nothing(
     result = sweep_cli(path, rec, capsys)
     assert result["runtime"] == "local" and result["trials"] == 2 and result["failed"] == 0
     assert not ray_processes(os.getpid()), "the embedded Ray outlived its sweep"
-    assert not naming("/tmp/ray-as-")
+    # its own runtime only: another worker may be sweeping (a served studio's job)
+    assert not naming(f"{TEMP_PREFIX}{os.getpid()}-")
     # reference: the same trials flown one after another in this process (the simulator
     # and the learner are deterministic)
     demos = read_demonstrations(rec, None)

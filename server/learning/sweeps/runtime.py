@@ -25,6 +25,8 @@ OBJECT_STORE_BYTES = 200 * 1024**2
 #: as the same trials in process would (Ray's default, 15, has them yield the cores to
 #: every other job on a shared machine)
 WORKER_NICENESS = 0
+#: the embedded runtime's temporary folder: this prefix, the sweep process's pid, a random tag
+TEMP_PREFIX = "/tmp/ray-as-"
 
 
 @contextlib.contextmanager
@@ -44,7 +46,7 @@ def ray_runtime(address: str | None = None) -> Iterator[str]:
         finally:
             ray.shutdown()
         return
-    temp_dir = f"/tmp/ray-as-{uuid.uuid4().hex[:8]}"
+    temp_dir = f"{TEMP_PREFIX}{os.getpid()}-{uuid.uuid4().hex[:8]}"
     reaper = subprocess.Popen(
         [sys.executable, "-m", "server.learning.ray_reaper", str(os.getpid()), temp_dir],
         stdin=subprocess.PIPE,
