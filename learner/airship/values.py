@@ -22,16 +22,14 @@ from learner.airship.features import FloatArray
 
 def return_to_go(R: FloatArray, gamma: float) -> FloatArray:
     """G_k of the module docstring for per-decision rewards R (K,); (K,)."""
-    # imported here: scipy.signal brings scipy.stats, a second and more of CPU that every
-    # process importing the learner (the studio, each job worker) would pay unused
-    from scipy.signal import lfilter
-
     R = np.asarray(R, dtype=np.float64).reshape(-1)
     if R.size == 0:
         return R.copy()
     if not 0.0 <= gamma < 1.0:
         raise ValueError(f"gamma must lie in [0, 1), got {gamma}")
-    tail = R[-1] / (1.0 - gamma)
-    # G_k = R_k + γ G_{k+1}, run backwards from G_K = G_tail (the filter's initial state γ G_K)
-    rev, _ = lfilter([1.0], [1.0, -gamma], R[::-1], zi=[gamma * tail])
-    return np.asarray(rev[::-1], dtype=np.float64)
+    G = np.empty_like(R)
+    g = float(R[-1]) / (1.0 - gamma)  # G_K = G_tail
+    for k, r in zip(range(R.size - 1, -1, -1), R[::-1].tolist(), strict=True):
+        g = r + gamma * g  # G_k = R_k + γ G_{k+1}
+        G[k] = g
+    return G

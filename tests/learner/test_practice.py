@@ -30,6 +30,18 @@ def test_return_to_go_of_a_constant_reward_is_the_geometric_series() -> None:
     np.testing.assert_allclose(g, -0.3 / 0.005, rtol=1e-12)
 
 
+def test_return_to_go_is_scipys_recursive_filter() -> None:
+    # independent reference: scipy.signal.lfilter runs y_n = x_n + γ y_(n-1) over the
+    # reversed rewards from the initial state γ G_tail
+    from scipy.signal import lfilter
+
+    rng = np.random.default_rng(3)
+    for size, gamma in ((1, 0.9), (37, 0.0), (600, 0.995)):
+        R = rng.normal(size=size)
+        ref, _ = lfilter([1.0], [1.0, -gamma], R[::-1], zi=[gamma * R[-1] / (1.0 - gamma)])
+        np.testing.assert_allclose(return_to_go(R, gamma), ref[::-1], rtol=1e-13, atol=1e-13)
+
+
 def test_return_to_go_refuses_gamma_one() -> None:
     with pytest.raises(ValueError, match="gamma"):
         return_to_go(np.ones(3), 1.0)
