@@ -54,10 +54,15 @@ def _shares_a_module_fixture(item: pytest.Item) -> bool:
 
 
 #: browser modules whose pages never load viser's 3D view (they route it away): the
-#: ``chromium-panels`` group, beside ``chromium``'s pages that draw it. Empty for now: with
-#: both groups, two Chromiums ran side by side on CI's two cores and the firmware test's
-#: 100 ms stick steps went unapplied (one CI run); one browser group is what passed before
-PANELS_ONLY: frozenset[str] = frozenset()
+#: ``chromium-panels`` group, beside ``chromium``'s pages that draw it
+PANELS_ONLY = frozenset(
+    {
+        "tests/server/test_dashboard_browser.py",
+        "tests/server/test_missions_browser.py",
+        "tests/server/test_recordings_api_browser.py",
+        "tests/server/test_researcher_browser.py",
+    }
+)
 #: modules whose single (ungrouped) tests are among the suite's longest (``--durations``),
 #: longest first: started before the other single tests
 SLOW_FIRST = (
