@@ -112,9 +112,11 @@ def test_widths_arrive_as_the_applied_sticks(
         board.send("gap 0")
 
 
-#: the sweep: (seconds from its start, throttle ch3, rudder ch4), elevator centred
+#: the sweep: (seconds from its start, throttle ch3, rudder ch4), elevator centred; each
+#: step held 0.25 s, so that a stall of the flight loop on a loaded machine (it applies the
+#: newest frame when it wakes) cannot skip a step on either path
 SWEEP = [(0.0, 1000, 1500)] + [
-    (0.2 + 0.1 * k, 1200 + 100 * k, 1500 if k < 2 else 1800) for k in range(8)
+    (0.2 + 0.25 * k, 1200 + 100 * k, 1500 if k < 2 else 1800) for k in range(8)
 ]
 SWEEP_S = 2.5
 #: a physics step, s: when a frame that arrived is applied
