@@ -13,6 +13,7 @@ from fastapi.testclient import TestClient
 from server.api.app import create_app
 from server.settings import Settings
 from server.studio import live_flight as Studio
+from sim.flight_data import STATE_FIELDS
 from tests.server.conftest import LOCAL
 
 TOKEN = "correct-horse-battery"
@@ -81,24 +82,7 @@ def test_fly_with_api_sticks_then_stop(client: TestClient, tmp_path: Path) -> No
     assert status["pilot_input"]["pwm"] == [1900, 1500, 1500]
     assert status["sim"]["u"] > 0.0 and status["target"]["x"] == 7.0
     assert status["recorder_error"] is None
-    assert set(status["sim"]) == {
-        "t",
-        "x",
-        "y",
-        "z",
-        "phi",
-        "theta",
-        "psi",
-        "u",
-        "v",
-        "w",
-        "p",
-        "q",
-        "r",
-        "thrust_main",
-        "tilt",
-        "thrust_tail",
-    }
+    assert set(status["sim"]) == set(STATE_FIELDS)
     stop = client.post("/api/flight/stop").json()
     assert stop["recording_id"] == recording_id and stop["duration_s"] > 0.5
     from server.recording.reader import read_recording

@@ -15,6 +15,7 @@ from server.live.flight import FlightLoop
 from server.live.inputs.api import ApiSource
 from server.live.scene import Scene, SceneUpdater
 from sim import AirshipState, TargetPose, make_task
+from sim.flight_data import STATE_FIELDS
 from tests.server.conftest import free_port
 
 
@@ -26,26 +27,8 @@ def server() -> Iterator[viser.ViserServer]:
 
 
 def state(**kw: float) -> AirshipState:
-    base = dict(
-        t=0.0,
-        x=0.0,
-        y=0.0,
-        z=-5.0,
-        phi=0.0,
-        theta=0.0,
-        psi=0.0,
-        u=0.0,
-        v=0.0,
-        w=0.0,
-        p=0.0,
-        q=0.0,
-        r=0.0,
-        thrust_main=0.0,
-        tilt=0.0,
-        thrust_tail=0.0,
-    )
-    base.update(kw)
-    return AirshipState(**base)
+    """A state at rest at z = -5 m, but for the fields kw."""
+    return AirshipState(**{**dict.fromkeys(STATE_FIELDS, 0.0), "z": -5.0, **kw})
 
 
 def test_extra_airship_and_box_for_replays(server: viser.ViserServer) -> None:

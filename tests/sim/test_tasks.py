@@ -21,29 +21,13 @@ from sim import (
     task_error,
     wrap_angle,
 )
+from sim.flight_data import STATE_FIELDS
 from sim.tasks import SPEED_OFF_S, SPEED_ON_S
 
 
 def state_at(t: float = 0.0, **kw: float) -> AirshipState:
-    base = dict(
-        x=0.0,
-        y=0.0,
-        z=-5.0,
-        phi=0.0,
-        theta=0.0,
-        psi=0.0,
-        u=0.0,
-        v=0.0,
-        w=0.0,
-        p=0.0,
-        q=0.0,
-        r=0.0,
-        thrust_main=0.0,
-        tilt=0.0,
-        thrust_tail=0.0,
-    )
-    base.update(kw)
-    return AirshipState(t=t, **base)
+    """A state at rest at z = -5 m and time t, but for the fields kw."""
+    return AirshipState(**{**dict.fromkeys(STATE_FIELDS, 0.0), "z": -5.0, "t": t, **kw})
 
 
 def test_catalogue_has_the_24_demonstrations_and_the_mission() -> None:
