@@ -6,20 +6,18 @@ from __future__ import annotations
 
 import json
 import socket
-import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
-import uvicorn
 import viser
 import websockets.exceptions
 import websockets.sync.client
 
 from server.api.app import create_app
 from server.settings import Settings
-from tests.server.conftest import Served, start_studio
+from tests.server.conftest import Served, serving, start_studio
 
 
 @pytest.fixture(scope="module")
@@ -208,17 +206,8 @@ def remote_app(tmp_path_factory: pytest.TempPathFactory) -> Iterator[int]:
     """The API as it runs off localhost (token required), on a loopback socket."""
     folder: Path = tmp_path_factory.mktemp("remote")
     settings = Settings(host="0.0.0.0", token="s3cret-token", recordings_dir=folder)
-    sock = socket.socket()
-    sock.bind(("127.0.0.1", 0))
-    server = uvicorn.Server(uvicorn.Config(create_app(settings), log_level="warning"))
-    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
-    thread.start()
-    while not server.started:
-        thread.join(0.02)
-    yield sock.getsockname()[1]
-    server.should_exit = True
-    thread.join(5)
-    sock.close()
+    with serving(create_app(settings)) as port:
+        yield port
 
 
 @pytest.mark.parametrize(

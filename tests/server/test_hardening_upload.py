@@ -12,7 +12,6 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-import uvicorn
 from fastapi.testclient import TestClient
 
 from server.api.app import create_app
@@ -21,7 +20,7 @@ from server.cli.benchmarks.http import big_recording
 from server.recording import store
 from server.settings import Settings
 from server.studio import live_flight as Studio
-from tests.server.conftest import LOCAL
+from tests.server.conftest import LOCAL, serving
 from tests.server.test_recording_util import fly
 
 
@@ -44,19 +43,8 @@ def studio(tmp_path: Path) -> Iterator[Studio]:
 @pytest.fixture
 def live(studio: Studio) -> Iterator[int]:
     """``create_app`` under a real uvicorn on a loopback port."""
-    sock = socket.socket()
-    sock.bind(("127.0.0.1", 0))
-    server = uvicorn.Server(
-        uvicorn.Config(create_app(studio.settings, studio), log_level="warning")
-    )
-    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
-    thread.start()
-    while not server.started:
-        thread.join(0.02)
-    yield sock.getsockname()[1]
-    server.should_exit = True
-    thread.join(5)
-    sock.close()
+    with serving(create_app(studio.settings, studio)) as port:
+        yield port
 
 
 def _post(port: int, path: str, body: bytes, out: list[Any]) -> None:

@@ -5,19 +5,17 @@ from __future__ import annotations
 import io
 import shutil
 import socket
-import threading
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-import uvicorn
 from fastapi.testclient import TestClient
 from mcap.writer import Writer
 
 from server.api.app import create_app
 from server.recording.reader import read_recording
 from server.settings import Settings
-from tests.server.conftest import LOCAL
+from tests.server.conftest import LOCAL, serving
 from tests.server.test_recording_util import fly
 
 SECRET = b"secret outside the recordings folder"
@@ -131,19 +129,9 @@ def test_delete(client: TestClient, folder: Path) -> None:
 
 @pytest.fixture
 def live_server(folder: Path) -> Iterator[int]:
-    sock = socket.socket()
-    sock.bind(("127.0.0.1", 0))
-    port = sock.getsockname()[1]
     app = create_app(Settings(recordings_dir=folder))
-    server = uvicorn.Server(uvicorn.Config(app, log_level="warning"))
-    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
-    thread.start()
-    while not server.started:
-        thread.join(0.02)
-    yield port
-    server.should_exit = True
-    thread.join(5)
-    sock.close()
+    with serving(app) as port:
+        yield port
 
 
 def _raw(port: int, method: str, target: str) -> tuple[int, bytes]:
