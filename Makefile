@@ -27,4 +27,4 @@ lint:
 
 #: two workers (pytest-xdist, the test extra); tests/conftest.py says how tests are grouped
 test: install lint
-	$(PY) -m pytest -q -n 2 --dist loadgroup
+	$(PY) -m pytest -q -n 2 --dist loadgroup --durations=30
