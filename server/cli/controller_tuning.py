@@ -15,7 +15,9 @@ to ``sim/controller_gains.json``:
 
 (``--warm``: a further round from the gains in the file; an entry's ``rounds`` lists
 each round's seed, flights and wall time. Without it the mission starts from its axes'
-waypoint families in the file, ``composed_start``, when all three are there.)
+waypoint families in the file, ``composed_start``, when all three are there.
+``--checks``: each gain set must also end in the box of the family's other tasks,
+:func:`family_checks`.)
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ import numpy as np
 from sim import CATALOGUE, make_task
 from sim.controller import Gains, fly, hand_gains
 from sim.controller import family as controller_family
+from sim.tasks import Task
 
 #: the catalogue task each family is tuned on (the issue's reference tasks)
 TUNED_ON = {
@@ -80,6 +83,8 @@ SEARCH = {
         "lead_s",
         "pivot_m",
         "lateral",
+        "side",
+        "side_u",
         "swing_deg",
         "z_first",
         "ahead",
@@ -125,7 +130,7 @@ def composed_start(table: dict[str, Any]) -> Gains | None:
     return Gains.from_dict(values)
 
 
-def score(task_id: str, gains: Gains, checks: tuple[str, ...] = ()) -> tuple[float, float, int]:
+def score(task_id: str, gains: Gains, checks: tuple[Task, ...] = ()) -> tuple[float, float, int]:
     """(score, whole-task return, legs done) of one flight: the return less
     ``INCOMPLETE_PENALTY`` per leg not done (a waypoint has one leg: its box at the end),
     and less it again for each of the ``checks`` tasks not ending in its box."""
@@ -133,14 +138,26 @@ def score(task_id: str, gains: Gains, checks: tuple[str, ...] = ()) -> tuple[flo
     flight = fly(task, gains)
     legs = len(task.spec["legs"]) if task.spec["kind"] == "mission" else 1
     done = legs if flight.reached else min(flight.legs_done, legs - 1)
-    missed = sum(not fly(make_task(c), gains).reached for c in checks)
+    missed = sum(not fly(c, gains).reached for c in checks)
     return flight.return_ - INCOMPLETE_PENALTY * (legs - done + missed), flight.return_, done
 
 
-def family_checks(family: str) -> tuple[str, ...]:
-    """The catalogue tasks of ``family`` other than the one it is tuned on."""
+#: the catalogue has one mission: the missions the mission family's gains must also
+#: complete (a turn's box then a way along the new heading: the sway after a turn),
+#: none of them the tests' undemonstrated missions
+MISSION_CHECKS = (
+    {"kind": "mission", "legs": [{"climb_m": -1.0}, {"turn_deg": -90.0}, {"forward_m": 6.0}]},
+    {"kind": "mission", "legs": [{"forward_m": 5.0}, {"turn_deg": 60.0}, {"climb_m": 1.5}]},
+)
+
+
+def family_checks(family: str) -> tuple[Task, ...]:
+    """The catalogue tasks of ``family`` other than the one it is tuned on; for the
+    mission family :data:`MISSION_CHECKS`."""
+    if family == "mission":
+        return tuple(make_task(spec) for spec in MISSION_CHECKS)
     return tuple(
-        tid for tid, task in CATALOGUE.items() if controller_family(task) == family
+        task for tid, task in CATALOGUE.items() if controller_family(task) == family
         and tid != TUNED_ON[family]
     )  # fmt: skip
 
@@ -159,7 +176,7 @@ class TuneResult:
     start_return: float
     flights: int
     wall_s: float
-    checks: tuple[str, ...] = ()
+    checks: tuple[Task, ...] = ()
 
     def as_entry(self) -> dict[str, Any]:
         entry = {
@@ -172,7 +189,7 @@ class TuneResult:
             "wall_s": round(self.wall_s, 1),
         }
         if self.checks:
-            entry["checks"] = list(self.checks)
+            entry["checks"] = [task.id for task in self.checks]
         return entry
 
 
@@ -183,7 +200,7 @@ def tune(
     start: Gains | None = None,
     progress: Callable[[int, float], None] | None = None,
     popsize: int = POPSIZE,
-    checks: tuple[str, ...] = (),
+    checks: tuple[Task, ...] = (),
 ) -> TuneResult:
     """CMA-ES over ``SEARCH[family]`` for ``flights`` flights (the first is the start,
     ``start`` or the hand gains), ``popsize`` flights a generation, each gain set also
@@ -243,7 +260,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--checks",
         action="store_true",
-        help="each gain set must also end in the box of the family's other catalogue tasks",
+        help="each gain set must also end in the box of the family's other tasks "
+        "(its other catalogue tasks; the mission family's MISSION_CHECKS)",
     )
     parser.add_argument("--family", choices=tuple(SEARCH), action="append")
     parser.add_argument("--out", type=Path, default=GAINS_FILE)

@@ -9,8 +9,17 @@ from pathlib import Path
 
 import pytest
 
-from server.cli.controller_tuning import POPSIZE, family_checks, main, score, tune
-from sim.controller import Gains, hand_gains
+from server.cli.controller_tuning import (
+    MISSION_CHECKS,
+    POPSIZE,
+    family_checks,
+    main,
+    score,
+    tune,
+)
+from sim import CATALOGUE, make_task
+from sim.controller import Gains, family, hand_gains
+from tests.sim.test_controller import UNDEMONSTRATED_MISSIONS
 
 
 def test_the_same_seed_gives_the_same_search(tmp_path: Path) -> None:
@@ -51,10 +60,18 @@ def test_bad_requests_are_refused() -> None:
 def test_the_checks_cost_a_leg_each_for_a_box_not_reached() -> None:
     # the family's other catalogue tasks, each required to end in its box
     psi = ("waypoint-psi+45", "waypoint-psi+90", "waypoint-psi-90")
-    assert family_checks("waypoint-psi") == psi
-    assert family_checks("mission") == ()
+    assert tuple(task.id for task in family_checks("waypoint-psi")) == psi
+    # the catalogue's one mission is the tuned one: the mission family's checks are
+    # missions of their own, none of them one the tests call undemonstrated
+    missions = family_checks("mission")
+    assert [task.spec for task in missions] == list(MISSION_CHECKS)
+    assert all(family(task) == "mission" and task.id not in CATALOGUE for task in missions)
+    undemonstrated = [
+        make_task({"kind": "mission", "legs": legs}).spec for legs in UNDEMONSTRATED_MISSIONS
+    ]
+    assert not any(task.spec in undemonstrated for task in missions)
     no_yaw = replace(hand_gains(), v_psi=0.0)  # asks for no yaw rate: never turns
     plain, ret, legs = score("waypoint-z-1.0", no_yaw)
-    checked, ret_checked, _ = score("waypoint-z-1.0", no_yaw, ("waypoint-psi+90",))
+    checked, ret_checked, _ = score("waypoint-z-1.0", no_yaw, (make_task("waypoint-psi+90"),))
     assert legs == 1 and ret_checked == ret
     assert checked == pytest.approx(plain - 1000.0)
