@@ -21,8 +21,9 @@ range (beyond the end stops one axis is served), with the
 throttle cut while the ducts swing more than ``swing_deg`` from where they
 are; the yaw moment becomes the tail thrust T_T = N_z / x_T (Eq. 5.17). On a
 mission's box that is not the last, e is taken to a point ``ahead`` on the way
-to the next box and the target speeds carry on towards it (``carry``), so the
-airship passes through the box rather than settling in it. The
+to the next box and the target speeds carry on towards it (``carry``, not on an
+axis already past the box), so the airship passes through the box rather than
+settling in it. The
 gains are per task family (:func:`family`), in ``sim/controller_gains.json``
 (the tuning script: ``server/cli/controller_tuning.py``). The law is compiled
 (``sim.controller_kernel``), and so is a whole flight of it (:func:`fly`).
@@ -75,8 +76,9 @@ class Gains:
     commanding (N). A mission's way to its next box, step (m, rad, heading frame):
     ``ahead`` the share of it added to the errors (within 0.8 of the box's
     tolerances), ``carry`` the speed through the box towards the next one per unit
-    of it (1/s; within the target speed of 0.8 of the tolerances); 0 for the last
-    box and every other task.
+    of it (1/s; within the target speed of 0.8 of the tolerances, and none on an
+    axis already past the box by 0.8 of its tolerance); 0 for the last box and
+    every other task.
     """
 
     k_x: float = 0.30

@@ -56,6 +56,13 @@ def _sat(x: float, limit: float) -> float:
 
 
 @njit(cache=True)
+def _past(e: float, step: float, aim: float) -> bool:
+    """Whether the error e (box less airship) is past the box towards the next one,
+    whose box is ``step`` away, by more than ``aim``."""
+    return e * step < 0.0 and abs(e) > aim
+
+
+@njit(cache=True)
 def target_speed(e: float, v: float, k: float, a: float, cap: float, lead_s: float) -> float:
     """sign(e) min(k |e|, √(2 a |e|), cap) of the error led by the speed v, e − v lead_s."""
     e_led = e - v * lead_s
@@ -81,8 +88,9 @@ def law(
     one (dx, dy, dz, dψ, heading frame; 0 for the last box and every other task),
     ``last_mu`` the previous decision's. The errors are taken to a point ``ahead`` of
     the way to the next box (within 0.8 of the box's tolerances) and the target speeds
-    carry on towards it (``carry``), while an axis the next box does not move is
-    still outside the box: once it is in, every axis flies into the box."""
+    carry on towards it (``carry``; not on an axis already past the box by 0.8 of its
+    tolerance), while an axis the next box does not move is still outside the box:
+    once it is in, every axis flies into the box."""
     # only while the box is still to be entered on an axis the next box does not
     # move (that axis decides the entry): then every axis flies into the box
     deciding = (
@@ -120,13 +128,18 @@ def law(
     b = g[G_CARRY] if deciding else 0.0
     if b > 0.0:
         # through a mission's box at a speed towards the next one: carry × the way
-        # there (1/s), at most the target speed from 0.8 of the box's tolerance, so
-        # the speed loop's equilibrium lies inside the box
-        u_d += _sat(b * step[0], target_speed(_AIM_X, 0.0, g[G_K_X], g[G_A_X], g[G_V_X], 0.0))
-        w_d += _sat(b * step[2], target_speed(_AIM_Z, 0.0, g[G_K_Z], g[G_A_Z], g[G_V_Z], 0.0))
-        r_d += _sat(
-            b * step[3], target_speed(_AIM_PSI, 0.0, g[G_K_PSI], g[G_A_PSI], g[G_V_PSI], 0.0)
-        )
+        # there (1/s), at most the target speed from 0.8 of the box's tolerance, and
+        # none on an axis already past the box by that much (with the aim point's
+        # offset the equilibrium would lie up to 1.6 tolerances out): the speed
+        # loop's equilibrium lies inside the box
+        if not _past(err[0], step[0], _AIM_X):
+            u_d += _sat(b * step[0], target_speed(_AIM_X, 0.0, g[G_K_X], g[G_A_X], g[G_V_X], 0.0))
+        if not _past(err[2], step[2], _AIM_Z):
+            w_d += _sat(b * step[2], target_speed(_AIM_Z, 0.0, g[G_K_Z], g[G_A_Z], g[G_V_Z], 0.0))
+        if not _past(err[3], step[3], _AIM_PSI):
+            r_d += _sat(
+                b * step[3], target_speed(_AIM_PSI, 0.0, g[G_K_PSI], g[G_A_PSI], g[G_V_PSI], 0.0)
+            )
     c_u, c_w, c_r, x_T, mu_min, mu_max, T_max = C[0], C[1], C[2], C[3], C[4], C[5], C[6]
     F_x = c_u * abs(u_d) * u_d + g[G_KV_X] * (u_d - u)
     F_up = -(c_w * abs(w_d) * w_d + g[G_KV_Z] * (w_d - w))

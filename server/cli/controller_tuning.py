@@ -148,6 +148,7 @@ def score(task_id: str, gains: Gains, checks: tuple[Task, ...] = ()) -> tuple[fl
 MISSION_CHECKS = (
     {"kind": "mission", "legs": [{"climb_m": -1.0}, {"turn_deg": -90.0}, {"forward_m": 6.0}]},
     {"kind": "mission", "legs": [{"forward_m": 5.0}, {"turn_deg": 60.0}, {"climb_m": 1.5}]},
+    {"kind": "mission", "legs": [{"climb_m": 1.5}, {"turn_deg": -75.0}, {"forward_m": 8.0}]},
 )
 
 
