@@ -139,6 +139,7 @@ class LWRQ:
         self._probes = self._lattice[corner] if corner.any() else self._lattice
         self._ring = ring_offsets(self.action_low, self.action_high, PROBE_RADII)
         self._compass = ring_offsets(self.action_low, self.action_high, (COMPASS_STEP,))[1:]
+        self._sparsify_distance = p.sparsify_distance
         self.lwr = LWR(
             np.concatenate([sw, aw]), self.state_dim, h=h, k=k, visited_distance=sparsify_distance
         )
@@ -154,7 +155,10 @@ class LWRQ:
 
     @property
     def sparsify_distance(self) -> float:
-        return self.lwr.visited_distance
+        """d_sa within which an added pair updates the stored one; Q's visited test
+        (Fig. 3.6) uses the LWR's own ``visited_distance``, equal to it unless a
+        subclass sets it apart."""
+        return self._sparsify_distance
 
     @property
     def state_weights(self) -> FloatArray:

@@ -140,9 +140,14 @@ def _default_longitudinal() -> UnitParams:
     # weighs as much as 0.3 m/s and the small pitch motion hardly separates states;
     # the turn state by 0.3 (1 - cos 45 deg: the -45 and -90 deg turns' starts lie 2.4 apart);
     # actions by their ranges (T_M 0.8 N, mu pi rad).
+    # k 50 (Sec. 3.3.2: 20 for 6 + 2 features): up to 10 coefficients here, 5 neighbours each,
+    # so that the unit's spread tolerance (AirshipUnit) drops a column for its data, not for
+    # the sampling noise of a small neighbourhood (README, "Reproducing the dissertation": the
+    # regression share)
     return UnitParams(
         state_weights=(1 / 0.3**2, 1 / 0.3**2, 1.0, 1.0, 1.0, 1.0, 1 / 0.3**2),
         action_weights=(1 / 0.8**2, 1 / math.pi**2),
+        k=50,
     )
 
 

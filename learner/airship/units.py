@@ -7,6 +7,7 @@ construction and refuses a file that does not match the learner's parameters.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -19,6 +20,17 @@ FloatArray = NDArray[np.float64]
 
 #: lattice steps of the trust-region search, in units of ``trust_region`` × the action range
 TRUST_STEPS = (-1.0, -0.5, 0.0, 0.5, 1.0)
+#: a unit's LWR spread tolerance is tau = sqrt(ISOTROPIC_SHARE / D) for D features: a
+#: column of an isotropic neighbourhood holds 1/D of the total spread, so it is kept
+#: unless sampling noise halves it
+ISOTROPIC_SHARE = 0.5
+
+
+def spread_tolerance(dim: int) -> float:
+    """tau of :class:`learner.lwr.LWR` for a unit of ``dim`` features (states and actions):
+    tau^2 = :data:`ISOTROPIC_SHARE` / D: a column is dropped when it holds less than that
+    fraction of an isotropic neighbourhood's share (1/D of the total spread each)."""
+    return math.sqrt(ISOTROPIC_SHARE / dim)
 
 
 class AirshipUnit(LWRQ):
@@ -45,6 +57,21 @@ class AirshipUnit(LWRQ):
     action (:meth:`_trust_region_search`) and its maximum is both the action
     and max_a' Q(s', a') (README, "measured", for why the default is 0).
 
+    How Q(s, a) is read (Fig. 3.6, :meth:`predict`, :meth:`explain`, the
+    trust-region search): the demonstrations are curves through the state
+    space, and a flown state lies beside them, so among a query's neighbours
+    most columns carry little spread of their own once the first few are
+    fitted (the action, a function of the state along a flight; the pitch,
+    that hardly separates states). The LWR's spread tolerance is
+    :func:`spread_tolerance` (tau^2 = 0.5 / D instead of 0.01): a column holding
+    less than half an isotropic neighbourhood's share of the neighbours' spread
+    is neither fitted nor tested by the hull, so the hull is the ellipse of the
+    directions the neighbours span. And the visited test is an
+    exact match (``visited_distance`` 0): a stored value is one flight's
+    return-to-go, a query near it but not at it is read by the local model of
+    its neighbours, and Q(s, .) has no step at the edge of a visited ball.
+    The sparsification of added pairs keeps ``sparsify_distance``.
+
     Constructor: LWRQ's keywords with ``selector="neighbour"``, plus
     ``select_radius`` and ``trust_region`` (:class:`NeighbourParams`).
     """
@@ -62,6 +89,8 @@ class AirshipUnit(LWRQ):
         **lwrq: Any,
     ) -> None:
         super().__init__(state_dim, action_dim, selector=selector, **lwrq)
+        self.lwr.spread_tol = spread_tolerance(self.lwr.dim)
+        self.lwr.visited_distance = 0.0
         p = NeighbourParams(select_radius, trust_region)
         #: candidates lie within this state distance (Eq. 3.1) beyond the nearest one
         self.select_radius = float(p.select_radius)

@@ -29,6 +29,7 @@ from learner.airship import (
     longitudinal_state,
     make_unit,
 )
+from learner.kernel import REGRESSION, VISITED
 from learner.lwrq import LWRQ
 from sim import AirshipParams, AirshipState, Command, TaskError, command_to_sticks, reward
 from sim.flight_data import ERROR_FIELDS, STATE_FIELDS
@@ -512,3 +513,26 @@ def test_automatic_choice_reports_its_cross_validation(tmp_path: Path) -> None:
         assert auto[name]["h"] == pytest.approx(float(min(h_scores, key=h_scores.get)))
         assert getattr(learner.params, name).h == auto[name]["h"]
     assert math.isfinite(auto["longitudinal"]["weights_cv"]["hand-picked"])
+
+
+def test_a_unit_reads_q_by_regression_beside_a_stored_pair() -> None:
+    # Q = 1 + 2 dpsi - 3 r + 5 T_T stored on a lattice, 0.05 apart in every scaled
+    # coordinate (dpsi / 0.5 rad, r / 0.2 rad/s, T_T / 0.22 N): an isotropic neighbourhood,
+    # no column is dropped for its spread. A query 0.01 (d_sa) from a stored pair, inside
+    # the sparsification distance 0.02, is no visited pair of the unit (exact matches
+    # only): the local linear fit reproduces the plane (closed form, 1e-9); at the stored
+    # pair itself it is visited and gets the stored value
+    unit = lateral_unit()
+    assert unit.sparsify_distance == 0.02 and unit.lwr.visited_distance == 0.0
+    assert unit.lwr.spread_tol == pytest.approx(math.sqrt(0.5 / 3))
+    steps = 0.05 * np.arange(-2, 3)
+    z = np.stack(np.meshgrid(steps, steps, steps, indexing="ij"), -1).reshape(-1, 3)
+    x = z * [0.5, 0.2, 0.22]
+    unit.add(x[:, :2], x[:, 2:], 1.0 + 2.0 * x[:, 0] - 3.0 * x[:, 1] + 5.0 * x[:, 2])
+    assert len(unit) == 125
+    xq = np.array([0.0, 0.0, 0.01 * 0.22])
+    pred = unit.explain(xq[None, :2], xq[None, 2:])
+    assert pred.source[0] == REGRESSION
+    assert pred.value[0] == pytest.approx(1.0 + 5.0 * xq[2], abs=1e-9)
+    at = unit.explain(np.zeros((1, 2)), np.zeros((1, 1)))
+    assert at.source[0] == VISITED and at.value[0] == 1.0
