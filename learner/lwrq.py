@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from learner import kernel, persistence
-from learner.lwr import LWR, OUTCOMES, VISITED, FloatArray, Prediction, StateQ, check_array
+from learner.lwr import LWR, OUTCOMES, FloatArray, Prediction, StateQ, check_array
 from learner.lwrq_params import LWRQParams
 from learner.selection import (
     compass_search,
@@ -384,7 +384,8 @@ class LWRQ:
         """One continuous Q-learning step (Sec. 3.4, Fig. 3.7); returns the new Q.
 
         Q(s,a) <- Q(s,a) + alpha [r + gamma max_a' Q(s',a') - Q(s,a)] (Eq. 3.33),
-        stored at the visited entry or as a new entry; then each neighbour used
+        stored at the visited entry (the nearest, if within ``sparsify_distance``;
+        Q(s,a) is then its stored value) or as a new entry; then each neighbour used
         in predicting Q(s,a) moves towards it, b_i <- b_i + alpha w_i (Q - b_i)
         (Eq. 3.34, w_i of Eq. 3.32). On an empty dataset Q = 0 (Fig. 3.6).
         """
@@ -397,13 +398,18 @@ class LWRQ:
         z = self.lwr.scale(x)
         pred = self.lwr.predict_detailed(z) if len(self.lwr) else None
         q_sa = 0.0 if pred is None else float(pred.value[0])
+        visited = False  # the pair's own entry: the nearest, within the sparsify distance
+        if pred is not None:
+            d = self.lwr.scaled_at(pred.idx[0, :1])[0] - z[0]
+            visited = bool(d @ d <= self.sparsify_distance**2)
+            if visited:
+                q_sa = float(self.lwr.value_at(pred.idx[0, :1])[0])
         q_next = self.best_action(s_next_arr)[1] if len(self.lwr) else 0.0
         q_new = q_sa + self.alpha * (float(r) + self.gamma * q_next - q_sa)
         if pred is None:
             self._add_one(x[0], q_new, z[0])
             return q_new
         idx, w = pred.idx[0], pred.w[0]
-        visited = pred.source[0] == VISITED
         others = idx[1:] if visited else idx
         b = self.lwr.value_at(others)
         self.lwr.set_values(others, b + self.alpha * w[1 if visited else 0 :] * (q_new - b))

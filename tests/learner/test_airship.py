@@ -536,3 +536,16 @@ def test_a_unit_reads_q_by_regression_beside_a_stored_pair() -> None:
     assert pred.value[0] == pytest.approx(1.0 + 5.0 * xq[2], abs=1e-9)
     at = unit.explain(np.zeros((1, 2)), np.zeros((1, 1)))
     assert at.source[0] == VISITED and at.value[0] == 1.0
+
+
+def test_a_unit_updates_the_stored_pair_within_the_sparsify_distance() -> None:
+    # Eq. 3.33 at a pair 0.01 (d_sa) from the one stored entry, inside the sparsify
+    # distance 0.02: that entry is the visited one (Sec. 3.1) and is updated, no entry is
+    # added; Q(s, a) = 1 is its stored value, max Q(s', .) = 1 (s' is its state), so
+    # Q <- 1 + 0.45 (0.5 + 0.995 - 1) = 1.22275 (closed form)
+    unit = lateral_unit()
+    unit.add(np.zeros((1, 2)), np.zeros((1, 1)), np.array([1.0]))
+    q = unit.update(np.zeros(2), np.array([0.01 * 0.22]), 0.5, np.zeros(2))
+    assert len(unit) == 1
+    assert q == pytest.approx(1.22275, abs=1e-12)
+    assert unit.lwr.labels[0] == pytest.approx(1.22275, abs=1e-12)
