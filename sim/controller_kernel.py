@@ -25,8 +25,8 @@ from numba import njit
 
 from sim.airship import _advance
 from sim.flight_data import REACH_TOL
-from sim.rc import STICK_CENTRE_US, STICK_MAX_US, STICK_MIN_US
 from sim.tasks_kernel import KIND_MISSION, _wrap, update_block
+from sim.thrusters import held_command, to_sticks
 
 #: the gains vector's order (``sim.controller.Gains.vector``), and each gain's index
 GAIN_NAMES = (
@@ -47,7 +47,6 @@ _DEG20 = math.radians(20.0)
 #: the box's tolerances (m, m, m, rad), and the aim point's furthest offset, 0.8 of them
 _TOL_X, _TOL_Y, _TOL_Z, _TOL_PSI = REACH_TOL
 _AIM_X, _AIM_Y, _AIM_Z, _AIM_PSI = (0.8 * tol for tol in REACH_TOL)
-_LO, _MID, _HI = float(STICK_MIN_US), float(STICK_CENTRE_US), float(STICK_MAX_US)
 
 
 @njit(cache=True)
@@ -166,93 +165,6 @@ def next_step(psi: float, poses: np.ndarray, leg: int, out: np.ndarray) -> None:
     out[1] = -s * dn + c * de
     out[2] = poses[leg + 1, 2] - poses[leg, 2]
     out[3] = _wrap(poses[leg + 1, 3] - poses[leg, 3])
-
-
-@njit(cache=True)
-def _interp(x: float, xs: np.ndarray, ys: np.ndarray) -> float:
-    """``sim.thrusters._interp``: linear in a table, i = bisect_right(xs, x) within [1, n−1]."""
-    i = 0
-    while i < xs.shape[0] and xs[i] <= x:
-        i += 1
-    i = min(max(i, 1), xs.shape[0] - 1)
-    return ys[i - 1] + (x - xs[i - 1]) / (xs[i] - xs[i - 1]) * (ys[i] - ys[i - 1])
-
-
-@njit(cache=True)
-def to_sticks(
-    T_M: float,
-    mu: float,
-    T_T: float,
-    C: np.ndarray,
-    main_us: np.ndarray,
-    main_N: np.ndarray,
-    tail_us: np.ndarray,
-    tail_N: np.ndarray,
-) -> tuple[float, float, float]:
-    """``sim.thrusters.command_to_sticks`` rounded to whole µs (half to even, as ``round``)."""
-    mu_min, mu_max, T_max, lo, hi = C[4], C[5], C[6], C[7], C[8]
-    T = min(max(T_M, 0.0), T_max)
-    main = _HI
-    if T <= 0.0:
-        main = _LO
-    else:
-        for i in range(1, main_us.shape[0]):
-            if main_N[i] >= T and main_N[i] > main_N[i - 1]:
-                frac = (T - main_N[i - 1]) / (main_N[i] - main_N[i - 1])
-                main = main_us[i - 1] + frac * (main_us[i] - main_us[i - 1])
-                break
-    m = min(max(mu, mu_min), mu_max)
-    if m >= 0.0:
-        tilt = _MID + m / mu_max * (_HI - _MID)
-    else:
-        tilt = _MID - m / mu_min * (_MID - _LO)
-    T = min(max(T_T, lo), hi)
-    tail = _MID
-    if T != 0.0:
-        centre = 0
-        while tail_us[centre] != _MID:
-            centre += 1
-        step = -1 if T > 0.0 else 1
-        i = centre
-        tail = tail_us[i]
-        while 0 <= i + step < tail_us.shape[0]:
-            j = i + step
-            a, b = tail_N[i], tail_N[j]
-            if (b - T) * (a - T) <= 0.0 and a != b:
-                tail = tail_us[i] + (T - a) / (b - a) * (tail_us[j] - tail_us[i])
-                break
-            i = j
-            tail = tail_us[i]
-    return np.rint(main), np.rint(tilt), np.rint(tail)
-
-
-@njit(cache=True)
-def held_command(
-    main: float,
-    tilt: float,
-    tail: float,
-    C: np.ndarray,
-    main_us: np.ndarray,
-    main_N: np.ndarray,
-    tail_us: np.ndarray,
-    tail_N: np.ndarray,
-) -> tuple[float, float, float]:
-    """``sticks_to_command`` of sticks (µs) saturated as ``Airship._held``: (T_M, μ, T_T)."""
-    mu_min, mu_max, T_max, lo, hi = C[4], C[5], C[6], C[7], C[8]
-    x = min(max(main, _LO), _HI)
-    T_M = _interp(x, main_us, main_N)
-    x = min(max(tilt, _LO), _HI)
-    if x >= _MID:
-        mu = (x - _MID) / (_HI - _MID) * mu_max
-    else:
-        mu = (_MID - x) / (_MID - _LO) * mu_min
-    x = min(max(tail, _LO), _HI)
-    T_T = _interp(x, tail_us, tail_N)
-    return (
-        min(max(T_M, 0.0), T_max),
-        min(max(mu, mu_min), mu_max),
-        min(max(T_T, lo), hi),
-    )
 
 
 @njit(cache=True)

@@ -93,3 +93,35 @@ def test_tables_are_monotone() -> None:
     main = [main_thrust_from_us(x, P) for x in us]
     tail = [tail_thrust_from_us(x, P) for x in us]
     assert np.all(np.diff(main) >= 0.0) and np.all(np.diff(tail) <= 0.0)
+
+
+@given(main=st.floats(900, 2100), tilt=st.floats(900, 2100), tail=st.floats(900, 2100))
+def test_compiled_stick_map_is_the_tables_interpolated(
+    main: float, tilt: float, tail: float
+) -> None:
+    # the reference: numpy's linear interpolation of the Fig. 5.7 / 5.9 tables (it holds the
+    # end values outside them, as the stick range's clipping does), the tilt's two lines
+    cmd = sticks_to_command(main, tilt, tail, P)
+    assert cmd.thrust_main == pytest.approx(
+        np.interp(main, P.main_table_us, P.main_table_N), abs=1e-12
+    )
+    assert cmd.thrust_tail == pytest.approx(
+        np.interp(tail, P.tail_table_us, P.tail_table_N), abs=1e-12
+    )
+    x = min(max(tilt, 1000.0), 2000.0)
+    mu = (x - 1500) / 500 * P.mu_max if x >= 1500 else (1500 - x) / 500 * P.mu_min
+    assert cmd.tilt == pytest.approx(mu, abs=1e-12)
+
+
+@given(T=st.floats(-1.0, 1.0), mu=st.floats(-3.0, 3.0), TT=st.floats(-0.5, 0.5))
+def test_rounded_sticks_and_held_command_kernels(T: float, mu: float, TT: float) -> None:
+    from sim import Airship
+    from sim.thrusters import held_command, stick_tables, to_sticks
+
+    tables = stick_tables(P)
+    sticks = to_sticks(T, mu, TT, *tables)
+    # whole µs, half to even as Python's round, of the unrounded inverse tables
+    assert sticks == tuple(float(round(v)) for v in command_to_sticks(Command(T, mu, TT), P))
+    # the held command: the stick map saturated to the actuators' ranges (Airship._held)
+    held = held_command(*sticks, *tables)
+    assert held == Airship(P)._held(sticks_to_command(*sticks, P))
