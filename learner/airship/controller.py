@@ -94,7 +94,10 @@ class AirshipController:
     the execution of the mission"; :meth:`AirshipUnit.mission_update`).
 
     :meth:`sticks` is called at every physics step with the current state and
-    task error; it returns the (main, tilt, tail) pulse widths to apply.
+    task error; it returns the (main, tilt, tail) pulse widths to apply. Or, a
+    block at a time: :meth:`sticks` at the block's first step, :meth:`held_steps`
+    says for how many steps those sticks hold, and :meth:`add_rows` takes the
+    block's later steps (what :meth:`sticks` would have been called with).
     ``exploration`` adds a held offset to the greedy actions (practice flights).
     ``log`` holds every decision's state, applied action and period reward.
     """
@@ -119,6 +122,8 @@ class AirshipController:
         self._apply: Sticks = (0, 0, 0)  # sticks during the hold window
         self._rest: Sticks = (0, 0, 0)  # sticks for the rest of the period
         self._rows: list[Row] = []  # the period's steps
+        #: the period's steps added a block at a time (:meth:`add_rows`): t, states, errors
+        self._blocks: list[tuple[FloatArray, FloatArray, FloatArray]] = []
 
     def sticks(self, t: float, state: Any, error: Any) -> Sticks:
         """The pulse widths (µs) at sim time ``t`` (s) for a ``sim.AirshipState`` and a
@@ -127,10 +132,35 @@ class AirshipController:
         row = (t, _state_fields(state), _error_fields(error))
         if self._t_decision is None or t >= self._t_decision + p.decision_period_s - 1e-9:
             self._decide(row)
+        elif self._blocks:  # after a block's steps: in their order
+            self._blocks.append((np.array([row[0]]), np.array([row[1]]), np.array([row[2]])))
         else:
             self._rows.append(row)
         assert self._t_decision is not None
         return self._apply if t < self._t_decision + p.hold_s - 1e-9 else self._rest
+
+    def held_steps(self, steps: int, dt: float) -> int:
+        """How many physics steps of ``dt`` s, from the one that starts after ``steps``
+        steps (at t = steps·dt, where :meth:`sticks` was just asked), the sticks it gave
+        hold: up to the end of the hold window, or of the decision period."""
+        p = self.learner.params
+        assert self._t_decision is not None, "held_steps before sticks"
+        hold_end = self._t_decision + p.hold_s
+        if steps * dt < hold_end - 1e-9:
+            change = hold_end
+        else:
+            change = self._t_decision + p.decision_period_s
+        n = 1
+        while (steps + n) * dt < change - 1e-9:
+            n += 1
+        return n
+
+    def add_rows(self, t: FloatArray, states: FloatArray, errors: FloatArray) -> None:
+        """Steps flown with the held sticks, as :meth:`sticks` would have been called with
+        them (within the current period): times (k,) s, ``sim.AirshipState`` rows (k, 16)
+        and ``sim.TaskError`` rows (k, 8)."""
+        if len(t):
+            self._blocks.append((t, states, errors))
 
     def _decide(self, row: Row) -> None:
         from sim import Command, command_to_sticks, sticks_to_command
@@ -161,6 +191,7 @@ class AirshipController:
             self.log.s[name].append(s_now[name])
             self.log.a[name].append(flown[name])
         self._rows = [row]
+        self._blocks = []
         self._t_decision = t
         self.decisions += 1
         self.decision_s.append(time.perf_counter() - wall)
@@ -171,6 +202,10 @@ class AirshipController:
         times = np.array([r[0] for r in self._rows] + [t_end])
         st = np.array([r[1] for r in self._rows])
         er = np.array([r[2] for r in self._rows])
+        if self._blocks:  # the decision's step, then the blocks' steps
+            times = np.concatenate([times[:-1], *(b[0] for b in self._blocks), [t_end]])
+            st = np.concatenate([st, *(b[1] for b in self._blocks)])
+            er = np.concatenate([er, *(b[2] for b in self._blocks)])
         dt = np.diff(times)
         R = {
             "longitudinal": float(longitudinal_reward(st, er) @ dt),

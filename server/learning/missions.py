@@ -30,6 +30,8 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from server.learning.jobs import JobRequestError
 from server.recording import store
 
@@ -97,27 +99,33 @@ def fly_mission(
             "learner_id": learner_id,
             "sim_params": asdict(params),
         }
-        recorder = SessionRecorder.start(
-            recordings_dir, recording_id, meta, fsync_interval_s=0.0, wall_clock_chunks=False
-        )
-    session = FlightSession(task, LearnerSource(controller, params), recorder, params)
+        # chunks by sim time (0.5 s: a killed mission loses at most that), fsync at most
+        # once a wall-clock second as in a live flight (every chunk: the disk's pace)
+        recorder = SessionRecorder.start(recordings_dir, recording_id, meta,
+                                         wall_clock_chunks=False)  # fmt: skip
+    source = LearnerSource(controller, params)
+    session = FlightSession(task, source, recorder, params)
     steps = round((duration_s or task.duration_s) / session.dt)
+    task_steps = round(task.duration_s / session.dt)
     held_steps = 0
+    reported = -1
     wall = time.perf_counter()
-    for i in range(steps):
-        sample = session.step()
-        e = sample.error
-        inside = (
-            session.run.reached
-            and abs(e.dx) <= HOLD_TOL[0]
-            and abs(e.dz) <= HOLD_TOL[1]
-            and abs(e.dpsi) <= HOLD_TOL[2]
-        )
-        held_steps = held_steps + 1 if inside else 0
-        if progress is not None and i % 500 == 0:
-            progress(i / steps, f"t = {sample.t:.0f} s")
-        if session.run.left_hangar_s is not None:
-            break
+    while session.steps < steps and session.run.left_hangar_s is None:
+        if progress is not None and session.steps // 500 > reported:
+            reported = session.steps // 500
+            progress(session.steps / steps, f"t = {session.state.t:.0f} s")
+        if session.run.finished:  # flying on past the task's time: a step at a time
+            session.step()
+            held_steps = held_steps + 1 if _holding(session.run, session.last) else 0
+            continue
+        # a block: the sticks of the decision held to their next change, the task's end
+        pilot = source.read(session.state.t, session.state, session.target)
+        n = source.held_steps(session.steps, session.dt)
+        block = session.advance(pilot, min(n, steps - session.steps, task_steps - session.steps))
+        source.flown(block)
+        inside = _held_rows(session.run, block)
+        m = len(inside)
+        held_steps = held_steps + m if inside.all() else m - 1 - int(np.flatnonzero(~inside)[-1])
     wall = time.perf_counter() - wall
     summary = recorder.finish() if recorder is not None else {}
     if summary.get("error"):
@@ -164,6 +172,36 @@ def fly_mission(
     if progress is not None:
         progress(1.0, "done")
     return result
+
+
+def _holding(run: Any, sample: Any) -> bool:
+    """Reached, and within :data:`HOLD_TOL` at the step of ``sample``."""
+    e = sample.error
+    return bool(
+        run.reached
+        and abs(e.dx) <= HOLD_TOL[0]
+        and abs(e.dz) <= HOLD_TOL[1]
+        and abs(e.dpsi) <= HOLD_TOL[2]
+    )
+
+
+def _held_rows(run: Any, block: Any) -> np.ndarray:
+    """:func:`_holding` at each step of a ``sim.flight_step.Block`` of ``run``: inside the
+    final box (the task's box test, ``sim.within_box``: a row of an earlier mission leg
+    is never inside its box, it would have moved on to the next; a mission's final leg
+    has no legs to go; a speed task's box is final once it stops) and within HOLD_TOL."""
+    from sim.flight_data import within_box
+    from sim.tasks import SPEED_OFF_S
+
+    e = block.errors
+    inside = within_box(e[:, 0], e[:, 1], e[:, 2], e[:, 3])
+    kind = run.task.spec["kind"]
+    if kind == "mission":
+        inside &= block.legs_to_go == 0.0
+    elif kind == "speed":
+        inside &= block.states[:, 0] - run.t0 >= SPEED_OFF_S
+    hold = (np.abs(e[:, 0]) <= HOLD_TOL[0]) & (np.abs(e[:, 2]) <= HOLD_TOL[1])
+    return np.asarray(inside & hold & (np.abs(e[:, 3]) <= HOLD_TOL[2]))
 
 
 def run_mission(

@@ -26,12 +26,15 @@ from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from typing import TYPE_CHECKING, Any, Literal, Protocol
 
+import numpy as np
+
 from server.live.clock import Clock, Pacer
 from server.live.inputs.base import InputSource, LinkStatus, PilotInput
 from server.recording.store import new_id
 
 if TYPE_CHECKING:
     from sim import AirshipParams, AirshipState, Task, TaskError
+    from sim.flight_step import Block
 
 Mode = Literal["idle", "flying", "replaying"]
 
@@ -42,6 +45,10 @@ class Recorder(Protocol):
     error: str | None
 
     def add(self, sample: FlightSample) -> None: ...
+
+    def add_block(
+        self, states: np.ndarray, errors: np.ndarray, legs_to_go: np.ndarray, pilot: PilotInput
+    ) -> None: ...
 
     def finish(self) -> dict[str, Any]: ...
 
@@ -138,6 +145,44 @@ class FlightSession:
             self.recorder.add(sample)
         self.last = sample
         return sample
+
+    def advance(self, pilot: PilotInput, n: int) -> Block:
+        """Hold ``pilot``'s command for ``n`` physics steps, fewer where the task ends the
+        flight (time up, out of the hangar): what ``n`` calls of :meth:`step` reading this
+        input do, in one compiled call of the physics (``Airship.advance``) and one of the
+        task and reward (``TaskRun.update_rows``); the recorder gets the steps at once
+        (``add_block``, ``pilot.fresh`` on the first). Returns the steps as a
+        ``sim.flight_step.Block``."""
+        from sim import AirshipState, Command, TaskError
+        from sim.flight_step import Block
+
+        command = Command(
+            thrust_main=pilot.thrust_main_cmd,
+            tilt=pilot.tilt_cmd,
+            thrust_tail=pilot.thrust_tail_cmd,
+        )
+        states = self.airship.advance(command, n)
+        errors, legs, terms = self.run.update_rows(states)
+        m = errors.shape[0]
+        block = Block(states[:m], errors, legs, terms)
+        rewards = block.rewards.tolist()
+        for r in rewards:
+            self.total_return += r * self.dt
+        self.steps += m
+        self.state = AirshipState(*states[m - 1].tolist())
+        self.target = self.run.pose
+        self.last = FlightSample(
+            t=float(self.state.t),
+            state=self.state,
+            pilot=pilot,
+            target=self.target,
+            error=TaskError(*errors[m - 1].tolist()),
+            reward=rewards[-1],
+            legs_to_go=float(legs[m - 1]),
+        )
+        if self.recorder is not None:
+            self.recorder.add_block(block.states, errors, legs, pilot)
+        return block
 
 
 @dataclass(frozen=True)

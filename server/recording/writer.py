@@ -32,18 +32,38 @@ import json
 import math
 import os
 import queue
+import struct
 import threading
 import time
+import zlib
 from collections.abc import Callable, Mapping
 from datetime import UTC, datetime
+from operator import attrgetter
 from pathlib import Path
 from typing import IO, Any
 
-from mcap.writer import CompressionType, Writer
+import numpy as np
+import zstandard
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import (
+    Attachment,
+    AttachmentIndex,
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Header,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
 
-from server.recording import schemas
+from server.recording import encode, schemas
 from server.recording.store import part_path, recording_path, validate_id
-from sim.flight_data import euler_to_quaternion
+from sim.tasks import wrap_angle
 
 STATE_RATE_HZ = 50.0  # /airship/state: DESIGN.md §4 (≥ 50 Hz)
 POSE_RATE_HZ = 100.0 / 3.0  # /airship/pose, /target/pose: every 3rd 100 Hz step (≥ 30 Hz)
@@ -63,7 +83,6 @@ TARGET_FRAME = "target"
 #: motion-capture noise, and the files are smaller than with full float precision (README)
 DECIMALS = 4
 _ROW_FIELDS = schemas.STATE_FIELDS + schemas.ERROR_FIELDS
-_CHUNK_BYTES = 64 * 2**20  # chunks are closed by time, not by size
 _STOP = object()
 
 Opener = Callable[[Path], IO[bytes]]
@@ -79,14 +98,6 @@ def library_name() -> str:
 
 def _stamp(log_time_ns: int) -> dict[str, int]:
     return {"sec": log_time_ns // 1_000_000_000, "nsec": log_time_ns % 1_000_000_000}
-
-
-def _r(value: Any) -> float:
-    """A recorded number: rounded to ``DECIMALS`` decimals of its SI unit.
-
-    Quaternion components keep twice as many, so a yaw read back is exact to ~1e-8 rad.
-    """
-    return round(float(value), DECIMALS)
 
 
 def _pose(x: float, y: float, z: float, q: tuple[float, float, float, float]) -> dict[str, Any]:
@@ -141,46 +152,175 @@ def _default_params() -> dict[str, Any]:
 class McapOut:
     """An MCAP writer with the studio's header, schemas, channels and session metadata.
 
-    Shared by the live recorder and by recovery, so both write the same layout.
+    Shared by the live recorder and by recovery, so both write the same layout: the
+    header, the session metadata and the schema and channel records at the start of the
+    data section, then zstd chunks of message records, each followed by its message
+    indexes; :meth:`finish` writes the summary section (schemas, channels, statistics,
+    chunk and metadata indexes, their offsets) and the footer, as the MCAP spec lays
+    them out. Messages come one at a time (:meth:`write`) or as records encoded
+    elsewhere (:meth:`add_records`, ``server.recording.encode``).
     """
 
     def __init__(self, stream: IO[bytes], meta: dict[str, str]) -> None:
         self.stream = stream
-        self.writer = Writer(stream, chunk_size=_CHUNK_BYTES, compression=CompressionType.ZSTD)
-        self.writer.start(library=library_name())
+        self._offset = 0  # bytes written so far: the offsets of the indexes
         self.channels: dict[str, int] = {}
+        self._schemas: list[Schema] = []
+        self._channels: list[Channel] = []
         schema_ids: dict[str, int] = {}
+        head = [Header(profile="", library=library_name())]
         for topic, (name, schema) in schemas.TOPICS.items():
             if name not in schema_ids:
-                schema_ids[name] = self.writer.register_schema(
-                    name=name, encoding=schemas.SCHEMA_ENCODING, data=schemas.schema_bytes(schema)
+                schema_ids[name] = len(self._schemas) + 1
+                self._schemas.append(
+                    Schema(schema_ids[name], schemas.schema_bytes(schema),
+                           schemas.SCHEMA_ENCODING, name)  # fmt: skip
                 )
-            self.channels[topic] = self.writer.register_channel(
-                topic=topic, message_encoding=schemas.MESSAGE_ENCODING, schema_id=schema_ids[name]
-            )
-        self.writer.add_metadata(schemas.SESSION_METADATA, meta)
+            channel = Channel(len(self._channels) + 1, topic, schemas.MESSAGE_ENCODING, {},
+                              schema_ids[name])  # fmt: skip
+            self._channels.append(channel)
+            self.channels[topic] = channel.id
+        self._metadata_indexes: list[MetadataIndex] = []
+        self._attachment_indexes: list[AttachmentIndex] = []
+        self._put(_MAGIC + _records(head))
+        # the session first: a file cut anywhere after it is still a studio session
+        self.add_metadata(schemas.SESSION_METADATA, meta)
+        self._put(_records(self._schemas + self._channels))
+        self._chunk_indexes: list[ChunkIndex] = []
+        self._counts = dict.fromkeys(self.channels.values(), 0)
+        self._start_ns: int | None = None
+        self._end_ns = 0
+        self._chunk = bytearray()  # the message records of the chunk in progress
+        self._index: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # its messages
+
+    def _put(self, data: bytes | bytearray) -> None:
+        self.stream.write(data)
+        self._offset += len(data)
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """A metadata record (and its index) in the data section."""
+        record = _records([Metadata(name, data)])
+        self._metadata_indexes.append(MetadataIndex(self._offset, len(record), name))
+        self._put(record)
+
+    def add_attachment(self, name: str, media_type: str, data: bytes) -> None:
+        """An attachment record (and its index) in the data section (times 0)."""
+        record = _records([Attachment(0, 0, name, media_type, data)])
+        self._attachment_indexes.append(AttachmentIndex(
+            offset=self._offset, length=len(record), create_time=0, log_time=0,
+            data_size=len(data), name=name, media_type=media_type,
+        ))  # fmt: skip
+        self._put(record)
 
     def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
         """One message; ``data`` is the JSON payload."""
-        self.writer.add_message(self.channels[topic], log_time_ns, data, log_time_ns)
+        record = _MESSAGE.pack(0x05, len(data) + 22, self.channels[topic], 0,
+                               log_time_ns, log_time_ns) + data  # fmt: skip
+        one = np.zeros(1, dtype=np.int64)
+        self.add_records(record, one + self.channels[topic], one + log_time_ns, one)
+
+    def add_records(
+        self, data: bytes, channel: np.ndarray, log_ns: np.ndarray, offset: np.ndarray
+    ) -> None:
+        """Message records ``data`` into the chunk in progress: the channel id, log_time
+        (ns) and offset in ``data`` of each."""
+        if len(channel) == 0:
+            return
+        self._index.append((channel.copy(), log_ns.copy(), offset + len(self._chunk)))
+        self._chunk += data
+        first, last = int(log_ns.min()), int(log_ns.max())
+        self._start_ns = first if self._start_ns is None else min(self._start_ns, first)
+        self._end_ns = max(self._end_ns, last)
+        for cid, count in zip(*np.unique(channel, return_counts=True), strict=True):
+            self._counts[int(cid)] += int(count)
 
     def close_chunk(self) -> None:
-        """End the chunk in progress and flush it to the OS."""
-        self.writer.flush()
+        """End the chunk in progress (none without messages) and flush it to the OS."""
+        if self._index:
+            channel, log_ns, offset = (
+                np.concatenate(parts) for parts in zip(*self._index, strict=True)
+            )
+            records = bytes(self._chunk)
+            compressed = zstandard.compress(records)
+            chunk = _records([Chunk(
+                compression="zstd", data=compressed, message_start_time=int(log_ns.min()),
+                message_end_time=int(log_ns.max()), uncompressed_crc=zlib.crc32(records),
+                uncompressed_size=len(records),
+            )])  # fmt: skip
+            start = self._offset
+            index = ChunkIndex(
+                message_start_time=int(log_ns.min()), message_end_time=int(log_ns.max()),
+                chunk_start_offset=start, chunk_length=len(chunk), message_index_offsets={},
+                message_index_length=0, compression="zstd", compressed_size=len(compressed),
+                uncompressed_size=len(records),
+            )  # fmt: skip
+            indexes = bytearray()
+            for cid in sorted(set(channel.tolist())):
+                take = channel == cid
+                pairs = np.column_stack([log_ns[take], offset[take]]).astype("<u8").tobytes()
+                index.message_index_offsets[cid] = start + len(chunk) + len(indexes)
+                indexes += _INDEX_HEAD.pack(0x07, 6 + len(pairs), cid, len(pairs)) + pairs
+            index.message_index_length = len(indexes)
+            self._put(chunk + indexes)
+            self._chunk_indexes.append(index)
+            self._chunk = bytearray()
+            self._index = []
+        self.stream.flush()
 
     def finish(self, summary: dict[str, str]) -> None:
         """Write the ``airship_studio.summary`` metadata (:func:`summary_metadata`),
         the MCAP summary section and the closing magic."""
-        self.writer.add_metadata(schemas.SUMMARY_METADATA, summary)
-        self.writer.finish()
+        self.close_chunk()
+        self.add_metadata(schemas.SUMMARY_METADATA, summary)
+        self._put(_records([DataEnd(0)]))
+        start = self._offset
+        statistics = Statistics(
+            attachment_count=len(self._attachment_indexes), channel_count=len(self._channels),
+            channel_message_counts={c: n for c, n in self._counts.items() if n},
+            chunk_count=len(self._chunk_indexes), message_count=sum(self._counts.values()),
+            message_end_time=self._end_ns, message_start_time=self._start_ns or 0,
+            metadata_count=len(self._metadata_indexes), schema_count=len(self._schemas),
+        )  # fmt: skip
+        groups: list[tuple[int, list[Any]]] = [
+            (Opcode.SCHEMA, self._schemas), (Opcode.CHANNEL, self._channels),
+            (Opcode.STATISTICS, [statistics]), (Opcode.CHUNK_INDEX, self._chunk_indexes),
+            (Opcode.ATTACHMENT_INDEX, self._attachment_indexes),
+            (Opcode.METADATA_INDEX, self._metadata_indexes),
+        ]  # fmt: skip
+        section = bytearray()
+        offsets = []
+        for opcode, group in groups:
+            if group:
+                data = _records(group)
+                offsets.append(SummaryOffset(opcode, start + len(section), len(data)))
+                section += data
+        offset_start = start + len(section)
+        section += _records(offsets)
+        footer_head = _FOOTER_HEAD.pack(Opcode.FOOTER, 20, start, offset_start)
+        crc = zlib.crc32(footer_head, zlib.crc32(section))
+        self._put(section + footer_head + struct.pack("<I", crc) + _MAGIC)
         self.stream.flush()
 
 
-def summary_metadata(rows: list[list[float]]) -> dict[str, str]:
+_MAGIC = b"\x89MCAP0\r\n"
+_MESSAGE = struct.Struct("<BQHIQQ")  # opcode, length, channel, sequence, log and publish time
+_INDEX_HEAD = struct.Struct("<BQHI")  # opcode, length, channel, byte length of the entries
+_FOOTER_HEAD = struct.Struct("<BQQQ")  # opcode, length, summary start, summary offsets start
+
+
+def _records(records: list[Any]) -> bytes:
+    """mcap's records serialised one after the other."""
+    builder = RecordBuilder()
+    for record in records:
+        record.write(builder)
+    return bytes(builder.end())
+
+
+def summary_metadata(rows: list[list[float]] | np.ndarray) -> dict[str, str]:
     """``duration_s``, ``return`` (Eq. 2.1) and ``state_samples`` of recorded state rows."""
     from server.recording.reader import recorded_return
 
-    duration = (rows[-1][0] - rows[0][0]) if rows else 0.0
+    duration = (rows[-1][0] - rows[0][0]) if len(rows) else 0.0
     return {
         "duration_s": repr(float(duration)),
         "return": repr(recorded_return(rows)),
@@ -199,6 +339,131 @@ _ENCODER = json.JSONEncoder(separators=(",", ":"))
 
 def _json(obj: Any) -> bytes:
     return _ENCODER.encode(obj).encode()
+
+
+#: the topic of each message kind of ``server.recording.encode`` (its kind order)
+_KIND_TOPICS = ("/airship/state", "/airship/state", "/airship/pose", "/target/pose", "/tf",
+                "/scene", "/pilot/input")  # fmt: skip
+#: state, pose, scene and least input rates (Hz), as ``encode.encode_steps`` reads them
+_RATES = np.array([STATE_RATE_HZ, POSE_RATE_HZ, SCENE_RATE_HZ, INPUT_RATE_HZ])
+_state_fields = attrgetter(*schemas.STATE_FIELDS)
+_error_fields = attrgetter(*schemas.ERROR_FIELDS)
+
+
+def _marked(obj: Any, markers: dict[str, str]) -> str:
+    """The compact JSON of ``obj`` with each sentinel number's text replaced by its
+    ``encode`` marker: a template made by the same builders as the messages."""
+    text = _ENCODER.encode(obj)
+    for sentinel, marker in markers.items():
+        assert sentinel in text, sentinel
+        text = text.replace(sentinel, marker)
+    return text
+
+
+def _message_templates() -> tuple[np.ndarray, ...]:
+    """The templates of the state (without and with ``legs_to_go``), pose, target pose,
+    /tf and /scene messages (``encode``'s kinds), from this module's message builders."""
+    f4, f8, i = "\x01", "\x02", "\x03"
+    stamp = {"sec": 7000000001, "nsec": 7000000002}
+    stamp_marks = {"7000000001": i, "7000000002": i}
+    fields = schemas.STATE_FIELDS + schemas.ERROR_FIELDS
+    state = "{" + ",".join(f'"{k}":{f4}' for k in fields) + "}"
+    legs = state[:-1] + f',"{schemas.LEGS_TO_GO}":{f4}' + "}"
+    pose = _pose(90001.5, 90002.5, 90003.5, (80001.5, 80002.5, 80003.5, 80004.5))
+    target = _pose(90011.5, 90012.5, 90013.5, (80011.5, 80012.5, 80013.5, 80014.5))
+    marks = {f"9000{k}.5": f4 for k in (1, 2, 3)} | {f"8000{k}.5": f8 for k in (1, 2, 3, 4)}
+    target_marks = {f"9001{k}.5": f4 for k in (1, 2, 3)}
+    target_marks |= {f"8001{k}.5": f8 for k in (1, 2, 3, 4)}
+    texts = (
+        state,
+        legs,
+        _marked(_in_frame(stamp, pose), stamp_marks | marks),
+        _marked(_in_frame(stamp, target), stamp_marks | target_marks),
+        _marked(_transforms(stamp, pose, target), stamp_marks | marks | target_marks),
+        _marked(_scene(stamp), stamp_marks),
+    )
+    return tuple(encode.template(text) for text in texts)
+
+
+def _input_template(source: str, width: int) -> str:
+    """The /pilot/input template of a source name and ``width`` pwm values."""
+    pwm = ",".join(["\x03"] * width)
+    return (f'{{"t":\x01,"source":{json.dumps(source)},"pwm":[{pwm}],"thrust_main_cmd":\x01,'
+            '"tilt_cmd":\x01,"thrust_tail_cmd":\x01,"link_ok":\x04}')  # fmt: skip
+
+
+def _step_bytes(templates: tuple[np.ndarray, ...]) -> int:
+    """An upper bound of one step's encoded bytes: every message, each number at 40
+    characters (``encode``'s numbers are below 1e11), record headers of 31 bytes."""
+    return sum(len(t) + 31 + 40 * int(np.count_nonzero((t > 0) & (t < 5))) for t in templates)
+
+
+def _sample_rows(sample: Any) -> tuple[list[float], list[float], list[float]]:
+    """One FlightSample as the encoder's step, target and pilot rows."""
+    pilot = sample.pilot
+    t = sample.target
+    return (
+        [*_state_fields(sample.state), *_error_fields(sample.error), sample.legs_to_go],
+        [t.x, t.y, t.z, t.psi],
+        [*pilot.pwm, pilot.thrust_main_cmd, pilot.tilt_cmd, pilot.thrust_tail_cmd,
+         float(bool(pilot.fresh)), float(bool(pilot.link_ok))],
+    )  # fmt: skip
+
+
+def _block_rows(
+    states: np.ndarray, errors: np.ndarray, legs: np.ndarray, pilot: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A block (``SessionRecorder.add_block``) as the encoder's rows. The box pose of
+    each step from its state and error (the error is the box less the airship in the
+    heading frame, ``sim.tasks``): (x, y) + R(ψ) (dx, dy), z + dz, wrap(ψ + dψ)."""
+    psi = states[:, 6]
+    c, s = np.cos(psi), np.sin(psi)
+    ex, ey = errors[:, 0], errors[:, 1]
+    target = np.column_stack([
+        states[:, 1] + c * ex - s * ey, states[:, 2] + s * ex + c * ey,
+        states[:, 3] + errors[:, 2], wrap_angle(psi + errors[:, 3], np),
+    ])  # fmt: skip
+    row = [*pilot.pwm, pilot.thrust_main_cmd, pilot.tilt_cmd, pilot.thrust_tail_cmd, 0.0,
+           float(bool(pilot.link_ok))]  # fmt: skip
+    pilots = np.tile(np.array(row, dtype=np.float64), (states.shape[0], 1))
+    pilots[0, -2] = float(bool(pilot.fresh))
+    return np.column_stack([states, errors, legs]), target, pilots
+
+
+def _batches(items: list[Any]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, str]]:
+    """Queued samples and blocks as runs of steps with one source and pwm width:
+    (steps (n, 25), target (n, 4), pilot (n, width + 5), source)."""
+    out: list[tuple[np.ndarray, np.ndarray, np.ndarray, str]] = []
+    key: tuple[str, int] | None = None
+    parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    rows: list[tuple[list[float], list[float], list[float]]] = []  # samples not yet in parts
+
+    def flush_rows() -> None:
+        if rows:
+            steps, target, pilot = zip(*rows, strict=True)
+            parts.append((np.array(steps), np.array(target), np.array(pilot)))
+            rows.clear()
+
+    def close() -> None:
+        flush_rows()
+        if parts and key is not None:
+            steps, target, pilot = (np.concatenate(c) for c in zip(*parts, strict=True))
+            out.append((steps, target, pilot, key[0]))
+        parts.clear()
+
+    for item in items:
+        pilot = item[3] if isinstance(item, tuple) else item.pilot
+        now = (str(pilot.source), len(pilot.pwm))
+        if now != key:
+            close()
+            key = now
+        if isinstance(item, tuple):
+            flush_rows()
+            parts.append(_block_rows(*item))
+        else:
+            rows.append(_sample_rows(item))
+    close()
+    return out
 
 
 class SessionRecorder:
@@ -231,9 +496,11 @@ class SessionRecorder:
         self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self._out: McapOut | None = None
         self._stream: IO[bytes] | None = None
-        self._rows: list[list[float]] = []  # the recorded /airship/state values, for the return
-        self._last_tick = {"state": -1, "pose": -1, "scene": -1}
-        self._input_t = -math.inf  # sim time of the last /pilot/input message
+        #: the recorded /airship/state values (their 25 numbers), for the return
+        self._rows: list[np.ndarray] = []
+        #: the encoder's last state, pose and scene periods and the last /pilot/input time
+        self._ticks = np.array([-1.0, -1.0, -1.0, -math.inf])
+        self._templates: dict[tuple[str, int], tuple[np.ndarray, ...]] = {}
         self._chunk_t = 0.0
         self._chunk_wall = time.monotonic()
         self._fsync_wall = time.monotonic()
@@ -244,6 +511,9 @@ class SessionRecorder:
             self._stream = opener(self.part)
             self._out = McapOut(self._stream, meta)
             self._out.close_chunk()
+            self._channel_ids = np.array(
+                [self._out.channels[topic] for topic in _KIND_TOPICS], dtype=np.int64
+            )
             self._sync()
         except OSError as exc:
             self._fail(exc)
@@ -305,6 +575,16 @@ class SessionRecorder:
         if self.error is None and not self._finished:
             self._queue.put(sample)
 
+    def add_block(
+        self, states: np.ndarray, errors: np.ndarray, legs_to_go: np.ndarray, pilot: Any
+    ) -> None:
+        """Queue the steps of a block flown with one held input (O(1), never blocks): the
+        AirshipState rows (n, 16), TaskError rows (n, 8) and ``legs_to_go`` (n,) after
+        each step, the ``PilotInput`` applied (``fresh`` on the first step only); as
+        ``n`` :meth:`add` calls of those samples."""
+        if self.error is None and not self._finished:
+            self._queue.put((states, errors, legs_to_go, pilot))
+
     def finish(self) -> dict[str, Any]:
         """Drain the queue, close the file and rename it; returns the summary.
 
@@ -315,7 +595,8 @@ class SessionRecorder:
             self._finished = True
             self._queue.put(_STOP)
             self._thread.join()
-            self._summary = summary_metadata(self._rows)
+            rows = np.concatenate(self._rows) if self._rows else np.empty((0, 25))
+            self._summary = summary_metadata(rows)
             try:
                 if self._out is not None and self.error is None:
                     self._out.finish(self._summary)
@@ -343,72 +624,73 @@ class SessionRecorder:
         while True:
             try:
                 timeout = self._chunk_interval_s if self._wall_clock_chunks else None
-                item = self._queue.get(timeout=timeout)
+                items = [self._queue.get(timeout=timeout)]
             except queue.Empty:
-                item = None
-            if item is _STOP:
+                items = []
+            while items and items[-1] is not _STOP and len(items) < 1000:
+                try:  # what else is waiting: encoded together
+                    items.append(self._queue.get_nowait())
+                except queue.Empty:
+                    break
+            stop = bool(items) and items[-1] is _STOP
+            if stop:
+                items.pop()
+            if self.error is None and self._out is not None:
+                try:
+                    for batch in _batches(items):
+                        self._write_batch(*batch)
+                    if not items:
+                        self._maybe_close_chunk(None)
+                except OSError as exc:
+                    self._fail(exc)
+                except ValueError as exc:  # a number the encoder cannot write
+                    self._fail(OSError(str(exc)))
+            if stop:
                 return
-            if self.error is not None or self._out is None:
-                continue
-            try:
-                if item is not None:
-                    self._write_sample(item)
-                self._maybe_close_chunk(None if item is None else float(item.t))
-            except OSError as exc:
-                self._fail(exc)
 
-    def _write_sample(self, sample: Any) -> None:
+    def _write_batch(
+        self, steps: np.ndarray, target: np.ndarray, pilot: np.ndarray, source: str
+    ) -> None:
+        """The messages of consecutive steps (:func:`_batches`' arrays), a chunk closed
+        after each step where one is due (as after every step: ``_maybe_close_chunk``)."""
+        width = pilot.shape[1] - 5
+        templates = self._templates.get((source, width))
+        if templates is None:
+            templates = (*_TEMPLATES, encode.template(_input_template(source, width)))
+            self._templates[(source, width)] = templates
+        start = 0
+        n = steps.shape[0]
+        while start < n:
+            # the step after which the sim-time chunk interval is up (or the last)
+            due = np.flatnonzero(steps[start:, 0] - self._chunk_t >= self._chunk_interval_s)
+            stop = start + int(due[0]) + 1 if due.size else n
+            self._encode(steps[start:stop], target[start:stop], pilot[start:stop], templates)
+            self._pending = True
+            self._maybe_close_chunk(float(steps[stop - 1, 0]))
+            start = stop
+
+    def _encode(
+        self,
+        steps: np.ndarray,
+        target: np.ndarray,
+        pilot: np.ndarray,
+        templates: tuple[np.ndarray, ...],
+    ) -> None:
+        """The messages of ``steps`` (``encode.encode_steps``) into the chunk in progress."""
         assert self._out is not None
-        t = _r(sample.t)
-        log_ns = self.start_ns + round(t * 1e9)
-        stamp = _stamp(log_ns)
-        state = sample.state
-        pilot = sample.pilot
-        state_due = self._tick("state", t, STATE_RATE_HZ)
-        pose_due = self._tick("pose", t, POSE_RATE_HZ)
-        if state_due or pose_due:
-            values = {name: _r(getattr(state, name)) for name in schemas.STATE_FIELDS}
-            for name in schemas.ERROR_FIELDS:
-                values[name] = _r(getattr(sample.error, name))
-            if sample.legs_to_go:
-                values[schemas.LEGS_TO_GO] = _r(sample.legs_to_go)
-        if state_due:
-            self._out.write("/airship/state", log_ns, _json(values))
-            self._rows.append(
-                [values[k] for k in _ROW_FIELDS] + [values.get(schemas.LEGS_TO_GO, 0.0)]
-            )
-        if pose_due:
-            q = euler_to_quaternion(values["phi"], values["theta"], values["psi"])
-            pose = _pose(values["x"], values["y"], values["z"], q)
-            self._out.write("/airship/pose", log_ns, _json(_in_frame(stamp, pose)))
-            target = sample.target
-            tq = euler_to_quaternion(0.0, 0.0, float(target.psi))
-            tpose = _pose(_r(target.x), _r(target.y), _r(target.z), tq)
-            self._out.write("/target/pose", log_ns, _json(_in_frame(stamp, tpose)))
-            self._out.write("/tf", log_ns, _json(_transforms(stamp, pose, tpose)))
-            if self._tick("scene", t, SCENE_RATE_HZ):
-                self._out.write("/scene", log_ns, _json(_scene(stamp)))
-        if getattr(pilot, "fresh", False) or t - self._input_t >= 1.0 / INPUT_RATE_HZ - 1e-6:
-            self._input_t = t
-            msg = {
-                "t": t,
-                "source": str(pilot.source),
-                "pwm": [int(v) for v in pilot.pwm],
-                "thrust_main_cmd": _r(pilot.thrust_main_cmd),
-                "tilt_cmd": _r(pilot.tilt_cmd),
-                "thrust_tail_cmd": _r(pilot.thrust_tail_cmd),
-                "link_ok": bool(pilot.link_ok),
-            }
-            self._out.write("/pilot/input", log_ns, _json(msg))
-        self._pending = True
-
-    def _tick(self, channel: str, t: float, rate_hz: float) -> bool:
-        """True once per period 1/rate_hz of sim time (the first sample always)."""
-        k = math.floor(t * rate_hz + 1e-6)
-        if k > self._last_tick[channel]:
-            self._last_tick[channel] = k
-            return True
-        return False
+        n = steps.shape[0]
+        buf = np.empty(n * _step_bytes(templates), dtype=np.uint8)
+        channel = np.empty(6 * n, dtype=np.int64)
+        log_ns = np.empty(6 * n, dtype=np.int64)
+        offset = np.empty(6 * n, dtype=np.int64)
+        rows = np.empty((n, 25))
+        size, m, r = encode.encode_steps(
+            steps, target, pilot, self.start_ns, _RATES, self._ticks, templates,
+            self._channel_ids, buf, channel, log_ns, offset, rows,
+        )  # fmt: skip
+        self._out.add_records(buf[:size].tobytes(), channel[:m], log_ns[:m], offset[:m])
+        if r:
+            self._rows.append(rows[:r])
 
     def _maybe_close_chunk(self, t: float | None) -> None:
         assert self._out is not None
@@ -527,3 +809,6 @@ def _scene(stamp: dict[str, int]) -> dict[str, Any]:
             _entity(stamp, WORLD_FRAME, "hangar", lines=[outline], texts=[north]),
         ],
     }
+
+
+_TEMPLATES = _message_templates()

@@ -71,8 +71,8 @@ def big_recording(path: Path, copies: int = FLIGHT_COPIES, size: int = UPLOAD_BY
                 out.write(topic, log_time + k * span, data)
                 if topic == "/airship/state":
                     rows.append(state_row(data))
-        out.writer.add_attachment(
-            0, 0, "padding", "application/octet-stream", os.urandom(max(0, size - f.tell() - 4096))
+        out.add_attachment(
+            "padding", "application/octet-stream", os.urandom(max(0, size - f.tell() - 4096))
         )
         out.finish(summary_metadata(rows))
 

@@ -211,7 +211,6 @@ def _pilot_speed(folder: Path) -> float:
         folder,
         "bench-pilot",
         {"task": task.spec, "pilot": "synthetic", "source": "pilot"},
-        fsync_interval_s=0.0,
         wall_clock_chunks=False,
     )
     session = FlightSession(task, SyntheticSource(task, seed=0, params=params), recorder, params)

@@ -21,6 +21,7 @@ from server.live.inputs.base import NEUTRAL_STICKS_US, DeviceFreeSource, InputSo
 
 if TYPE_CHECKING:
     from sim import AirshipParams, AirshipState, TargetPose
+    from sim.flight_step import Block
 
 
 class LearnerSource(DeviceFreeSource):
@@ -53,6 +54,18 @@ class LearnerSource(DeviceFreeSource):
             link_ok=self._connected,
             fresh=fresh,
         )
+
+
+    def held_steps(self, steps: int, dt: float) -> int:
+        """How many physics steps of ``dt`` s the sticks just read hold, from the step
+        that starts after ``steps`` steps (the controller's ``held_steps``)."""
+        return int(self.controller.held_steps(steps, dt))
+
+    def flown(self, block: Block) -> None:
+        """The steps of a block flown with the sticks just read, for the controller: all
+        but the last, whose state the next :meth:`read` gives."""
+        rows = block.states[:-1]
+        self.controller.add_rows(rows[:, 0], rows, block.errors[:-1])
 
 
 class TakeoverSource(InputSource):
