@@ -38,8 +38,9 @@ from sim.rc import STICK_CENTRE_US, STICK_MAX_US, STICK_MIN_US
 
 _LO, _MID, _HI = float(STICK_MIN_US), float(STICK_CENTRE_US), float(STICK_MAX_US)
 _DEFAULT_PARAMS = AirshipParams()
-#: the last params asked for and their (C, main_us, main_N, tail_us, tail_N)
-_LAST: list[object] = [None, None]
+#: id(params) → (params, its (C, main_us, main_N, tail_us, tail_N)); the params are kept,
+#: so an id is never reused while its entry lives
+_TABLES: dict[int, tuple[AirshipParams, tuple[np.ndarray, ...]]] = {}
 
 
 def stick_tables(
@@ -47,9 +48,10 @@ def stick_tables(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The arguments the compiled maps read for ``params`` (default ``AirshipParams()``):
     (C, main_us, main_N, tail_us, tail_N), C as ``sim.controller.airship_vector``.
-    Made once per params object (the last one is kept)."""
+    Made once per params object (the last 16 are kept)."""
     p = params if params is not None else _DEFAULT_PARAMS
-    if _LAST[0] is not p:
+    entry = _TABLES.get(id(p))
+    if entry is None or entry[0] is not p:
         lo, hi = p.tail_thrust_range_N
         C = np.array(
             [p.c_u, p.c_w, p.c_r, p.x_T, p.mu_min, p.mu_max, p.max_main_thrust_N, lo, hi],
@@ -59,8 +61,10 @@ def stick_tables(
             np.array(v, dtype=np.float64)
             for v in (p.main_table_us, p.main_table_N, p.tail_table_us, p.tail_table_N)
         )
-        _LAST[:] = [p, (C, *tables)]
-    return _LAST[1]  # type: ignore[return-value]
+        if len(_TABLES) >= 16:
+            _TABLES.clear()
+        entry = _TABLES[id(p)] = (p, (C, *tables))
+    return entry[1]  # type: ignore[return-value]
 
 
 @njit(cache=True)

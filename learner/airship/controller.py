@@ -1,11 +1,12 @@
 """Flying with a learner: decisions every period, hold/apply timing, the sticks, the log.
 
 The learner acts through the pilot's stick path (Ch. 5.3.2): its command
-(T_M N, μ rad, T_T N) becomes RC pulse widths with ``sim.command_to_sticks``,
-rounded to whole µs as an RC frame carries them, and those become the applied
-command with ``sim.sticks_to_command``. The studio's live flight, missions and
-practice flights all fly through :meth:`AirshipController.sticks`, so the same
-learner flies the same flight everywhere.
+(T_M N, μ rad, T_T N) becomes RC pulse widths with the inverse tables of
+``sim.command_to_sticks``, rounded to whole µs as an RC frame carries them, and
+those become the applied command with the tables of ``sim.sticks_to_command``
+(their compiled form, ``sim.thrusters.to_sticks`` and ``command_from_us``). The
+studio's live flight, missions and practice flights all fly through
+:meth:`AirshipController.sticks`, so the same learner flies the same flight everywhere.
 """
 
 from __future__ import annotations
@@ -163,7 +164,7 @@ class AirshipController:
             self._blocks.append((t, states, errors))
 
     def _decide(self, row: Row) -> None:
-        from sim import Command, command_to_sticks, sticks_to_command
+        from sim.thrusters import command_from_us, stick_tables, to_sticks
 
         wall = time.perf_counter()
         t, st, er = row[0], np.array(row[1]), np.array(row[2])
@@ -178,14 +179,16 @@ class AirshipController:
                     actions[name] + np.asarray(offset, float), unit.action_low, unit.action_high
                 )
         (T_M, mu), (T_T,) = actions["longitudinal"], actions["lateral"]
-        apply = command_to_sticks(Command(float(T_M), float(mu), float(T_T)), self.sim_params)
-        self._apply = (round(apply[0]), round(apply[1]), round(apply[2]))
-        rest = command_to_sticks(Command(0.0, float(mu), 0.0), self.sim_params)
-        self._rest = (round(rest[0]), round(rest[1]), round(rest[2]))
-        applied = sticks_to_command(*self._apply, self.sim_params)
+        # the stick path, compiled: whole µs of the inverse tables, and what they command
+        tables = stick_tables(self.sim_params)
+        apply = to_sticks(float(T_M), float(mu), float(T_T), *tables)
+        self._apply = (int(apply[0]), int(apply[1]), int(apply[2]))
+        rest = to_sticks(0.0, float(mu), 0.0, *tables)
+        self._rest = (int(rest[0]), int(rest[1]), int(rest[2]))
+        thrust_main, tilt, thrust_tail = command_from_us(*apply, *tables)
         flown = {
-            "longitudinal": np.array([applied.thrust_main, applied.tilt]),
-            "lateral": np.array([applied.thrust_tail]),
+            "longitudinal": np.array([thrust_main, tilt]),
+            "lateral": np.array([thrust_tail]),
         }
         for name in UNITS:
             self.log.s[name].append(s_now[name])

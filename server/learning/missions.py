@@ -123,9 +123,14 @@ def fly_mission(
         n = source.held_steps(session.steps, session.dt)
         block = session.advance(pilot, min(n, steps - session.steps, task_steps - session.steps))
         source.flown(block)
-        inside = _held_rows(session.run, block)
-        m = len(inside)
-        held_steps = held_steps + m if inside.all() else m - 1 - int(np.flatnonzero(~inside)[-1])
+        if not _holding(session.run, session.last):
+            held_steps = 0  # not at the block's end: no streak to count
+        else:
+            inside = _held_rows(session.run, block)
+            if inside.all():
+                held_steps += len(inside)
+            else:
+                held_steps = len(inside) - 1 - int(np.flatnonzero(~inside)[-1])
     wall = time.perf_counter() - wall
     summary = recorder.finish() if recorder is not None else {}
     if summary.get("error"):

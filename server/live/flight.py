@@ -169,7 +169,9 @@ class FlightSession:
         for r in rewards:
             self.total_return += r * self.dt
         self.steps += m
-        self.state = AirshipState(*states[m - 1].tolist())
+        self.state = (
+            self.airship.state if m == states.shape[0] else AirshipState(*states[m - 1].tolist())
+        )
         self.target = self.run.pose
         self.last = FlightSample(
             t=float(self.state.t),

@@ -151,8 +151,17 @@ def _quaternion(phi: float, theta: float, psi: float, q: np.ndarray) -> None:
 
 
 @njit(cache=True, nogil=True)
+def _wrap(a: float) -> float:
+    """``sim.tasks.wrap_angle``: (−π, π] (rad)."""
+    w = np.fmod(a + np.pi, 2.0 * np.pi)
+    return w + 2.0 * np.pi * (w <= 0.0) - np.pi
+
+
+@njit(cache=True, nogil=True)
 def encode_steps(
-    steps: np.ndarray,
+    states: np.ndarray,
+    errors: np.ndarray,
+    legs_to_go: np.ndarray,
     target: np.ndarray,
     pilot: np.ndarray,
     start_ns: int,
@@ -168,8 +177,11 @@ def encode_steps(
 ) -> tuple[int, int, int]:
     """The messages of ``n`` steps into ``buf``.
 
-    steps (n, 25): the AirshipState row (t first, 16), the TaskError row (8) and
-    ``legs_to_go`` after each step; target (n, 4): the box x, y, z, ψ; pilot (n, k + 5):
+    states (n, 16), errors (n, 8), legs_to_go (n,): the AirshipState row (t first), the
+    TaskError row and the mission's progress term after each step; target (n, 4): the
+    box x, y, z, ψ, or (0, 4): the box from the state and error (the error is the box
+    less the airship in the heading frame, ``sim.tasks``: (x, y) + R(ψ) (dx, dy),
+    z + dz, wrap(ψ + dψ)); pilot (n, k + 5):
     the pwm values (k), the three commands, ``fresh`` and ``link_ok`` (0/1).
     rates: state, pose, scene and the least input rate, Hz; ``ticks`` (in/out): the
     last state, pose and scene periods written and the time of the last input, s.
@@ -178,14 +190,27 @@ def encode_steps(
     written /airship/state row (its 25 numbers as recorded) into ``rows``.
     Returns (bytes, messages, state rows) written.
     """
-    n = steps.shape[0]
+    n = states.shape[0]
     k = pilot.shape[1] - 5
+    box = np.empty(4)
+    steps = np.empty(25)
     pos, m, r = 0, 0, 0
     q = np.empty(4)
     tq = np.empty(4)
     values = np.empty(64)
     for i in range(n):
-        t = np.rint(steps[i, 0] * 1e4) / 1e4
+        steps[:16] = states[i]
+        steps[16:24] = errors[i]
+        steps[24] = legs_to_go[i]
+        if target.shape[0]:
+            box[:] = target[i]
+        else:
+            c, s = np.cos(states[i, 6]), np.sin(states[i, 6])
+            box[0] = states[i, 1] + c * errors[i, 0] - s * errors[i, 1]
+            box[1] = states[i, 2] + s * errors[i, 0] + c * errors[i, 1]
+            box[2] = states[i, 3] + errors[i, 2]
+            box[3] = _wrap(states[i, 6] + errors[i, 3])
+        t = np.rint(steps[0] * 1e4) / 1e4
         log_ns = start_ns + int(np.rint(t * 1e9))
         sec = log_ns // 1_000_000_000
         nsec = log_ns % 1_000_000_000
@@ -198,33 +223,33 @@ def encode_steps(
         if pose_due:
             ticks[1] = kp
         if state_due:
-            legs = steps[i, 24] != 0.0
+            legs = steps[24] != 0.0
             for j in range(24):
-                values[j] = steps[i, j]
-                rows[r, j] = np.rint(steps[i, j] * 1e4) / 1e4
-            values[24] = steps[i, 24]
-            rows[r, 24] = np.rint(steps[i, 24] * 1e4) / 1e4 if legs else 0.0
+                values[j] = steps[j]
+                rows[r, j] = np.rint(steps[j] * 1e4) / 1e4
+            values[24] = steps[24]
+            rows[r, 24] = np.rint(steps[24] * 1e4) / 1e4 if legs else 0.0
             r += 1
             kind = STATE_LEGS if legs else STATE
             msg_channel[m], msg_ns[m], msg_offset[m] = channels[kind], log_ns, pos
             pos = _record(buf, pos, channels[kind], log_ns, templates[kind], values)
             m += 1
         if pose_due:
-            x = np.rint(steps[i, 1] * 1e4) / 1e4
-            y = np.rint(steps[i, 2] * 1e4) / 1e4
-            z = np.rint(steps[i, 3] * 1e4) / 1e4
-            phi = np.rint(steps[i, 4] * 1e4) / 1e4
-            theta = np.rint(steps[i, 5] * 1e4) / 1e4
-            psi = np.rint(steps[i, 6] * 1e4) / 1e4
+            x = np.rint(steps[1] * 1e4) / 1e4
+            y = np.rint(steps[2] * 1e4) / 1e4
+            z = np.rint(steps[3] * 1e4) / 1e4
+            phi = np.rint(steps[4] * 1e4) / 1e4
+            theta = np.rint(steps[5] * 1e4) / 1e4
+            psi = np.rint(steps[6] * 1e4) / 1e4
             _quaternion(phi, theta, psi, q)
-            _quaternion(0.0, 0.0, target[i, 3], tq)
+            _quaternion(0.0, 0.0, box[3], tq)
             values[0], values[1] = sec, nsec
             values[2], values[3], values[4] = x, y, z
             values[5:9] = q
             msg_channel[m], msg_ns[m], msg_offset[m] = channels[POSE], log_ns, pos
             pos = _record(buf, pos, channels[POSE], log_ns, templates[POSE], values)
             m += 1
-            values[2:5] = target[i, :3]
+            values[2:5] = box[:3]
             values[5:9] = tq
             msg_channel[m], msg_ns[m], msg_offset[m] = channels[TARGET], log_ns, pos
             pos = _record(buf, pos, channels[TARGET], log_ns, templates[TARGET], values)
@@ -234,7 +259,7 @@ def encode_steps(
             values[4], values[5], values[6] = x, y, z
             values[7:11] = q
             values[11], values[12] = sec, nsec
-            values[13:16] = target[i, :3]
+            values[13:16] = box[:3]
             values[16:20] = tq
             msg_channel[m], msg_ns[m], msg_offset[m] = channels[TF], log_ns, pos
             pos = _record(buf, pos, channels[TF], log_ns, templates[TF], values)
@@ -257,3 +282,36 @@ def encode_steps(
             pos = _record(buf, pos, channels[INPUT], log_ns, templates[INPUT], values)
             m += 1
     return pos, m, r
+
+
+@njit(cache=True, nogil=True)
+def message_indexes(
+    channel: np.ndarray, log_ns: np.ndarray, offset: np.ndarray, base: int, out: np.ndarray
+) -> tuple[int, np.ndarray]:
+    """A chunk's MCAP message index records (opcode 0x07, u64 length, u16 channel, u32
+    byte length, then (u64 log_time, u64 offset) per message, in file order) into
+    ``out``, one per channel in ascending id; ``base`` is the file offset of ``out``.
+    Returns (bytes written, each channel id's record offset in the file or −1)."""
+    top = 0
+    for c in channel:
+        top = max(top, c)
+    where = np.full(top + 1, -1, dtype=np.int64)
+    pos = 0
+    for cid in range(top + 1):
+        k = 0
+        for c in channel:
+            k += c == cid
+        if k == 0:
+            continue
+        where[cid] = base + pos
+        out[pos] = 0x07
+        _u(out, pos + 1, 6 + 16 * k, 8)
+        _u(out, pos + 9, cid, 2)
+        _u(out, pos + 11, 16 * k, 4)
+        pos += 15
+        for i in range(channel.shape[0]):
+            if channel[i] == cid:
+                _u(out, pos, log_ns[i], 8)
+                _u(out, pos + 8, offset[i], 8)
+                pos += 16
+    return pos, where

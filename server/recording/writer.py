@@ -63,7 +63,6 @@ from mcap.records import (
 
 from server.recording import encode, schemas
 from server.recording.store import part_path, recording_path, validate_id
-from sim.tasks import wrap_angle
 
 STATE_RATE_HZ = 50.0  # /airship/state: DESIGN.md §4 (≥ 50 Hz)
 POSE_RATE_HZ = 100.0 / 3.0  # /airship/pose, /target/pose: every 3rd 100 Hz step (≥ 30 Hz)
@@ -231,8 +230,9 @@ class McapOut:
         first, last = int(log_ns.min()), int(log_ns.max())
         self._start_ns = first if self._start_ns is None else min(self._start_ns, first)
         self._end_ns = max(self._end_ns, last)
-        for cid, count in zip(*np.unique(channel, return_counts=True), strict=True):
-            self._counts[int(cid)] += int(count)
+        for cid, count in enumerate(np.bincount(channel).tolist()):
+            if count:
+                self._counts[cid] += count
 
     def close_chunk(self) -> None:
         """End the chunk in progress (none without messages) and flush it to the OS."""
@@ -254,14 +254,13 @@ class McapOut:
                 message_index_length=0, compression="zstd", compressed_size=len(compressed),
                 uncompressed_size=len(records),
             )  # fmt: skip
-            indexes = bytearray()
-            for cid in sorted(set(channel.tolist())):
-                take = channel == cid
-                pairs = np.column_stack([log_ns[take], offset[take]]).astype("<u8").tobytes()
-                index.message_index_offsets[cid] = start + len(chunk) + len(indexes)
-                indexes += _INDEX_HEAD.pack(0x07, 6 + len(pairs), cid, len(pairs)) + pairs
-            index.message_index_length = len(indexes)
-            self._put(chunk + indexes)
+            out = np.empty(16 * len(channel) + 15 * len(self.channels), dtype=np.uint8)
+            size, where = encode.message_indexes(channel, log_ns, offset, start + len(chunk), out)
+            index.message_index_offsets = {
+                cid: int(at) for cid, at in enumerate(where.tolist()) if at >= 0
+            }
+            index.message_index_length = size
+            self._put(chunk + out[:size].tobytes())
             self._chunk_indexes.append(index)
             self._chunk = bytearray()
             self._index = []
@@ -304,7 +303,6 @@ class McapOut:
 
 _MAGIC = b"\x89MCAP0\r\n"
 _MESSAGE = struct.Struct("<BQHIQQ")  # opcode, length, channel, sequence, log and publish time
-_INDEX_HEAD = struct.Struct("<BQHI")  # opcode, length, channel, byte length of the entries
 _FOOTER_HEAD = struct.Struct("<BQQQ")  # opcode, length, summary start, summary offsets start
 
 
@@ -398,70 +396,65 @@ def _step_bytes(templates: tuple[np.ndarray, ...]) -> int:
     return sum(len(t) + 31 + 40 * int(np.count_nonzero((t > 0) & (t < 5))) for t in templates)
 
 
-def _sample_rows(sample: Any) -> tuple[list[float], list[float], list[float]]:
-    """One FlightSample as the encoder's step, target and pilot rows."""
+def _sample_rows(sample: Any) -> tuple[Any, ...]:
+    """One FlightSample as the encoder's state, error, legs_to_go, target and pilot rows."""
     pilot = sample.pilot
     t = sample.target
     return (
-        [*_state_fields(sample.state), *_error_fields(sample.error), sample.legs_to_go],
-        [t.x, t.y, t.z, t.psi],
-        [*pilot.pwm, pilot.thrust_main_cmd, pilot.tilt_cmd, pilot.thrust_tail_cmd,
-         float(bool(pilot.fresh)), float(bool(pilot.link_ok))],
+        _state_fields(sample.state), _error_fields(sample.error), sample.legs_to_go,
+        (t.x, t.y, t.z, t.psi),
+        (*pilot.pwm, pilot.thrust_main_cmd, pilot.tilt_cmd, pilot.thrust_tail_cmd,
+         float(bool(pilot.fresh)), float(bool(pilot.link_ok))),
     )  # fmt: skip
 
 
-def _block_rows(
-    states: np.ndarray, errors: np.ndarray, legs: np.ndarray, pilot: Any
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A block (``SessionRecorder.add_block``) as the encoder's rows. The box pose of
-    each step from its state and error (the error is the box less the airship in the
-    heading frame, ``sim.tasks``): (x, y) + R(ψ) (dx, dy), z + dz, wrap(ψ + dψ)."""
-    psi = states[:, 6]
-    c, s = np.cos(psi), np.sin(psi)
-    ex, ey = errors[:, 0], errors[:, 1]
-    target = np.column_stack([
-        states[:, 1] + c * ex - s * ey, states[:, 2] + s * ex + c * ey,
-        states[:, 3] + errors[:, 2], wrap_angle(psi + errors[:, 3], np),
-    ])  # fmt: skip
+def _pilot_rows(pilot: Any, n: int) -> np.ndarray:
+    """A block's pilot rows: its held input at each of ``n`` steps, ``fresh`` on the first."""
     row = [*pilot.pwm, pilot.thrust_main_cmd, pilot.tilt_cmd, pilot.thrust_tail_cmd, 0.0,
            float(bool(pilot.link_ok))]  # fmt: skip
-    pilots = np.tile(np.array(row, dtype=np.float64), (states.shape[0], 1))
-    pilots[0, -2] = float(bool(pilot.fresh))
-    return np.column_stack([states, errors, legs]), target, pilots
+    rows = np.empty((n, len(row)))
+    rows[:] = row
+    rows[0, -2] = float(bool(pilot.fresh))
+    return rows
 
 
-def _batches(items: list[Any]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, str]]:
-    """Queued samples and blocks as runs of steps with one source and pwm width:
-    (steps (n, 25), target (n, 4), pilot (n, width + 5), source)."""
-    out: list[tuple[np.ndarray, np.ndarray, np.ndarray, str]] = []
-    key: tuple[str, int] | None = None
-    parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-    rows: list[tuple[list[float], list[float], list[float]]] = []  # samples not yet in parts
+#: a run of steps for the encoder: states, errors, legs_to_go, target ((0, 4): from the
+#: errors), pilot rows, the source's name
+Batch = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, str]
+_NO_TARGET = np.empty((0, 4))
 
-    def flush_rows() -> None:
-        if rows:
-            steps, target, pilot = zip(*rows, strict=True)
-            parts.append((np.array(steps), np.array(target), np.array(pilot)))
-            rows.clear()
+
+def _batches(items: list[Any]) -> list[Batch]:
+    """Queued samples and blocks as runs of steps of one kind (samples or blocks), one
+    source and one pwm width."""
+    out: list[Batch] = []
+    run: list[Any] = []
+    key: tuple[str, int, bool] | None = None
 
     def close() -> None:
-        flush_rows()
-        if parts and key is not None:
-            steps, target, pilot = (np.concatenate(c) for c in zip(*parts, strict=True))
-            out.append((steps, target, pilot, key[0]))
-        parts.clear()
+        if not run or key is None:
+            return
+        if key[2]:  # blocks: (states, errors, legs_to_go, pilot)
+            states = np.concatenate([b[0] for b in run])
+            errors = np.concatenate([b[1] for b in run])
+            legs = np.concatenate([b[2] for b in run])
+            pilots = np.concatenate([_pilot_rows(b[3], len(b[0])) for b in run])
+            out.append((states, errors, legs, _NO_TARGET, pilots, key[0]))
+        else:
+            states, errors, legs, target, pilots = (
+                np.array(c, dtype=np.float64) for c in zip(*map(_sample_rows, run), strict=True)
+            )
+            out.append((states, errors, legs, target, pilots, key[0]))
+        run.clear()
 
     for item in items:
-        pilot = item[3] if isinstance(item, tuple) else item.pilot
-        now = (str(pilot.source), len(pilot.pwm))
+        block = isinstance(item, tuple)
+        pilot = item[3] if block else item.pilot
+        now = (str(pilot.source), len(pilot.pwm), block)
         if now != key:
             close()
             key = now
-        if isinstance(item, tuple):
-            flush_rows()
-            parts.append(_block_rows(*item))
-        else:
-            rows.append(_sample_rows(item))
+        run.append(item)
     close()
     return out
 
@@ -649,48 +642,44 @@ class SessionRecorder:
                 return
 
     def _write_batch(
-        self, steps: np.ndarray, target: np.ndarray, pilot: np.ndarray, source: str
+        self,
+        states: np.ndarray,
+        errors: np.ndarray,
+        legs: np.ndarray,
+        target: np.ndarray,
+        pilot: np.ndarray,
+        source: str,
     ) -> None:
-        """The messages of consecutive steps (:func:`_batches`' arrays), a chunk closed
-        after each step where one is due (as after every step: ``_maybe_close_chunk``)."""
+        """The messages of a :data:`Batch` of steps, a chunk closed after each step where
+        one is due (as after every step: ``_maybe_close_chunk``)."""
+        assert self._out is not None
         width = pilot.shape[1] - 5
         templates = self._templates.get((source, width))
         if templates is None:
             templates = (*_TEMPLATES, encode.template(_input_template(source, width)))
             self._templates[(source, width)] = templates
         start = 0
-        n = steps.shape[0]
+        n = states.shape[0]
         while start < n:
             # the step after which the sim-time chunk interval is up (or the last)
-            due = np.flatnonzero(steps[start:, 0] - self._chunk_t >= self._chunk_interval_s)
+            due = np.flatnonzero(states[start:, 0] - self._chunk_t >= self._chunk_interval_s)
             stop = start + int(due[0]) + 1 if due.size else n
-            self._encode(steps[start:stop], target[start:stop], pilot[start:stop], templates)
+            part = slice(start, stop)
+            size = stop - start
+            buf = np.empty(size * _step_bytes(templates), dtype=np.uint8)
+            channel, log_ns, offset = (np.empty(6 * size, dtype=np.int64) for _ in range(3))
+            rows = np.empty((size, 25))
+            end, m, r = encode.encode_steps(
+                states[part], errors[part], legs[part], target[part], pilot[part],
+                self.start_ns, _RATES, self._ticks, templates, self._channel_ids, buf,
+                channel, log_ns, offset, rows,
+            )  # fmt: skip
+            self._out.add_records(buf[:end].tobytes(), channel[:m], log_ns[:m], offset[:m])
+            if r:
+                self._rows.append(rows[:r])
             self._pending = True
-            self._maybe_close_chunk(float(steps[stop - 1, 0]))
+            self._maybe_close_chunk(float(states[stop - 1, 0]))
             start = stop
-
-    def _encode(
-        self,
-        steps: np.ndarray,
-        target: np.ndarray,
-        pilot: np.ndarray,
-        templates: tuple[np.ndarray, ...],
-    ) -> None:
-        """The messages of ``steps`` (``encode.encode_steps``) into the chunk in progress."""
-        assert self._out is not None
-        n = steps.shape[0]
-        buf = np.empty(n * _step_bytes(templates), dtype=np.uint8)
-        channel = np.empty(6 * n, dtype=np.int64)
-        log_ns = np.empty(6 * n, dtype=np.int64)
-        offset = np.empty(6 * n, dtype=np.int64)
-        rows = np.empty((n, 25))
-        size, m, r = encode.encode_steps(
-            steps, target, pilot, self.start_ns, _RATES, self._ticks, templates,
-            self._channel_ids, buf, channel, log_ns, offset, rows,
-        )  # fmt: skip
-        self._out.add_records(buf[:size].tobytes(), channel[:m], log_ns[:m], offset[:m])
-        if r:
-            self._rows.append(rows[:r])
 
     def _maybe_close_chunk(self, t: float | None) -> None:
         assert self._out is not None

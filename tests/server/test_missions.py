@@ -66,13 +66,14 @@ def _messages(path: str | Path) -> list[tuple[str, int, dict[str, Any]]]:
         ]
 
 
-def _numbers(obj: Any) -> list[Any]:
-    """The leaves of a decoded message in order (numbers, strings, bools)."""
+def _numbers(obj: Any, key: str = "") -> list[Any]:
+    """The keys and leaves (numbers, strings, bools) of a decoded message in order, but a
+    timestamp's seconds and nanoseconds (from each recording's own wall-clock start)."""
     if isinstance(obj, dict):
-        return [x for k in obj for x in [k, *_numbers(obj[k])]]
+        return [x for k in obj for x in [k, *_numbers(obj[k], k)]]
     if isinstance(obj, list):
         return [x for v in obj for x in _numbers(v)]
-    return [obj]
+    return [] if key in ("sec", "nsec") else [obj]
 
 
 @pytest.mark.parametrize(("task_id", "seconds"), [("waypoint-psi-45", 20.0)])
@@ -93,10 +94,13 @@ def test_block_mission_is_the_step_by_step_mission(
     final = reference["final"]
     assert result["final_error"]["dx"] == pytest.approx(final.dx, abs=1e-9)
     assert result["final_error"]["dpsi_deg"] == pytest.approx(math.degrees(final.dpsi), abs=1e-7)
-    # the same recording: every message, its log_time, its numbers (to their rounding)
+    # the same recording: every message, its log_time (from the session's start, which
+    # is each recording's own wall clock), its numbers (to their rounding)
     mine = _messages(Path(tmp_path) / f"{result['recording_id']}.mcap")
     theirs = _messages(reference["path"])
-    assert [(t, ns) for t, ns, _ in mine] == [(t, ns) for t, ns, _ in theirs]
+    assert [(t, ns - mine[0][1]) for t, ns, _ in mine] == [
+        (t, ns - theirs[0][1]) for t, ns, _ in theirs
+    ]
     for (topic, _, a), (_, _, b) in zip(mine, theirs, strict=True):
         leaves_a, leaves_b = _numbers(a), _numbers(b)
         assert len(leaves_a) == len(leaves_b), topic

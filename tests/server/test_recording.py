@@ -12,6 +12,8 @@ from typing import IO
 import jsonschema
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from mcap.reader import make_reader
 from mcap.writer import Writer
 from scipy.spatial.transform import Rotation
@@ -308,3 +310,36 @@ def test_add_never_waits_for_the_disk(tmp_path: Path) -> None:
     release.set()
     summary = rec.finish()
     assert summary["error"] is None and read_recording(summary["path"]).t[-1] == pytest.approx(4.0)
+
+
+@settings(deadline=None)  # the first example compiles the encoder
+@given(x=st.floats(-1e6, 1e6))
+def test_encoded_numbers_are_pythons_rounding(x: float) -> None:
+    from server.recording import encode
+
+    buf = np.empty(64, dtype=np.uint8)
+    for decimals in (4, 8):
+        end = encode._fixed(buf, 0, x, decimals)
+        value = json.loads(buf[:end].tobytes().decode())
+        scaled = x * 10**decimals
+        # Python's round(x, d) (the reference), but where x·10^d lies within its float's
+        # error of a tie (the encoder rounds the product, Python the exact decimal)
+        assert value == round(x, decimals) or abs(abs(scaled) % 1.0 - 0.5) < 1e-6
+        assert value == np.rint(scaled) / 10**decimals  # the float the writer keeps
+
+
+def test_a_number_the_encoder_cannot_write_stops_the_recording(tmp_path: Path) -> None:
+    from server.live.flight import FlightSession
+    from sim.tasks import make_task
+    from tests.server.test_recording_util import ConstantSticks
+
+    task = make_task("waypoint-x+7.0")
+    rec = SessionRecorder.start(tmp_path, "inf", dict(META, task=task.spec))
+    session = FlightSession(task, ConstantSticks(), rec)
+    sample = session.step()
+    rec.add(sample)
+    bad = type(sample)(**{**sample.__dict__, "reward": 0.0, "legs_to_go": math.inf})
+    rec.add(bad)
+    summary = rec.finish()
+    assert summary["error"] is not None and "not finite" in summary["error"]
+    assert not (tmp_path / "inf.mcap").exists()  # the .part stays, for recovery
