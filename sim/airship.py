@@ -90,10 +90,16 @@ def pack_params(params: AirshipParams) -> np.ndarray:
 
 
 @njit(cache=True)
-def _derivatives(
-    s: np.ndarray, P: np.ndarray, TM_cmd: float, mu_cmd: float, TT_cmd: float, tau_TT: float
-) -> np.ndarray:
-    """ds/dt of the 15-state model; actuator commands held over the step.
+def _derivatives_into(
+    s: np.ndarray,
+    P: np.ndarray,
+    TM_cmd: float,
+    mu_cmd: float,
+    TT_cmd: float,
+    tau_TT: float,
+    d: np.ndarray,
+) -> None:
+    """ds/dt of the 15-state model into ``d``; actuator commands held over the step.
 
     P layout (``pack_params``): m, W, B, rho_CM(3), rho_M(3), rho_T(3),
     c_u, c_v, c_w, c_p, c_q, c_r, wind(3), tau_M, tau_mu, mu_rate_max,
@@ -119,7 +125,6 @@ def _derivatives(
     ct, st = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(psi), math.sin(psi)
 
-    d = np.empty(15)
     # Eq. (5.9): r_dot = R_BI^T U_A + W, R_BI the 3-2-1 inertial → body rotation
     d[0] = ct * cp * u + (sf * st * cp - cf * sp) * v + (cf * st * cp + sf * sp) * w + Wx
     d[1] = ct * sp * u + (sf * st * sp + cf * cp) * v + (cf * st * sp - sf * cp) * w + Wy
@@ -179,7 +184,48 @@ def _derivatives(
     mu_dot = (mu_cmd - mu) / tau_mu
     d[13] = min(max(mu_dot, -mu_rate), mu_rate)
     d[14] = (TT_cmd - TT) / tau_TT
+
+
+@njit(cache=True)
+def _derivatives(
+    s: np.ndarray, P: np.ndarray, TM_cmd: float, mu_cmd: float, TT_cmd: float, tau_TT: float
+) -> np.ndarray:
+    """:func:`_derivatives_into` as a new array."""
+    d = np.empty(15)
+    _derivatives_into(s, P, TM_cmd, mu_cmd, TT_cmd, tau_TT, d)
     return d
+
+
+@njit(cache=True)
+def _rk4_into(
+    s: np.ndarray,
+    P: np.ndarray,
+    dt: float,
+    TM_cmd: float,
+    mu_cmd: float,
+    TT_cmd: float,
+    tau_TT: float,
+    k: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """:func:`rk4_step` into ``out`` (not ``s``) with the scratch rows ``k`` (5, 15): the
+    same operations in the same order, element by element, without temporaries."""
+    n = s.shape[0]
+    k1, k2, k3, k4, x = k[0], k[1], k[2], k[3], k[4]
+    half = 0.5 * dt
+    _derivatives_into(s, P, TM_cmd, mu_cmd, TT_cmd, tau_TT, k1)
+    for i in range(n):
+        x[i] = s[i] + half * k1[i]
+    _derivatives_into(x, P, TM_cmd, mu_cmd, TT_cmd, tau_TT, k2)
+    for i in range(n):
+        x[i] = s[i] + half * k2[i]
+    _derivatives_into(x, P, TM_cmd, mu_cmd, TT_cmd, tau_TT, k3)
+    for i in range(n):
+        x[i] = s[i] + dt * k3[i]
+    _derivatives_into(x, P, TM_cmd, mu_cmd, TT_cmd, tau_TT, k4)
+    sixth = dt / 6.0
+    for i in range(n):
+        out[i] = s[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
 @njit(cache=True)
@@ -193,11 +239,9 @@ def rk4_step(
     tau_TT: float,
 ) -> np.ndarray:
     """One classical RK4 step of ``_derivatives`` with the commands held."""
-    k1 = _derivatives(s, P, TM_cmd, mu_cmd, TT_cmd, tau_TT)
-    k2 = _derivatives(s + 0.5 * dt * k1, P, TM_cmd, mu_cmd, TT_cmd, tau_TT)
-    k3 = _derivatives(s + 0.5 * dt * k2, P, TM_cmd, mu_cmd, TT_cmd, tau_TT)
-    k4 = _derivatives(s + dt * k3, P, TM_cmd, mu_cmd, TT_cmd, tau_TT)
-    return s + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    out = np.empty(s.shape[0])
+    _rk4_into(s, P, dt, TM_cmd, mu_cmd, TT_cmd, tau_TT, np.empty((5, s.shape[0])), out)
+    return out
 
 
 def derivatives(
@@ -265,10 +309,11 @@ def _advance(
     commands held and the tail ESC in between; the states after each into ``out`` (n, 15).
     Returns the last step's tail (target, time constant)."""
     target, tau = 0.0, P[72]
+    k = np.empty((5, s.shape[0]))
     for i in range(n):
         target, tau = _tail_target(s[14], TT, (steps + i) * dt, esc, P)
-        s = rk4_step(s, P, dt, TM, mu, target, tau)
-        out[i] = s
+        _rk4_into(s, P, dt, TM, mu, target, tau, k, out[i])
+        s = out[i]
     return target, tau
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import errno
 import json
 import math
@@ -336,10 +337,9 @@ def test_a_number_the_encoder_cannot_write_stops_the_recording(tmp_path: Path) -
     task = make_task("waypoint-x+7.0")
     rec = SessionRecorder.start(tmp_path, "inf", dict(META, task=task.spec))
     session = FlightSession(task, ConstantSticks(), rec)
-    sample = session.step()
-    rec.add(sample)
-    bad = type(sample)(**{**sample.__dict__, "reward": 0.0, "legs_to_go": math.inf})
-    rec.add(bad)
+    sample = session.step()  # recorded by the session
+    later = dataclasses.replace(sample.state, t=sample.state.t + 0.02, x=math.inf)
+    rec.add(dataclasses.replace(sample, t=later.t, state=later))  # a state message is due
     summary = rec.finish()
     assert summary["error"] is not None and "not finite" in summary["error"]
     assert not (tmp_path / "inf.mcap").exists()  # the .part stays, for recovery

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sim import AirshipParams, Command, command_to_sticks, sticks_to_command
@@ -95,6 +95,7 @@ def test_tables_are_monotone() -> None:
     assert np.all(np.diff(main) >= 0.0) and np.all(np.diff(tail) <= 0.0)
 
 
+@settings(deadline=None)  # the first example may compile the maps
 @given(main=st.floats(900, 2100), tilt=st.floats(900, 2100), tail=st.floats(900, 2100))
 def test_compiled_stick_map_is_the_tables_interpolated(
     main: float, tilt: float, tail: float
@@ -113,6 +114,7 @@ def test_compiled_stick_map_is_the_tables_interpolated(
     assert cmd.tilt == pytest.approx(mu, abs=1e-12)
 
 
+@settings(deadline=None)  # the first example may compile the maps and the airship
 @given(T=st.floats(-1.0, 1.0), mu=st.floats(-3.0, 3.0), TT=st.floats(-0.5, 0.5))
 def test_rounded_sticks_and_held_command_kernels(T: float, mu: float, TT: float) -> None:
     from sim import Airship

@@ -12,8 +12,10 @@
   ``best_action`` at the same states; ratio = baseline / value. Goal ≤ 10 ms
   (half an RC frame; the decision period is 200 ms).
 - ``mission speed``: sim seconds per wall second of that mission (physics,
-  learner, MCAP recording); baseline the synthetic pilot flying the same
-  task through the same session and recorder; ratio = value / baseline.
+  learner, MCAP recording; the mission flies each decision's held sticks as one
+  block, ``FlightSession.advance``); baseline the synthetic pilot flying the
+  same task through the same session and recorder (a step at a time,
+  ``FlightSession.step``: its sticks change every 20 ms); ratio = value / baseline.
 - ``practice``: wall time of :func:`learner.airship.practice.practise`, 30
   practice flights of waypoint x = 7 m (``--quick``: 2) by the trained
   learner, greedy and candidate flights included. Goal ≤ 120 s. Baseline:
