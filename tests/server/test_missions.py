@@ -3,6 +3,7 @@ as the session stepped once per physics step (the flight loop's way, the referen
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -76,15 +77,25 @@ def _numbers(obj: Any, key: str = "") -> list[Any]:
     return [] if key in ("sec", "nsec") else [obj]
 
 
-@pytest.mark.parametrize(("task_id", "seconds"), [("waypoint-psi-45", 20.0)])
+def _learner(folder: Path, learner_id: str, hold_s: float | None) -> Any:
+    learner = load_learner(folder, learner_id)
+    if hold_s is not None:  # two blocks a decision: the action, then the rest sticks
+        learner.params = dataclasses.replace(learner.params, hold_s=hold_s)
+    return learner
+
+
+@pytest.mark.parametrize(
+    ("task_id", "seconds", "hold_s"),
+    [("waypoint-psi-45", 20.0, None), ("waypoint-z-3.5", 8.0, 0.15)],
+)
 def test_block_mission_is_the_step_by_step_mission(
-    trained: tuple[Path, str], tmp_path: Path, task_id: str, seconds: float
+    trained: tuple[Path, str], tmp_path: Path, task_id: str, seconds: float, hold_s: float | None
 ) -> None:
     folder, learner_id = trained
     task = make_task(task_id)
-    reference = _step_by_step(load_learner(folder, learner_id), task, tmp_path, seconds)
+    reference = _step_by_step(_learner(folder, learner_id, hold_s), task, tmp_path, seconds)
     result = fly_mission(
-        load_learner(folder, learner_id), task, tmp_path, learner_id, duration_s=seconds
+        _learner(folder, learner_id, hold_s), task, tmp_path, learner_id, duration_s=seconds
     )
     # the same decisions, flight and learning: a decision every 0.2 s, the same return
     assert result["decisions"] == reference["decisions"] == round(seconds / 0.2)
