@@ -233,6 +233,8 @@ class McapOut:
         for cid, count in enumerate(np.bincount(channel).tolist()):
             if count:
                 self._counts[cid] += count
+        if len(self._chunk) > _CHUNK_BYTES:  # e.g. recovery's one pass over a long flight
+            self.close_chunk()
 
     def close_chunk(self) -> None:
         """End the chunk in progress (none without messages) and flush it to the OS."""
@@ -302,6 +304,7 @@ class McapOut:
 
 
 _MAGIC = b"\x89MCAP0\r\n"
+_CHUNK_BYTES = 64 * 2**20  # a chunk that grows past this is closed (they close by time first)
 _MESSAGE = struct.Struct("<BQHIQQ")  # opcode, length, channel, sequence, log and publish time
 _FOOTER_HEAD = struct.Struct("<BQQQ")  # opcode, length, summary start, summary offsets start
 

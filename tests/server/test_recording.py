@@ -343,3 +343,32 @@ def test_a_number_the_encoder_cannot_write_stops_the_recording(tmp_path: Path) -
     summary = rec.finish()
     assert summary["error"] is not None and "not finite" in summary["error"]
     assert not (tmp_path / "inf.mcap").exists()  # the .part stays, for recovery
+
+
+def test_messages_written_one_at_a_time_split_into_chunks_by_size(
+    flown, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # recovery writes a whole flight in one pass: chunks are still closed past a size
+    from mcap.stream_reader import StreamReader
+
+    from server.recording import writer
+    from server.recording.reader import state_row
+
+    folder, summary, _ = flown
+    records = list(StreamReader(str(folder / "flight-1.mcap")).records)
+    session = next(r for r in records if getattr(r, "name", "") == schemas.SESSION_METADATA)
+    topics = {r.id: r.topic for r in records if type(r).__name__ == "Channel"}
+    msgs = [r for r in records if type(r).__name__ == "Message"]
+    rows = [state_row(m.data) for m in msgs if topics[m.channel_id] == "/airship/state"]
+    monkeypatch.setattr(writer, "_CHUNK_BYTES", 20_000)
+    with open(tmp_path / "copy.mcap", "wb") as f:
+        out = writer.McapOut(f, dict(session.metadata))
+        for m in msgs:
+            out.write(topics[m.channel_id], m.log_time, m.data)
+        out.finish(summary_metadata(rows))
+    _, _, mcap_summary, copied = _messages(tmp_path / "copy.mcap")
+    assert mcap_summary is not None and len(mcap_summary.chunk_indexes) >= 5
+    assert [(t, m.log_time, m.data) for t, _, m in copied] == [
+        (topics[m.channel_id], m.log_time, m.data) for m in msgs
+    ]
+    assert read_recording(tmp_path / "copy.mcap").undiscounted_return == summary["return"]
