@@ -152,8 +152,8 @@ class McapOut:
     """An MCAP writer with the studio's header, schemas, channels and session metadata.
 
     Shared by the live recorder and by recovery, so both write the same layout: the
-    header, the session metadata and the schema and channel records at the start of the
-    data section, then zstd chunks of message records, each followed by its message
+    header and the session metadata, then zstd chunks of message records (the first
+    one opens with the schema and channel records), each followed by its message
     indexes; :meth:`finish` writes the summary section (schemas, channels, statistics,
     chunk and metadata indexes, their offsets) and the footer, as the MCAP spec lays
     them out. Messages come one at a time (:meth:`write`) or as records encoded
@@ -184,12 +184,13 @@ class McapOut:
         self._put(_MAGIC + _records(head))
         # the session first: a file cut anywhere after it is still a studio session
         self.add_metadata(schemas.SESSION_METADATA, meta)
-        self._put(_records(self._schemas + self._channels))
         self._chunk_indexes: list[ChunkIndex] = []
         self._counts = dict.fromkeys(self.channels.values(), 0)
         self._start_ns: int | None = None
         self._end_ns = 0
-        self._chunk = bytearray()  # the message records of the chunk in progress
+        #: the records of the chunk in progress: the first one opens with the schemas and
+        #: channels (compressed with it; a chunk is written once it has messages)
+        self._chunk = bytearray(_records(self._schemas + self._channels))
         self._index: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # its messages
 
     def _put(self, data: bytes | bytearray) -> None:
