@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import errno
 import json
 import math
@@ -12,6 +13,8 @@ from typing import IO
 import jsonschema
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from mcap.reader import make_reader
 from mcap.writer import Writer
 from scipy.spatial.transform import Rotation
@@ -308,3 +311,64 @@ def test_add_never_waits_for_the_disk(tmp_path: Path) -> None:
     release.set()
     summary = rec.finish()
     assert summary["error"] is None and read_recording(summary["path"]).t[-1] == pytest.approx(4.0)
+
+
+@settings(deadline=None)  # the first example compiles the encoder
+@given(x=st.floats(-1e6, 1e6))
+def test_encoded_numbers_are_pythons_rounding(x: float) -> None:
+    from server.recording import encode
+
+    buf = np.empty(64, dtype=np.uint8)
+    for decimals in (4, 8):
+        end = encode._fixed(buf, 0, x, decimals)
+        value = json.loads(buf[:end].tobytes().decode())
+        scaled = x * 10**decimals
+        # Python's round(x, d) (the reference), but where x·10^d lies within its float's
+        # error of a tie (the encoder rounds the product, Python the exact decimal)
+        assert value == round(x, decimals) or abs(abs(scaled) % 1.0 - 0.5) < 1e-6
+        assert value == np.rint(scaled) / 10**decimals  # the float the writer keeps
+
+
+def test_a_number_the_encoder_cannot_write_stops_the_recording(tmp_path: Path) -> None:
+    from server.live.flight import FlightSession
+    from sim.tasks import make_task
+    from tests.server.test_recording_util import ConstantSticks
+
+    task = make_task("waypoint-x+7.0")
+    rec = SessionRecorder.start(tmp_path, "inf", dict(META, task=task.spec))
+    session = FlightSession(task, ConstantSticks(), rec)
+    sample = session.step()  # recorded by the session
+    later = dataclasses.replace(sample.state, t=sample.state.t + 0.02, x=math.inf)
+    rec.add(dataclasses.replace(sample, t=later.t, state=later))  # a state message is due
+    summary = rec.finish()
+    assert summary["error"] is not None and "not finite" in summary["error"]
+    assert not (tmp_path / "inf.mcap").exists()  # the .part stays, for recovery
+
+
+def test_messages_written_one_at_a_time_split_into_chunks_by_size(
+    flown, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # recovery writes a whole flight in one pass: chunks are still closed past a size
+    from mcap.stream_reader import StreamReader
+
+    from server.recording import writer
+    from server.recording.reader import state_row
+
+    folder, summary, _ = flown
+    records = list(StreamReader(str(folder / "flight-1.mcap")).records)
+    session = next(r for r in records if getattr(r, "name", "") == schemas.SESSION_METADATA)
+    topics = {r.id: r.topic for r in records if type(r).__name__ == "Channel"}
+    msgs = [r for r in records if type(r).__name__ == "Message"]
+    rows = [state_row(m.data) for m in msgs if topics[m.channel_id] == "/airship/state"]
+    monkeypatch.setattr(writer, "_CHUNK_BYTES", 20_000)
+    with open(tmp_path / "copy.mcap", "wb") as f:
+        out = writer.McapOut(f, dict(session.metadata))
+        for m in msgs:
+            out.write(topics[m.channel_id], m.log_time, m.data)
+        out.finish(summary_metadata(rows))
+    _, _, mcap_summary, copied = _messages(tmp_path / "copy.mcap")
+    assert mcap_summary is not None and len(mcap_summary.chunk_indexes) >= 5
+    assert [(t, m.log_time, m.data) for t, _, m in copied] == [
+        (topics[m.channel_id], m.log_time, m.data) for m in msgs
+    ]
+    assert read_recording(tmp_path / "copy.mcap").undiscounted_return == summary["return"]
