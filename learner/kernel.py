@@ -60,8 +60,9 @@ Tree = tuple[
 ]
 #: :func:`select` status: done, or the pool cannot vouch for an answer (use the reference)
 DONE, FAR = 0, 1
-#: mean entries per cell of the neighbour pool's grid (:func:`_pool_grid`)
-POOL_CELL = 4
+#: mean entries per cell of the neighbour pool's grid (:func:`_pool_grid`): coarse cells,
+#: each scanned in d_s order, prune better than fine ones
+POOL_CELL = 16
 
 
 # ---------------------------------------------------------------------------- the fit
@@ -519,70 +520,86 @@ def _pool_knn(
     into out_i (pool positions) and out_d2 (ties: the lower position first).
     Since d_sa^2 = d_s^2 + |za - qa|^2, a cell of :func:`_pool_grid` at box
     distance g_c from qa holds nothing nearer than g_c^2 + its first d_s^2:
-    the cells are visited ring by ring (Chebyshev distance from qa's cell),
-    a cell's scan stops at the first entry whose d_s^2 + g_c^2 exceeds the
-    k-th distance found, and the rings stop when their gap does. ci (A,): scratch."""
+    the cells are visited ring by ring (Chebyshev distance from qa's cell,
+    an odometer over the ring's offsets), a cell's scan stops at the first
+    entry whose d_s^2 + g_c^2 exceeds the k-th distance found, and the rings
+    stop when their gap does. ci (2, A): scratch."""
     sa, sds, spos, lo, w, g, start = pool
     for t in range(k):
         out_d2[t] = np.inf
         out_i[t] = -1
     n_action = qa.size
+    off = ci[1]
+    cc = ci[0]
     for j in range(n_action):
-        ci[j] = min(max(int(math.floor((qa[j] - lo[j]) / w[j])), 0), g - 1)
-    n_block = 1
+        cc[j] = min(max(int(math.floor((qa[j] - lo[j]) / w[j])), 0), g - 1)
     for r in range(g):
         if r > 0:  # every cell of ring r lies beyond the block of rings < r along some axis
             gap = np.inf
             for j in range(n_action):
                 eps = 1e-9 * w[j]
-                if ci[j] - r >= 0:
-                    gap = min(gap, max(qa[j] - (lo[j] + (ci[j] - r + 1) * w[j]) - eps, 0.0))
-                if ci[j] + r <= g - 1:
-                    gap = min(gap, max(lo[j] + (ci[j] + r) * w[j] - qa[j] - eps, 0.0))
+                if cc[j] - r >= 0:
+                    gap = min(gap, max(qa[j] - (lo[j] + (cc[j] - r + 1) * w[j]) - eps, 0.0))
+                if cc[j] + r <= g - 1:
+                    gap = min(gap, max(lo[j] + (cc[j] + r) * w[j] - qa[j] - eps, 0.0))
             if gap == np.inf or gap * gap > out_d2[k - 1]:
                 return
-        side = 2 * r + 1
-        n_block = side**n_action
-        for b in range(n_block):
-            rem = b
-            flat = 0
-            stride = 1
+        for j in range(n_action):
+            off[j] = max(-r, -cc[j])
+        while True:
             ring = 0
-            inside = True
-            box = 0.0
             for j in range(n_action):
-                off = rem % side - r
-                rem //= side
-                cj = ci[j] + off
-                if cj < 0 or cj >= g:
-                    inside = False
-                    break
-                ring = max(ring, abs(off))
-                flat += cj * stride
-                stride *= g
-                e = _axis_gap(qa[j], lo[j] + cj * w[j], lo[j] + (cj + 1) * w[j], 1e-9 * w[j])
-                box += e * e
-            if not inside or ring != r:
-                continue
-            for t in range(start[flat], start[flat + 1]):
-                worst = out_d2[k - 1]
-                s = sds[t]
-                if s + box > worst:
-                    break
+                ring = max(ring, abs(off[j]))
+            if ring == r:
+                flat = 0
+                stride = 1
+                box = 0.0
                 for j in range(n_action):
-                    d = sa[t, j] - qa[j]
-                    s += d * d
-                row = spos[t]
-                if s < worst or (s == worst and row < out_i[k - 1]):
-                    u = k - 1
-                    while u > 0 and (
-                        out_d2[u - 1] > s or (out_d2[u - 1] == s and out_i[u - 1] > row)
-                    ):
-                        out_d2[u] = out_d2[u - 1]
-                        out_i[u] = out_i[u - 1]
-                        u -= 1
-                    out_d2[u] = s
-                    out_i[u] = row
+                    cj = cc[j] + off[j]
+                    flat += cj * stride
+                    stride *= g
+                    e = _axis_gap(qa[j], lo[j] + cj * w[j], lo[j] + (cj + 1) * w[j], 1e-9 * w[j])
+                    box += e * e
+                for t in range(start[flat], start[flat + 1]):
+                    worst = out_d2[k - 1]
+                    s = sds[t]
+                    if s + box > worst:
+                        break
+                    for j in range(n_action):
+                        d = sa[t, j] - qa[j]
+                        s += d * d
+                    row = spos[t]
+                    if s < worst or (s == worst and row < out_i[k - 1]):
+                        u = k - 1
+                        while u > 0 and (
+                            out_d2[u - 1] > s or (out_d2[u - 1] == s and out_i[u - 1] > row)
+                        ):
+                            out_d2[u] = out_d2[u - 1]
+                            out_i[u] = out_i[u - 1]
+                            u -= 1
+                        out_d2[u] = s
+                        out_i[u] = row
+            # next offset (odometer, axis 0 fastest); inside the ring's interior along the
+            # other axes, axis 0 jumps from -r to r
+            j = 0
+            while j < n_action:
+                hi_j = min(r, g - 1 - cc[j])
+                step = 1
+                if j == 0 and r > 0:
+                    inner = True
+                    for t in range(1, n_action):
+                        if abs(off[t]) == r:
+                            inner = False
+                            break
+                    if inner and off[0] == -r:
+                        step = 2 * r
+                if off[j] + step <= hi_j:
+                    off[j] += step
+                    break
+                off[j] = max(-r, -cc[j])
+                j += 1
+            if j == n_action:
+                break
 
 
 # ---------------------------------------------------------------- the dataset's index
@@ -789,7 +806,7 @@ def _scratch(kk: int, dim: int, n_action: int) -> tuple:  # type: ignore[type-ar
         np.empty((kk, dim)),
         np.empty(kk),
         np.empty(kk),
-        np.empty(n_action, dtype=np.intp),
+        np.empty((2, n_action), dtype=np.intp),
     )
 
 

@@ -114,10 +114,11 @@ def test_pool_search_equals_a_full_sort(n_action: int, size: int) -> None:
     queries = np.concatenate(
         [rng.uniform(-1.2, 1.2, (40, n_action)), sa[:5], rng.uniform(-9, 9, (5, n_action))]
     )
+    scratch = np.empty((2, n_action), dtype=np.intp)
     for k in sorted({1, min(20, size), size}):
         out_i, out_d2 = np.empty(k, dtype=np.intp), np.empty(k)
         for qa in queries:
-            kernel._pool_knn(pool, qa, k, out_i, out_d2, np.empty(n_action, dtype=np.intp))
+            kernel._pool_knn(pool, qa, k, out_i, out_d2, scratch)
             d2 = sds.copy()
             for j in range(n_action):  # the kernel's order of sums
                 d2 += (sa[:, j] - qa[j]) ** 2
