@@ -455,14 +455,16 @@ Pool = tuple[
 
 
 @_jit
-def _pool_grid(sa: NDArray[np.float64], sds: NDArray[np.float64], spos: NDArray[np.intp]) -> Pool:
+def _pool_grid(dz: NDArray[np.float64], sds: NDArray[np.float64], n_state: int) -> Pool:
     """The neighbour pool bucketed for :func:`_pool_knn`: a regular grid of g^A
-    cells over the bounding box of the pool's scaled actions sa (P, A) (g^A
-    about P / POOL_CELL, one cell for A > 3), the entries by cell, each
-    cell's in the given order (sds (P,) = d_s^2 ascending; spos their pool
-    positions): (sa, sds, spos, lo (A,), cell widths w (A,), g, cell starts
-    (g^A + 1,)), cell c holding [start[c], start[c + 1]), c = sum_j c_j g^j."""
-    n_pool, n_action = sa.shape
+    cells over the bounding box of the pool's scaled actions sa = dz[:, n_state:]
+    (P, A) (g^A about P / POOL_CELL, one cell for A > 3), the entries by cell,
+    each cell's by (d_s^2 = sds (P,), pool position) ascending (a counting
+    sort by cell, then an insertion sort in each cell): (sa, sds, spos (their
+    pool positions), lo (A,), cell widths w (A,), g, cell starts (g^A + 1,)),
+    cell c holding [start[c], start[c + 1]), c = sum_j c_j g^j."""
+    n_pool, dim = dz.shape
+    n_action = dim - n_state
     g = 1
     if n_action <= 3:
         g = max(1, int((n_pool / POOL_CELL) ** (1.0 / n_action)))
@@ -471,8 +473,8 @@ def _pool_grid(sa: NDArray[np.float64], sds: NDArray[np.float64], spos: NDArray[
     for j in range(n_action):
         a_lo, a_hi = np.inf, -np.inf
         for i in range(n_pool):
-            a_lo = min(a_lo, sa[i, j])
-            a_hi = max(a_hi, sa[i, j])
+            a_lo = min(a_lo, dz[i, n_state + j])
+            a_hi = max(a_hi, dz[i, n_state + j])
         lo[j] = a_lo if n_pool > 0 else 0.0
         w[j] = (a_hi - a_lo) / g if n_pool > 0 and a_hi > a_lo else 1.0
     n_cell = g**n_action
@@ -482,7 +484,7 @@ def _pool_grid(sa: NDArray[np.float64], sds: NDArray[np.float64], spos: NDArray[
         c = 0
         stride = 1
         for j in range(n_action):
-            cj = min(max(int((sa[i, j] - lo[j]) / w[j]), 0), g - 1)
+            cj = min(max(int((dz[i, n_state + j] - lo[j]) / w[j]), 0), g - 1)
             c += cj * stride
             stride *= g
         cell[i] = c
@@ -490,11 +492,46 @@ def _pool_grid(sa: NDArray[np.float64], sds: NDArray[np.float64], spos: NDArray[
     for c in range(n_cell):
         start[c + 1] += start[c]
     fill = start[:-1].copy()
-    order = np.empty(n_pool, dtype=np.intp)
-    for i in range(n_pool):  # a stable counting sort: each cell keeps the sds order
-        order[fill[cell[i]]] = i
-        fill[cell[i]] += 1
-    return (np.ascontiguousarray(sa[order]), sds[order], spos[order], lo, w, g, start)
+    spos = np.empty(n_pool, dtype=np.intp)
+    out_s = np.empty(n_pool)
+    for i in range(n_pool):  # by cell, then by (d_s^2, position) within the cell
+        c = cell[i]
+        u = fill[c]
+        fill[c] += 1
+        s = sds[i]
+        while u > start[c] and out_s[u - 1] > s:
+            out_s[u] = out_s[u - 1]
+            spos[u] = spos[u - 1]
+            u -= 1
+        out_s[u] = s
+        spos[u] = i
+    sa = np.empty((n_pool, n_action))
+    for t in range(n_pool):
+        for j in range(n_action):
+            sa[t, j] = dz[spos[t], n_state + j]
+    return (sa, out_s, spos, lo, w, g, start)
+
+
+@_jit
+def _smallest(v: NDArray[np.float64], count: int) -> NDArray[np.intp]:
+    """Positions of the count smallest of v, ascending (ties: the lower position
+    first), as the first count of a stable argsort."""
+    out = np.empty(count, dtype=np.intp)
+    val = np.empty(count)
+    for t in range(count):
+        out[t] = -1
+        val[t] = np.inf
+    for i in range(v.size):
+        s = v[i]
+        if s < val[count - 1] or out[count - 1] < 0:
+            u = count - 1
+            while u > 0 and (val[u - 1] > s or out[u - 1] < 0):
+                val[u] = val[u - 1]
+                out[u] = out[u - 1]
+                u -= 1
+            val[u] = s
+            out[u] = i
+    return out
 
 
 @_jit
@@ -907,9 +944,8 @@ def select(
             dz[i, j] = v
         d2_s[i] = s
         b[i] = y[pool[i]]
-    spos = np.argsort(d2_s, kind="mergesort")  # the pool by state distance, ties in order
-    sorted_pool = _pool_grid(np.ascontiguousarray(dz[spos, n_state:]), d2_s[spos], spos)
-    near = spos[:k_select]  # the k_select nearest states (d_s): their actions start the search
+    sorted_pool = _pool_grid(dz, d2_s, n_state)
+    near = _smallest(d2_s, k_select)  # the k_select nearest states (d_s): the search's starts
     n_seed = k_select + lattice.shape[0]
     seeds = np.empty((n_seed, n_action))
     for i in range(k_select):

@@ -107,10 +107,12 @@ def test_pool_search_equals_a_full_sort(n_action: int, size: int) -> None:
         sa[:, -1] = 0.25  # a constant column: one cell wide
     sds = np.sort(rng.uniform(0, 0.5, size))
     sds[: size // 5] = sds[size // 5 : 2 * (size // 5)]
-    order = np.argsort(sds, kind="mergesort")
-    spos = rng.permutation(size)[order]  # pool positions, in d_s order
-    sa, sds = sa[order], sds[order]
-    pool = kernel._pool_grid(np.ascontiguousarray(sa), sds, spos)
+    spos = rng.permutation(size)  # the entries' pool positions
+    dz = np.empty((size, 3 + n_action))
+    dz[:, :3] = rng.normal(size=(size, 3))  # state offsets: not read by the grid
+    dz[spos, 3:], sds_at = sa, np.empty(size)
+    sds_at[spos] = sds
+    pool = kernel._pool_grid(dz, sds_at, 3)
     queries = np.concatenate(
         [rng.uniform(-1.2, 1.2, (40, n_action)), sa[:5], rng.uniform(-9, 9, (5, n_action))]
     )
@@ -125,6 +127,17 @@ def test_pool_search_equals_a_full_sort(n_action: int, size: int) -> None:
             want = np.lexsort((spos, d2))[:k]
             np.testing.assert_array_equal(out_i, spos[want])
             np.testing.assert_array_equal(out_d2, d2[want])
+
+
+@pytest.mark.parametrize("count", [1, 10, 50])
+def test_smallest_equals_a_stable_sort(count: int) -> None:
+    """The selection's k_select nearest states (:func:`learner.kernel._smallest`):
+    the first ``count`` of numpy's stable argsort, ties (repeated values) in order."""
+    rng = np.random.default_rng(count)
+    v = rng.choice(rng.uniform(0, 1, 30), 50)  # 50 values of 30: many exact ties
+    np.testing.assert_array_equal(
+        kernel._smallest(v, count), np.argsort(v, kind="stable")[:count]
+    )
 
 
 def assert_same_selection(learner: LWRQ, states: np.ndarray) -> None:
