@@ -14,6 +14,8 @@ against: same Fig. 3.6 outcome codes, values equal to rounding.
   search, in one call;
   :func:`select_state` finds the neighbour pool first by the dataset's two
   trees (one call per selection).
+- :func:`nearest_distances`: d_s (or d_sa) to the nearest entry of a few queries
+  in one call (the airship learner's "surge first").
 - :func:`nearest_state_action`: the ``neighbour`` unit's decision
   (:class:`learner.airship.AirshipUnit`) by the dataset's state tree.
 
@@ -661,24 +663,29 @@ def _knn_index(
     for t in range(k):
         out_d2[t] = np.inf
         out_i[t] = -1
+    box = np.empty(stack.size)  # the squared box distance of each stacked node
     if tree_end > head:
         stack[0] = 0
+        box[0] = 0.0
         top = 1
     else:
         top = 0
     while top > 0:
         top -= 1
         nd = stack[top]
-        if _box_d2(lo[nd], hi[nd], q) > out_d2[k - 1]:
+        if box[top] > out_d2[k - 1]:
             continue
         left = nodes[nd, 2]
         if left >= 0:
             right = nodes[nd, 3]
             dl = _box_d2(lo[left], hi[left], q)
             dr = _box_d2(lo[right], hi[right], q)
-            first, second = (left, right) if dl <= dr else (right, left)
-            stack[top] = second
-            stack[top + 1] = first
+            if dl <= dr:
+                stack[top], box[top] = right, dr
+                stack[top + 1], box[top + 1] = left, dl
+            else:
+                stack[top], box[top] = left, dl
+                stack[top + 1], box[top + 1] = right, dr
             top += 2
             continue
         for t in range(nodes[nd, 0], nodes[nd, 1]):
@@ -723,6 +730,28 @@ def knn_index(
     stack = np.empty(tree[1].shape[0] + 1, dtype=np.intp)
     for r in range(m):
         _knn_index(z, tree, tree_end, head, n, zq[r], k, out[r], d2, stack)
+    return out
+
+
+@_jit
+def nearest_distances(
+    z: NDArray[np.float64],
+    tree: Tree,
+    tree_end: int,
+    head: int,
+    n: int,
+    zq: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """The distance of each query row zq (m, cols) to its nearest alive slot in
+    the first cols columns of z (as :func:`knn_index` with k = 1), (m,)."""
+    m = zq.shape[0]
+    out = np.empty(m)
+    i1 = np.empty(1, dtype=np.intp)
+    d1 = np.empty(1)
+    stack = np.empty(tree[1].shape[0] + 1, dtype=np.intp)
+    for r in range(m):
+        _knn_index(z, tree, tree_end, head, n, zq[r], 1, i1, d1, stack)
+        out[r] = math.sqrt(d1[0])
     return out
 
 
