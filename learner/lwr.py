@@ -327,6 +327,14 @@ class LWR:
         """The k nearest entries in d_s (Eq. 3.1) of scaled states (m, n_state)."""
         return self._knn(zs, k, state_only=True)
 
+    def state_distances(self, zs: FloatArray) -> FloatArray:
+        """d_s (Eq. 3.1) from each scaled state zs (m, n_state) to the nearest
+        alive entry, in one compiled call; the dataset must not be empty."""
+        zs = np.ascontiguousarray(zs, dtype=np.float64)
+        return kernel.nearest_distances(
+            self._z, self._tree_s, self._tree_end, self._head, self._n, zs
+        )
+
     def states_within(self, zs: FloatArray, radius: float) -> IntArray:
         """Slots of the alive entries with d_s <= radius (Eq. 3.1) of one scaled
         state zs (n_state,), in no particular order."""

@@ -288,14 +288,13 @@ class AirshipLearner:
         far = self.params.axis_distance
         if far <= 0 or len(self.longitudinal) == 0:
             return s
-        d_full = self.state_distance("longitudinal", s)
-        if d_full <= far:
-            return s
         surge = np.array(s, dtype=np.float64)
         surge[list(_HEAVE)] = 0.0
-        if float(np.linalg.norm(self._scaled_state("longitudinal", surge))) <= far:
+        scaled = self._scaled_state("longitudinal", np.stack([s, surge]))
+        d_full, d_surge = self.longitudinal.lwr.state_distances(scaled)  # one compiled call
+        if d_full <= far or float(np.linalg.norm(scaled[1])) <= far:
             return s
-        return surge if self.state_distance("longitudinal", surge) < d_full else s
+        return surge if d_surge < d_full else s
 
     def controller(
         self, learn: bool = True, exploration: Exploration | None = None, sim_params: Any = None

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from learner import LWRQ, kernel
-from learner.lwr import LWR, OUTSIDE_HULL, REGRESSION, SINGULAR, neighbours_by_sort
+from learner.lwr import LWR, OUTSIDE_HULL, REGRESSION, SINGULAR, neighbours_by_sort, sq_dist
 
 #: values of the two implementations agree to this (rounding, different order of sums)
 TOL = 1e-9
@@ -90,6 +90,22 @@ def test_index_equals_the_sort_with_a_buffer_and_dropped_entries() -> None:
     zq = rng.uniform(-1.2, 1.2, (50, 3))
     z = lwr.scale(lwr.features)
     np.testing.assert_array_equal(lwr.neighbours(zq) - lwr.slots[0], neighbours_by_sort(z, zq, 9))
+
+
+def test_state_distances_equal_a_brute_force_minimum() -> None:
+    """:meth:`learner.lwr.LWR.state_distances` (one compiled call for the
+    airship learner's "surge first") against min_i |z_s,i - z_s| over every
+    alive entry, with a buffer of unindexed entries and dropped ones."""
+    rng = np.random.default_rng(8)
+    lwr = LWR(np.array([1.0, 4.0, 0.25]), 2, h=1.0, k=5, visited_distance=0.0)
+    lwr.append(rng.uniform(-1, 1, (2000, 3)), rng.normal(size=2000))
+    lwr.append(rng.uniform(-1, 1, (30, 3)), rng.normal(size=30))  # stays in the buffer
+    lwr.drop_oldest(20)
+    assert lwr._tree_end < lwr._n and lwr._head > 0
+    zs = lwr.scale(rng.uniform(-1.5, 1.5, (40, 3)))[:, :2]
+    z = lwr.scale(lwr.features)[:, :2]
+    want = np.sqrt(sq_dist(zs, z).min(axis=1))
+    np.testing.assert_allclose(lwr.state_distances(zs), want, rtol=1e-12, atol=0)
 
 
 @pytest.mark.parametrize("n_action", [1, 2, 3, 4])
