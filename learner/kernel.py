@@ -14,6 +14,8 @@ against: same Fig. 3.6 outcome codes, values equal to rounding.
   search, in one call;
   :func:`select_state` finds the neighbour pool first by the dataset's two
   trees (one call per selection).
+- :func:`nearest_distances`: d_s (or d_sa) to the nearest entry of a few queries
+  in one call (the airship learner's "surge first").
 - :func:`nearest_state_action`: the ``neighbour`` unit's decision
   (:class:`learner.airship.AirshipUnit`) by the dataset's state tree.
 
@@ -60,8 +62,9 @@ Tree = tuple[
 ]
 #: :func:`select` status: done, or the pool cannot vouch for an answer (use the reference)
 DONE, FAR = 0, 1
-#: mean entries per cell of the neighbour pool's grid (:func:`_pool_grid`)
-POOL_CELL = 4
+#: mean entries per cell of the neighbour pool's grid (:func:`_pool_grid`): coarse cells,
+#: each scanned in d_s order, prune better than fine ones
+POOL_CELL = 16
 
 
 # ---------------------------------------------------------------------------- the fit
@@ -454,14 +457,16 @@ Pool = tuple[
 
 
 @_jit
-def _pool_grid(sa: NDArray[np.float64], sds: NDArray[np.float64], spos: NDArray[np.intp]) -> Pool:
+def _pool_grid(dz: NDArray[np.float64], sds: NDArray[np.float64], n_state: int) -> Pool:
     """The neighbour pool bucketed for :func:`_pool_knn`: a regular grid of g^A
-    cells over the bounding box of the pool's scaled actions sa (P, A) (g^A
-    about P / POOL_CELL, one cell for A > 3), the entries by cell, each
-    cell's in the given order (sds (P,) = d_s^2 ascending; spos their pool
-    positions): (sa, sds, spos, lo (A,), cell widths w (A,), g, cell starts
-    (g^A + 1,)), cell c holding [start[c], start[c + 1]), c = sum_j c_j g^j."""
-    n_pool, n_action = sa.shape
+    cells over the bounding box of the pool's scaled actions sa = dz[:, n_state:]
+    (P, A) (g^A about P / POOL_CELL, one cell for A > 3), the entries by cell,
+    each cell's by (d_s^2 = sds (P,), pool position) ascending (a counting
+    sort by cell, then an insertion sort in each cell): (sa, sds, spos (their
+    pool positions), lo (A,), cell widths w (A,), g, cell starts (g^A + 1,)),
+    cell c holding [start[c], start[c + 1]), c = sum_j c_j g^j."""
+    n_pool, dim = dz.shape
+    n_action = dim - n_state
     g = 1
     if n_action <= 3:
         g = max(1, int((n_pool / POOL_CELL) ** (1.0 / n_action)))
@@ -470,8 +475,8 @@ def _pool_grid(sa: NDArray[np.float64], sds: NDArray[np.float64], spos: NDArray[
     for j in range(n_action):
         a_lo, a_hi = np.inf, -np.inf
         for i in range(n_pool):
-            a_lo = min(a_lo, sa[i, j])
-            a_hi = max(a_hi, sa[i, j])
+            a_lo = min(a_lo, dz[i, n_state + j])
+            a_hi = max(a_hi, dz[i, n_state + j])
         lo[j] = a_lo if n_pool > 0 else 0.0
         w[j] = (a_hi - a_lo) / g if n_pool > 0 and a_hi > a_lo else 1.0
     n_cell = g**n_action
@@ -481,7 +486,7 @@ def _pool_grid(sa: NDArray[np.float64], sds: NDArray[np.float64], spos: NDArray[
         c = 0
         stride = 1
         for j in range(n_action):
-            cj = min(max(int((sa[i, j] - lo[j]) / w[j]), 0), g - 1)
+            cj = min(max(int((dz[i, n_state + j] - lo[j]) / w[j]), 0), g - 1)
             c += cj * stride
             stride *= g
         cell[i] = c
@@ -489,11 +494,46 @@ def _pool_grid(sa: NDArray[np.float64], sds: NDArray[np.float64], spos: NDArray[
     for c in range(n_cell):
         start[c + 1] += start[c]
     fill = start[:-1].copy()
-    order = np.empty(n_pool, dtype=np.intp)
-    for i in range(n_pool):  # a stable counting sort: each cell keeps the sds order
-        order[fill[cell[i]]] = i
-        fill[cell[i]] += 1
-    return (np.ascontiguousarray(sa[order]), sds[order], spos[order], lo, w, g, start)
+    spos = np.empty(n_pool, dtype=np.intp)
+    out_s = np.empty(n_pool)
+    for i in range(n_pool):  # by cell, then by (d_s^2, position) within the cell
+        c = cell[i]
+        u = fill[c]
+        fill[c] += 1
+        s = sds[i]
+        while u > start[c] and out_s[u - 1] > s:
+            out_s[u] = out_s[u - 1]
+            spos[u] = spos[u - 1]
+            u -= 1
+        out_s[u] = s
+        spos[u] = i
+    sa = np.empty((n_pool, n_action))
+    for t in range(n_pool):
+        for j in range(n_action):
+            sa[t, j] = dz[spos[t], n_state + j]
+    return (sa, out_s, spos, lo, w, g, start)
+
+
+@_jit
+def _smallest(v: NDArray[np.float64], count: int) -> NDArray[np.intp]:
+    """Positions of the count smallest of v, ascending (ties: the lower position
+    first), as the first count of a stable argsort."""
+    out = np.empty(count, dtype=np.intp)
+    val = np.empty(count)
+    for t in range(count):
+        out[t] = -1
+        val[t] = np.inf
+    for i in range(v.size):
+        s = v[i]
+        if s < val[count - 1] or out[count - 1] < 0:
+            u = count - 1
+            while u > 0 and (val[u - 1] > s or out[u - 1] < 0):
+                val[u] = val[u - 1]
+                out[u] = out[u - 1]
+                u -= 1
+            val[u] = s
+            out[u] = i
+    return out
 
 
 @_jit
@@ -519,70 +559,86 @@ def _pool_knn(
     into out_i (pool positions) and out_d2 (ties: the lower position first).
     Since d_sa^2 = d_s^2 + |za - qa|^2, a cell of :func:`_pool_grid` at box
     distance g_c from qa holds nothing nearer than g_c^2 + its first d_s^2:
-    the cells are visited ring by ring (Chebyshev distance from qa's cell),
-    a cell's scan stops at the first entry whose d_s^2 + g_c^2 exceeds the
-    k-th distance found, and the rings stop when their gap does. ci (A,): scratch."""
+    the cells are visited ring by ring (Chebyshev distance from qa's cell,
+    an odometer over the ring's offsets), a cell's scan stops at the first
+    entry whose d_s^2 + g_c^2 exceeds the k-th distance found, and the rings
+    stop when their gap does. ci (2, A): scratch."""
     sa, sds, spos, lo, w, g, start = pool
     for t in range(k):
         out_d2[t] = np.inf
         out_i[t] = -1
     n_action = qa.size
+    off = ci[1]
+    cc = ci[0]
     for j in range(n_action):
-        ci[j] = min(max(int(math.floor((qa[j] - lo[j]) / w[j])), 0), g - 1)
-    n_block = 1
+        cc[j] = min(max(int(math.floor((qa[j] - lo[j]) / w[j])), 0), g - 1)
     for r in range(g):
         if r > 0:  # every cell of ring r lies beyond the block of rings < r along some axis
             gap = np.inf
             for j in range(n_action):
                 eps = 1e-9 * w[j]
-                if ci[j] - r >= 0:
-                    gap = min(gap, max(qa[j] - (lo[j] + (ci[j] - r + 1) * w[j]) - eps, 0.0))
-                if ci[j] + r <= g - 1:
-                    gap = min(gap, max(lo[j] + (ci[j] + r) * w[j] - qa[j] - eps, 0.0))
+                if cc[j] - r >= 0:
+                    gap = min(gap, max(qa[j] - (lo[j] + (cc[j] - r + 1) * w[j]) - eps, 0.0))
+                if cc[j] + r <= g - 1:
+                    gap = min(gap, max(lo[j] + (cc[j] + r) * w[j] - qa[j] - eps, 0.0))
             if gap == np.inf or gap * gap > out_d2[k - 1]:
                 return
-        side = 2 * r + 1
-        n_block = side**n_action
-        for b in range(n_block):
-            rem = b
-            flat = 0
-            stride = 1
+        for j in range(n_action):
+            off[j] = max(-r, -cc[j])
+        while True:
             ring = 0
-            inside = True
-            box = 0.0
             for j in range(n_action):
-                off = rem % side - r
-                rem //= side
-                cj = ci[j] + off
-                if cj < 0 or cj >= g:
-                    inside = False
-                    break
-                ring = max(ring, abs(off))
-                flat += cj * stride
-                stride *= g
-                e = _axis_gap(qa[j], lo[j] + cj * w[j], lo[j] + (cj + 1) * w[j], 1e-9 * w[j])
-                box += e * e
-            if not inside or ring != r:
-                continue
-            for t in range(start[flat], start[flat + 1]):
-                worst = out_d2[k - 1]
-                s = sds[t]
-                if s + box > worst:
-                    break
+                ring = max(ring, abs(off[j]))
+            if ring == r:
+                flat = 0
+                stride = 1
+                box = 0.0
                 for j in range(n_action):
-                    d = sa[t, j] - qa[j]
-                    s += d * d
-                row = spos[t]
-                if s < worst or (s == worst and row < out_i[k - 1]):
-                    u = k - 1
-                    while u > 0 and (
-                        out_d2[u - 1] > s or (out_d2[u - 1] == s and out_i[u - 1] > row)
-                    ):
-                        out_d2[u] = out_d2[u - 1]
-                        out_i[u] = out_i[u - 1]
-                        u -= 1
-                    out_d2[u] = s
-                    out_i[u] = row
+                    cj = cc[j] + off[j]
+                    flat += cj * stride
+                    stride *= g
+                    e = _axis_gap(qa[j], lo[j] + cj * w[j], lo[j] + (cj + 1) * w[j], 1e-9 * w[j])
+                    box += e * e
+                for t in range(start[flat], start[flat + 1]):
+                    worst = out_d2[k - 1]
+                    s = sds[t]
+                    if s + box > worst:
+                        break
+                    for j in range(n_action):
+                        d = sa[t, j] - qa[j]
+                        s += d * d
+                    row = spos[t]
+                    if s < worst or (s == worst and row < out_i[k - 1]):
+                        u = k - 1
+                        while u > 0 and (
+                            out_d2[u - 1] > s or (out_d2[u - 1] == s and out_i[u - 1] > row)
+                        ):
+                            out_d2[u] = out_d2[u - 1]
+                            out_i[u] = out_i[u - 1]
+                            u -= 1
+                        out_d2[u] = s
+                        out_i[u] = row
+            # next offset (odometer, axis 0 fastest); inside the ring's interior along the
+            # other axes, axis 0 jumps from -r to r
+            j = 0
+            while j < n_action:
+                hi_j = min(r, g - 1 - cc[j])
+                step = 1
+                if j == 0 and r > 0:
+                    inner = True
+                    for t in range(1, n_action):
+                        if abs(off[t]) == r:
+                            inner = False
+                            break
+                    if inner and off[0] == -r:
+                        step = 2 * r
+                if off[j] + step <= hi_j:
+                    off[j] += step
+                    break
+                off[j] = max(-r, -cc[j])
+                j += 1
+            if j == n_action:
+                break
 
 
 # ---------------------------------------------------------------- the dataset's index
@@ -607,24 +663,29 @@ def _knn_index(
     for t in range(k):
         out_d2[t] = np.inf
         out_i[t] = -1
+    box = np.empty(stack.size)  # the squared box distance of each stacked node
     if tree_end > head:
         stack[0] = 0
+        box[0] = 0.0
         top = 1
     else:
         top = 0
     while top > 0:
         top -= 1
         nd = stack[top]
-        if _box_d2(lo[nd], hi[nd], q) > out_d2[k - 1]:
+        if box[top] > out_d2[k - 1]:
             continue
         left = nodes[nd, 2]
         if left >= 0:
             right = nodes[nd, 3]
             dl = _box_d2(lo[left], hi[left], q)
             dr = _box_d2(lo[right], hi[right], q)
-            first, second = (left, right) if dl <= dr else (right, left)
-            stack[top] = second
-            stack[top + 1] = first
+            if dl <= dr:
+                stack[top], box[top] = right, dr
+                stack[top + 1], box[top + 1] = left, dl
+            else:
+                stack[top], box[top] = left, dl
+                stack[top + 1], box[top + 1] = right, dr
             top += 2
             continue
         for t in range(nodes[nd, 0], nodes[nd, 1]):
@@ -669,6 +730,28 @@ def knn_index(
     stack = np.empty(tree[1].shape[0] + 1, dtype=np.intp)
     for r in range(m):
         _knn_index(z, tree, tree_end, head, n, zq[r], k, out[r], d2, stack)
+    return out
+
+
+@_jit
+def nearest_distances(
+    z: NDArray[np.float64],
+    tree: Tree,
+    tree_end: int,
+    head: int,
+    n: int,
+    zq: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """The distance of each query row zq (m, cols) to its nearest alive slot in
+    the first cols columns of z (as :func:`knn_index` with k = 1), (m,)."""
+    m = zq.shape[0]
+    out = np.empty(m)
+    i1 = np.empty(1, dtype=np.intp)
+    d1 = np.empty(1)
+    stack = np.empty(tree[1].shape[0] + 1, dtype=np.intp)
+    for r in range(m):
+        _knn_index(z, tree, tree_end, head, n, zq[r], 1, i1, d1, stack)
+        out[r] = math.sqrt(d1[0])
     return out
 
 
@@ -789,7 +872,7 @@ def _scratch(kk: int, dim: int, n_action: int) -> tuple:  # type: ignore[type-ar
         np.empty((kk, dim)),
         np.empty(kk),
         np.empty(kk),
-        np.empty(n_action, dtype=np.intp),
+        np.empty((2, n_action), dtype=np.intp),
     )
 
 
@@ -890,9 +973,8 @@ def select(
             dz[i, j] = v
         d2_s[i] = s
         b[i] = y[pool[i]]
-    spos = np.argsort(d2_s, kind="mergesort")  # the pool by state distance, ties in order
-    sorted_pool = _pool_grid(np.ascontiguousarray(dz[spos, n_state:]), d2_s[spos], spos)
-    near = spos[:k_select]  # the k_select nearest states (d_s): their actions start the search
+    sorted_pool = _pool_grid(dz, d2_s, n_state)
+    near = _smallest(d2_s, k_select)  # the k_select nearest states (d_s): the search's starts
     n_seed = k_select + lattice.shape[0]
     seeds = np.empty((n_seed, n_action))
     for i in range(k_select):

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from learner import LWRQ, kernel
-from learner.lwr import LWR, OUTSIDE_HULL, REGRESSION, SINGULAR, neighbours_by_sort
+from learner.lwr import LWR, OUTSIDE_HULL, REGRESSION, SINGULAR, neighbours_by_sort, sq_dist
 
 #: values of the two implementations agree to this (rounding, different order of sums)
 TOL = 1e-9
@@ -92,6 +92,22 @@ def test_index_equals_the_sort_with_a_buffer_and_dropped_entries() -> None:
     np.testing.assert_array_equal(lwr.neighbours(zq) - lwr.slots[0], neighbours_by_sort(z, zq, 9))
 
 
+def test_state_distances_equal_a_brute_force_minimum() -> None:
+    """:meth:`learner.lwr.LWR.state_distances` (one compiled call for the
+    airship learner's "surge first") against min_i |z_s,i - z_s| over every
+    alive entry, with a buffer of unindexed entries and dropped ones."""
+    rng = np.random.default_rng(8)
+    lwr = LWR(np.array([1.0, 4.0, 0.25]), 2, h=1.0, k=5, visited_distance=0.0)
+    lwr.append(rng.uniform(-1, 1, (2000, 3)), rng.normal(size=2000))
+    lwr.append(rng.uniform(-1, 1, (30, 3)), rng.normal(size=30))  # stays in the buffer
+    lwr.drop_oldest(20)
+    assert lwr._tree_end < lwr._n and lwr._head > 0
+    zs = lwr.scale(rng.uniform(-1.5, 1.5, (40, 3)))[:, :2]
+    z = lwr.scale(lwr.features)[:, :2]
+    want = np.sqrt(sq_dist(zs, z).min(axis=1))
+    np.testing.assert_allclose(lwr.state_distances(zs), want, rtol=1e-12, atol=0)
+
+
 @pytest.mark.parametrize("n_action", [1, 2, 3, 4])
 @pytest.mark.parametrize("size", [1, 30, 700])
 def test_pool_search_equals_a_full_sort(n_action: int, size: int) -> None:
@@ -107,23 +123,37 @@ def test_pool_search_equals_a_full_sort(n_action: int, size: int) -> None:
         sa[:, -1] = 0.25  # a constant column: one cell wide
     sds = np.sort(rng.uniform(0, 0.5, size))
     sds[: size // 5] = sds[size // 5 : 2 * (size // 5)]
-    order = np.argsort(sds, kind="mergesort")
-    spos = rng.permutation(size)[order]  # pool positions, in d_s order
-    sa, sds = sa[order], sds[order]
-    pool = kernel._pool_grid(np.ascontiguousarray(sa), sds, spos)
+    spos = rng.permutation(size)  # the entries' pool positions
+    dz = np.empty((size, 3 + n_action))
+    dz[:, :3] = rng.normal(size=(size, 3))  # state offsets: not read by the grid
+    dz[spos, 3:], sds_at = sa, np.empty(size)
+    sds_at[spos] = sds
+    pool = kernel._pool_grid(dz, sds_at, 3)
     queries = np.concatenate(
         [rng.uniform(-1.2, 1.2, (40, n_action)), sa[:5], rng.uniform(-9, 9, (5, n_action))]
     )
+    scratch = np.empty((2, n_action), dtype=np.intp)
     for k in sorted({1, min(20, size), size}):
         out_i, out_d2 = np.empty(k, dtype=np.intp), np.empty(k)
         for qa in queries:
-            kernel._pool_knn(pool, qa, k, out_i, out_d2, np.empty(n_action, dtype=np.intp))
+            kernel._pool_knn(pool, qa, k, out_i, out_d2, scratch)
             d2 = sds.copy()
             for j in range(n_action):  # the kernel's order of sums
                 d2 += (sa[:, j] - qa[j]) ** 2
             want = np.lexsort((spos, d2))[:k]
             np.testing.assert_array_equal(out_i, spos[want])
             np.testing.assert_array_equal(out_d2, d2[want])
+
+
+@pytest.mark.parametrize("count", [1, 10, 50])
+def test_smallest_equals_a_stable_sort(count: int) -> None:
+    """The selection's k_select nearest states (:func:`learner.kernel._smallest`):
+    the first ``count`` of numpy's stable argsort, ties (repeated values) in order."""
+    rng = np.random.default_rng(count)
+    v = rng.choice(rng.uniform(0, 1, 30), 50)  # 50 values of 30: many exact ties
+    np.testing.assert_array_equal(
+        kernel._smallest(v, count), np.argsort(v, kind="stable")[:count]
+    )
 
 
 def assert_same_selection(learner: LWRQ, states: np.ndarray) -> None:
