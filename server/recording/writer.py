@@ -172,8 +172,12 @@ class McapOut:
             if name not in schema_ids:
                 schema_ids[name] = len(self._schemas) + 1
                 self._schemas.append(
-                    Schema(schema_ids[name], schemas.schema_bytes(schema),
-                           schemas.SCHEMA_ENCODING, name)  # fmt: skip
+                    Schema(
+                        schema_ids[name],
+                        schemas.schema_bytes(schema),
+                        schemas.SCHEMA_ENCODING,
+                        name,
+                    )  # fmt: skip
                 )
             channel = Channel(len(self._channels) + 1, topic, schemas.MESSAGE_ENCODING, {},
                               schema_ids[name])  # fmt: skip

@@ -151,9 +151,7 @@ def test_smallest_equals_a_stable_sort(count: int) -> None:
     the first ``count`` of numpy's stable argsort, ties (repeated values) in order."""
     rng = np.random.default_rng(count)
     v = rng.choice(rng.uniform(0, 1, 30), 50)  # 50 values of 30: many exact ties
-    np.testing.assert_array_equal(
-        kernel._smallest(v, count), np.argsort(v, kind="stable")[:count]
-    )
+    np.testing.assert_array_equal(kernel._smallest(v, count), np.argsort(v, kind="stable")[:count])
 
 
 def assert_same_selection(learner: LWRQ, states: np.ndarray) -> None:

@@ -55,7 +55,6 @@ class LearnerSource(DeviceFreeSource):
             fresh=fresh,
         )
 
-
     def held_steps(self, steps: int, dt: float) -> int:
         """How many physics steps of ``dt`` s the sticks just read hold, from the step
         that starts after ``steps`` steps (the controller's ``held_steps``)."""
