@@ -2,7 +2,8 @@
 
 The embedded runtime (:func:`ray_runtime` without an address): ``num_cpus`` the
 machine's cores, a :data:`OBJECT_STORE_BYTES` object store, no dashboard, workers at
-the sweep's own niceness (:data:`WORKER_NICENESS`), in a fresh temporary folder;
+the sweep's own niceness (:data:`WORKER_NICENESS`), no prestarted workers
+(:data:`SYSTEM_CONFIG`), in a fresh temporary folder;
 :mod:`server.learning.ray_reaper` ends every Ray process if the sweep's process dies.
 With ``address`` / ``RAY_ADDRESS`` the sweep's driver joins that cluster and leaves it
 running.
@@ -25,6 +26,14 @@ OBJECT_STORE_BYTES = 200 * 1024**2
 #: as the same trials in process would (Ray's default, 15, has them yield the cores to
 #: every other job on a shared machine)
 WORKER_NICENESS = 0
+#: the embedded runtime's Ray system settings: workers at :data:`WORKER_NICENESS`, and none
+#: prestarted (Ray starts one idle worker per CPU for tasks, which Tune's trial actors never
+#: use: they each take a fresh worker, so the idle ones only spend CPU while the sweep starts)
+SYSTEM_CONFIG = {
+    "worker_niceness": WORKER_NICENESS,
+    "enable_worker_prestart": False,
+    "prestart_worker_first_driver": False,
+}
 #: the embedded runtime's temporary folder: this prefix, the sweep process's pid, a random tag
 TEMP_PREFIX = "/tmp/ray-as-"
 
@@ -61,7 +70,7 @@ def ray_runtime(address: str | None = None) -> Iterator[str]:
             log_to_driver=False,
             logging_level="error",
             _temp_dir=temp_dir,
-            _system_config={"worker_niceness": WORKER_NICENESS},
+            _system_config=SYSTEM_CONFIG,
         )
         yield "local"
     finally:
