@@ -92,31 +92,6 @@ class ProcessTable:
         return out
 
 
-def tree_cpu_seconds(root: int) -> float:
-    """CPU seconds (user + system) of every process below ``root``, live or zombie, and
-    of the children they have waited for (``/proc/PID/stat`` utime, stime, cutime,
-    cstime); ``root``'s own not counted."""
-    children: dict[int, list[int]] = {}
-    ticks: dict[int, int] = {}
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/stat") as f:
-                    fields = f.read().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            children.setdefault(int(fields[1]), []).append(int(entry))
-            ticks[int(entry)] = sum(int(x) for x in fields[11:15])
-    total, todo, seen = 0, [root], set()
-    while todo:
-        for child in children.get(todo.pop(), []):
-            if child not in seen:
-                seen.add(child)
-                total += ticks[child]
-                todo.append(child)
-    return total / os.sysconf("SC_CLK_TCK")
-
-
 def naming(text: str) -> list[int]:
     """Live processes (not this one) whose command line contains ``text``."""
     found = []

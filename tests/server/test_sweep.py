@@ -9,7 +9,6 @@ import os
 import shutil
 import signal
 import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +19,7 @@ from learner.airship import AirshipLearnerParams
 from server.api.app import create_app
 from server.cli import main
 from server.learning.jobs import JobRequestError, JobRunner
-from server.learning.ray_reaper import ProcessTable, descendants, tree_cpu_seconds
+from server.learning.ray_reaper import ProcessTable, descendants
 from server.learning.sweeps import learner_params, parse_spec
 from server.learning.training import check_request
 from server.settings import Settings
@@ -170,26 +169,3 @@ def test_the_reapers_process_table_keeps_orphans_below_the_process_that_started_
     assert wait_for(lambda: not any(os.path.exists(f"/proc/{p}") for p in children), 20)
     table.refresh()
     assert table.descendants(shell.pid) == {}
-
-
-def test_tree_cpu_seconds_count_a_grandchild_its_parent_waited_for() -> None:
-    # reference: the grandchild's own getrusage, printed as it exits; the shell that waited
-    # for it adds its few ticks; /proc counts in clock ticks
-    burn = (
-        "import resource\n"
-        "x = sum(i * i for i in range(3_000_000))\n"
-        "u = resource.getrusage(resource.RUSAGE_SELF)\n"
-        "print(u.ru_utime + u.ru_stime, flush=True)"
-    )
-    shell = subprocess.Popen(
-        ["sh", "-c", f'{sys.executable} -c "$0"; sleep 30', burn], stdout=subprocess.PIPE
-    )
-    try:
-        assert shell.stdout is not None
-        grandchild = float(shell.stdout.readline())
-        assert grandchild > 0.1
-        tick = 1 / os.sysconf("SC_CLK_TCK")
-        assert wait_for(lambda: abs(tree_cpu_seconds(os.getpid()) - grandchild) < 5 * tick, 10)
-    finally:
-        shell.kill()
-        shell.wait(10)

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import os
-import resource
 import shutil
 import signal
 import subprocess
@@ -84,14 +83,8 @@ def test_embedded_sweep_scores_as_the_trials_in_process_and_leaves_nothing(
 ) -> None:
     path = rec.parent / "small.json"
     path.write_text(json.dumps(spec([0.0, 0.05])))
-    before = resource.getrusage(resource.RUSAGE_SELF)
     result = sweep_cli(path, rec, capsys)
-    after = resource.getrusage(resource.RUSAGE_SELF)
     assert result["runtime"] == "local" and result["trials"] == 2 and result["failed"] == 0
-    # Ray's processes counted beside this one's: two fresh trial workers that each import
-    # Ray (`import ray` alone: 0.9 CPU-s in a fresh process) besides Ray's daemons
-    driver = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
-    assert result["cpu_s"] - driver > 2 * 0.9
     assert not ray_processes(os.getpid()), "the embedded Ray outlived its sweep"
     # its own runtime only: another worker may be sweeping (a served studio's job)
     assert not naming(f"{TEMP_PREFIX}{os.getpid()}-")
@@ -152,7 +145,6 @@ def test_sweep_on_a_ray_head_started_apart(rec: Path, capsys: pytest.CaptureFixt
         result = sweep_cli(path, rec, capsys, "--address", f"127.0.0.1:{port}")
         assert result["runtime"] == f"127.0.0.1:{port}"
         assert result["trials"] == 2 and result["failed"] == 0 and result["defaults"] is None
-        assert result["cpu_s"] is None  # a cluster's processes are not the sweep's to count
         demos = read_demonstrations(rec, None)
         best = max(
             run_trial({"lateral.select_radius": r}, demos, TASKS)["return"] for r in (0, 0.05)

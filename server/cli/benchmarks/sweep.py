@@ -10,10 +10,9 @@
   the first 8 before the sweep and the last 8 after it, so that both arms run under the
   load of the same minutes on a machine shared with other jobs;
   ratio = baseline / value. Goal ≥ 1.7× on 2 cores. The note gives Ray's start-up
-  time, the CPU seconds of the sweep (its process and every Ray process: on two cores
-  the sweep takes at least half of them in wall time) and of the baseline (about its
-  wall time when it had a core to itself) and the machine's load average
-  (``os.getloadavg``, last minute) before, between the arms' halves and after.
+  time, the baseline's CPU seconds (about its wall time when it had a core to itself)
+  and the machine's load average (``os.getloadavg``, last minute) before, between the
+  arms' halves and after.
 - ``16-trial sweep with practice``: the same grid, each trial also practising each
   task once before its greedy flight (a sweep as it is run to choose practice
   settings: longer trials, so Ray's fixed start-up weighs less); same baseline and goal.
@@ -119,8 +118,7 @@ def timed_sweep(raw: dict[str, Any], label: str, quick: bool) -> tuple[BenchRow,
         sequential_s,
         ">= 1.7x" if not quick else "",
         ratio >= 1.7 if not quick else None,
-        f"ratio = baseline / value; Ray start {result['startup_s']:.1f} s; sweep "
-        f"{result['cpu_s']:.1f} CPU-s (its process and Ray's), in process "
+        f"ratio = baseline / value; Ray start {result['startup_s']:.1f} s; in process "
         f"{sequential_cpu:.1f} CPU-s; load avg {' / '.join(f'{x:.2f}' for x in loads)} "
         f"(before, between the arms' halves, after); best as in process: "
         f"{'yes' if same else 'NO'}",

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import resource
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -22,7 +21,6 @@ from typing import Any
 
 from learner.airship.params import AirshipLearnerParams
 from learner.search import Values
-from server.learning.ray_reaper import tree_cpu_seconds
 from server.learning.sweeps.params import learner_params, practice_params
 from server.learning.sweeps.presets import save_preset
 from server.learning.sweeps.results import write_csv, write_figure
@@ -31,12 +29,6 @@ from server.learning.sweeps.spec import SweepSpec, parse_spec
 from server.learning.sweeps.trial import METRIC, metrics, read_demonstrations, run_trial
 
 Progress = Callable[..., None]
-
-
-def _cpu_s() -> float:
-    """CPU seconds of this process so far (user + system, every thread)."""
-    usage = resource.getrusage(resource.RUSAGE_SELF)
-    return usage.ru_utime + usage.ru_stime
 
 
 def _tune_trial(config: dict[str, Any], demos: Any = None, setup: Any = None) -> None:
@@ -77,12 +69,10 @@ def run_sweep(
     parameters, ``return``, ``reached``, each task's return), ``defaults`` (the
     default parameters' metrics, or None), ``improvement`` (best − defaults
     return), ``trials``, ``failed``, ``csv``, ``figure``, ``runtime`` (``local`` or
-    the address), ``startup_s`` (starting or joining Ray, the recordings read meanwhile),
-    ``cpu_s`` (CPU seconds of this process and every process of the embedded Ray; None
-    on a cluster) and ``wall_s``.
+    the address), ``startup_s`` (starting or joining Ray, the recordings read meanwhile)
+    and ``wall_s``.
     ``progress(fraction, message, data)`` after each trial, ``data`` = {``done``,
     ``total``, ``best``}."""
-    cpu0 = _cpu_s()
     os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")  # no experiment table on stdout
     os.environ.setdefault("TUNE_DISABLE_AUTO_CALLBACK_LOGGERS", "1")  # results.csv is ours
     import ray
@@ -156,11 +146,6 @@ def run_sweep(
         )
         tuner.fit()
         defaults = metrics(ray.get(default_ref)) if default_ref is not None else None
-        cpu_s = (
-            _cpu_s() - cpu0 + tree_cpu_seconds(os.getpid())
-            if where == "local"
-            else None
-        )
     rows = log.rows
     write_csv(out / "results.csv", rows)
     scored = [r for r in rows if isinstance(r.get(METRIC), float)]
@@ -194,7 +179,6 @@ def run_sweep(
         "figure": str(out / "results.png"),
         "runtime": where,
         "startup_s": startup_s,
-        "cpu_s": cpu_s,
         "wall_s": time.perf_counter() - t0,
     }
 
