@@ -11,9 +11,11 @@ and saves the best parameters as the learner preset ``<name>``
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -67,7 +69,8 @@ def run_sweep(
     parameters, ``return``, ``reached``, each task's return), ``defaults`` (the
     default parameters' metrics, or None), ``improvement`` (best − defaults
     return), ``trials``, ``failed``, ``csv``, ``figure``, ``runtime`` (``local`` or
-    the address), ``startup_s`` (starting or joining Ray) and ``wall_s``.
+    the address), ``startup_s`` (starting or joining Ray, the recordings read meanwhile)
+    and ``wall_s``.
     ``progress(fraction, message, data)`` after each trial, ``data`` = {``done``,
     ``total``, ``best``}."""
     os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")  # no experiment table on stdout
@@ -80,8 +83,6 @@ def run_sweep(
     stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
     out = Path(out_dir) if out_dir else Path(recordings_dir) / "sweeps" / f"{spec.name}-{stamp}"
     out.mkdir(parents=True, exist_ok=True)
-    report(0.0, "reading the pilot recordings", None)
-    demos = read_demonstrations(recordings_dir, spec.recordings)
     setup = {"tasks": list(spec.tasks), "seeds": list(spec.seeds), "practice": spec.practice}
     total = spec.trials
     log = _TrialLog(tuple(spec.space.dims), total, report)
@@ -103,9 +104,14 @@ def run_sweep(
             if self.log is not None:
                 self.log.add(trial.config, {"error": "failed"})
 
-    t_ray = time.perf_counter()
-    with ray_runtime(address) as where:
+    report(0.0, "reading the pilot recordings, starting Ray", None)
+    with contextlib.ExitStack() as stack:
+        pool = stack.enter_context(ThreadPoolExecutor(1))  # the recordings read while Ray starts
+        reading = pool.submit(read_demonstrations, recordings_dir, spec.recordings)
+        t_ray = time.perf_counter()
+        where = stack.enter_context(ray_runtime(address))
         startup_s = time.perf_counter() - t_ray
+        demos = reading.result()
         report(0.05, f"running {total} trials on Ray ({where})", None)
         trainable = tune.with_parameters(_tune_trial, demos=demos, setup=setup)
         default_ref = (
