@@ -103,20 +103,31 @@ def test_the_controller_flies_live_and_a_stick_takes_over(page: Any, served: Ser
     assert flight["state"] == "flying" and flight["input"] == "controller"
     assert flight["task"]["id"] == TASK
     controller_rec = flight["recording_id"]
-    # the controller turns the airship towards ψ = −45° (its sticks, not the pilot's)
-    deadline = time.monotonic() + 20
-    while time.monotonic() < deadline and flight["sim"]["psi"] > -0.05:
-        time.sleep(0.2)
-        flight = served.call("GET", "/api/flight")[1]
-    assert flight["sim"]["psi"] < -0.05 and flight["input"] == "controller"
-    page.locator("#hud-task").filter(has_text="controller").wait_for()
-    served.call("PUT", "/api/flight/sticks", {"pwm": {"main": 1000, "tilt": 1500, "tail": 1800}})
-    deadline = time.monotonic() + 10
-    while time.monotonic() < deadline and flight["input"] != "api":
-        time.sleep(0.1)
-        flight = served.call("GET", "/api/flight")[1]
-    assert flight["input"] == "api" and flight["recording_id"] != controller_rec
-    assert served.call("POST", "/api/flight/stop")[0] == 200
+    try:
+        # the controller turns the airship towards ψ = −45° (its sticks, not the pilot's);
+        # no sample yet (sim None) until the loop's first step, which on a cold numba cache
+        # waits for the controller's kernels
+        deadline = time.monotonic() + 20
+
+        def turned(f: dict[str, Any]) -> bool:
+            return f["sim"] is not None and f["sim"]["psi"] < -0.05
+
+        while time.monotonic() < deadline and not turned(flight):
+            time.sleep(0.2)
+            flight = served.call("GET", "/api/flight")[1]
+        assert turned(flight) and flight["input"] == "controller"
+        page.locator("#hud-task").filter(has_text="controller").wait_for()
+        served.call(
+            "PUT", "/api/flight/sticks", {"pwm": {"main": 1000, "tilt": 1500, "tail": 1800}}
+        )
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and flight["input"] != "api":
+            time.sleep(0.1)
+            flight = served.call("GET", "/api/flight")[1]
+        assert flight["input"] == "api" and flight["recording_id"] != controller_rec
+    finally:
+        stopped = served.call("POST", "/api/flight/stop")[0]
+    assert stopped == 200
 
 
 @pytest.fixture(scope="module")
