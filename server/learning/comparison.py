@@ -141,7 +141,12 @@ def controller_entries(specs: list[dict[str, Any]]) -> list[dict[str, Any]]:
         missing = sorted({k for k in keys if k not in _controller})
         if missing:
             ctx = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
+            with ProcessPoolExecutor(
+                max_workers=1,
+                mp_context=ctx,
+                initializer=store.exit_with_parent,  # no orphan if the studio is killed
+                initargs=(os.getpid(),),
+            ) as pool:
                 flown = pool.submit(_fly_controller, [json.loads(k) for k in missing]).result()
             _controller.update(zip(missing, flown, strict=True))
         return [dict(_controller[k]) for k in keys]
