@@ -2,9 +2,11 @@
 
 A sweep that starts Ray itself (``server.learning.sweeps``) also starts this
 module as a process of its own session (``python -m server.learning.ray_reaper
-PID TEMP_DIR``), with a pipe on its stdin. Every :data:`POLL_S` the reaper
-notes the processes descended from PID (the GCS, the raylet, its agents and
-workers), reading the parent of each process once, when it first sees it
+PID TEMP_DIR``), with a pipe on its stdin; it says ``ready`` on its stdout once it
+knows PID's processes, before the sweep starts Ray. Every :data:`POLL_S` the reaper
+notes the processes descended from PID since it started (the GCS, the raylet, its
+agents and workers; not itself, nor the processes PID already had, such as a studio's
+upload validator, nor theirs), reading the parent of each process once, when it first sees it
 (:class:`ProcessTable`: a look lists ``/proc`` and reads the ``stat`` of new
 processes only, not of every process on a busy machine). When the pipe
 closes — the sweep ended, or its process died, even by SIGKILL — it kills (SIGKILL)
@@ -77,8 +79,9 @@ class ProcessTable:
             if st is not None:
                 self.known[pid] = st
 
-    def descendants(self, root: int) -> dict[int, int]:
-        """Every known process below ``root``: pid → start time (ticks since boot)."""
+    def descendants(self, root: int, exempt: frozenset[int] = frozenset()) -> dict[int, int]:
+        """Every known process below ``root`` but the ``exempt`` ones and those below
+        them: pid → start time (ticks since boot)."""
         children: dict[int, list[int]] = {}
         for pid, (parent, _) in self.known.items():
             children.setdefault(parent, []).append(pid)
@@ -86,7 +89,7 @@ class ProcessTable:
         todo = [root]
         while todo:
             for child in children.get(todo.pop(), []):
-                if child not in out:
+                if child not in out and child not in exempt:
                     out[child] = self.known[child][1]
                     todo.append(child)
         return out
@@ -132,11 +135,15 @@ def main(argv: list[str]) -> int:
     threading.Thread(target=wait_for_eof, daemon=True).start()
     noted: dict[int, int] = {}
     table = ProcessTable()
+    table.refresh()
+    exempt = frozenset(table.descendants(root)) | {os.getpid()}
+    sys.stdout.write("ready\n")
+    sys.stdout.flush()
     while not closed.wait(POLL_S):
         table.refresh()
-        noted.update(table.descendants(root))
+        noted.update(table.descendants(root, exempt))
     table.refresh()
-    noted.update(table.descendants(root))
+    noted.update(table.descendants(root, exempt))
     deadline = time.monotonic() + 5.0
     while reap(noted, temp_dir) and time.monotonic() < deadline:
         time.sleep(0.1)

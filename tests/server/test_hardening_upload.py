@@ -69,8 +69,10 @@ def test_get_is_answered_while_an_upload_is_being_validated(
     sender.start()
     folder = studio.settings.recordings_dir
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not any(
-        p.stat().st_size == len(body) for p in folder.glob(".long.*.upload")
+    while (
+        time.monotonic() < deadline
+        and not upload
+        and not any(p.stat().st_size == len(body) for p in folder.glob(".long.*.upload"))
     ):
         time.sleep(0.01)
     conn = http.client.HTTPConnection("127.0.0.1", live, timeout=120)
@@ -79,8 +81,8 @@ def test_get_is_answered_while_an_upload_is_being_validated(
     conn.close()
     pending = upload == []  # the upload was still being validated when the GET came back
     sender.join(120)
-    assert status == 200 and pending
-    assert upload[0][0] == 201
+    assert status == 200 and pending, upload
+    assert upload[0][0] == 201, upload
 
 
 def test_declared_oversize_is_refused_before_the_body_is_read(live: int, studio: Studio) -> None:

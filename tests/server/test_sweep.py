@@ -9,6 +9,7 @@ import os
 import shutil
 import signal
 import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -169,3 +170,29 @@ def test_the_reapers_process_table_keeps_orphans_below_the_process_that_started_
     assert wait_for(lambda: not any(os.path.exists(f"/proc/{p}") for p in children), 20)
     table.refresh()
     assert table.descendants(shell.pid) == {}
+
+
+def test_the_reaper_kills_what_started_after_it_and_spares_what_was_there() -> None:
+    """A process of this one from before the reaper (as a studio's upload validator) lives
+    on; one started after its ``ready`` is killed when the pipe closes."""
+    before = subprocess.Popen(["sleep", "60"])
+    after = None
+    reaper = subprocess.Popen(
+        [sys.executable, "-m", "server.learning.ray_reaper", str(os.getpid()), ""],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        start_new_session=True,
+    )
+    try:
+        assert reaper.stdout is not None and reaper.stdout.readline() == b"ready\n"
+        after = subprocess.Popen(["sleep", "60"])
+        assert reaper.stdin is not None
+        reaper.stdin.close()
+        assert reaper.wait(20) == 0
+        assert after.wait(10) == -signal.SIGKILL
+        assert before.poll() is None
+    finally:
+        for p in (before, after, reaper):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait(10)

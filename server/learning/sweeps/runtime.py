@@ -59,9 +59,12 @@ def ray_runtime(address: str | None = None) -> Iterator[str]:
     reaper = subprocess.Popen(
         [sys.executable, "-m", "server.learning.ray_reaper", str(os.getpid()), temp_dir],
         stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
         start_new_session=True,
         env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)},
     )
+    assert reaper.stdout is not None
+    reaper.stdout.readline()  # "ready": Ray's processes, started now, are noted as new
     try:
         ray.init(
             num_cpus=os.cpu_count() or 1,
