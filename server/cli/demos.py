@@ -68,7 +68,7 @@ def fly_demo(task_id: str, folder: Path, seed: int, index: int = 0) -> dict[str,
     }  # fmt: skip
     recorder = SessionRecorder.start(
         folder, rid, meta, start_ns=DEMO_EPOCH_NS + seed * 1_000_000_000,
-        chunk_interval_s=DEMO_CHUNK_S, fsync_interval_s=0.0, wall_clock_chunks=False,
+        chunk_interval_s=DEMO_CHUNK_S, wall_clock_chunks=False,
     )  # fmt: skip
     session = FlightSession(task, SyntheticSource(task, seed=pilot_seed, params=params),
                             recorder, params)  # fmt: skip
