@@ -17,8 +17,10 @@ lags), then drag feed-forward and a speed loop give the force
     N_z = c_r r_d + k_r (r_d − r)        (Eqs. 5.7-5.8)
 
 (F_x, −F_down) becomes the main thrust T_M and the tilt μ within the tilt
-range (beyond the end stops one axis is served), with the
-throttle cut while the ducts swing more than ``swing_deg`` from where they
+range (beyond the end stops one axis is served: the vertical with the ducts
+straight up or down, or the forward at the end stop pushing most along F_x,
+whichever error outweighs the other, ``z_first``, with ``hold`` as hysteresis),
+with the throttle cut while the ducts swing more than ``swing_deg`` from where they
 are; the yaw moment becomes the tail thrust T_T = N_z / x_T (Eq. 5.17). On a
 mission's box that is not the last, e is taken to a point ``ahead`` on the way
 to the next box and the target speeds carry on towards it (``carry``, not on an
@@ -78,7 +80,9 @@ class Gains:
     tolerances), ``carry`` the speed through the box towards the next one per unit
     of it (1/s; within the target speed of 0.8 of the tolerances, and none on an
     axis already past the box by 0.8 of its tolerance); 0 for the last box and
-    every other task.
+    every other task. ``hold`` the hysteresis of the end stops: beyond the tilt
+    range the axis whose duct angle is farther from the ducts' tilt is served only
+    once its weighted error is ``hold`` times the other's.
     """
 
     k_x: float = 0.30
@@ -105,6 +109,7 @@ class Gains:
     min_tail_N: float = 0.004
     ahead: float = 0.0
     carry: float = 0.0
+    hold: float = 1.0
 
     def __post_init__(self) -> None:
         for f in fields(self):

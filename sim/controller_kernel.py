@@ -32,14 +32,14 @@ from sim.thrusters import held_command, to_sticks
 GAIN_NAMES = (
     "k_x", "a_x", "v_x", "kv_x", "k_z", "a_z", "v_z", "kv_z", "k_psi", "a_psi", "v_psi",
     "kv_psi", "lead_s", "pivot_m", "swing_deg", "z_first", "steer", "lateral", "side",
-    "side_u", "min_thrust_N", "min_tail_N", "ahead", "carry",
+    "side_u", "min_thrust_N", "min_tail_N", "ahead", "carry", "hold",
 )  # fmt: skip
 G_K_X, G_A_X, G_V_X, G_KV_X = 0, 1, 2, 3
 G_K_Z, G_A_Z, G_V_Z, G_KV_Z = 4, 5, 6, 7
 G_K_PSI, G_A_PSI, G_V_PSI, G_KV_PSI = 8, 9, 10, 11
 G_LEAD, G_PIVOT, G_SWING, G_Z_FIRST = 12, 13, 14, 15
 G_STEER, G_LATERAL, G_SIDE, G_SIDE_U = 16, 17, 18, 19
-G_MIN_T, G_MIN_TAIL, G_AHEAD, G_CARRY = 20, 21, 22, 23
+G_MIN_T, G_MIN_TAIL, G_AHEAD, G_CARRY, G_HOLD = 20, 21, 22, 23, 24
 
 _DEG = math.pi / 180.0  # as math.radians
 _DEG15 = math.radians(15.0)
@@ -59,6 +59,39 @@ def _past(e: float, step: float, aim: float) -> bool:
     """Whether the error e (box less airship) is past the box towards the next one,
     whose box is ``step`` away, by more than ``aim``."""
     return e * step < 0.0 and abs(e) > aim
+
+
+@njit(cache=True)
+def one_axis(
+    F_x: float,
+    F_up: float,
+    weight_z: float,
+    weight_x: float,
+    tilt: float,
+    hold: float,
+    mu_min: float,
+    mu_max: float,
+) -> tuple[float, float]:
+    """(μ rad, T N) serving one axis of a force (F_x, F_up) (N) beyond the tilt range.
+
+    The vertical: the ducts straight up or down, μ_z = ±90° (sign of F_up, within
+    the range), T = |F_up| / |sin μ_z|; the forward: the end stop μ_x pushing most
+    along F_x, T = |F_x| / |cos μ_x| (none if neither end stop pushes that way). The
+    axis of the larger weight (``weight_z``, ``weight_x``: its error over the box's
+    tolerance) is served, the one whose μ is nearer the ducts' ``tilt`` with its weight
+    × ``hold``: a swing across the range cuts the throttle while the ducts turn (up to
+    225°, 1.5 s), so the far end must outweigh the near one by ``hold`` (hysteresis)."""
+    mu_z = max(mu_min, min(mu_max, math.copysign(0.5 * math.pi, F_up)))
+    mu_x = mu_max if math.cos(mu_max) * F_x >= math.cos(mu_min) * F_x else mu_min
+    if math.cos(mu_x) * F_x <= 0.0:
+        return mu_z, abs(F_up) / abs(math.sin(mu_z))
+    if abs(mu_z - tilt) <= abs(mu_x - tilt):
+        weight_z *= hold
+    else:
+        weight_x *= hold
+    if weight_z > weight_x:
+        return mu_z, abs(F_up) / abs(math.sin(mu_z))
+    return mu_x, abs(F_x) / abs(math.cos(mu_x))
 
 
 @njit(cache=True)
@@ -143,17 +176,14 @@ def law(
     F_x = c_u * abs(u_d) * u_d + g[G_KV_X] * (u_d - u)
     F_up = -(c_w * abs(w_d) * w_d + g[G_KV_Z] * (w_d - w))
     N_z = c_r * r_d + g[G_KV_PSI] * (r_d - r)
-    # (T_M, mu) giving (F_x, F_up) within the tilt range; beyond the end stops the
-    # vertical axis if the vertical error outweighs the forward one, else the forward
-    up_first = abs(dz) / 0.4 * g[G_Z_FIRST] > abs(ex) / 0.5
     T = math.hypot(F_x, F_up)
     if T < g[G_MIN_T]:
         T_M, mu = 0.0, last_mu
     else:
         mu = math.atan2(F_up, F_x)
         if mu > mu_max or mu < mu_min:
-            mu = mu_min if up_first else mu_max
-            T = abs(F_up) / abs(math.sin(mu)) if up_first else abs(F_x) / abs(math.cos(mu))
+            mu, T = one_axis(F_x, F_up, abs(dz) / 0.4 * g[G_Z_FIRST], abs(ex) / 0.5,
+                              tilt, g[G_HOLD], mu_min, mu_max)  # fmt: skip
         last_mu = mu
         T_M = min(T, T_max)
     if abs(mu - tilt) > g[G_SWING] * _DEG:

@@ -17,7 +17,8 @@ to ``sim/controller_gains.json``:
 each round's seed, flights and wall time. Without it the mission starts from its axes'
 waypoint families in the file, ``composed_start``, when all three are there.
 ``--checks``: each gain set must also end in the box of the family's other tasks,
-:func:`family_checks`.)
+:func:`family_checks`; ``--tracking``: scored on the tracking return, without a
+mission's progress term.)
 """
 
 from __future__ import annotations
@@ -66,6 +67,9 @@ SEARCH = {
         "side_u",
         "min_tail_N",
         "min_thrust_N",
+        "swing_deg",
+        "z_first",
+        "hold",
     ),
     "mission": (
         "k_x",
@@ -89,6 +93,7 @@ SEARCH = {
         "z_first",
         "ahead",
         "carry",
+        "hold",
     ),
     "speed": (
         "k_x",
@@ -130,16 +135,20 @@ def composed_start(table: dict[str, Any]) -> Gains | None:
     return Gains.from_dict(values)
 
 
-def score(task_id: str, gains: Gains, checks: tuple[Task, ...] = ()) -> tuple[float, float, int]:
-    """(score, whole-task return, legs done) of one flight: the return less
+def score(
+    task_id: str, gains: Gains, checks: tuple[Task, ...] = (), tracking: bool = False
+) -> tuple[float, float, int]:
+    """(score, whole-task return, legs done) of one flight: the return (``tracking``: the
+    tracking return, the reward's error terms without a mission's progress term) less
     ``INCOMPLETE_PENALTY`` per leg not done (a waypoint has one leg: its box at the end),
     and less it again for each of the ``checks`` tasks not ending in its box."""
     task = make_task(task_id)
     flight = fly(task, gains)
+    ret = flight.tracking_return if tracking else flight.return_
     legs = len(task.spec["legs"]) if task.spec["kind"] == "mission" else 1
     done = legs if flight.reached else min(flight.legs_done, legs - 1)
     missed = sum(not fly(c, gains).reached for c in checks)
-    return flight.return_ - INCOMPLETE_PENALTY * (legs - done + missed), flight.return_, done
+    return ret - INCOMPLETE_PENALTY * (legs - done + missed), ret, done
 
 
 #: the catalogue has one mission: the missions the mission family's gains must also
@@ -149,6 +158,9 @@ MISSION_CHECKS = (
     {"kind": "mission", "legs": [{"climb_m": -1.0}, {"turn_deg": -90.0}, {"forward_m": 6.0}]},
     {"kind": "mission", "legs": [{"forward_m": 5.0}, {"turn_deg": 60.0}, {"climb_m": 1.5}]},
     {"kind": "mission", "legs": [{"climb_m": 1.5}, {"turn_deg": -75.0}, {"forward_m": 8.0}]},
+    # backing up after a descent and a turn: beyond the tilt range, the ducts once
+    # pushed down at the end stop for a box above and flew into the floor
+    {"kind": "mission", "legs": [{"climb_m": -1.5}, {"turn_deg": 75.0}, {"forward_m": -6.0}]},
 )
 
 
@@ -178,6 +190,7 @@ class TuneResult:
     flights: int
     wall_s: float
     checks: tuple[Task, ...] = ()
+    tracking: bool = False
 
     def as_entry(self) -> dict[str, Any]:
         entry = {
@@ -191,6 +204,8 @@ class TuneResult:
         }
         if self.checks:
             entry["checks"] = [task.id for task in self.checks]
+        if self.tracking:
+            entry["objective"] = "tracking"
         return entry
 
 
@@ -202,14 +217,19 @@ def tune(
     progress: Callable[[int, float], None] | None = None,
     popsize: int = POPSIZE,
     checks: tuple[Task, ...] = (),
+    tracking: bool = False,
+    sigma0: float = SIGMA0,
 ) -> TuneResult:
     """CMA-ES over ``SEARCH[family]`` for ``flights`` flights (the first is the start,
     ``start`` or the hand gains), ``popsize`` flights a generation, each gain set also
-    flying the ``checks`` tasks (:func:`score`); deterministic for a seed."""
+    flying the ``checks`` tasks, scored on the return or the ``tracking`` return
+    (:func:`score`), the first step ``sigma0`` (ln units); deterministic for a seed."""
     import cma  # the [tune] extra
 
     if family not in SEARCH:
         raise ValueError(f"family {family!r} is not tuned; tuned: {', '.join(SEARCH)}")
+    if not sigma0 > 0.0:
+        raise ValueError(f"sigma0 must be > 0, got {sigma0}")
     if popsize < 2:
         raise ValueError(f"popsize must be >= 2, got {popsize}")
     if flights < 1 + popsize:
@@ -222,16 +242,16 @@ def tune(
     def gains_of(x: np.ndarray) -> Gains:
         return replace(base, **{n: float(math.exp(v)) for n, v in zip(names, x, strict=True)})
 
-    best_score, best_return, _ = score(task_id, base, checks)
+    best_score, best_return, _ = score(task_id, base, checks, tracking)
     start_return, best = best_return, base
     done = 1
-    es = cma.CMAEvolutionStrategy(x0, SIGMA0, {"popsize": popsize, "seed": seed + 1, "verbose": -9})
+    es = cma.CMAEvolutionStrategy(x0, sigma0, {"popsize": popsize, "seed": seed + 1, "verbose": -9})
     while done + popsize <= flights:
         xs = es.ask()
         costs = []
         for x in xs:
             g = gains_of(np.asarray(x))
-            s, ret, _ = score(task_id, g, checks)
+            s, ret, _ = score(task_id, g, checks, tracking)
             costs.append(-s)
             if s > best_score:
                 best_score, best_return, best = s, ret, g
@@ -250,6 +270,7 @@ def tune(
         done * (1 + len(checks)),
         time.perf_counter() - wall,
         checks,
+        tracking,
     )
 
 
@@ -259,10 +280,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--popsize", type=int, default=POPSIZE, help="flights a generation")
     parser.add_argument(
+        "--sigma", type=float, default=SIGMA0, help="the search's first step, ln units"
+    )
+    parser.add_argument(
         "--checks",
         action="store_true",
         help="each gain set must also end in the box of the family's other tasks "
         "(its other catalogue tasks; the mission family's MISSION_CHECKS)",
+    )
+    parser.add_argument(
+        "--tracking",
+        action="store_true",
+        help="maximise the tracking return (without a mission's progress term: the "
+        "reward of the issue's table) rather than the return",
     )
     parser.add_argument("--family", choices=tuple(SEARCH), action="append")
     parser.add_argument("--out", type=Path, default=GAINS_FILE)
@@ -283,14 +313,25 @@ def main(argv: list[str] | None = None) -> int:
         if start is None and name == "mission":
             start = composed_start(table["families"])
         checks = family_checks(name) if args.checks else ()
-        result = tune(name, args.flights, args.seed, start, progress, args.popsize, checks)
+        result = tune(
+            name,
+            args.flights,
+            args.seed,
+            start,
+            progress,
+            args.popsize,
+            checks,
+            args.tracking,
+            args.sigma,
+        )
         entry = result.as_entry()
         if before is not None:  # the rounds so far, each (seed, flights, wall s)
             rounds = before.get("rounds", [[before["seed"], before["flights"], before["wall_s"]]])
             entry["rounds"] = [*rounds, [args.seed, result.flights, round(result.wall_s, 1)]]
             entry["flights"] = sum(r[1] for r in entry["rounds"])
             entry["wall_s"] = round(sum(r[2] for r in entry["rounds"]), 1)
-            entry["start_return"] = before["start_return"]
+            if before.get("objective") == entry.get("objective"):
+                entry["start_return"] = before["start_return"]
         table["families"][name] = entry
         print(json.dumps({name: result.as_entry()}), flush=True)
         args.out.write_text(json.dumps(table, indent=1, sort_keys=True) + "\n")

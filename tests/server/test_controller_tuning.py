@@ -18,7 +18,7 @@ from server.cli.controller_tuning import (
     tune,
 )
 from sim import CATALOGUE, make_task
-from sim.controller import Gains, family, hand_gains
+from sim.controller import Gains, family, family_gains, fly, hand_gains
 from tests.sim.test_controller import UNDEMONSTRATED_MISSIONS
 
 
@@ -55,6 +55,26 @@ def test_bad_requests_are_refused() -> None:
         tune("waypoint-q", 20)
     with pytest.raises(ValueError, match="flights must be"):
         tune("waypoint-z", POPSIZE)
+
+
+def test_the_tracking_objective_drops_the_progress_term() -> None:
+    # --tracking scores a flight on the reward's error terms alone (the table)
+    flight, gains = fly(CATALOGUE["mission-3d"]), family_gains("mission")
+    tracked, ret, legs = score("mission-3d", gains, (), True)
+    assert (tracked, ret, legs) == (flight.tracking_return, flight.tracking_return, 3)
+    assert score("mission-3d", gains)[1] == flight.return_ < flight.tracking_return
+    with pytest.raises(ValueError, match="sigma0"):
+        tune("mission", 20, sigma0=0.0)
+
+
+@pytest.mark.parametrize("spec", MISSION_CHECKS)
+def test_the_shipped_mission_gains_complete_the_checks(spec: dict) -> None:
+    # the last round required them (the gains file's "checks"); the last of them, backing
+    # up after a descent and a turn, once ended on the floor (the ducts pushed down at
+    # their end stop towards a box above)
+    flight = fly(make_task(spec))
+    assert flight.family == "mission" and flight.legs_done == 3
+    assert flight.reached and flight.left_hangar_s is None
 
 
 def test_the_checks_cost_a_leg_each_for_a_box_not_reached() -> None:

@@ -22,7 +22,7 @@ from sim.controller import (
     gains_table,
     hand_gains,
 )
-from sim.controller_kernel import GAIN_NAMES, law, target_speed
+from sim.controller_kernel import GAIN_NAMES, law, one_axis, target_speed
 from sim.params import AirshipParams
 from sim.pilot import fly as pilot_fly
 from sim.rc import STICK_MAX_US, STICK_MIN_US
@@ -73,10 +73,10 @@ def test_the_family_gains_generalise_to_undemonstrated_waypoints(spec: dict) -> 
 
 def test_mission_3d_under_the_old_reward_against_the_issue_table() -> None:
     # the issue's -297.8 for mission-3d is under the reward before the progress term:
-    # the tracking return here; within 7 % (README: 6.6 % off, the 2 % is missed)
+    # the tracking return here, the mission gains tuned on it; within the issue's 2 %
     flight = fly(CATALOGUE["mission-3d"])
     assert flight.reached and flight.legs_done == 3
-    assert flight.tracking_return == pytest.approx(-297.8, rel=0.07)
+    assert flight.tracking_return == pytest.approx(-297.8, rel=0.02)
     # passing through its first two boxes (ahead, carry) is what brought it from -425.8
     settles = fly(CATALOGUE["mission-3d"], replace(family_gains("mission"), ahead=0.0, carry=0.0))
     assert flight.tracking_return > settles.tracking_return
@@ -178,6 +178,53 @@ def test_no_carry_on_an_axis_already_past_the_box(dpsi_deg: float, carried: bool
     assert (with_carry[2] != without[2]) == carried  # the tail thrust, N
     if carried:  # towards the next box's heading: more yaw moment to starboard
         assert with_carry[2] * math.copysign(1.0, C[3]) > without[2] * math.copysign(1.0, C[3])
+
+
+_DEG = math.pi / 180.0
+_MU = (-90.0 * _DEG, 135.0 * _DEG)  # AirshipParams' tilt range, rad
+
+
+@pytest.mark.parametrize(
+    ("F", "weights", "tilt_deg", "hold", "mu_deg", "T"),
+    [
+        # back and up, the vertical error outweighs: the ducts straight up, T = F_up
+        ((-1.0, 0.2), (2.0, 1.0), 0.0, 1.0, 90.0, 0.2),
+        # back and down: straight down
+        ((-1.0, -0.2), (2.0, 1.0), 0.0, 1.0, -90.0, 0.2),
+        # the forward error outweighs: the 135° end stop, T = |F_x| / |cos 135°|
+        ((-1.0, 0.2), (1.0, 2.0), 0.0, 1.0, 135.0, math.sqrt(2.0)),
+        # hysteresis: at the 135° stop the vertical must outweigh the forward by hold
+        # before the ducts swing the 225° down (2 < 1.5 × 1.5)
+        ((-1.0, -0.2), (2.0, 1.5), 135.0, 1.5, 135.0, math.sqrt(2.0)),
+        ((-1.0, -0.2), (2.0, 1.5), 135.0, 1.0, -90.0, 0.2),
+        ((-1.0, -0.2), (2.0, 1.5), -90.0, 1.5, -90.0, 0.2),
+    ],
+)
+def test_one_axis_beyond_the_tilt_range(
+    F: tuple[float, float],
+    weights: tuple[float, float],
+    tilt_deg: float,
+    hold: float,
+    mu_deg: float,
+    T: float,
+) -> None:
+    mu, thrust = one_axis(*F, *weights, tilt_deg * _DEG, hold, *_MU)
+    assert math.degrees(mu) == pytest.approx(mu_deg, abs=1e-9)
+    assert thrust == pytest.approx(T, rel=1e-12)
+
+
+def test_a_box_above_and_behind_is_climbed_towards() -> None:
+    # box 1 m behind and 0.3 m above (NED: dz < 0), still: the force asked for points
+    # back and up, beyond the 135° end stop. The law once served the vertical at the
+    # −90° end stop (thrust down, away from the box) and an undemonstrated mission,
+    # climb −1.5 m, turn +75°, forward −6 m, flew into the floor
+    g = family_gains("mission")
+    C = airship_vector(AirshipParams())
+    err = np.array([-1.0, 0.0, -0.3, 0.0, 0.0, 0.0, 0.0, 0.0])
+    for tilt in (-math.pi / 2, 0.0, math.pi / 2):  # the ducts down, forward, up
+        T_M, mu, _, _ = law(g.vector(), C, 0.0, 0.0, 0.0, tilt, err, np.zeros(4), 0.0)
+        assert math.sin(mu) > 0.5  # upwards (sim.airship: F_down = −T_M sin μ)
+        assert (T_M > 0.0) == (abs(mu - tilt) <= math.radians(g.swing_deg))  # cut in a swing
 
 
 def test_target_speed_is_the_smallest_of_the_three_laws() -> None:
