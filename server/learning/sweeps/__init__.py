@@ -1,11 +1,11 @@
-"""Sweeps: learner parameters × seeds × tasks searched on Ray Tune (DESIGN.md §5, §6, §8).
+"""Sweeps: learner parameters × seeds × tasks searched on Ray (DESIGN.md §5, §6, §8).
 
 The package's modules, one job each: :mod:`.params` (the searchable parameters and a
 point's learner and practice parameters), :mod:`.spec` (a spec checked), :mod:`.trial`
-(one trial), :mod:`.runtime` (the embedded Ray or a cluster), :mod:`.sweep` (the sweep on
-Ray Tune, the job entry), :mod:`.results` (CSV and figure), :mod:`.presets` (the best's
-preset) and :mod:`.cli` (``airship-studio sweep``). Only :mod:`.sweep` and
-:mod:`.runtime` import Ray, inside their functions.
+(one trial), :mod:`.runtime` (the embedded Ray or a cluster), :mod:`.sweep` (the sweep:
+Ray Tune's search, the trials on Ray actors; the job entry), :mod:`.results` (CSV and
+figure), :mod:`.presets` (the best's preset) and :mod:`.cli` (``airship-studio sweep``).
+Only :mod:`.sweep` and :mod:`.runtime` import Ray, inside their functions.
 
 A sweep spec (TOML or JSON, :func:`.spec.parse_spec`) names a search space over the
 learner's parameters (:data:`.params.PARAMETERS`), the tasks every trial flies, the

@@ -27,7 +27,7 @@ OBJECT_STORE_BYTES = 200 * 1024**2
 #: every other job on a shared machine)
 WORKER_NICENESS = 0
 #: the embedded runtime's Ray system settings: workers at :data:`WORKER_NICENESS`, and none
-#: prestarted (Ray starts one idle worker per CPU for tasks, which Tune's trial actors never
+#: prestarted (Ray starts one idle worker per CPU for tasks, which the sweep's trial actors never
 #: use: they each take a fresh worker, so the idle ones only spend CPU while the sweep starts)
 SYSTEM_CONFIG = {
     "worker_niceness": WORKER_NICENESS,

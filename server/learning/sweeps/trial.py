@@ -73,8 +73,26 @@ def run_trial(
     }
 
 
+class TrialWorker:
+    """Trials one after another in one process (a sweep's Ray actor): the pilot recordings,
+    tasks, seeds and practice given once, :meth:`run` each trial's config."""
+
+    def __init__(
+        self,
+        demos: Sequence[Any],
+        tasks: Sequence[Any],
+        seeds: Sequence[int],
+        practice: dict[str, Any] | None,
+    ) -> None:
+        self.demos, self.tasks, self.seeds, self.practice = demos, tasks, seeds, practice
+
+    def run(self, config: dict[str, Any]) -> dict[str, Any]:
+        """:func:`run_trial` of ``config``."""
+        return run_trial(config, self.demos, self.tasks, self.seeds, self.practice)
+
+
 def metrics(result: dict[str, Any]) -> dict[str, Any]:
-    """A trial's own metrics (Tune adds its bookkeeping to what a trial reports)."""
+    """A trial's own metrics (the keys :func:`run_trial` returns)."""
     return {
         k: v
         for k, v in result.items()
