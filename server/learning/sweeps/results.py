@@ -20,12 +20,20 @@ def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
         writer.writerows(rows)
 
 
-def write_figure(path: Path, rows: list[dict[str, Any]], default: float | None, name: str) -> None:
-    """Each trial's score in the order it finished, the best so far, the defaults' score."""
+def figure_library() -> Any:
+    """matplotlib's pyplot on the Agg backend (imported once; a sweep imports it while Ray
+    starts, not after its last trial)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    return plt
+
+
+def write_figure(path: Path, rows: list[dict[str, Any]], default: float | None, name: str) -> None:
+    """Each trial's score in the order it finished, the best so far, the defaults' score."""
+    plt = figure_library()
 
     scores = [r[METRIC] for r in rows if isinstance(r.get(METRIC), float)]
     fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=100)

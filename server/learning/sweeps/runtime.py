@@ -1,12 +1,13 @@
 """Where a sweep runs: an embedded Ray started for it, or an existing cluster (DESIGN.md §8).
 
-The embedded runtime (:func:`ray_runtime` without an address): ``num_cpus`` the
-machine's cores, a :data:`OBJECT_STORE_BYTES` object store, no dashboard, workers at
-the sweep's own niceness (:data:`WORKER_NICENESS`), no prestarted workers
-(:data:`SYSTEM_CONFIG`), in a fresh temporary folder;
-:mod:`server.learning.ray_reaper` ends every Ray process if the sweep's process dies.
-With ``address`` / ``RAY_ADDRESS`` the sweep's driver joins that cluster and leaves it
-running.
+The embedded runtime (:func:`ray_runtime` without an address): a Ray head node
+(:func:`start_head`) of ``num_cpus`` the machine's cores, a :data:`OBJECT_STORE_BYTES`
+object store, no dashboard, no log monitor and no autoscaler monitor (a sweep reads no
+worker output and its cluster never grows), workers at the sweep's own niceness
+(:data:`WORKER_NICENESS`), no prestarted workers (:data:`SYSTEM_CONFIG`), in a fresh
+temporary folder; the sweep's driver joins it and :mod:`server.learning.ray_reaper` ends
+every Ray process if the sweep's process dies. With ``address`` / ``RAY_ADDRESS`` the
+sweep's driver joins that cluster and leaves it running.
 """
 
 from __future__ import annotations
@@ -65,24 +66,47 @@ def ray_runtime(address: str | None = None) -> Iterator[str]:
     )
     assert reaper.stdout is not None
     reaper.stdout.readline()  # "ready": Ray's processes, started now, are noted as new
+    head: Any = None
     try:
-        ray.init(
-            num_cpus=os.cpu_count() or 1,
-            object_store_memory=OBJECT_STORE_BYTES,
-            include_dashboard=False,
-            log_to_driver=False,
-            logging_level="error",
-            _temp_dir=temp_dir,
-            _system_config=SYSTEM_CONFIG,
-        )
+        head = start_head(temp_dir)
+        ray.init(address=head.address, log_to_driver=False, logging_level="error")
         yield "local"
     finally:
         with contextlib.suppress(Exception):
             ray.shutdown()
+        if head is not None:  # as ray.shutdown does for the head ray.init started
+            with contextlib.suppress(Exception):
+                head.destroy_external_storage()
+                head.kill_all_processes(check_alive=False, allow_graceful=True)
         assert reaper.stdin is not None
         reaper.stdin.close()
         with contextlib.suppress(subprocess.TimeoutExpired):
             reaper.wait(10.0)
+
+
+def start_head(temp_dir: str) -> Any:
+    """The embedded runtime's head node (``ray._private.node.Node``, as ``ray.init`` starts
+    one, but without the log monitor and the autoscaler monitor, which ``ray.init`` does not
+    let a caller leave out: ~5 and ~2 CPU-s of a two-minute sweep)."""
+    from ray._common.usage import usage_lib
+    from ray._private.authentication.authentication_token_setup import (
+        ensure_token_if_auth_enabled,
+    )
+    from ray._private.node import Node
+    from ray._private.parameter import RayParams
+
+    ensure_token_if_auth_enabled(SYSTEM_CONFIG, create_token_if_missing=True)  # as ray.init
+    usage_lib.set_usage_stats_enabled_via_env_var(False)  # does
+    params = RayParams(
+        num_cpus=os.cpu_count() or 1,
+        object_store_memory=OBJECT_STORE_BYTES,
+        include_dashboard=False,
+        include_log_monitor=False,
+        no_monitor=True,
+        temp_dir=temp_dir,
+        _system_config=SYSTEM_CONFIG,
+    )
+    return Node(params, head=True, shutdown_at_exit=False, spawn_reaper=True, ray_init_cluster=True)
 
 
 def exit_on_sigterm() -> None:

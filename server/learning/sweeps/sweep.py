@@ -24,7 +24,7 @@ from learner.airship.params import AirshipLearnerParams
 from learner.search import Values
 from server.learning.sweeps.params import learner_params, practice_params
 from server.learning.sweeps.presets import save_preset
-from server.learning.sweeps.results import write_csv, write_figure
+from server.learning.sweeps.results import figure_library, write_csv, write_figure
 from server.learning.sweeps.runtime import exit_on_sigterm, ray_runtime
 from server.learning.sweeps.spec import SweepSpec, parse_spec
 from server.learning.sweeps.trial import METRIC, TrialWorker, metrics, read_demonstrations
@@ -121,16 +121,16 @@ def run_sweep(
 
     report(0.0, "reading the pilot recordings, starting Ray", None)
     with contextlib.ExitStack() as stack:
-        pool = stack.enter_context(ThreadPoolExecutor(1))  # while Ray starts
+        pool = stack.enter_context(ThreadPoolExecutor(1))  # all three while Ray starts
         reading = pool.submit(read_demonstrations, recordings_dir, spec.recordings)
         searching = pool.submit(_Search, spec)
+        pool.submit(figure_library)
         t_ray = time.perf_counter()
         where = stack.enter_context(ray_runtime(address))
         startup_s = time.perf_counter() - t_ray
         demos, search = reading.result(), searching.result()
         report(0.05, f"running {total} trials on Ray ({where})", None)
         defaults = _run_trials(ray, spec, demos, search, log)
-    rows = log.rows
     rows = log.rows
     write_csv(out / "results.csv", rows)
     scored = [r for r in rows if isinstance(r.get(METRIC), float)]
