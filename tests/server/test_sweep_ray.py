@@ -5,6 +5,7 @@ started."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -114,6 +115,14 @@ def _niceness() -> int:
     return os.nice(0)
 
 
+def _ray_commands(root: int) -> list[str]:
+    out = []
+    for pid in ray_processes(root):
+        with contextlib.suppress(OSError):
+            out.append(Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace"))
+    return out
+
+
 def test_the_embedded_runtimes_workers_run_at_the_sweeps_own_niceness(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
@@ -124,7 +133,11 @@ def test_the_embedded_runtimes_workers_run_at_the_sweeps_own_niceness(
     with ray_runtime(None) as where:
         assert where == "local"
         worker = ray.get(ray.remote(num_cpus=1)(_niceness).remote())
+        commands = _ray_commands(os.getpid())
     assert WORKER_NICENESS == 0 and worker == os.nice(0)
+    # the lean head: a GCS and a raylet, but no log monitor and no autoscaler monitor
+    assert any("gcs_server" in c for c in commands) and any("raylet" in c for c in commands)
+    assert not any("log_monitor.py" in c or "autoscaler" in c for c in commands), commands
 
 
 def test_sweep_on_a_ray_head_started_apart(rec: Path, capsys: pytest.CaptureFixture[str]) -> None:
