@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -410,6 +411,18 @@ class Airship:
         self._t = self._steps * self.dt
         self._state = AirshipState(self._t, *self._s.tolist())
         return self._state
+
+    def mark(self) -> tuple[Any, ...]:
+        """Where the flight is now (integrated states, step count, tail ESC, last inputs),
+        to come back to with :meth:`restore`."""
+        return (self._s.copy(), self._steps, self._esc.copy(), self.last_inputs, self._state)
+
+    def restore(self, mark: tuple[Any, ...]) -> None:
+        """Back to a :meth:`mark` of this airship: the next steps are the ones that
+        followed it (the same commands give the same flight, bit for bit)."""
+        s, self._steps, esc, self.last_inputs, self._state = mark
+        self._s, self._esc = s.copy(), esc.copy()
+        self._t = self._steps * self.dt
 
     def advance(self, cmd: Command, n: int) -> np.ndarray:
         """Advance ``n`` ≥ 1 steps of dt seconds under ``cmd`` (held), as ``n`` calls of

@@ -28,14 +28,16 @@ from sim.thrusters import sticks_to_command
 @dataclass(frozen=True)
 class Block:
     """The physics steps of one block: after each step the state row (n, 16), the task
-    error row (n, 8), the mission progress term ``legs_to_go`` (n,) (1/s) and the
-    reward's terms (n, len(REWARD_TERMS)) (1/s, ``sim.flight_data.term_rates``); the
-    reward rate ``sim.reward`` is ``rewards``."""
+    error row (n, 8), the mission progress term ``legs_to_go`` (n,) (1/s), the
+    reward's terms (n, len(REWARD_TERMS)) (1/s, ``sim.flight_data.term_rates``) and
+    ``reached`` (n,), inside the final box (``TaskRun.reached``); the reward rate
+    ``sim.reward`` is ``rewards``."""
 
     states: np.ndarray
     errors: np.ndarray
     legs_to_go: np.ndarray
     terms: np.ndarray
+    reached: np.ndarray
 
     @property
     def rewards(self) -> np.ndarray:
@@ -82,13 +84,13 @@ class FlightStepper:
         one compiled call of the physics (``Airship.advance``) and one of the task and
         the reward over its rows (``TaskRun.update_rows``)."""
         cmd = sticks_to_command(float(main_us), float(tilt_us), float(tail_us), self.params)
+        mark = self.ship.mark()
         states = self.ship.advance(cmd, min(n, self.steps_left))
-        errors, legs, terms = self.run.update_rows(states)
+        errors, legs, terms, reached = self.run.update_rows(states)
         m = errors.shape[0]
         self.steps_left -= m
-        if m < states.shape[0]:  # the flight ended within the block
-            states = states[:m]
-            self.state = AirshipState(*states[-1].tolist())
-        else:
-            self.state = self.ship.state
-        return Block(states, errors, legs, terms)
+        if m < states.shape[0]:  # the flight ended within the block: the airship stops there
+            self.ship.restore(mark)
+            states = self.ship.advance(cmd, m)
+        self.state = self.ship.state
+        return Block(states, errors, legs, terms, reached)

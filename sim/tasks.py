@@ -388,20 +388,23 @@ class TaskRun:
             np.array([HANGAR_HALF_WIDTH_M, HANGAR_HEIGHT_M]),
         )
 
-    def update_rows(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def update_rows(
+        self, states: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`update` for each of consecutive AirshipState rows (n, 16) in turn, up to
         the row where the flight finishes (time up or out of the hangar) if it does:
-        the TaskError rows (m, 8), :attr:`legs_to_go` (m,) and the reward's terms (m, k)
-        (``sim.flight_data.term_rates``) after each, m <= n. One compiled call
-        (:func:`sim.tasks_kernel.update_block`); :meth:`update_rows_numpy` is its
-        reference."""
+        the TaskError rows (m, 8), :attr:`legs_to_go` (m,), the reward's terms (m, k)
+        (``sim.flight_data.term_rates``) and :attr:`reached` (m,) (inside the final box)
+        after each, m <= n. One compiled call (:func:`sim.tasks_kernel.update_block_final`);
+        :meth:`update_rows_numpy` is its reference."""
         n = states.shape[0]
         errors, legs = np.empty((n, 8)), np.empty(n)
         terms = np.empty((n, len(TERM_WEIGHTS)))
+        final = np.empty(n, dtype=np.bool_)
         t0, duration, kind, axis, value, on_off, start, poses, to_go, tol, hall = self._kernel_task
-        m, self.leg, first_reached, reached, first_out = tasks_kernel.update_block(
+        m, self.leg, first_reached, reached, first_out = tasks_kernel.update_block_final(
             states, t0, duration, kind, axis, value, on_off, start, poses, self.leg, to_go,
-            tol, hall, TERM_COLUMNS, TERM_WEIGHTS, errors, legs, terms,
+            tol, hall, TERM_COLUMNS, TERM_WEIGHTS, errors, legs, terms, final,
         )  # fmt: skip
         if first_reached >= 0 and self.time_reached_s is None:
             self.time_reached_s = float(states[first_reached, 0] - t0)
@@ -413,17 +416,19 @@ class TaskRun:
         self.pose = self.pose_at(float(states[m - 1, 0]))
         self._last = (None, self.pose, None)  # error() computes the last state's afresh
         if m < n:
-            return errors[:m], legs[:m], terms[:m]
-        return errors, legs, terms
+            return errors[:m], legs[:m], terms[:m], final[:m]
+        return errors, legs, terms, final
 
-    def update_rows_numpy(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def update_rows_numpy(
+        self, states: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`update_rows` in numpy, its reference: vectorised over the rows of one
         box (a waypoint, a mission leg); a speed task's moving box goes row by row
         through :meth:`update`."""
-        errors, legs = self._update_rows_numpy(states)
-        return errors, legs, term_rates(states[: errors.shape[0]], errors)
+        errors, legs, final = self._update_rows_numpy(states)
+        return errors, legs, term_rates(states[: errors.shape[0]], errors), final
 
-    def _update_rows_numpy(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _update_rows_numpy(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         tau = states[:, 0] - self.t0
         col = STATE_COLUMNS.index
         out = ~inside_hangar(states[:, col["x"]], states[:, col["y"]], states[:, col["z"]])
@@ -464,17 +469,19 @@ class TaskRun:
         )
         self.pose = self.pose_at(float(states[-1, 0]))
         self._last = (None, self.pose, None)  # error() computes the last state's afresh
-        return errors, legs
+        return errors, legs, np.asarray(reached)
 
-    def _update_each(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _update_each(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         errors, legs = np.empty((states.shape[0], 8)), np.empty(states.shape[0])
+        final = np.empty(states.shape[0], dtype=np.bool_)
         for i, row in enumerate(states):
             state = AirshipState(*row.tolist())
             self.update(state)
             err = self.error(state)
             errors[i] = [getattr(err, name) for name in ERROR_COLUMNS.names]
             legs[i] = self.legs_to_go
-        return errors, legs
+            final[i] = self.reached
+        return errors, legs, final
 
     @property
     def legs_to_go(self) -> float:

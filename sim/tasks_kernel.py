@@ -38,7 +38,7 @@ def _wrap(a: float) -> float:
 
 
 @njit(cache=True)
-def update_block(
+def update_block_final(
     states: np.ndarray,
     t0: float,
     duration_s: float,
@@ -57,6 +57,7 @@ def update_block(
     errors: np.ndarray,
     legs: np.ndarray,
     terms: np.ndarray,
+    final: np.ndarray,
 ) -> tuple[int, int, int, int, int]:
     """The task over AirshipState rows ``states`` (n, 16) from leg ``leg``.
 
@@ -66,7 +67,8 @@ def update_block(
     mission; legs_to_go: the progress term while each leg is flown (legs,), 1/s;
     reach_tol: |dx|, |dy|, |dz|, |dψ| of the box; hangar: half width, height, m;
     term_columns, term_weights: each reward term's column of [state | error] and −w.
-    Writes ``errors`` (n, 8), ``legs`` (n,) and ``terms`` (n, k) for the rows taken.
+    Writes ``errors`` (n, 8), ``legs`` (n,), ``terms`` (n, k) and ``final`` (n,), whether
+    the row is inside the final box (``TaskRun.reached`` after it), for the rows taken.
     Returns (rows taken m, the leg after them, the first row inside the final box
     or −1, whether the last row is, the first row out of the hangar or −1).
     """
@@ -131,8 +133,9 @@ def update_block(
         for k in range(term_columns.shape[0]):
             f = row[term_columns[k]]
             terms[i, k] = term_weights[k] * f * f
-        final = tau >= off if kind == KIND_SPEED else leg == last
-        reached = 1 if final and inside else 0
+        is_final = tau >= off if kind == KIND_SPEED else leg == last
+        reached = 1 if is_final and inside else 0
+        final[i] = reached == 1
         if reached and first_reached < 0:
             first_reached = i
         out = not (abs(x) <= hangar[0] and abs(y) <= hangar[0] and -hangar[1] <= z and z <= 0.0)
@@ -142,3 +145,32 @@ def update_block(
             m = i + 1
             break
     return m, leg, first_reached, reached, first_out
+
+
+@njit(cache=True)
+def update_block(
+    states: np.ndarray,
+    t0: float,
+    duration_s: float,
+    kind: int,
+    axis: int,
+    value: float,
+    speed_on_off: np.ndarray,
+    start: np.ndarray,
+    poses: np.ndarray,
+    leg: int,
+    legs_to_go: np.ndarray,
+    reach_tol: np.ndarray,
+    hangar: np.ndarray,
+    term_columns: np.ndarray,
+    term_weights: np.ndarray,
+    errors: np.ndarray,
+    legs: np.ndarray,
+    terms: np.ndarray,
+) -> tuple[int, int, int, int, int]:
+    """:func:`update_block_final` without its ``final`` column."""
+    return update_block_final(
+        states, t0, duration_s, kind, axis, value, speed_on_off, start, poses, leg, legs_to_go,
+        reach_tol, hangar, term_columns, term_weights, errors, legs, terms,
+        np.empty(states.shape[0], dtype=np.bool_),
+    )  # fmt: skip

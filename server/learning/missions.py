@@ -126,7 +126,7 @@ def fly_mission(
         if not _holding(session.run, session.last):
             held_steps = 0  # not at the block's end: no streak to count
         else:
-            inside = _held_rows(session.run, block)
+            inside = _held_rows(block)
             if inside.all():
                 held_steps += len(inside)
             else:
@@ -190,23 +190,12 @@ def _holding(run: Any, sample: Any) -> bool:
     )
 
 
-def _held_rows(run: Any, block: Any) -> np.ndarray:
-    """:func:`_holding` at each step of a ``sim.flight_step.Block`` of ``run``: inside the
-    final box (the task's box test, ``sim.within_box``: a row of an earlier mission leg
-    is never inside its box, it would have moved on to the next; a mission's final leg
-    has no legs to go; a speed task's box is final once it stops) and within HOLD_TOL."""
-    from sim.flight_data import within_box
-    from sim.tasks import SPEED_OFF_S
-
+def _held_rows(block: Any) -> np.ndarray:
+    """:func:`_holding` at each step of a ``sim.flight_step.Block``: inside the final box
+    (the task's, ``block.reached``) and within HOLD_TOL."""
     e = block.errors
-    inside = within_box(e[:, 0], e[:, 1], e[:, 2], e[:, 3])
-    kind = run.task.spec["kind"]
-    if kind == "mission":
-        inside &= block.legs_to_go == 0.0
-    elif kind == "speed":
-        inside &= block.states[:, 0] - run.t0 >= SPEED_OFF_S
     hold = (np.abs(e[:, 0]) <= HOLD_TOL[0]) & (np.abs(e[:, 2]) <= HOLD_TOL[1])
-    return np.asarray(inside & hold & (np.abs(e[:, 3]) <= HOLD_TOL[2]))
+    return np.asarray(block.reached & hold & (np.abs(e[:, 3]) <= HOLD_TOL[2]))
 
 
 def run_mission(

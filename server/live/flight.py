@@ -151,9 +151,10 @@ class FlightSession:
         flight (time up, out of the hangar): what ``n`` calls of :meth:`step` reading this
         input do, in one compiled call of the physics (``Airship.advance``) and one of the
         task and reward (``TaskRun.update_rows``); the recorder gets the steps at once
-        (``add_block``, ``pilot.fresh`` on the first). Returns the steps as a
-        ``sim.flight_step.Block``."""
-        from sim import AirshipState, Command, TaskError
+        (``add_block``, ``pilot.fresh`` on the first). The airship then stands at the
+        block's last step (a block the task ends early is flown again to its end from the
+        airship's ``mark``). Returns the steps as a ``sim.flight_step.Block``."""
+        from sim import Command, TaskError
         from sim.flight_step import Block
 
         command = Command(
@@ -161,17 +162,22 @@ class FlightSession:
             tilt=pilot.tilt_cmd,
             thrust_tail=pilot.thrust_tail_cmd,
         )
-        states = self.airship.advance(command, n)
-        errors, legs, terms = self.run.update_rows(states)
+        airship = self.airship
+        mark = airship.mark()
+        states = airship.advance(command, n)
+        errors, legs, terms, reached = self.run.update_rows(states)
         m = errors.shape[0]
-        block = Block(states[:m], errors, legs, terms)
+        if m < n:  # the task ended the flight within the block: the airship stops there
+            airship.restore(mark)
+            states = airship.advance(command, m)
+        block = Block(states, errors, legs, terms, reached)
         rewards = block.rewards.tolist()
+        total, dt = self.total_return, self.dt
         for r in rewards:
-            self.total_return += r * self.dt
+            total += r * dt
+        self.total_return = total
         self.steps += m
-        self.state = (
-            self.airship.state if m == states.shape[0] else AirshipState(*states[m - 1].tolist())
-        )
+        self.state = airship.state
         self.target = self.run.pose
         self.last = FlightSample(
             t=float(self.state.t),
@@ -183,7 +189,7 @@ class FlightSession:
             legs_to_go=float(legs[m - 1]),
         )
         if self.recorder is not None:
-            self.recorder.add_block(block.states, errors, legs, pilot)
+            self.recorder.add_block(states, errors, legs, pilot)
         return block
 
 

@@ -247,3 +247,25 @@ def test_each_flight_has_its_number() -> None:
         loop.stop()
         numbers.append(loop.snapshot().flight)
     assert numbers == [1, 1, 2, 2]
+
+
+def test_a_block_the_task_ends_leaves_the_airship_at_its_last_step() -> None:
+    # full throttle, ducts down: out of the hangar through the floor within the block;
+    # the airship must stand where the block (and the flight) ended, as stepping it does
+    def session() -> FlightSession:
+        source = ApiSource()
+        source.connect()
+        source.set_sticks(2000, 1000, 1500)
+        return FlightSession(make_task("waypoint-z-1.0"), source)
+
+    stepped, block = session(), session()
+    while not stepped.run.finished:
+        stepped.step()
+    pilot = block.source.read(block.state.t, block.state, block.target)
+    rows = block.advance(pilot, 3000)
+    assert block.run.left_hangar_s is not None and rows.states.shape[0] == stepped.steps < 3000
+    assert block.airship.state == block.state == stepped.state
+    np.testing.assert_array_equal(rows.states[-1], stepped.state.as_array())
+    for _ in range(3):  # a step after the block goes on from there, bit for bit
+        after, reference = block.step().state, stepped.step().state
+        np.testing.assert_array_equal(after.as_array(), reference.as_array())

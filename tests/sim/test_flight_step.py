@@ -49,14 +49,19 @@ def test_update_rows_is_update_row_by_row() -> None:
         err = one.error(state)
         errors.append([getattr(err, f) for f in ERROR_FIELDS])
         legs.append(one.legs_to_go)
-    got_errors, got_legs = [], []
+        reached.append(one.reached)
+    got_errors, got_legs, got_reached = [], [], []
     for start in range(1, rows.shape[0], 20):
-        e, g, _ = block.update_rows(rows[start : start + 20])
+        e, g, _, final = block.update_rows(rows[start : start + 20])
         got_errors.append(e)
         got_legs.append(g)
-        reached.append(block.reached)
+        got_reached.append(final)
+        assert block.reached == final[-1]
     np.testing.assert_allclose(np.vstack(got_errors), errors, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(np.concatenate(got_legs), legs)
+    # the final-box column: reached after each row, False on the first two legs' rows
+    np.testing.assert_array_equal(np.concatenate(got_reached), reached)
+    assert 0 < sum(reached) < len(reached)
     assert block.leg == one.leg == 2 and block.reached == one.reached
     assert block.time_reached_s == one.time_reached_s and block.finished == one.finished
     assert one.time_reached_s is not None  # the pilot completes the mission
@@ -68,9 +73,11 @@ def test_update_rows_stops_at_the_row_that_leaves_the_hangar() -> None:
     run = task.start(ship.state)
     run.update(ship.state)
     rows = ship.advance(sticks_to_command(2000, 1000, 1500), 3000)  # dive into the floor
-    errors, legs, terms = run.update_rows(rows)
+    errors, legs, terms, final = run.update_rows(rows)
     first_out = int(np.argmax(rows[:, 3] > 0.0))
     assert errors.shape == (first_out + 1, 8) and legs.shape == (first_out + 1,)
+    # a waypoint's one box is its final box: the box test of each row
+    np.testing.assert_array_equal(final, within_box(*errors[:, :4].T))
     assert terms.shape == (first_out + 1, len(REWARD_TERMS))
     assert run.finished and run.left_hangar_s == pytest.approx(rows[first_out, 0], abs=1e-12)
 
@@ -81,12 +88,13 @@ def test_a_speed_tasks_moving_box_is_update_row_by_row(task_id: str) -> None:
     ship = Airship()
     one, block = task.start(ship.state), task.start(ship.state)
     rows = ship.advance(sticks_to_command(1700, 1600, 1800), 4000)  # past SPEED_OFF_S
-    errors, legs, _ = block.update_rows(rows)
-    for row, got in zip(rows, errors, strict=True):
+    errors, legs, _, final = block.update_rows(rows)
+    for row, got, got_final in zip(rows, errors, final, strict=True):
         state = AirshipState(*row.tolist())
         one.update(state)
         want = [getattr(one.error(state), f) for f in ERROR_FIELDS]
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+        assert got_final == one.reached
     np.testing.assert_array_equal(legs, 0.0)
     assert (block.reached, block.time_reached_s) == (one.reached, one.time_reached_s)
 
@@ -123,8 +131,9 @@ def test_the_compiled_update_is_the_numpy_reference(task_id: str, block_rows: in
     for start in range(1, rows.shape[0], block_rows):
         block = rows[start : start + block_rows]
         got, want = compiled.update_rows(block), numpy_form.update_rows_numpy(block)
-        for g, w in zip(got, want, strict=True):
+        for g, w in zip(got[:3], want[:3], strict=True):
             np.testing.assert_allclose(g, w, rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(got[3], want[3])  # inside the final box
         for name in ("leg", "reached", "time_reached_s", "left_hangar_s", "finished", "pose"):
             assert getattr(compiled, name) == getattr(numpy_form, name), name
     assert compiled.time_reached_s is not None  # the pilot gets there
@@ -137,8 +146,9 @@ def test_the_compiled_update_leaves_the_hangar_as_the_reference() -> None:
     rows = ship.advance(sticks_to_command(2000, 1000, 2000), 3000)  # dive into the floor
     got, want = compiled.update_rows(rows), numpy_form.update_rows_numpy(rows)
     assert got[0].shape == want[0].shape and got[0].shape[0] < rows.shape[0]
-    for g, w in zip(got, want, strict=True):
+    for g, w in zip(got[:3], want[:3], strict=True):
         np.testing.assert_allclose(g, w, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(got[3], want[3])
     assert compiled.left_hangar_s == numpy_form.left_hangar_s is not None
     assert compiled.finished and numpy_form.finished
 
