@@ -11,6 +11,7 @@ studio's live flight, missions and practice flights all fly through
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from operator import attrgetter
@@ -33,8 +34,10 @@ if TYPE_CHECKING:
     from learner.airship.learner import AirshipLearner
 
 Sticks = tuple[int, int, int]
-#: one physics step as the controller keeps it: (t s, the state's fields, the error's fields)
-Row = tuple[float, tuple[float, ...], tuple[float, ...]]
+#: steps of a decision period as the controller keeps them: times (k,) s, ``sim.AirshipState``
+#: rows (k, 16) and ``sim.TaskError`` rows (k, 8); arrays, or lists that steps asked one at a
+#: time (:meth:`AirshipController.sticks`) are appended to
+Block = tuple[Any, Any, Any]
 
 
 _state_fields = attrgetter(*STATE_FIELDS)
@@ -122,28 +125,32 @@ class AirshipController:
         self._t_decision: float | None = None
         self._apply: Sticks = (0, 0, 0)  # sticks during the hold window
         self._rest: Sticks = (0, 0, 0)  # sticks for the rest of the period
-        self._rows: list[Row] = []  # the period's steps
-        #: the period's steps added a block at a time (:meth:`add_rows`): t, states, errors
-        self._blocks: list[tuple[FloatArray, FloatArray, FloatArray]] = []
+        #: the period's steps, in their order: its decision's step first
+        self._blocks: list[Block] = []
 
     def sticks(self, t: float, state: Any, error: Any) -> Sticks:
         """The pulse widths (µs) at sim time ``t`` (s) for a ``sim.AirshipState`` and a
         ``sim.TaskError``."""
         p = self.learner.params
-        row = (t, _state_fields(state), _error_fields(error))
+        st, er = _state_fields(state), _error_fields(error)
         if self._t_decision is None or t >= self._t_decision + p.decision_period_s - 1e-9:
-            self._decide(row)
-        elif self._blocks:  # after a block's steps: in their order
-            self._blocks.append((np.array([row[0]]), np.array([row[1]]), np.array([row[2]])))
+            self._decide(t, st, er)
         else:
-            self._rows.append(row)
+            last = self._blocks[-1]
+            if isinstance(last[0], list):  # steps asked one at a time: into one block
+                last[0].append(t)
+                last[1].append(st)
+                last[2].append(er)
+            else:
+                self._blocks.append(([t], [st], [er]))
         assert self._t_decision is not None
         return self._apply if t < self._t_decision + p.hold_s - 1e-9 else self._rest
 
     def held_steps(self, steps: int, dt: float) -> int:
         """How many physics steps of ``dt`` s, from the one that starts after ``steps``
         steps (at t = steps·dt, where :meth:`sticks` was just asked), the sticks it gave
-        hold: up to the end of the hold window, or of the decision period."""
+        hold: up to the end of the hold window, or of the decision period: the fewest
+        n ≥ 1 with (steps + n)·dt ≥ change − 1e-9 s, n = ⌈(change − 1e-9)/dt⌉ − steps."""
         p = self.learner.params
         assert self._t_decision is not None, "held_steps before sticks"
         hold_end = self._t_decision + p.hold_s
@@ -151,10 +158,7 @@ class AirshipController:
             change = hold_end
         else:
             change = self._t_decision + p.decision_period_s
-        n = 1
-        while (steps + n) * dt < change - 1e-9:
-            n += 1
-        return n
+        return max(1, math.ceil((change - 1e-9) / dt) - steps)
 
     def add_rows(self, t: FloatArray, states: FloatArray, errors: FloatArray) -> None:
         """Steps flown with the held sticks, as :meth:`sticks` would have been called with
@@ -163,11 +167,11 @@ class AirshipController:
         if len(t):
             self._blocks.append((t, states, errors))
 
-    def _decide(self, row: Row) -> None:
+    def _decide(self, t: float, state: tuple[float, ...], error: tuple[float, ...]) -> None:
         from sim.thrusters import command_from_us, stick_tables, to_sticks
 
         wall = time.perf_counter()
-        t, st, er = row[0], np.array(row[1]), np.array(row[2])
+        st, er = np.array(state), np.array(error)
         s_now = {"longitudinal": longitudinal_state(st, er), "lateral": lateral_state(st, er)}
         if self._t_decision is not None:
             self._close_period(t, s_now)
@@ -193,8 +197,7 @@ class AirshipController:
         for name in UNITS:
             self.log.s[name].append(s_now[name])
             self.log.a[name].append(flown[name])
-        self._rows = [row]
-        self._blocks = []
+        self._blocks = [([t], [state], [error])]
         self._t_decision = t
         self.decisions += 1
         self.decision_s.append(time.perf_counter() - wall)
@@ -202,14 +205,9 @@ class AirshipController:
     def _close_period(self, t_end: float, s_next: dict[str, FloatArray]) -> None:
         """The rewards of the period that ends at ``t_end`` (rectangle rule, Eq. 2.1) into
         the log, and the mission-stage update if ``learn``."""
-        times = np.array([r[0] for r in self._rows] + [t_end])
-        st = np.array([r[1] for r in self._rows])
-        er = np.array([r[2] for r in self._rows])
-        if self._blocks:  # the decision's step, then the blocks' steps
-            times = np.concatenate([times[:-1], *(b[0] for b in self._blocks), [t_end]])
-            st = np.concatenate([st, *(b[1] for b in self._blocks)])
-            er = np.concatenate([er, *(b[2] for b in self._blocks)])
-        dt = np.diff(times)
+        times, states, errors = zip(*self._blocks, strict=True)
+        dt = np.diff(np.concatenate([*times, [t_end]]))
+        st, er = np.concatenate(states), np.concatenate(errors)
         R = {
             "longitudinal": float(longitudinal_reward(st, er) @ dt),
             "lateral": float(lateral_reward(st, er) @ dt),
