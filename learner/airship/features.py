@@ -53,6 +53,10 @@ LONGITUDINAL_TERMS = ("dx", "dz", "du", "dw", "q")
 LATERAL_TERMS = ("dpsi", "dr")
 
 _S, _E = STATE_COLUMNS, ERROR_COLUMNS
+#: the columns the states read: of a TaskError row du, dw, dx, dz, dpsi, dr; of an
+#: AirshipState row q, theta
+_DU, _DW, _DX, _DZ, _DPSI, _DR = (_E.index[k] for k in ("du", "dw", "dx", "dz", "dpsi", "dr"))
+_Q, _THETA = _S.index["q"], _S.index["theta"]
 
 
 def longitudinal_state(state: FloatArray, error: FloatArray) -> FloatArray:
@@ -64,6 +68,11 @@ def longitudinal_state(state: FloatArray, error: FloatArray) -> FloatArray:
     speed command (Ch. 6.1.1), so both kinds of demonstration mean the same.
     """
     state, error = np.asarray(state, float), np.asarray(error, float)
+    if state.ndim == 1 and error.ndim == 1:  # one step (a decision): no stack of 0-d arrays
+        e = error
+        return np.array(
+            [-e[_DU], -e[_DW], state[_Q], state[_THETA], e[_DX], e[_DZ], 1.0 - np.cos(e[_DPSI])]
+        )
     return np.stack(
         [
             -_E(error, "du"),
@@ -82,6 +91,8 @@ def lateral_state(state: FloatArray, error: FloatArray) -> FloatArray:
     """(Δψ, r) from AirshipState rows (…, 16) and TaskError rows (…, 8); r relative to
     the box (r − r_box = −Δr), as u and w in :func:`longitudinal_state`."""
     error = np.asarray(error, float)
+    if error.ndim == 1:  # one step (a decision)
+        return np.array([error[_DPSI], -error[_DR]])
     return np.stack([_E(error, "dpsi"), -_E(error, "dr")], axis=-1)
 
 
