@@ -501,7 +501,13 @@ class SessionRecorder:
         self._rows: list[np.ndarray] = []
         #: the encoder's last state, pose and scene periods and the last /pilot/input time
         self._ticks = np.array([-1.0, -1.0, -1.0, -math.inf])
-        self._templates: dict[tuple[str, int], tuple[np.ndarray, ...]] = {}
+        #: per (source, pwm width): the message templates and their step's byte bound
+        self._templates: dict[tuple[str, int], tuple[tuple[np.ndarray, ...], int]] = {}
+        #: blocks not queued yet: held to the sim-time chunk boundary (headless flights),
+        #: where the writer closes the chunk they make (one wake-up of the writer a chunk);
+        #: ``_held_t`` the step where the last chunk ended (``_write_batch``'s rule)
+        self._held: list[Any] = []
+        self._held_t = 0.0
         self._chunk_t = 0.0
         self._chunk_wall = time.monotonic()
         self._fsync_wall = time.monotonic()
@@ -574,6 +580,7 @@ class SessionRecorder:
     def add(self, sample: Any) -> None:
         """Queue one FlightSample (O(1), never blocks; ignored after an error or finish)."""
         if self.error is None and not self._finished:
+            self._release()
             self._queue.put(sample)
 
     def add_block(
@@ -582,9 +589,24 @@ class SessionRecorder:
         """Queue the steps of a block flown with one held input (O(1), never blocks): the
         AirshipState rows (n, 16), TaskError rows (n, 8) and ``legs_to_go`` (n,) after
         each step, the ``PilotInput`` applied (``fresh`` on the first step only); as
-        ``n`` :meth:`add` calls of those samples."""
+        ``n`` :meth:`add` calls of those samples. With sim-time chunks the blocks are
+        queued once they reach the end of a chunk (nothing is written before it closes)."""
         if self.error is None and not self._finished:
-            self._queue.put((states, errors, legs_to_go, pilot))
+            self._held.append((states, errors, legs_to_go, pilot))
+            if self._wall_clock_chunks:
+                self._release()
+                return
+            t, interval = states[:, 0], self._chunk_interval_s
+            if t[-1] - self._held_t >= interval:  # a chunk ends in this block: the writer's rule
+                while t[-1] - self._held_t >= interval:
+                    self._held_t = float(t[np.argmax(t - self._held_t >= interval)])
+                self._release()
+
+    def _release(self) -> None:
+        """Queue the held blocks."""
+        for block in self._held:
+            self._queue.put(block)
+        self._held.clear()
 
     def finish(self) -> dict[str, Any]:
         """Drain the queue, close the file and rename it; returns the summary.
@@ -593,6 +615,7 @@ class SessionRecorder:
         error ``path`` is the unfinished ``.part`` file (recovered at next start).
         """
         if not self._finished:
+            self._release()
             self._finished = True
             self._queue.put(_STOP)
             self._thread.join()
@@ -662,10 +685,11 @@ class SessionRecorder:
         one is due (as after every step: ``_maybe_close_chunk``)."""
         assert self._out is not None
         width = pilot.shape[1] - 5
-        templates = self._templates.get((source, width))
-        if templates is None:
-            templates = (*_TEMPLATES, encode.template(_input_template(source, width)))
-            self._templates[(source, width)] = templates
+        entry = self._templates.get((source, width))
+        if entry is None:
+            made = (*_TEMPLATES, encode.template(_input_template(source, width)))
+            entry = self._templates[(source, width)] = (made, _step_bytes(made))
+        templates, step_bytes = entry
         start = 0
         n = states.shape[0]
         while start < n:
@@ -674,7 +698,7 @@ class SessionRecorder:
             stop = start + int(due[0]) + 1 if due.size else n
             part = slice(start, stop)
             size = stop - start
-            buf = np.empty(size * _step_bytes(templates), dtype=np.uint8)
+            buf = np.empty(size * step_bytes, dtype=np.uint8)
             channel, log_ns, offset = (np.empty(6 * size, dtype=np.int64) for _ in range(3))
             rows = np.empty((size, 25))
             end, m, r = encode.encode_steps(

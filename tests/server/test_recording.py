@@ -7,6 +7,7 @@ import errno
 import json
 import math
 import threading
+import time
 from pathlib import Path
 from typing import IO
 
@@ -16,15 +17,18 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
+from mcap.records import Message
 from mcap.writer import Writer
 from scipy.spatial.transform import Rotation
 
 import server
+from server.live.flight import FlightSession
 from server.recording import schemas
 from server.recording.reader import (
     RecordingError,
     cumulative_return,
     flight_return,
+    iter_records,
     read_recording,
 )
 from server.recording.writer import (
@@ -33,8 +37,8 @@ from server.recording.writer import (
     summary_metadata,
 )
 from sim.flight_data import euler_to_quaternion, quaternion_yaw
-from sim.tasks import reward
-from tests.server.test_recording_util import META, fly
+from sim.tasks import make_task, reward
+from tests.server.test_recording_util import META, ConstantSticks, fly
 
 START_NS = 1_700_000_000_000_000_000
 
@@ -372,3 +376,29 @@ def test_messages_written_one_at_a_time_split_into_chunks_by_size(
         (topics[m.channel_id], m.log_time, m.data) for m in msgs
     ]
     assert read_recording(tmp_path / "copy.mcap").undiscounted_return == summary["return"]
+
+
+def test_blocks_reach_the_file_as_their_chunk_closes(tmp_path: Path) -> None:
+    # a headless block flight (sim-time chunks): once a block crosses a chunk's end, the
+    # closed chunk is on disk while the flight goes on (a crash loses the open chunk only)
+    task = make_task("waypoint-x+7.0")
+    rec = SessionRecorder.start(tmp_path, "blocks", dict(META, task=task.spec),
+                                wall_clock_chunks=False)  # fmt: skip
+    session = FlightSession(task, ConstantSticks(), rec)
+    pilot = session.source.read(0.0, session.state, session.target)
+    for _ in range(3):  # 0.6 s of sim time: the first chunk ends at t = 0.5 s
+        session.advance(pilot, 20)
+    part = tmp_path / "blocks.mcap.part"
+    last = 0
+    for _ in range(200):  # the writer thread's turn (a bound on the wait, not on speed)
+        try:
+            for record in iter_records(part):
+                if isinstance(record, Message):
+                    last = max(last, record.log_time)
+        except RecordingError:
+            pass  # the unfinished file ends without a footer: what came before it is read
+        if last:
+            break
+        time.sleep(0.05)
+    assert (last - rec.start_ns) / 1e9 == pytest.approx(0.5, abs=1e-9)
+    assert rec.finish()["error"] is None
