@@ -22,10 +22,9 @@ import numpy as np
 from learner.airship.features import (
     UNITS,
     FloatArray,
-    lateral_reward,
     lateral_state,
-    longitudinal_reward,
     longitudinal_state,
+    unit_rewards,
 )
 from learner.airship.units import AirshipUnit
 from sim.flight_data import ERROR_FIELDS, STATE_FIELDS
@@ -208,10 +207,8 @@ class AirshipController:
         times, states, errors = zip(*self._blocks, strict=True)
         dt = np.diff(np.concatenate([*times, [t_end]]))
         st, er = np.concatenate(states), np.concatenate(errors)
-        R = {
-            "longitudinal": float(longitudinal_reward(st, er) @ dt),
-            "lateral": float(lateral_reward(st, er) @ dt),
-        }
+        r_lon, r_lat = unit_rewards(st, er)
+        R = {"longitudinal": float(r_lon @ dt), "lateral": float(r_lat @ dt)}
         for name in UNITS:
             self.log.R[name].append(R[name])
             if self.learn:

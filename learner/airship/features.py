@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from sim.flight_data import ERROR_COLUMNS, STATE_COLUMNS, reward_rate
+from sim.flight_data import ERROR_COLUMNS, REWARD_WEIGHTS, STATE_COLUMNS, reward_rate
 
 FloatArray = NDArray[np.float64]
 
@@ -104,3 +104,17 @@ def longitudinal_reward(state: FloatArray, error: FloatArray) -> FloatArray:
 def lateral_reward(state: FloatArray, error: FloatArray) -> FloatArray:
     """r_lat (1/s) of the module docstring, per row: the :data:`LATERAL_TERMS`."""
     return np.asarray(reward_rate(state, error, LATERAL_TERMS), dtype=float)
+
+
+def unit_rewards(state: FloatArray, error: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """(r_lon, r_lat) (1/s) of AirshipState rows (k, 16) and TaskError rows (k, 8) at once:
+    :func:`longitudinal_reward` and :func:`lateral_reward` by the same operations in the
+    same order (``sim.flight_data.reward_rate``'s: each weight's squares summed, the
+    weights' parts in ``REWARD_WEIGHTS`` order), so equal bit for bit, with the squares
+    taken in one call."""
+    w = REWARD_WEIGHTS
+    sq = np.asarray(error, float)[:, [_DX, _DZ, _DU, _DW, _DPSI, _DR]] ** 2
+    q2 = np.asarray(state, float)[:, _Q] ** 2
+    lon = w["position"] * (sq[:, 0] + sq[:, 1]) + w["speed"] * (sq[:, 2] + sq[:, 3])
+    lat = w["heading"] * sq[:, 4] + w["rate"] * sq[:, 5]
+    return -(lon + w["rate"] * q2), -lat

@@ -107,7 +107,7 @@ class AirshipUnit(LWRQ):
 
     def best_action(self, state: Any) -> tuple[NDArray[np.float64], float]:
         s = np.asarray(state, dtype=np.float64).reshape(-1)
-        if s.shape != (self.state_dim,) or not np.all(np.isfinite(s)):
+        if s.shape != (self.state_dim,) or not np.isfinite(s).all():
             raise ValueError(f"state must be {self.state_dim} finite numbers, got {state!r}")
         if len(self) == 0:
             raise ValueError("the dataset is empty: no best action")

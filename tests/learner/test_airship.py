@@ -56,9 +56,24 @@ def test_unit_rewards_are_sim_reward_split_by_mode() -> None:
         assert lon[i] + lat[i] + rest == pytest.approx(reward(e, s), rel=1e-12, abs=1e-12)
 
 
+def test_both_unit_rewards_at_once_are_each_units_reward_bit_for_bit() -> None:
+    # reference: longitudinal_reward and lateral_reward (sim.flight_data.reward_rate, the
+    # test above against sim.reward); a period of the controller and a long run of rows
+    from learner.airship.features import unit_rewards
+
+    for n in (20, 500):
+        state, error = random_rows(n, seed=n)
+        lon, lat = unit_rewards(state * 3.0, error * 3.0)
+        np.testing.assert_array_equal(lon, longitudinal_reward(state * 3.0, error * 3.0))
+        np.testing.assert_array_equal(lat, lateral_reward(state * 3.0, error * 3.0))
+
+
 def test_state_features_are_the_ch6_states_relative_to_the_box() -> None:
     state, error = random_rows(3, seed=1)
     lon, lat = longitudinal_state(state, error), lateral_state(state, error)
+    for i in range(3):  # one step (a decision's) alone: the same numbers
+        np.testing.assert_array_equal(longitudinal_state(state[i], error[i]), lon[i])
+        np.testing.assert_array_equal(lateral_state(state[i], error[i]), lat[i])
     e = {k: error[:, i] for i, k in enumerate(ERROR_FIELDS)}
     s = {k: state[:, i] for i, k in enumerate(STATE_FIELDS)}
     np.testing.assert_array_equal(
