@@ -48,8 +48,12 @@ HULL_SLACK = 1e-9
 _jit = numba.njit(cache=True, nogil=True)
 #: the fit's sums may be reordered (vectorised): results change by rounding only
 _jit_fast = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract", "nsz"})
-#: points per leaf of the dataset's KD-trees
-LEAF = 8
+#: points per leaf of the dataset's state-action KD-tree (its k-NN searches: fewer, larger
+#: leaves read in tree order beat deeper trees at 8 features)
+LEAF_SA = 32
+#: points per leaf of the state KD-tree (the neighbour pool's ball search lists the pool in
+#: this tree's order, and the selection's ties follow the pool's order)
+LEAF_S = 8
 #: Nelder-Mead trial coefficients: reflection, expansion, outside and inside contraction
 NM_COEF = (1.0, 2.0, 0.5, -0.5)
 #: a KD-tree of :func:`build_tree`: (perm, nodes, lo, hi, points in tree order)
@@ -351,6 +355,49 @@ def predict_index(
     return value
 
 
+@_jit
+def predict_pairs(
+    s: NDArray[np.float64],
+    a: NDArray[np.float64],
+    sqrt_m: NDArray[np.float64],
+    z: NDArray[np.float64],
+    y: NDArray[np.float64],
+    tree: Tree,
+    tree_end: int,
+    head: int,
+    n: int,
+    k: int,
+    k_full: int,
+    h: float,
+    visited2: float,
+    spread_tol: float,
+    counts: NDArray[np.int64],
+) -> tuple[NDArray[np.float64], bool]:
+    """:func:`predict_index` of raw states s (m, S) and actions a (m, A): the
+    queries z_q = (s, a) sqrt(M) (Eq. 3.2's scaling, sqrt_m (S + A,)); (values
+    (m,), True), or (-, False) if s or a holds a NaN or inf (nothing predicted,
+    nothing counted). One call per batch of predictions."""
+    m, n_state = s.shape
+    dim = sqrt_m.size
+    for r in range(m):
+        for j in range(n_state):
+            if not math.isfinite(s[r, j]):
+                return np.empty(0), False
+        for j in range(dim - n_state):
+            if not math.isfinite(a[r, j]):
+                return np.empty(0), False
+    zq = np.empty((m, dim))
+    for r in range(m):
+        for j in range(n_state):
+            zq[r, j] = s[r, j] * sqrt_m[j]
+        for j in range(n_state, dim):
+            zq[r, j] = a[r, j - n_state] * sqrt_m[j]
+    value = predict_index(
+        z, y, tree, tree_end, head, n, zq, k, k_full, h, visited2, spread_tol, counts
+    )
+    return value, True
+
+
 # ---------------------------------------------------------------- the KD-tree
 @_jit
 def _box(
@@ -372,15 +419,15 @@ def _box(
 
 
 @_jit
-def build_tree(pts: NDArray[np.float64]) -> Tree:
-    """A KD-tree of the rows of pts (P, D), split at the midpoint of the widest
-    side of a node's bounding box (scipy's cKDTree splits so by default):
-    (perm, nodes (n, 4) = start, end, left child, right child (-1 at a
-    leaf), bounding boxes lo (n, D), hi (n, D), the points in tree order
-    pts[perm] (a leaf's points contiguous)); a node holds the points
-    perm[start:end]; node 0 is the root."""
+def build_tree(pts: NDArray[np.float64], leaf: int) -> Tree:
+    """A KD-tree of the rows of pts (P, D), at most ``leaf`` points a leaf,
+    split at the midpoint of the widest side of a node's bounding box
+    (scipy's cKDTree splits so by default): (perm, nodes (n, 4) = start,
+    end, left child, right child (-1 at a leaf), bounding boxes lo (n, D),
+    hi (n, D), the points in tree order pts[perm] (a leaf's points
+    contiguous)); a node holds the points perm[start:end]; node 0 is the root."""
     n_pts, dim = pts.shape
-    cap = 4 * (n_pts // LEAF + 1)
+    cap = 4 * (n_pts // leaf + 1)
     perm = np.arange(n_pts)
     nodes = np.full((cap, 4), -1, dtype=np.intp)
     lo = np.empty((cap, dim))
@@ -392,7 +439,7 @@ def build_tree(pts: NDArray[np.float64]) -> Tree:
     while len(stack) > 0:
         nd = stack.pop()
         start, end = nodes[nd, 0], nodes[nd, 1]
-        if end - start <= LEAF:
+        if end - start <= leaf:
             continue
         axis = 0
         for j in range(1, dim):
@@ -657,29 +704,48 @@ def _knn_index(
 ) -> None:
     """The k nearest alive slots (head <= slot < n) of the dataset z to q in
     its first q.size columns, nearest first: the tree over the slots below
-    tree_end, then the buffer [max(tree_end, head), n) by brute force."""
+    tree_end, then the buffer [max(tree_end, head), n) by brute force. A
+    node's children get their box distances when it is opened (one pass over
+    the axes for both), a leaf's points are read in tree order and only those
+    within the k-th distance so far are looked up and inserted."""
     perm, nodes, lo, hi, tpts = tree
     cols = q.size
     for t in range(k):
         out_d2[t] = np.inf
         out_i[t] = -1
+    worst = np.inf
     box = np.empty(stack.size)  # the squared box distance of each stacked node
+    top = 0
     if tree_end > head:
         stack[0] = 0
         box[0] = 0.0
         top = 1
-    else:
-        top = 0
     while top > 0:
         top -= 1
-        nd = stack[top]
-        if box[top] > out_d2[k - 1]:
+        if box[top] > worst:
             continue
+        nd = stack[top]
         left = nodes[nd, 2]
         if left >= 0:
             right = nodes[nd, 3]
-            dl = _box_d2(lo[left], hi[left], q)
-            dr = _box_d2(lo[right], hi[right], q)
+            dl = 0.0
+            dr = 0.0
+            for j in range(cols):
+                qj = q[j]
+                a = lo[left, j]
+                if qj < a:
+                    dl += (a - qj) * (a - qj)
+                else:
+                    a = hi[left, j]
+                    if qj > a:
+                        dl += (qj - a) * (qj - a)
+                a = lo[right, j]
+                if qj < a:
+                    dr += (a - qj) * (a - qj)
+                else:
+                    a = hi[right, j]
+                    if qj > a:
+                        dr += (qj - a) * (qj - a)
             if dl <= dr:
                 stack[top], box[top] = right, dr
                 stack[top + 1], box[top + 1] = left, dl
@@ -689,9 +755,15 @@ def _knn_index(
             top += 2
             continue
         for t in range(nodes[nd, 0], nodes[nd, 1]):
-            row = perm[t]
-            if row >= head:
-                _insert(_d2(tpts, t, q, cols), row, k, out_i, out_d2)
+            s = 0.0
+            for j in range(cols):
+                d = tpts[t, j] - q[j]
+                s += d * d
+            if s <= worst:
+                row = perm[t]
+                if row >= head:
+                    _insert(s, row, k, out_i, out_d2)
+                    worst = out_d2[k - 1]
     for row in range(max(tree_end, head), n):
         _insert(_d2(z, row, q, cols), row, k, out_i, out_d2)
 

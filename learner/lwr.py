@@ -54,16 +54,23 @@ _ONE_ZERO = np.array([1.0, 0.0])
 _BLOCK = 1 << 18
 
 
-def check_array(name: str, value: object, width: int) -> FloatArray:
-    """``value`` as a finite float (m, width) array (a single row may be 1-D).
-
-    Raises ValueError naming ``name`` for a wrong shape or a NaN / inf.
-    """
+def as_rows(name: str, value: object, width: int) -> FloatArray:
+    """``value`` as a float (m, width) array (a single row may be 1-D), not
+    checked for NaN / inf. Raises ValueError naming ``name`` for a wrong shape."""
     arr = np.asarray(value, dtype=np.float64)
     if arr.ndim == 1 and arr.shape[0] == width:
         arr = arr[None, :]
     if arr.ndim != 2 or arr.shape[1] != width:
         raise ValueError(f"{name} must have shape (m, {width}), got {arr.shape}")
+    return arr
+
+
+def check_array(name: str, value: object, width: int) -> FloatArray:
+    """``value`` as a finite float (m, width) array (a single row may be 1-D).
+
+    Raises ValueError naming ``name`` for a wrong shape or a NaN / inf.
+    """
+    arr = as_rows(name, value, width)
     if not np.isfinite(arr).all():
         raise ValueError(f"{name} contains NaN or inf")
     return arr
@@ -215,7 +222,7 @@ class LWR:
         self._head = 0  # first alive slot: slots < head were dropped (oldest first)
         self._n = 0  # slots in use
         self._tree_end = 0  # slots [0, tree_end) are in the trees
-        self._tree_sa = self._tree_s = kernel.build_tree(np.empty((0, 1)))
+        self._tree_sa = self._tree_s = kernel.build_tree(np.empty((0, 1)), kernel.LEAF_S)
         #: Fig. 3.6 outcomes counted since construction or reset, by code
         self.outcomes = np.zeros(len(OUTCOMES), dtype=np.int64)
 
@@ -305,8 +312,8 @@ class LWR:
             self._n, self._head = alive, 0
         self._tree_end = self._n
         z = self._z[: self._n]
-        self._tree_sa = kernel.build_tree(z)
-        self._tree_s = kernel.build_tree(np.ascontiguousarray(z[:, : self.n_state]))
+        self._tree_sa = kernel.build_tree(z, kernel.LEAF_SA)
+        self._tree_s = kernel.build_tree(np.ascontiguousarray(z[:, : self.n_state]), kernel.LEAF_S)
 
     # ------------------------------------------------------------ neighbours
     def _knn(self, zq: FloatArray, k: int, state_only: bool) -> IntArray:
@@ -400,6 +407,18 @@ class LWR:
             min(self.k, len(self)), self.k, self.h, self.visited_distance**2, self.spread_tol,
             self.outcomes,
         )  # fmt: skip
+
+    def predict_pairs(self, s: FloatArray, a: FloatArray) -> FloatArray | None:
+        """:meth:`predict_values` of raw states s (m, n_state) and actions a (m,
+        dim - n_state), scaling included, in one compiled call
+        (:func:`learner.kernel.predict_pairs`); None (nothing counted) if s or a
+        holds a NaN or inf. The dataset must not be empty."""
+        value, finite = kernel.predict_pairs(
+            s, a, self._sqrt_m, self._z, self._y, self._tree_sa, self._tree_end, self._head,
+            self._n, min(self.k, len(self)), self.k, self.h, self.visited_distance**2,
+            self.spread_tol, self.outcomes,
+        )  # fmt: skip
+        return value if finite else None
 
     def predict_reference(self, zq: FloatArray, idx: IntArray | None = None) -> Prediction:
         """:meth:`predict_detailed` in numpy (:meth:`_fit`): the reference of

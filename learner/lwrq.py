@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from learner import kernel, persistence
-from learner.lwr import LWR, OUTCOMES, FloatArray, Prediction, StateQ, check_array
+from learner.lwr import LWR, OUTCOMES, FloatArray, Prediction, StateQ, as_rows, check_array
 from learner.lwrq_params import LWRQParams
 from learner.selection import (
     compass_search,
@@ -143,6 +143,8 @@ class LWRQ:
         self.lwr = LWR(
             np.concatenate([sw, aw]), self.state_dim, h=h, k=k, visited_distance=sparsify_distance
         )
+        self._scale_a = np.sqrt(aw)  # raw -> scaled actions (Eq. 3.2)
+        self._za_probe = self._probes * self._scale_a
 
     # -------------------------------------------------------------- params
     @property
@@ -259,10 +261,18 @@ class LWRQ:
     # ---------------------------------------------------------- prediction
     def predict(self, states: Any, actions: Any) -> FloatArray:
         """Q(s, a) for each row (Sec. 3.3.2, Fig. 3.6); raises on an empty dataset."""
-        x = self._pairs(states, actions)
+        s = as_rows("states", states, self.state_dim)
+        a = as_rows("actions", actions, self.action_dim)
+        if s.shape[0] != a.shape[0]:
+            raise ValueError(f"{s.shape[0]} states but {a.shape[0]} actions")
         if len(self.lwr) == 0:
+            self._pairs(states, actions)  # a NaN or inf is named first
             raise ValueError("the dataset is empty: no action-value to predict")
-        return self.lwr.predict_values(self.lwr.scale(x))
+        value = self.lwr.predict_pairs(s, a)
+        if value is None:
+            bad = "actions" if np.isfinite(s).all() else "states"
+            raise ValueError(f"{bad} contains NaN or inf")
+        return value
 
     def explain(self, states: Any, actions: Any) -> Prediction:
         """The Fig. 3.6 outcome per row (value, which branch, neighbours, weights)."""
@@ -322,12 +332,11 @@ class LWRQ:
             raise ValueError("the dataset is empty: no best action")
         if self.selector == "nelder-mead" and len(self.lwr) >= self.k_select:
             lwr = self.lwr
-            zs = lwr.scale(np.concatenate([s, np.zeros(self.action_dim)]))[: self.state_dim]
-            scale_a = np.sqrt(self.action_weights)
+            zs = s * lwr._sqrt_m[: self.state_dim]
             counts = np.zeros(len(OUTCOMES), dtype=np.int64)
             a, value, status = kernel.select_state(
                 lwr._x, lwr._z, lwr._y, lwr._tree_sa, lwr._tree_s, lwr._tree_end, lwr._head,
-                lwr._n, zs, self._probes * scale_a, scale_a, self.action_low, self.action_high,
+                lwr._n, zs, self._za_probe, self._scale_a, self.action_low, self.action_high,
                 self._lattice, self._ring, min(lwr.k, len(lwr)), lwr.k, self.k_select, lwr.h,
                 lwr.visited_distance**2, lwr.spread_tol, NM_ITER, PROBES, PROBE_BUDGET,
                 self._compass, COMPASS_ROUNDS, counts,

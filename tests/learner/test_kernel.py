@@ -67,7 +67,8 @@ def test_compiled_predict_equals_the_reference_on_random_data(seed: int, n: int,
     x = rng.uniform(-1, 1, (n, 4))
     x[: n // 3, 3] = 0.5  # a third of the entries share an action: degenerate neighbours
     lwr.append(x, np.cos(x).sum(axis=1))
-    zq = lwr.scale(rng.uniform(-1.3, 1.3, (30, 4)))
+    xq = rng.uniform(-1.3, 1.3, (30, 4))
+    zq = lwr.scale(xq)
     got, ref = lwr.predict_detailed(zq), lwr.predict_reference(zq)
     np.testing.assert_array_equal(got.idx, ref.idx)
     np.testing.assert_array_equal(got.source, ref.source)
@@ -78,6 +79,38 @@ def test_compiled_predict_equals_the_reference_on_random_data(seed: int, n: int,
     values = lwr.predict_values(zq)
     np.testing.assert_allclose(values, ref.value, rtol=TOL, atol=TOL)
     np.testing.assert_array_equal(lwr.outcomes, np.bincount(ref.source, minlength=5))
+    # from raw states and actions (the scaling in the kernel too): the same values, counted
+    lwr.reset_outcomes()
+    pairs = lwr.predict_pairs(xq[:, :2], xq[:, 2:])
+    assert pairs is not None
+    np.testing.assert_array_equal(pairs, values)
+    np.testing.assert_array_equal(lwr.outcomes, np.bincount(ref.source, minlength=5))
+
+
+@pytest.mark.parametrize("bad", ["states", "actions"])
+def test_predict_pairs_rejects_a_nan_and_counts_nothing(bad: str) -> None:
+    rng = np.random.default_rng(5)
+    lwr = LWR(np.ones(4), 2, h=0.5, k=8, visited_distance=0.0)
+    lwr.append(rng.uniform(-1, 1, (100, 4)), rng.normal(size=100))
+    s, a = rng.uniform(-1, 1, (3, 2)), rng.uniform(-1, 1, (3, 2))
+    (s if bad == "states" else a)[2, 1] = np.inf
+    assert lwr.predict_pairs(s, a) is None
+    assert lwr.outcomes.sum() == 0
+
+
+@pytest.mark.parametrize("leaf", [1, 8, 32, 5000])
+def test_tree_knn_equals_the_sort_at_any_leaf_size(leaf: int) -> None:
+    """The tree's k-NN (nearest first, ties by the lower slot) is exact for any
+    leaf size, a leaf holding the whole dataset included."""
+    rng = np.random.default_rng(leaf)
+    z = rng.uniform(-1, 1, (3000, 8))
+    z[:300] = np.round(z[:300], 1)  # coarse coordinates: ties in distance
+    zq = np.vstack([rng.uniform(-1.2, 1.2, (40, 8)), np.round(rng.uniform(-1, 1, (10, 8)), 1)])
+    tree = kernel.build_tree(z, leaf)
+    got = kernel.knn_index(z, tree, len(z), 0, len(z), zq, 20)
+    d2 = sq_dist(zq, z)
+    ref = np.lexsort((np.broadcast_to(np.arange(len(z)), d2.shape), d2), axis=1)[:, :20]
+    np.testing.assert_array_equal(got, ref)
 
 
 def test_index_equals_the_sort_with_a_buffer_and_dropped_entries() -> None:
