@@ -601,9 +601,13 @@ def _pool_knn(
     out_i: NDArray[np.intp],
     out_d2: NDArray[np.float64],
     ci: NDArray[np.intp],
+    seeded: bool,
 ) -> None:
     """The k nearest pool entries to (s0, qa) in d_sa (exact), nearest first,
     into out_i (pool positions) and out_d2 (ties: the lower position first).
+    ``seeded`` (k = 1 only): out_i[0], out_d2[0] already hold one pool entry
+    and its d_sa^2 as computed here (d_s^2, then the action terms in order),
+    which bounds the search from the start; else the search starts empty.
     Since d_sa^2 = d_s^2 + |za - qa|^2, a cell of :func:`_pool_grid` at box
     distance g_c from qa holds nothing nearer than g_c^2 + its first d_s^2:
     the cells are visited ring by ring (Chebyshev distance from qa's cell,
@@ -611,9 +615,10 @@ def _pool_knn(
     entry whose d_s^2 + g_c^2 exceeds the k-th distance found, and the rings
     stop when their gap does. ci (2, A): scratch."""
     sa, sds, spos, lo, w, g, start = pool
-    for t in range(k):
-        out_d2[t] = np.inf
-        out_i[t] = -1
+    if not seeded:
+        for t in range(k):
+            out_d2[t] = np.inf
+            out_i[t] = -1
     n_action = qa.size
     off = ci[1]
     cc = ci[0]
@@ -911,7 +916,7 @@ def _evaluate(
     for r in range(a.shape[0]):
         for j in range(n_action):
             q[j] = a[r, j] * scale_a[j]
-        _pool_knn(pool, q, kk, loc, dl, ci)
+        _pool_knn(pool, q, kk, loc, dl, ci, False)
         far2 = 0.0
         for i in range(kk):
             row = loc[i]
@@ -1155,9 +1160,15 @@ def select(
     d1 = np.empty(1)
     near_value = np.empty(cand.shape[0])
     for r in range(cand.shape[0]):
+        centre = above[r // n_ring]  # a candidate's ring centre bounds its nearest entry
+        s = d2_s[centre]
         for j in range(n):
             q[j] = cand[r, j] * scale_a[j]
-        _pool_knn(sorted_pool, q, 1, i1, d1, scratch[8])
+            d = dz[centre, n_state + j] - q[j]
+            s += d * d
+        i1[0] = centre
+        d1[0] = s
+        _pool_knn(sorted_pool, q, 1, i1, d1, scratch[8], True)
         if math.sqrt(d1[0]) > radius:
             return fail
         near_value[r] = b[i1[0]]
@@ -1175,6 +1186,8 @@ def select(
             t += 1
     if n_todo > probe_budget:
         todo = np.sort(todo[np.argsort(-near_value[todo], kind="mergesort")[:probe_budget]])
+        if todo.size == 0:  # a budget of 0: no probe evaluated
+            return _compass(best_x, best_q, low, high, compass, rounds, args)
     q_todo = np.empty(todo.size)
     if not _evaluate(cand[todo], q_todo, *args):
         return fail

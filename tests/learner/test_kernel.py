@@ -169,13 +169,19 @@ def test_pool_search_equals_a_full_sort(n_action: int, size: int) -> None:
     for k in sorted({1, min(20, size), size}):
         out_i, out_d2 = np.empty(k, dtype=np.intp), np.empty(k)
         for qa in queries:
-            kernel._pool_knn(pool, qa, k, out_i, out_d2, scratch)
+            kernel._pool_knn(pool, qa, k, out_i, out_d2, scratch, False)
             d2 = sds.copy()
             for j in range(n_action):  # the kernel's order of sums
                 d2 += (sa[:, j] - qa[j]) ** 2
             want = np.lexsort((spos, d2))[:k]
             np.testing.assert_array_equal(out_i, spos[want])
             np.testing.assert_array_equal(out_d2, d2[want])
+            if k == 1:  # seeded with any entry (the farthest, the answer, a tie): the same answer
+                for seed in {int(np.argmax(d2)), int(want[0]), int(np.argmin(d2))}:
+                    out_i[0], out_d2[0] = spos[seed], d2[seed]
+                    kernel._pool_knn(pool, qa, 1, out_i, out_d2, scratch, True)
+                    np.testing.assert_array_equal(out_i, spos[want])
+                    np.testing.assert_array_equal(out_d2, d2[want])
 
 
 @pytest.mark.parametrize("count", [1, 10, 50])
