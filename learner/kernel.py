@@ -857,7 +857,17 @@ def ball_index(
     while top > 0:
         top -= 1
         nd = stack[top]
-        if _box_d2(lo[nd], hi[nd], q) > r2:
+        box = 0.0  # _box_d2 of the node, read in place
+        for j in range(cols):
+            qj = q[j]
+            a = lo[nd, j]
+            if qj < a:
+                box += (a - qj) * (a - qj)
+            else:
+                a = hi[nd, j]
+                if qj > a:
+                    box += (qj - a) * (qj - a)
+        if box > r2:
             continue
         left = nodes[nd, 2]
         if left >= 0:
@@ -866,10 +876,11 @@ def ball_index(
             top += 2
             continue
         for t in range(nodes[nd, 0], nodes[nd, 1]):
-            row = perm[t]
-            if row >= head and _d2(tpts, t, q, cols) <= r2:
-                out[count] = row
-                count += 1
+            if _d2(tpts, t, q, cols) <= r2:
+                row = perm[t]
+                if row >= head:
+                    out[count] = row
+                    count += 1
     for row in range(max(tree_end, head), n):
         if _d2(z, row, q, cols) <= r2:
             out[count] = row
