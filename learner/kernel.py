@@ -478,19 +478,6 @@ def build_tree(pts: NDArray[np.float64], leaf: int) -> Tree:
     return perm, nodes[:count].copy(), lo[:count].copy(), hi[:count].copy(), pts[perm]
 
 
-@_jit
-def _box_d2(lo: NDArray[np.float64], hi: NDArray[np.float64], q: NDArray[np.float64]) -> float:
-    s = 0.0
-    for j in range(q.size):
-        if q[j] < lo[j]:
-            d = lo[j] - q[j]
-            s += d * d
-        elif q[j] > hi[j]:
-            d = q[j] - hi[j]
-            s += d * d
-    return s
-
-
 #: a neighbour pool of :func:`_pool_grid`: (sa, sds, spos, lo, w, g, start)
 Pool = tuple[
     NDArray[np.float64],
@@ -857,7 +844,7 @@ def ball_index(
     while top > 0:
         top -= 1
         nd = stack[top]
-        box = 0.0  # _box_d2 of the node, read in place
+        box = 0.0  # the node's squared box distance to the query, read in place
         for j in range(cols):
             qj = q[j]
             a = lo[nd, j]
@@ -1247,7 +1234,17 @@ def nearest_state_action(
     while top > 0:
         top -= 1
         nd = stack[top]
-        if _box_d2(lo[nd], hi[nd], zs) > r2:
+        box = 0.0  # the node's squared box distance to the query, read in place
+        for j in range(cols):
+            qj = zs[j]
+            a = lo[nd, j]
+            if qj < a:
+                box += (a - qj) * (a - qj)
+            else:
+                a = hi[nd, j]
+                if qj > a:
+                    box += (qj - a) * (qj - a)
+        if box > r2:
             continue
         left = nodes[nd, 2]
         if left >= 0:
@@ -1256,9 +1253,11 @@ def nearest_state_action(
             top += 2
             continue
         for t in range(nodes[nd, 0], nodes[nd, 1]):
-            row = perm[t]
-            if row >= head and _d2(tpts, t, zs, cols) <= r2:
-                if found < 0 or y[row] > y[found] or (y[row] == y[found] and row < found):
+            if _d2(tpts, t, zs, cols) <= r2:
+                row = perm[t]
+                if row >= head and (
+                    found < 0 or y[row] > y[found] or (y[row] == y[found] and row < found)
+                ):
                     found = row
     for row in range(max(tree_end, head), n):
         if _d2(z, row, zs, cols) <= r2:
