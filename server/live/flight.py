@@ -481,14 +481,30 @@ class FlightLoop:
             self.pacer.wait()
 
     def warm_up(self) -> None:
-        """One throwaway step, so the first real flight does not pay for loading the
-        simulator's compiled (numba) code — ~1 s that would stall the first second."""
+        """Throwaway flying, so that no real flight pays for compiling or loading the
+        compiled (numba) code it runs: compiling holds the GIL and would stall the physics
+        thread (seconds on a cold cache, the first flight's first second otherwise). One
+        step of a pilot's flight and one of the controller's (a pilot watching for the
+        takeover), of a mission (the controller's way to the next box); the learner's stick
+        map; and, when flights are recorded, a recording of the pilot's step in a
+        throwaway folder (``SessionRecorder.warm_up``)."""
         from server.live.inputs.api import ApiSource
+        from server.live.inputs.controller import ControllerSource
+        from server.live.inputs.learner import TakeoverSource
         from sim import CATALOGUE
+        from sim.thrusters import stick_tables, to_sticks
 
-        FlightSession(
-            next(iter(CATALOGUE.values())), ApiSource(self.params), None, self.params, self.dt
-        ).step()
+        task = next(t for t in CATALOGUE.values() if t.spec["kind"] == "mission")
+        pilot = FlightSession(task, ApiSource(self.params), None, self.params, self.dt)
+        sample = pilot.step()
+        controller = TakeoverSource(ControllerSource(task, self.params), ApiSource(self.params))
+        FlightSession(task, controller, None, self.params, self.dt).step()
+        to_sticks(0.0, 0.0, 0.0, *stick_tables(self.params))
+        if self.recorder_factory is not None:
+            from server.recording.writer import SessionRecorder
+
+            meta = {"task": dict(task.spec), "pilot": "warm-up", "source": "pilot"}
+            SessionRecorder.warm_up(sample, meta)
 
     def start_thread(self) -> None:
         """Warm up, then start the physics thread (idempotent)."""

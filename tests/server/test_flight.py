@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -247,3 +248,48 @@ def test_each_flight_has_its_number() -> None:
         loop.stop()
         numbers.append(loop.snapshot().flight)
     assert numbers == [1, 1, 2, 2]
+
+
+#: the compiled kernels of the live flights (module, name): a pilot's step, a controller's
+#: decision on a mission and its sticks, a learner's sticks, the recorder's encoder
+LIVE_KERNELS = (
+    ("sim.airship", "_advance"),
+    ("sim.thrusters", "command_from_us"),
+    ("sim.thrusters", "command_us"),
+    ("sim.thrusters", "to_sticks"),
+    ("sim.controller_kernel", "law"),
+    ("sim.controller_kernel", "next_step"),
+    ("server.recording.encode", "encode_steps"),
+    ("server.recording.encode", "message_indexes"),
+)
+
+_WARM_UP_PROBE = """
+import importlib, json, sys
+from server.live.flight import FlightLoop
+from server.recording.writer import SessionRecorder
+
+kernels = [getattr(importlib.import_module(m), n) for m, n in json.loads(sys.argv[1])]
+before = [len(k.signatures) for k in kernels]
+FlightLoop(recorder_factory=SessionRecorder.factory(sys.argv[2])).warm_up()
+print(json.dumps({"before": before, "after": [len(k.signatures) for k in kernels]}))
+"""
+
+
+def test_warm_up_compiles_every_kernel_a_live_flight_runs(tmp_path: Path) -> None:
+    """In a fresh process (no kernel compiled or loaded yet), ``warm_up`` leaves each numba
+    dispatcher of the live flights with a compiled signature (numba's
+    ``Dispatcher.signatures``), so no real flight compiles on the physics thread (or on
+    the recorder's, holding the GIL from it); and it leaves no recording behind."""
+    import json
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, "-c", _WARM_UP_PROBE, json.dumps(LIVE_KERNELS), str(tmp_path)],
+        capture_output=True, text=True, check=True, timeout=600,
+    )  # fmt: skip
+    counts = json.loads(out.stdout.splitlines()[-1])
+    assert counts["before"] == [0] * len(LIVE_KERNELS)
+    missing = [k for k, n in zip(LIVE_KERNELS, counts["after"], strict=True) if n == 0]
+    assert missing == []
+    assert list(tmp_path.iterdir()) == []
