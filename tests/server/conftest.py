@@ -94,6 +94,9 @@ class Served:
     def call(
         self, method: str, path: str, body: Any = None, token: str | None = None
     ) -> tuple[int, Any]:
+        """The answer's status and JSON. The 60 s socket timeout is a wait for a loaded
+        machine (a stop finalises the flight's recording before it answers), not a claim
+        about latency, which is a bench row."""
         headers = {"Content-Type": "application/json"}
         if token or self.token:
             headers["Authorization"] = f"Bearer {token or self.token}"
@@ -102,7 +105,7 @@ class Served:
             f"http://127.0.0.1:{self.port}{path}", data=data, method=method, headers=headers
         )
         try:
-            with urllib.request.urlopen(req, timeout=10) as res:
+            with urllib.request.urlopen(req, timeout=60) as res:
                 return res.status, json.loads(res.read() or b"null")
         except urllib.error.HTTPError as exc:
             return exc.code, json.loads(exc.read() or b"null")

@@ -115,20 +115,32 @@ def test_gamepad_flies_through_the_api_input(chromium: Any, served: Served) -> N
         pg.close()
 
 
-#: in the page: when it saw W go down and up (performance.now(), ms); wHeldMs() between them
+#: how long the page's animation frames saw W held, ms: the page moves the throttle once
+#: a frame, by RATE_US times the time since the frame before, while W is down (app.js
+#: ``readKeyboard``), so a loaded machine's rare frames (not the key's wall-clock hold)
+#: set the throttle; this frame loop runs in the same frames, after the page's.
+#: ``wReleased()``: a frame has run since W went up (the page's sticks are final)
 W_HELD_MS = """() => {
-  const at = {};
-  addEventListener("keydown", (e) => {
-    if (e.key === "w" && at.down === undefined) at.down = performance.now();
-  });
-  addEventListener("keyup", (e) => { if (e.key === "w") at.up = performance.now(); });
-  window.wHeldMs = () => at.up - at.down;
+  let down = false, t = performance.now(), held = 0, released = false;
+  addEventListener("keydown", (e) => { if (e.key === "w") down = true; });
+  addEventListener("keyup", (e) => { if (e.key === "w") down = false; });
+  const frame = () => {
+    const now = performance.now();
+    if (down) held += now - t;
+    else if (held > 0) released = true;
+    t = now;
+    requestAnimationFrame(frame);
+  };
+  requestAnimationFrame(frame);
+  window.wHeldMs = () => held;
+  window.wReleased = () => released;
 }"""
 
 
-def applied(served: Served, ok: Callable[[list[int]], bool], within_s: float = 5.0) -> list[int]:
-    """The sticks the studio applies (``pilot_input.pwm``) once ``ok`` holds for them; the
-    page's PUTs take their time on a loaded machine (latency is a bench row, not a test)."""
+def applied(served: Served, ok: Callable[[list[int]], bool], within_s: float = 30.0) -> list[int]:
+    """The sticks the studio applies (``pilot_input.pwm``) once ``ok`` holds for them (or
+    after ``within_s``, a wait, not a claim); the page's PUTs take their time on a loaded
+    machine (latency is a bench row, not a test)."""
     deadline = time.monotonic() + within_s
     while True:
         pwm = flight(served)["pilot_input"]["pwm"]
@@ -155,15 +167,16 @@ def test_keyboard_flies_through_the_api_input(chromium: Any, served: Served) -> 
         pg.keyboard.down("ArrowLeft")
         time.sleep(1.0)
         pg.keyboard.up("w")
-        time.sleep(0.2)  # a frame or more of the page's loop after the key went up
+        pg.wait_for_function("window.wReleased()")
         # the page's own sticks once W is up: the studio must come to apply exactly these
         shown = int(pg.locator("#gp-main-v").text_content())
         held = applied(served, lambda pwm: pwm[0] == shown)
+        assert held[0] == shown, (held, shown)
         pg.keyboard.up("ArrowLeft")
         released = applied(served, lambda pwm: pwm[2] == 1500)
         assert served.call("GET", "/api/flight")[1]["input"] == "api"
-        # W moves the throttle at 500 µs/s for as long as the page saw it held (a loaded
-        # machine delays the key events; the page integrates per frame: ± a frame or two)
+        # W moves the throttle at 500 µs/s for as long as the page's frames saw it held
+        # (W_HELD_MS; ± the page's own frame callback's time, before this one's)
         expected = 1000 + 500 * pg.evaluate("window.wHeldMs()") / 1000
         assert held[0] > 1000 and abs(held[0] - expected) <= 100, (held, expected)
         assert held[2] == 1000  # rudder full left while ← is held
