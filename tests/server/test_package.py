@@ -193,7 +193,9 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, An
             cwd=empty, env=env, stdout=out, stderr=subprocess.STDOUT, text=True,
         )  # fmt: skip
     try:
-        deadline = time.monotonic() + 120
+        # a wait for the setup, not a claim about start-up time: the installed copy has its
+        # own cold numba cache, so the studio's warm-up compiles every live kernel first
+        deadline = time.monotonic() + 300
         while True:
             try:
                 if _get(port, "/api/health")[0] == 200:
