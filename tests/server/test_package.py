@@ -145,9 +145,11 @@ def _get(port: int, path: str) -> tuple[int, bytes, str]:
 
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
-    """Build the wheel from a copy of the layout, install it into a new venv (the test
-    environment's packages visible, so nothing is downloaded but the build backend), and
-    serve it from an empty folder with HOME in a temporary folder."""
+    """Build the wheel from a copy of the layout with the test environment's build backend
+    (the test extra's setuptools and wheel: no isolated build environment to download and
+    install), install it into a new venv (the test environment's packages visible, so
+    nothing is downloaded), and serve it from an empty folder with HOME in a temporary
+    folder."""
     base = tmp_path_factory.mktemp("package")
     src = base / "src"
     src.mkdir()
@@ -163,8 +165,9 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, An
         shutil.copy2(ROOT / "recordings" / demo, src / "recordings" / demo)
     # no PYTHONPATH: pip must see the environment as a user has it, not this checkout
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "XDG_DATA_HOME")}
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w",
-                    str(base / "dist"), str(src)], check=True, timeout=600, env=env)  # fmt: skip
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",
+                    "-q", "-w", str(base / "dist"), str(src)],
+                   check=True, timeout=600, env=env)  # fmt: skip
     wheel = next((base / "dist").glob("airship_studio-*.whl"))
     venv = base / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)],
