@@ -20,6 +20,7 @@ Modes (``GET /api/flight`` ``state``): ``idle`` → :meth:`FlightLoop.start` →
 
 from __future__ import annotations
 
+import logging
 import threading
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -504,7 +505,9 @@ class FlightLoop:
             from server.recording.writer import SessionRecorder
 
             meta = {"task": dict(task.spec), "pilot": "warm-up", "source": "pilot"}
-            SessionRecorder.warm_up(sample, meta)
+            failed = SessionRecorder.warm_up(sample, meta)
+            if failed is not None:
+                logging.getLogger("airship_studio.flight").warning("warm-up: %s", failed)
 
     def start_thread(self) -> None:
         """Warm up, then start the physics thread (idempotent)."""

@@ -571,23 +571,25 @@ class SessionRecorder:
         return lambda recording_id, session_meta: cls.start(folder, recording_id, session_meta)
 
     @classmethod
-    def warm_up(cls, sample: Any, session_meta: Mapping[str, Any]) -> None:
+    def warm_up(cls, sample: Any, session_meta: Mapping[str, Any]) -> str | None:
         """Record ``sample`` (a FlightSample) once as a sample and once as a one-step block
         to a throwaway folder, then delete it: the writer's compiled kernels (``encode``)
         are compiled, or loaded from numba's cache, here rather than by the first real
-        recording's writer thread, whose compiling would hold the GIL from the physics."""
+        recording's writer thread, whose compiling would hold the GIL from the physics.
+        Returns why it could not write (the first recording then compiles them), or None."""
         import tempfile
 
         state = np.array([_state_fields(sample.state)], dtype=np.float64)
         error = np.array([_error_fields(sample.error)], dtype=np.float64)
         legs = np.array([sample.legs_to_go], dtype=np.float64)
-        with tempfile.TemporaryDirectory(prefix="warm-up-") as folder:
-            recorder = cls.start(folder, "warm-up", session_meta)
-            recorder.add(sample)
-            recorder.add_block(state, error, legs, sample.pilot)
-            summary = recorder.finish()
-        if summary["error"] is not None:
-            raise OSError(summary["error"])
+        try:
+            with tempfile.TemporaryDirectory(prefix="warm-up-") as folder:
+                recorder = cls.start(folder, "warm-up", session_meta)
+                recorder.add(sample)
+                recorder.add_block(state, error, legs, sample.pilot)
+                return recorder.finish()["error"]  # type: ignore[no-any-return]
+        except OSError as exc:
+            return f"cannot write a throwaway recording: {exc}"
 
     # -- the physics thread's side -------------------------------------------------
     def add(self, sample: Any) -> None:
