@@ -153,8 +153,9 @@ def start_studio(
     )
     served = Served(proc, port, viser_port, url="")
     # a wait for the setup, not a claim about start-up time: on two cores shared with other
-    # work (or the other xdist worker) the imports and the first compiled step took > 60 s
-    deadline = time.monotonic() + 180
+    # work (or the other xdist worker) the imports and the first compiled step took > 60 s,
+    # and on a cold numba cache the warm-up compiles every kernel of the live flights
+    deadline = time.monotonic() + 300
     assert proc.stdout is not None
     while time.monotonic() < deadline:
         line = proc.stdout.readline()
