@@ -37,8 +37,10 @@ def page(chromium: Any, served: Served) -> Iterator[Any]:
 
 
 def view_pixels(page: Any) -> np.ndarray:
-    """RGB pixels (0-255) of the embedded viser view."""
-    png = page.locator("#viser").screenshot()
+    """RGB pixels (0-255) of the embedded viser view. The screenshot may wait 120 s (a
+    wait, not a latency claim): software WebGL on a loaded machine starves the page, and
+    locating the view used 29.5 s of Playwright's default 30 s in a CI rehearsal."""
+    png = page.locator("#viser").screenshot(timeout=120_000)
     return (mpimg.imread(io.BytesIO(png), format="png")[..., :3] * 255).astype(int)
 
 
