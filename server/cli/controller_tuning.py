@@ -136,19 +136,25 @@ def composed_start(table: dict[str, Any]) -> Gains | None:
 
 
 def score(
-    task_id: str, gains: Gains, checks: tuple[Task, ...] = (), tracking: bool = False
+    task_id: str,
+    gains: Gains,
+    checks: tuple[Task, ...] = (),
+    tracking: bool = False,
+    required: bool = True,
 ) -> tuple[float, float, int]:
     """(score, whole-task return, legs done) of one flight: the return (``tracking``: the
     tracking return, the reward's error terms without a mission's progress term) less
     ``INCOMPLETE_PENALTY`` per leg not done (a waypoint has one leg: its box at the end),
-    and less it again for each of the ``checks`` tasks not ending in its box."""
+    and less it again for each of the ``checks`` tasks not ending in its box; without
+    ``required`` (the unconstrained search) the return alone."""
     task = make_task(task_id)
     flight = fly(task, gains)
     ret = flight.tracking_return if tracking else flight.return_
     legs = len(task.spec["legs"]) if task.spec["kind"] == "mission" else 1
     done = legs if flight.reached else min(flight.legs_done, legs - 1)
     missed = sum(not fly(c, gains).reached for c in checks)
-    return ret - INCOMPLETE_PENALTY * (legs - done + missed), ret, done
+    penalty = INCOMPLETE_PENALTY * (legs - done + missed) if required else 0.0
+    return ret - penalty, ret, done
 
 
 #: the catalogue has one mission: the missions the mission family's gains must also
@@ -219,11 +225,13 @@ def tune(
     checks: tuple[Task, ...] = (),
     tracking: bool = False,
     sigma0: float = SIGMA0,
+    required: bool = True,
 ) -> TuneResult:
     """CMA-ES over ``SEARCH[family]`` for ``flights`` flights (the first is the start,
     ``start`` or the hand gains), ``popsize`` flights a generation, each gain set also
     flying the ``checks`` tasks, scored on the return or the ``tracking`` return
-    (:func:`score`), the first step ``sigma0`` (ln units); deterministic for a seed."""
+    (:func:`score`; completion ``required`` or not), the first step ``sigma0`` (ln units);
+    deterministic for a seed."""
     import cma  # the [tune] extra
 
     if family not in SEARCH:
@@ -242,7 +250,7 @@ def tune(
     def gains_of(x: np.ndarray) -> Gains:
         return replace(base, **{n: float(math.exp(v)) for n, v in zip(names, x, strict=True)})
 
-    best_score, best_return, _ = score(task_id, base, checks, tracking)
+    best_score, best_return, _ = score(task_id, base, checks, tracking, required)
     start_return, best = best_return, base
     done = 1
     es = cma.CMAEvolutionStrategy(x0, sigma0, {"popsize": popsize, "seed": seed + 1, "verbose": -9})
@@ -251,7 +259,7 @@ def tune(
         costs = []
         for x in xs:
             g = gains_of(np.asarray(x))
-            s, ret, _ = score(task_id, g, checks, tracking)
+            s, ret, _ = score(task_id, g, checks, tracking, required)
             costs.append(-s)
             if s > best_score:
                 best_score, best_return, best = s, ret, g

@@ -95,3 +95,16 @@ def test_the_checks_cost_a_leg_each_for_a_box_not_reached() -> None:
     checked, ret_checked, _ = score("waypoint-z-1.0", no_yaw, (make_task("waypoint-psi+90"),))
     assert legs == 1 and ret_checked == ret
     assert checked == pytest.approx(plain - 1000.0)
+
+
+def test_the_unconstrained_search_completes_mission_3d() -> None:
+    # the search without completion required (it once scored -24.1 by never
+    # finishing the first leg): on the return with the progress term a flight that never
+    # enters the first box pays at least 15 900 (test_controller), so the search's best
+    # completes all three legs and beats the start, with no penalty in its score
+    result = tune("mission", 33, seed=0, required=False)
+    best = fly(CATALOGUE["mission-3d"], result.gains)
+    assert best.legs_done == 3 and best.reached
+    assert result.score == result.return_ == pytest.approx(best.return_)
+    assert result.return_ > result.start_return
+    assert score("mission-3d", result.gains, required=False)[0] == result.score
