@@ -303,9 +303,12 @@
   const whoText = (row) => (row.who === "pilot" ? "pilot" : row.who === "controller" ? "controller (reference)"
     : `${shortId(row.learner_id)}${row.flown === "mission" ? "" : ` (${row.flown})`}`);
   const gapText = (g) => (g === null || g === undefined ? "—" : num(g, 2));
+  let tableAsked = 0; // only the newest answer is drawn: an older, slower one never overwrites it
   async function refreshTable() {
+    const asked = ++tableAsked;
     let tasks;
-    try { tasks = await api("GET", "/api/learners/comparison"); } catch (e) { tableMsg.textContent = `table: ${e.message}`; return; }
+    try { tasks = await api("GET", "/api/learners/comparison"); } catch (e) { if (asked === tableAsked) tableMsg.textContent = `table: ${e.message}`; return; }
+    if (asked !== tableAsked) return;
     tableBody.replaceChildren();
     tableMsg.textContent = tasks.length ? "" : "no learner has flown a task yet: fly a mission or practise";
     for (const t of tasks) {

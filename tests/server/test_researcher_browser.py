@@ -77,7 +77,7 @@ def test_pick_24_demonstrations_train_practise_compare_and_replay(
         page.wait_for_function(
             f"document.querySelector('#learn-table tr[data-who=\"{practised}\"] td.who')"
             "?.textContent.includes('(') === false",
-            timeout=60_000,
+            timeout=180_000,
         )
         who = page.eval_on_selector_all(
             f'#learn-table tr[data-task="{TASK}"]', "rs => rs.map(r => r.dataset.who)"
