@@ -6,7 +6,7 @@ one decision, and ``fly_kernel`` calls it every ``block`` physics steps of a who
 flight, with the stick path of ``sim.thrusters`` (``command_to_sticks``, whole µs,
 ``sticks_to_command``, the actuators' saturation of ``Airship._held``), the
 physics (``sim.airship._advance``) and the task and reward
-(``sim.tasks_kernel.update_block``) in the same compiled loop: one call per
+(``sim.tasks_kernel.update_block_final``) in the same compiled loop: one call per
 flight where the Python loop made a dozen per decision. The same flight as
 ``sim.controller.fly`` flying the controller through ``FlightStepper`` (the test).
 
@@ -25,7 +25,7 @@ from numba import njit
 
 from sim.airship import _advance
 from sim.flight_data import REACH_TOL
-from sim.tasks_kernel import KIND_MISSION, _wrap, update_block
+from sim.tasks_kernel import KIND_MISSION, _wrap, update_block_final
 from sim.thrusters import held_command, to_sticks
 
 #: the gains vector's order (``sim.controller.Gains.vector``), and each gain's index
@@ -235,9 +235,9 @@ def fly_kernel(
 ) -> tuple[int, int, int, int, int, int]:
     """A whole flight from the 15-state ``s0`` (t = 0, after no steps) and its task error
     ``err0``: a decision every ``block`` steps of ``dt`` (``law``, its sticks held) for
-    up to ``steps_left`` steps or until the task ends it (``update_block``).
+    up to ``steps_left`` steps or until the task ends it (``update_block_final``).
 
-    ``task_args``: ``update_block``'s task arguments (t0, duration, kind, axis, value,
+    ``task_args``: ``update_block_final``'s task arguments (t0, duration, kind, axis, value,
     speed on/off, start, poses, leg 0, legs_to_go, reach_tol, hangar). Writes the state
     rows (steps + 1, 16) into ``states`` (row 0 the start), each step's ``errors``,
     ``legs`` (legs_to_go) and reward ``terms``, each decision's ``sticks`` (µs).
@@ -255,6 +255,7 @@ def fly_kernel(
     steps, decisions = 0, 0
     first_reached, reached, first_out = -1, 0, -1
     finished = False
+    final = np.empty(states.shape[0], dtype=np.bool_)  # its inside-the-box column, unused
     while steps_left > 0 and not finished:
         if kind == KIND_MISSION:
             next_step(s[5], poses, leg, step)
@@ -268,10 +269,10 @@ def fly_kernel(
         _advance(s, P, dt, steps, n, TM, MU, TT, esc, rows[:, 1:])
         for i in range(n):
             rows[i, 0] = (steps + 1 + i) * dt
-        m, leg, fr, reached, fo = update_block(
+        m, leg, fr, reached, fo = update_block_final(
             rows, t0, duration, kind, axis, value, on_off, start, poses, leg, to_go, tol,
             hall, term_columns, term_weights, errors[steps : steps + n], legs[steps : steps + n],
-            terms[steps : steps + n],
+            terms[steps : steps + n], final[steps : steps + n],
         )  # fmt: skip
         if fr >= 0 and first_reached < 0:
             first_reached = steps + fr

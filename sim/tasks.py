@@ -365,7 +365,7 @@ class TaskRun:
         return self.pose
 
     def _kernel_arguments(self) -> tuple[Any, ...]:
-        """The task as :func:`sim.tasks_kernel.update_block` reads it (its docstring)."""
+        """The task as :func:`sim.tasks_kernel.update_block_final` reads it (its docstring)."""
         spec = self.task.spec
         kind = {
             "waypoint": tasks_kernel.KIND_WAYPOINT,

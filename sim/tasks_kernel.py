@@ -145,32 +145,3 @@ def update_block_final(
             m = i + 1
             break
     return m, leg, first_reached, reached, first_out
-
-
-@njit(cache=True)
-def update_block(
-    states: np.ndarray,
-    t0: float,
-    duration_s: float,
-    kind: int,
-    axis: int,
-    value: float,
-    speed_on_off: np.ndarray,
-    start: np.ndarray,
-    poses: np.ndarray,
-    leg: int,
-    legs_to_go: np.ndarray,
-    reach_tol: np.ndarray,
-    hangar: np.ndarray,
-    term_columns: np.ndarray,
-    term_weights: np.ndarray,
-    errors: np.ndarray,
-    legs: np.ndarray,
-    terms: np.ndarray,
-) -> tuple[int, int, int, int, int]:
-    """:func:`update_block_final` without its ``final`` column."""
-    return update_block_final(
-        states, t0, duration_s, kind, axis, value, speed_on_off, start, poses, leg, legs_to_go,
-        reach_tol, hangar, term_columns, term_weights, errors, legs, terms,
-        np.empty(states.shape[0], dtype=np.bool_),
-    )  # fmt: skip
