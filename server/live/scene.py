@@ -429,6 +429,11 @@ MIN_SPAN: dict[str, float] = {
 _SERIES = [f for series in PLOTS.values() for _, _, f in series]
 
 
+def _no_data(n_series: int) -> tuple[npt.NDArray[np.float64], ...]:
+    """A plot's columns (t, then one per series) before a flight's first samples."""
+    return tuple(np.zeros(1) for _ in range(n_series + 1))
+
+
 def hud_markdown(snap: FlightSnapshot, link: LinkStatus | None) -> str:
     """The heads-up readout: task, error, speeds, thrusts, link (SI; angles in deg)."""
     lines = [f"**{snap.mode.upper()}**" + (f" · {snap.task.id}" if snap.task is not None else "")]
@@ -500,13 +505,12 @@ class SceneUpdater:
         self._hud = gui.add_markdown("**IDLE**")
         self._plots = {}
         for title, series in PLOTS.items():
-            empty = tuple(np.zeros(1) for _ in range(len(series) + 1))
             lines = tuple(
                 viser.uplot.Series(label=label, stroke=colour, width=2)
                 for label, colour, _ in series
             )
             self._plots[title] = gui.add_uplot(
-                data=empty,
+                data=_no_data(len(series)),
                 series=(viser.uplot.Series(label="t (s)"), *lines),
                 title=title,
                 aspect=1.6,
@@ -525,6 +529,7 @@ class SceneUpdater:
             if snap.flight != self._last_flight:  # a new flight
                 self._last_flight = snap.flight
                 self._history.clear()
+                self._clear_plots()  # no frame of the last flight's plots under the new HUD
                 scene.clear_trail()
                 self._trail_t = -math.inf
                 scene.frame_view(sample.state, sample.target, force=True)
@@ -550,6 +555,10 @@ class SceneUpdater:
             self._update_plots()
             if self._sticks_panel is not None:
                 self._sticks_panel(snap)
+
+    def _clear_plots(self) -> None:
+        for title, plot in self._plots.items():
+            plot.data = _no_data(len(PLOTS[title]))
 
     def _update_plots(self) -> None:
         if len(self._history) < 2:

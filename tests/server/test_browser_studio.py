@@ -164,16 +164,18 @@ def test_live_plots_keep_a_least_span_and_room_for_their_labels(
     """A hovering airship (sticks neutral): its u, w, r are noise about 0, drawn flat on a
     range at least the plot's least span wide, never uPlot's 0-100 of a flat series."""
     _, frame = view
+    # the last test's flight, still drawn until this flight's first sample clears it
+    before = {t: c["data"] for t, c in charts(frame).items()}
     # started through the API: the page's own buttons are tested without the 3D view
     # (software WebGL on a loaded machine starves the page's frames, so clicks wait)
     assert served.call("POST", "/api/flight/start", {"task": TASK, "input": "sliders"})[0] == 201
     try:
-        check_live_plots(frame)
+        check_live_plots(frame, before)
     finally:  # the next tests start flights of their own
         served.call("POST", "/api/flight/stop")  # 409 if the task's 120 s have run out
 
 
-def check_live_plots(frame: Any) -> None:
+def check_live_plots(frame: Any, before: dict[str, Any]) -> None:
     from server.live.scene import MIN_SPAN
 
     deadline = time.monotonic() + 120  # a loaded machine draws the view slowly
@@ -181,6 +183,7 @@ def check_live_plots(frame: Any) -> None:
         live = {t: c for t, c in charts(frame).items() if t in MIN_SPAN}
         if (
             len(live) == len(MIN_SPAN)
+            and all(c["data"] != before.get(t) for t, c in live.items())  # this flight's
             and all(len(c["data"][0]) > 5 for c in live.values())
             and all(c["labels"] for c in live.values())  # the axes drawn
         ):

@@ -95,6 +95,13 @@ def test_updater_follows_the_loop_and_hides_live_nodes_in_replay(server: viser.V
     loop.end_replay()
     updater.update()
     assert scene.airship.visible and scene.target.visible
+    # the next flight's first sample clears the last flight's plots (before it has two rows)
+    assert len(updater._plots["thrust tilt μ (°)"].data[0]) > 1
+    loop.start(make_task("waypoint-x+7.0"), source)
+    loop.tick()
+    updater.update()
+    assert all(len(plot.data[0]) == 1 for plot in updater._plots.values())
+    loop.stop()
 
 
 def test_camera_reframes_only_when_the_view_changes_much(server: viser.ViserServer) -> None:
