@@ -81,7 +81,7 @@ def serve(settings: Settings, log_level: str = "info", with_demos: bool = False)
     viser_server = viser.ViserServer(host="127.0.0.1", port=settings.viser_port, verbose=False)
     guard_viser(viser_server, settings)
     flight = live_flight(settings, viser_server=viser_server)
-    flight.open()
+    flight.open(wait=False)  # the studio answers while its flight code warms up
     jobs = JobRunner(settings.jobs_dir)  # training, missions and practice (/api/jobs)
     jobs.start()
     app = create_app(settings, flight, jobs=jobs)

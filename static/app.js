@@ -178,11 +178,13 @@ async function poll() {
       if (f.left_hangar_s !== null && f.left_hangar_s !== undefined) say(`left the hangar at t = ${f.left_hangar_s.toFixed(1)} s: flight ended${saved}`);
       else say(`the task's time is up: flight ended${saved}`, true);
     }
+    if (f.state === "warming_up") say("warming up the flight code (compiled once per machine: up to a minute on a first start); Start waits for it", true);
+    else if (lastState === "warming_up") say("ready to fly", true);
     if (f.state === "flying" && f.sim) track(f);
     if (lastState === "flying" && f.state !== "flying") endCard();
     lastState = f.state;
     const badge = $("hud-state");
-    badge.textContent = f.state.toUpperCase();
+    badge.textContent = f.state.replace("_", " ").toUpperCase();
     badge.className = `badge ${f.state}`;
     // the api input flown by this page's gamepad or keyboard is named as such
     const input = f.input === "api" && device && f.state === "flying" ? device : f.input;

@@ -12,7 +12,8 @@ snapshot without a lock, so nothing the web side does can stall the
 physics; the control calls (start/stop) hold the loop's lock only to swap
 references, never across I/O.
 
-Modes (``GET /api/flight`` ``state``): ``idle`` → :meth:`FlightLoop.start` →
+Modes (``GET /api/flight`` ``state``): ``warming_up`` (the thread's first seconds:
+:meth:`FlightLoop.warm_up`) → ``idle`` → :meth:`FlightLoop.start` →
 ``flying`` → :meth:`FlightLoop.stop` → ``idle``; ``idle`` →
 :meth:`FlightLoop.begin_replay` → ``replaying`` → :meth:`FlightLoop.end_replay`
 → ``idle`` (the replay engineer drives the scene meanwhile).
@@ -22,6 +23,7 @@ from __future__ import annotations
 
 import logging
 import threading
+import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
@@ -37,7 +39,7 @@ if TYPE_CHECKING:
     from sim import AirshipParams, AirshipState, Task, TaskError
     from sim.flight_step import Block
 
-Mode = Literal["idle", "flying", "replaying"]
+Mode = Literal["warming_up", "idle", "flying", "replaying"]
 
 
 class Recorder(Protocol):
@@ -273,6 +275,7 @@ class FlightLoop:
         self._running = threading.Event()
         self._thread: threading.Thread | None = None
         self._wake = threading.Event()
+        self._ready = threading.Event()
         self._finishers: list[threading.Thread] = []
         #: the summary of the last flight that ended (by stop() or by the task's time)
         self.last_stop: StopSummary | None = None
@@ -307,7 +310,7 @@ class FlightLoop:
         """
         with self._lock:
             if self._mode != "idle":
-                raise FlightConflict(f"cannot start a flight while {self._mode}")
+                raise self.conflict("start a flight")
             self._mode = "flying"  # reserve; reverted below on failure
         try:
             source.connect()
@@ -421,7 +424,7 @@ class FlightLoop:
         """Enter ``replaying`` (the replay owns the scene); :class:`FlightConflict` unless idle."""
         with self._lock:
             if self._mode != "idle":
-                raise FlightConflict(f"cannot replay while {self._mode}")
+                raise self.conflict("replay")
             self._mode = "replaying"
             self._seq += 1
             self._snapshot = FlightSnapshot(mode="replaying", seq=self._seq)
@@ -479,6 +482,7 @@ class FlightLoop:
         )
 
     def _run(self) -> None:
+        self._warm_up_then_idle()
         while self._running.is_set():
             if self._session is None:
                 self._wake.wait(self.idle_period_s)
@@ -515,14 +519,48 @@ class FlightLoop:
             if failed is not None:
                 logging.getLogger("airship_studio.flight").warning("warm-up: %s", failed)
 
-    def start_thread(self) -> None:
-        """Warm up, then start the physics thread (idempotent)."""
+    def start_thread(self, wait: bool = True) -> None:
+        """Start the physics thread (idempotent): it warms up first, in state
+        ``warming_up`` (no flight or replay starts: :meth:`conflict`), then is ``idle``;
+        ``wait``: return once it is (else at once, :meth:`wait_ready`)."""
         if self._thread is not None:
             return
-        self.warm_up()
+        with self._lock:
+            self._mode = "warming_up"
+            self._seq += 1
+            self._snapshot = FlightSnapshot(mode="warming_up", seq=self._seq)
         self._running.set()
         self._thread = threading.Thread(target=self._run, name="flight-loop", daemon=True)
         self._thread.start()
+        if wait:
+            self.wait_ready()
+
+    def wait_ready(self, timeout_s: float | None = None) -> bool:
+        """Wait until the thread has warmed up; whether it has."""
+        return self._ready.wait(timeout_s)
+
+    def _warm_up_then_idle(self) -> None:
+        log = logging.getLogger("airship_studio.flight")
+        t0 = time.monotonic()
+        try:
+            self.warm_up()
+        except Exception:  # flights still fly: each compiles what it runs on first use
+            log.exception("warm-up failed")
+        with self._lock:
+            self._mode = "idle"
+            self._seq += 1
+            self._snapshot = FlightSnapshot(mode="idle", seq=self._seq)
+        self._ready.set()
+        log.info("ready to fly (flight code warmed up in %.1f s)", time.monotonic() - t0)
+
+    def conflict(self, action: str) -> FlightConflict:
+        """The error for an ``action`` the current state does not allow (HTTP 409)."""
+        if self._mode == "warming_up":
+            return FlightConflict(
+                f"cannot {action} yet: the studio is warming up its flight code (compiled "
+                "once per machine, up to a minute on a first start); try again shortly"
+            )
+        return FlightConflict(f"cannot {action} while {self._mode}")
 
     def join_finishers(self, timeout_s: float = 5.0) -> None:
         """Wait for recordings of flights that ended by themselves to be finalised."""

@@ -436,7 +436,10 @@ def _no_data(n_series: int) -> tuple[npt.NDArray[np.float64], ...]:
 
 def hud_markdown(snap: FlightSnapshot, link: LinkStatus | None) -> str:
     """The heads-up readout: task, error, speeds, thrusts, link (SI; angles in deg)."""
-    lines = [f"**{snap.mode.upper()}**" + (f" · {snap.task.id}" if snap.task is not None else "")]
+    lines = [
+        f"**{snap.mode.replace('_', ' ').upper()}**"
+        + (f" · {snap.task.id}" if snap.task is not None else "")
+    ]
     s = snap.sample
     if s is not None:
         st, e = s.state, s.error

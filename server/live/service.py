@@ -108,9 +108,10 @@ class LiveFlight:
         return self.rc.calibration
 
     # -- lifecycle -------------------------------------------------------
-    def open(self) -> None:
-        """Start the physics thread, the serial reader and the display thread."""
-        self.loop.start_thread()
+    def open(self, wait: bool = True) -> None:
+        """Start the physics thread (``wait``: until it has warmed up,
+        :meth:`FlightLoop.start_thread`), the serial reader and the display thread."""
+        self.loop.start_thread(wait)
         self.api_source.connect()
         self.sliders.connect()
         self.rc.open()
@@ -181,7 +182,7 @@ class LiveFlight:
                 "transmitter; nothing was started or recorded"
             )
         if self.loop.mode != "idle":
-            raise FlightConflict(f"cannot start a flight while {self.loop.mode}")
+            raise self.loop.conflict("start a flight")
         if isinstance(source, (SliderSource, ApiSource)):
             from server.live.inputs.base import NEUTRAL_STICKS_US
 

@@ -125,7 +125,7 @@ class Served:
 def start_studio(
     tmp_path: Path, *extra: str, host: str = "127.0.0.1", env: dict[str, str] | None = None
 ) -> Served:
-    """Start the studio the way a user does and wait for /api/health."""
+    """Start the studio the way a user does and wait until it is ready to fly."""
     port, viser_port = free_port(), free_port()
     cmd = [
         sys.executable,
@@ -170,14 +170,16 @@ def start_studio(
     stdout = proc.stdout
     served.drain = threading.Thread(target=lambda: served.output.extend(stdout), daemon=True)
     served.drain.start()
-    while time.monotonic() < deadline:
+    while time.monotonic() < deadline and proc.poll() is None:  # answering, then ready to fly
         try:
-            if served.call("GET", "/api/health")[0] == 200:
+            status, flight = served.call("GET", "/api/flight")
+            if status == 200 and flight["state"] != "warming_up":
                 return served
         except OSError:
-            time.sleep(0.1)
+            pass
+        time.sleep(0.1)
     proc.kill()
-    raise RuntimeError("studio did not answer /api/health:\n" + "".join(served.output))
+    raise RuntimeError("studio did not get ready to fly:\n" + "".join(served.output))
 
 
 @pytest.fixture(scope="module")

@@ -199,17 +199,22 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, An
         # a wait for the setup, not a claim about start-up time: the installed copy has its
         # own cold numba cache, so the studio's warm-up compiles every live kernel first
         deadline = time.monotonic() + 300
-        while True:
+        states: list[str] = []  # GET /api/flight's state, each time it answered
+        while True:  # answering, then ready to fly (warmed up)
             try:
-                if _get(port, "/api/health")[0] == 200:
-                    break
+                status, body, _ = _get(port, "/api/flight")
+                if status == 200:
+                    states.append(json.loads(body)["state"])
+                    if states[-1] != "warming_up":
+                        break
             except OSError:
                 pass
             if proc.poll() is not None or time.monotonic() > deadline:
                 raise RuntimeError("the installed studio did not start:\n" + log.read_text())
             time.sleep(0.2)
         yield {"wheel": wheel, "venv": venv, "port": port, "empty": empty, "home": home,
-               "module": Path(where.stdout.strip()), "log": log, "proc": proc}  # fmt: skip
+               "module": Path(where.stdout.strip()), "log": log, "proc": proc,
+               "states": states}  # fmt: skip
     finally:
         proc.terminate()
         proc.wait(20)
@@ -230,6 +235,10 @@ def test_the_wheel_holds_every_module_the_dashboard_and_the_demos(installed) -> 
 
 def test_installed_serve_from_an_empty_folder(installed) -> None:
     port = installed["port"]
+    # the installed copy's numba cache is cold: the studio answered while its flight code
+    # compiled (seconds), then was ready to fly
+    assert installed["states"][0] == "warming_up" and installed["states"][-1] == "idle"
+    assert "ready to fly (flight code warmed up in" in installed["log"].read_text()
     status, body, kind = _get(port, "/")
     assert status == 200 and "text/html" in kind
     assert body == (ROOT / "static" / "index.html").read_bytes()

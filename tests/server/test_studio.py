@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import shutil
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -170,6 +172,41 @@ def test_conflicts_while_flying(client: TestClient) -> None:
         "/api/flight/sticks", json={"pwm": {"main": 1500, "tilt": 1500, "tail": 1500}}
     ).json() == {"applied": False}
     client.post("/api/flight/stop")
+
+
+def test_while_warming_up_the_studio_answers_and_refuses_flights_and_replays(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``open(wait=False)`` (as ``serve``): the API answers at once; flights and replays
+    get 409 naming the warm-up and change nothing, until the warm-up is done."""
+    settings = Settings(recordings_dir=tmp_path / "rec", calibration_path=tmp_path / "cal.json")
+    settings.recordings_dir.mkdir()
+    demo = Path(__file__).resolve().parents[2] / "recordings" / "demo-waypoint-psi-45.mcap"
+    shutil.copy(demo, settings.recordings_dir)
+    studio = Studio(settings)
+    done = threading.Event()
+    monkeypatch.setattr(studio.loop, "warm_up", lambda: done.wait(60))  # a slow compile
+    studio.open(wait=False)
+    try:
+        with TestClient(create_app(settings, studio), base_url=LOCAL) as client:
+            assert flight(client)["state"] == "warming_up"
+            for path, body in (
+                ("/api/flight/start", {"task": "waypoint-x+7.0", "input": "api"}),
+                ("/api/replay", {"recordings": ["demo-waypoint-psi-45"]}),
+            ):
+                res = client.post(path, json=body)
+                assert res.status_code == 409 and "warming up" in res.text, res.text
+            assert flight(client)["state"] == "warming_up"
+            assert [p.name for p in settings.recordings_dir.iterdir()] == [demo.name]
+            done.set()
+            assert studio.loop.wait_ready(10)
+            assert flight(client)["state"] == "idle"
+            res = client.post("/api/flight/start", json={"task": "waypoint-x+7.0", "input": "api"})
+            assert res.status_code == 201
+            assert client.post("/api/flight/stop").status_code == 200
+    finally:
+        done.set()
+        studio.close()
 
 
 def test_calibration_saved_and_reused(client: TestClient, tmp_path: Path) -> None:

@@ -38,7 +38,7 @@ class LinkOut(BaseModel):
 class FlightOut(BaseModel):
     """``GET /api/flight``: the live status (a lock-free snapshot of the loop)."""
 
-    state: Literal["idle", "flying", "replaying"]
+    state: Literal["warming_up", "idle", "flying", "replaying"]
     task: TaskOut | None
     input: str | None
     pilot: str | None

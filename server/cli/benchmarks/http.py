@@ -116,7 +116,7 @@ def _free_port() -> int:
 
 
 def _serve(folder: Path) -> tuple[subprocess.Popen[bytes], int]:
-    """``airship-studio serve`` on free loopback ports, answering /api/health."""
+    """``airship-studio serve`` on free loopback ports, ready to fly (warmed up)."""
     port = _free_port()
     proc = subprocess.Popen(
         [
@@ -140,11 +140,13 @@ def _serve(folder: Path) -> tuple[subprocess.Popen[bytes], int]:
     while time.monotonic() < deadline and proc.poll() is None:
         try:
             conn = http.client.HTTPConnection("127.0.0.1", port, timeout=5)
-            conn.request("GET", "/api/health")
-            if conn.getresponse().status == 200:
+            conn.request("GET", "/api/flight")
+            answer = conn.getresponse()
+            if answer.status == 200 and json.loads(answer.read())["state"] != "warming_up":
                 return proc, port
         except OSError:
-            time.sleep(0.2)
+            pass
+        time.sleep(0.2)
     proc.kill()
     raise RuntimeError("airship-studio serve did not start for the bench")
 
