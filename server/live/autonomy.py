@@ -22,7 +22,7 @@ from server.live.inputs.learner import LearnerSource, TakeoverSource
 if TYPE_CHECKING:
     from learner.airship import AirshipLearner
     from server.live.service import LiveFlight
-    from sim import Task
+    from sim import AirshipParams, Task
 
 #: how far (µs) a pilot stick must leave neutral to take over (a quarter of a stick's
 #: half travel; RC sticks rest within a few µs of neutral)
@@ -43,11 +43,30 @@ def start_autonomy(
     Raises ``InputUnavailable`` / ``FlightConflict`` as
     :meth:`server.live.service.LiveFlight.start_flight` — before anything changed.
     """
+    loop = flight.loop
+    if loop.mode != "idle":  # the 409 and 4xx of start_with_takeover before the warm-up
+        raise loop.conflict("start a flight")
+    flight.source(takeover_input)
+    warm_up_learner(learner, task, flight.params)
     first = LearnerSource(learner.controller(learn=True), flight.params)
     meta = {"learner_id": learner_id}
     return start_with_takeover(
         flight, task, first, takeover_input, pilot, f"learner {learner_id}", meta
     )
+
+
+def warm_up_learner(learner: AirshipLearner, task: Task, params: AirshipParams | None) -> None:
+    """Two decisions of a throwaway copy of ``learner`` learning as it flies, at the task's
+    start: whatever of the learner's compiled (numba) code its live decisions need is
+    compiled or loaded here, on the caller's thread before the flight starts (on a cold
+    cache, tens of seconds), not on the physics thread during the flight."""
+    from sim import Airship
+
+    state = Airship(params).reset()
+    error = task.start(state).error(state)
+    controller = learner.copy().controller(learn=True, sim_params=params)
+    controller.sticks(0.0, state, error)
+    controller.sticks(learner.params.decision_period_s, state, error)  # closes a period
 
 
 def start_with_takeover(

@@ -141,3 +141,63 @@ def test_an_unknown_task_is_404_and_a_bad_spec_422_for_the_pilot_and_the_learner
             r = client.post("/api/flight/start", json={"task": {"kind": "warp"}, **body})
             assert r.status_code == 422, (body, r.text)
             assert client.get("/api/flight").json()["state"] == "idle"
+
+
+_LEARNER_WARM_UP_PROBE = """
+import json, sys
+from pathlib import Path
+
+import numba
+
+from learner.airship import AirshipLearner, AirshipLearnerParams
+from server.learning.training import load_demonstration
+from server.live.autonomy import warm_up_learner
+from server.live.flight import FlightLoop, FlightSession
+from server.live.inputs.learner import LearnerSource
+from sim import make_task
+
+
+def compiled():
+    return {
+        f"{name}.{attr}": len(k.signatures)
+        for name, module in list(sys.modules.items())
+        if name.split(".")[0] in ("learner", "sim", "server")
+        for attr, k in vars(module).items()
+        if isinstance(k, numba.core.dispatcher.Dispatcher)
+    }
+
+
+learner = AirshipLearner(AirshipLearnerParams(replay_sweeps=1))
+learner.train([load_demonstration(Path(sys.argv[1]))])
+task = make_task("waypoint-psi-45")
+FlightLoop().warm_up()  # the studio's own, at its start: the physics, sticks, controller
+trained = compiled()
+warm_up_learner(learner, task, None)
+warm = compiled()
+session = FlightSession(task, LearnerSource(learner.controller(learn=True)), None, None, 0.01)
+for _ in range(500):  # 5 s of the live flight's path, learning as it flies
+    session.step()
+flown = compiled()
+print(json.dumps({
+    "by_warm_up": sorted(k for k, n in warm.items() if n > trained.get(k, 0)),
+    "by_flight": sorted(k for k, n in flown.items() if n > warm.get(k, 0)),
+}))
+"""
+
+
+def test_the_learners_warm_up_compiles_what_its_live_decisions_run() -> None:
+    """In a fresh process, after training and the studio's warm-up: ``warm_up_learner``
+    (run by a live learner flight's start, on the request's thread) compiles the learner's
+    kernels its decisions need (numba's ``Dispatcher.signatures``), so 5 s of the live
+    flight's own path, learning as it flies, compile nothing more on the physics thread."""
+    import json
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, "-c", _LEARNER_WARM_UP_PROBE, str(BUNDLED / "demo-waypoint-psi-45.mcap")],
+        capture_output=True, text=True, check=True, timeout=900,
+    )  # fmt: skip
+    found = json.loads(out.stdout.splitlines()[-1])
+    assert found["by_warm_up"] != []  # the decisions' kernels, first compiled (or loaded) there
+    assert found["by_flight"] == []
