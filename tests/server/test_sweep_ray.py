@@ -135,9 +135,13 @@ def test_the_embedded_runtimes_workers_run_at_the_sweeps_own_niceness(
         worker = ray.get(ray.remote(num_cpus=1)(_niceness).remote())
         commands = _ray_commands(os.getpid())
     assert WORKER_NICENESS == 0 and worker == os.nice(0)
-    # the lean head: a GCS and a raylet, but no log monitor and no autoscaler monitor
+    # the lean head: a GCS and a raylet, but no log monitor, no autoscaler monitor and no
+    # dashboard head (ray/dashboard/dashboard.py; the raylet's agents stay)
     assert any("gcs_server" in c for c in commands) and any("raylet" in c for c in commands)
-    assert not any("log_monitor.py" in c or "autoscaler" in c for c in commands), commands
+    assert not any(
+        "log_monitor.py" in c or "autoscaler" in c or "dashboard/dashboard.py" in c
+        for c in commands
+    ), commands
 
 
 def test_sweep_on_a_ray_head_started_apart(rec: Path, capsys: pytest.CaptureFixture[str]) -> None:

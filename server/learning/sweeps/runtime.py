@@ -2,12 +2,12 @@
 
 The embedded runtime (:func:`ray_runtime` without an address): a Ray head node
 (:func:`start_head`) of ``num_cpus`` the machine's cores, a :data:`OBJECT_STORE_BYTES`
-object store, no dashboard, no log monitor and no autoscaler monitor (a sweep reads no
-worker output and its cluster never grows), workers at the sweep's own niceness
-(:data:`WORKER_NICENESS`), no prestarted workers (:data:`SYSTEM_CONFIG`), in a fresh
-temporary folder; the sweep's driver joins it and :mod:`server.learning.ray_reaper` ends
-every Ray process if the sweep's process dies. With ``address`` / ``RAY_ADDRESS`` the
-sweep's driver joins that cluster and leaves it running.
+object store, no dashboard (nor its head process), no log monitor and no autoscaler
+monitor (a sweep reads no worker output, submits no jobs and its cluster never grows),
+workers at the sweep's own niceness (:data:`WORKER_NICENESS`), no prestarted workers
+(:data:`SYSTEM_CONFIG`), in a fresh temporary folder; the sweep's driver joins it and
+:mod:`server.learning.ray_reaper` ends every Ray process if the sweep's process dies. With
+``address`` / ``RAY_ADDRESS`` the sweep's driver joins that cluster and leaves it running.
 """
 
 from __future__ import annotations
@@ -86,8 +86,10 @@ def ray_runtime(address: str | None = None) -> Iterator[str]:
 
 def start_head(temp_dir: str) -> Any:
     """The embedded runtime's head node (``ray._private.node.Node``, as ``ray.init`` starts
-    one, but without the log monitor and the autoscaler monitor, which ``ray.init`` does not
-    let a caller leave out: ~5 and ~2 CPU-s of a two-minute sweep)."""
+    one, but without the log monitor, the autoscaler monitor and the dashboard's head
+    process, which ``ray.init`` does not let a caller leave out: a sweep reads no worker
+    output, never grows its cluster and submits no jobs; each is a process of its own with
+    its own imports, CPU on the trials' cores)."""
     from ray._common.usage import usage_lib
     from ray._private.authentication.authentication_token_setup import (
         ensure_token_if_auth_enabled,
@@ -106,7 +108,14 @@ def start_head(temp_dir: str) -> Any:
         temp_dir=temp_dir,
         _system_config=SYSTEM_CONFIG,
     )
-    return Node(params, head=True, shutdown_at_exit=False, spawn_reaper=True, ray_init_cluster=True)
+
+    class LeanNode(Node):  # type: ignore[misc]
+        def start_api_server(self, **_: Any) -> None:
+            """No dashboard head (``include_dashboard=False`` still starts a minimal one)."""
+
+    return LeanNode(
+        params, head=True, shutdown_at_exit=False, spawn_reaper=True, ray_init_cluster=True
+    )
 
 
 def exit_on_sigterm() -> None:
