@@ -16,6 +16,12 @@
 - ``16-trial sweep with practice``: the same grid, each trial also practising each
   task once before its greedy flight (a sweep as it is run to choose practice
   settings: longer trials, so Ray's fixed start-up weighs less); same baseline and goal.
+- ``two trial processes at once``: what two cores give CPU-bound trials here, the ceiling of
+  the rows above: four of the grid's trials (one per dx weight, flights only) in one forked
+  process of this one (imports and numba's caches loaded), against the same four in each of
+  two such processes at once; value = the pair's wall time, baseline = twice the lone one's
+  (the eight trials one after another), ratio = the pair's throughput over one process's
+  (2 on two free, independent cores; no sweep on two workers can beat it). No goal.
 - ``sweep best vs defaults``: the sweep's best mean whole-task return minus the default
   parameters' (flown in process), and on which tasks; goal > 0.
   ``--quick``: a 2-point grid, one task, four demonstrations.
@@ -126,6 +132,67 @@ def timed_sweep(raw: dict[str, Any], label: str, quick: bool) -> tuple[BenchRow,
     return row, result
 
 
+def _trials_when_told(conn: Any, configs: list[Any], demos: list[Any], tasks: list[Any]) -> None:
+    """A forked process's loop: each message, run ``configs`` one after another, answer."""
+    from server.learning.sweeps import run_trial
+
+    while conn.recv():
+        for c in configs:
+            run_trial(c, demos, tasks)
+        conn.send(True)
+
+
+def two_at_once(raw: dict[str, Any]) -> BenchRow:
+    """Four trials in one process, then in each of two at once (the module doc)."""
+    import multiprocessing
+
+    from learner.search import Space, dimension
+    from server.learning.sweeps import parse_spec, read_demonstrations
+
+    checked = parse_spec(raw, RECORDINGS)
+    configs = Space({k: dimension(v) for k, v in raw["space"].items()}).grid()
+    configs = configs[:: max(1, len(configs) // 4)]
+    demos = read_demonstrations(RECORDINGS, checked.recordings)
+    fork = multiprocessing.get_context("fork")
+    pipes, procs = [], []
+    for _ in range(2):
+        mine, theirs = fork.Pipe()
+        proc = fork.Process(
+            target=_trials_when_told, args=(theirs, configs, demos, list(checked.tasks))
+        )
+        proc.start()
+        pipes.append(mine)
+        procs.append(proc)
+    try:
+        walls = []
+        for group in (pipes[:1], pipes):
+            t0 = time.perf_counter()
+            for conn in group:
+                conn.send(True)
+            for conn in group:
+                conn.recv()
+            walls.append(time.perf_counter() - t0)
+    finally:
+        for conn in pipes:
+            conn.send(False)
+        for proc in procs:
+            proc.join(30)
+    alone, pair = walls
+    return BenchRow(
+        "sweep",
+        f"two trial processes at once ({len(configs)} trials each)",
+        pair,
+        "s",
+        "one process, the trials twice over",
+        2 * alone,
+        "",
+        None,
+        f"ratio = throughput of two CPU-bound processes over one's, the ceiling of the sweep "
+        f"rows' ratios on this machine; one process {alone:.1f} s for {len(configs)} "
+        f"trials; load avg {os.getloadavg()[0]:.2f} after",
+    )
+
+
 def rows(quick: bool) -> list[BenchRow]:
     from server.learning.sweeps import parse_spec, read_demonstrations, run_trial
 
@@ -147,6 +214,7 @@ def rows(quick: bool) -> list[BenchRow]:
     return [
         timed,
         *practised,
+        two_at_once(raw),
         BenchRow(
             "sweep",
             "sweep best vs defaults (mean return)",
