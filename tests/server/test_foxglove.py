@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 import jsonschema
+import jsonschema_rs
 import numpy as np
 import pytest
 from mcap.reader import make_reader
@@ -48,13 +49,16 @@ def test_vendored_schemas_are_the_npm_package_s_unedited(official) -> None:
     assert schemas.TOPICS["/tf"][0] == "foxglove.FrameTransforms"
 
 
-def _foxglove_messages(path: Path) -> tuple[dict[str, Any], list[tuple[str, str, Any]]]:
-    """(schema name → embedded schema, [(topic, schema name, message)]) of foxglove.* topics."""
+def _foxglove_messages(
+    path: Path, in_time_order: bool = True
+) -> tuple[dict[str, Any], list[tuple[str, str, Any]]]:
+    """(schema name → embedded schema, [(topic, schema name, message)]) of foxglove.* topics,
+    by log time, or as stored if not ``in_time_order`` (no sorting: a check of each message)."""
     embedded: dict[str, Any] = {}
     out = []
     with open(path, "rb") as f:
         reader = make_reader(f)
-        for schema, channel, message in reader.iter_messages():
+        for schema, channel, message in reader.iter_messages(log_time_order=in_time_order):
             if schema is None or not schema.name.startswith("foxglove."):
                 continue
             embedded.setdefault(schema.name, json.loads(schema.data))
@@ -63,26 +67,42 @@ def _foxglove_messages(path: Path) -> tuple[dict[str, Any], list[tuple[str, str,
 
 
 def test_every_foxglove_message_of_every_recording_is_valid(official, fresh: Path) -> None:
-    validators = {f"foxglove.{n}": jsonschema.Draft202012Validator(official[n]) for n in NAMES}
-    for v in validators.values():
+    """Every message of the 24 bundled recordings and a fresh one, against the official
+    schemas with two Draft 2020-12 validators: jsonschema-rs (schemathesis's validator, in
+    Rust) on every file, and the Python reference implementation, jsonschema, on the
+    fresh recording's messages (the writer as it is now), where it is fast enough."""
+    reference = {f"foxglove.{n}": jsonschema.Draft202012Validator(official[n]) for n in NAMES}
+    for v in reference.values():
         v.check_schema(v.schema)
+    validators = {
+        name: jsonschema_rs.Draft202012Validator(v.schema) for name, v in reference.items()
+    }
     files = sorted(BUNDLED.glob("demo-*.mcap")) + [fresh]
     assert len(files) == 25
     invalid, checked = [], 0
     for path in files:
-        embedded, messages = _foxglove_messages(path)
-        assert embedded == {name: v.schema for name, v in validators.items()}, path.name
+        embedded, messages = _foxglove_messages(path, in_time_order=False)
+        assert embedded == {name: v.schema for name, v in reference.items()}, path.name
         topics = {topic for topic, _, _ in messages}
         assert topics == {"/airship/pose", "/target/pose", "/scene", "/tf"}, path.name
         for topic, name, msg in messages:
             checked += 1
             for error in validators[name].iter_errors(msg):
                 invalid.append(f"{path.name} {topic}: {error.message}")
+            if path == fresh:
+                for ref_error in reference[name].iter_errors(msg):
+                    invalid.append(f"{path.name} {topic} (jsonschema): {ref_error.message}")
     assert invalid == [] and checked > 24 * 1000
-    # the validator can fail: the 0.1.0 scene (entities without the required arrays) fails
+    # both validators can fail: the 0.1.0 scene (entities without the required arrays) fails
     _, old = _foxglove_messages(OLD)
     scene = next(msg for topic, _, msg in old if topic == "/scene")
     assert not validators["foxglove.SceneUpdate"].is_valid(scene)
+    assert not reference["foxglove.SceneUpdate"].is_valid(scene)
+    # and a timestamp one nanosecond past its second fails (nsec ≤ 999 999 999), in both
+    tf = json.loads(json.dumps(next(msg for topic, _, msg in messages if topic == "/tf")))
+    tf["transforms"][0]["timestamp"]["nsec"] = 10**9
+    assert not validators["foxglove.FrameTransforms"].is_valid(tf)
+    assert not reference["foxglove.FrameTransforms"].is_valid(tf)
 
 
 def _tree(tf: dict[str, Any]) -> dict[str, tuple[str, Rotation, np.ndarray]]:
