@@ -94,8 +94,15 @@ def test_every_channel_at_its_rate_with_log_time_never_decreasing(flown) -> None
 def test_messages_valid_against_their_schemas_and_foxglove_layout(flown) -> None:
     folder, _, _ = flown
     _, _, _, msgs = _messages(folder / "flight-1.mcap")
+    # as jsonschema.validate does, but each schema checked against its metaschema once,
+    # not once a message
+    validators = {}
+    for topic, (_, schema) in schemas.TOPICS.items():
+        cls = jsonschema.validators.validator_for(schema)
+        cls.check_schema(schema)
+        validators[topic] = cls(schema)
     for topic, _, m in msgs:
-        jsonschema.validate(json.loads(m.data), schemas.TOPICS[topic][1])
+        validators[topic].validate(json.loads(m.data))
     pose = json.loads(next(m for t, _, m in msgs if t == "/airship/pose").data)
     # Foxglove's PoseInFrame layout (docs.foxglove.dev message schemas)
     assert set(pose) == {"timestamp", "frame_id", "pose"}
