@@ -180,6 +180,19 @@ def start_studio(
     raise RuntimeError("studio did not answer /api/health:\n" + "".join(served.output))
 
 
+def sticks_take_over(served: Served, pwm: dict[str, int], within_s: float = 10.0) -> Any:
+    """Move the api input's sticks to ``pwm`` while another source flies (the controller,
+    a learner, which hand over to a stick that moves) and return ``GET /api/flight`` once
+    the api input flies, or after ``within_s`` (a wait, not a claim about latency)."""
+    served.call("PUT", "/api/flight/sticks", {"pwm": pwm})
+    deadline = time.monotonic() + within_s
+    flight = served.call("GET", "/api/flight")[1]
+    while time.monotonic() < deadline and flight["input"] != "api":
+        time.sleep(0.1)
+        flight = served.call("GET", "/api/flight")[1]
+    return flight
+
+
 @pytest.fixture(scope="module")
 def chromium() -> Iterator[Any]:
     # the browser tests are part of the suite: a missing browser fails them, never skips them

@@ -17,7 +17,7 @@ from typing import Any
 
 import pytest
 
-from tests.server.conftest import Served, dashboard_page, start_studio
+from tests.server.conftest import Served, dashboard_page, start_studio, sticks_take_over
 
 BUNDLED = Path(__file__).resolve().parents[2] / "recordings"
 DEMO, TASK = "demo-waypoint-psi-45", "waypoint-psi-45"
@@ -117,13 +117,7 @@ def test_the_controller_flies_live_and_a_stick_takes_over(page: Any, served: Ser
             flight = served.call("GET", "/api/flight")[1]
         assert turned(flight) and flight["input"] == "controller"
         page.locator("#hud-task").filter(has_text="controller").wait_for()
-        served.call(
-            "PUT", "/api/flight/sticks", {"pwm": {"main": 1000, "tilt": 1500, "tail": 1800}}
-        )
-        deadline = time.monotonic() + 10
-        while time.monotonic() < deadline and flight["input"] != "api":
-            time.sleep(0.1)
-            flight = served.call("GET", "/api/flight")[1]
+        flight = sticks_take_over(served, {"main": 1000, "tilt": 1500, "tail": 1800})
         assert flight["input"] == "api" and flight["recording_id"] != controller_rec
     finally:
         stopped = served.call("POST", "/api/flight/stop")[0]

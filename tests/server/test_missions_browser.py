@@ -5,11 +5,10 @@ learner flies the live airship until the pilot's sticks take over."""
 from __future__ import annotations
 
 import shutil
-import time
 from pathlib import Path
 from typing import Any
 
-from tests.server.conftest import start_studio
+from tests.server.conftest import start_studio, sticks_take_over
 
 BUNDLED = Path(__file__).resolve().parents[2] / "recordings"
 
@@ -56,13 +55,7 @@ def test_learning_panel_trains_flies_a_mission_and_hands_over(
         status, flight = served.call("GET", "/api/flight")
         assert flight["state"] == "flying" and flight["input"] == "learner"
         learner_rec = flight["recording_id"]
-        served.call(
-            "PUT", "/api/flight/sticks", {"pwm": {"main": 1000, "tilt": 1500, "tail": 1700}}
-        )
-        deadline = time.monotonic() + 10
-        while time.monotonic() < deadline and flight["input"] != "api":
-            time.sleep(0.1)
-            flight = served.call("GET", "/api/flight")[1]
+        flight = sticks_take_over(served, {"main": 1000, "tilt": 1500, "tail": 1700})
         assert flight["input"] == "api" and flight["recording_id"] != learner_rec
         assert served.call("POST", "/api/flight/stop")[0] == 200
         page.close()
