@@ -66,11 +66,13 @@ def test_the_learners_table_measures_learners_on_the_pilot_to_controller_gap(
     from sim import CATALOGUE
     from sim.controller import fly
 
-    # the reference: the tuned controller flying the same task (sim.controller, in-process)
-    controller = fly(CATALOGUE[TASK]).return_
     _, listing = served.call("GET", "/api/recordings")
     pilot = next(r["return"] for r in listing if r["id"] == DEMO)
     page.locator('#learn-table tr[data-who="controller"]').wait_for(timeout=120_000)
+    # the reference: the tuned controller flying the same task (sim.controller, in-process),
+    # once the studio has flown it: on a cold numba cache the studio's worker compiles the
+    # controller's flight, and flying it here at the same time compiled it twice at once
+    controller = fly(CATALOGUE[TASK]).return_
     who = page.eval_on_selector_all(
         f'#learn-table tr[data-task="{TASK}"]', "rs => rs.map(r => r.dataset.who)"
     )
