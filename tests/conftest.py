@@ -10,9 +10,9 @@ process, as before.
 
 The workers take the work in the order of the collection, which the hook sorts longest
 first (xdist's own order, by the number of tests in a group, is switched off): the two
-Chromium groups, then the modules with a shared setup, then the single tests of the modules
-in ``SLOW_FIRST``, then the rest, so that a long test never starts last while the other
-worker has nothing left to do.
+Chromium groups (with ``SECOND_OPENER`` before the second, see there), then the modules
+with a shared setup, then the single tests of the modules in ``SLOW_FIRST``, then the rest,
+so that a long test never starts last while the other worker has nothing left to do.
 
 A new slow test:
 
@@ -87,9 +87,20 @@ def pytest_configure(config: pytest.Config) -> None:
         config.option.loadscopereorder = False
 
 
+#: the module taken by the second worker first, while the first one's studio (``chromium``)
+#: compiles the studio's kernels on a cold numba cache: it compiles none of them (its wheel's
+#: copy has a cache of its own), so the ``chromium-panels`` studio it starts next loads
+#: them, where two studios starting at once both compiled them
+SECOND_OPENER = "tests/server/test_package.py"
+
+
 def _rank(module: str, group: str | None) -> tuple[int, int]:
-    if group is not None and group.startswith("chromium"):
+    if group == "chromium":
         return 0, 0
+    if group == SECOND_OPENER:
+        return 0, 1
+    if group is not None and group.startswith("chromium"):
+        return 0, 2
     if group is not None:
         return 1, 0
     if module in SLOW_FIRST:
