@@ -63,6 +63,13 @@ PANELS_ONLY = frozenset(
         "tests/server/test_researcher_browser.py",
     }
 )
+#: modules whose first test compiles the same kernels on a cold numba cache (the learner's
+#: selection, ~50 s of CPU): one group, so one worker compiles them and the next test loads
+#: them, where the two workers took one each and compiled them twice at once
+SHARED_COMPILE = {
+    "tests/learner/test_kernel.py": "learner-selection",
+    "tests/learner/test_lwrq.py": "learner-selection",
+}
 #: modules whose single (ungrouped) tests are among the suite's longest (``--durations``),
 #: longest first: started before the other single tests
 SLOW_FIRST = (
@@ -112,7 +119,8 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     """Keep the tests of a module with a shared (module- or class-scoped) fixture on one
     xdist worker: the group is the module's path. Every module with a test that drives
     Chromium goes, whole, to one of two groups, ``chromium`` or ``chromium-panels`` (see
-    the module doc). A test's own ``xdist_group`` wins. Then the longest work first:
+    the module doc), the modules of ``SHARED_COMPILE`` to theirs. A test's own
+    ``xdist_group`` wins. Then the longest work first:
     the order, stable within a module, in which the workers take it."""
     browser_modules = {
         item.nodeid.split("::", 1)[0] for item in items if "chromium" in item.fixturenames
@@ -124,6 +132,8 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
         if module in browser_modules:
             name = "chromium-panels" if module in PANELS_ONLY else "chromium"
             item.add_marker(pytest.mark.xdist_group(name))
+        elif module in SHARED_COMPILE:
+            item.add_marker(pytest.mark.xdist_group(SHARED_COMPILE[module]))
         elif _shares_a_module_fixture(item):
             item.add_marker(pytest.mark.xdist_group(module))
 
