@@ -10,9 +10,9 @@ process, as before.
 
 The workers take the work in the order of the collection, which the hook sorts longest
 first (xdist's own order, by the number of tests in a group, is switched off): the two
-Chromium groups, then the modules with a shared setup, then the single tests of the modules
-in ``SLOW_FIRST``, then the rest, so that a long test never starts last while the other
-worker has nothing left to do.
+Chromium groups (with ``SECOND_OPENER`` before the second, see there), then the modules
+with a shared setup, then the single tests of the modules in ``SLOW_FIRST``, then the rest,
+so that a long test never starts last while the other worker has nothing left to do.
 
 A new slow test:
 
@@ -63,6 +63,13 @@ PANELS_ONLY = frozenset(
         "tests/server/test_researcher_browser.py",
     }
 )
+#: modules whose first test compiles the same kernels on a cold numba cache (the learner's
+#: selection, ~50 s of CPU): one group, so one worker compiles them and the next test loads
+#: them, where the two workers took one each and compiled them twice at once
+SHARED_COMPILE = {
+    "tests/learner/test_kernel.py": "learner-selection",
+    "tests/learner/test_lwrq.py": "learner-selection",
+}
 #: modules whose single (ungrouped) tests are among the suite's longest (``--durations``),
 #: longest first: started before the other single tests
 SLOW_FIRST = (
@@ -87,9 +94,20 @@ def pytest_configure(config: pytest.Config) -> None:
         config.option.loadscopereorder = False
 
 
+#: the module taken by the second worker first, while the first one's studio (``chromium``)
+#: compiles the studio's kernels on a cold numba cache: it compiles none of them (its wheel's
+#: copy has a cache of its own), so the ``chromium-panels`` studio it starts next loads
+#: them, where two studios starting at once both compiled them
+SECOND_OPENER = "tests/server/test_package.py"
+
+
 def _rank(module: str, group: str | None) -> tuple[int, int]:
-    if group is not None and group.startswith("chromium"):
+    if group == "chromium":
         return 0, 0
+    if group == SECOND_OPENER:
+        return 0, 1
+    if group is not None and group.startswith("chromium"):
+        return 0, 2
     if group is not None:
         return 1, 0
     if module in SLOW_FIRST:
@@ -101,7 +119,8 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     """Keep the tests of a module with a shared (module- or class-scoped) fixture on one
     xdist worker: the group is the module's path. Every module with a test that drives
     Chromium goes, whole, to one of two groups, ``chromium`` or ``chromium-panels`` (see
-    the module doc). A test's own ``xdist_group`` wins. Then the longest work first:
+    the module doc), the modules of ``SHARED_COMPILE`` to theirs. A test's own
+    ``xdist_group`` wins. Then the longest work first:
     the order, stable within a module, in which the workers take it."""
     browser_modules = {
         item.nodeid.split("::", 1)[0] for item in items if "chromium" in item.fixturenames
@@ -113,6 +132,8 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
         if module in browser_modules:
             name = "chromium-panels" if module in PANELS_ONLY else "chromium"
             item.add_marker(pytest.mark.xdist_group(name))
+        elif module in SHARED_COMPILE:
+            item.add_marker(pytest.mark.xdist_group(SHARED_COMPILE[module]))
         elif _shares_a_module_fixture(item):
             item.add_marker(pytest.mark.xdist_group(module))
 

@@ -17,7 +17,7 @@ from typing import Any
 
 import pytest
 
-from tests.server.conftest import Served, dashboard_page, start_studio
+from tests.server.conftest import Served, dashboard_page, start_studio, sticks_take_over
 
 BUNDLED = Path(__file__).resolve().parents[2] / "recordings"
 DEMO, TASK = "demo-waypoint-psi-45", "waypoint-psi-45"
@@ -66,11 +66,13 @@ def test_the_learners_table_measures_learners_on_the_pilot_to_controller_gap(
     from sim import CATALOGUE
     from sim.controller import fly
 
-    # the reference: the tuned controller flying the same task (sim.controller, in-process)
-    controller = fly(CATALOGUE[TASK]).return_
     _, listing = served.call("GET", "/api/recordings")
     pilot = next(r["return"] for r in listing if r["id"] == DEMO)
     page.locator('#learn-table tr[data-who="controller"]').wait_for(timeout=120_000)
+    # the reference: the tuned controller flying the same task (sim.controller, in-process),
+    # once the studio has flown it: on a cold numba cache the studio's worker compiles the
+    # controller's flight, and flying it here at the same time compiled it twice at once
+    controller = fly(CATALOGUE[TASK]).return_
     who = page.eval_on_selector_all(
         f'#learn-table tr[data-task="{TASK}"]', "rs => rs.map(r => r.dataset.who)"
     )
@@ -117,13 +119,7 @@ def test_the_controller_flies_live_and_a_stick_takes_over(page: Any, served: Ser
             flight = served.call("GET", "/api/flight")[1]
         assert turned(flight) and flight["input"] == "controller"
         page.locator("#hud-task").filter(has_text="controller").wait_for()
-        served.call(
-            "PUT", "/api/flight/sticks", {"pwm": {"main": 1000, "tilt": 1500, "tail": 1800}}
-        )
-        deadline = time.monotonic() + 10
-        while time.monotonic() < deadline and flight["input"] != "api":
-            time.sleep(0.1)
-            flight = served.call("GET", "/api/flight")[1]
+        flight = sticks_take_over(served, {"main": 1000, "tilt": 1500, "tail": 1800})
         assert flight["input"] == "api" and flight["recording_id"] != controller_rec
     finally:
         stopped = served.call("POST", "/api/flight/stop")[0]
