@@ -46,6 +46,8 @@ SPREAD_FLOOR = 1e-3
 #: relative slack of the elliptic-hull test, Eq. (3.30), for rounding only
 HULL_SLACK = 1e-9
 _jit = numba.njit(cache=True, nogil=True)
+#: small helpers of the tree searches, inlined where they are called
+_jit_inline = numba.njit(cache=True, nogil=True, inline="always")
 #: the fit's sums may be reordered (vectorised): results change by rounding only
 _jit_fast = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract", "nsz"})
 #: points per leaf of the dataset's state-action KD-tree (its k-NN searches: fewer, larger
@@ -680,6 +682,25 @@ def _pool_knn(
                 break
 
 
+@_jit_inline
+def _box_d2(
+    lo: NDArray[np.float64], hi: NDArray[np.float64], nd: int, q: NDArray[np.float64], cols: int
+) -> float:
+    """Squared distance of q (its first cols features) to the box [lo[nd], hi[nd]]
+    of a KD-tree node: sum_j max(lo_j - q_j, 0, q_j - hi_j)^2."""
+    box = 0.0
+    for j in range(cols):
+        qj = q[j]
+        a = lo[nd, j]
+        if qj < a:
+            box += (a - qj) * (a - qj)
+        else:
+            a = hi[nd, j]
+            if qj > a:
+                box += (qj - a) * (qj - a)
+    return box
+
+
 # ---------------------------------------------------------------- the dataset's index
 @_jit
 def _knn_index(
@@ -720,24 +741,8 @@ def _knn_index(
         left = nodes[nd, 2]
         if left >= 0:
             right = nodes[nd, 3]
-            dl = 0.0
-            dr = 0.0
-            for j in range(cols):
-                qj = q[j]
-                a = lo[left, j]
-                if qj < a:
-                    dl += (a - qj) * (a - qj)
-                else:
-                    a = hi[left, j]
-                    if qj > a:
-                        dl += (qj - a) * (qj - a)
-                a = lo[right, j]
-                if qj < a:
-                    dr += (a - qj) * (a - qj)
-                else:
-                    a = hi[right, j]
-                    if qj > a:
-                        dr += (qj - a) * (qj - a)
+            dl = _box_d2(lo, hi, left, q, cols)
+            dr = _box_d2(lo, hi, right, q, cols)
             if dl <= dr:
                 stack[top], box[top] = right, dr
                 stack[top + 1], box[top + 1] = left, dl
@@ -844,17 +849,7 @@ def ball_index(
     while top > 0:
         top -= 1
         nd = stack[top]
-        box = 0.0  # the node's squared box distance to the query, read in place
-        for j in range(cols):
-            qj = q[j]
-            a = lo[nd, j]
-            if qj < a:
-                box += (a - qj) * (a - qj)
-            else:
-                a = hi[nd, j]
-                if qj > a:
-                    box += (qj - a) * (qj - a)
-        if box > r2:
+        if _box_d2(lo, hi, nd, q, cols) > r2:
             continue
         left = nodes[nd, 2]
         if left >= 0:
@@ -1234,17 +1229,7 @@ def nearest_state_action(
     while top > 0:
         top -= 1
         nd = stack[top]
-        box = 0.0  # the node's squared box distance to the query, read in place
-        for j in range(cols):
-            qj = zs[j]
-            a = lo[nd, j]
-            if qj < a:
-                box += (a - qj) * (a - qj)
-            else:
-                a = hi[nd, j]
-                if qj > a:
-                    box += (qj - a) * (qj - a)
-        if box > r2:
+        if _box_d2(lo, hi, nd, zs, cols) > r2:
             continue
         left = nodes[nd, 2]
         if left >= 0:
