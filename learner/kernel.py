@@ -136,11 +136,12 @@ def _fit_one(
     spread_tol: float,
     work: NDArray[np.float64],
     kt: NDArray[np.float64],
+    keep: NDArray[np.bool_],
 ) -> tuple[float, int]:
     """Fig. 3.6 for one query from its kk neighbours (rows of diff (>= kk, dim),
     d2, b, in any order): (value, outcome code), as ``LWR._fit`` (Eqs.
     3.29-3.31 on the columns kept for their spread, see :class:`learner.lwr.LWR`).
-    Scratch: work (4 p + 2, p), kt (p + 1, >= kk), p = dim + 1."""
+    Scratch: work (4 p + 1, p), kt (p + 1, >= kk), keep (p,) bool, p = dim + 1."""
     dim = diff.shape[1]
     p = dim + 1
     near = 0
@@ -160,8 +161,7 @@ def _fit_one(
     g1 = work[p : 2 * p]
     l0 = work[2 * p : 3 * p]
     l1 = work[3 * p : 4 * p]
-    kr = work[4 * p]
-    rhs = work[4 * p + 1]
+    rhs = work[4 * p]
     wv = kt[p]
     r_inv = 1.0 / math.sqrt(d2[far])
     c = 1.0 / (h * h)
@@ -186,7 +186,6 @@ def _fit_one(
         for i in range(kk):
             s1 += wv[i] * kj[i] * b[i]
         rhs[j] = s1
-    keep = np.empty(p, dtype=np.bool_)
     total = 0.0  # weighted sum of squares of the offsets about their weighted mean
     for j in range(dim):
         total += g1[j, j] - g1[j, dim] * g1[j, dim] / g1[dim, dim]
@@ -231,17 +230,24 @@ def _fit_one(
         return value, OUTSIDE_HULL
     if lev_q <= n_kept / kk:
         return beta, REGRESSION
+    # inside once some h_ii = |L0^-1 k_i|^2 reaches lev_q: L0 X = K^T on the kept columns for
+    # every neighbour at once (row by row, in place of K^T), h_ii summed in place of the weights
+    for j in range(p):
+        xj = kt[j]
+        if not (keep[j] or j == dim):
+            xj[:kk] = 0.0
+        for t in range(j):
+            c = l0[j, t]
+            xt = kt[t]
+            for i in range(kk):
+                xj[i] -= c * xt[i]
+        d = l0[j, j]
+        for i in range(kk):
+            xj[i] /= d
+            wv[i] = xj[i] * xj[i] if j == 0 else wv[i] + xj[i] * xj[i]
     bound = lev_q / (1.0 + HULL_SLACK)
-    for ii in range(kk):  # inside once some h_ii = |L0^-1 k_i|^2 reaches lev_q; farthest first
-        i = far if ii == 0 else (0 if ii == far else ii)
-        hi = 0.0
-        for j in range(p):
-            s = kt[j, i] if (keep[j] or j == dim) else 0.0
-            for t in range(j):
-                s -= l0[j, t] * kr[t]
-            kr[j] = s / l0[j, j]
-            hi += kr[j] * kr[j]
-        if hi >= bound:
+    for i in range(kk):
+        if wv[i] >= bound:
             return beta, REGRESSION
     return value, OUTSIDE_HULL
 
@@ -261,12 +267,13 @@ def fit_rows(
     (values (m,), outcome codes (m,))."""
     m, kk, dim = diff.shape
     p = dim + 1
-    work = np.empty((4 * p + 2, p))
+    work = np.empty((4 * p + 1, p))
     kt = np.empty((p + 1, kk))
+    keep = np.empty(p, dtype=np.bool_)
     value = np.empty(m)
     code = np.empty(m, dtype=np.int8)
     for q in range(m):
-        v, c = _fit_one(diff[q], d2[q], b[q], kk, k_full, h, visited2, spread_tol, work, kt)
+        v, c = _fit_one(diff[q], d2[q], b[q], kk, k_full, h, visited2, spread_tol, work, kt, keep)
         value[q] = v
         code[q] = c
     return value, code
@@ -288,8 +295,9 @@ def predict_slots(
     m, kk = idx.shape
     dim = zq.shape[1]
     p = dim + 1
-    work = np.empty((4 * p + 2, p))
+    work = np.empty((4 * p + 1, p))
     kt = np.empty((p + 1, kk))
+    keep = np.empty(p, dtype=np.bool_)
     diff = np.empty((kk, dim))
     b = np.empty(kk)
     d2 = np.empty((m, kk))
@@ -304,7 +312,7 @@ def predict_slots(
                 s += d * d
             d2[q, i] = s
             b[i] = y[idx[q, i]]
-        v, c = _fit_one(diff, d2[q], b, kk, k_full, h, visited2, spread_tol, work, kt)
+        v, c = _fit_one(diff, d2[q], b, kk, k_full, h, visited2, spread_tol, work, kt, keep)
         value[q] = v
         code[q] = c
     return value, code, d2
@@ -332,8 +340,9 @@ def predict_index(
     counts. One call per batch of predictions."""
     m, dim = zq.shape
     p = dim + 1
-    work = np.empty((4 * p + 2, p))
+    work = np.empty((4 * p + 1, p))
     kt = np.empty((p + 1, k))
+    keep = np.empty(p, dtype=np.bool_)
     idx = np.empty(k, dtype=np.intp)
     dk = np.empty(k)
     stack = np.empty(tree[1].shape[0] + 1, dtype=np.intp)
@@ -351,7 +360,7 @@ def predict_index(
                 s += d * d
             d2[i] = s
             b[i] = y[idx[i]]
-        v, c = _fit_one(diff, d2, b, k, k_full, h, visited2, spread_tol, work, kt)
+        v, c = _fit_one(diff, d2, b, k, k_full, h, visited2, spread_tol, work, kt, keep)
         value[q] = v
         counts[c] += 1
     return value
@@ -901,7 +910,7 @@ def _evaluate(
     does from its pool (bucketed, see :func:`_pool_knn`); False (and out undefined)
     if some answer's k-th distance exceeds the pool radius (the pool cannot
     vouch for it). ``scratch``: the work arrays of :func:`_scratch`."""
-    work, kt, q, loc, dl, diff, d2, bb, ci = scratch
+    work, kt, q, loc, dl, diff, d2, bb, ci, keep = scratch
     n_action = a.shape[1]
     dim = dz.shape[1]
     n_state = dim - n_action
@@ -923,7 +932,7 @@ def _evaluate(
             far2 = max(far2, s)
         if far2 > limit:
             return False
-        v, c = _fit_one(diff, d2, bb, kk, k_full, h, visited2, spread_tol, work, kt)
+        v, c = _fit_one(diff, d2, bb, kk, k_full, h, visited2, spread_tol, work, kt, keep)
         out[r] = v
         counts[c] += 1
     return True
@@ -934,7 +943,7 @@ def _scratch(kk: int, dim: int, n_action: int) -> tuple:  # type: ignore[type-ar
     """The work arrays of :func:`_evaluate`, made once per selection."""
     p = dim + 1
     return (
-        np.empty((4 * p + 2, p)),
+        np.empty((4 * p + 1, p)),
         np.empty((p + 1, kk)),
         np.zeros(n_action),
         np.empty(kk, dtype=np.intp),
@@ -943,6 +952,7 @@ def _scratch(kk: int, dim: int, n_action: int) -> tuple:  # type: ignore[type-ar
         np.empty(kk),
         np.empty(kk),
         np.empty((2, n_action), dtype=np.intp),
+        np.empty(p, dtype=np.bool_),
     )
 
 
