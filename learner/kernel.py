@@ -232,6 +232,7 @@ def _fit_one(
         return beta, REGRESSION
     # inside once some h_ii = |L0^-1 k_i|^2 reaches lev_q: L0 X = K^T on the kept columns for
     # every neighbour at once (row by row, in place of K^T), h_ii summed in place of the weights
+    wv[:kk] = 0.0
     for j in range(p):
         xj = kt[j]
         if not (keep[j] or j == dim):
@@ -244,7 +245,7 @@ def _fit_one(
         d = l0[j, j]
         for i in range(kk):
             xj[i] /= d
-            wv[i] = xj[i] * xj[i] if j == 0 else wv[i] + xj[i] * xj[i]
+            wv[i] += xj[i] * xj[i]
     bound = lev_q / (1.0 + HULL_SLACK)
     for i in range(kk):
         if wv[i] >= bound:
