@@ -46,6 +46,8 @@ SPREAD_FLOOR = 1e-3
 #: relative slack of the elliptic-hull test, Eq. (3.30), for rounding only
 HULL_SLACK = 1e-9
 _jit = numba.njit(cache=True, nogil=True)
+#: small helpers of the tree searches, inlined where they are called
+_jit_inline = numba.njit(cache=True, nogil=True, inline="always")
 #: the fit's sums may be reordered (vectorised): results change by rounding only
 _jit_fast = numba.njit(cache=True, nogil=True, fastmath={"reassoc", "contract", "nsz"})
 #: points per leaf of the dataset's state-action KD-tree (its k-NN searches: fewer, larger
@@ -134,11 +136,12 @@ def _fit_one(
     spread_tol: float,
     work: NDArray[np.float64],
     kt: NDArray[np.float64],
+    keep: NDArray[np.bool_],
 ) -> tuple[float, int]:
     """Fig. 3.6 for one query from its kk neighbours (rows of diff (>= kk, dim),
     d2, b, in any order): (value, outcome code), as ``LWR._fit`` (Eqs.
     3.29-3.31 on the columns kept for their spread, see :class:`learner.lwr.LWR`).
-    Scratch: work (4 p + 2, p), kt (p + 1, >= kk), p = dim + 1."""
+    Scratch: work (4 p + 1, p), kt (p + 1, >= kk), keep (p,) bool, p = dim + 1."""
     dim = diff.shape[1]
     p = dim + 1
     near = 0
@@ -158,8 +161,7 @@ def _fit_one(
     g1 = work[p : 2 * p]
     l0 = work[2 * p : 3 * p]
     l1 = work[3 * p : 4 * p]
-    kr = work[4 * p]
-    rhs = work[4 * p + 1]
+    rhs = work[4 * p]
     wv = kt[p]
     r_inv = 1.0 / math.sqrt(d2[far])
     c = 1.0 / (h * h)
@@ -184,7 +186,6 @@ def _fit_one(
         for i in range(kk):
             s1 += wv[i] * kj[i] * b[i]
         rhs[j] = s1
-    keep = np.empty(p, dtype=np.bool_)
     total = 0.0  # weighted sum of squares of the offsets about their weighted mean
     for j in range(dim):
         total += g1[j, j] - g1[j, dim] * g1[j, dim] / g1[dim, dim]
@@ -229,17 +230,25 @@ def _fit_one(
         return value, OUTSIDE_HULL
     if lev_q <= n_kept / kk:
         return beta, REGRESSION
+    # inside once some h_ii = |L0^-1 k_i|^2 reaches lev_q: L0 X = K^T on the kept columns for
+    # every neighbour at once (row by row, in place of K^T), h_ii summed in place of the weights
+    wv[:kk] = 0.0
+    for j in range(p):
+        xj = kt[j]
+        if not (keep[j] or j == dim):
+            xj[:kk] = 0.0
+        for t in range(j):
+            c = l0[j, t]
+            xt = kt[t]
+            for i in range(kk):
+                xj[i] -= c * xt[i]
+        d = l0[j, j]
+        for i in range(kk):
+            xj[i] /= d
+            wv[i] += xj[i] * xj[i]
     bound = lev_q / (1.0 + HULL_SLACK)
-    for ii in range(kk):  # inside once some h_ii = |L0^-1 k_i|^2 reaches lev_q; farthest first
-        i = far if ii == 0 else (0 if ii == far else ii)
-        hi = 0.0
-        for j in range(p):
-            s = kt[j, i] if (keep[j] or j == dim) else 0.0
-            for t in range(j):
-                s -= l0[j, t] * kr[t]
-            kr[j] = s / l0[j, j]
-            hi += kr[j] * kr[j]
-        if hi >= bound:
+    for i in range(kk):
+        if wv[i] >= bound:
             return beta, REGRESSION
     return value, OUTSIDE_HULL
 
@@ -259,12 +268,13 @@ def fit_rows(
     (values (m,), outcome codes (m,))."""
     m, kk, dim = diff.shape
     p = dim + 1
-    work = np.empty((4 * p + 2, p))
+    work = np.empty((4 * p + 1, p))
     kt = np.empty((p + 1, kk))
+    keep = np.empty(p, dtype=np.bool_)
     value = np.empty(m)
     code = np.empty(m, dtype=np.int8)
     for q in range(m):
-        v, c = _fit_one(diff[q], d2[q], b[q], kk, k_full, h, visited2, spread_tol, work, kt)
+        v, c = _fit_one(diff[q], d2[q], b[q], kk, k_full, h, visited2, spread_tol, work, kt, keep)
         value[q] = v
         code[q] = c
     return value, code
@@ -286,8 +296,9 @@ def predict_slots(
     m, kk = idx.shape
     dim = zq.shape[1]
     p = dim + 1
-    work = np.empty((4 * p + 2, p))
+    work = np.empty((4 * p + 1, p))
     kt = np.empty((p + 1, kk))
+    keep = np.empty(p, dtype=np.bool_)
     diff = np.empty((kk, dim))
     b = np.empty(kk)
     d2 = np.empty((m, kk))
@@ -302,7 +313,7 @@ def predict_slots(
                 s += d * d
             d2[q, i] = s
             b[i] = y[idx[q, i]]
-        v, c = _fit_one(diff, d2[q], b, kk, k_full, h, visited2, spread_tol, work, kt)
+        v, c = _fit_one(diff, d2[q], b, kk, k_full, h, visited2, spread_tol, work, kt, keep)
         value[q] = v
         code[q] = c
     return value, code, d2
@@ -330,8 +341,9 @@ def predict_index(
     counts. One call per batch of predictions."""
     m, dim = zq.shape
     p = dim + 1
-    work = np.empty((4 * p + 2, p))
+    work = np.empty((4 * p + 1, p))
     kt = np.empty((p + 1, k))
+    keep = np.empty(p, dtype=np.bool_)
     idx = np.empty(k, dtype=np.intp)
     dk = np.empty(k)
     stack = np.empty(tree[1].shape[0] + 1, dtype=np.intp)
@@ -349,7 +361,7 @@ def predict_index(
                 s += d * d
             d2[i] = s
             b[i] = y[idx[i]]
-        v, c = _fit_one(diff, d2, b, k, k_full, h, visited2, spread_tol, work, kt)
+        v, c = _fit_one(diff, d2, b, k, k_full, h, visited2, spread_tol, work, kt, keep)
         value[q] = v
         counts[c] += 1
     return value
@@ -680,6 +692,25 @@ def _pool_knn(
                 break
 
 
+@_jit_inline
+def _box_d2(
+    lo: NDArray[np.float64], hi: NDArray[np.float64], nd: int, q: NDArray[np.float64], cols: int
+) -> float:
+    """Squared distance of q (its first cols features) to the box [lo[nd], hi[nd]]
+    of a KD-tree node: sum_j max(lo_j - q_j, 0, q_j - hi_j)^2."""
+    box = 0.0
+    for j in range(cols):
+        qj = q[j]
+        a = lo[nd, j]
+        if qj < a:
+            box += (a - qj) * (a - qj)
+        else:
+            a = hi[nd, j]
+            if qj > a:
+                box += (qj - a) * (qj - a)
+    return box
+
+
 # ---------------------------------------------------------------- the dataset's index
 @_jit
 def _knn_index(
@@ -720,24 +751,8 @@ def _knn_index(
         left = nodes[nd, 2]
         if left >= 0:
             right = nodes[nd, 3]
-            dl = 0.0
-            dr = 0.0
-            for j in range(cols):
-                qj = q[j]
-                a = lo[left, j]
-                if qj < a:
-                    dl += (a - qj) * (a - qj)
-                else:
-                    a = hi[left, j]
-                    if qj > a:
-                        dl += (qj - a) * (qj - a)
-                a = lo[right, j]
-                if qj < a:
-                    dr += (a - qj) * (a - qj)
-                else:
-                    a = hi[right, j]
-                    if qj > a:
-                        dr += (qj - a) * (qj - a)
+            dl = _box_d2(lo, hi, left, q, cols)
+            dr = _box_d2(lo, hi, right, q, cols)
             if dl <= dr:
                 stack[top], box[top] = right, dr
                 stack[top + 1], box[top + 1] = left, dl
@@ -844,17 +859,7 @@ def ball_index(
     while top > 0:
         top -= 1
         nd = stack[top]
-        box = 0.0  # the node's squared box distance to the query, read in place
-        for j in range(cols):
-            qj = q[j]
-            a = lo[nd, j]
-            if qj < a:
-                box += (a - qj) * (a - qj)
-            else:
-                a = hi[nd, j]
-                if qj > a:
-                    box += (qj - a) * (qj - a)
-        if box > r2:
+        if _box_d2(lo, hi, nd, q, cols) > r2:
             continue
         left = nodes[nd, 2]
         if left >= 0:
@@ -906,7 +911,7 @@ def _evaluate(
     does from its pool (bucketed, see :func:`_pool_knn`); False (and out undefined)
     if some answer's k-th distance exceeds the pool radius (the pool cannot
     vouch for it). ``scratch``: the work arrays of :func:`_scratch`."""
-    work, kt, q, loc, dl, diff, d2, bb, ci = scratch
+    work, kt, q, loc, dl, diff, d2, bb, ci, keep = scratch
     n_action = a.shape[1]
     dim = dz.shape[1]
     n_state = dim - n_action
@@ -928,7 +933,7 @@ def _evaluate(
             far2 = max(far2, s)
         if far2 > limit:
             return False
-        v, c = _fit_one(diff, d2, bb, kk, k_full, h, visited2, spread_tol, work, kt)
+        v, c = _fit_one(diff, d2, bb, kk, k_full, h, visited2, spread_tol, work, kt, keep)
         out[r] = v
         counts[c] += 1
     return True
@@ -939,7 +944,7 @@ def _scratch(kk: int, dim: int, n_action: int) -> tuple:  # type: ignore[type-ar
     """The work arrays of :func:`_evaluate`, made once per selection."""
     p = dim + 1
     return (
-        np.empty((4 * p + 2, p)),
+        np.empty((4 * p + 1, p)),
         np.empty((p + 1, kk)),
         np.zeros(n_action),
         np.empty(kk, dtype=np.intp),
@@ -948,6 +953,7 @@ def _scratch(kk: int, dim: int, n_action: int) -> tuple:  # type: ignore[type-ar
         np.empty(kk),
         np.empty(kk),
         np.empty((2, n_action), dtype=np.intp),
+        np.empty(p, dtype=np.bool_),
     )
 
 
@@ -1234,17 +1240,7 @@ def nearest_state_action(
     while top > 0:
         top -= 1
         nd = stack[top]
-        box = 0.0  # the node's squared box distance to the query, read in place
-        for j in range(cols):
-            qj = zs[j]
-            a = lo[nd, j]
-            if qj < a:
-                box += (a - qj) * (a - qj)
-            else:
-                a = hi[nd, j]
-                if qj > a:
-                    box += (qj - a) * (qj - a)
-        if box > r2:
+        if _box_d2(lo, hi, nd, zs, cols) > r2:
             continue
         left = nodes[nd, 2]
         if left >= 0:
