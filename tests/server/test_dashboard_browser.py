@@ -94,7 +94,7 @@ def test_a_tagged_filtered_ticked_dataset_trains_the_learner(
     assert shown_ids(page) == []
     page.select_option("#rec-filter-source", "")
 
-    # train on what is ticked, watching the job's messages (time left on the way)
+    # train on what is ticked, watching the job's messages
     assert text(page, "#learn-train") == "train on the 2 ticked recordings"
     page.evaluate("""() => { window.said = [];
       new MutationObserver(() => said.push(document.querySelector('#learn-message').textContent))
@@ -110,7 +110,10 @@ def test_a_tagged_filtered_ticked_dataset_trains_the_learner(
     status, learner = served.call("GET", f"/api/learners/{learner_id}")
     assert status == 200 and sorted(learner["recordings"]) == sorted([TURN, CLIMB])
     said = page.evaluate("window.said")
-    assert any(" left" in m and m.startswith("training running") for m in said), said
+    # the job's messages while it ran (its time-left estimate is checked on a practice job
+    # long enough to show one: a training's progress can come in one burst, after ~20 s of
+    # compiling on a cold cache, which the page's 0.1 s event stream sees as one change)
+    assert any(m.startswith("training running") for m in said), said
 
     # the tags survive a reload
     page.reload()

@@ -134,6 +134,12 @@ def test_practice_plots_the_curve_live_and_adds_the_practised_learner(
     page.fill("#learn-flights", "30")
     page.click("#learn-practice")
     page.locator("#learn-practice-cancel").wait_for(state="visible")
+    # on the way, the time left: once the job has run 2 s and made 2 % of its progress
+    page.wait_for_function(
+        "/^practice running.* · about \\d+( min \\d+)? s left$/"
+        ".test(document.querySelector('#learn-practice-message').textContent)",
+        timeout=120_000,
+    )
     page.click("#learn-practice-cancel")
     page.wait_for_function(
         "document.querySelector('#learn-practice-message').textContent === 'practice cancelled'",
