@@ -328,6 +328,9 @@ def test_one_play_scrub_speed_control_and_a_time_cursor(
     page.select_option("#rec-speed", "0.25")
     assert wait_until(lambda: served.call("GET", "/api/replay")[1]["speed"] == 0.25)
     if served.call("GET", "/api/replay")[1]["playing"]:
+        # the button toggles what it shows: once it shows the replay playing (the page polls
+        # the replay 4 times a second), a click pauses it
+        assert wait_until(lambda: page.locator("#rec-play").text_content() == "▮▮")
         page.click("#rec-play")
     page.locator("#rec-scrub").fill("2")
     assert wait_until(lambda: shows(False))
