@@ -425,17 +425,19 @@ class FlightLoop:
         with self._lock:
             if self._mode != "idle":
                 raise self.conflict("replay")
-            self._mode = "replaying"
-            self._seq += 1
-            self._snapshot = FlightSnapshot(mode="replaying", seq=self._seq)
+            self._enter("replaying")
+
+    def _enter(self, mode: Mode) -> None:
+        """Switch to ``mode`` with no flight on and publish it (caller holds the lock)."""
+        self._mode = mode
+        self._seq += 1
+        self._snapshot = FlightSnapshot(mode=mode, seq=self._seq)
 
     def end_replay(self) -> None:
         """Leave ``replaying`` (no-op when not replaying)."""
         with self._lock:
             if self._mode == "replaying":
-                self._mode = "idle"
-                self._seq += 1
-                self._snapshot = FlightSnapshot(mode="idle", seq=self._seq)
+                self._enter("idle")
 
     # -- the thread ------------------------------------------------------
     def tick(self) -> int:
@@ -526,9 +528,7 @@ class FlightLoop:
         if self._thread is not None:
             return
         with self._lock:
-            self._mode = "warming_up"
-            self._seq += 1
-            self._snapshot = FlightSnapshot(mode="warming_up", seq=self._seq)
+            self._enter("warming_up")
         self._running.set()
         self._thread = threading.Thread(target=self._run, name="flight-loop", daemon=True)
         self._thread.start()
@@ -547,9 +547,7 @@ class FlightLoop:
         except Exception:  # flights still fly: each compiles what it runs on first use
             log.exception("warm-up failed")
         with self._lock:
-            self._mode = "idle"
-            self._seq += 1
-            self._snapshot = FlightSnapshot(mode="idle", seq=self._seq)
+            self._enter("idle")
         self._ready.set()
         log.info("ready to fly (flight code warmed up in %.1f s)", time.monotonic() - t0)
 
