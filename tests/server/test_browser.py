@@ -199,26 +199,24 @@ def test_physics_keeps_real_time_with_browser_and_hard_polling(page: Any, served
             flight(served)
             calls[0] += 1
 
-    threads = [threading.Thread(target=hammer, daemon=True) for _ in range(4)]
-    for t in threads:
-        t.start()
-
     def sample() -> tuple[float, dict[str, Any]]:
-        """(wall time at the middle of the request, status); the request itself is slow
-        under load, so its midpoint bounds when the server read its snapshot."""
+        """(wall time at the middle of the request, status), taken while nobody else polls,
+        so the request is quick and its midpoint is close to when the server read its snapshot."""
         before = time.monotonic()
         status = flight(served)
         return (before + time.monotonic()) / 2, status
 
+    threads = [threading.Thread(target=hammer, daemon=True) for _ in range(4)]
+    w0, f0 = sample()
+    for t in threads:
+        t.start()
     try:
-        time.sleep(0.5)
-        w0, f0 = sample()
         time.sleep(6.0)
-        w1, f1 = sample()
     finally:
         stop.set()
         for t in threads:
             t.join(5)
+    w1, f1 = sample()
     ratio = (f1["sim"]["t"] - f0["sim"]["t"]) / (w1 - w0)
     # the same from the server's own clock: when each snapshot was published
     server_ratio = (f1["sim"]["t"] - f0["sim"]["t"]) / (f1["flight_wall_s"] - f0["flight_wall_s"])
