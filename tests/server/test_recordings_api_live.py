@@ -28,13 +28,22 @@ def test_live_flight_is_recorded_with_every_channel_at_its_rate(tmp_path: Path) 
             r = client.post("/api/flight/start", json=start)
             assert r.status_code == 201
             rid = r.json()["recording_id"]
-            deadline = time.monotonic() + 1.5  # a short real-time flight, sticks moving
+            # a short real-time flight, sticks moving: 1.5 s of its own (sim) time, which a
+            # loaded machine can take longer than 1.5 s of wall time to fly (the deadline
+            # is a wait, not a claim)
+            deadline = time.monotonic() + 120
             main = 1500
-            while time.monotonic() < deadline:
+
+            def flown_s() -> float:
+                sim = client.get("/api/flight").json()["sim"]
+                return 0.0 if sim is None else float(sim["t"])
+
+            while time.monotonic() < deadline and flown_s() < 1.5:
                 main = 1500 + (main - 1490) % 300
                 client.put("/api/flight/sticks", json={"pwm": {"main": main, "tilt": 1600,
                                                                "tail": 1500}})  # fmt: skip
                 time.sleep(0.05)
+            assert flown_s() >= 1.5, client.get("/api/flight").json()
             stop = client.post("/api/flight/stop").json()
             listed = {row["id"]: row for row in client.get("/api/recordings").json()}
     finally:

@@ -77,8 +77,13 @@ def test_fly_with_api_sticks_then_stop(client: TestClient, tmp_path: Path) -> No
     assert client.put(
         "/api/flight/sticks", json={"pwm": {"main": 1900, "tilt": 1500, "tail": 1500}}
     ).json() == {"applied": True}
-    time.sleep(1.0)
+    # one second of the flight's own (sim) time: a loaded machine may take longer to fly it
+    # (the 120 s deadline is a wait, not a claim)
+    deadline = time.monotonic() + 120
     status = flight(client)
+    while time.monotonic() < deadline and (status["sim"] is None or status["sim"]["t"] < 1.0):
+        time.sleep(0.05)
+        status = flight(client)
     assert status["state"] == "flying" and status["input"] == "api"
     assert status["recording_id"] == recording_id and status["task"]["id"] == "waypoint-x+7.0"
     assert status["pilot_input"]["pwm"] == [1900, 1500, 1500]
