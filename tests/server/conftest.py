@@ -13,7 +13,7 @@ import threading
 import time
 import urllib.error
 import urllib.request
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -195,6 +195,28 @@ def sticks_take_over(served: Served, pwm: dict[str, int], within_s: float = 10.0
     return flight
 
 
+#: Playwright's wait for a page's element, condition or navigation, ms, where a test
+#: names none: a wait for a loaded machine (software WebGL, a cold numba cache, the other
+#: xdist worker), not a claim about latency; Playwright's own default is 30 s
+PAGE_WAIT_MS = 120_000
+
+
+class Browser:
+    """Chromium whose new pages wait ``PAGE_WAIT_MS`` by default (all else is Chromium's)."""
+
+    def __init__(self, browser: Any) -> None:
+        self._browser = browser
+
+    def new_page(self, **kwargs: Any) -> Any:
+        pg = self._browser.new_page(**kwargs)
+        pg.set_default_timeout(PAGE_WAIT_MS)
+        pg.set_default_navigation_timeout(PAGE_WAIT_MS)
+        return pg
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._browser, name)
+
+
 @pytest.fixture(scope="module")
 def chromium() -> Iterator[Any]:
     # the browser tests are part of the suite: a missing browser fails them, never skips them
@@ -204,8 +226,20 @@ def chromium() -> Iterator[Any]:
         pytest.fail("Debian's chromium is missing: `make install` apt-installs it")
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-        yield browser
+        yield Browser(browser)
         browser.close()
+
+
+def wait_until(check: Callable[[], Any], within_s: float = 120.0, every_s: float = 0.3) -> Any:
+    """``check()`` once it is truthy, else its last value after ``within_s`` (a wait for a
+    loaded machine, not a claim about latency): the caller asserts on what it returns, so a
+    failure shows what was seen last."""
+    deadline = time.monotonic() + within_s
+    while True:
+        got = check()
+        if got or time.monotonic() > deadline:
+            return got
+        time.sleep(every_s)
 
 
 def dashboard_page(chromium: Any, served: Served, ready: str) -> Any:

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from matplotlib import image as mpimg
 
-from tests.server.conftest import Served, port_is_free, start_studio
+from tests.server.conftest import Served, port_is_free, start_studio, wait_until
 
 
 @pytest.fixture(scope="module")
@@ -63,22 +63,30 @@ def test_dashboard_shows_airship_and_box_and_a_slider_flies(page: Any, served: S
     page.check("input[value=sliders]")
     page.click("#start")
     page.wait_for_function("document.querySelector('#hud-state').textContent === 'FLYING'")
-    time.sleep(1.5)  # the scene updater has moved the nodes; the renderer caught up
-    px = view_pixels(page)
-    assert coloured(px, "box") > 500, "the target box is not rendered"
-    assert coloured(px, "airship") > 20, "the airship (its orange ducts) is not rendered"
+    # the scene updater moves the nodes, then the renderer catches up (software WebGL on a
+    # loaded machine: seconds): the view is shot again until both are drawn
+    counts: dict[str, int] = {}
+
+    def drawn() -> bool:
+        px = view_pixels(page)
+        counts.update(box=coloured(px, "box"), airship=coloured(px, "airship"))
+        return counts["box"] > 500 and counts["airship"] > 20
+
+    wait_until(drawn, within_s=180.0, every_s=1.0)
+    assert counts["box"] > 500, f"the target box is not rendered: {counts}"
+    assert counts["airship"] > 20, f"the airship (its orange ducts) is not rendered: {counts}"
 
     x0 = flight(served)["sim"]["x"]
     slider = frame.locator(".mantine-Slider-root").first  # "main (throttle)"
     box = slider.bounding_box()
     assert box is not None
     slider.click(position={"x": box["width"] * 0.9, "y": box["height"] / 2})  # ~1900 us
-    deadline = time.monotonic() + 15
-    while time.monotonic() < deadline:
+
+    def forward() -> Any:
         status = flight(served)
-        if status["sim"]["x"] > x0 + 0.3:
-            break
-        time.sleep(0.1)
+        return status if status["sim"]["x"] > x0 + 0.3 else None
+
+    status = wait_until(forward, 60.0, 0.1) or flight(served)
     pwm = status["pilot_input"]["pwm"]
     assert status["input"] == "sliders" and 1800 <= pwm[0] <= 2000 and pwm[1:] == [1500, 1500]
     assert status["sim"]["u"] > 0.05 and status["sim"]["x"] > x0 + 0.3  # it flies forward
@@ -104,12 +112,13 @@ def test_gamepad_flies_through_the_api_input(chromium: Any, served: Served) -> N
         pg.check("input[value=gamepad]")
         assert pg.locator("#gamepad-section").is_visible()
         pg.click("#start")
-        deadline = time.monotonic() + 10
-        while time.monotonic() < deadline:
+
+        def flown() -> Any:
             status = flight(served)
-            if status["pilot_input"] and status["pilot_input"]["pwm"] == [1800, 1600, 1750]:
-                break
-            time.sleep(0.1)
+            ok = status["pilot_input"] and status["pilot_input"]["pwm"] == [1800, 1600, 1750]
+            return status if ok else None
+
+        status = wait_until(flown, 60.0, 0.1) or flight(served)
         # spring throttle: 1000 + 1000 * 0.8; tilt 1500 - 500 * (-0.2); tail 1500 + 500 * 0.5
         assert status["input"] == "api" and status["pilot_input"]["pwm"] == [1800, 1600, 1750]
         assert "Fake RC transmitter" in pg.locator("#gamepad-name").text_content()
@@ -199,15 +208,24 @@ def test_physics_keeps_real_time_with_browser_and_hard_polling(page: Any, served
             flight(served)
             calls[0] += 1
 
-    def sample() -> tuple[float, dict[str, Any]]:
-        """(wall time at the middle of the request, status), taken while nobody else polls,
-        so the request is quick and its midpoint is close to when the server read its snapshot."""
-        before = time.monotonic()
-        status = flight(served)
-        return (before + time.monotonic()) / 2, status
+    def sample() -> tuple[float, dict[str, Any], float]:
+        """(wall time at the middle of the request, status, the request's round trip),
+        taken while nobody else polls: the quickest of five requests, as NTP takes the
+        quickest exchange, whose midpoint is the closest to when the server read its
+        snapshot (a loaded machine delays one request now and then by tenths of a second,
+        which over 6 s would read as a percent or two)."""
+        best: tuple[float, dict[str, Any], float] | None = None
+        for _ in range(5):
+            before = time.monotonic()
+            status = flight(served)
+            after = time.monotonic()
+            if best is None or after - before < best[2]:
+                best = ((before + after) / 2, status, after - before)
+        assert best is not None
+        return best
 
     threads = [threading.Thread(target=hammer, daemon=True) for _ in range(4)]
-    w0, f0 = sample()
+    w0, f0, rtt0 = sample()
     for t in threads:
         t.start()
     try:
@@ -216,18 +234,22 @@ def test_physics_keeps_real_time_with_browser_and_hard_polling(page: Any, served
         stop.set()
         for t in threads:
             t.join(5)
-    w1, f1 = sample()
+    w1, f1, rtt1 = sample()
     ratio = (f1["sim"]["t"] - f0["sim"]["t"]) / (w1 - w0)
     # the same from the server's own clock: when each snapshot was published
     server_ratio = (f1["sim"]["t"] - f0["sim"]["t"]) / (f1["flight_wall_s"] - f0["flight_wall_s"])
     print(
         f"sim/wall = {ratio:.4f} (server clock {server_ratio:.4f}) with {calls[0]} polls; "
-        f"skipped steps {f1['skipped_steps']}"
+        f"skipped steps {f1['skipped_steps'] - f0['skipped_steps']} (since the studio started "
+        f"{f1['skipped_steps']}); sample round trips {rtt0:.3f}, {rtt1:.3f} s"
     )
     assert calls[0] > 100  # the API was really being hammered
-    assert abs(ratio - 1.0) < 0.02, f"sim/wall = {ratio:.4f}"
+    assert abs(ratio - 1.0) < 0.02, f"sim/wall = {ratio:.4f} (round trips {rtt0:.3f}, {rtt1:.3f} s)"
     assert abs(server_ratio - 1.0) < 0.02, f"sim/wall (server clock) = {server_ratio:.4f}"
-    assert f1["skipped_steps"] == 0
+    # none skipped in these 6 s (the count is the studio's since it started: the flights of
+    # the tests before, on a loaded machine, may have dropped steps of their own)
+    skipped = (f0["skipped_steps"], f1["skipped_steps"])
+    assert skipped[1] - skipped[0] == 0, f"skipped steps before, after: {skipped}"
 
 
 def test_sigterm_stops_within_3_s_with_browser_and_event_stream(page: Any, served: Served) -> None:

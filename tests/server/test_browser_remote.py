@@ -3,7 +3,6 @@ stays on 127.0.0.1 and reaches the browser only through the token-checked proxy.
 
 from __future__ import annotations
 
-import time
 import urllib.error
 import urllib.request
 from collections.abc import Iterator
@@ -12,7 +11,7 @@ from typing import Any
 
 import pytest
 
-from tests.server.conftest import Served, start_studio
+from tests.server.conftest import Served, start_studio, wait_until
 from tests.server.test_browser import coloured, view_pixels
 
 TOKEN = "remote-pilot-token-123"
@@ -79,11 +78,21 @@ def test_remote_browser_sees_the_view_through_the_proxy(chromium: Any, remote: S
     page.on("websocket", lambda ws: sockets.append(ws.url))
     try:
         page.goto(remote.url.replace("0.0.0.0", "127.0.0.1"))
-        page.frame_locator("#viser").locator("canvas").first.wait_for(timeout=30_000)
+        page.frame_locator("#viser").locator("canvas").first.wait_for()
         page.wait_for_function("document.querySelector('#hud-state').textContent === 'IDLE'")
-        time.sleep(2.0)
-        assert any(u.startswith(f"ws://127.0.0.1:{remote.port}/viser/ws") for u in sockets)
-        assert not any(f":{remote.viser_port}" in u for u in sockets)  # never viser directly
-        assert coloured(view_pixels(page), "box") > 500  # the scene arrived through the proxy
+        proxied = f"ws://127.0.0.1:{remote.port}/viser/ws"
+        wait_until(lambda: any(u.startswith(proxied) for u in sockets))
+        assert any(u.startswith(proxied) for u in sockets), sockets
+        assert not any(f":{remote.viser_port}" in u for u in sockets), sockets  # never viser
+        # the scene arrived through the proxy: the view is shot again until the box is
+        # drawn (software WebGL on a loaded machine draws it seconds after the socket opens)
+        box = [0]
+
+        def drawn() -> bool:
+            box[0] = coloured(view_pixels(page), "box")
+            return box[0] > 500
+
+        wait_until(drawn, within_s=180.0, every_s=1.0)
+        assert box[0] > 500, f"{box[0]} box pixels"
     finally:
         page.close()

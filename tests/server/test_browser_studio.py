@@ -17,7 +17,13 @@ from typing import Any
 
 import pytest
 
-from tests.server.conftest import Served, dashboard_page, start_studio, sticks_take_over
+from tests.server.conftest import (
+    Served,
+    dashboard_page,
+    start_studio,
+    sticks_take_over,
+    wait_until,
+)
 
 BUNDLED = Path(__file__).resolve().parents[2] / "recordings"
 DEMO, TASK = "demo-waypoint-psi-45", "waypoint-psi-45"
@@ -109,15 +115,13 @@ def test_the_controller_flies_live_and_a_stick_takes_over(page: Any, served: Ser
         # the controller turns the airship towards ψ = −45° (its sticks, not the pilot's);
         # no sample yet (sim None) until the loop's first step, which on a cold numba cache
         # waits for the controller's kernels
-        deadline = time.monotonic() + 20
+        def turned() -> Any:
+            f = served.call("GET", "/api/flight")[1]
+            return f if f["sim"] is not None and f["sim"]["psi"] < -0.05 else None
 
-        def turned(f: dict[str, Any]) -> bool:
-            return f["sim"] is not None and f["sim"]["psi"] < -0.05
-
-        while time.monotonic() < deadline and not turned(flight):
-            time.sleep(0.2)
-            flight = served.call("GET", "/api/flight")[1]
-        assert turned(flight) and flight["input"] == "controller"
+        flight = wait_until(turned) or served.call("GET", "/api/flight")[1]
+        assert flight["sim"] is not None and flight["sim"]["psi"] < -0.05, flight
+        assert flight["input"] == "controller", flight
         page.locator("#hud-task").filter(has_text="controller").wait_for()
         flight = sticks_take_over(served, {"main": 1000, "tilt": 1500, "tail": 1800})
         assert flight["input"] == "api" and flight["recording_id"] != controller_rec
@@ -252,17 +256,6 @@ def stick_sliders(frame: Any) -> list[dict[str, Any]]:
                 || s.getAttribute('aria-disabled') === 'true'}))"""
         )
     )
-
-
-def wait_until(check: Any, within_s: float = 120.0) -> Any:
-    """``check()`` once it is truthy (a loaded machine draws the view slowly), else its
-    last value."""
-    deadline = time.monotonic() + within_s
-    while True:
-        got = check()
-        if got or time.monotonic() > deadline:
-            return got
-        time.sleep(0.3)
 
 
 def test_the_sticks_panel_shows_the_sticks_that_fly(view: tuple[Any, Any], served: Served) -> None:

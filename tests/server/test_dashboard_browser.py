@@ -16,7 +16,7 @@ from typing import Any
 
 import pytest
 
-from tests.server.conftest import Served, dashboard_page, start_studio
+from tests.server.conftest import Served, dashboard_page, start_studio, wait_until
 
 BUNDLED = Path(__file__).resolve().parents[2] / "recordings"
 #: two short demonstrations to train on, and a third to tag bad
@@ -206,11 +206,17 @@ def test_the_keyboard_says_when_a_click_took_its_keys(page: Any, served: Served)
     page.keyboard.down("w")
     time.sleep(1.0)
     page.keyboard.up("w")
-    time.sleep(0.4)
-    main = served.call("GET", "/api/flight")[1]["pilot_input"]["pwm"][0]
+
+    def throttle() -> int:
+        """The applied throttle, µs, once above 1050 (else 0)."""
+        main = int(served.call("GET", "/api/flight")[1]["pilot_input"]["pwm"][0])
+        return main if main > 1050 else 0
+
     # W reached the page: the throttle rose from 1000 µs (at 500 µs/s while held, sampled
-    # at the page's frame rate, which a loaded machine slows)
-    assert main > 1050
+    # at the page's frame rate, which a loaded machine slows); the page's PUT of its sticks
+    # reaches the studio when a loaded machine lets it: waited for, not slept on
+    main = wait_until(throttle, within_s=60.0, every_s=0.1)
+    assert main > 1050, served.call("GET", "/api/flight")[1]["pilot_input"]
     assert served.call("POST", "/api/flight/stop")[0] == 200
     page.check("input[value=sliders]")
 
