@@ -4,16 +4,24 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from server.cli import main, reproduce
 
 
-def test_quick_run_writes_summary_and_figures(tmp_path: Path) -> None:
-    out = tmp_path / "out"
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
+    """`airship-studio reproduce --quick --cases ch3-discrete` (seed 0): its folder and
+    summary."""
+    out = tmp_path_factory.mktemp("reproduce") / "out"
     assert main(["reproduce", "--quick", "--cases", "ch3-discrete", "--out", str(out)]) == 0
-    summary = json.loads((out / "summary.json").read_text())
+    return out, json.loads((out / "summary.json").read_text())
+
+
+def test_quick_run_writes_summary_and_figures(quick_run: tuple[Path, dict[str, Any]]) -> None:
+    out, summary = quick_run
     case = summary["cases"]["ch3-discrete"]
     assert summary["seed"] == 0 and summary["quick"] is True
     # Demonstration returns in closed form (±40 % = 1 δ a move): -3 from s = -3, -6 from s = +4.
@@ -24,9 +32,12 @@ def test_quick_run_writes_summary_and_figures(tmp_path: Path) -> None:
         assert (out / file).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_same_seed_same_numbers() -> None:
+def test_same_seed_same_numbers(quick_run: tuple[Path, dict[str, Any]]) -> None:
+    # seed 0 run again in this process gives the CLI run's numbers (as its summary writes
+    # them); seed 5 does not
     case = reproduce.CASES["ch3-discrete"]
-    na, nb, nc = (case(True, seed).numbers for seed in (4, 4, 5))
+    na = dict(quick_run[1]["cases"]["ch3-discrete"]["numbers"])
+    nb, nc = (reproduce._jsonable(case(True, seed).numbers) for seed in (0, 5))
     for n in (na, nb, nc):
         n.pop("run_time_s")
     assert na == nb
