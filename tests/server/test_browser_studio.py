@@ -178,18 +178,23 @@ def test_live_plots_keep_a_least_span_and_room_for_their_labels(
 def check_live_plots(frame: Any, before: dict[str, Any]) -> None:
     from server.live.scene import MIN_SPAN
 
+    # This flight's plots are the ones that keep changing: the last flight's, stopped, change
+    # once at most, when they reach a page that opened after ``before`` was read (the view's
+    # first sync with the studio), and then stay until this flight's first sample clears them
     deadline = time.monotonic() + 120  # a loaded machine draws the view slowly
+    last: dict[str, Any] = {}  # the data of the poll before
     while time.monotonic() < deadline:
         live = {t: c for t, c in charts(frame).items() if t in MIN_SPAN}
         if (
-            len(live) == len(MIN_SPAN)
-            and all(c["data"] != before.get(t) for t, c in live.items())  # this flight's
+            len(live) == len(MIN_SPAN) == len(last)
+            and all(c["data"] not in (before.get(t), last[t]) for t, c in live.items())
             and all(len(c["data"][0]) > 5 for c in live.values())
             and all(c["labels"] for c in live.values())  # the axes drawn
         ):
             break
+        last = {t: c["data"] for t, c in live.items()}
         time.sleep(0.5)
-    assert sorted(live) == sorted(MIN_SPAN)
+    assert sorted(live) == sorted(MIN_SPAN), sorted(live)
     for title, c in live.items():
         values = [v for col in c["data"][1:] for v in col if math.isfinite(v)]
         assert c["max"] - c["min"] >= MIN_SPAN[title] - 1e-9, (title, c["min"], c["max"])
@@ -211,10 +216,17 @@ WATCH_PROGRESS = """() => {
 }"""
 
 
-def test_training_progress_moves_in_proportion_to_the_work(page: Any, served: Served) -> None:
+def test_training_progress_moves_in_proportion_to_the_work(
+    page: Any, served: Served, folder: Path, tmp_path: Path
+) -> None:
     """Four recordings of about one size: reading each and then learning from them fill
     the bar in steps of about a fifth; before, reading took a tenth of the bar and the
-    learning none (0.075 → 1.0 at the end)."""
+    learning none (0.075 → 1.0 at the end). The bar shows the job's progress as its event
+    stream samples it (the latest every 0.1 s, which may merge steps, on a quiet machine
+    and on a loaded one): the steps are checked on every report of the same training run
+    again in this process, and the bar on showing those reports, in order."""
+    from server.learning import training
+
     page.evaluate(WATCH_PROGRESS)
     # exactly the four (the flights of the tests before recorded more, and the last one's
     # recording can reach the list after an untick, ticked as every new one is): the list
@@ -236,14 +248,22 @@ def test_training_progress_moves_in_proportion_to_the_work(page: Any, served: Se
         timeout=240_000,
     )
     seen = [0.0, *page.evaluate("window.progressSeen"), 1.0]
-    steps = [b - a for a, b in zip(seen, seen[1:], strict=False)]
-    assert all(s >= 0 for s in steps), seen
-    # no jump: a recording read is ≈ 0.19 of the bar, the learning 0.25 (the events may
-    # merge the last read with the learning on a fast machine); it was 0.925
-    assert max(steps) <= 0.5, seen
-    # at least two values between 0 and 1 (a quiet machine reads the four recordings
-    # faster than the job's events reach the page, so the reads can come as one)
-    assert len([v for v in seen if 0 < v < 1]) >= 2, seen
+    # the job's every report: the same request (its recordings in the page's order, its
+    # parameters) trained again here, on the same files
+    job = [j for j in served.call("GET", "/api/jobs")[1] if j["kind"] == "training"][-1]
+    request = training.check_request(folder, job["params"]["recordings"], job["params"]["params"])
+    assert sorted(request.recording_ids or ()) == sorted((DEMO, *OTHERS)), job
+    reported = [0.0]
+    training.train(folder, tmp_path / "learners", request, lambda f, m: reported.append(f))
+    steps = [b - a for a, b in zip(reported, reported[1:], strict=False)]
+    assert all(s >= 0 for s in steps), reported
+    # no jump: a recording read is ≈ 0.19 of the bar, the learning 0.25; it was 0.925
+    assert max(steps) <= 0.5, reported
+    assert len([v for v in reported if 0 < v < 1]) >= 2, reported
+    # the bar: those reports, never going back, moving while the job ran
+    assert set(seen) <= {*reported, 1.0}, (seen, reported)
+    assert all(b >= a for a, b in zip(seen, seen[1:], strict=False)), seen
+    assert len([v for v in seen if 0 < v < 1]) >= 1, seen
 
 
 def stick_sliders(frame: Any) -> list[dict[str, Any]]:
