@@ -95,6 +95,8 @@ def serve(settings: Settings, log_level: str = "info", with_demos: bool = False)
         access_log=False,
     )
     server = uvicorn.Server(config)
+    # open event streams end as soon as a stop begins, not at the graceful timeout
+    app.state.stopping = lambda: server.should_exit
     url = f"http://{settings.host}:{settings.port}/"
     if settings.auth_required:
         url += f"?token={settings.token}"

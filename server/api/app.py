@@ -159,6 +159,7 @@ def create_app(settings: Settings, flight: LiveFlight | None = None, **state: An
     app.add_exception_handler(StarletteHTTPException, http_error)
     app.state.settings = settings
     app.state.flight = flight
+    app.state.stopping = lambda: False  # the studio's server says when it is stopping
     for key, value in state.items():
         setattr(app.state, key, value)
     for router in PUBLIC_ROUTERS:

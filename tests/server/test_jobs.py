@@ -218,6 +218,7 @@ def test_bad_max_workers_is_refused(tmp_path: Path) -> None:
 def client(runner: JobRunner):
     app = FastAPI()
     app.state.jobs = runner
+    app.state.stopping = lambda: False  # as create_app sets it
     app.include_router(jobs_routes.router)
     with TestClient(app) as c:
         yield c
@@ -249,3 +250,23 @@ def test_http_job_status_events_and_cancel(
     sleeper = runner.submit("demo", sleepy_job, {"pid_file": str(tmp_path / "pid")})
     resp = client.delete(f"/api/jobs/{sleeper.id}")
     assert resp.status_code == 200 and resp.json()["status"] == "cancelled"
+
+
+def test_a_stopping_studio_ends_its_event_streams_while_the_job_runs(
+    client: TestClient, runner: JobRunner, tmp_path: Path
+) -> None:
+    """The stream ends once ``app.state.stopping()`` says so (uvicorn's ``should_exit`` in
+    the studio), not when the job ends: a stop does not wait out the graceful timeout."""
+    sleeper = runner.submit("demo", sleepy_job, {"pid_file": str(tmp_path / "pid"), "seconds": 30})
+    deadline = time.monotonic() + 60  # a wait for the worker to start, not a claim
+    while runner.get(sleeper.id).status != "running" and time.monotonic() < deadline:
+        time.sleep(0.05)
+    events = []
+    with client.stream("GET", f"/api/jobs/{sleeper.id}/events") as resp:
+        for line in resp.iter_lines():
+            if line.startswith("data: "):
+                events.append(json.loads(line[6:]))
+                client.app.state.stopping = lambda: True  # type: ignore[attr-defined]
+    assert [e["status"] for e in events] == ["running"]
+    assert runner.get(sleeper.id).status == "running"  # the job goes on; only the stream ended
+    assert client.delete(f"/api/jobs/{sleeper.id}").status_code == 200

@@ -83,7 +83,8 @@ def get_job(job_id: str, jobs: JobsDep) -> JobOut:
 @router.get("/{job_id}/events", responses=errors(404))
 async def job_events(job_id: str, jobs: JobsDep, request: Request) -> StreamingResponse:
     """The job's record as server-sent events (``event: job``), one per change,
-    until the job ends (the last event carries the final status)."""
+    until the job ends (the last event carries the final status), the client
+    leaves or the studio stops (``app.state.stopping()``)."""
     job_or_404(jobs, job_id)
 
     async def stream() -> AsyncIterator[str]:
@@ -101,7 +102,7 @@ async def job_events(job_id: str, jobs: JobsDep, request: Request) -> StreamingR
             elif quiet_s >= _KEEPALIVE_S:
                 quiet_s = 0.0
                 yield ": keep-alive\n\n"
-            if await request.is_disconnected():
+            if request.app.state.stopping() or await request.is_disconnected():
                 return
             await asyncio.sleep(_EVENT_POLL_S)
             quiet_s += _EVENT_POLL_S
