@@ -56,6 +56,9 @@ LEAF_SA = 32
 #: points per leaf of the state KD-tree (the neighbour pool's ball search lists the pool in
 #: this tree's order, and the selection's ties follow the pool's order)
 LEAF_S = 8
+#: points of a state-tree node that the ball search reads whole instead of descending
+#: (the tree's order of the points stays, the node visits drop)
+BALL_SCAN = 64
 #: Nelder-Mead trial coefficients: reflection, expansion, outside and inside contraction
 NM_COEF = (1.0, 2.0, 0.5, -0.5)
 #: a KD-tree of :func:`build_tree`: (perm, nodes, lo, hi, points in tree order)
@@ -374,7 +377,11 @@ def predict_pairs(
     sqrt_m: NDArray[np.float64],
     z: NDArray[np.float64],
     y: NDArray[np.float64],
-    tree: Tree,
+    perm: NDArray[np.intp],
+    nodes: NDArray[np.intp],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    tpts: NDArray[np.float64],
     tree_end: int,
     head: int,
     n: int,
@@ -384,30 +391,32 @@ def predict_pairs(
     visited2: float,
     spread_tol: float,
     counts: NDArray[np.int64],
-) -> tuple[NDArray[np.float64], bool]:
-    """:func:`predict_index` of raw states s (m, S) and actions a (m, A): the
-    queries z_q = (s, a) sqrt(M) (Eq. 3.2's scaling, sqrt_m (S + A,)); (values
-    (m,), True), or (-, False) if s or a holds a NaN or inf (nothing predicted,
-    nothing counted). One call per batch of predictions."""
+) -> NDArray[np.float64]:
+    """:func:`predict_index` of raw states s (m, S) and actions a (m, A) by the
+    tree (perm, nodes, lo, hi, tpts) of :func:`build_tree`, its arrays passed
+    one by one (a tuple costs the call more): the queries z_q = (s, a) sqrt(M)
+    (Eq. 3.2's scaling, sqrt_m (S + A,)); the values (m,), or an empty array if
+    m > 0 and s or a holds a NaN or inf (nothing predicted, nothing counted).
+    One call per batch of predictions."""
     m, n_state = s.shape
     dim = sqrt_m.size
     for r in range(m):
         for j in range(n_state):
             if not math.isfinite(s[r, j]):
-                return np.empty(0), False
+                return np.empty(0)
         for j in range(dim - n_state):
             if not math.isfinite(a[r, j]):
-                return np.empty(0), False
+                return np.empty(0)
     zq = np.empty((m, dim))
     for r in range(m):
         for j in range(n_state):
             zq[r, j] = s[r, j] * sqrt_m[j]
         for j in range(n_state, dim):
             zq[r, j] = a[r, j - n_state] * sqrt_m[j]
-    value = predict_index(
+    tree = (perm, nodes, lo, hi, tpts)
+    return predict_index(
         z, y, tree, tree_end, head, n, zq, k, k_full, h, visited2, spread_tol, counts
     )
-    return value, True
 
 
 # ---------------------------------------------------------------- the KD-tree
@@ -436,8 +445,9 @@ def build_tree(pts: NDArray[np.float64], leaf: int) -> Tree:
     split at the midpoint of the widest side of a node's bounding box
     (scipy's cKDTree splits so by default): (perm, nodes (n, 4) = start,
     end, left child, right child (-1 at a leaf), bounding boxes lo (n, D),
-    hi (n, D), the points in tree order pts[perm] (a leaf's points
-    contiguous)); a node holds the points perm[start:end]; node 0 is the root."""
+    hi (n, D), the points in tree order pts[perm] (a node's points
+    contiguous, its right child's before its left's)); a node holds the points
+    perm[start:end]; node 0 is the root."""
     n_pts, dim = pts.shape
     cap = 4 * (n_pts // leaf + 1)
     perm = np.arange(n_pts)
@@ -487,7 +497,20 @@ def build_tree(pts: NDArray[np.float64], leaf: int) -> Tree:
             _box(pts, perm, c0, c1, lo[child], hi[child])
             nodes[nd, 2 + half] = child
             stack.append(child)
-    return perm, nodes[:count].copy(), lo[:count].copy(), hi[:count].copy(), pts[perm]
+    # lay the leaves out right child first: a right-first depth-first walk (the ball
+    # search's) then meets the points in ascending position, each node's at once
+    out = np.empty(n_pts, dtype=np.intp)
+    built = nodes[:count, :2].copy()
+    for nd in range(count):  # a parent precedes its children
+        start, end = nodes[nd, 0], nodes[nd, 1]
+        left, right = nodes[nd, 2], nodes[nd, 3]
+        if left < 0:
+            out[start:end] = perm[built[nd, 0] : built[nd, 1]]
+            continue
+        size_r = nodes[right, 1] - nodes[right, 0]
+        nodes[right, 0], nodes[right, 1] = start, start + size_r
+        nodes[left, 0], nodes[left, 1] = start + size_r, end
+    return out, nodes[:count].copy(), lo[:count].copy(), hi[:count].copy(), pts[out]
 
 
 #: a neighbour pool of :func:`_pool_grid`: (sa, sds, spos, lo, w, g, start)
@@ -844,8 +867,12 @@ def ball_index(
     q: NDArray[np.float64],
     radius: float,
 ) -> NDArray[np.intp]:
-    """The alive slots within ``radius`` of q in the first q.size columns of z,
-    in no particular order."""
+    """The alive slots within ``radius`` of q in the first q.size columns of z:
+    the tree's in tree order, then the buffer's. A node whose farthest box
+    corner, sum_j max(q_j - lo_j, hi_j - q_j)^2, is within radius^2 holds
+    only points within it (rounding is monotone): its points are taken
+    without a distance each; a node of at most BALL_SCAN points is read
+    whole, not descended (same order: a node's points are contiguous)."""
     perm, nodes, lo, hi, tpts = tree
     cols = q.size
     r2 = radius * radius
@@ -861,13 +888,21 @@ def ball_index(
         nd = stack[top]
         if _box_d2(lo, hi, nd, q, cols) > r2:
             continue
+        start, end = nodes[nd, 0], nodes[nd, 1]
+        if _far_d2(lo, hi, nd, q, cols) <= r2:
+            for t in range(start, end):
+                row = perm[t]
+                if row >= head:
+                    out[count] = row
+                    count += 1
+            continue
         left = nodes[nd, 2]
-        if left >= 0:
+        if left >= 0 and end - start > BALL_SCAN:  # the right child (lower positions) first
             stack[top] = left
             stack[top + 1] = nodes[nd, 3]
             top += 2
             continue
-        for t in range(nodes[nd, 0], nodes[nd, 1]):
+        for t in range(start, end):
             if _d2(tpts, t, q, cols) <= r2:
                 row = perm[t]
                 if row >= head:
@@ -878,6 +913,19 @@ def ball_index(
             out[count] = row
             count += 1
     return out[:count].copy()
+
+
+@_jit_inline
+def _far_d2(
+    lo: NDArray[np.float64], hi: NDArray[np.float64], nd: int, q: NDArray[np.float64], cols: int
+) -> float:
+    """Squared distance of q (its first cols features) to the farthest corner of
+    the box [lo[nd], hi[nd]]: sum_j max(q_j - lo_j, hi_j - q_j)^2."""
+    far = 0.0
+    for j in range(cols):
+        d = max(q[j] - lo[nd, j], hi[nd, j] - q[j])
+        far += d * d
+    return far
 
 
 @_jit

@@ -413,12 +413,13 @@ class LWR:
         dim - n_state), scaling included, in one compiled call
         (:func:`learner.kernel.predict_pairs`); None (nothing counted) if s or a
         holds a NaN or inf. The dataset must not be empty."""
-        value, finite = kernel.predict_pairs(
-            s, a, self._sqrt_m, self._z, self._y, self._tree_sa, self._tree_end, self._head,
-            self._n, min(self.k, len(self)), self.k, self.h, self.visited_distance**2,
-            self.spread_tol, self.outcomes,
+        n, k = self._n, self.k
+        value = kernel.predict_pairs(
+            s, a, self._sqrt_m, self._z, self._y, *self._tree_sa, self._tree_end, self._head,
+            n, min(k, n - self._head), k, self.h, self.visited_distance**2, self.spread_tol,
+            self.outcomes,
         )  # fmt: skip
-        return value if finite else None
+        return value if value.size == s.shape[0] else None
 
     def predict_reference(self, zq: FloatArray, idx: IntArray | None = None) -> Prediction:
         """:meth:`predict_detailed` in numpy (:meth:`_fit`): the reference of

@@ -113,6 +113,73 @@ def test_tree_knn_equals_the_sort_at_any_leaf_size(leaf: int) -> None:
     np.testing.assert_array_equal(got, ref)
 
 
+@pytest.mark.parametrize("leaf", [1, 8, 32])
+def test_tree_lays_each_node_out_right_child_first(leaf: int) -> None:
+    """:func:`learner.kernel.build_tree`: a node's points are contiguous, its
+    right child's (the points >= the split) before its left child's, the
+    points in tree order are pts[perm], and each box bounds its node's points."""
+    rng = np.random.default_rng(leaf)
+    pts = rng.uniform(-1, 1, (2000, 3))
+    pts[:200] = np.round(pts[:200], 1)  # repeated coordinates
+    perm, nodes, lo, hi, tpts = kernel.build_tree(pts, leaf)
+    np.testing.assert_array_equal(np.sort(perm), np.arange(len(pts)))
+    np.testing.assert_array_equal(tpts, pts[perm])
+    for nd, (start, end, left, right) in enumerate(nodes):
+        block = pts[perm[start:end]]
+        assert (block >= lo[nd]).all() and (block <= hi[nd]).all()
+        if left >= 0:
+            assert nodes[right, 0] == start and nodes[right, 1] == nodes[left, 0]
+            assert nodes[left, 1] == end
+        else:
+            assert end - start <= leaf or (np.ptp(block, axis=0) == 0).all()
+
+
+def ball_by_walk(
+    z: np.ndarray, tree: kernel.Tree, tree_end: int, head: int, n: int, q: np.ndarray, r: float
+) -> list[int]:
+    """The ball search's order spelled out: the leaves by a depth-first walk,
+    right child first, each leaf's points in position order, then the buffer;
+    d^2 summed over the features in order (the kernel's rounding)."""
+
+    def d2(p: np.ndarray) -> float:
+        s = 0.0
+        for j in range(q.size):
+            s += (p[j] - q[j]) * (p[j] - q[j])
+        return s
+
+    perm, nodes, _, _, _ = tree
+    out, stack = [], [0] if tree_end > head else []
+    while stack:
+        start, end, left, right = nodes[stack.pop()]
+        if left >= 0:
+            stack += [left, right]
+            continue
+        out += [int(p) for p in perm[start:end] if p >= head and d2(z[p]) <= r * r]
+    return out + [row for row in range(max(tree_end, head), n) if d2(z[row]) <= r * r]
+
+
+def test_ball_search_equals_a_walk_of_the_leaves() -> None:
+    """:meth:`learner.lwr.LWR.states_within` (:func:`learner.kernel.ball_index`,
+    which takes a node inside the ball whole and reads small nodes whole): the
+    same slots in the same order as a walk of the tree's leaves testing every
+    point, at radii from a few entries to the whole dataset, exact ties on the
+    boundary included, with a buffer and dropped entries."""
+    rng = np.random.default_rng(11)
+    lwr = LWR(np.ones(5), 3, h=1.0, k=5, visited_distance=0.0)
+    x = rng.uniform(-1, 1, (4000, 5))
+    x[:1000, :3] = np.round(x[:1000, :3], 1)  # ties in distance
+    lwr.append(x, rng.normal(size=4000))
+    lwr.append(rng.uniform(-1, 1, (50, 5)), rng.normal(size=50))  # stays in the buffer
+    lwr.drop_oldest(30)
+    assert lwr._tree_end < lwr._n and lwr._head > 0
+    z = np.ascontiguousarray(lwr._z[:, :3])
+    for q in [rng.uniform(-1.2, 1.2, 3), np.round(rng.uniform(-1, 1, 3), 1), np.zeros(3)]:
+        for r in [0.05, 0.1, 0.3, 0.5, 1.0, 4.0]:
+            want = ball_by_walk(z, lwr._tree_s, lwr._tree_end, lwr._head, lwr._n, q, r)
+            got = lwr.states_within(q, r)
+            np.testing.assert_array_equal(got, want)
+
+
 def test_index_equals_the_sort_with_a_buffer_and_dropped_entries() -> None:
     rng = np.random.default_rng(3)
     lwr = LWR(np.ones(3), 2, h=1.0, k=9, visited_distance=0.0)
