@@ -344,7 +344,8 @@ class LWR:
 
     def states_within(self, zs: FloatArray, radius: float) -> IntArray:
         """Slots of the alive entries with d_s <= radius (Eq. 3.1) of one scaled
-        state zs (n_state,), in no particular order."""
+        state zs (n_state,): the state tree's in tree order, then the buffer's
+        (:func:`learner.kernel.ball_index`)."""
         zs = np.ascontiguousarray(zs, dtype=np.float64)
         return kernel.ball_index(
             self._z, self._tree_s, self._tree_end, self._head, self._n, zs, float(radius)
