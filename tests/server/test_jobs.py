@@ -258,9 +258,7 @@ def test_a_stopping_studio_ends_its_event_streams_while_the_job_runs(
     """The stream ends once ``app.state.stopping()`` says so (uvicorn's ``should_exit`` in
     the studio), not when the job ends: a stop does not wait out the graceful timeout."""
     sleeper = runner.submit("demo", sleepy_job, {"pid_file": str(tmp_path / "pid"), "seconds": 30})
-    deadline = time.monotonic() + 60  # a wait for the worker to start, not a claim
-    while runner.get(sleeper.id).status != "running" and time.monotonic() < deadline:
-        time.sleep(0.05)
+    assert wait_for(lambda: runner.get(sleeper.id).status == "running", 60)
     events = []
     with client.stream("GET", f"/api/jobs/{sleeper.id}/events") as resp:
         for line in resp.iter_lines():

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import shutil
 import threading
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -16,7 +15,7 @@ from server.api.app import create_app
 from server.settings import Settings
 from server.studio import live_flight as Studio
 from sim.flight_data import STATE_FIELDS
-from tests.server.conftest import LOCAL
+from tests.server.conftest import LOCAL, wait_until
 
 TOKEN = "correct-horse-battery"
 
@@ -77,13 +76,14 @@ def test_fly_with_api_sticks_then_stop(client: TestClient, tmp_path: Path) -> No
     assert client.put(
         "/api/flight/sticks", json={"pwm": {"main": 1900, "tilt": 1500, "tail": 1500}}
     ).json() == {"applied": True}
+
     # one second of the flight's own (sim) time: a loaded machine may take longer to fly it
     # (the 120 s deadline is a wait, not a claim)
-    deadline = time.monotonic() + 120
-    status = flight(client)
-    while time.monotonic() < deadline and (status["sim"] is None or status["sim"]["t"] < 1.0):
-        time.sleep(0.05)
+    def flown_1_s() -> dict[str, Any] | None:
         status = flight(client)
+        return status if status["sim"] is not None and status["sim"]["t"] >= 1.0 else None
+
+    status = wait_until(flown_1_s, 120, 0.05) or flight(client)
     assert status["state"] == "flying" and status["input"] == "api"
     assert status["recording_id"] == recording_id and status["task"]["id"] == "waypoint-x+7.0"
     assert status["pilot_input"]["pwm"] == [1900, 1500, 1500]
