@@ -1135,7 +1135,7 @@ def select(
         return fail
     f[1:] = -tmp[:n]
     trial = np.empty((4, n))
-    q4 = np.empty(4)
+    q1 = np.empty(1)
     for _ in range(nm_iter):
         order = np.argsort(f, kind="mergesort")
         simplex = simplex[order].copy()
@@ -1158,20 +1158,25 @@ def select(
             for j in range(n):
                 c = centroid[j] + NM_COEF[t] * (centroid[j] - simplex[n, j])
                 trial[t, j] = min(max(c, low[j]), high[j])
-        if not _evaluate(trial, q4, *args):
+        # the reflection, then only the trial point its value asks for
+        if not _evaluate(trial[0:1], q1, *args):
             return fail
-        fr, fe, foc, fic = -q4[0], -q4[1], -q4[2], -q4[3]
-        if fr < f[0]:
-            if fe < fr:
-                simplex[n], f[n] = trial[1], fe
+        fr = -q1[0]
+        second = 1 if fr < f[0] else (-1 if fr < f[n - 1] else (2 if fr < f[n] else 3))
+        if second > 0 and not _evaluate(trial[second : second + 1], q1, *args):
+            return fail
+        f2 = -q1[0]
+        if second == 1:
+            if f2 < fr:
+                simplex[n], f[n] = trial[1], f2
             else:
                 simplex[n], f[n] = trial[0], fr
-        elif fr < f[n - 1]:
+        elif second == -1:
             simplex[n], f[n] = trial[0], fr
-        elif fr < f[n] and foc <= fr:
-            simplex[n], f[n] = trial[2], foc
-        elif fr >= f[n] and fic < f[n]:
-            simplex[n], f[n] = trial[3], fic
+        elif second == 2 and f2 <= fr:
+            simplex[n], f[n] = trial[2], f2
+        elif second == 3 and f2 < f[n]:
+            simplex[n], f[n] = trial[3], f2
         else:
             for v in range(1, n + 1):
                 simplex[v] = simplex[0] + 0.5 * (simplex[v] - simplex[0])
