@@ -1006,6 +1006,37 @@ def _scratch(kk: int, dim: int, n_action: int) -> tuple:  # type: ignore[type-ar
 
 
 @_jit
+def _screen_lattice(
+    lattice: NDArray[np.float64],
+    keep: int,
+    pool: Pool,
+    b: NDArray[np.float64],
+    scale_a: NDArray[np.float64],
+    radius: float,
+    ci: NDArray[np.intp],
+) -> tuple[NDArray[np.intp], bool]:
+    """Rows, ascending, of the ``keep`` lattice points (m, A) whose nearest pool
+    entries (d_sa, :func:`_pool_knn`) store the most, ties in order (every row
+    if keep >= m); False if a nearest entry lies beyond the pool radius (the
+    pool cannot vouch for it). ci (2, A): scratch."""
+    n_lat, n_action = lattice.shape
+    if keep >= n_lat:
+        return np.arange(n_lat), True
+    minus_value = np.empty(n_lat)
+    i1 = np.empty(1, dtype=np.intp)
+    d1 = np.empty(1)
+    qa = np.empty(n_action)
+    for r in range(n_lat):
+        for j in range(n_action):
+            qa[j] = lattice[r, j] * scale_a[j]
+        _pool_knn(pool, qa, 1, i1, d1, ci, False)
+        if math.sqrt(d1[0]) > radius:
+            return np.arange(0), False
+        minus_value[r] = -b[i1[0]]
+    return np.sort(np.argsort(minus_value, kind="mergesort")[:keep]), True
+
+
+@_jit
 def _argmax(v: NDArray[np.float64]) -> int:
     best = 0
     for i in range(1, v.size):
@@ -1057,6 +1088,7 @@ def select(
     low: NDArray[np.float64],
     high: NDArray[np.float64],
     lattice: NDArray[np.float64],
+    lattice_keep: int,
     ring: NDArray[np.float64],
     kk: int,
     k_full: int,
@@ -1074,9 +1106,11 @@ def select(
     """The Nelder-Mead selection of :meth:`learner.lwrq.LWRQ.best_action` at
     one scaled state zs from its neighbour pool (the slots of x raw, z scaled,
     y labels with d_s <= radius, see :class:`learner.lwr.StateQ`): the
-    k_select nearest states' actions and the lattice seed the batched
-    Nelder-Mead search of :func:`learner.selection.nelder_mead`
-    (``nm_iter`` iterations), then the plateau probes, then ``rounds`` of
+    k_select nearest states' actions and the ``lattice_keep`` lattice points
+    of :func:`_screen_lattice` seed the Nelder-Mead search of
+    :func:`learner.selection.nelder_mead` (``nm_iter`` iterations; each
+    evaluates the reflection, then only the trial point its value asks
+    for), then the plateau probes, then ``rounds`` of
     the compass search of :func:`learner.selection.compass_search` by the
     offsets ``compass`` (m, A). Returns (action,
     value, DONE) or (-, -, FAR) when the pool cannot vouch for an answer
@@ -1104,13 +1138,18 @@ def select(
         b[i] = y[pool[i]]
     sorted_pool = _pool_grid(dz, d2_s, n_state)
     near = _smallest(d2_s, k_select)  # the k_select nearest states (d_s): the search's starts
-    n_seed = k_select + lattice.shape[0]
+    scratch = _scratch(kk, dim, n_action)
+    ci = scratch[8]
+    lat_rows, ok = _screen_lattice(lattice, lattice_keep, sorted_pool, b, scale_a, radius, ci)
+    if not ok:
+        return fail
+    n_seed = k_select + lat_rows.size
     seeds = np.empty((n_seed, n_action))
     for i in range(k_select):
         for j in range(n_action):
             seeds[i, j] = min(max(x[pool[near[i]], n_state + j], low[j]), high[j])
-    seeds[k_select:] = lattice
-    scratch = _scratch(kk, dim, n_action)
+    for i in range(lat_rows.size):
+        seeds[k_select + i] = lattice[lat_rows[i]]
     args = (dz, b, sorted_pool, scale_a, radius, kk, k_full, h, visited2, spread_tol, counts,
             scratch)  # fmt: skip
     q_seed = np.empty(n_seed)
@@ -1337,6 +1376,7 @@ def select_state(
     low: NDArray[np.float64],
     high: NDArray[np.float64],
     lattice: NDArray[np.float64],
+    lattice_keep: int,
     ring: NDArray[np.float64],
     kk: int,
     k_full: int,
@@ -1381,6 +1421,7 @@ def select_state(
         low,
         high,
         lattice,
+        lattice_keep,
         ring,
         kk,
         k_full,

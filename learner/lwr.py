@@ -649,7 +649,7 @@ class StateQ:
         """
         m = za.shape[0]
         if floor is not None:
-            near_value = self._nearest_value(za)
+            near_value = self.nearest_values(za)
             todo = plateau_candidates(near_value, floor, budget)
             value = np.full(m, -np.inf)
             if todo.size:
@@ -674,8 +674,9 @@ class StateQ:
             self.fallbacks += far.size
         return value
 
-    def _nearest_value(self, za: FloatArray) -> FloatArray:
-        """Stored value of the nearest entry (d_sa) of each (s0, a)."""
+    def nearest_values(self, za: FloatArray) -> FloatArray:
+        """Stored value of the nearest entry (d_sa) of each (s0, a), scaled
+        actions za (m, n_action)."""
         if self._tree is not None:
             lifted = np.concatenate([za, np.zeros((za.shape[0], 1))], axis=1)
             d1, near = self._tree.query(lifted, 1)

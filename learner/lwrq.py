@@ -35,10 +35,13 @@ from learner.selection import (
     quadratic_1d,
     quadratic_2d,
     ring_offsets,
+    screened,
 )
 
 SELECTORS = ("nelder-mead", "quadratic")
-#: Nelder-Mead iterations (batched, 4 trial points each) of the direct search
+#: lattice points that seed the direct search: those whose nearest entries store the most
+LATTICE_KEEP = 16
+#: Nelder-Mead iterations of the direct search
 NM_ITER = 4
 #: most nearest-neighbour plateaus probed after the Nelder-Mead search
 PROBES = 32
@@ -315,10 +318,12 @@ class LWRQ:
         Fewer than k_select entries: the nearest state's action (Fig. 3.5).
         "quadratic": Sec. 3.2.1 from the k_select nearest states' actions.
         "nelder-mead": the bounded search of :func:`learner.selection.nelder_mead`
-        (``NM_ITER`` batched iterations) seeded with those actions (Eq. 3.20)
-        and a lattice of the action box; then the nearest-neighbour plateaus
-        of Fig. 3.6 that a simplex cannot see: for the ``PROBES`` entries near
-        s storing the most above the result, rings of actions about theirs
+        (``NM_ITER`` iterations) seeded with those actions (Eq. 3.20) and the
+        ``LATTICE_KEEP`` points of a lattice of the action box whose nearest
+        entries store the most (:func:`learner.selection.screened`); then the
+        nearest-neighbour plateaus of Fig. 3.6 that a simplex cannot see: for
+        the ``PROBES`` entries near s storing the most above the result, rings
+        of actions about theirs
         (:func:`learner.selection.ring_offsets`; a plateau sits next to its entry's
         action, not always on it), all in one batch, evaluated only where a
         plateau could beat the result (the nearest entry stores more; at most
@@ -337,7 +342,8 @@ class LWRQ:
             a, value, status = kernel.select_state(
                 lwr._x, lwr._z, lwr._y, lwr._tree_sa, lwr._tree_s, lwr._tree_end, lwr._head,
                 lwr._n, zs, self._za_probe, self._scale_a, self.action_low, self.action_high,
-                self._lattice, self._ring, min(lwr.k, len(lwr)), lwr.k, self.k_select, lwr.h,
+                self._lattice, LATTICE_KEEP, self._ring, min(lwr.k, len(lwr)), lwr.k,
+                self.k_select, lwr.h,
                 lwr.visited_distance**2, lwr.spread_tol, NM_ITER, PROBES, PROBE_BUDGET,
                 self._compass, COMPASS_ROUNDS, counts,
             )  # fmt: skip
@@ -369,7 +375,8 @@ class LWRQ:
         if self.selector == "quadratic":
             pick = quadratic_1d if self.action_dim == 1 else quadratic_2d
             return pick(q_of, starts, low, high)
-        seeds = np.concatenate([starts, self._lattice])
+        near_value = q_s.nearest_values(self._lattice * self._scale_a)
+        seeds = np.concatenate([starts, self._lattice[screened(near_value, LATTICE_KEEP)]])
         a, value = nelder_mead(q_of, seeds, low, high, max_iter=NM_ITER)
         above = q_s.entries_above(value, PROBES)
         if above.size:

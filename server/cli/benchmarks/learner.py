@@ -259,7 +259,7 @@ def _floor_row(learner: Any, states: FloatArray, median_s: float) -> BenchRow:
     its action grid and evaluates the seeds only (no Nelder-Mead iteration, no plateau
     probe, no compass search); none of it shrinks with fewer candidate actions."""
     from learner import kernel
-    from learner.lwrq import PROBE_BUDGET
+    from learner.lwrq import LATTICE_KEEP, PROBE_BUDGET
 
     lwr = learner.lwr
     scale_a = np.sqrt(learner.action_weights)
@@ -270,7 +270,7 @@ def _floor_row(learner: Any, states: FloatArray, median_s: float) -> BenchRow:
         kernel.select_state(
             lwr._x, lwr._z, lwr._y, lwr._tree_sa, lwr._tree_s, lwr._tree_end, lwr._head,
             lwr._n, zs, learner._probes * scale_a, scale_a, learner.action_low,
-            learner.action_high, learner._lattice, learner._ring, lwr.k, lwr.k,
+            learner.action_high, learner._lattice, LATTICE_KEEP, learner._ring, lwr.k, lwr.k,
             learner.k_select, lwr.h, lwr.visited_distance**2, lwr.spread_tol, 0, 0,
             PROBE_BUDGET, learner._compass, 0, np.zeros(5, dtype=np.int64),
         )  # fmt: skip
