@@ -30,7 +30,9 @@ k = 20, k_select = 10. Query states are drawn like the data.
 - ``selection quality``: share of states whose chosen action's Q is within
   1 % of Q's range below the best of a 41 x 41 grid of actions (same Q); the
   baseline is scipy's Nelder-Mead (fminsearch's method) from Eq. (3.20)'s
-  start; ratio = value / baseline. Also on uniform 8-D data (no structure).
+  start; ratio = value / baseline. Also on uniform 8-D data (no structure),
+  and on 200 more states of each (drawn apart from the 60; no baseline): the
+  60 states' share alone has a standard error of about 2 %.
 - ``LWR regression share, waypoint-x+7.0``: the default airship learner
   trained on the bundled demonstrations flies waypoint-x+7.0 (headless, no
   recording); at each decision state Q is asked at the flown action +-5 %
@@ -163,8 +165,10 @@ def _latency_rows(
     return rows
 
 
-def _quality(learner: Any, states: FloatArray) -> tuple[float, float, float]:
-    """(share within 1 % of range, p90 gap, scipy baseline share)."""
+def _quality(
+    learner: Any, states: FloatArray, baseline: bool = True
+) -> tuple[float, float, float | None]:
+    """(share within 1 % of range, p90 gap, scipy baseline share or None)."""
     from scipy.optimize import minimize
 
     g = np.linspace(-1, 1, 41)
@@ -175,6 +179,8 @@ def _quality(learner: Any, states: FloatArray) -> tuple[float, float, float]:
         best, span = q_grid.max(), max(np.ptp(q_grid), 1e-12)
         _, value = learner.best_action(s)
         gaps.append((best - value) / span)
+        if not baseline:
+            continue
         q_of = learner.q_of_state(s)
         zs = learner.lwr.scale(np.concatenate([s, [0.0, 0.0]]))[:6]
         slots = learner.lwr.state_neighbours(zs[None, :], learner.k_select)[0]
@@ -190,7 +196,7 @@ def _quality(learner: Any, states: FloatArray) -> tuple[float, float, float]:
     return (
         float(np.mean(gaps_a <= 0.01)),
         float(np.quantile(gaps_a, 0.9)),
-        float(np.mean(np.array(base_gaps) <= 0.01)),
+        float(np.mean(np.array(base_gaps) <= 0.01)) if baseline else None,
     )
 
 
@@ -434,26 +440,27 @@ def rows(quick: bool) -> list[BenchRow]:
             note="median at 1e5 / median at 1e3, timed alternately on the same states",
         )
     )
-    n_q = 20 if quick else 60
+    n_q, n_more = (20, 20) if quick else (60, 200)
     for label, uniform in (("", False), (", uniform 8-D", True)):
         learner = _learner(10_000, seed=2, uniform=uniform)
-        q_rng = np.random.default_rng(3)
-        states = q_rng.uniform(-0.9, 0.9, (n_q, 6)) if uniform else _states(q_rng, n_q)
-        share, p90, base_share = _quality(learner, states)
-        out.append(
-            BenchRow(
-                area="learner",
-                name=f"selection quality @ 1e4{label}",
-                value=100 * share,
-                unit="% within 1%",
-                baseline="scipy NM",
-                baseline_value=100 * base_share,
-                higher_is_better=True,
-                goal=">= 95 %",
-                met=share >= 0.95,
-                note=f"{n_q} states; p90 gap {100 * p90:.2f} % of Q's range (41x41 grid)",
+        for seed, count, more in ((3, n_q, ""), (11, n_more, f", {n_more} more states")):
+            q_rng = np.random.default_rng(seed)
+            states = q_rng.uniform(-0.9, 0.9, (count, 6)) if uniform else _states(q_rng, count)
+            share, p90, base_share = _quality(learner, states, baseline=not more)
+            out.append(
+                BenchRow(
+                    area="learner",
+                    name=f"selection quality @ 1e4{label}{more}",
+                    value=100 * share,
+                    unit="% within 1%",
+                    baseline="scipy NM" if base_share is not None else "",
+                    baseline_value=None if base_share is None else 100 * base_share,
+                    higher_is_better=True,
+                    goal=">= 95 %",
+                    met=share >= 0.95,
+                    note=f"{count} states; p90 gap {100 * p90:.2f} % of Q's range (41x41 grid)",
+                )
             )
-        )
     learner = _learner(100_000, seed=4)
     n_add = 300 if quick else 2000
     s_new, a_new = _states(rng, n_add), rng.uniform(-1, 1, (n_add, 2))
