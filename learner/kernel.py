@@ -10,7 +10,7 @@ against: same Fig. 3.6 outcome codes, values equal to rounding.
 - :func:`select`: one state's whole action selection (Sec. 3.2.2, see
   :meth:`learner.lwrq.LWRQ.best_action`): the neighbour pool
   (:class:`learner.lwr.StateQ`) bucketed on a grid of the action box, the
-  seeds, the batched Nelder-Mead search, the plateau probes and the compass
+  seeds, the Nelder-Mead search, the plateau probes and the compass
   search, in one call;
   :func:`select_state` finds the neighbour pool first by the dataset's two
   trees (one call per selection).
@@ -1109,13 +1109,13 @@ def select(
     k_select nearest states' actions and the ``lattice_keep`` lattice points
     of :func:`_screen_lattice` seed the Nelder-Mead search of
     :func:`learner.selection.nelder_mead` (``nm_iter`` iterations; each
-    evaluates the reflection, then only the trial point its value asks
-    for), then the plateau probes, then ``rounds`` of
-    the compass search of :func:`learner.selection.compass_search` by the
-    offsets ``compass`` (m, A). Returns (action,
-    value, DONE) or (-, -, FAR) when the pool cannot vouch for an answer
-    (fewer than kk or k_select entries, or an answer beyond the radius):
-    the caller then uses the reference path. Outcomes are added to counts."""
+    evaluates the reflection, then only the trial point its value asks for),
+    then the plateau probes, then ``rounds`` of the compass search of
+    :func:`learner.selection.compass_search` by the offsets ``compass`` (m, A).
+    Returns (action, value, DONE) or (-, -, FAR) when the pool cannot vouch
+    for an answer (fewer than kk or k_select entries, or an answer beyond the
+    radius): the caller then uses the reference path. Outcomes are added to
+    counts."""
     n_pool = pool.size
     dim = z.shape[1]
     n_action = low.size

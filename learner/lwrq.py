@@ -323,9 +323,9 @@ class LWRQ:
         entries store the most (:func:`learner.selection.screened`); then the
         nearest-neighbour plateaus of Fig. 3.6 that a simplex cannot see: for
         the ``PROBES`` entries near s storing the most above the result, rings
-        of actions about theirs
-        (:func:`learner.selection.ring_offsets`; a plateau sits next to its entry's
-        action, not always on it), all in one batch, evaluated only where a
+        of actions about theirs (:func:`learner.selection.ring_offsets`; a
+        plateau sits next to its entry's action, not always on it), all in
+        one batch, evaluated only where a
         plateau could beat the result (the nearest entry stores more; at most
         ``PROBE_BUDGET`` of them, highest first); last, a compass search
         (:func:`learner.selection.compass_search`, ``COMPASS_ROUNDS`` rounds
