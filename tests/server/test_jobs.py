@@ -14,6 +14,7 @@ from fastapi.testclient import TestClient
 
 from server.api.routes import jobs as jobs_routes
 from server.learning.jobs import JobContext, JobRunner
+from tests.server.conftest import wait_until
 
 # ---- job functions (module level: the spawned worker imports them by name) ----------------
 
@@ -73,15 +74,6 @@ def pid_alive(pid: int) -> bool:
         return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
     except OSError:
         return False
-
-
-def wait_for(pred: Any, timeout_s: float = 20.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        time.sleep(0.05)
-    return bool(pred())
 
 
 @pytest.fixture
@@ -144,9 +136,9 @@ def test_worker_that_dies_is_a_failed_job(runner: JobRunner) -> None:
 def test_cancel_running_job_kills_the_worker(runner: JobRunner, tmp_path: Path) -> None:
     pid_file = tmp_path / "pid"
     job = runner.submit("demo", sleepy_job, {"pid_file": str(pid_file)})
-    assert wait_for(pid_file.exists, 60)
+    assert wait_until(pid_file.exists, 60, 0.05)
     pid = int(pid_file.read_text())
-    assert wait_for(lambda: runner.get(job.id).progress > 0)
+    assert wait_until(lambda: runner.get(job.id).progress > 0, 20, 0.05)
     final = runner.cancel(job.id)
     assert final.status == "cancelled"
     assert not pid_alive(pid)
@@ -159,7 +151,7 @@ def test_queued_job_waits_for_the_free_worker_and_can_be_cancelled(
 ) -> None:
     first = runner.submit("demo", sleepy_job, {"pid_file": str(tmp_path / "p1")})
     second = runner.submit("demo", sleepy_job, {"pid_file": str(tmp_path / "p2")})
-    assert wait_for(lambda: runner.get(first.id).status == "running", 60)
+    assert wait_until(lambda: runner.get(first.id).status == "running", 60, 0.05)
     assert runner.get(second.id).status == "queued"  # max_workers = 1
     assert runner.cancel(second.id).status == "cancelled"
     assert not (tmp_path / "p2").exists()
@@ -199,7 +191,7 @@ def test_shutdown_fails_running_jobs_and_stops_workers(tmp_path: Path) -> None:
     r = JobRunner(tmp_path / "jobs")
     r.start()
     job = r.submit("demo", sleepy_job, {"pid_file": str(tmp_path / "pid")})
-    assert wait_for((tmp_path / "pid").exists, 60)
+    assert wait_until((tmp_path / "pid").exists, 60, 0.05)
     pid = int((tmp_path / "pid").read_text())
     r.shutdown()
     assert r.get(job.id).status == "failed"
@@ -258,7 +250,7 @@ def test_a_stopping_studio_ends_its_event_streams_while_the_job_runs(
     """The stream ends once ``app.state.stopping()`` says so (uvicorn's ``should_exit`` in
     the studio), not when the job ends: a stop does not wait out the graceful timeout."""
     sleeper = runner.submit("demo", sleepy_job, {"pid_file": str(tmp_path / "pid"), "seconds": 30})
-    assert wait_for(lambda: runner.get(sleeper.id).status == "running", 60)
+    assert wait_until(lambda: runner.get(sleeper.id).status == "running", 60, 0.05)
     events = []
     with client.stream("GET", f"/api/jobs/{sleeper.id}/events") as resp:
         for line in resp.iter_lines():

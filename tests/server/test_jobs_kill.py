@@ -16,7 +16,8 @@ import httpx
 import pytest
 
 from server.learning.jobs import JobRunner
-from tests.server.test_jobs import pid_alive, wait_for
+from tests.server.conftest import wait_until
+from tests.server.test_jobs import pid_alive
 
 HERE = Path(__file__).resolve().parent
 
@@ -78,15 +79,15 @@ def test_killed_server_leaves_no_worker_and_job_shows_failed(tmp_path: Path, sig
             except httpx.HTTPError:
                 return False
 
-        assert wait_for(up, 60), "server did not start"
+        assert wait_until(up, 60, 0.05), "server did not start"
         job_id = httpx.post(f"{base}/submit", timeout=5).json()["job_id"]
-        assert wait_for(pid_file.exists, 60), "worker did not start"
+        assert wait_until(pid_file.exists, 60, 0.05), "worker did not start"
         worker = int(pid_file.read_text())
         assert httpx.get(f"{base}/api/jobs/{job_id}", timeout=5).json()["status"] == "running"
 
         server.send_signal(sig)
         server.wait(30)
-        assert wait_for(lambda: not pid_alive(worker), 10), "worker outlived the server"
+        assert wait_until(lambda: not pid_alive(worker), 10, 0.05), "worker outlived the server"
         # the port is free again: a new server could bind it
         with socket.socket() as s:
             s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -142,17 +143,17 @@ def test_killed_studio_during_training_leaves_no_worker_and_shows_the_job_failed
         status, body = served.call("POST", "/api/training", {"params": {"replay_sweeps": 50}})
         assert status == 202, body
         job_id = body["job_id"]
-        assert wait_for(
-            lambda: served.call("GET", f"/api/jobs/{job_id}")[1]["status"] == "running", 60
+        assert wait_until(
+            lambda: served.call("GET", f"/api/jobs/{job_id}")[1]["status"] == "running", 60, 0.05
         )
-        assert wait_for(lambda: bool(children(served.proc.pid)), 30)
+        assert wait_until(lambda: bool(children(served.proc.pid)), 30, 0.05)
         workers = children(served.proc.pid)
         served.proc.send_signal(sig)
         served.proc.wait(30)
-        assert wait_for(lambda: not any(pid_alive(p) for p in workers), 10), (
+        assert wait_until(lambda: not any(pid_alive(p) for p in workers), 10, 0.05), (
             "a worker outlived the studio"
         )
-        assert wait_for(lambda: port_is_free(served.port), 10)
+        assert wait_until(lambda: port_is_free(served.port), 10, 0.05)
     finally:
         if served.proc.poll() is None:
             served.proc.kill()

@@ -443,17 +443,20 @@ def rows(quick: bool) -> list[BenchRow]:
     n_q, n_more = (20, 20) if quick else (60, 200)
     for label, uniform in (("", False), (", uniform 8-D", True)):
         learner = _learner(10_000, seed=2, uniform=uniform)
-        for seed, count, more in ((3, n_q, ""), (11, n_more, f", {n_more} more states")):
+        for seed, count, more, baseline in (
+            (3, n_q, "", True),
+            (11, n_more, f", {n_more} more states", False),
+        ):
             q_rng = np.random.default_rng(seed)
             states = q_rng.uniform(-0.9, 0.9, (count, 6)) if uniform else _states(q_rng, count)
-            share, p90, base_share = _quality(learner, states, baseline=not more)
+            share, p90, base_share = _quality(learner, states, baseline)
             out.append(
                 BenchRow(
                     area="learner",
                     name=f"selection quality @ 1e4{label}{more}",
                     value=100 * share,
                     unit="% within 1%",
-                    baseline="scipy NM" if base_share is not None else "",
+                    baseline="scipy NM" if baseline else "",
                     baseline_value=None if base_share is None else 100 * base_share,
                     higher_is_better=True,
                     goal=">= 95 %",
