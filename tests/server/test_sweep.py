@@ -24,8 +24,7 @@ from server.learning.ray_reaper import ProcessTable, descendants
 from server.learning.sweeps import learner_params, parse_spec
 from server.learning.training import check_request
 from server.settings import Settings
-from tests.server.conftest import LOCAL
-from tests.server.test_jobs import wait_for
+from tests.server.conftest import LOCAL, wait_until
 
 BUNDLED = Path(__file__).resolve().parents[2] / "recordings"
 SMALL = ("demo-speed-up0_10", "demo-speed-up0_15")
@@ -150,14 +149,14 @@ def test_the_reapers_process_table_keeps_orphans_below_the_process_that_started_
     # shell dies its two children are init's, and only the table still holds them
     shell = subprocess.Popen(["sh", "-c", "sleep 60 & sleep 60 & wait"])
     try:
-        assert wait_for(lambda: len(descendants(shell.pid)) == 2, 20)
+        assert wait_until(lambda: len(descendants(shell.pid)) == 2, 20, 0.05)
         table = ProcessTable()
         table.refresh()
         children = descendants(shell.pid)
         assert table.descendants(shell.pid) == children
         shell.kill()
         shell.wait(10)
-        assert wait_for(lambda: not descendants(shell.pid), 10)
+        assert wait_until(lambda: not descendants(shell.pid), 10, 0.05)
         table.refresh()
         assert table.descendants(shell.pid) == children
     finally:
@@ -167,7 +166,7 @@ def test_the_reapers_process_table_keeps_orphans_below_the_process_that_started_
             with contextlib.suppress(OSError):
                 os.kill(pid, signal.SIGKILL)
     # a pid gone from /proc (dead and reaped by init) is forgotten
-    assert wait_for(lambda: not any(os.path.exists(f"/proc/{p}") for p in children), 20)
+    assert wait_until(lambda: not any(os.path.exists(f"/proc/{p}") for p in children), 20, 0.05)
     table.refresh()
     assert table.descendants(shell.pid) == {}
 

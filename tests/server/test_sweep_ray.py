@@ -23,8 +23,8 @@ from server.learning.jobs import JobRunner
 from server.learning.ray_reaper import descendants, naming
 from server.learning.sweeps import read_demonstrations, run_trial, sweep_job
 from server.learning.sweeps.runtime import TEMP_PREFIX, WORKER_NICENESS, ray_runtime
-from tests.server.conftest import free_port, start_studio
-from tests.server.test_jobs import pid_alive, wait_for
+from tests.server.conftest import free_port, start_studio, wait_until
+from tests.server.test_jobs import pid_alive
 
 pytest.importorskip("ray", reason="the [sweep] extra (make install installs it)")
 
@@ -171,7 +171,7 @@ def test_sweep_on_a_ray_head_started_apart(rec: Path, capsys: pytest.CaptureFixt
     finally:
         for pid in naming(temp_dir):
             os.kill(pid, signal.SIGKILL)
-    assert wait_for(lambda: not naming(temp_dir), 20)
+    assert wait_until(lambda: not naming(temp_dir), 20, 0.05)
 
 
 def test_a_cancelled_sweep_leaves_no_ray_process(rec: Path) -> None:
@@ -183,12 +183,12 @@ def test_a_cancelled_sweep_leaves_no_ray_process(rec: Path) -> None:
             sweep_job,
             {"recordings_dir": str(rec), "spec": spec([0.0, 0.01, 0.02, 0.03, 0.04, 0.05])},
         )
-        assert wait_for(lambda: bool(runner.worker_pids()), 60)
+        assert wait_until(lambda: bool(runner.worker_pids()), 60, 0.05)
         (worker,) = runner.worker_pids()
-        assert wait_for(lambda: has_raylet(worker), 240), "Ray did not start"
+        assert wait_until(lambda: has_raylet(worker), 240, 0.05), "Ray did not start"
         started = ray_processes(worker)
         assert runner.cancel(job.id).status == "cancelled"
-        assert wait_for(lambda: not any(pid_alive(p) for p in started), 20), (
+        assert wait_until(lambda: not any(pid_alive(p) for p in started), 20, 0.05), (
             "a Ray process outlived the cancelled sweep"
         )
         assert not pid_alive(worker)
@@ -204,12 +204,12 @@ def test_a_killed_studio_leaves_no_ray_process_and_the_sweep_failed(rec: Path, s
         status, body = served.call("POST", "/api/sweeps", spec([0.0, 0.01, 0.02, 0.03]))
         assert status == 202, body
         job_id = body["job_id"]
-        assert wait_for(lambda: has_raylet(served.proc.pid), 240), "Ray did not start"
+        assert wait_until(lambda: has_raylet(served.proc.pid), 240, 0.05), "Ray did not start"
         assert served.call("GET", f"/api/jobs/{job_id}")[1]["status"] == "running"
         started = ray_processes(served.proc.pid)
         served.proc.send_signal(sig)
         served.proc.wait(30)
-        assert wait_for(lambda: not any(pid_alive(p) for p in started), 20), (
+        assert wait_until(lambda: not any(pid_alive(p) for p in started), 20, 0.05), (
             "a Ray process outlived the studio"
         )
     finally:
