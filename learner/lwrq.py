@@ -336,21 +336,35 @@ class LWRQ:
         if len(self.lwr) == 0:
             raise ValueError("the dataset is empty: no best action")
         if self.selector == "nelder-mead" and len(self.lwr) >= self.k_select:
-            lwr = self.lwr
-            zs = s * lwr._sqrt_m[: self.state_dim]
-            counts = np.zeros(len(OUTCOMES), dtype=np.int64)
-            a, value, status = kernel.select_state(
-                lwr._x, lwr._z, lwr._y, lwr._tree_sa, lwr._tree_s, lwr._tree_end, lwr._head,
-                lwr._n, zs, self._za_probe, self._scale_a, self.action_low, self.action_high,
-                self._lattice, LATTICE_KEEP, self._ring, min(lwr.k, len(lwr)), lwr.k,
-                self.k_select, lwr.h,
-                lwr.visited_distance**2, lwr.spread_tol, NM_ITER, PROBES, PROBE_BUDGET,
-                self._compass, COMPASS_ROUNDS, counts,
-            )  # fmt: skip
-            if status == kernel.DONE:
-                lwr.outcomes += counts
-                return a, float(value)
+            a, value, done, counts = self.compiled_selection(s)
+            if done:
+                self.lwr.outcomes += counts
+                return a, value
         return self.best_action_reference(s)
+
+    def compiled_selection(
+        self,
+        s: FloatArray,
+        *,
+        nm_iter: int = NM_ITER,
+        probes: int = PROBES,
+        rounds: int = COMPASS_ROUNDS,
+    ) -> tuple[FloatArray, float, bool, NDArray[np.int64]]:
+        """The "nelder-mead" selection of :meth:`best_action` in one kernel call
+        (:func:`learner.kernel.select_state`) at the state s (state_dim,), with at
+        least k_select entries: (action, value, whether the neighbour pool vouched
+        for it, the Fig. 3.6 outcome counts of its Q evaluations). ``nm_iter``,
+        ``probes`` and ``rounds`` 0 leave the seeds only (the bench's fixed cost)."""
+        lwr = self.lwr
+        counts = np.zeros(len(OUTCOMES), dtype=np.int64)
+        a, value, status = kernel.select_state(
+            lwr._x, lwr._z, lwr._y, lwr._tree_sa, lwr._tree_s, lwr._tree_end, lwr._head,
+            lwr._n, s * lwr._sqrt_m[: self.state_dim], self._za_probe, self._scale_a,
+            self.action_low, self.action_high, self._lattice, LATTICE_KEEP, self._ring,
+            min(lwr.k, len(lwr)), lwr.k, self.k_select, lwr.h, lwr.visited_distance**2,
+            lwr.spread_tol, nm_iter, probes, PROBE_BUDGET, self._compass, rounds, counts,
+        )  # fmt: skip
+        return a, float(value), status == kernel.DONE, counts
 
     def best_action_reference(self, state: Any) -> tuple[NDArray[np.float64], float]:
         """:meth:`best_action` in numpy (:class:`learner.lwr.StateQ` and

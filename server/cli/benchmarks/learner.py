@@ -264,22 +264,10 @@ def _floor_row(learner: Any, states: FloatArray, median_s: float) -> BenchRow:
     (:func:`learner.kernel.select_state`) that finds the neighbour pool, builds
     its action grid and evaluates the seeds only (no Nelder-Mead iteration, no plateau
     probe, no compass search); none of it shrinks with fewer candidate actions."""
-    from learner import kernel
-    from learner.lwrq import LATTICE_KEEP, PROBE_BUDGET
-
-    lwr = learner.lwr
-    scale_a = np.sqrt(learner.action_weights)
     call_t = []
     for s in states:
-        zs = lwr.scale(np.concatenate([s, np.zeros(2)]))[:6]
         t0 = time.perf_counter()
-        kernel.select_state(
-            lwr._x, lwr._z, lwr._y, lwr._tree_sa, lwr._tree_s, lwr._tree_end, lwr._head,
-            lwr._n, zs, learner._probes * scale_a, scale_a, learner.action_low,
-            learner.action_high, learner._lattice, LATTICE_KEEP, learner._ring, lwr.k, lwr.k,
-            learner.k_select, lwr.h, lwr.visited_distance**2, lwr.spread_tol, 0, 0,
-            PROBE_BUDGET, learner._compass, 0, np.zeros(5, dtype=np.int64),
-        )  # fmt: skip
+        learner.compiled_selection(s, nm_iter=0, probes=0, rounds=0)
         call_t.append(time.perf_counter() - t0)
     t_call = float(np.median(call_t))
     return BenchRow(
