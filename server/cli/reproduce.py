@@ -80,12 +80,12 @@ def parse_cases(text: str) -> list[str]:
     return list(dict.fromkeys(names))
 
 
-def _jsonable(value: Any) -> Any:
+def jsonable(value: Any) -> Any:
     """Numbers as plain JSON (NaN/inf → null, numpy scalars → floats)."""
     if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
+        return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     if isinstance(value, bool) or value is None or isinstance(value, str | int):
         return value
     number = float(value)
@@ -151,7 +151,7 @@ def reproduce(names: list[str], out: Path, quick: bool, seed: int) -> dict[str, 
             draw(figure, out / file)
             files.append(file)
         summary["cases"][name] = {
-            "numbers": _jsonable(result.numbers),
+            "numbers": jsonable(result.numbers),
             "notes": result.notes,
             "figures": files,
             "wall_time_s": round(time.perf_counter() - t0, 2),

@@ -37,7 +37,7 @@ def test_same_seed_same_numbers(quick_run: tuple[Path, dict[str, Any]]) -> None:
     # them); seed 5 does not
     case = reproduce.CASES["ch3-discrete"]
     na = dict(quick_run[1]["cases"]["ch3-discrete"]["numbers"])
-    nb, nc = (reproduce._jsonable(case(True, seed).numbers) for seed in (0, 5))
+    nb, nc = (reproduce.jsonable(case(True, seed).numbers) for seed in (0, 5))
     for n in (na, nb, nc):
         n.pop("run_time_s")
     assert na == nb
