@@ -343,18 +343,15 @@ class LWRQ:
         return self.best_action_reference(s)
 
     def compiled_selection(
-        self,
-        s: FloatArray,
-        *,
-        nm_iter: int = NM_ITER,
-        probes: int = PROBES,
-        rounds: int = COMPASS_ROUNDS,
+        self, s: FloatArray, seeds_only: bool = False
     ) -> tuple[FloatArray, float, bool, NDArray[np.int64]]:
         """The "nelder-mead" selection of :meth:`best_action` in one kernel call
         (:func:`learner.kernel.select_state`) at the state s (state_dim,), with at
         least k_select entries: (action, value, whether the neighbour pool vouched
-        for it, the Fig. 3.6 outcome counts of its Q evaluations). ``nm_iter``,
-        ``probes`` and ``rounds`` 0 leave the seeds only (the bench's fixed cost)."""
+        for it, the Fig. 3.6 outcome counts of its Q evaluations). ``seeds_only``:
+        the best seed, with no Nelder-Mead iteration, probe or compass round (the
+        bench's fixed cost)."""
+        nm_iter, probes, rounds = (0, 0, 0) if seeds_only else (NM_ITER, PROBES, COMPASS_ROUNDS)
         lwr = self.lwr
         counts = np.zeros(len(OUTCOMES), dtype=np.int64)
         a, value, status = kernel.select_state(

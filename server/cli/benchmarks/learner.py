@@ -267,7 +267,7 @@ def _floor_row(learner: Any, states: FloatArray, median_s: float) -> BenchRow:
     call_t = []
     for s in states:
         t0 = time.perf_counter()
-        learner.compiled_selection(s, nm_iter=0, probes=0, rounds=0)
+        learner.compiled_selection(s, seeds_only=True)
         call_t.append(time.perf_counter() - t0)
     t_call = float(np.median(call_t))
     return BenchRow(
