@@ -43,7 +43,7 @@ SELECTORS = ("nelder-mead", "quadratic")
 LATTICE_KEEP = 16
 #: Nelder-Mead iterations of the direct search
 NM_ITER = 4
-#: most nearest-neighbour plateaus probed after the Nelder-Mead search
+#: most entries whose rings of actions are probed after the Nelder-Mead search
 PROBES = 32
 #: radii of the probe rings about a plateau entry's action, x (high - low)
 PROBE_RADII = (0.03, 0.08)
@@ -320,17 +320,17 @@ class LWRQ:
         "nelder-mead": the bounded search of :func:`learner.selection.nelder_mead`
         (``NM_ITER`` iterations) seeded with those actions (Eq. 3.20) and the
         ``LATTICE_KEEP`` points of a lattice of the action box whose nearest
-        entries store the most (:func:`learner.selection.screened`); then the
-        nearest-neighbour plateaus of Fig. 3.6 that a simplex cannot see: for
-        the ``PROBES`` entries near s storing the most above the result, rings
-        of actions about theirs (:func:`learner.selection.ring_offsets`; a
-        plateau sits next to its entry's action, not always on it), all in
-        one batch, evaluated only where a
-        plateau could beat the result (the nearest entry stores more; at most
-        ``PROBE_BUDGET`` of them, highest first); last, a compass search
-        (:func:`learner.selection.compass_search`, ``COMPASS_ROUNDS`` rounds
-        from ``COMPASS_STEP``) polishes the result. Raises ValueError on an
-        empty dataset.
+        entries store the most (:func:`learner.selection.screened`); then
+        probes among the stored values above the result: for the ``PROBES``
+        entries near s storing the most above it, rings of actions about theirs
+        (:func:`learner.selection.ring_offsets`), evaluated only where the
+        nearest entry stores more than the result (at most ``PROBE_BUDGET`` of
+        them, highest first): restarts where Q is likely high, and the
+        nearest-neighbour plateaus of Fig. 3.6 that a simplex cannot see (a
+        plateau sits next to its entry's action, not always on it); last, a
+        compass search (:func:`learner.selection.compass_search`,
+        ``COMPASS_ROUNDS`` rounds from ``COMPASS_STEP``) polishes the result.
+        Raises ValueError on an empty dataset.
         """
         s = check_array("state", state, self.state_dim)[0]
         if len(self.lwr) == 0:
