@@ -349,8 +349,8 @@ class LWRQ:
         (:func:`learner.kernel.select_state`) at the state s (state_dim,), with at
         least k_select entries: (action, value, whether the neighbour pool vouched
         for it, the Fig. 3.6 outcome counts of its Q evaluations). ``seeds_only``:
-        the best seed, with no Nelder-Mead iteration, probe or compass round (the
-        bench's fixed cost)."""
+        no Nelder-Mead iteration, probe or compass round, the best of the seeds
+        and of the first simplex about the best seed (the bench's fixed cost)."""
         nm_iter, probes, rounds = (0, 0, 0) if seeds_only else (NM_ITER, PROBES, COMPASS_ROUNDS)
         lwr = self.lwr
         counts = np.zeros(len(OUTCOMES), dtype=np.int64)

@@ -299,6 +299,25 @@ def test_compiled_selection_equals_the_reference_on_the_bench_datasets(uniform: 
     assert_same_selection(learner, states)
 
 
+def test_seeds_only_selection_evaluates_the_seeds_and_the_first_simplex() -> None:
+    """``compiled_selection(s, seeds_only=True)`` (the bench's fixed cost): Q at the
+    k_select neighbour actions, the LATTICE_KEEP screened lattice points and the
+    action_dim other corners of the first simplex, no more (10 + 16 + 2 here); its value
+    is the reference Q at its action, and the whole selection, which starts from the
+    same points, never returns less."""
+    from learner.lwrq import LATTICE_KEEP
+    from server.cli.benchmarks.learner import _states
+
+    learner = bench_learner(3000, False)
+    for s in _states(np.random.default_rng(4), 10):
+        a, value, done, counts = learner.compiled_selection(s, seeds_only=True)
+        assert done
+        assert counts.sum() == learner.k_select + LATTICE_KEEP + learner.action_dim
+        q_ref = learner.lwr.predict_reference(learner.lwr.scale(np.concatenate([s, a])[None]))
+        assert q_ref.value[0] == pytest.approx(value, abs=TOL)
+        assert learner.best_action(s)[1] >= value
+
+
 def test_compiled_selection_equals_the_reference_on_a_trained_airship_unit() -> None:
     from learner.airship import AirshipLearner
     from server.cli.reproduce_ch6 import RECORDINGS

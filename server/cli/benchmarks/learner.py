@@ -18,9 +18,9 @@ k = 20, k_select = 10. Query states are drawn like the data.
   selection baseline is timed on a few states only.
 - ``action selection fixed-cost floor`` (at 10^4): what a selection costs
   however few actions it evaluates: the one kernel call of a selection
-  finding the neighbour pool, bucketing the pool on its action grid and evaluating only
-  the seeds (no Nelder-Mead iteration, no plateau probe); baseline the
-  selection median.
+  finding the neighbour pool, bucketing the pool on its action grid and
+  evaluating only the seeds and the first simplex (no Nelder-Mead iteration,
+  no plateau probe); baseline the selection median.
 - ``action selection cold start``: the first selection in a fresh process
   (import, the kernels loaded from numba's cache or compiled, a 10^4
   learner built outside the timing); baseline the warm selection median.
@@ -261,9 +261,10 @@ def _size_rows(n: int, rng: np.random.Generator, quick: bool) -> list[BenchRow]:
 
 def _floor_row(learner: Any, states: FloatArray, median_s: float) -> BenchRow:
     """The fixed cost in a selection: one kernel call
-    (:func:`learner.kernel.select_state`) that finds the neighbour pool, builds
-    its action grid and evaluates the seeds only (no Nelder-Mead iteration, no plateau
-    probe, no compass search); none of it shrinks with fewer candidate actions."""
+    (:func:`learner.kernel.select_state`, by ``LWRQ.compiled_selection``) that finds
+    the neighbour pool, builds its action grid and evaluates the seeds and the first
+    simplex only (no Nelder-Mead iteration, no plateau probe, no compass search); none
+    of it shrinks with fewer candidate actions."""
     call_t = []
     for s in states:
         t0 = time.perf_counter()
