@@ -691,9 +691,12 @@ class StateQ:
 
 
 def plateau_candidates(near_value: FloatArray, floor: float, budget: int | None) -> IntArray:
-    """Positions of the probe actions worth evaluating for a plateau above
-    ``floor``: those whose nearest entry stores more than it, at most
-    ``budget`` (the highest such values first, ties in order), ascending."""
+    """Positions, ascending, of the actions whose nearest entries store more
+    than ``floor`` (``near_value``), at most ``budget`` of them (the highest
+    first, ties in order): the probes worth evaluating for a plateau above
+    ``floor``, or with ``floor`` -inf the lattice points worth a Q evaluation as
+    seeds (where no neighbour action is near, Q is the nearest entry's stored
+    value, a plateau of Fig. 3.6; elsewhere it is close to it)."""
     todo = np.flatnonzero(near_value > floor)
     if budget is not None and todo.size > budget:
         todo = np.sort(todo[np.argsort(-near_value[todo], kind="stable")[:budget]])

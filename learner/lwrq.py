@@ -26,7 +26,16 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from learner import kernel, persistence
-from learner.lwr import LWR, OUTCOMES, FloatArray, Prediction, StateQ, as_rows, check_array
+from learner.lwr import (
+    LWR,
+    OUTCOMES,
+    FloatArray,
+    Prediction,
+    StateQ,
+    as_rows,
+    check_array,
+    plateau_candidates,
+)
 from learner.lwrq_params import LWRQParams
 from learner.selection import (
     compass_search,
@@ -35,7 +44,6 @@ from learner.selection import (
     quadratic_1d,
     quadratic_2d,
     ring_offsets,
-    screened,
 )
 
 SELECTORS = ("nelder-mead", "quadratic")
@@ -45,7 +53,7 @@ LATTICE_KEEP = 16
 NM_ITER = 4
 #: most entries whose rings of actions are probed after the Nelder-Mead search
 PROBES = 32
-#: radii of the probe rings about a plateau entry's action, x (high - low)
+#: radii of the probe rings about an entry's action, x (high - low)
 PROBE_RADII = (0.03, 0.08)
 #: most probe actions evaluated (those whose nearest entries store the most)
 PROBE_BUDGET = 64
@@ -320,7 +328,7 @@ class LWRQ:
         "nelder-mead": the bounded search of :func:`learner.selection.nelder_mead`
         (``NM_ITER`` iterations) seeded with those actions (Eq. 3.20) and the
         ``LATTICE_KEEP`` points of a lattice of the action box whose nearest
-        entries store the most (:func:`learner.selection.screened`); then
+        entries store the most (:func:`learner.lwr.plateau_candidates`); then
         probes among the stored values above the result: for the ``PROBES``
         entries near s storing the most above it, rings of actions about theirs
         (:func:`learner.selection.ring_offsets`), evaluated only where the
@@ -348,7 +356,8 @@ class LWRQ:
         """The "nelder-mead" selection of :meth:`best_action` in one kernel call
         (:func:`learner.kernel.select_state`) at the state s (state_dim,), with at
         least k_select entries: (action, value, whether the neighbour pool vouched
-        for it, the Fig. 3.6 outcome counts of its Q evaluations). ``seeds_only``:
+        for it (not with fewer entries), the Fig. 3.6 outcome counts of its Q
+        evaluations). ``seeds_only``:
         no Nelder-Mead iteration, probe or compass round, the best of the seeds
         and of the first simplex about the best seed (the bench's fixed cost)."""
         nm_iter, probes, rounds = (0, 0, 0) if seeds_only else (NM_ITER, PROBES, COMPASS_ROUNDS)
@@ -387,7 +396,8 @@ class LWRQ:
             pick = quadratic_1d if self.action_dim == 1 else quadratic_2d
             return pick(q_of, starts, low, high)
         near_value = q_s.nearest_values(self._lattice * self._scale_a)
-        seeds = np.concatenate([starts, self._lattice[screened(near_value, LATTICE_KEEP)]])
+        kept = plateau_candidates(near_value, -np.inf, LATTICE_KEEP)
+        seeds = np.concatenate([starts, self._lattice[kept]])
         a, value = nelder_mead(q_of, seeds, low, high, max_iter=NM_ITER)
         above = q_s.entries_above(value, PROBES)
         if above.size:

@@ -154,17 +154,6 @@ def lattice(low: FloatArray, high: FloatArray) -> FloatArray:
     return np.concatenate([centre[None], centre + np.diag(half), centre - np.diag(half)])
 
 
-def screened(near_value: FloatArray, keep: int) -> NDArray[np.intp]:
-    """Positions, ascending, of the ``keep`` points whose nearest entries store
-    the most (``near_value``, ties in order; every point if keep >= their
-    count): the lattice points worth a Q evaluation as seeds. Where no
-    neighbour action is near, Q is the nearest entry's stored value (a
-    plateau of Fig. 3.6); elsewhere it is close to it."""
-    if keep >= near_value.size:
-        return np.arange(near_value.size)
-    return np.sort(np.argsort(-near_value, kind="stable")[:keep])
-
-
 def ring_offsets(low: FloatArray, high: FloatArray, radii: tuple[float, ...]) -> FloatArray:
     """Offsets of probe points about an action: zero (the action itself) and,
     for each radius r (x (high - low)), r along the unit directions of

@@ -13,6 +13,7 @@ from learner.lwr import (
     TOO_FEW,
     VISITED,
     neighbours_by_sort,
+    plateau_candidates,
 )
 
 WEIGHTS = np.array([1.0, 4.0, 0.25])  # diagonal of M_sa (Eq. 3.2): 2 states + 1 action
@@ -319,3 +320,17 @@ def test_bad_parameters() -> None:
         LWR(WEIGHTS, 2, h=0.0, k=3, visited_distance=0.0)
     with pytest.raises(ValueError, match="n_state"):
         LWR(WEIGHTS, 4, h=1.0, k=3, visited_distance=0.0)
+
+
+def test_plateau_candidates_keep_the_highest_stored_values_ties_in_order() -> None:
+    """By hand: above the floor, at most the budget, the highest first with ties in
+    position order, returned ascending; floor -inf is the lattice seeds' screen."""
+    near_value = np.array([0.5, 2.0, -1.0, 2.0, 0.7, 2.0, 0.7])
+    # the three 2.0 first, then the first 0.7 of two; returned in position order
+    np.testing.assert_array_equal(plateau_candidates(near_value, -np.inf, 3), [1, 3, 5])
+    np.testing.assert_array_equal(plateau_candidates(near_value, -np.inf, 4), [1, 3, 4, 5])
+    np.testing.assert_array_equal(plateau_candidates(near_value, -np.inf, 7), np.arange(7))
+    np.testing.assert_array_equal(plateau_candidates(near_value, -np.inf, 9), np.arange(7))
+    assert plateau_candidates(near_value, -np.inf, 0).size == 0
+    np.testing.assert_array_equal(plateau_candidates(near_value, 0.6, None), [1, 3, 4, 5, 6])
+    np.testing.assert_array_equal(plateau_candidates(near_value, 0.6, 4), [1, 3, 4, 5])

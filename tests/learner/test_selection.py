@@ -12,7 +12,6 @@ from learner.selection import (
     quadratic_1d,
     quadratic_2d,
     ring_offsets,
-    screened,
 )
 
 LOW2, HIGH2 = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
@@ -105,16 +104,6 @@ def test_lattice() -> None:
     assert lattice(-np.ones(3), np.ones(3)).shape == (27, 3)
     big = lattice(-np.ones(6), np.ones(6))
     assert big.shape == (13, 6) and np.all(np.abs(big) <= 0.5)
-
-
-def test_screened_keeps_the_highest_stored_values_ties_in_order() -> None:
-    near_value = np.array([0.5, 2.0, -1.0, 2.0, 0.7, 2.0, 0.7])
-    # the three 2.0 first, then the first 0.7 of two; returned in position order
-    np.testing.assert_array_equal(screened(near_value, 3), [1, 3, 5])
-    np.testing.assert_array_equal(screened(near_value, 4), [1, 3, 4, 5])
-    np.testing.assert_array_equal(screened(near_value, 7), np.arange(7))
-    np.testing.assert_array_equal(screened(near_value, 9), np.arange(7))
-    assert screened(near_value, 0).size == 0
 
 
 def test_ring_offsets() -> None:
