@@ -623,13 +623,14 @@ def _pool_knn(
     out_i: NDArray[np.intp],
     out_d2: NDArray[np.float64],
     ci: NDArray[np.intp],
-    seeded: bool,
 ) -> None:
     """The k nearest pool entries to (s0, qa) in d_sa (exact), nearest first,
     into out_i (pool positions) and out_d2 (ties: the lower position first).
-    ``seeded`` (k = 1 only): out_i[0], out_d2[0] already hold one pool entry
-    and its d_sa^2 as computed here (d_s^2, then the action terms in order),
-    which bounds the search from the start; else the search starts empty.
+    The search starts from what out_i, out_d2 hold, sorted: a slot holds a
+    pool entry and its d_sa^2 as computed here (d_s^2, then the action terms
+    in order), or -1 and a bound^2 that the k-th distance is known to lie
+    below (inf: none); every slot still -1 at the end means fewer than k
+    entries lie below that bound.
     Since d_sa^2 = d_s^2 + |za - qa|^2, a cell of :func:`_pool_grid` at box
     distance g_c from qa holds nothing nearer than g_c^2 + its first d_s^2:
     the cells are visited ring by ring (Chebyshev distance from qa's cell,
@@ -637,10 +638,6 @@ def _pool_knn(
     entry whose d_s^2 + g_c^2 exceeds the k-th distance found, and the rings
     stop when their gap does. ci (2, A): scratch."""
     sa, sds, spos, lo, w, g, start = pool
-    if not seeded:
-        for t in range(k):
-            out_d2[t] = np.inf
-            out_i[t] = -1
     n_action = qa.size
     off = ci[1]
     cc = ci[0]
@@ -958,16 +955,34 @@ def _evaluate(
     """Q(s0, a) of raw actions a (m, A) into out (m,), as :class:`learner.lwr.StateQ`
     does from its pool (bucketed, see :func:`_pool_knn`); False (and out undefined)
     if some answer's k-th distance exceeds the pool radius (the pool cannot
-    vouch for it). ``scratch``: the work arrays of :func:`_scratch`."""
-    work, kt, q, loc, dl, diff, d2, bb, ci, keep = scratch
+    vouch for it). ``scratch``: the work arrays of :func:`_scratch`, whose
+    ``last`` (A + 1,) holds the scaled action of the selection's last query and
+    its k-th distance d_k (-1: none yet): d_k(q) <= d_k(last) + |q - last| (the
+    triangle inequality) bounds each k-NN search from the start."""
+    work, kt, q, loc, dl, diff, d2, bb, ci, keep, last = scratch
     n_action = a.shape[1]
     dim = dz.shape[1]
     n_state = dim - n_action
     limit = radius * radius * (1 - 1e-9)
     for r in range(a.shape[0]):
+        step2 = 0.0
         for j in range(n_action):
             q[j] = a[r, j] * scale_a[j]
-        _pool_knn(pool, q, kk, loc, dl, ci, False)
+            step2 += (q[j] - last[j]) * (q[j] - last[j])
+        bound2 = np.inf
+        if last[n_action] >= 0:
+            bound = (last[n_action] + math.sqrt(step2)) * (1 + 1e-9)
+            bound2 = bound * bound
+        for i in range(kk):
+            loc[i] = -1
+            dl[i] = bound2
+        _pool_knn(pool, q, kk, loc, dl, ci)
+        if loc[kk - 1] < 0:  # fewer than kk below the bound (rounding, or a bound of 0)
+            for i in range(kk):
+                dl[i] = np.inf
+            _pool_knn(pool, q, kk, loc, dl, ci)
+        last[:n_action] = q
+        last[n_action] = math.sqrt(dl[kk - 1])
         far2 = 0.0
         for i in range(kk):
             row = loc[i]
@@ -1002,6 +1017,7 @@ def _scratch(kk: int, dim: int, n_action: int) -> tuple:  # type: ignore[type-ar
         np.empty(kk),
         np.empty((2, n_action), dtype=np.intp),
         np.empty(p, dtype=np.bool_),
+        np.full(n_action + 1, -1.0),
     )
 
 
@@ -1029,7 +1045,9 @@ def _screen_lattice(
     for r in range(n_lat):
         for j in range(n_action):
             qa[j] = lattice[r, j] * scale_a[j]
-        _pool_knn(pool, qa, 1, i1, d1, ci, False)
+        i1[0] = -1
+        d1[0] = np.inf
+        _pool_knn(pool, qa, 1, i1, d1, ci)
         if math.sqrt(d1[0]) > radius:
             return np.arange(0), False
         minus_value[r] = -b[i1[0]]
@@ -1264,7 +1282,7 @@ def select(
             s += d * d
         i1[0] = centre
         d1[0] = s
-        _pool_knn(sorted_pool, q, 1, i1, d1, scratch[8], True)
+        _pool_knn(sorted_pool, q, 1, i1, d1, scratch[8])
         if math.sqrt(d1[0]) > radius:
             return fail
         near_value[r] = b[i1[0]]

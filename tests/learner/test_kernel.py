@@ -233,20 +233,32 @@ def test_pool_search_equals_a_full_sort(n_action: int, size: int) -> None:
         [rng.uniform(-1.2, 1.2, (40, n_action)), sa[:5], rng.uniform(-9, 9, (5, n_action))]
     )
     scratch = np.empty((2, n_action), dtype=np.intp)
+
+    def search(qa: np.ndarray, k: int, bound2: float) -> tuple[np.ndarray, np.ndarray]:
+        out_i, out_d2 = np.full(k, -1, dtype=np.intp), np.full(k, bound2)
+        kernel._pool_knn(pool, qa, k, out_i, out_d2, scratch)
+        return out_i, out_d2
+
     for k in sorted({1, min(20, size), size}):
-        out_i, out_d2 = np.empty(k, dtype=np.intp), np.empty(k)
         for qa in queries:
-            kernel._pool_knn(pool, qa, k, out_i, out_d2, scratch, False)
+            out_i, out_d2 = search(qa, k, np.inf)
             d2 = sds.copy()
             for j in range(n_action):  # the kernel's order of sums
                 d2 += (sa[:, j] - qa[j]) ** 2
             want = np.lexsort((spos, d2))[:k]
             np.testing.assert_array_equal(out_i, spos[want])
             np.testing.assert_array_equal(out_d2, d2[want])
+            kth = d2[want[-1]]
+            if kth > 0:  # a start bound above the k-th distance: the same answer; below: a gap
+                out_i, out_d2 = search(qa, k, kth * (1 + 1e-12))
+                np.testing.assert_array_equal(out_i, spos[want])
+                np.testing.assert_array_equal(out_d2, d2[want])
+                out_i, _ = search(qa, k, kth * 0.999)
+                assert out_i[-1] == -1
             if k == 1:  # seeded with any entry (the farthest, the answer, a tie): the same answer
                 for seed in {int(np.argmax(d2)), int(want[0]), int(np.argmin(d2))}:
-                    out_i[0], out_d2[0] = spos[seed], d2[seed]
-                    kernel._pool_knn(pool, qa, 1, out_i, out_d2, scratch, True)
+                    out_i, out_d2 = np.array([spos[seed]]), np.array([d2[seed]])
+                    kernel._pool_knn(pool, qa, 1, out_i, out_d2, scratch)
                     np.testing.assert_array_equal(out_i, spos[want])
                     np.testing.assert_array_equal(out_d2, d2[want])
 
