@@ -513,6 +513,15 @@ def build_tree(pts: NDArray[np.float64], leaf: int) -> Tree:
     return out, nodes[:count].copy(), lo[:count].copy(), hi[:count].copy(), pts[out]
 
 
+#: Q's parameters (:class:`learner.lwr.LWR`): (kk = min(k, entries), k, the kernel
+#: width h, the visited distance^2, the spread tolerance of the column test)
+Fit = tuple[int, int, float, float, float]
+#: the selection's (:meth:`learner.lwrq.LWRQ.best_action`): (lattice (m, A), lattice
+#: points kept, probe ring offsets (r, A), k_select, Nelder-Mead iterations, probes,
+#: probe budget, compass offsets (c, A), compass rounds)
+Search = tuple[
+    NDArray[np.float64], int, NDArray[np.float64], int, int, int, int, NDArray[np.float64], int
+]
 #: a neighbour pool of :func:`_pool_grid`: (sa, sds, spos, lo, w, g, start)
 Pool = tuple[
     NDArray[np.float64],
@@ -944,11 +953,7 @@ def _evaluate(
     pool: Pool,
     scale_a: NDArray[np.float64],
     radius: float,
-    kk: int,
-    k_full: int,
-    h: float,
-    visited2: float,
-    spread_tol: float,
+    fit: Fit,
     counts: NDArray[np.int64],
     scratch: tuple,  # type: ignore[type-arg]
 ) -> bool:
@@ -959,6 +964,7 @@ def _evaluate(
     ``last`` (A + 1,) holds the scaled action of the selection's last query and
     its k-th distance d_k (-1: none yet): d_k(q) <= d_k(last) + |q - last| (the
     triangle inequality) bounds each k-NN search from the start."""
+    kk, k_full, h, visited2, spread_tol = fit
     work, kt, q, loc, dl, diff, d2, bb, ci, keep, last = scratch
     n_action = a.shape[1]
     dim = dz.shape[1]
@@ -1105,20 +1111,8 @@ def select(
     scale_a: NDArray[np.float64],
     low: NDArray[np.float64],
     high: NDArray[np.float64],
-    lattice: NDArray[np.float64],
-    lattice_keep: int,
-    ring: NDArray[np.float64],
-    kk: int,
-    k_full: int,
-    k_select: int,
-    h: float,
-    visited2: float,
-    spread_tol: float,
-    nm_iter: int,
-    probes: int,
-    probe_budget: int,
-    compass: NDArray[np.float64],
-    rounds: int,
+    fit: Fit,
+    search: Search,
     counts: NDArray[np.int64],
 ) -> tuple[NDArray[np.float64], float, int]:
     """The Nelder-Mead selection of :meth:`learner.lwrq.LWRQ.best_action` at
@@ -1129,11 +1123,14 @@ def select(
     :func:`learner.selection.nelder_mead` (``nm_iter`` iterations; each
     evaluates the reflection, then only the trial point its value asks for),
     then the plateau probes, then ``rounds`` of the compass search of
-    :func:`learner.selection.compass_search` by the offsets ``compass`` (m, A).
-    Returns (action, value, DONE) or (-, -, FAR) when the pool cannot vouch
+    :func:`learner.selection.compass_search` by the offsets ``compass`` (m, A)
+    (the fields of ``search``, see :data:`Search`; Q's parameters ``fit``, see
+    :data:`Fit`). Returns (action, value, DONE) or (-, -, FAR) when the pool cannot vouch
     for an answer (fewer than kk or k_select entries, or an answer beyond the
     radius): the caller then uses the reference path. Outcomes are added to
     counts."""
+    kk = fit[0]
+    lattice, lattice_keep, ring, k_select, nm_iter, probes, probe_budget, compass, rounds = search
     n_pool = pool.size
     dim = z.shape[1]
     n_action = low.size
@@ -1168,8 +1165,7 @@ def select(
             seeds[i, j] = min(max(x[pool[near[i]], n_state + j], low[j]), high[j])
     for i in range(lat_rows.size):
         seeds[k_select + i] = lattice[lat_rows[i]]
-    args = (dz, b, sorted_pool, scale_a, radius, kk, k_full, h, visited2, spread_tol, counts,
-            scratch)  # fmt: skip
+    args = (dz, b, sorted_pool, scale_a, radius, fit, counts, scratch)
     q_seed = np.empty(n_seed)
     if not _evaluate(seeds, q_seed, *args):
         return fail
@@ -1393,20 +1389,8 @@ def select_state(
     scale_a: NDArray[np.float64],
     low: NDArray[np.float64],
     high: NDArray[np.float64],
-    lattice: NDArray[np.float64],
-    lattice_keep: int,
-    ring: NDArray[np.float64],
-    kk: int,
-    k_full: int,
-    k_select: int,
-    h: float,
-    visited2: float,
-    spread_tol: float,
-    nm_iter: int,
-    probes: int,
-    probe_budget: int,
-    compass: NDArray[np.float64],
-    rounds: int,
+    fit: Fit,
+    search: Search,
     counts: NDArray[np.int64],
 ) -> tuple[NDArray[np.float64], float, int]:
     """:func:`select` at the scaled state zs with its neighbour pool found here
@@ -1414,6 +1398,7 @@ def select_state(
     neighbour distance (d_sa, by the dataset's tree tree_sa) of the scaled
     probe actions za_probe (m, n_action) at zs, x (1 + 1e-9); the pool, every
     alive slot with d_s <= R (by the state tree tree_s). One call per selection."""
+    kk = fit[0]
     n_state = zs.size
     n_action = za_probe.shape[1]
     q = np.empty(n_state + n_action)
@@ -1428,29 +1413,4 @@ def select_state(
         far2 = max(far2, _d2(z, out_i[kk - 1], q, q.size))
     radius = math.sqrt(far2) * (1 + 1e-9)
     pool = ball_index(z, tree_s, tree_end, head, n, zs, radius)
-    return select(
-        x,
-        z,
-        y,
-        pool,
-        zs,
-        radius,
-        scale_a,
-        low,
-        high,
-        lattice,
-        lattice_keep,
-        ring,
-        kk,
-        k_full,
-        k_select,
-        h,
-        visited2,
-        spread_tol,
-        nm_iter,
-        probes,
-        probe_budget,
-        compass,
-        rounds,
-        counts,
-    )
+    return select(x, z, y, pool, zs, radius, scale_a, low, high, fit, search, counts)

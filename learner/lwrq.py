@@ -363,12 +363,13 @@ class LWRQ:
         nm_iter, probes, rounds = (0, 0, 0) if seeds_only else (NM_ITER, PROBES, COMPASS_ROUNDS)
         lwr = self.lwr
         counts = np.zeros(len(OUTCOMES), dtype=np.int64)
+        fit = (min(lwr.k, len(lwr)), lwr.k, lwr.h, lwr.visited_distance**2, lwr.spread_tol)
+        search = (self._lattice, LATTICE_KEEP, self._ring, self.k_select, nm_iter, probes,
+                  PROBE_BUDGET, self._compass, rounds)  # fmt: skip
         a, value, status = kernel.select_state(
             lwr._x, lwr._z, lwr._y, lwr._tree_sa, lwr._tree_s, lwr._tree_end, lwr._head,
             lwr._n, s * lwr._sqrt_m[: self.state_dim], self._za_probe, self._scale_a,
-            self.action_low, self.action_high, self._lattice, LATTICE_KEEP, self._ring,
-            min(lwr.k, len(lwr)), lwr.k, self.k_select, lwr.h, lwr.visited_distance**2,
-            lwr.spread_tol, nm_iter, probes, PROBE_BUDGET, self._compass, rounds, counts,
+            self.action_low, self.action_high, fit, search, counts,
         )  # fmt: skip
         return a, float(value), status == kernel.DONE, counts
 
