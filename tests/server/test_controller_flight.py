@@ -3,7 +3,6 @@ flies the live task as ``sim.controller.fly`` does headless, and a pilot takes o
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +17,7 @@ from server.recording.reader import read_recording
 from server.settings import Settings
 from sim import make_task
 from sim.controller import fly
-from tests.server.conftest import LOCAL
+from tests.server.conftest import LOCAL, wait_until
 
 
 def test_controller_flies_the_live_task_and_the_pilot_takes_over(tmp_path: Path) -> None:
@@ -90,10 +89,8 @@ def _fly_live(client_of: Any, studio: Any, clock: FakeClock, rec: Path, headless
         assert pilot_rec != ctrl_rec
         assert client.post("/api/flight/stop").json()["recording_id"] == pilot_rec
         studio.loop.shutdown()
-        for _ in range(200):  # the controller's recording is finalised on its own thread
-            if store.recording_path(rec, ctrl_rec).exists():
-                break
-            time.sleep(0.05)
+        # the controller's recording is finalised on its own thread
+        assert wait_until(store.recording_path(rec, ctrl_rec).exists, every_s=0.05)
         first = read_recording(store.recording_path(rec, ctrl_rec))
         second = read_recording(store.recording_path(rec, pilot_rec))
         assert first.meta["source"] == "controller" and first.input_sources == ("controller",)

@@ -4,7 +4,6 @@ a stick; from that instant the pilot flies and a new pilot demonstration is reco
 from __future__ import annotations
 
 import shutil
-import time
 from pathlib import Path
 
 import pytest
@@ -16,7 +15,7 @@ from server.live.clock import FakeClock
 from server.recording import store
 from server.recording.reader import read_recording
 from server.settings import Settings
-from tests.server.conftest import LOCAL
+from tests.server.conftest import LOCAL, wait_until
 
 BUNDLED = Path(__file__).resolve().parents[2] / "recordings"
 
@@ -92,10 +91,8 @@ def test_pilot_takes_over_and_the_rest_is_a_new_pilot_demonstration(tmp_path: Pa
             assert pilot_rec != learner_rec
             assert client.post("/api/flight/stop").json()["recording_id"] == pilot_rec
             studio.loop.shutdown()
-            for _ in range(200):  # the learner's recording is finalised on its own thread
-                if store.recording_path(rec, learner_rec).exists():
-                    break
-                time.sleep(0.05)
+            # the learner's recording is finalised on its own thread
+            assert wait_until(store.recording_path(rec, learner_rec).exists, every_s=0.05)
 
             first = read_recording(store.recording_path(rec, learner_rec))
             second = read_recording(store.recording_path(rec, pilot_rec))
