@@ -647,6 +647,9 @@ def _pool_knn(
     entry whose d_s^2 + g_c^2 exceeds the k-th distance found, and the rings
     stop when their gap does. ci (2, A): scratch."""
     sa, sds, spos, lo, w, g, start = pool
+    filled = 0
+    while filled < k and out_i[filled] >= 0:
+        filled += 1
     n_action = qa.size
     off = ci[1]
     cc = ci[0]
@@ -689,7 +692,7 @@ def _pool_knn(
                         s += d * d
                     row = spos[t]
                     if s < worst or (s == worst and row < out_i[k - 1]):
-                        u = k - 1
+                        u = min(filled, k - 1)  # the slots past the filled ones hold the bound
                         while u > 0 and (
                             out_d2[u - 1] > s or (out_d2[u - 1] == s and out_i[u - 1] > row)
                         ):
@@ -698,6 +701,7 @@ def _pool_knn(
                             u -= 1
                         out_d2[u] = s
                         out_i[u] = row
+                        filled = min(filled + 1, k)
             # next offset (odometer, axis 0 fastest); inside the ring's interior along the
             # other axes, axis 0 jumps from -r to r
             j = 0
