@@ -263,6 +263,43 @@ def test_pool_search_equals_a_full_sort(n_action: int, size: int) -> None:
                     np.testing.assert_array_equal(out_d2, d2[want])
 
 
+def test_evaluations_bounded_by_the_last_query_equal_unbounded_ones() -> None:
+    """:func:`learner.kernel._evaluate` bounds each k-NN by the last query's
+    (d_k(q) <= d_k(last) + |q - last|): a batch, each query after the other,
+    gives the values and Fig. 3.6 outcomes of each query alone (no bound); so
+    does a wrong bound (a last query at distance 0), which the search finds
+    too tight and repeats unbounded."""
+    rng = np.random.default_rng(4)
+    dz = rng.normal(0, 0.3, (300, 5))  # 3 state offsets, 2 scaled actions
+    d2_s = (dz[:, :3] ** 2).sum(axis=1)
+    b = np.sin(3 * dz[:, 3]) + dz[:, 4] + rng.normal(0, 0.1, 300)
+    pool = kernel._pool_grid(dz, d2_s, 3)
+    actions, scale_a = rng.uniform(-1.2, 1.2, (40, 2)), np.ones(2)
+    fit = (20, 20, 0.4, 0.05**2, 0.2)
+
+    def evaluate(a: np.ndarray, last: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        out, counts, scratch = (
+            np.empty(len(a)),
+            np.zeros(5, dtype=np.int64),
+            kernel._scratch(20, 5, 2),
+        )
+        if last is not None:
+            scratch[10][:] = last
+        assert kernel._evaluate(a, out, dz, b, pool, scale_a, 1e9, fit, counts, scratch)
+        return out, counts
+
+    alone = [evaluate(a[None], None) for a in actions]
+    want = np.array([v[0] for v, _ in alone])
+    batch, counts = evaluate(actions, None)
+    np.testing.assert_array_equal(batch, want)
+    np.testing.assert_array_equal(counts, np.sum([c for _, c in alone], axis=0))
+    assert counts[REGRESSION] and counts[OUTSIDE_HULL]  # both kinds of answer are compared
+    for a, (v, c) in zip(actions, alone, strict=True):
+        wrong = evaluate(a[None], np.array([*(a + 0.01), 0.0]))
+        np.testing.assert_array_equal(wrong[0], v)
+        np.testing.assert_array_equal(wrong[1], c)
+
+
 @pytest.mark.parametrize("count", [1, 10, 50])
 def test_smallest_equals_a_stable_sort(count: int) -> None:
     """The selection's k_select nearest states (:func:`learner.kernel._smallest`):
