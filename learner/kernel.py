@@ -635,11 +635,11 @@ def _pool_knn(
 ) -> None:
     """The k nearest pool entries to (s0, qa) in d_sa (exact), nearest first,
     into out_i (pool positions) and out_d2 (ties: the lower position first).
-    The search starts from what out_i, out_d2 hold, sorted: a slot holds a
-    pool entry and its d_sa^2 as computed here (d_s^2, then the action terms
-    in order), or -1 and a bound^2 that the k-th distance is known to lie
-    below (inf: none); every slot still -1 at the end means fewer than k
-    entries lie below that bound.
+    The search starts from what out_i, out_d2 hold, sorted, the entries first:
+    a slot holds a pool entry and its d_sa^2 as computed here (d_s^2, then the
+    action terms in order), or -1 and a bound^2 that the k-th distance is
+    known to lie below (inf: none); a slot still -1 at the end means fewer
+    than k entries lie below that bound.
     Since d_sa^2 = d_s^2 + |za - qa|^2, a cell of :func:`_pool_grid` at box
     distance g_c from qa holds nothing nearer than g_c^2 + its first d_s^2:
     the cells are visited ring by ring (Chebyshev distance from qa's cell,
@@ -1129,10 +1129,10 @@ def select(
     then the plateau probes, then ``rounds`` of the compass search of
     :func:`learner.selection.compass_search` by the offsets ``compass`` (m, A)
     (the fields of ``search``, see :data:`Search`; Q's parameters ``fit``, see
-    :data:`Fit`). Returns (action, value, DONE) or (-, -, FAR) when the pool cannot vouch
-    for an answer (fewer than kk or k_select entries, or an answer beyond the
-    radius): the caller then uses the reference path. Outcomes are added to
-    counts."""
+    :data:`Fit`). Returns (action, value, DONE) or (-, -, FAR) when the pool
+    cannot vouch for an answer (fewer than kk or k_select entries, or an
+    answer beyond the radius): the caller then uses the reference path.
+    Outcomes are added to counts."""
     kk = fit[0]
     lattice, lattice_keep, ring, k_select, nm_iter, probes, probe_budget, compass, rounds = search
     n_pool = pool.size

@@ -267,8 +267,9 @@ def test_evaluations_bounded_by_the_last_query_equal_unbounded_ones() -> None:
     """:func:`learner.kernel._evaluate` bounds each k-NN by the last query's
     (d_k(q) <= d_k(last) + |q - last|): a batch, each query after the other,
     gives the values and Fig. 3.6 outcomes of each query alone (no bound); so
-    does a wrong bound (a last query at distance 0), which the search finds
-    too tight and repeats unbounded."""
+    does a wrong start (a last query 0.01 away whose k-th distance is said to
+    be 0), whose bounded search finds fewer than k entries and is repeated
+    unbounded."""
     rng = np.random.default_rng(4)
     dz = rng.normal(0, 0.3, (300, 5))  # 3 state offsets, 2 scaled actions
     d2_s = (dz[:, :3] ** 2).sum(axis=1)
@@ -278,13 +279,10 @@ def test_evaluations_bounded_by_the_last_query_equal_unbounded_ones() -> None:
     fit = (20, 20, 0.4, 0.05**2, 0.2)
 
     def evaluate(a: np.ndarray, last: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-        out, counts, scratch = (
-            np.empty(len(a)),
-            np.zeros(5, dtype=np.int64),
-            kernel._scratch(20, 5, 2),
-        )
+        out, counts = np.empty(len(a)), np.zeros(5, dtype=np.int64)
+        scratch = kernel._scratch(20, 5, 2)
         if last is not None:
-            scratch[10][:] = last
+            scratch[10][:] = last  # the scratch's last query and its k-th distance
         assert kernel._evaluate(a, out, dz, b, pool, scale_a, 1e9, fit, counts, scratch)
         return out, counts
 
