@@ -513,8 +513,8 @@ def build_tree(pts: NDArray[np.float64], leaf: int) -> Tree:
     return out, nodes[:count].copy(), lo[:count].copy(), hi[:count].copy(), pts[out]
 
 
-#: Q's parameters (:class:`learner.lwr.LWR`): (kk = min(k, entries), k, the kernel
-#: width h, the visited distance^2, the spread tolerance of the column test)
+#: Q's parameters (:attr:`learner.lwr.LWR.fit_params`): (kk = min(k, entries), k, the
+#: kernel width h, the visited distance^2, the spread tolerance of the column test)
 Fit = tuple[int, int, float, float, float]
 #: the selection's (:meth:`learner.lwrq.LWRQ.best_action`): (lattice (m, A), lattice
 #: points kept, probe ring offsets (r, A), k_select, Nelder-Mead iterations, probes,

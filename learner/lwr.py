@@ -235,6 +235,13 @@ class LWR:
         return self._n - self._head
 
     @property
+    def fit_params(self) -> tuple[int, int, float, float, float]:
+        """Fig. 3.6's parameters as the compiled kernels take them
+        (:data:`learner.kernel.Fit`): (kk = min(k, len), k, h, visited
+        distance^2, spread tolerance)."""
+        return min(self.k, len(self)), self.k, self.h, self.visited_distance**2, self.spread_tol
+
+    @property
     def features(self) -> FloatArray:
         """The alive feature rows (len, dim), oldest first (a copy)."""
         return self._x[self._head : self._n].copy()
@@ -405,8 +412,7 @@ class LWR:
             raise ValueError("the dataset is empty: no action-value to predict")
         return kernel.predict_index(
             self._z, self._y, self._tree_sa, self._tree_end, self._head, self._n, zq,
-            min(self.k, len(self)), self.k, self.h, self.visited_distance**2, self.spread_tol,
-            self.outcomes,
+            *self.fit_params, self.outcomes,
         )  # fmt: skip
 
     def predict_pairs(self, s: FloatArray, a: FloatArray) -> FloatArray | None:
@@ -414,11 +420,9 @@ class LWR:
         dim - n_state), scaling included, in one compiled call
         (:func:`learner.kernel.predict_pairs`); None (nothing counted) if s or a
         holds a NaN or inf. The dataset must not be empty."""
-        n, k = self._n, self.k
         value = kernel.predict_pairs(
             s, a, self._sqrt_m, self._z, self._y, *self._tree_sa, self._tree_end, self._head,
-            n, min(k, n - self._head), k, self.h, self.visited_distance**2, self.spread_tol,
-            self.outcomes,
+            self._n, *self.fit_params, self.outcomes,
         )  # fmt: skip
         return value if value.size == s.shape[0] else None
 

@@ -357,19 +357,18 @@ class LWRQ:
         (:func:`learner.kernel.select_state`) at the state s (state_dim,), with at
         least k_select entries: (action, value, whether the neighbour pool vouched
         for it (not with fewer entries), the Fig. 3.6 outcome counts of its Q
-        evaluations). ``seeds_only``:
-        no Nelder-Mead iteration, probe or compass round, the best of the seeds
-        and of the first simplex about the best seed (the bench's fixed cost)."""
+        evaluations). ``seeds_only``: no Nelder-Mead iteration, probe or compass
+        round, the best of the seeds and of the first simplex about the best seed
+        (the bench's fixed cost)."""
         nm_iter, probes, rounds = (0, 0, 0) if seeds_only else (NM_ITER, PROBES, COMPASS_ROUNDS)
         lwr = self.lwr
         counts = np.zeros(len(OUTCOMES), dtype=np.int64)
-        fit = (min(lwr.k, len(lwr)), lwr.k, lwr.h, lwr.visited_distance**2, lwr.spread_tol)
         search = (self._lattice, LATTICE_KEEP, self._ring, self.k_select, nm_iter, probes,
                   PROBE_BUDGET, self._compass, rounds)  # fmt: skip
         a, value, status = kernel.select_state(
             lwr._x, lwr._z, lwr._y, lwr._tree_sa, lwr._tree_s, lwr._tree_end, lwr._head,
             lwr._n, s * lwr._sqrt_m[: self.state_dim], self._za_probe, self._scale_a,
-            self.action_low, self.action_high, fit, search, counts,
+            self.action_low, self.action_high, lwr.fit_params, search, counts,
         )  # fmt: skip
         return a, float(value), status == kernel.DONE, counts
 
