@@ -198,7 +198,10 @@ def test_keyboard_flies_through_the_api_input(chromium: Any, served: Served) -> 
 
 
 def test_physics_keeps_real_time_with_browser_and_hard_polling(page: Any, served: Served) -> None:
-    """sim time / wall time within 2 % over 6 s while 4 threads poll the API flat out."""
+    """sim time / wall time within 2 % over 12 s while 4 threads poll the API flat out.
+    The client's ratio also counts a stall of the loop just before the first sample, which
+    the loop then catches up (the CI of 2cd1ef3 read 1.0235 over 6 s, server clock 1.0000,
+    no step skipped: a 0.14 s stall while the suite ran beside it); 12 s halves its share."""
     assert flight(served)["state"] == "flying"
     stop = threading.Event()
     calls = [0]
@@ -213,7 +216,7 @@ def test_physics_keeps_real_time_with_browser_and_hard_polling(page: Any, served
         taken while nobody else polls: the quickest of five requests, as NTP takes the
         quickest exchange, whose midpoint is the closest to when the server read its
         snapshot (a loaded machine delays one request now and then by tenths of a second,
-        which over 6 s would read as a percent or two)."""
+        which over the window would read as a percent)."""
         best: tuple[float, dict[str, Any], float] | None = None
         for _ in range(5):
             before = time.monotonic()
@@ -229,7 +232,7 @@ def test_physics_keeps_real_time_with_browser_and_hard_polling(page: Any, served
     for t in threads:
         t.start()
     try:
-        time.sleep(6.0)
+        time.sleep(12.0)
     finally:
         stop.set()
         for t in threads:
@@ -246,7 +249,7 @@ def test_physics_keeps_real_time_with_browser_and_hard_polling(page: Any, served
     assert calls[0] > 100  # the API was really being hammered
     assert abs(ratio - 1.0) < 0.02, f"sim/wall = {ratio:.4f} (round trips {rtt0:.3f}, {rtt1:.3f} s)"
     assert abs(server_ratio - 1.0) < 0.02, f"sim/wall (server clock) = {server_ratio:.4f}"
-    # none skipped in these 6 s (the count is the studio's since it started: the flights of
+    # none skipped in these 12 s (the count is the studio's since it started: the flights of
     # the tests before, on a loaded machine, may have dropped steps of their own)
     skipped = (f0["skipped_steps"], f1["skipped_steps"])
     assert skipped[1] - skipped[0] == 0, f"skipped steps before, after: {skipped}"
