@@ -20,6 +20,8 @@ from typing import Any
 
 import pytest
 
+from tests.server.test_recording_util import fly
+
 #: Debian's Chromium, driven by Playwright without a browser download
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = [
@@ -228,6 +230,14 @@ def chromium() -> Iterator[Any]:
         browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
         yield Browser(browser)
         browser.close()
+
+
+@pytest.fixture(scope="session")
+def good_recording(tmp_path_factory: pytest.TempPathFactory) -> bytes:
+    """The bytes of a good recording: 2 s of sim time flown headless (``fly``)."""
+    folder = tmp_path_factory.mktemp("good")
+    fly(folder, "good", seconds=2.0)
+    return (folder / "good.mcap").read_bytes()
 
 
 def wait_until(check: Callable[[], Any], within_s: float = 120.0, every_s: float = 0.3) -> Any:

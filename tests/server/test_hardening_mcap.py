@@ -18,14 +18,6 @@ from server.settings import Settings
 from server.studio import live_flight as Studio
 from tests.server.conftest import LOCAL, start_studio
 from tests.server.crafted_mcap import crafted
-from tests.server.test_recording_util import fly
-
-
-@pytest.fixture(scope="module")
-def valid(tmp_path_factory: pytest.TempPathFactory) -> bytes:
-    folder = tmp_path_factory.mktemp("valid")
-    fly(folder, "good", seconds=2.0)
-    return (folder / "good.mcap").read_bytes()
 
 
 @pytest.fixture
@@ -45,10 +37,10 @@ CASES = ["records-length-2^40", "uncompressed-size-2^44", "truncated", "garbage"
 
 
 def test_the_crafted_files_are_valid_but_for_the_crafted_field(
-    valid: bytes, tmp_path: Path
+    good_recording: bytes, tmp_path: Path
 ) -> None:
     """The valid file reads; each variant is refused by name of what is wrong."""
-    (tmp_path / "ok.mcap").write_bytes(valid)
+    (tmp_path / "ok.mcap").write_bytes(good_recording)
     assert read_recording(tmp_path / "ok.mcap").duration_s > 1.9
     reasons = {
         "records-length-2^40": "declares 1099511627776 bytes",
@@ -56,7 +48,7 @@ def test_the_crafted_files_are_valid_but_for_the_crafted_field(
         "truncated": "remain",
         "garbage": "not an MCAP file",
     }
-    for name, data in crafted(valid).items():
+    for name, data in crafted(good_recording).items():
         (tmp_path / f"{name}.mcap").write_bytes(data)
         with pytest.raises(RecordingError, match=reasons[name]):
             read_recording(tmp_path / f"{name}.mcap")
@@ -64,11 +56,11 @@ def test_the_crafted_files_are_valid_but_for_the_crafted_field(
 
 @pytest.mark.parametrize("case", CASES)
 def test_crafted_upload_gets_422_and_keeps_nothing(
-    client: TestClient, valid: bytes, case: str, tmp_path: Path
+    client: TestClient, good_recording: bytes, case: str, tmp_path: Path
 ) -> None:
     r = client.post(
         "/api/recordings?id=crafted",
-        content=crafted(valid)[case],
+        content=crafted(good_recording)[case],
         headers={"Content-Type": "application/octet-stream"},
     )
     assert r.status_code == 422, r.text
@@ -80,11 +72,11 @@ def test_crafted_upload_gets_422_and_keeps_nothing(
 
 @pytest.mark.parametrize("case", CASES)
 def test_crafted_file_in_the_folder_is_skipped_and_answered_422(
-    client: TestClient, valid: bytes, case: str, tmp_path: Path
+    client: TestClient, good_recording: bytes, case: str, tmp_path: Path
 ) -> None:
     folder = tmp_path / "rec"
-    (folder / "good.mcap").write_bytes(valid)
-    (folder / "bad.mcap").write_bytes(crafted(valid)[case])
+    (folder / "good.mcap").write_bytes(good_recording)
+    (folder / "bad.mcap").write_bytes(crafted(good_recording)[case])
     assert [row["id"] for row in client.get("/api/recordings").json()] == ["good"]
     r = client.get("/api/recordings/bad")
     assert r.status_code == 422 and "bad" in r.json()["detail"]
@@ -97,11 +89,11 @@ def test_crafted_file_in_the_folder_is_skipped_and_answered_422(
 
 
 def test_crafted_parts_are_recovered_up_to_the_damage_or_set_aside(
-    valid: bytes, tmp_path: Path
+    good_recording: bytes, tmp_path: Path
 ) -> None:
     """recover_folder never raises: what precedes the damage is kept (the session record
     comes before the first chunk), a file without it becomes .mcap.damaged."""
-    for name, data in crafted(valid).items():
+    for name, data in crafted(good_recording).items():
         (tmp_path / f"{name.replace('^', '')}.mcap.part").write_bytes(data)
     results = {r.recording_id: r for r in recover_folder(tmp_path)}
     assert {k: (r.path is not None, r.note.split(":")[0]) for k, r in results.items()} == {
@@ -115,13 +107,13 @@ def test_crafted_parts_are_recovered_up_to_the_damage_or_set_aside(
     assert not list(tmp_path.glob("*.part"))
 
 
-def test_serve_starts_with_crafted_parts_left_over(valid: bytes, tmp_path: Path) -> None:
+def test_serve_starts_with_crafted_parts_left_over(good_recording: bytes, tmp_path: Path) -> None:
     folder = tmp_path / "recordings"
     folder.mkdir()
-    for name, data in crafted(valid).items():
+    for name, data in crafted(good_recording).items():
         (folder / f"{name.replace('^', '')}.mcap.part").write_bytes(data)
     (folder / "junk-session.mcap.part").write_bytes(_junk_session())
-    (folder / "good.mcap").write_bytes(valid)
+    (folder / "good.mcap").write_bytes(good_recording)
     served = start_studio(tmp_path)
     try:
         status, listing = served.call("GET", "/api/recordings")

@@ -21,14 +21,6 @@ from server.recording import store
 from server.settings import Settings
 from server.studio import live_flight as Studio
 from tests.server.conftest import LOCAL, serving
-from tests.server.test_recording_util import fly
-
-
-@pytest.fixture(scope="module")
-def valid(tmp_path_factory: pytest.TempPathFactory) -> bytes:
-    folder = tmp_path_factory.mktemp("valid")
-    fly(folder, "good", seconds=2.0)
-    return (folder / "good.mcap").read_bytes()
 
 
 @pytest.fixture
@@ -119,7 +111,7 @@ def test_stream_beyond_the_limit_without_length_is_cut_at_the_limit(
     assert list(studio.settings.recordings_dir.iterdir()) == []
 
 
-def test_upload_with_the_live_flights_id_is_refused(studio: Studio, valid: bytes) -> None:
+def test_upload_with_the_live_flights_id_is_refused(studio: Studio, good_recording: bytes) -> None:
     with TestClient(create_app(studio.settings, studio), base_url=LOCAL) as client:
         r = client.post(
             "/api/flight/start", json={"task": "waypoint-x+7.0", "input": "api", "pilot": "ada"}
@@ -128,11 +120,11 @@ def test_upload_with_the_live_flights_id_is_refused(studio: Studio, valid: bytes
         time.sleep(0.3)  # a few physics steps recorded
         r = client.post(
             f"/api/recordings?id={rid}",
-            content=valid,
+            content=good_recording,
             headers={"Content-Type": "application/octet-stream"},
         )
         assert r.status_code == 409 and "being recorded" in r.json()["detail"]
         client.post("/api/flight/stop")
         kept = client.get(f"/api/recordings/{rid}").json()
     assert kept["pilot"] == "ada"  # the flight, not the upload (pilot "tester")
-    assert store.recording_path(studio.settings.recordings_dir, rid).read_bytes() != valid
+    assert store.recording_path(studio.settings.recordings_dir, rid).read_bytes() != good_recording
