@@ -1032,6 +1032,18 @@ def _scratch(kk: int, dim: int, n_action: int) -> tuple:  # type: ignore[type-ar
 
 
 @_jit
+def _plateau_candidates(
+    near_value: NDArray[np.float64], floor: float, budget: int
+) -> NDArray[np.intp]:
+    """:func:`learner.lwr.plateau_candidates`: positions, ascending, of the values
+    above floor, at most budget of them (the highest first, ties in order)."""
+    todo = np.flatnonzero(near_value > floor)
+    if todo.size > budget:
+        todo = np.sort(todo[np.argsort(-near_value[todo], kind="mergesort")[:budget]])
+    return todo
+
+
+@_jit
 def _screen_lattice(
     lattice: NDArray[np.float64],
     keep: int,
@@ -1048,7 +1060,7 @@ def _screen_lattice(
     n_lat, n_action = lattice.shape
     if keep >= n_lat:
         return np.arange(n_lat), True
-    minus_value = np.empty(n_lat)
+    near_value = np.empty(n_lat)
     i1 = np.empty(1, dtype=np.intp)
     d1 = np.empty(1)
     qa = np.empty(n_action)
@@ -1060,8 +1072,8 @@ def _screen_lattice(
         _pool_knn(pool, qa, 1, i1, d1, ci)
         if math.sqrt(d1[0]) > radius:
             return np.arange(0), False
-        minus_value[r] = -b[i1[0]]
-    return np.sort(np.argsort(minus_value, kind="mergesort")[:keep]), True
+        near_value[r] = b[i1[0]]
+    return _plateau_candidates(near_value, -np.inf, keep), True
 
 
 @_jit
@@ -1286,22 +1298,9 @@ def select(
         if math.sqrt(d1[0]) > radius:
             return fail
         near_value[r] = b[i1[0]]
-    n_todo = 0
-    for r in range(cand.shape[0]):
-        if near_value[r] > best_q:
-            n_todo += 1
-    if n_todo == 0:
+    todo = _plateau_candidates(near_value, best_q, probe_budget)
+    if todo.size == 0:
         return _compass(best_x, best_q, low, high, compass, rounds, args)
-    todo = np.empty(n_todo, dtype=np.intp)
-    t = 0
-    for r in range(cand.shape[0]):
-        if near_value[r] > best_q:
-            todo[t] = r
-            t += 1
-    if n_todo > probe_budget:
-        todo = np.sort(todo[np.argsort(-near_value[todo], kind="mergesort")[:probe_budget]])
-        if todo.size == 0:  # a budget of 0: no probe evaluated
-            return _compass(best_x, best_q, low, high, compass, rounds, args)
     q_todo = np.empty(todo.size)
     if not _evaluate(cand[todo], q_todo, *args):
         return fail

@@ -10,7 +10,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from learner import LWRQ, kernel
-from learner.lwr import LWR, OUTSIDE_HULL, REGRESSION, SINGULAR, neighbours_by_sort, sq_dist
+from learner.lwr import (
+    LWR,
+    OUTSIDE_HULL,
+    REGRESSION,
+    SINGULAR,
+    neighbours_by_sort,
+    plateau_candidates,
+    sq_dist,
+)
 
 #: values of the two implementations agree to this (rounding, different order of sums)
 TOL = 1e-9
@@ -305,6 +313,20 @@ def test_smallest_equals_a_stable_sort(count: int) -> None:
     rng = np.random.default_rng(count)
     v = rng.choice(rng.uniform(0, 1, 30), 50)  # 50 values of 30: many exact ties
     np.testing.assert_array_equal(kernel._smallest(v, count), np.argsort(v, kind="stable")[:count])
+
+
+@pytest.mark.parametrize("budget", [0, 3, 16, 150, 500])
+@pytest.mark.parametrize("floor", [-np.inf, 0.5])
+def test_plateau_candidates_equal_the_reference(floor: float, budget: int) -> None:
+    """The lattice seeds' screen and the probes' budget in the compiled selection
+    (:func:`learner.kernel._plateau_candidates`): the numpy reference's positions,
+    :func:`learner.lwr.plateau_candidates` (pinned by hand in test_lwr). 400 values
+    of 11, the floor among them: ties in order (an unstable sort fails here) and a
+    value equal to the floor left out."""
+    rng = np.random.default_rng(budget)
+    v = rng.choice(np.linspace(0, 1, 11), 400)
+    want = plateau_candidates(v, floor, budget)
+    np.testing.assert_array_equal(kernel._plateau_candidates(v, floor, budget), want)
 
 
 def assert_same_selection(learner: LWRQ, states: np.ndarray) -> None:
