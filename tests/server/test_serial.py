@@ -12,7 +12,7 @@ from typing import Any
 
 import pytest
 
-from tests.server.conftest import Served, start_studio
+from tests.server.conftest import Served, start_studio, wait_until
 
 NEUTRAL = b"1500,1500,1000,1500\r\n"  # ch1 aileron, ch2 elevator, ch3 throttle low, ch4 rudder
 THROTTLE_UP = b"1500,1500,1900,1500\r\n"
@@ -79,13 +79,22 @@ class FakeArduino:
 
 
 def wait_for(served: Served, predicate: Any, timeout_s: float = 10.0) -> dict[str, Any]:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        status = served.call("GET", "/api/flight")[1]
-        if predicate(status):
-            return status  # type: ignore[no-any-return]
-        time.sleep(0.02)
-    raise AssertionError(f"condition not met in {timeout_s} s; last status {status}")
+    """The flight status once ``predicate(status)`` holds (polled at 50 Hz by conftest's
+    ``wait_until``). A predicate that reads a field not there yet (``pilot_input`` is
+    None until the link's first frame reaches the loop) counts as not met."""
+    last: list[dict[str, Any]] = []
+
+    def met() -> bool:
+        last[:] = [served.call("GET", "/api/flight")[1]]
+        try:
+            return bool(predicate(last[0]))
+        except (KeyError, TypeError):
+            return False
+
+    assert wait_until(met, within_s=timeout_s, every_s=0.02), (
+        f"condition not met in {timeout_s} s; last status {last[0]}"
+    )
+    return last[0]
 
 
 def test_rc_link_flies_counts_garbage_fails_safe_and_recovers(tmp_path: Path) -> None:
